@@ -1,0 +1,207 @@
+"""ControlOutput -> the MAVLink setpoint of each output mode, with the documented normalizations.
+
+Every command leaving here is finite and inside its range; each normalization is the exact inverse of what
+the receiving side applies (the built-in SITL, PX4), so the torque the law asked for is the torque the vehicle
+gets whenever it is attainable.
+
+``motors`` (HIL_ACTUATOR_CONTROLS to a simulator): per rotor i, relative thrust rel_i = u_i / u_max [-] and
+command c_i in [0, 1] solving f c^2 + (1 - f) c = rel_i, with f = ``thrust_model_factor`` (PX4 THR_MDL_FAC):
+c = rel for f = 0, else c = (-(1 - f) + sqrt((1 - f)^2 + 4 f rel)) / (2 f). Channel order = config rotor
+order.
+
+``torque-thrust`` (SET_ACTUATOR_CONTROL_TARGET group 0, PX4 <= v1.13, body FRD):
+roll = tau_x / (2 L T_max), pitch = tau_y / (2 L T_max), yaw = tau_z / (4 kappa T_max),
+throttle = f / (4 T_max), with L = arm length [m], T_max = u_max [N], kappa [N m / N]; roll, pitch, yaw
+clamped to [-1, 1], throttle to [0, 1]. The applied (allocated) f and tau are sent, so PX4's mixer reproduces
+the rotor thrusts exactly.
+
+``rates`` (SET_ATTITUDE_TARGET, PX4 v1.14+, body FRD): body rates
+omega_sp = omega_d + K_d^-1 (P terms of (21)) [rad/s], computed by the controller
+(``ControlOutput.rates_sp``) and clamped to +-``max_rate``; thrust = f_des / (n u_max) in [0, 1]; type_mask
+128 (ignore attitude). With an autopilot whose rate loop is proportional with gain K_d,
+tau = K_d (omega_sp - omega) = k_p q~ + K_d (omega_d - omega): law (21) is reproduced. Lost: the prioritized
+allocation (it runs on the vehicle, with PX4's own desaturation), rotor-lag compensation and the
+controller's feed-forward terms J omega_d_dot and omega x J omega.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+from tiltlink.frames import body_flu_to_frd
+from tiltlink.mav import mavlink
+
+MODES = ("motors", "torque-thrust", "rates")
+
+#: SET_ATTITUDE_TARGET type_mask: use body rates and thrust, ignore the attitude quaternion.
+ATTITUDE_TARGET_RATES_THRUST = mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE  # 128
+#: HIL_ACTUATOR_CONTROLS mode: MAV_MODE_FLAG_SAFETY_ARMED | MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.
+HIL_MODE_ARMED = 129
+HIL_MODE_DISARMED = 1
+#: HIL_ACTUATOR_CONTROLS flags bit 0: lockstep.
+HIL_FLAG_LOCKSTEP = 1
+
+
+def _clamp(x: float, lo: float, hi: float) -> float:
+    """x clamped to [lo, hi]; NaN -> lo."""
+    if x >= lo:
+        return x if x <= hi else hi
+    return lo  # also NaN
+
+
+def motor_command(u: float, u_max: float, thrust_model_factor: float) -> float:
+    """Normalized motor command c in [0, 1] for rotor thrust u [N] (inverse of ``motor_thrust``)."""
+    rel = _clamp(u / u_max, 0.0, 1.0)
+    f = thrust_model_factor
+    if f <= 0.0:
+        return rel
+    b = 1.0 - f
+    return _clamp((-b + math.sqrt(b * b + 4.0 * f * rel)) / (2.0 * f), 0.0, 1.0)
+
+
+def motor_thrust(c: float, u_min: float, u_max: float, thrust_model_factor: float) -> float:
+    """Rotor thrust [N] a simulator produces from command c: rel = f c^2 + (1 - f) c, T = rel u_max clamped.
+
+    c <= 0 or NaN means the rotor is stopped (0 N). Used by tests for the round trip.
+    """
+    if not c > 0.0:
+        return 0.0
+    f = thrust_model_factor
+    rel = f * c * c + (1.0 - f) * c
+    return _clamp(rel * u_max, u_min, u_max)
+
+
+def torque_thrust_controls(
+    f: float, tau: Sequence[float], arm_length: float, kappa: float, u_max: float
+) -> tuple[float, float, float, float]:
+    """Group-0 (roll, pitch, yaw, throttle) for collective thrust f [N] and body FLU torque tau [N m]."""
+    tx, ty, tz = body_flu_to_frd((tau[0], tau[1], tau[2]))
+    return (
+        _clamp(tx / (2.0 * arm_length * u_max), -1.0, 1.0),
+        _clamp(ty / (2.0 * arm_length * u_max), -1.0, 1.0),
+        _clamp(tz / (4.0 * kappa * u_max), -1.0, 1.0),
+        _clamp(f / (4.0 * u_max), 0.0, 1.0),
+    )
+
+
+def torque_thrust_from_controls(
+    controls: Sequence[float], arm_length: float, kappa: float, u_max: float
+) -> tuple[float, tuple[float, float, float]]:
+    """Inverse of ``torque_thrust_controls``: (f [N], tau FLU [N m]) as the SITL applies it. For tests."""
+    roll, pitch, yaw, thr = controls[0], controls[1], controls[2], controls[3]
+    tau_frd = (roll * 2.0 * arm_length * u_max, pitch * 2.0 * arm_length * u_max, yaw * 4.0 * kappa * u_max)
+    return thr * 4.0 * u_max, body_flu_to_frd(tau_frd)
+
+
+def rates_thrust(
+    rates_sp: Sequence[float], f: float, n_rotors: int, u_max: float, max_rate: float
+) -> tuple[float, float, float, float]:
+    """(roll, pitch, yaw rate FRD [rad/s], normalized thrust [0, 1]) for SET_ATTITUDE_TARGET."""
+    p, q, r = body_flu_to_frd((rates_sp[0], rates_sp[1], rates_sp[2]))
+    return (
+        _clamp(p, -max_rate, max_rate),
+        _clamp(q, -max_rate, max_rate),
+        _clamp(r, -max_rate, max_rate),
+        _clamp(f / (n_rotors * u_max), 0.0, 1.0),
+    )
+
+
+def output_is_finite(out: Any) -> bool:
+    """True when every number the outputs read from a ControlOutput is finite."""
+    isfinite = math.isfinite
+    if not (isfinite(out.f) and isfinite(out.f_des)):
+        return False
+    for seq in (out.tau, out.u, out.rates_sp):
+        for x in seq:
+            if not isfinite(x):
+                return False
+    return True
+
+
+class OutputEncoder:
+    """Turns a ControlOutput into the commands and the MAVLink message of one output mode.
+
+    ``commands(out)`` -> the numbers sent (tuple, in the message's units, FRD where applicable);
+    ``idle()`` -> the commands while disarmed / on the ground; ``message(commands, t_us, armed)`` -> the
+    pymavlink message to send.
+    """
+
+    def __init__(
+        self,
+        mode: str,
+        geometry: Any,
+        target_system: int = 1,
+        target_component: int = 1,
+        max_rate: float = 30.0,
+        lockstep: bool = True,
+    ) -> None:
+        if mode not in MODES:
+            raise ValueError(f"unknown output mode {mode!r}; choose one of {', '.join(MODES)}")
+        if mode == "torque-thrust" and geometry.n_rotors != 4:
+            raise ValueError("torque-thrust output needs 4 rotors (PX4's group-0 scaling)")
+        self.mode = mode
+        self.n = int(geometry.n_rotors)
+        self.u_min = float(geometry.u_min)
+        self.u_max = float(geometry.u_max)
+        self.fac = float(geometry.thrust_model_factor)
+        self.arm_length = float(geometry.arm_length)
+        self.kappa = float(geometry.kappa)
+        self.max_rate = float(max_rate)
+        self.target_system = int(target_system)
+        self.target_component = int(target_component)
+        self.hil_flags = HIL_FLAG_LOCKSTEP if lockstep else 0
+        self._hil_pad = (0.0,) * (16 - self.n)
+        self._act_pad = (0.0,) * 4
+
+    def commands(self, out: Any) -> tuple[float, ...]:
+        """The commands of this mode for ControlOutput ``out`` (finite, in range)."""
+        if self.mode == "motors":
+            u_max, fac = self.u_max, self.fac
+            return tuple(motor_command(u, u_max, fac) for u in out.u)
+        if self.mode == "torque-thrust":
+            return torque_thrust_controls(out.f, out.tau, self.arm_length, self.kappa, self.u_max)
+        return rates_thrust(out.rates_sp, out.f_des, self.n, self.u_max, self.max_rate)
+
+    def idle(self) -> tuple[float, ...]:
+        """Commands on the ground / disarmed: motors stopped, zero torque and thrust, zero rates."""
+        if self.mode == "motors":
+            return (0.0,) * self.n
+        return (0.0, 0.0, 0.0, 0.0)
+
+    def message(self, commands: Sequence[float], time_usec: int, armed: bool = True) -> Any:
+        """The MAVLink message carrying ``commands``."""
+        if self.mode == "motors":
+            controls = tuple(commands) + self._hil_pad if armed else (0.0,) * 16
+            return mavlink.MAVLink_hil_actuator_controls_message(
+                time_usec, controls, HIL_MODE_ARMED if armed else HIL_MODE_DISARMED, self.hil_flags
+            )
+        if self.mode == "torque-thrust":
+            return mavlink.MAVLink_set_actuator_control_target_message(
+                time_usec, 0, self.target_system, self.target_component, tuple(commands) + self._act_pad
+            )
+        p, q, r, thrust = commands
+        return mavlink.MAVLink_set_attitude_target_message(
+            (time_usec // 1000) & 0xFFFFFFFF,
+            self.target_system,
+            self.target_component,
+            ATTITUDE_TARGET_RATES_THRUST,
+            (1.0, 0.0, 0.0, 0.0),
+            p,
+            q,
+            r,
+            thrust,
+        )
+
+
+__all__ = [
+    "MODES",
+    "OutputEncoder",
+    "motor_command",
+    "motor_thrust",
+    "output_is_finite",
+    "rates_thrust",
+    "torque_thrust_controls",
+    "torque_thrust_from_controls",
+]
