@@ -1,0 +1,435 @@
+"""The MAVLink connection: sockets, parsing, target filtering, heartbeat watch, commands, measured rates.
+
+Connection strings follow pymavlink's network forms: ``udpin:HOST:PORT`` (bind and answer whoever speaks
+first; ``udp:`` is the same), ``udpout:HOST:PORT`` (send to that address), ``tcp:HOST:PORT`` (connect),
+``tcpin:HOST:PORT`` (listen for one client). The link uses its own non-blocking socket and a preconfigured
+pymavlink parser (``parse_buffer`` on raw bytes) rather than ``mavutil`` connections: one recv, one parse,
+no per-message bookkeeping beyond what is listed here.
+
+Only messages from the configured target system (and component, unless it is 0 = any) are returned; the rest
+are counted in ``ignored`` and dropped.
+"""
+
+from __future__ import annotations
+
+import errno
+import select
+import socket
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from typing import Any
+
+from tiltlink.mav import mavlink, new_parser
+
+HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
+COMMAND_ACK_ID = mavlink.MAVLINK_MSG_ID_COMMAND_ACK
+
+RESULT_NAMES = {
+    0: "ACCEPTED",
+    1: "TEMPORARILY_REJECTED",
+    2: "DENIED",
+    3: "UNSUPPORTED",
+    4: "FAILED",
+    5: "IN_PROGRESS",
+    6: "CANCELLED",
+}
+
+
+class LinkError(RuntimeError):
+    """A connection problem with a message that says what happened and what to do."""
+
+
+class HeartbeatTimeout(LinkError):
+    """No heartbeat from the target within the timeout."""
+
+
+class PeerLost(LinkError):
+    """The peer stopped sending heartbeats."""
+
+
+class CommandTimeout(LinkError):
+    """A COMMAND_LONG got no COMMAND_ACK."""
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """A parsed connection string."""
+
+    kind: str  # "udpin" | "udpout" | "tcp" | "tcpin"
+    host: str
+    port: int
+
+    @property
+    def url(self) -> str:
+        return f"{self.kind}:{self.host}:{self.port}"
+
+
+def parse_url(url: str) -> Endpoint:
+    """Parse a pymavlink-style network connection string (see module docstring)."""
+    parts = url.strip().split(":")
+    if len(parts) != 3:
+        raise LinkError(
+            f"cannot use connection string {url!r}: expected udpin:HOST:PORT, udpout:HOST:PORT, "
+            "tcp:HOST:PORT or tcpin:HOST:PORT (serial links are not supported by the bridge)"
+        )
+    kind, host, port_s = parts
+    kind = {"udp": "udpin"}.get(kind, kind)
+    if kind not in ("udpin", "udpout", "tcp", "tcpin"):
+        raise LinkError(f"unknown connection type {parts[0]!r} in {url!r}: use udpin, udpout, tcp or tcpin")
+    try:
+        port = int(port_s)
+    except ValueError:
+        raise LinkError(f"bad port {port_s!r} in connection string {url!r}") from None
+    if not 0 <= port <= 65535:
+        raise LinkError(f"port {port} out of range in {url!r}")
+    return Endpoint(kind, host or "127.0.0.1", port)
+
+
+class RateMeter:
+    """Counts messages per name and measures their mean arrival rate [Hz] (wall clock)."""
+
+    __slots__ = ("counts", "first", "last")
+
+    def __init__(self) -> None:
+        self.counts: dict[str, int] = {}
+        self.first: dict[str, float] = {}
+        self.last: dict[str, float] = {}
+
+    def add(self, name: str, now: float) -> None:
+        n = self.counts.get(name)
+        if n is None:
+            self.counts[name] = 1
+            self.first[name] = now
+        else:
+            self.counts[name] = n + 1
+        self.last[name] = now
+
+    def rate(self, name: str) -> float:
+        """Mean rate [Hz] of ``name`` between its first and last arrival (0 if fewer than 2)."""
+        n = self.counts.get(name, 0)
+        if n < 2:
+            return 0.0
+        span = self.last[name] - self.first[name]
+        return (n - 1) / span if span > 0 else 0.0
+
+    def rates(self) -> dict[str, float]:
+        return {name: round(self.rate(name), 1) for name in sorted(self.counts)}
+
+
+class Link:
+    """One MAVLink peer over UDP or TCP, listened to only for ``target_system``/``target_component``.
+
+    ``poll(timeout)`` returns the accepted messages that arrived (waiting up to ``timeout`` [s] for the first
+    byte); ``send(msg)`` packs and sends one message. ``last_heartbeat`` [s, time.monotonic] and
+    ``heartbeat`` (the last HEARTBEAT message) track the peer. ``on_raw(direction, msg)`` can be set to
+    record every accepted message ("in") and every sent message ("out").
+    """
+
+    def __init__(
+        self,
+        url: str,
+        target_system: int = 1,
+        target_component: int = 0,
+        src_system: int = 255,
+        src_component: int = 190,
+    ) -> None:
+        self.endpoint = parse_url(url)
+        self.target_system = int(target_system)
+        self.target_component = int(target_component)
+        self.mav = new_parser(src_system, src_component)
+        self.sock: socket.socket | None = None
+        self._listen: socket.socket | None = None
+        self.peer: tuple[str, int] | None = None
+        self.ignored = 0
+        self.ignored_from: dict[tuple[int, int], int] = {}
+        self.bad_bytes = 0
+        self.meter = RateMeter()
+        self.last_heartbeat = 0.0
+        self.heartbeat: Any = None
+        self.on_raw: Callable[[str, Any], None] | None = None
+        self.sent = 0
+        self.bytes_in = 0
+
+    # -- connection --------------------------------------------------------------------------------------
+    @property
+    def url(self) -> str:
+        return self.endpoint.url
+
+    def open(self, timeout: float = 5.0) -> None:
+        """Open the socket (TCP: connect, retrying refused connections until ``timeout`` [s])."""
+        ep = self.endpoint
+        try:
+            if ep.kind == "udpin":
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+                s.bind((ep.host, ep.port))
+                self.sock = s
+            elif ep.kind == "udpout":
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                s.bind(("0.0.0.0" if ep.host not in ("127.0.0.1", "localhost") else "127.0.0.1", 0))
+                self.sock = s
+                self.peer = (ep.host, ep.port)
+            elif ep.kind == "tcp":
+                deadline = time.monotonic() + timeout
+                while True:
+                    s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+                    s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                    try:
+                        s.settimeout(max(0.05, deadline - time.monotonic()))
+                        s.connect((ep.host, ep.port))
+                        break
+                    except (ConnectionRefusedError, TimeoutError, OSError) as exc:
+                        s.close()
+                        if time.monotonic() >= deadline:
+                            raise LinkError(
+                                f"cannot connect to {ep.url}: {exc.strerror or exc}. Is the simulator "
+                                "running and listening there? (start it first, or pass --connect URL)"
+                            ) from None
+                        time.sleep(0.05)
+                self.sock = s
+                self.peer = (ep.host, ep.port)
+            else:  # tcpin
+                ls = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+                ls.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+                ls.bind((ep.host, ep.port))
+                ls.listen(1)
+                ls.settimeout(timeout)
+                try:
+                    s, addr = ls.accept()
+                except TimeoutError:
+                    ls.close()
+                    raise LinkError(f"no client connected to {ep.url} within {timeout:g} s") from None
+                s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                self._listen = ls
+                self.sock = s
+                self.peer = addr
+        except OSError as exc:
+            if exc.errno == errno.EADDRINUSE:
+                raise LinkError(
+                    f"cannot bind {ep.url}: the address is in use (another bridge or ground station "
+                    "on it?). Choose another port with --connect."
+                ) from None
+            raise LinkError(f"cannot open {ep.url}: {exc.strerror or exc}") from None
+        assert self.sock is not None
+        self.sock.setblocking(False)
+
+    @property
+    def local_port(self) -> int:
+        """The local port of the socket (useful after binding port 0)."""
+        assert self.sock is not None
+        return int(self.sock.getsockname()[1])
+
+    def close(self) -> None:
+        for s in (self.sock, self._listen):
+            if s is not None:
+                try:
+                    s.close()
+                except OSError:
+                    pass
+        self.sock = None
+        self._listen = None
+
+    def __enter__(self) -> Link:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- receiving ---------------------------------------------------------------------------------------
+    def _read(self) -> bytes | None:
+        """One datagram or chunk of stream bytes, or None when nothing is pending."""
+        sock = self.sock
+        assert sock is not None
+        try:
+            if self.endpoint.kind in ("udpin", "udpout"):
+                data, addr = sock.recvfrom(65535)
+                if self.endpoint.kind == "udpin" and self.peer != addr:
+                    self.peer = addr
+                return data
+            data = sock.recv(65536)
+            if not data:
+                raise PeerLost(f"{self.url}: the peer closed the TCP connection")
+            return data
+        except (BlockingIOError, InterruptedError):
+            return None
+        except ConnectionRefusedError:
+            return None  # UDP: an ICMP "port unreachable" for an earlier send; the peer is not up (yet)
+        except ConnectionResetError:
+            raise PeerLost(f"{self.url}: the peer reset the connection") from None
+
+    def poll(self, timeout: float = 0.0) -> list[Any]:
+        """All accepted messages now pending, after waiting up to ``timeout`` [s] for the first data."""
+        data = self._read()
+        if data is None:
+            if timeout <= 0.0:
+                return []
+            r, _, _ = select.select([self.sock], [], [], timeout)
+            if not r:
+                return []
+            data = self._read()
+            if data is None:
+                return []
+        out: list[Any] = []
+        while data is not None:
+            self._parse(data, out)
+            data = self._read()
+        return out
+
+    def _parse(self, data: bytes, out: list[Any]) -> None:
+        self.bytes_in += len(data)
+        try:
+            msgs = self.mav.parse_buffer(data)
+        except mavlink.MAVError:
+            self.bad_bytes += len(data)
+            return
+        if not msgs:
+            return
+        now = time.monotonic()
+        ts, tc = self.target_system, self.target_component
+        for m in msgs:
+            if m.get_msgId() < 0:  # BAD_DATA
+                self.bad_bytes += 1
+                continue
+            hdr = m.get_header()
+            if hdr.srcSystem != ts or (tc and hdr.srcComponent != tc):
+                self.ignored += 1
+                key = (hdr.srcSystem, hdr.srcComponent)
+                self.ignored_from[key] = self.ignored_from.get(key, 0) + 1
+                continue
+            name = m.get_type()
+            self.meter.add(name, now)
+            if name == "HEARTBEAT":
+                self.last_heartbeat = now
+                self.heartbeat = m
+            if self.on_raw is not None:
+                self.on_raw("in", m)
+            out.append(m)
+
+    # -- sending -----------------------------------------------------------------------------------------
+    def send(self, msg: Any) -> bytes:
+        """Pack ``msg`` with the next sequence number and send it; returns the bytes sent."""
+        mav = self.mav
+        buf = msg.pack(mav)
+        mav.seq = (mav.seq + 1) & 0xFF
+        self.send_bytes(buf)
+        if self.on_raw is not None:
+            self.on_raw("out", msg)
+        return buf
+
+    def send_bytes(self, buf: bytes) -> None:
+        sock = self.sock
+        assert sock is not None
+        try:
+            if self.endpoint.kind in ("udpin", "udpout"):
+                if self.peer is None:
+                    return  # udpin before the peer spoke: nobody to send to yet
+                sock.sendto(buf, self.peer)
+            else:
+                sock.sendall(buf)
+            self.sent += 1
+        except (BlockingIOError, ConnectionRefusedError):
+            pass  # UDP peer not (yet) listening, or a full buffer: drop, like a radio would
+        except (BrokenPipeError, ConnectionResetError):
+            raise PeerLost(f"{self.url}: the peer closed the connection") from None
+
+    def send_heartbeat(self) -> None:
+        """Our HEARTBEAT: an onboard controller (MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID)."""
+        self.send(
+            mavlink.MAVLink_heartbeat_message(
+                mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3
+            )
+        )
+
+    # -- higher level ------------------------------------------------------------------------------------
+    def wait_heartbeat(
+        self, timeout: float, on_message: Callable[[Any], None] | None = None, hello_period: float = 0.5
+    ) -> Any:
+        """Wait for the target's HEARTBEAT; sends ours every ``hello_period`` [s] so UDP peers learn us.
+
+        Raises HeartbeatTimeout naming the address when none comes within ``timeout`` [s].
+        """
+        deadline = time.monotonic() + timeout
+        next_hello = 0.0
+        while True:
+            now = time.monotonic()
+            if now >= next_hello:
+                self.send_heartbeat()
+                next_hello = now + hello_period
+            for m in self.poll(min(0.05, max(0.0, deadline - now))):
+                if on_message is not None:
+                    on_message(m)
+                if m.get_msgId() == HEARTBEAT_ID:
+                    return m
+            if time.monotonic() >= deadline:
+                others = ""
+                if self.ignored_from:
+                    ids = ", ".join(f"{s}/{c}" for s, c in sorted(self.ignored_from))
+                    others = f" (messages did arrive from system/component {ids}: check --target-system)"
+                raise HeartbeatTimeout(
+                    f"no heartbeat from system {self.target_system} on {self.url} within {timeout:g} s"
+                    f"{others}. Is the autopilot/simulator running and sending to this address?"
+                )
+
+    def command_long(
+        self,
+        command: int,
+        params: Iterable[float] = (),
+        timeout: float = 1.0,
+        retries: int = 3,
+        tick: Callable[[list[Any]], None] | None = None,
+    ) -> int:
+        """Send COMMAND_LONG and return the COMMAND_ACK result (MAV_RESULT) for it.
+
+        ``tick(messages)`` is called on every poll with the messages received meanwhile, so the caller can keep
+        streaming setpoints and tracking telemetry. Raises CommandTimeout after ``retries`` unanswered tries.
+        """
+        p = [float(x) for x in params] + [0.0] * 7
+        target_comp = self.target_component or 1
+        for attempt in range(retries):
+            self.send(
+                mavlink.MAVLink_command_long_message(
+                    self.target_system, target_comp, command, attempt, p[0], p[1], p[2], p[3], p[4], p[5], p[6]
+                )
+            )
+            deadline = time.monotonic() + timeout
+            while time.monotonic() < deadline:
+                msgs = self.poll(0.002)
+                result = None
+                for m in msgs:
+                    if m.get_msgId() == COMMAND_ACK_ID and m.command == command:
+                        result = int(m.result)
+                if tick is not None:
+                    tick(msgs)
+                if result is not None and result != mavlink.MAV_RESULT_IN_PROGRESS:
+                    return result
+        name = mavlink.enums["MAV_CMD"][command].name if command in mavlink.enums["MAV_CMD"] else str(command)
+        raise CommandTimeout(
+            f"{name} got no COMMAND_ACK from system {self.target_system} on {self.url} "
+            f"after {retries} tries of {timeout:g} s"
+        )
+
+    def request_interval(self, msg_id: int, rate_hz: float, tick: Callable[[list[Any]], None] | None = None) -> int:
+        """MAV_CMD_SET_MESSAGE_INTERVAL for ``msg_id`` at ``rate_hz`` [Hz]; returns the MAV_RESULT."""
+        interval_us = 1e6 / rate_hz if rate_hz > 0 else -1.0
+        return self.command_long(
+            mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us), timeout=0.5, retries=2, tick=tick
+        )
+
+    def heartbeat_age(self, now: float | None = None) -> float:
+        """Seconds since the target's last HEARTBEAT (inf before the first)."""
+        if self.last_heartbeat == 0.0:
+            return float("inf")
+        return (time.monotonic() if now is None else now) - self.last_heartbeat
+
+
+__all__ = [
+    "CommandTimeout",
+    "Endpoint",
+    "HeartbeatTimeout",
+    "Link",
+    "LinkError",
+    "PeerLost",
+    "RateMeter",
+    "parse_url",
+]

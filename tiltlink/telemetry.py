@@ -1,0 +1,148 @@
+"""MAVLink telemetry -> the paper's VehicleState, converted from NED/FRD once, with staleness and validity checks.
+
+Sources: attitude and body rates from ATTITUDE_QUATERNION (PX4) or HIL_STATE_QUATERNION (a simulator's ground
+truth); position and velocity from LOCAL_POSITION_NED or ODOMETRY (PX4), or from HIL_STATE_QUATERNION
+(lat/lon/alt relative to the first fix, flat earth; velocities cm/s). Each group keeps the message's own time
+[s] (the flight clock in lockstep) and its arrival time [s, wall clock].
+
+``problem(now)`` says why the newest data must not be used for control (None when it may): too old, not
+finite, or a quaternion that is not unit length.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from tiltlink.frames import body_frd_to_flu, quat_ned_frd_to_nwu_flu, vec_ned_to_nwu
+
+EARTH_RADIUS = 6378137.0  # [m] WGS-84 equatorial radius, for the flat-earth lat/lon -> north/east
+_DEG7 = math.pi / 180.0 * 1e-7
+_MAV_FRAME_BODY_FRD = 12
+
+
+def _finite(xs: tuple[float, ...]) -> bool:
+    isfinite = math.isfinite
+    return all(isfinite(x) for x in xs)
+
+
+def _rotate_frd_to_ned(q: tuple[float, float, float, float], v: tuple[float, float, float]) -> tuple:
+    """Body FRD vector -> NED with the Hamilton body->earth quaternion q = (w, x, y, z)."""
+    w, x, y, z = q
+    vx, vy, vz = v
+    # v' = v + 2 w (u x v) + 2 u x (u x v), u = (x, y, z)
+    cx, cy, cz = y * vz - z * vy, z * vx - x * vz, x * vy - y * vx
+    return (
+        vx + 2.0 * (w * cx + y * cz - z * cy),
+        vy + 2.0 * (w * cy + z * cx - x * cz),
+        vz + 2.0 * (w * cz + x * cy - y * cx),
+    )
+
+
+class Telemetry:
+    """The newest attitude/rates and position/velocity of the vehicle, in the paper's frames.
+
+    ``max_age`` [s]: older data is stale. ``unit_tol`` [-]: allowed | |q| - 1 |.
+    """
+
+    def __init__(self, max_age: float = 0.05, unit_tol: float = 1e-3) -> None:
+        self.max_age = float(max_age)
+        self.unit_tol = float(unit_tol)
+        self.q: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+        self.w: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.p: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.v: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.t_att = -math.inf  # message time [s]
+        self.t_pos = -math.inf
+        self.arr_att = -math.inf  # arrival [s] on the caller's clock
+        self.arr_pos = -math.inf
+        self.n_att = 0
+        self.n_pos = 0
+        self.origin: tuple[float, float, float] | None = None  # lat [rad], lon [rad], alt [m] of first fix
+        self._bad = ""  # why the last message was rejected ("" = fine)
+
+    @property
+    def have_attitude(self) -> bool:
+        return self.n_att > 0
+
+    @property
+    def have_position(self) -> bool:
+        return self.n_pos > 0
+
+    def update(self, m: Any, now: float) -> bool:
+        """Take one message (any type); True when it carried attitude (the control trigger)."""
+        name = m.get_type()
+        if name == "HIL_STATE_QUATERNION":
+            self._attitude(tuple(m.attitude_quaternion), (m.rollspeed, m.pitchspeed, m.yawspeed))
+            lat, lon, alt = m.lat * _DEG7, m.lon * _DEG7, m.alt * 1e-3
+            if self.origin is None:
+                self.origin = (lat, lon, alt)
+            lat0, lon0, alt0 = self.origin
+            ned = ((lat - lat0) * EARTH_RADIUS, (lon - lon0) * EARTH_RADIUS * math.cos(lat0), alt0 - alt)
+            vel = (m.vx * 1e-2, m.vy * 1e-2, m.vz * 1e-2)
+            self._position(ned, vel)
+            t = m.time_usec * 1e-6
+            self.t_att = self.t_pos = t
+            self.arr_att = self.arr_pos = now
+            return True
+        if name == "ATTITUDE_QUATERNION":
+            self._attitude((m.q1, m.q2, m.q3, m.q4), (m.rollspeed, m.pitchspeed, m.yawspeed))
+            self.t_att = m.time_boot_ms * 1e-3
+            self.arr_att = now
+            return True
+        if name == "LOCAL_POSITION_NED":
+            self._position((m.x, m.y, m.z), (m.vx, m.vy, m.vz))
+            self.t_pos = m.time_boot_ms * 1e-3
+            self.arr_pos = now
+            return False
+        if name == "ODOMETRY":
+            vel = (m.vx, m.vy, m.vz)
+            if m.child_frame_id == _MAV_FRAME_BODY_FRD:
+                vel = _rotate_frd_to_ned(tuple(m.q), vel)
+            self._position((m.x, m.y, m.z), vel)
+            self.t_pos = m.time_usec * 1e-6
+            self.arr_pos = now
+            return False
+        return False
+
+    def _attitude(self, q_ned: tuple, w_frd: tuple) -> None:
+        q = quat_ned_frd_to_nwu_flu(q_ned)
+        w = body_frd_to_flu(w_frd)
+        if not (_finite(q) and _finite(w)):
+            self._bad = "attitude or rates not finite"
+            self.q, self.w = (math.nan,) * 4, (math.nan,) * 3
+        else:
+            self.q, self.w = q, w
+            n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+            self._bad = "" if abs(n - 1.0) <= self.unit_tol else f"attitude quaternion not unit (|q| = {n:.4g})"
+        self.n_att += 1
+
+    def _position(self, p_ned: tuple, v_ned: tuple) -> None:
+        p, v = vec_ned_to_nwu(p_ned), vec_ned_to_nwu(v_ned)
+        if not (_finite(p) and _finite(v)):
+            self._bad = "position or velocity not finite"
+        self.p, self.v = p, v
+        self.n_pos += 1
+
+    def problem(self, now: float) -> str | None:
+        """Why the newest telemetry must not be used for control at ``now`` (caller's clock), or None."""
+        if not self.n_att:
+            return "no attitude telemetry yet"
+        if not self.n_pos:
+            return "no position telemetry yet"
+        if self._bad:
+            return self._bad
+        if not (_finite(self.q) and _finite(self.w) and _finite(self.p) and _finite(self.v)):
+            return "telemetry not finite"
+        age = now - min(self.arr_att, self.arr_pos)
+        if age > self.max_age:
+            which = "attitude" if self.arr_att <= self.arr_pos else "position"
+            return f"{which} telemetry stale ({age * 1e3:.0f} ms old, limit {self.max_age * 1e3:.0f} ms)"
+        return None
+
+    def age(self, now: float) -> float:
+        """Age [s] of the older of the two groups at ``now`` (caller's clock)."""
+        return now - min(self.arr_att, self.arr_pos)
+
+
+__all__ = ["EARTH_RADIUS", "Telemetry"]
