@@ -1,0 +1,233 @@
+"""Read a tiltlink MCAP log, tolerating truncation and damage.
+
+The file is read record by record from the start (no summary or index needed), so a log cut short by
+``kill -9`` or a power loss, or damaged in the middle, is read up to the last intact record; `LogFile.warning`
+then says what was recovered. Only what the file itself says is used: channels, schemas and metadata records.
+Message payloads are decoded (JSON) lazily, per topic.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+import zlib
+from dataclasses import dataclass, field
+from io import BytesIO
+from pathlib import Path
+from typing import Any
+
+import zstandard
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
+from mcap.records import Channel, Chunk, Metadata, Schema
+
+MAGIC = b"\x89MCAP0\r\n"
+_RECORD_HEAD = struct.Struct("<BQ")
+_MESSAGE_HEAD = struct.Struct("<HIQQ")
+
+
+class LogError(Exception):
+    """The file cannot be read as an MCAP log at all (missing, empty, not MCAP)."""
+
+
+@dataclass(frozen=True)
+class ChannelInfo:
+    """A channel as declared in the file."""
+
+    id: int
+    topic: str
+    encoding: str
+    schema_name: str
+    schema_encoding: str
+    schema: dict[str, Any] | None  # parsed JSON schema, when the schema encoding is jsonschema
+
+
+@dataclass
+class LogFile:
+    """Everything recovered from one MCAP file.
+
+    ``raw[topic]`` holds (log_time [ns], payload bytes, sequence) in file order. ``complete`` is True when the
+    footer was reached; otherwise ``damage`` says where and why reading stopped.
+    """
+
+    path: Path
+    size: int
+    library: str = ""
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    channels: dict[str, ChannelInfo] = field(default_factory=dict)
+    raw: dict[str, list[tuple[int, bytes, int]]] = field(default_factory=dict)
+    complete: bool = False
+    bytes_read: int = 0
+    damage: str | None = None
+    chunks: int = 0
+    _decoded: dict[str, list[dict[str, Any]]] = field(default_factory=dict, repr=False)
+
+    @property
+    def message_count(self) -> int:
+        """Number of messages recovered."""
+        return sum(len(v) for v in self.raw.values())
+
+    def counts(self) -> dict[str, int]:
+        """Messages per topic."""
+        return {topic: len(self.raw.get(topic, ())) for topic in self.channels}
+
+    def times(self, topic: str) -> list[int]:
+        """Log times [ns] of the messages on ``topic``."""
+        return [t for t, _, _ in self.raw.get(topic, ())]
+
+    def messages(self, topic: str) -> list[dict[str, Any]]:
+        """Decoded messages on ``topic`` (empty list when absent); cached."""
+        if topic not in self._decoded:
+            loads = json.loads
+            self._decoded[topic] = [loads(data) for _, data, _ in self.raw.get(topic, ())]
+        return self._decoded[topic]
+
+    @property
+    def time_range_ns(self) -> tuple[int, int] | None:
+        """(first, last) log time [ns] over all messages, or None when there are none."""
+        firsts = [v[0][0] for v in self.raw.values() if v]
+        lasts = [v[-1][0] for v in self.raw.values() if v]
+        return (min(firsts), max(lasts)) if firsts else None
+
+    @property
+    def tiltlink_metadata(self) -> dict[str, str]:
+        """The ``tiltlink`` metadata record (empty when missing)."""
+        return self.metadata.get("tiltlink", {})
+
+    @property
+    def warning(self) -> str | None:
+        """Human-readable account of what was lost, or None for a complete file."""
+        if self.complete:
+            return None
+        span = self.time_range_ns
+        covered = f"{(span[1] - span[0]) * 1e-9:.3f} s" if span else "no time"
+        pct = 100.0 * self.bytes_read / self.size if self.size else 0.0
+        return (
+            f"{self.path}: {self.damage or 'incomplete file'}; recovered {self.message_count} messages in "
+            f"{self.chunks} chunks ({covered}), {self.bytes_read} of {self.size} bytes ({pct:.1f} %)"
+        )
+
+
+def _parse_chunk_records(log: LogFile, data: bytes, schemas: dict[int, tuple[str, str, bytes]]) -> None:
+    """Add the schemas, channels and messages held in one decompressed chunk."""
+    by_id = {c.id: c.topic for c in log.channels.values()}
+    off, end = 0, len(data)
+    head, mhead = _RECORD_HEAD, _MESSAGE_HEAD
+    while off + 9 <= end:
+        opcode, length = head.unpack_from(data, off)
+        body = off + 9
+        if body + length > end:
+            raise ValueError("record overruns its chunk")
+        if opcode == Opcode.MESSAGE:
+            cid, seq, log_time, _ = mhead.unpack_from(data, body)
+            topic = by_id.get(cid)
+            if topic is not None:
+                log.raw[topic].append((log_time, data[body + 22 : body + length], seq))
+        elif opcode == Opcode.SCHEMA:
+            _add_schema(data[body : body + length], schemas)
+        elif opcode == Opcode.CHANNEL:
+            _add_channel(log, data[body : body + length], schemas)
+            by_id = {c.id: c.topic for c in log.channels.values()}
+        off = body + length
+
+
+def _stream(content: bytes) -> ReadDataStream:
+    return ReadDataStream(BytesIO(content))
+
+
+def _add_schema(content: bytes, schemas: dict[int, tuple[str, str, bytes]]) -> None:
+    s = Schema.read(_stream(content))
+    schemas[s.id] = (s.name, s.encoding, s.data)
+
+
+def _add_channel(log: LogFile, content: bytes, schemas: dict[int, tuple[str, str, bytes]]) -> None:
+    c = Channel.read(_stream(content))
+    name, enc, sdata = schemas.get(c.schema_id, ("", "", b""))
+    parsed: dict[str, Any] | None = None
+    if enc == "jsonschema":
+        try:
+            parsed = json.loads(sdata)
+        except ValueError:
+            parsed = None
+    if c.topic not in log.channels:
+        log.channels[c.topic] = ChannelInfo(c.id, c.topic, c.message_encoding, name, enc, parsed)
+        log.raw.setdefault(c.topic, [])
+
+
+def read_log(path: str | Path) -> LogFile:
+    """Read ``path`` up to its end or its first damaged record.
+
+    Raises:
+        LogError: the file is missing, empty or does not start with the MCAP magic.
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise LogError(f"cannot read {path}: {exc.strerror or exc}") from exc
+    log = LogFile(path=path, size=len(data))
+    if len(data) < len(MAGIC) or not data.startswith(MAGIC):
+        raise LogError(f"{path} is not an MCAP file (missing magic bytes)")
+    schemas: dict[int, tuple[str, str, bytes]] = {}
+    off = len(MAGIC)
+    log.bytes_read = off
+    dctx = zstandard.ZstdDecompressor()
+    while True:
+        if off == len(data):
+            log.damage = "file ends without a footer (recording not closed: killed or power loss?)"
+            break
+        if off + 9 > len(data):
+            log.damage = f"truncated record header at byte {off}"
+            break
+        opcode, length = _RECORD_HEAD.unpack_from(data, off)
+        body = off + 9
+        if body + length > len(data):
+            log.damage = f"truncated {_opname(opcode)} record at byte {off}"
+            break
+        content = data[body : body + length]
+        try:
+            if opcode == Opcode.CHUNK:
+                chunk = Chunk.read(_stream(content))
+                if chunk.compression == "zstd":
+                    raw = dctx.decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+                elif chunk.compression == "":
+                    raw = chunk.data
+                else:
+                    raise ValueError(f"unsupported chunk compression {chunk.compression!r}")
+                if chunk.uncompressed_crc and zlib.crc32(raw) != chunk.uncompressed_crc:
+                    raise ValueError("chunk CRC mismatch")
+                _parse_chunk_records(log, raw, schemas)
+                log.chunks += 1
+            elif opcode == Opcode.SCHEMA:
+                _add_schema(content, schemas)
+            elif opcode == Opcode.CHANNEL:
+                _add_channel(log, content, schemas)
+            elif opcode == Opcode.METADATA:
+                m = Metadata.read(_stream(content))
+                log.metadata[m.name] = dict(m.metadata)
+            elif opcode == Opcode.HEADER:
+                s = _stream(content)
+                s.read_prefixed_string()
+                log.library = s.read_prefixed_string()
+            elif opcode == Opcode.MESSAGE:  # unchunked file
+                cid, seq, log_time, _ = _MESSAGE_HEAD.unpack_from(content, 0)
+                topic = next((c.topic for c in log.channels.values() if c.id == cid), None)
+                if topic is not None:
+                    log.raw[topic].append((log_time, content[22:], seq))
+            elif opcode == Opcode.FOOTER:
+                log.complete = True
+                log.bytes_read = body + length
+                break
+        except Exception as exc:  # damaged content: keep what came before
+            log.damage = f"damaged {_opname(opcode)} record at byte {off} ({exc})"
+            break
+        off = body + length
+        log.bytes_read = off
+    return log
+
+
+def _opname(opcode: int) -> str:
+    try:
+        return Opcode(opcode).name.lower()
+    except ValueError:
+        return f"unknown (opcode {opcode:#x})"

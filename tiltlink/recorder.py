@@ -1,0 +1,327 @@
+"""Flight recorder: every control cycle to an MCAP file that Foxglove Studio, PlotJuggler and `tiltlink review`
+can open.
+
+Format: MCAP (``mcap`` library), JSON message encoding, one JSON Schema per channel (see `tiltlink.schemas`),
+zstd-compressed chunks, publish_time = log_time [ns]. A metadata record named ``tiltlink`` holds the version,
+command line, vehicle config and gains.
+
+Durability: chunks are kept small (``chunk_size`` bytes uncompressed) and the writer is flushed to the OS at
+least every ``flush_interval_s`` seconds, so after ``kill -9`` at most that much is missing; a background
+thread fsyncs the file about once a second (``os.fsync`` releases the GIL) so a power cut loses at most about
+one second more. `close` (or leaving the ``with`` block, including on KeyboardInterrupt / SystemExit) writes
+the summary and footer. Use `exit_on_sigterm` at the program's edge so SIGTERM also unwinds the ``with`` block.
+
+Cost: one ``json`` encode and one ``Writer.add_message`` per message, about 5-10 us [measured by
+``python -m bench.recorder``].
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+from mcap.writer import CompressionType, Writer
+
+from tiltlink import __version__
+from tiltlink.schemas import LOG_LEVELS, TOPICS, schema_bytes
+
+METADATA_NAME = "tiltlink"
+PROFILE = ""  # no ROS profile: plain JSON channels
+LIBRARY = f"tiltlink {__version__}"
+
+Vec = Sequence[float]
+
+
+def _finite(value: Any) -> Any:
+    """Replace non-finite floats by None (JSON has no NaN/Infinity), recursively."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    if isinstance(value, bytes | bytearray):
+        return base64.b64encode(bytes(value)).decode("ascii")
+    return value
+
+
+def _stamp(t_ns: int) -> dict[str, int]:
+    sec, nsec = divmod(int(t_ns), 1_000_000_000)
+    return {"sec": max(sec, 0), "nsec": nsec if sec >= 0 else 0}
+
+
+def exit_on_sigterm() -> None:
+    """Make SIGTERM raise SystemExit(143) in the main thread, so ``with Recorder(...)`` closes the file.
+
+    Call once from the command-line entry point (signal handlers are process-wide; libraries should not
+    install them on import). Ctrl-C already raises KeyboardInterrupt.
+    """
+
+    def _handler(signum: int, frame: object) -> None:
+        raise SystemExit(128 + signum)
+
+    signal.signal(signal.SIGTERM, _handler)
+
+
+class _Fsyncer(threading.Thread):
+    """Calls os.fsync on a file descriptor every ``interval_s`` [s] until stopped."""
+
+    def __init__(self, fd: int, interval_s: float) -> None:
+        super().__init__(name="tiltlink-recorder-fsync", daemon=True)
+        self._fd = fd
+        self._interval_s = interval_s
+        self._stop_event = threading.Event()
+
+    def run(self) -> None:
+        while not self._stop_event.wait(self._interval_s):
+            try:
+                os.fsync(self._fd)
+            except OSError:
+                return
+
+    def stop(self) -> None:
+        self._stop_event.set()
+        self.join(timeout=5.0)
+
+
+class Recorder:
+    """Write a tiltlink flight log (MCAP).
+
+    Args:
+        path: output file; parent directories are created.
+        metadata: the ``tiltlink`` metadata record (values converted to str; dicts/lists as JSON).
+        chunk_size: uncompressed chunk size [bytes]; small chunks keep each zstd compression short.
+        flush_interval_s: the writer is flushed to the OS at least this often [s].
+        fsync_interval_s: a background thread fsyncs the file this often [s]; 0 disables it.
+        clock_origin_ns: log time [ns] of flight-clock zero; MAVLink frames get ``t = (t_ns - origin) / 1e9``
+            [s]. Settable later as the attribute ``clock_origin_ns``.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        metadata: dict[str, Any],
+        *,
+        chunk_size: int = 64 * 1024,
+        flush_interval_s: float = 0.5,
+        fsync_interval_s: float = 1.0,
+        clock_origin_ns: int = 0,
+    ) -> None:
+        self.clock_origin_ns = int(clock_origin_ns)
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.path, "wb")  # closed in close()
+        self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._writer.start(profile=PROFILE, library=LIBRARY)
+        self._encode = json.JSONEncoder(allow_nan=False, separators=(",", ":")).encode
+        self._channels: dict[str, int] = {}
+        self._seq: dict[int, int] = {}
+        schema_ids: dict[str, int] = {}
+        for topic, schema in TOPICS.items():
+            name = str(schema["title"])
+            if name not in schema_ids:
+                schema_ids[name] = self._writer.register_schema(name, "jsonschema", schema_bytes(schema))
+            cid = self._writer.register_channel(topic, "json", schema_ids[name])
+            self._channels[topic] = cid
+            self._seq[cid] = 0
+        meta = {str(k): v if isinstance(v, str) else json.dumps(_finite(v)) for k, v in metadata.items()}
+        meta.setdefault("version", __version__)
+        self._writer.add_metadata(METADATA_NAME, meta)
+        self._file.flush()
+        self.messages = 0
+        self._flush_interval_ns = int(flush_interval_s * 1e9)
+        self._last_flush_ns = time.monotonic_ns()
+        self._closed = False
+        self._fsyncer: _Fsyncer | None = None
+        if fsync_interval_s > 0:
+            self._fsyncer = _Fsyncer(self._file.fileno(), fsync_interval_s)
+            self._fsyncer.start()
+
+    # --- writing -------------------------------------------------------------------------------------------
+    def _write(self, topic: str, t_ns: int, msg: dict[str, Any]) -> None:
+        try:
+            data = self._encode(msg)
+        except ValueError:  # NaN / Infinity: store them as null
+            data = self._encode(_finite(msg))
+        except TypeError:  # bytes or other non-JSON values
+            data = json.dumps(_finite(msg), separators=(",", ":"), default=str)
+        cid = self._channels[topic]
+        seq = self._seq[cid] + 1
+        self._seq[cid] = seq
+        self._writer.add_message(cid, t_ns, data.encode(), t_ns, seq)
+        self.messages += 1
+        now = time.monotonic_ns()
+        if now - self._last_flush_ns >= self._flush_interval_ns:
+            self.flush()
+
+    def log(self, topic: str, t_ns: int, msg: dict[str, Any]) -> None:
+        """Record ``msg`` on ``topic`` (one of `tiltlink.schemas.TOPICS`) at log time ``t_ns`` [ns]."""
+        if self._closed:
+            return
+        if topic not in self._channels:
+            raise ValueError(f"unknown topic {topic!r}; expected one of {sorted(self._channels)}")
+        self._write(topic, t_ns, msg)
+
+    def log_mavlink(self, direction: str, t_ns: int, raw: bytes, msg: Any) -> None:
+        """Record one MAVLink frame: ``raw`` the exact bytes, ``msg`` the pymavlink message [t_ns in ns].
+
+        ``direction`` is ``"in"`` (received) or ``"out"`` (sent).
+        """
+        if self._closed:
+            return
+        if direction not in ("in", "out"):
+            raise ValueError(f"direction must be 'in' or 'out', got {direction!r}")
+        fields = msg.to_dict()
+        fields.pop("mavpackettype", None)
+        self._write(
+            "/mavlink/" + direction,
+            t_ns,
+            {
+                "t": (t_ns - self.clock_origin_ns) * 1e-9,
+                "msgid": msg.get_msgId(),
+                "name": msg.get_type(),
+                "sysid": msg.get_srcSystem(),
+                "compid": msg.get_srcComponent(),
+                "raw": base64.b64encode(bytes(raw)).decode("ascii"),
+                "fields": fields,
+            },
+        )
+
+    def event(self, t_ns: int, level: str, text: str) -> None:
+        """Record an event (connect, arm, mode change, failsafe, STATUSTEXT, warning) as foxglove.Log.
+
+        ``level`` is DEBUG, INFO, WARN, ERROR or FATAL.
+        """
+        if self._closed:
+            return
+        try:
+            lvl = LOG_LEVELS[level.upper()]
+        except KeyError:
+            raise ValueError(f"unknown log level {level!r}; expected one of {sorted(LOG_LEVELS)}") from None
+        self._write(
+            "/events",
+            t_ns,
+            {"timestamp": _stamp(t_ns), "level": lvl, "message": str(text), "name": "tiltlink", "file": "", "line": 0},
+        )
+        if lvl >= LOG_LEVELS["WARN"]:
+            self.flush()  # warnings and failsafes reach the disk at once
+
+    def pose(self, t_ns: int, p: Vec, q: Vec, q_d: Vec) -> None:
+        """Record the vehicle pose as /tf (world -> base_link) and the desired attitude as /setpoint.
+
+        ``p`` position [m] (NWU), ``q`` and ``q_d`` quaternions (w, x, y, z) body -> world.
+        """
+        if self._closed:
+            return
+        stamp = _stamp(t_ns)
+        position = {"x": p[0], "y": p[1], "z": p[2]}
+        self._write(
+            "/tf",
+            t_ns,
+            {
+                "timestamp": stamp,
+                "parent_frame_id": "world",
+                "child_frame_id": "base_link",
+                "translation": position,
+                "rotation": {"x": q[1], "y": q[2], "z": q[3], "w": q[0]},
+            },
+        )
+        self._write(
+            "/setpoint",
+            t_ns,
+            {
+                "timestamp": stamp,
+                "frame_id": "world",
+                "pose": {"position": position, "orientation": {"x": q_d[1], "y": q_d[2], "z": q_d[3], "w": q_d[0]}},
+            },
+        )
+
+    # --- durability ----------------------------------------------------------------------------------------
+    def flush(self) -> None:
+        """Finish the chunk in progress and hand everything to the OS (not fsync)."""
+        if self._closed:
+            return
+        self._writer.flush()
+        self._last_flush_ns = time.monotonic_ns()
+
+    def close(self) -> None:
+        """Write the summary and footer and close the file. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        if self._fsyncer is not None:
+            self._fsyncer.stop()
+        try:
+            self._writer.finish()
+            self._file.flush()
+            os.fsync(self._file.fileno())
+        finally:
+            self._file.close()
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        if not getattr(self, "_closed", True) and not sys.is_finalizing():
+            try:
+                self.close()
+            except Exception:
+                pass
+
+
+class NullRecorder:
+    """Recorder with the same methods that records nothing (``--no-record``)."""
+
+    path = None
+    messages = 0
+
+    def __init__(self, path: str | os.PathLike[str] | None = None, metadata: dict[str, Any] | None = None) -> None:
+        pass
+
+    def log(self, topic: str, t_ns: int, msg: dict[str, Any]) -> None:
+        """Do nothing."""
+
+    def log_mavlink(self, direction: str, t_ns: int, raw: bytes, msg: Any) -> None:
+        """Do nothing."""
+
+    def event(self, t_ns: int, level: str, text: str) -> None:
+        """Do nothing."""
+
+    def pose(self, t_ns: int, p: Vec, q: Vec, q_d: Vec) -> None:
+        """Do nothing."""
+
+    def flush(self) -> None:
+        """Do nothing."""
+
+    def close(self) -> None:
+        """Do nothing."""
+
+    def __enter__(self) -> NullRecorder:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        pass
+
+
+def default_log_path(scenario: str, when: float | None = None, directory: str = "logs") -> Path:
+    """``logs/<scenario>-<YYYYmmdd-HHMMSS>.mcap`` (local time) for a scenario name or CSV path."""
+    stem = Path(scenario).stem if scenario.endswith(".csv") else scenario
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(time.time() if when is None else when))
+    return Path(directory) / f"{stem}-{stamp}.mcap"

@@ -1,0 +1,309 @@
+"""JSON schemas of every channel in a tiltlink MCAP recording, and a small validator for them.
+
+Every channel is JSON-encoded (MCAP message encoding ``json``) and carries a JSON Schema (draft 2020-12, MCAP
+schema encoding ``jsonschema``). Three channels use Foxglove's well-known schemas so that Foxglove Studio's 3D
+panel shows the vehicle and its set point without setup: ``foxglove.FrameTransform`` (``/tf``),
+``foxglove.PoseInFrame`` (``/setpoint``) and ``foxglove.Log`` (``/events``). Their definitions follow the
+structure published in the foxglove-sdk repository (``schemas/jsonschema``), without the optional lineage fields.
+
+Units: time ``t`` in seconds of the flight clock [s]; positions [m]; velocities [m/s]; accelerations [m/s²];
+angles [deg] where the field name says so, otherwise [rad]; rates [rad/s]; thrusts [N]; torques [N m].
+Frames are the paper's: inertial x north, y west, z up; body x forward, y left, z up. Quaternions are
+(q0, q1, q2, q3) = Hamilton (w, x, y, z), body -> world.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
+
+Schema = dict[str, Any]
+
+
+def _num(description: str = "") -> Schema:
+    return {"type": "number", "description": description} if description else {"type": "number"}
+
+
+def _vec(n: int | None, description: str) -> Schema:
+    schema: Schema = {"type": "array", "items": {"type": "number"}, "description": description}
+    if n is not None:
+        schema["minItems"] = n
+        schema["maxItems"] = n
+    return schema
+
+
+def _obj(title: str, description: str, props: dict[str, Schema], optional: dict[str, Schema] | None = None):
+    all_props = dict(props)
+    all_props.update(optional or {})
+    return {
+        "$schema": JSON_SCHEMA_DIALECT,
+        "title": title,
+        "description": description,
+        "type": "object",
+        "properties": all_props,
+        "required": list(props),
+    }
+
+
+_T = _num("flight-clock time [s]")
+
+STATE = _obj(
+    "tiltlink.State",
+    "State estimate used by the controller (paper frames).",
+    {
+        "t": _T,
+        "p": _vec(3, "position, inertial NWU [m]"),
+        "v": _vec(3, "velocity, inertial NWU [m/s]"),
+        "q": _vec(4, "attitude quaternion (w, x, y, z), body FLU -> inertial NWU"),
+        "w": _vec(3, "angular velocity, body FLU [rad/s]"),
+    },
+)
+
+REFERENCE = _obj(
+    "tiltlink.Reference",
+    "Reference tracked this cycle: position-level reference and the attitude reference actually tracked.",
+    {
+        "t": _T,
+        "phase": {"type": "string", "description": "mission phase: takeoff, scenario, land, done"},
+        "p": _vec(3, "reference position [m]"),
+        "v": _vec(3, "reference velocity [m/s]"),
+        "a": _vec(3, "reference acceleration [m/s^2]"),
+        "yaw": _num("reference yaw [rad]"),
+        "q_d": _vec(4, "desired attitude quaternion (w, x, y, z)"),
+        "w_d": _vec(3, "desired angular velocity, desired frame [rad/s]"),
+        "dw_d": _vec(3, "desired angular acceleration, desired frame [rad/s^2]"),
+    },
+    {"yaw_rate": _num("reference yaw rate [rad/s]")},
+)
+
+ERRORS = _obj(
+    "tiltlink.Errors",
+    "Tracking errors: reduced-attitude and yaw error angles (paper eq. 18-19) and position error.",
+    {
+        "t": _T,
+        "red_deg": _num("reduced-attitude (tilt) error angle [deg]"),
+        "yaw_deg": _num("yaw error angle [deg]"),
+        "pos": _vec(3, "position error p_ref - p [m]"),
+        "pos_norm": _num("norm of the position error [m]"),
+    },
+)
+
+CONTROL = _obj(
+    "tiltlink.Control",
+    "Desired and applied virtual input (f, tau_x, tau_y, tau_z), rotor thrusts, commands and allocation flags.",
+    {
+        "t": _T,
+        "v_des": _vec(4, "desired virtual input (f [N], tau_x, tau_y, tau_z [N m]) before allocation"),
+        "v_applied": _vec(4, "applied virtual input after allocation (f [N], tau [N m])"),
+        "u": _vec(None, "rotor thrusts [N], config rotor order"),
+        "commands": _vec(None, "commands as sent to the autopilot (normalized, output-mode specific)"),
+        "tilt_limited": {"type": "boolean", "description": "allocation constrained roll/pitch torque"},
+        "thrust_limited": {"type": "boolean", "description": "allocation constrained collective thrust"},
+        "yaw_limited": {"type": "boolean", "description": "allocation constrained yaw torque"},
+    },
+    {"rates_sp": _vec(3, "body-rate set point, body FLU [rad/s]")},
+)
+
+TIMING = _obj(
+    "tiltlink.Timing",
+    "Control-loop timing.",
+    {
+        "t": _T,
+        "period_s": _num("time since the previous cycle [s]"),
+        "compute_s": _num("time spent computing this cycle [s]"),
+        "telemetry_age_s": _num("age of the newest telemetry used [s]"),
+        "late": {"type": "boolean", "description": "the cycle missed its deadline"},
+    },
+)
+
+MAVLINK = _obj(
+    "tiltlink.MavlinkFrame",
+    "One MAVLink frame as received or sent: the exact bytes and the decoded fields.",
+    {
+        "t": _T,
+        "msgid": {"type": "integer", "minimum": 0},
+        "name": {"type": "string"},
+        "sysid": {"type": "integer", "minimum": 0, "maximum": 255},
+        "compid": {"type": "integer", "minimum": 0, "maximum": 255},
+        "raw": {"type": "string", "contentEncoding": "base64", "description": "the exact frame bytes"},
+        "fields": {"type": "object", "description": "decoded fields (pymavlink to_dict)"},
+    },
+)
+
+
+def _time_schema(description: str) -> Schema:
+    return {
+        "type": "object",
+        "title": "time",
+        "description": description,
+        "properties": {
+            "sec": {"type": "integer", "minimum": 0},
+            "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999},
+        },
+        "required": ["sec", "nsec"],
+    }
+
+
+def _xyz(title: str, description: str, with_w: bool = False) -> Schema:
+    keys = ("x", "y", "z", "w") if with_w else ("x", "y", "z")
+    return {
+        "title": title,
+        "description": description,
+        "type": "object",
+        "properties": {k: {"type": "number"} for k in keys},
+        "required": list(keys),
+    }
+
+
+FRAME_TRANSFORM = {
+    "$schema": JSON_SCHEMA_DIALECT,
+    "title": "foxglove.FrameTransform",
+    "description": "A transform between two reference frames in 3D space (child pose within parent).",
+    "type": "object",
+    "properties": {
+        "timestamp": _time_schema("Timestamp of transform"),
+        "parent_frame_id": {"type": "string", "description": "Name of the parent frame"},
+        "child_frame_id": {"type": "string", "description": "Name of the child frame"},
+        "translation": _xyz("foxglove.Vector3", "Position of the child frame's origin in the parent frame"),
+        "rotation": _xyz("foxglove.Quaternion", "Orientation of the child frame in the parent frame", True),
+    },
+    "required": ["timestamp", "parent_frame_id", "child_frame_id", "translation", "rotation"],
+}
+
+POSE_IN_FRAME = {
+    "$schema": JSON_SCHEMA_DIALECT,
+    "title": "foxglove.PoseInFrame",
+    "description": "A timestamped pose for an object or reference frame in 3D space",
+    "type": "object",
+    "properties": {
+        "timestamp": _time_schema("Timestamp of pose"),
+        "frame_id": {"type": "string", "description": "Frame of reference for pose position and orientation"},
+        "pose": {
+            "title": "foxglove.Pose",
+            "description": "Pose in 3D space",
+            "type": "object",
+            "properties": {
+                "position": _xyz("foxglove.Vector3", "Point denoting position in 3D space"),
+                "orientation": _xyz("foxglove.Quaternion", "Quaternion denoting orientation", True),
+            },
+            "required": ["position", "orientation"],
+        },
+    },
+    "required": ["timestamp", "frame_id", "pose"],
+}
+
+LOG_LEVELS: dict[str, int] = {"UNKNOWN": 0, "DEBUG": 1, "INFO": 2, "WARN": 3, "WARNING": 3, "ERROR": 4, "FATAL": 5}
+LEVEL_NAMES: dict[int, str] = {0: "UNKNOWN", 1: "DEBUG", 2: "INFO", 3: "WARN", 4: "ERROR", 5: "FATAL"}
+
+LOG = {
+    "$schema": JSON_SCHEMA_DIALECT,
+    "title": "foxglove.Log",
+    "description": "A log message",
+    "type": "object",
+    "properties": {
+        "timestamp": _time_schema("Timestamp of log message"),
+        "level": {
+            "title": "foxglove.LogLevel",
+            "description": "Log level",
+            "oneOf": [
+                {"title": title, "const": value}
+                for value, title in enumerate(("UNKNOWN", "DEBUG", "INFO", "WARNING", "ERROR", "FATAL"))
+            ],
+        },
+        "message": {"type": "string", "description": "Log message"},
+        "name": {"type": "string", "description": "Process or node name"},
+        "file": {"type": "string", "description": "Filename"},
+        "line": {"type": "integer", "minimum": 0, "description": "Line number in the file"},
+    },
+    "required": ["timestamp", "level", "message", "name", "file", "line"],
+}
+
+#: topic -> schema; the schema's title is the MCAP schema name.
+TOPICS: dict[str, Schema] = {
+    "/tiltlink/state": STATE,
+    "/tiltlink/reference": REFERENCE,
+    "/tiltlink/errors": ERRORS,
+    "/tiltlink/control": CONTROL,
+    "/tiltlink/timing": TIMING,
+    "/mavlink/in": MAVLINK,
+    "/mavlink/out": MAVLINK,
+    "/tf": FRAME_TRANSFORM,
+    "/setpoint": POSE_IN_FRAME,
+    "/events": LOG,
+}
+
+
+def schema_name(topic: str) -> str:
+    """MCAP schema name of a topic (e.g. ``foxglove.FrameTransform``)."""
+    return str(TOPICS[topic]["title"])
+
+
+def schema_bytes(schema: Schema) -> bytes:
+    """The schema as stored in the MCAP Schema record (UTF-8 JSON)."""
+    return json.dumps(schema, separators=(",", ":")).encode()
+
+
+_TYPES: dict[str, tuple[type, ...]] = {
+    "object": (dict,),
+    "array": (list, tuple),
+    "string": (str,),
+    "boolean": (bool,),
+    "null": (type(None),),
+}
+
+
+def _type_ok(value: Any, name: str) -> bool:
+    if name == "number":
+        return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    if name == "integer":
+        return (isinstance(value, int) and not isinstance(value, bool)) or (
+            isinstance(value, float) and value.is_integer()
+        )
+    return isinstance(value, _TYPES[name])
+
+
+def validate(instance: Any, schema: Schema, path: str = "$") -> list[str]:
+    """Check ``instance`` against ``schema``; return the list of violations (empty when valid).
+
+    Supports the subset of JSON Schema used in this module: type, properties, required, items, minItems,
+    maxItems, minimum, maximum, const, enum, oneOf. Other keywords are ignored. Non-finite numbers are
+    violations (JSON has no NaN).
+    """
+    errors: list[str] = []
+    kind = schema.get("type")
+    if kind is not None:
+        kinds = kind if isinstance(kind, list) else [kind]
+        if not any(_type_ok(instance, k) for k in kinds):
+            return [f"{path}: expected {kind}, got {type(instance).__name__} {instance!r:.60}"]
+    if "const" in schema and not (instance == schema["const"] and type(instance) is type(schema["const"])):
+        errors.append(f"{path}: expected const {schema['const']!r}, got {instance!r:.60}")
+    if "enum" in schema and instance not in schema["enum"]:
+        errors.append(f"{path}: {instance!r:.60} not in {schema['enum']}")
+    if "oneOf" in schema:
+        matches = sum(1 for sub in schema["oneOf"] if not validate(instance, sub, path))
+        if matches != 1:
+            errors.append(f"{path}: {instance!r:.60} matches {matches} of oneOf (need exactly 1)")
+    if isinstance(instance, int | float) and not isinstance(instance, bool):
+        if "minimum" in schema and instance < schema["minimum"]:
+            errors.append(f"{path}: {instance} < minimum {schema['minimum']}")
+        if "maximum" in schema and instance > schema["maximum"]:
+            errors.append(f"{path}: {instance} > maximum {schema['maximum']}")
+    if isinstance(instance, dict):
+        for key in schema.get("required", ()):
+            if key not in instance:
+                errors.append(f"{path}: missing required property {key!r}")
+        for key, sub in schema.get("properties", {}).items():
+            if key in instance:
+                errors.extend(validate(instance[key], sub, f"{path}.{key}"))
+    if isinstance(instance, list | tuple):
+        if "minItems" in schema and len(instance) < schema["minItems"]:
+            errors.append(f"{path}: {len(instance)} items < minItems {schema['minItems']}")
+        if "maxItems" in schema and len(instance) > schema["maxItems"]:
+            errors.append(f"{path}: {len(instance)} items > maxItems {schema['maxItems']}")
+        if "items" in schema:
+            for i, item in enumerate(instance):
+                errors.extend(validate(item, schema["items"], f"{path}[{i}]"))
+    return errors
