@@ -1,0 +1,166 @@
+"""PX4-style multirotor mixing: v1.13 normalized group-0 controls -> relative rotor thrusts, with PX4's
+sequential desaturation (MC_AIRMODE 0/1/2). Pure numpy; frames are PX4's body FRD.
+
+Normalization (PX4 v1.13 ``px_generate_mixers.py``, general geometry)
+-------------------------------------------------------------------
+Per rotor i at (x_i, y_i) [m] in the paper's body frame (x forward, y left), spin s_i (+1 CW seen from above),
+yaw moment kappa [N m/N] per newton, the FRD effectiveness of one newton of rotor thrust is the column
+
+    A[:, i] = (y_i, x_i, -s_i kappa, 1)       rows: roll torque tau_x, pitch torque tau_y, yaw torque tau_z
+                                                   [N m] (FRD), collective thrust f [N] (along -z body)
+
+(y_i, the paper's "left" coordinate, equals -y_FRD; a CW rotor's reaction torque is -kappa about FRD z.)
+M = pinv(A) (n x 4) is normalized column by column, P = M / s with
+
+    s_rp = max(||M[:,0]||, ||M[:,1]||) / sqrt(n / 2)    (roll and pitch share one divisor)
+    s_y  = max_i |M[i,2]|                               (yaw divided by its largest entry)
+    s_t  = mean of the nonzero entries of M[:,3]        (thrust divided by its mean)
+
+and the relative thrust of rotor i (T_i / T_max, T_max = u_max) for controls c = (roll, pitch, yaw, throttle)
+is u_i = sum_j P[i, j] c_j before desaturation. Because A M = I (full row rank), A (T_max P c) = T_max c / s,
+so the controls that produce a physical FRD wrench (tau_x, tau_y, tau_z, f) exactly (all u_i in [0, 1]) are
+
+    roll = s_rp tau_x / T_max,  pitch = s_rp tau_y / T_max,  yaw = s_y tau_z / T_max,  throttle = s_t f / T_max.
+
+For the plus and X quads s_rp = 1 / (2 L), s_y = 1 / (4 kappa), s_t = 1 / 4 (L = centre-to-rotor distance):
+roll = tau_x / (2 L T_max), pitch = tau_y / (2 L T_max), yaw = tau_z / (4 kappa T_max), throttle = f / (4 T_max),
+and P is PX4's quad_x table {-.7071, +.7071, +1, 1}, ... (quad_plus {-1, 0, +1, 1}, ...) in output order.
+
+Desaturation (PX4 MultirotorMixer / ControlAllocationSequentialDesaturation)
+--------------------------------------------------------------------------
+MC_AIRMODE 0: mix roll+pitch+thrust; reduce thrust only; then shift along roll, then pitch; add yaw and
+desaturate along yaw with 15 % temporary headroom above 1; finally reduce thrust only. 1: as 0 but thrust may
+also rise (roll/pitch never reduced). 2: mix all four, desaturate along thrust, then along yaw. Each
+desaturation applies the gain k = k_min + k_max from the outputs beyond the limits, then half the gain found
+again. Outputs are then clipped to [0, 1].
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["Px4Mixer", "desaturate", "desaturation_gain"]
+
+
+def desaturation_gain(direction: np.ndarray, u: np.ndarray, lo: float, hi: float) -> float:
+    """PX4's compute_desaturation_gain: k such that u + k direction is least saturated [-]."""
+    k_min = 0.0
+    k_max = 0.0
+    for d, x in zip(direction, u, strict=True):
+        if abs(d) < 1e-7:
+            continue
+        if x < lo:
+            k = (lo - x) / d
+            k_min, k_max = min(k_min, k), max(k_max, k)
+        if x > hi:
+            k = (hi - x) / d
+            k_min, k_max = min(k_min, k), max(k_max, k)
+    return k_min + k_max
+
+
+def desaturate(
+    u: np.ndarray, direction: np.ndarray, lo: float = 0.0, hi: float = 1.0, reduce_only: bool = False
+) -> np.ndarray:
+    """PX4's minimize_saturation: shift u along direction by the gain, then by half the remaining gain.
+
+    ``reduce_only`` (for the thrust direction) refuses a first gain > 0, i.e. never raises thrust.
+    """
+    k1 = desaturation_gain(direction, u, lo, hi)
+    if reduce_only and k1 > 0.0:
+        return u
+    u = u + k1 * direction
+    k2 = 0.5 * desaturation_gain(direction, u, lo, hi)
+    return u + k2 * direction
+
+
+class Px4Mixer:
+    """Normalized mixing for one rotor geometry (see the module docstring for the exact formulas)."""
+
+    def __init__(
+        self,
+        positions: tuple[tuple[float, float], ...] | list[tuple[float, float]],
+        spin: tuple[int, ...] | list[int],
+        kappa: float,
+        u_max: float,
+    ) -> None:
+        """positions [m] (x forward, y left), spin +1 CW / -1 CCW, kappa [N m/N], u_max = T_max [N]."""
+        n = len(positions)
+        if n < 4 or len(spin) != n:
+            raise ValueError("need at least 4 rotors with one spin each")
+        a = np.empty((4, n))
+        for i, ((x, y), s) in enumerate(zip(positions, spin, strict=True)):
+            a[:, i] = (float(y), float(x), -float(s) * float(kappa), 1.0)
+        m = np.linalg.pinv(a)
+        col = np.linalg.norm(m, axis=0)
+        s_rp = max(col[0], col[1]) / math.sqrt(n / 2.0)
+        s_y = float(np.max(np.abs(m[:, 2])))
+        nz = m[:, 3][np.abs(m[:, 3]) > 1e-9]
+        s_t = float(np.mean(nz))
+        scales = np.array([s_rp, s_rp, s_y, s_t])
+        scales[np.abs(scales) < 1e-9] = 1.0
+        self.n = n
+        self.u_max = float(u_max)
+        self.effectiveness = a
+        """A (4 x n): FRD (tau_x, tau_y, tau_z, f) per newton of each rotor [m, m, N m/N, -]."""
+        self.scales = scales
+        """(s_rp, s_rp, s_y, s_t) [1/m, 1/m, 1/(N m/N), -]: control_j = scales_j wrench_j / T_max."""
+        self.matrix = m / scales
+        """P (n x 4): relative rotor thrust per unit (roll, pitch, yaw, throttle) control [-]."""
+
+    # -- physical <-> normalized ----------------------------------------------------------------------------
+    def controls_from_wrench(self, wrench_frd: np.ndarray) -> np.ndarray:
+        """(tau_x, tau_y, tau_z [N m], f [N]) FRD -> (roll, pitch, yaw, throttle) [-]."""
+        return self.scales * np.asarray(wrench_frd, dtype=float) / self.u_max
+
+    def wrench_from_controls(self, controls: np.ndarray) -> np.ndarray:
+        """Inverse of :meth:`controls_from_wrench` [N m, N m, N m, N]."""
+        return np.asarray(controls, dtype=float) * self.u_max / self.scales
+
+    def torque_authority(self) -> np.ndarray:
+        """Physical torque per unit normalized roll/pitch/yaw control (T_max / s) [N m]."""
+        return self.u_max / self.scales[:3]
+
+    # -- mixing ---------------------------------------------------------------------------------------------
+    def mix(self, controls: np.ndarray, airmode: int = 0) -> np.ndarray:
+        """(roll, pitch, yaw in -1..1, throttle in 0..1) -> relative rotor thrusts in [0, 1], output order.
+
+        Non-finite controls count as 0. ``airmode`` is MC_AIRMODE (0 disabled, 1 roll/pitch, 2 roll/pitch/yaw).
+        """
+        c = np.array([float(x) if math.isfinite(float(x)) else 0.0 for x in controls[:4]], dtype=float)
+        c[:3] = np.clip(c[:3], -1.0, 1.0)
+        c[3] = min(max(c[3], 0.0), 1.0)
+        p = self.matrix
+        roll, pitch, yaw, thrust = p[:, 0], p[:, 1], p[:, 2], p[:, 3]
+        if airmode == 2:
+            u = p @ c
+            u = desaturate(u, thrust)
+            u = desaturate(u, yaw)
+        elif airmode == 1:
+            u = roll * c[0] + pitch * c[1] + thrust * c[3]
+            u = desaturate(u, thrust)
+            u = self._mix_yaw(u, c[2])
+        else:
+            u = roll * c[0] + pitch * c[1] + thrust * c[3]
+            u = desaturate(u, thrust, reduce_only=True)
+            u = desaturate(u, roll)
+            u = desaturate(u, pitch)
+            u = self._mix_yaw(u, c[2])
+        return np.clip(u, 0.0, 1.0)
+
+    def _mix_yaw(self, u: np.ndarray, yaw: float) -> np.ndarray:
+        y = self.matrix[:, 2]
+        u = u + yaw * y
+        u = desaturate(u, y, 0.0, 1.15)
+        return desaturate(u, self.matrix[:, 3], reduce_only=True)
+
+
+def command_from_relative_thrust(rel: float, thrust_model_factor: float) -> float:
+    """Invert PX4's THR_MDL_FAC curve rel = f c^2 + (1 - f) c for the motor command c in [0, 1] [-]."""
+    f = thrust_model_factor
+    rel = min(max(rel, 0.0), 1.0)
+    if f <= 1e-6:
+        return rel
+    b = (1.0 - f) / (2.0 * f)
+    return -b + math.sqrt(b * b + rel / f)
