@@ -124,8 +124,12 @@ class Telemetry:
         self.p, self.v = p, v
         self.n_pos += 1
 
-    def problem(self, now: float) -> str | None:
-        """Why the newest telemetry must not be used for control at ``now`` (caller's clock), or None."""
+    def problem(self, now: float, lockstep: bool = False) -> str | None:
+        """Why the newest telemetry must not be used for control at ``now``, or None.
+
+        Real time: ``now`` is on the arrival clock and both groups must be younger than ``max_age``.
+        Lockstep: ``now`` is the newest message time and the older group must lag it by at most ``max_age``.
+        """
         if not self.n_att:
             return "no attitude telemetry yet"
         if not self.n_pos:
@@ -134,9 +138,14 @@ class Telemetry:
             return self._bad
         if not (_finite(self.q) and _finite(self.w) and _finite(self.p) and _finite(self.v)):
             return "telemetry not finite"
-        age = now - min(self.arr_att, self.arr_pos)
-        if age > self.max_age:
-            which = "attitude" if self.arr_att <= self.arr_pos else "position"
+        if lockstep:
+            age = now - min(self.t_att, self.t_pos)
+            older_att = self.t_att <= self.t_pos
+        else:
+            age = now - min(self.arr_att, self.arr_pos)
+            older_att = self.arr_att <= self.arr_pos
+        if not age <= self.max_age:
+            which = "attitude" if older_att else "position"
             return f"{which} telemetry stale ({age * 1e3:.0f} ms old, limit {self.max_age * 1e3:.0f} ms)"
         return None
 

@@ -1,0 +1,609 @@
+"""The bridge loop: telemetry -> state -> reference -> Controller.step -> setpoint, with PX4's handshake.
+
+A thin imperative shell around the pure ``Controller.step``. One ``pump(messages)`` does everything per batch
+of received messages: telemetry update, and a control cycle when one is due — on every attitude message in
+lockstep (the peer's clock advances one step per setpoint) and for ``motors`` (the simulator paces), on a
+timer at ``rate`` otherwise (real PX4 in real time).
+
+Safety: a cycle whose telemetry is stale (older than ``max_age``), not finite or not unit, or whose controller
+output is not finite, sends no new control: the last safe command is held for ``grace`` seconds, then the
+stream stops (so the autopilot's own offboard-loss failsafe takes over) and ``TelemetryLost`` is raised. No
+heartbeat from the peer for ``peer_timeout`` seconds raises ``PeerLost`` (``reconnect`` waits and resumes).
+Ctrl-C (SIGINT) switches to a landing reference from where the vehicle is, lands, disarms, and ends with
+``Interrupted``; a second Ctrl-C stops streaming at once.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from tiltlink.link import HeartbeatTimeout, Link, LinkError, PeerLost
+from tiltlink.mav import mavlink
+from tiltlink.offboard import Offboard, OffboardError, is_armed
+from tiltlink.outputs import OutputEncoder, output_is_finite
+from tiltlink.telemetry import Telemetry
+
+try:  # the recording helper's module; the bridge only needs the contract's methods
+    from tiltlink.recorder import NullRecorder
+except ImportError:  # pragma: no cover - until recorder.py exists
+
+    class NullRecorder:  # type: ignore[no-redef]
+        def __init__(self, *a: Any, **k: Any) -> None: ...
+        def log(self, *a: Any) -> None: ...
+        def log_mavlink(self, *a: Any) -> None: ...
+        def event(self, *a: Any) -> None: ...
+        def pose(self, *a: Any) -> None: ...
+        def close(self) -> None: ...
+
+
+DEFAULT_CONNECT = {
+    "motors": "tcp:127.0.0.1:4560",
+    "torque-thrust": "udpin:127.0.0.1:14540",
+    "rates": "udpin:127.0.0.1:14540",
+}
+DEFAULT_RATE = {"motors": 1000.0, "torque-thrust": 250.0, "rates": 250.0}
+
+# Exit codes (one per failure class; 0 = flew and landed).
+EXIT_OK = 0
+EXIT_USAGE = 2
+EXIT_NO_PEER = 3
+EXIT_PEER_LOST = 4
+EXIT_HANDSHAKE = 5
+EXIT_TELEMETRY = 6
+EXIT_INTERRUPTED = 130
+
+
+class BridgeError(RuntimeError):
+    """A failure that ends the flight: one clear message and the process exit code."""
+
+    def __init__(self, message: str, code: int) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+class TelemetryLost(BridgeError):
+    def __init__(self, message: str) -> None:
+        super().__init__(message, EXIT_TELEMETRY)
+
+
+class Interrupted(BridgeError):
+    def __init__(self, message: str) -> None:
+        super().__init__(message, EXIT_INTERRUPTED)
+
+
+@dataclass(frozen=True)
+class BridgeOptions:
+    """What ``tiltlink run`` configures. Times in [s], rates in [Hz]."""
+
+    output: str = "motors"  # motors | torque-thrust | rates
+    connect: str | None = None  # None: DEFAULT_CONNECT[output]
+    rate: float | None = None  # control rate; None: DEFAULT_RATE[output]
+    lockstep: bool = True  # peer advances one step per setpoint (False: real time, timer-driven)
+    law: str = "tilt"
+    allocation: str = "prioritized"
+    max_age: float = 0.05
+    grace: float = 0.2
+    peer_timeout: float = 1.5
+    heartbeat_timeout: float = 10.0
+    target_system: int = 1
+    target_component: int = 0  # 0: any component of the target system
+    reconnect: bool = False
+    prestream: float = 0.5  # setpoints streamed before OFFBOARD / arming [s of flight clock]
+    max_rate: float = 30.0  # rates-mode clamp [rad/s]
+    land_speed: float = 0.5  # Ctrl-C landing descent [m/s]
+    telemetry_rate: float | None = None  # requested telemetry rate; None: the control rate
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def url(self) -> str:
+        return self.connect or DEFAULT_CONNECT[self.output]
+
+    @property
+    def control_rate(self) -> float:
+        return float(self.rate or DEFAULT_RATE[self.output])
+
+
+def _pct(sorted_xs: list[float], p: float) -> float:
+    if not sorted_xs:
+        return math.nan
+    i = min(len(sorted_xs) - 1, max(0, round(p / 100.0 * (len(sorted_xs) - 1))))
+    return sorted_xs[i]
+
+
+@dataclass
+class FlightStats:
+    """What happened, for the summary: counts, errors [deg, m], saturation, timing [s]."""
+
+    cycles: int = 0
+    control_cycles: int = 0
+    held: int = 0
+    tilt_limited: int = 0
+    thrust_limited: int = 0
+    yaw_limited: int = 0
+    late: int = 0
+    max_red_deg: float = 0.0
+    max_yaw_deg: float = 0.0
+    final_pos_err: float = math.nan
+    final_red_deg: float = math.nan
+    final_yaw_deg: float = math.nan
+    flight_time: float = 0.0
+    wall_time: float = 0.0
+    compute: list[float] = field(default_factory=list)
+    latency: list[float] = field(default_factory=list)
+
+    def summary(self) -> dict[str, Any]:
+        c = sorted(self.compute)
+        lat = sorted(self.latency)
+        n = max(1, self.control_cycles)
+        return {
+            "cycles": self.cycles,
+            "control_cycles": self.control_cycles,
+            "held_cycles": self.held,
+            "flight_time_s": round(self.flight_time, 3),
+            "wall_time_s": round(self.wall_time, 3),
+            "realtime_factor": round(self.flight_time / self.wall_time, 2) if self.wall_time > 0 else None,
+            "max_reduced_err_deg": round(self.max_red_deg, 2),
+            "max_yaw_err_deg": round(self.max_yaw_deg, 2),
+            "final_pos_err_m": round(self.final_pos_err, 4),
+            "final_reduced_err_deg": round(self.final_red_deg, 3),
+            "final_yaw_err_deg": round(self.final_yaw_deg, 3),
+            "tilt_limited_fraction": round(self.tilt_limited / n, 4),
+            "thrust_limited_fraction": round(self.thrust_limited / n, 4),
+            "yaw_limited_fraction": round(self.yaw_limited / n, 4),
+            "compute_us_p50": round(_pct(c, 50) * 1e6, 1) if c else None,
+            "compute_us_p99": round(_pct(c, 99) * 1e6, 1) if c else None,
+            "latency_us_p50": round(_pct(lat, 50) * 1e6, 1) if lat else None,
+            "latency_us_p99": round(_pct(lat, 99) * 1e6, 1) if lat else None,
+            "late_fraction": round(self.late / max(1, self.cycles), 5),
+        }
+
+
+class LandingReference:
+    """Ctrl-C landing: hold x, y and yaw where the vehicle is, descend at ``speed`` [m/s] to ``ground``."""
+
+    def __init__(
+        self, make_reference: Callable[..., Any], p: tuple, yaw: float, t0: float, speed: float, ground: float
+    ):
+        self.make = make_reference
+        self.p, self.yaw, self.t0, self.speed, self.ground = p, yaw, t0, speed, ground
+
+    def reference(self, t: float) -> Any:
+        z = max(self.ground - 0.1, self.p[2] - self.speed * (t - self.t0))
+        vz = -self.speed if z > self.ground - 0.1 else 0.0
+        return self.make((self.p[0], self.p[1], z), (0.0, 0.0, vz), (0.0, 0.0, 0.0), self.yaw, 0.0)
+
+
+class Bridge:
+    """One flight: connect, handshake, fly ``mission``, land, disarm. ``run()`` returns the stats.
+
+    ``controller``: an object with ``step(state, ref) -> ControlOutput`` (tiltlink.controller.Controller).
+    ``mission``: ``reference(t)``, ``phase(t)``, ``duration`` (tiltlink.reference.Mission), t from arming.
+    ``state_type``/``reference_type``: the core's VehicleState and Reference (passed in, so this shell does
+    not fix the core's import paths).
+    """
+
+    def __init__(
+        self,
+        opts: BridgeOptions,
+        config: Any,
+        controller: Any,
+        mission: Any,
+        state_type: Callable[..., Any],
+        reference_type: Callable[..., Any],
+        recorder: Any = None,
+        say: Callable[[str], None] | None = None,
+    ) -> None:
+        self.opts = opts
+        self.config = config
+        self.controller = controller
+        self.mission = mission
+        self.State = state_type
+        self.Reference = reference_type
+        self.rec = recorder if recorder is not None else NullRecorder()
+        self._say = say or (lambda s: print(f"tiltlink: {s}", file=sys.stderr, flush=True))
+        self.motors = opts.output == "motors"
+        self.lockstep = opts.lockstep
+        self.event_driven = self.motors or opts.lockstep
+        self.period = 1.0 / opts.control_rate
+        self.link = Link(opts.url, opts.target_system, opts.target_component)
+        self.tel = Telemetry(max_age=opts.max_age)
+        self.enc = OutputEncoder(
+            opts.output,
+            config.geometry,
+            opts.target_system,
+            opts.target_component or 1,
+            max_rate=opts.max_rate,
+            lockstep=opts.lockstep,
+        )
+        self.stats = FlightStats()
+        self.stage = "prestream"  # prestream -> flying -> landed -> done
+        self.armed_local = False  # motors: we are the autopilot
+        self.streamed = 0
+        self.last_cmds: tuple[float, ...] = self.enc.idle()
+        self.bad_since: float | None = None
+        self.bad_reason = ""
+        self.t_arm: float | None = None
+        self.origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.landing: LandingReference | None = None
+        self.interrupts = 0
+        self.next_tick = 0.0
+        self.t_wall0 = time.monotonic()
+        self.last_trigger_wall = 0.0
+        self._time_usec = 0
+        if not isinstance(self.rec, NullRecorder):
+            self.link.on_raw = self._record_raw
+
+    # -- reporting ---------------------------------------------------------------------------------------
+    def say(self, text: str, level: str = "INFO") -> None:
+        self._say(text)
+        self.rec.event(self._t_ns(), level, text)
+
+    def _t_ns(self) -> int:
+        t = self.tel.t_att if self.tel.have_attitude else 0.0
+        return max(0, int(t * 1e9))
+
+    def _record_raw(self, direction: str, msg: Any) -> None:
+        self.rec.log_mavlink(direction, self._t_ns(), msg.get_msgbuf(), msg)
+
+    # -- the per-batch pump ------------------------------------------------------------------------------
+    def pump(self, msgs: list[Any]) -> None:
+        """Take received messages; run a control cycle when due; watch the peer."""
+        now = time.monotonic()
+        trig = False
+        tel = self.tel
+        for m in msgs:
+            if tel.update(m, now):
+                trig = True
+        if self.event_driven:
+            if trig:
+                self.last_trigger_wall = now
+                self.cycle(now, now)
+        elif now >= self.next_tick:
+            if self.next_tick and now - self.next_tick > self.period:
+                self.stats.late += 1
+                self.next_tick = now + self.period
+            else:
+                self.next_tick = (self.next_tick or now) + self.period
+            self.cycle(now, tel.arr_att)
+        if self.link.heartbeat_age(now) > self.opts.peer_timeout and self.link.last_heartbeat:
+            raise PeerLost(
+                f"no heartbeat from system {self.opts.target_system} on {self.link.url} for "
+                f"{self.link.heartbeat_age(now):.1f} s (limit {self.opts.peer_timeout:g} s)"
+            )
+
+    def _armed(self) -> bool:
+        return self.armed_local if self.motors else is_armed(self.link.heartbeat)
+
+    def reference(self, t: float) -> tuple[Any, str]:
+        """Reference at flight time t (since arming), shifted to where the vehicle was at arming."""
+        if self.landing is not None:
+            return self.landing.reference(t), "land"
+        ref = self.mission.reference(t)
+        ox, oy, oz = self.origin
+        if ox or oy or oz:
+            p = ref.p
+            ref = ref._replace(p=(p[0] + ox, p[1] + oy, p[2] + oz))
+        return ref, self.mission.phase(t)
+
+    def cycle(self, now: float, t_in: float) -> None:
+        """One control cycle: compute (or hold) and send one setpoint."""
+        tel = self.tel
+        enc = self.enc
+        stats = self.stats
+        stats.cycles += 1
+        t_flight = tel.t_att
+        self._time_usec = int(t_flight * 1e6) if math.isfinite(t_flight) else 0
+        armed = self._armed()
+        flying = self.stage == "flying" and armed
+        out = None
+        if not flying:
+            cmds = enc.idle()
+            prob = None
+        else:
+            clock = max(tel.t_att, tel.t_pos) if self.lockstep else now
+            prob = tel.problem(clock, lockstep=self.lockstep)
+            if prob is None:
+                t0 = time.perf_counter()
+                t_rel = t_flight - (self.t_arm or 0.0)
+                ref, phase = self.reference(t_rel)
+                state = self.State(t_rel, tel.p, tel.v, tel.q, tel.w)
+                out = self.controller.step(state, ref)
+                if output_is_finite(out):
+                    cmds = enc.commands(out)
+                else:
+                    prob = "controller output not finite"
+                    out = None
+                stats.compute.append(time.perf_counter() - t0)
+            if prob is not None:
+                ref_clock = t_flight if self.lockstep else now
+                if self.bad_since is None:
+                    self.bad_since = ref_clock
+                    self.bad_reason = prob
+                    self.say(f"no new control: {prob}; holding the last safe command", "WARN")
+                if ref_clock - self.bad_since > self.opts.grace or not math.isfinite(ref_clock - self.bad_since):
+                    raise TelemetryLost(
+                        f"stopped streaming setpoints: {self.bad_reason} for more than {self.opts.grace:g} s; "
+                        "the autopilot's own offboard-loss failsafe takes over"
+                    )
+                cmds = self.last_cmds
+                stats.held += 1
+            else:
+                if self.bad_since is not None:
+                    self.say("telemetry valid again; control resumed")
+                self.bad_since = None
+                self.last_cmds = cmds
+        msg = enc.message(cmds, self._time_usec, armed=armed if self.motors else True)
+        self.link.send(msg)
+        self.streamed += 1
+        if out is not None:
+            stats.latency.append(time.monotonic() - t_in)
+            self._account(out, ref, state, phase, cmds)
+
+    def _account(self, out: Any, ref: Any, state: Any, phase: str, cmds: tuple[float, ...]) -> None:
+        stats = self.stats
+        stats.control_cycles += 1
+        stats.tilt_limited += out.tilt_limited
+        stats.thrust_limited += out.thrust_limited
+        stats.yaw_limited += out.yaw_limited
+        red, yaw = math.degrees(out.red_err), math.degrees(out.yaw_err)
+        if phase == "scenario":
+            stats.max_red_deg = max(stats.max_red_deg, red)
+            stats.max_yaw_deg = max(stats.max_yaw_deg, abs(yaw))
+            e = (ref.p[0] - state.p[0], ref.p[1] - state.p[1], ref.p[2] - state.p[2])
+            stats.final_pos_err = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+            stats.final_red_deg, stats.final_yaw_deg = red, yaw
+        rec = self.rec
+        if isinstance(rec, NullRecorder):
+            return
+        t = state.t
+        t_ns = self._t_ns()
+        rec.log("/tiltlink/state", t_ns, {"t": t, "p": state.p, "v": state.v, "q": state.q, "w": state.w})
+        rec.log(
+            "/tiltlink/reference",
+            t_ns,
+            {
+                "t": t,
+                "phase": phase,
+                "p": ref.p,
+                "v": ref.v,
+                "a": ref.a,
+                "yaw": ref.yaw,
+                "q_d": out.q_d,
+                "w_d": out.w_d,
+                "dw_d": out.dw_d,
+            },
+        )
+        e = (ref.p[0] - state.p[0], ref.p[1] - state.p[1], ref.p[2] - state.p[2])
+        rec.log(
+            "/tiltlink/errors",
+            t_ns,
+            {"t": t, "red_deg": red, "yaw_deg": yaw, "pos": e, "pos_norm": math.sqrt(sum(x * x for x in e))},
+        )
+        rec.log(
+            "/tiltlink/control",
+            t_ns,
+            {
+                "t": t,
+                "v_des": (out.f_des, *out.tau_des),
+                "v_applied": (out.f, *out.tau),
+                "u": out.u,
+                "commands": cmds,
+                "tilt_limited": bool(out.tilt_limited),
+                "thrust_limited": bool(out.thrust_limited),
+                "yaw_limited": bool(out.yaw_limited),
+            },
+        )
+        rec.log(
+            "/tiltlink/timing",
+            t_ns,
+            {
+                "t": t,
+                "period_s": self.period,
+                "compute_s": self.stats.compute[-1],
+                "telemetry_age_s": max(0.0, time.monotonic() - self.tel.arr_att),
+                "late": False,
+            },
+        )
+        rec.pose(t_ns, state.p, state.q, out.q_d)
+
+    # -- the flight --------------------------------------------------------------------------------------
+    def run_until(self, done: Callable[[], bool], timeout: float | None = None) -> bool:
+        deadline = None if timeout is None else time.monotonic() + timeout
+        poll_timeout = 0.0005 if not self.event_driven else 0.002
+        link, pump = self.link, self.pump
+        while not done():
+            if deadline is not None and time.monotonic() >= deadline:
+                return False
+            pump(link.poll(poll_timeout))
+            if self.event_driven and self.stage != "done":
+                self._kick()
+        return True
+
+    def _kick(self) -> None:
+        """Lockstep: if the peer waits for us (no telemetry for 50 ms wall), resend the last setpoint."""
+        now = time.monotonic()
+        if self.last_trigger_wall and now - self.last_trigger_wall > 0.05 and self.stage in ("prestream", "flying"):
+            if self.tel.have_attitude:
+                self.last_trigger_wall = now
+                self.cycle(now, now)
+
+    def _connect(self) -> None:
+        self.link.open(timeout=self.opts.heartbeat_timeout)
+        hb = self.link.wait_heartbeat(
+            self.opts.heartbeat_timeout, on_message=lambda m: self.tel.update(m, time.monotonic())
+        )
+        self.say(f"heartbeat from system {hb.get_srcSystem()}/{hb.get_srcComponent()} on {self.link.url}")
+        self.link.last_heartbeat = time.monotonic()
+
+    def _request_streams(self) -> None:
+        rate = self.opts.telemetry_rate or self.opts.control_rate
+        if self.motors:
+            ids = [mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION]
+        else:
+            ids = [mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED]
+        for msg_id in ids:
+            name = mavlink.mavlink_map[msg_id].msgname
+            if self.motors:  # PX4 itself asks its simulator this way and expects no answer
+                self.link.send(
+                    mavlink.MAVLink_command_long_message(
+                        self.opts.target_system,
+                        self.opts.target_component or 1,
+                        mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                        0,
+                        msg_id,
+                        1e6 / rate,
+                        0,
+                        0,
+                        0,
+                        0,
+                        0,
+                    )
+                )
+                continue
+            try:
+                result = self.link.request_interval(msg_id, rate, tick=self.pump)
+            except LinkError:
+                self.say(f"SET_MESSAGE_INTERVAL {name} at {rate:g} Hz: no answer", "WARN")
+                continue
+            if result != mavlink.MAV_RESULT_ACCEPTED:
+                self.say(f"SET_MESSAGE_INTERVAL {name} at {rate:g} Hz refused (result {result})", "WARN")
+
+    def _wait_telemetry(self, timeout: float) -> None:
+        def ok() -> bool:
+            return self.tel.have_attitude and self.tel.have_position
+
+        if not self.run_until(ok, timeout):
+            rates = self.link.meter.rates()
+            raise BridgeError(
+                f"no attitude and position telemetry from {self.link.url} within {timeout:g} s "
+                f"(received: {rates or 'nothing'}). The bridge needs ATTITUDE_QUATERNION + LOCAL_POSITION_NED "
+                "(or ODOMETRY) from an autopilot, HIL_STATE_QUATERNION from a simulator.",
+                EXIT_NO_PEER,
+            )
+
+    def _start_flying(self) -> None:
+        tel = self.tel
+        self.t_arm = tel.t_att
+        self.origin = (tel.p[0], tel.p[1], tel.p[2])
+        self.stage = "flying"
+        self.say(f"armed; flying {self.mission_name()} from ({tel.p[0]:.2f}, {tel.p[1]:.2f}, {tel.p[2]:.2f}) m")
+
+    def mission_name(self) -> str:
+        sc = getattr(self.mission, "scenario", None)
+        return getattr(sc, "name", "the mission")
+
+    def _flight_done(self) -> bool:
+        if self.stage != "flying":
+            return True
+        t = self.tel.t_att - (self.t_arm or 0.0)
+        if self.landing is not None:
+            z_ground = self.landing.ground
+            return self.tel.p[2] < z_ground + 0.05 and abs(self.tel.v[2]) < 0.2 and t - self.landing.t0 > 0.5
+        return self.mission.phase(t) == "done"
+
+    def _on_sigint(self, signum: int, frame: object) -> None:
+        self.interrupts += 1
+        if self.interrupts >= 2 or self.stage != "flying":
+            raise KeyboardInterrupt
+        tel = self.tel
+        t = tel.t_att - (self.t_arm or 0.0)
+        yaw = 2.0 * math.atan2(tel.q[3], tel.q[0])
+        self.landing = LandingReference(self.Reference, tel.p, yaw, t, self.opts.land_speed, self.origin[2])
+        self._say("Ctrl-C: landing where we are, then disarming (Ctrl-C again to stop streaming at once)")
+
+    def run(self) -> FlightStats:
+        """Fly the whole mission. Raises BridgeError (with .code) on every failure path."""
+        prev = None
+        try:
+            prev = signal.signal(signal.SIGINT, self._on_sigint)
+        except ValueError:  # not in the main thread
+            prev = None
+        self.t_wall0 = time.monotonic()
+        try:
+            self._fly()
+        except HeartbeatTimeout as exc:
+            raise BridgeError(str(exc), EXIT_NO_PEER) from None
+        except PeerLost as exc:
+            raise BridgeError(f"peer lost: {exc}; stopped", EXIT_PEER_LOST) from None
+        except OffboardError as exc:
+            raise BridgeError(f"handshake failed ({exc.result}): {exc}", EXIT_HANDSHAKE) from None
+        except LinkError as exc:
+            raise BridgeError(str(exc), EXIT_NO_PEER) from None
+        except KeyboardInterrupt:
+            raise Interrupted(
+                "interrupted: stopped streaming setpoints at once (the autopilot's failsafe takes over)"
+            ) from None
+        finally:
+            self.stats.wall_time = time.monotonic() - self.t_wall0
+            if self.t_arm is not None and self.tel.have_attitude:
+                self.stats.flight_time = self.tel.t_att - self.t_arm
+            if prev is not None:
+                signal.signal(signal.SIGINT, prev)
+            self.link.close()
+        if self.landing is not None:
+            raise Interrupted("interrupted by Ctrl-C: landed and disarmed")
+        return self.stats
+
+    def _fly(self) -> None:
+        while True:
+            try:
+                self._connect()
+                self._request_streams()
+                self._wait_telemetry(self.opts.heartbeat_timeout)
+                self.say(f"telemetry: {self.link.meter.rates()} Hz")
+                self._handshake_and_fly()
+                return
+            except PeerLost as exc:
+                if not self.opts.reconnect:
+                    raise
+                self.say(f"peer lost ({exc}); waiting to reconnect", "WARN")
+                self.link.close()
+                self.link = Link(self.opts.url, self.opts.target_system, self.opts.target_component)
+                if not isinstance(self.rec, NullRecorder):
+                    self.link.on_raw = self._record_raw
+                self.tel = Telemetry(max_age=self.opts.max_age)
+                self.stage, self.armed_local, self.t_arm = "prestream", False, None
+                self.bad_since = None
+                self.last_trigger_wall = 0.0
+
+    def _handshake_and_fly(self) -> None:
+        n_pre = max(3, int(self.opts.prestream * self.opts.control_rate))
+        off = Offboard(self.link, self.pump, lambda: self.streamed, say=self.say)
+        off.prestream(n_pre, timeout=max(10.0, 4 * self.opts.prestream))
+        if self.motors:
+            self.armed_local = True
+        else:
+            if not is_armed(self.link.heartbeat):
+                off.start_offboard()
+                off.arm()
+        self._start_flying()
+        self.run_until(self._flight_done)
+        self.stage = "landed"
+        if self.motors:
+            self.armed_local = False
+            start = self.streamed
+            self.run_until(lambda: self.streamed - start >= 5, timeout=2.0)
+            self.say("landed; motors stopped (disarmed)")
+        else:
+            off.disarm()
+            self.say("landed and disarmed")
+        self.stage = "done"
+        self.say(f"telemetry received: {self.link.meter.rates()} Hz; ignored {self.link.ignored} messages from others")
+
+
+__all__ = [
+    "Bridge",
+    "BridgeError",
+    "BridgeOptions",
+    "DEFAULT_CONNECT",
+    "DEFAULT_RATE",
+    "FlightStats",
+    "Interrupted",
+    "TelemetryLost",
+]
