@@ -598,11 +598,11 @@ class Bridge:
 
 
 __all__ = [
+    "DEFAULT_CONNECT",
+    "DEFAULT_RATE",
     "Bridge",
     "BridgeError",
     "BridgeOptions",
-    "DEFAULT_CONNECT",
-    "DEFAULT_RATE",
     "FlightStats",
     "Interrupted",
     "TelemetryLost",
