@@ -1,0 +1,560 @@
+"""`tiltlink review LOG [--plot PNG] [--compare LOG2] [--csv DIR] [--json]`: what the controller did.
+
+The summary reads only what the log says (channels, schemas, metadata; `tiltlink.logread`):
+
+- duration; message rates and the largest gap per topic and per MAVLink message, and the largest gap of the
+  offboard set-point stream against PX4's rule (more than 2 Hz, i.e. no gap over 0.5 s);
+- loop timing: period mean, jitter (standard deviation), max and 99th percentile, late cycles, compute time,
+  telemetry age;
+- RMS and max of the reduced-attitude error, the yaw error and the position error [deg], [m], over the
+  ``scenario`` phase of the mission (the whole log when the reference has no such phase);
+- time to settle [s]: from the start of that window until the error stays inside its band
+  (``--settle-pos`` [m], ``--settle-deg`` [deg]); null when it never does;
+- fraction of control cycles in which each allocation stage (tilt, thrust, yaw) constrained its input;
+- per-motor time at u_min and at u_max [s];
+- events (connect, arm, mode changes, failsafes, STATUSTEXT, warnings).
+
+``--plot`` draws the paper's Fig. 6-8 / 10-12 style figure (needs matplotlib: ``pip install tiltlink[plot]``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import itertools
+import json
+import math
+import statistics
+import sys
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+from tiltlink.logread import LogError, LogFile, read_log
+from tiltlink.schemas import LEVEL_NAMES
+
+#: MAVLink messages that keep PX4's offboard mode alive (proof of life) or drive the simulator.
+SETPOINT_MESSAGES = frozenset(
+    {"SET_ATTITUDE_TARGET", "SET_ACTUATOR_CONTROL_TARGET", "SET_POSITION_TARGET_LOCAL_NED", "HIL_ACTUATOR_CONTROLS"}
+)
+#: PX4 asks for offboard set points faster than 2 Hz: a gap above this loses offboard [s].
+OFFBOARD_MAX_GAP_S = 0.5
+
+Summary = dict[str, Any]
+
+
+# --- small numeric helpers ---------------------------------------------------------------------------------
+def _rms(xs: Sequence[float]) -> float | None:
+    return math.sqrt(math.fsum(x * x for x in xs) / len(xs)) if xs else None
+
+
+def _max(xs: Iterable[float]) -> float | None:
+    xs = list(xs)
+    return max(xs) if xs else None
+
+
+def _mean(xs: Sequence[float]) -> float | None:
+    return math.fsum(xs) / len(xs) if xs else None
+
+
+def _pct(xs: Sequence[float], p: float) -> float | None:
+    """The p-th percentile (nearest rank) of xs."""
+    if not xs:
+        return None
+    s = sorted(xs)
+    k = min(len(s) - 1, max(0, math.ceil(p / 100.0 * len(s)) - 1))
+    return s[k]
+
+
+def _largest_gap(times_s: Sequence[float]) -> tuple[float | None, float | None]:
+    """(largest gap [s], time at which it starts [s]) of a sorted time series."""
+    if len(times_s) < 2:
+        return None, None
+    gap, at = max(((b - a, a) for a, b in itertools.pairwise(times_s)), key=lambda g: g[0])
+    return gap, at
+
+
+def _float(meta: dict[str, str], key: str) -> float | None:
+    try:
+        return float(meta[key])
+    except (KeyError, ValueError):
+        return None
+
+
+# --- the summary -------------------------------------------------------------------------------------------
+def _clock_offset_s(log: LogFile) -> float:
+    """log_time [s] minus flight time t [s], from the first message that carries ``t``."""
+    for topic in ("/tiltlink/state", "/tiltlink/timing", "/tiltlink/errors", "/tiltlink/control"):
+        raw = log.raw.get(topic)
+        if raw:
+            return raw[0][0] * 1e-9 - float(log.messages(topic)[0]["t"])
+    span = log.time_range_ns
+    return span[0] * 1e-9 if span else 0.0
+
+
+def _window(log: LogFile) -> tuple[float, float, str] | None:
+    """(t0, t1, name): the scenario phase of the reference, else the whole flight; None without data."""
+    ref = log.messages("/tiltlink/reference")
+    ts = [m["t"] for m in ref if m.get("phase") == "scenario"]
+    if ts:
+        return ts[0], ts[-1], "scenario"
+    series = [m["t"] for m in log.messages("/tiltlink/errors")] or [m["t"] for m in ref]
+    if series:
+        return series[0], series[-1], "all"
+    return None
+
+
+def _settle_time(ts: Sequence[float], es: Sequence[float], band: float, t0: float) -> float | None:
+    """Time from t0 until |e| stays within band [s]; None if it is outside at the end."""
+    if not ts:
+        return None
+    last_out = None
+    for i, e in enumerate(es):
+        if abs(e) > band:
+            last_out = i
+    if last_out is None:
+        return 0.0
+    if last_out == len(es) - 1:
+        return None
+    return ts[last_out + 1] - t0
+
+
+def _durations(ts: Sequence[float]) -> list[float]:
+    """Time each sample stands for [s]: the gap to the next one (the last repeats the median gap)."""
+    if not ts:
+        return []
+    gaps = [b - a for a, b in itertools.pairwise(ts)]
+    tail = statistics.median(gaps) if gaps else 0.0
+    return [*gaps, tail]
+
+
+def summarize(log: LogFile, settle_pos_m: float = 0.05, settle_deg: float = 2.0) -> Summary:
+    """All review numbers for one log, as a JSON-ready dict (units in the key names)."""
+    meta = log.tiltlink_metadata
+    offset = _clock_offset_s(log)
+    span = log.time_range_ns
+    duration = (span[1] - span[0]) * 1e-9 if span else 0.0
+    out: Summary = {
+        "file": str(log.path),
+        "complete": log.complete,
+        "warning": log.warning,
+        "recovered_messages": log.message_count,
+        "run": {k: meta.get(k) for k in ("scenario", "law", "allocation", "output", "version", "start_time")},
+        "duration_s": duration,
+    }
+
+    # message rates and gaps
+    rates: dict[str, Any] = {}
+    for topic, raw in log.raw.items():
+        ts = [t * 1e-9 - offset for t, _, _ in raw]
+        gap, at = _largest_gap(ts)
+        rates[topic] = {
+            "count": len(ts),
+            "rate_hz": (len(ts) - 1) / (ts[-1] - ts[0]) if len(ts) > 1 and ts[-1] > ts[0] else None,
+            "max_gap_s": gap,
+            "max_gap_at_s": at,
+        }
+    out["rates"] = rates
+    mav: dict[str, dict[str, Any]] = {}
+    setpoint_ts: list[float] = []
+    for direction in ("in", "out"):
+        topic = "/mavlink/" + direction
+        by_name: dict[str, list[float]] = {}
+        for (t_ns, _, _), m in zip(log.raw.get(topic, ()), log.messages(topic), strict=True):
+            by_name.setdefault(str(m.get("name")), []).append(t_ns * 1e-9 - offset)
+        table = {}
+        for name, ts in sorted(by_name.items()):
+            gap, at = _largest_gap(ts)
+            rate = (len(ts) - 1) / (ts[-1] - ts[0]) if len(ts) > 1 and ts[-1] > ts[0] else None
+            table[name] = {"count": len(ts), "rate_hz": rate, "max_gap_s": gap, "max_gap_at_s": at}
+            if direction == "out" and name in SETPOINT_MESSAGES:
+                setpoint_ts.extend(ts)
+        mav[direction] = table
+    out["mavlink"] = mav
+    setpoint_ts.sort()
+    gap, at = _largest_gap(setpoint_ts)
+    out["offboard"] = {
+        "setpoints": len(setpoint_ts),
+        "max_gap_s": gap,
+        "max_gap_at_s": at,
+        "gaps_over_0_5_s": sum(1 for a, b in itertools.pairwise(setpoint_ts) if b - a > 0.5),
+        "ok": (gap is not None and gap <= OFFBOARD_MAX_GAP_S),
+    }
+
+    # loop timing
+    timing = log.messages("/tiltlink/timing")
+    periods = [m["period_s"] for m in timing[1:]]
+    computes = [m["compute_s"] for m in timing]
+    ages = [m["telemetry_age_s"] for m in timing]
+    late = sum(1 for m in timing if m["late"])
+    out["loop"] = {
+        "cycles": len(timing),
+        "period_mean_s": _mean(periods),
+        "period_jitter_s": statistics.pstdev(periods) if len(periods) > 1 else None,
+        "period_p99_s": _pct(periods, 99),
+        "period_max_s": _max(periods),
+        "late_cycles": late,
+        "late_fraction": late / len(timing) if timing else None,
+        "compute_mean_s": _mean(computes),
+        "compute_p99_s": _pct(computes, 99),
+        "compute_max_s": _max(computes),
+        "telemetry_age_mean_s": _mean(ages),
+        "telemetry_age_max_s": _max(ages),
+    }
+
+    # tracking errors, over the window
+    window = _window(log)
+    errs = log.messages("/tiltlink/errors")
+    if window is not None:
+        t0, t1, wname = window
+        sel = [m for m in errs if t0 <= m["t"] <= t1]
+    else:
+        t0, t1, wname = 0.0, 0.0, "none"
+        sel = []
+    ts = [m["t"] for m in sel]
+    red = [abs(m["red_deg"]) for m in sel]
+    yaw = [abs(m["yaw_deg"]) for m in sel]
+    pos = [m["pos_norm"] for m in sel]
+    out["errors"] = {
+        "window": wname,
+        "window_s": [t0, t1],
+        "samples": len(sel),
+        "red_rms_deg": _rms(red),
+        "red_max_deg": _max(red),
+        "yaw_rms_deg": _rms(yaw),
+        "yaw_max_deg": _max(yaw),
+        "pos_rms_m": _rms(pos),
+        "pos_max_m": _max(pos),
+        "pos_rms_xyz_m": [_rms([m["pos"][i] for m in sel]) for i in range(3)] if sel else None,
+        "red_max_all_deg": _max(abs(m["red_deg"]) for m in errs),
+        "pos_max_all_m": _max(m["pos_norm"] for m in errs),
+    }
+    out["settle"] = {
+        "pos_band_m": settle_pos_m,
+        "att_band_deg": settle_deg,
+        "pos_s": _settle_time(ts, pos, settle_pos_m, t0),
+        "red_s": _settle_time(ts, red, settle_deg, t0),
+        "yaw_s": _settle_time(ts, yaw, settle_deg, t0),
+    }
+
+    # allocation and saturation
+    ctl = log.messages("/tiltlink/control")
+    n = len(ctl)
+    out["allocation"] = {
+        "cycles": n,
+        **{
+            f"{k}_fraction": (sum(1 for m in ctl if m[k]) / n if n else None)
+            for k in ("tilt_limited", "thrust_limited", "yaw_limited")
+        },
+    }
+    u_min, u_max = _float(meta, "u_min"), _float(meta, "u_max")
+    motors = []
+    if ctl and u_min is not None and u_max is not None:
+        tol = 1e-6 * max(u_max - u_min, 1e-9)
+        dts = _durations([m["t"] for m in ctl])
+        total = math.fsum(dts)
+        for i in range(len(ctl[0]["u"])):
+            lo = math.fsum(dt for dt, m in zip(dts, ctl, strict=True) if m["u"][i] <= u_min + tol)
+            hi = math.fsum(dt for dt, m in zip(dts, ctl, strict=True) if m["u"][i] >= u_max - tol)
+            motors.append(
+                {
+                    "motor": i + 1,
+                    "at_min_s": lo,
+                    "at_max_s": hi,
+                    "at_min_fraction": lo / total if total else None,
+                    "at_max_fraction": hi / total if total else None,
+                }
+            )
+    out["saturation"] = {"u_min": u_min, "u_max": u_max, "motors": motors}
+
+    # events
+    out["events"] = [
+        {
+            "t": t_ns * 1e-9 - offset,
+            "level": LEVEL_NAMES.get(int(m.get("level", 0)), "UNKNOWN"),
+            "message": m.get("message", ""),
+        }
+        for (t_ns, _, _), m in zip(log.raw.get("/events", ()), log.messages("/events"), strict=True)
+    ]
+    return out
+
+
+# --- text output -------------------------------------------------------------------------------------------
+def _fmt(x: Any, scale: float = 1.0, digits: int = 3, unit: str = "") -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, bool):
+        return "yes" if x else "NO"
+    if isinstance(x, int | float):
+        v = x * scale
+        return f"{v:.{digits}f}{unit}"
+    return str(x)
+
+
+def _rows(s: Summary) -> list[tuple[str, str]]:
+    """(label, value) rows of the summary table."""
+    loop, err, st, alloc, ob = s["loop"], s["errors"], s["settle"], s["allocation"], s["offboard"]
+    rows: list[tuple[str, str]] = [
+        (
+            "run",
+            " ".join(
+                f"{v}"
+                for v in (
+                    s["run"].get("scenario"),
+                    s["run"].get("law"),
+                    s["run"].get("allocation"),
+                    s["run"].get("output"),
+                )
+                if v
+            ),
+        ),
+        ("duration [s]", _fmt(s["duration_s"], digits=2)),
+        ("file complete", _fmt(s["complete"])),
+        ("setpoints sent / max gap [ms]", f"{ob['setpoints']} / {_fmt(ob['max_gap_s'], 1e3, 1)}"),
+        ("offboard 2 Hz rule kept", _fmt(ob["ok"]) if ob["setpoints"] else "-"),
+        (
+            "loop period mean / jitter [ms]",
+            f"{_fmt(loop['period_mean_s'], 1e3)} / {_fmt(loop['period_jitter_s'], 1e3)}",
+        ),
+        ("loop period p99 / max [ms]", f"{_fmt(loop['period_p99_s'], 1e3)} / {_fmt(loop['period_max_s'], 1e3)}"),
+        ("late cycles", f"{loop['late_cycles']} of {loop['cycles']} ({_fmt(loop['late_fraction'], 100, 2)} %)"),
+        (
+            "compute mean / p99 / max [ms]",
+            " / ".join(_fmt(loop[k], 1e3) for k in ("compute_mean_s", "compute_p99_s", "compute_max_s")),
+        ),
+        (
+            "telemetry age mean / max [ms]",
+            f"{_fmt(loop['telemetry_age_mean_s'], 1e3)} / {_fmt(loop['telemetry_age_max_s'], 1e3)}",
+        ),
+        (
+            f"error window ({err['window']}) [s]",
+            f"{_fmt(err['window_s'][0], digits=2)} .. {_fmt(err['window_s'][1], digits=2)}",
+        ),
+        ("reduced-attitude error RMS / max [deg]", f"{_fmt(err['red_rms_deg'])} / {_fmt(err['red_max_deg'])}"),
+        ("yaw error RMS / max [deg]", f"{_fmt(err['yaw_rms_deg'])} / {_fmt(err['yaw_max_deg'])}"),
+        ("position error RMS / max [m]", f"{_fmt(err['pos_rms_m'])} / {_fmt(err['pos_max_m'])}"),
+        (f"settle: position ({st['pos_band_m']} m) [s]", _fmt(st["pos_s"])),
+        (f"settle: reduced att. ({st['att_band_deg']} deg) [s]", _fmt(st["red_s"])),
+        (f"settle: yaw ({st['att_band_deg']} deg) [s]", _fmt(st["yaw_s"])),
+        (
+            "tilt / thrust / yaw limited [% cycles]",
+            " / ".join(_fmt(alloc[f"{k}_limited_fraction"], 100, 1) for k in ("tilt", "thrust", "yaw")),
+        ),
+    ]
+    for m in s["saturation"]["motors"]:
+        rows.append((f"motor {m['motor']} at u_min / u_max [s]", f"{_fmt(m['at_min_s'])} / {_fmt(m['at_max_s'])}"))
+    return rows
+
+
+def _rate_cells(r: dict[str, Any]) -> str:
+    rate, gap, at = _fmt(r["rate_hz"], digits=1), _fmt(r["max_gap_s"], 1e3, 1), _fmt(r["max_gap_at_s"], digits=2)
+    return f" {r['count']:8d} {rate:>9s} {gap:>10s} @ {at}"
+
+
+def format_summary(runs: Sequence[Summary]) -> str:
+    """The summary table, one value column per run, then rates and events."""
+    lines: list[str] = []
+    for s in runs:
+        if s["warning"]:
+            lines.append(f"WARNING: {s['warning']}")
+    tables = [_rows(s) for s in runs]
+    labels = [label for label, _ in tables[0]]
+    width = max(len(label) for label in labels) + 2
+    header = "".ljust(width) + "".join(Path(s["file"]).name[:30].ljust(32) for s in runs)
+    lines.append(header.rstrip())
+    for i, label in enumerate(labels):
+        values = [t[i][1] if i < len(t) and t[i][0] == label else "-" for t in tables]
+        lines.append((label.ljust(width) + "".join(v.ljust(32) for v in values)).rstrip())
+    for s in runs:
+        lines.append("")
+        lines.append(f"message rates ({Path(s['file']).name}): topic  count  rate [Hz]  largest gap [ms] at [s]")
+        for topic, r in sorted(s["rates"].items()):
+            if r["count"]:
+                lines.append(f"  {topic:38s}" + _rate_cells(r))
+        for direction, table in s["mavlink"].items():
+            for name, r in table.items():
+                lines.append(f"  mavlink {direction:3s} {name:26s}" + _rate_cells(r))
+        if s["events"]:
+            lines.append(f"events ({len(s['events'])}):")
+            shown = s["events"] if len(s["events"]) <= 60 else [*s["events"][:30], None, *s["events"][-29:]]
+            for e in shown:
+                lines.append("  ..." if e is None else f"  {e['t']:9.3f} s  {e['level']:5s} {e['message']}")
+    return "\n".join(lines)
+
+
+# --- CSV ---------------------------------------------------------------------------------------------------
+def _flatten(prefix: str, value: Any, row: dict[str, Any]) -> None:
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _flatten(f"{prefix}.{k}" if prefix else str(k), v, row)
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            _flatten(f"{prefix}[{i}]", v, row)
+    else:
+        row[prefix] = value
+
+
+def write_csv(log: LogFile, directory: str | Path) -> list[Path]:
+    """One CSV per topic (MAVLink: one per direction and message name), flattened columns; return paths."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for topic, raw in log.raw.items():
+        for (t_ns, _, _), m in zip(raw, log.messages(topic), strict=True):
+            row: dict[str, Any] = {"log_time_ns": t_ns}
+            if topic.startswith("/mavlink/"):
+                name = f"{topic.strip('/').replace('/', '_')}_{m.get('name')}"
+                _flatten("", {k: v for k, v in m.items() if k != "fields"}, row)
+                _flatten("", m.get("fields", {}), row)
+            else:
+                name = topic.strip("/").replace("/", "_")
+                _flatten("", m, row)
+            groups.setdefault(name, []).append(row)
+    paths = []
+    for name, rows in sorted(groups.items()):
+        columns: dict[str, None] = {}
+        for row in rows:
+            columns.update(dict.fromkeys(row))
+        path = directory / f"{name}.csv"
+        with path.open("w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(columns))
+            w.writeheader()
+            w.writerows(rows)
+        paths.append(path)
+    return paths
+
+
+# --- plot --------------------------------------------------------------------------------------------------
+class PlotUnavailable(RuntimeError):
+    """matplotlib is not installed."""
+
+
+def _series(log: LogFile, topic: str, key: str, index: int | None = None) -> tuple[list[float], list[float]]:
+    ms = log.messages(topic)
+    if index is None:
+        return [m["t"] for m in ms], [m[key] for m in ms]
+    return [m["t"] for m in ms], [m[key][index] for m in ms]
+
+
+def plot(logs: Sequence[LogFile], png: str | Path) -> Path:
+    """Figure in the style of the paper's Fig. 6-8 and 10-12: position vs reference, reduced and yaw error
+    angles, desired vs applied virtual inputs, rotor thrusts and commands with their limits. Further logs
+    (``--compare``) are overlaid dashed."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as exc:
+        raise PlotUnavailable(
+            "--plot needs matplotlib, which is not installed: pip install 'tiltlink[plot]' (or pip install matplotlib)"
+        ) from exc
+    fig, axes = plt.subplots(5, 2, figsize=(13, 15), sharex=True)
+    styles = ("-", "--", ":")
+    inputs = ((axes[2, 0], "f [N]"), (axes[3, 0], "τx [N m]"), (axes[3, 1], "τy [N m]"), (axes[2, 1], "τz [N m]"))
+    for li, log in enumerate(logs):
+        ls = styles[li % len(styles)]
+        tag = f" ({Path(log.path).stem})" if len(logs) > 1 else ""
+        for i, axis in enumerate("xyz"):
+            ax = axes[0, 0] if i < 2 else axes[0, 1]
+            t, p = _series(log, "/tiltlink/state", "p", i)
+            tr, pr = _series(log, "/tiltlink/reference", "p", i)
+            ax.plot(t, p, ls, color=f"C{i}", label=f"{axis}{tag}")
+            if li == 0:
+                ax.plot(tr, pr, color=f"C{i}", lw=0.8, alpha=0.5, label=f"{axis} reference")
+        t, red = _series(log, "/tiltlink/errors", "red_deg")
+        _, yaw = _series(log, "/tiltlink/errors", "yaw_deg")
+        axes[1, 0].plot(t, red, ls, color="C3", label=f"reduced attitude{tag}")
+        axes[1, 1].plot(t, yaw, ls, color="C4", label=f"yaw{tag}")
+        for i, (ax, name) in enumerate(inputs):
+            t, vd = _series(log, "/tiltlink/control", "v_des", i)
+            _, va = _series(log, "/tiltlink/control", "v_applied", i)
+            ax.plot(t, vd, ls, color="C7", alpha=0.7, label=f"desired{tag}")
+            ax.plot(t, va, ls, color=f"C{li}", label=f"applied{tag}")
+            ax.set_ylabel(name)
+        ctl = log.messages("/tiltlink/control")
+        if ctl:
+            for i in range(len(ctl[0]["u"])):
+                t, u = _series(log, "/tiltlink/control", "u", i)
+                axes[4, 0].plot(t, u, ls, color=f"C{i}", label=f"u{i + 1}{tag}")
+            for i in range(len(ctl[0]["commands"])):
+                t, c = _series(log, "/tiltlink/control", "commands", i)
+                axes[4, 1].plot(t, c, ls, color=f"C{i}", label=f"command {i + 1}{tag}")
+        if li == 0:
+            meta = log.tiltlink_metadata
+            for key in ("u_min", "u_max"):
+                v = _float(meta, key)
+                if v is not None:
+                    axes[4, 0].axhline(v, color="k", lw=0.8, ls="--")
+    labels = ("x, y [m]", "z [m]", "reduced-attitude error [deg]", "yaw error [deg]")
+    for ax, label in zip((axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]), labels, strict=True):
+        ax.set_ylabel(label)
+    axes[4, 0].set_ylabel("rotor thrust [N] (limits dashed)")
+    axes[4, 1].set_ylabel("commands as sent")
+    for ax in axes.flat:
+        ax.grid(True, alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7, loc="best")
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    names = []
+    for log in logs:
+        meta = log.tiltlink_metadata
+        names.append(" ".join(str(meta[k]) for k in ("scenario", "law", "allocation") if meta.get(k)) or log.path.name)
+    fig.suptitle(" vs ".join(names))
+    fig.tight_layout()
+    png = Path(png)
+    png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png, dpi=100)
+    plt.close(fig)
+    return png
+
+
+# --- command line ------------------------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="tiltlink review", description="Summarize (and plot) a tiltlink flight log.")
+    p.add_argument("log", help="MCAP log written by tiltlink run")
+    p.add_argument("--plot", metavar="PNG", help="write a figure (needs matplotlib: pip install tiltlink[plot])")
+    p.add_argument("--compare", metavar="LOG2", help="a second log shown side by side")
+    p.add_argument("--csv", metavar="DIR", help="export every topic as CSV into DIR")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.add_argument("--settle-pos", type=float, default=0.05, metavar="M", help="position settling band [m]")
+    p.add_argument("--settle-deg", type=float, default=2.0, metavar="DEG", help="attitude settling band [deg]")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``tiltlink review``; returns the exit code (0 ok, 1 unreadable log, 2 usage)."""
+    args = build_parser().parse_args(argv)
+    logs: list[LogFile] = []
+    for path in [args.log] + ([args.compare] if args.compare else []):
+        try:
+            log = read_log(path)
+        except LogError as exc:
+            print(f"tiltlink review: {exc}", file=sys.stderr)
+            return 1
+        if log.warning and args.json:
+            print(f"warning: {log.warning}", file=sys.stderr)
+        logs.append(log)
+    runs = [summarize(log, args.settle_pos, args.settle_deg) for log in logs]
+    if args.json:
+        print(json.dumps(runs[0] if len(runs) == 1 else {"runs": runs}, indent=1, allow_nan=False))
+    else:
+        print(format_summary(runs))
+    if args.csv:
+        for i, log in enumerate(logs):
+            directory = Path(args.csv) if i == 0 else Path(args.csv) / "compare"
+            paths = write_csv(log, directory)
+            print(f"wrote {len(paths)} CSV files to {directory}", file=sys.stderr)
+    if args.plot:
+        try:
+            png = plot(logs, args.plot)
+        except PlotUnavailable as exc:
+            print(f"tiltlink review: {exc}", file=sys.stderr)
+            return 1
+        print(f"wrote {png}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
