@@ -1,0 +1,122 @@
+"""PX4's simulator protocol, message by message: what the SITL sends (HIL_SENSOR, HIL_STATE_QUATERNION,
+HEARTBEAT) and how it reads HIL_ACTUATOR_CONTROLS. Pure functions of the vehicle; no sockets here.
+
+All outgoing quantities are in PX4's frames (earth NED, body FRD) and MAVLink's units.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from sitl import frames
+from sitl.config import VehicleParams
+from sitl.dynamics import Vehicle, thrust_from_command
+from sitl.mav import mavlink
+
+__all__ = [
+    "SENSOR_FIELDS",
+    "SIM_COMPONENT_ID",
+    "SIM_SYSTEM_ID",
+    "Controls",
+    "decode_controls",
+    "heartbeat_msg",
+    "hil_sensor_msg",
+    "hil_state_msg",
+]
+
+SIM_SYSTEM_ID = 1
+"""The simulator's MAVLink system id (PX4's Gazebo plugin sends as system 1, component 200)."""
+SIM_COMPONENT_ID = 200
+SENSOR_FIELDS = 0x7 | 0x38 | 0x1C0 | 0x1A00
+"""HIL_SENSOR.fields_updated: accel, gyro, mag and baro (abs pressure, pressure alt, temperature)."""
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+
+
+def _i16(x: float) -> int:
+    """Round into int16 (saturating; NaN -> 0) so an extreme state can never break packing."""
+    if not math.isfinite(x):
+        return 0
+    return max(-32768, min(32767, round(x)))
+
+
+def _u16(x: float) -> int:
+    return 0 if not math.isfinite(x) else max(0, min(65535, round(x)))
+
+
+def _i32(x: float) -> int:
+    return 0 if not math.isfinite(x) else max(-(2**31), min(2**31 - 1, round(x)))
+
+
+def hil_sensor_msg(vehicle: Vehicle, time_usec: int) -> mavlink.MAVLink_hil_sensor_message:
+    """IMU (configured noise/bias), magnetometer and barometer, body FRD, PX4 units (m/s^2, rad/s, G, hPa)."""
+    acc, gyr = vehicle.imu()
+    sp = vehicle.params.sim
+    s = vehicle.state
+    q_ned = frames.flip_quat(s.q)
+    mag = frames.rotate_to_body(q_ned, frames.MAG_FIELD_NED_GAUSS)
+    alt = sp.home_alt_m + float(s.p[2])
+    pressure_hpa, temp_c = frames.baro_from_altitude(alt)
+    ax, ay, az = frames.flip(acc)
+    gx, gy, gz = frames.flip(gyr)
+    return mavlink.MAVLink_hil_sensor_message(
+        time_usec, ax, ay, az, gx, gy, gz, mag[0], mag[1], mag[2],
+        pressure_hpa, 0.0, alt, temp_c, SENSOR_FIELDS, 0,
+    )  # fmt: skip
+
+
+def hil_state_msg(vehicle: Vehicle, time_usec: int) -> mavlink.MAVLink_hil_state_quaternion_message:
+    """Ground truth: q body FRD -> NED, FRD rates [rad/s], lat/lon [degE7], alt [mm], NED velocity [cm/s],
+    body FRD kinematic acceleration [mm/s^2] (what PX4's simulators put in xacc..zacc)."""
+    s = vehicle.state
+    sp = vehicle.params.sim
+    q_ned = frames.flip_quat(s.q)
+    rates = frames.flip(s.w)
+    n, e, d = frames.flip(s.p)
+    lat, lon, alt = frames.geodetic_from_local_ned(n, e, d, sp.home_lat_deg, sp.home_lon_deg, sp.home_alt_m)
+    vn, ve, vd = frames.flip(s.v)
+    # kinematic acceleration in the body = specific force + gravity expressed in the body
+    f_b = vehicle.true_specific_force()
+    g_b = frames.rotate_to_body(s.q, (0.0, 0.0, -vehicle.params.gravity))
+    acc_frd = frames.flip((f_b[0] + g_b[0], f_b[1] + g_b[1], f_b[2] + g_b[2]))
+    speed = math.sqrt(vn * vn + ve * ve + vd * vd)
+    return mavlink.MAVLink_hil_state_quaternion_message(
+        time_usec, [float(c) for c in q_ned], rates[0], rates[1], rates[2],
+        _i32(lat * 1e7), _i32(lon * 1e7), _i32(alt * 1000.0),
+        _i16(vn * 100.0), _i16(ve * 100.0), _i16(vd * 100.0),
+        _u16(speed * 100.0), _u16(speed * 100.0),
+        _i16(acc_frd[0] * 1000.0), _i16(acc_frd[1] * 1000.0), _i16(acc_frd[2] * 1000.0),
+    )  # fmt: skip
+
+
+def heartbeat_msg() -> mavlink.MAVLink_heartbeat_message:
+    """A simulator's heartbeat: quadrotor, no autopilot."""
+    return mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3
+    )
+
+
+@dataclass(frozen=True)
+class Controls:
+    """One decoded HIL_ACTUATOR_CONTROLS: rotor thrusts [N] and what was wrong with the input."""
+
+    thrusts: tuple[float, ...]
+    armed: bool
+    non_finite: int
+    """Motor channels that were NaN/inf (NaN and -inf: stopped; +inf: u_max)."""
+    out_of_range: int
+    """Finite motor channels outside 0..1 (below: stopped; above: u_max)."""
+
+
+def decode_controls(controls: list[float], mode: int, params: VehicleParams) -> Controls:
+    """Map HIL_ACTUATOR_CONTROLS.controls[0:n] (motors 0..1) to rotor thrusts [N] via the thrust curve.
+
+    Without the armed flag (mode bit 128) every rotor is stopped, as PX4's simulators do.
+    """
+    n = params.n_rotors
+    raw = [float(c) for c in controls[:n]] + [0.0] * max(0, n - len(controls))
+    non_finite = sum(1 for c in raw if not math.isfinite(c))
+    out_of_range = sum(1 for c in raw if math.isfinite(c) and not 0.0 <= c <= 1.0)
+    armed = bool(int(mode) & MAV_MODE_FLAG_SAFETY_ARMED)
+    thrusts = tuple(thrust_from_command(c, params) for c in raw) if armed else (0.0,) * n
+    return Controls(thrusts, armed, non_finite, out_of_range)
