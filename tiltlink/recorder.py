@@ -6,10 +6,12 @@ zstd-compressed chunks, publish_time = log_time [ns]. A metadata record named ``
 command line, vehicle config and gains.
 
 Durability: chunks are kept small (``chunk_size`` bytes uncompressed) and the writer is flushed to the OS at
-least every ``flush_interval_s`` seconds, so after ``kill -9`` at most that much is missing; a background
-thread fsyncs the file about once a second (``os.fsync`` releases the GIL) so a power cut loses at most about
-one second more. `close` (or leaving the ``with`` block, including on KeyboardInterrupt / SystemExit) writes
-the summary and footer. Use `exit_on_sigterm` at the program's edge so SIGTERM also unwinds the ``with`` block.
+least every ``flush_interval_s`` seconds (by the logging call itself, or by a background thread when the loop
+is idle), so after ``kill -9`` at most that much is missing; the same thread fsyncs the file about once a
+second (``os.fsync`` releases the GIL), so a power cut loses at most about one second more. The reader
+(`tiltlink.logread`) needs no summary or index, so such a file is read up to its last complete chunk.
+`close` (or leaving the ``with`` block, including on KeyboardInterrupt / SystemExit) writes the summary and
+footer. Use `exit_on_sigterm` at the program's edge so SIGTERM also unwinds the ``with`` block.
 
 Cost: one ``json`` encode and one ``Writer.add_message`` per message, about 5-10 us [measured by
 ``python -m bench.recorder``].
@@ -73,20 +75,29 @@ def exit_on_sigterm() -> None:
     signal.signal(signal.SIGTERM, _handler)
 
 
-class _Fsyncer(threading.Thread):
-    """Calls os.fsync on a file descriptor every ``interval_s`` [s] until stopped."""
+class _Keeper(threading.Thread):
+    """Background durability: every ``flush_interval_s`` [s] flush the recorder if the control loop has not
+    (e.g. while it waits for telemetry), and every ``fsync_interval_s`` [s] fsync the file (releases the GIL)."""
 
-    def __init__(self, fd: int, interval_s: float) -> None:
-        super().__init__(name="tiltlink-recorder-fsync", daemon=True)
-        self._fd = fd
-        self._interval_s = interval_s
+    def __init__(self, recorder: Recorder, flush_interval_s: float, fsync_interval_s: float) -> None:
+        super().__init__(name="tiltlink-recorder", daemon=True)
+        self._rec = recorder
+        self._flush_interval_s = flush_interval_s
+        self._fsync_interval_s = fsync_interval_s
         self._stop_event = threading.Event()
 
     def run(self) -> None:
-        while not self._stop_event.wait(self._interval_s):
+        rec = self._rec
+        last_sync = time.monotonic()
+        tick = min(self._flush_interval_s, self._fsync_interval_s or self._flush_interval_s) / 2.0
+        while not self._stop_event.wait(tick):
             try:
-                os.fsync(self._fd)
-            except OSError:
+                rec._flush_if_stale()
+                now = time.monotonic()
+                if self._fsync_interval_s and now - last_sync >= self._fsync_interval_s:
+                    os.fsync(rec._fd)
+                    last_sync = now
+            except (OSError, ValueError):
                 return
 
     def stop(self) -> None:
@@ -139,13 +150,14 @@ class Recorder:
         self._writer.add_metadata(METADATA_NAME, meta)
         self._file.flush()
         self.messages = 0
+        self._dirty = False
         self._flush_interval_ns = int(flush_interval_s * 1e9)
         self._last_flush_ns = time.monotonic_ns()
         self._closed = False
-        self._fsyncer: _Fsyncer | None = None
-        if fsync_interval_s > 0:
-            self._fsyncer = _Fsyncer(self._file.fileno(), fsync_interval_s)
-            self._fsyncer.start()
+        self._fd = self._file.fileno()
+        self._lock = threading.Lock()
+        self._keeper = _Keeper(self, flush_interval_s, fsync_interval_s)
+        self._keeper.start()
 
     # --- writing -------------------------------------------------------------------------------------------
     def _write(self, topic: str, t_ns: int, msg: dict[str, Any]) -> None:
@@ -158,11 +170,12 @@ class Recorder:
         cid = self._channels[topic]
         seq = self._seq[cid] + 1
         self._seq[cid] = seq
-        self._writer.add_message(cid, t_ns, data.encode(), t_ns, seq)
-        self.messages += 1
-        now = time.monotonic_ns()
-        if now - self._last_flush_ns >= self._flush_interval_ns:
-            self.flush()
+        with self._lock:
+            self._writer.add_message(cid, t_ns, data.encode(), t_ns, seq)
+            self._dirty = True
+            self.messages += 1
+            if time.monotonic_ns() - self._last_flush_ns >= self._flush_interval_ns:
+                self._flush_locked()
 
     def log(self, topic: str, t_ns: int, msg: dict[str, Any]) -> None:
         """Record ``msg`` on ``topic`` (one of `tiltlink.schemas.TOPICS`) at log time ``t_ns`` [ns]."""
@@ -247,20 +260,33 @@ class Recorder:
         )
 
     # --- durability ----------------------------------------------------------------------------------------
+    def _flush_locked(self) -> None:
+        self._writer.flush()  # finishes the chunk and flushes the file object
+        self._dirty = False
+        self._last_flush_ns = time.monotonic_ns()
+
+    def _flush_if_stale(self) -> None:
+        with self._lock:
+            if (
+                not self._closed
+                and self._dirty
+                and time.monotonic_ns() - self._last_flush_ns >= self._flush_interval_ns
+            ):
+                self._flush_locked()
+
     def flush(self) -> None:
         """Finish the chunk in progress and hand everything to the OS (not fsync)."""
-        if self._closed:
-            return
-        self._writer.flush()
-        self._last_flush_ns = time.monotonic_ns()
+        with self._lock:
+            if not self._closed:
+                self._flush_locked()
 
     def close(self) -> None:
         """Write the summary and footer and close the file. Idempotent."""
         if self._closed:
             return
-        self._closed = True
-        if self._fsyncer is not None:
-            self._fsyncer.stop()
+        self._keeper.stop()
+        with self._lock:
+            self._closed = True
         try:
             self._writer.finish()
             self._file.flush()
