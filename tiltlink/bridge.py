@@ -109,6 +109,10 @@ class BridgeOptions:
         return float(self.rate or DEFAULT_RATE[self.output])
 
 
+def _num(x: float, digits: int) -> float | None:
+    return round(x, digits) if math.isfinite(x) else None
+
+
 def _pct(sorted_xs: list[float], p: float) -> float:
     if not sorted_xs:
         return math.nan
@@ -150,9 +154,9 @@ class FlightStats:
             "realtime_factor": round(self.flight_time / self.wall_time, 2) if self.wall_time > 0 else None,
             "max_reduced_err_deg": round(self.max_red_deg, 2),
             "max_yaw_err_deg": round(self.max_yaw_deg, 2),
-            "final_pos_err_m": round(self.final_pos_err, 4),
-            "final_reduced_err_deg": round(self.final_red_deg, 3),
-            "final_yaw_err_deg": round(self.final_yaw_deg, 3),
+            "final_pos_err_m": _num(self.final_pos_err, 4),
+            "final_reduced_err_deg": _num(self.final_red_deg, 3),
+            "final_yaw_err_deg": _num(self.final_yaw_deg, 3),
             "tilt_limited_fraction": round(self.tilt_limited / n, 4),
             "thrust_limited_fraction": round(self.thrust_limited / n, 4),
             "yaw_limited_fraction": round(self.yaw_limited / n, 4),
@@ -264,6 +268,8 @@ class Bridge:
             if trig:
                 self.last_trigger_wall = now
                 self.cycle(now, now)
+            else:
+                self._kick()
         elif now >= self.next_tick:
             if self.next_tick and now - self.next_tick > self.period:
                 self.stats.late += 1
@@ -421,14 +427,12 @@ class Bridge:
             if deadline is not None and time.monotonic() >= deadline:
                 return False
             pump(link.poll(poll_timeout))
-            if self.event_driven and self.stage != "done":
-                self._kick()
         return True
 
     def _kick(self) -> None:
         """Lockstep: if the peer waits for us (no telemetry for 50 ms wall), resend the last setpoint."""
         now = time.monotonic()
-        if self.last_trigger_wall and now - self.last_trigger_wall > 0.05 and self.stage in ("prestream", "flying"):
+        if now - self.last_trigger_wall > 0.05 and self.stage in ("prestream", "flying"):
             if self.tel.have_attitude:
                 self.last_trigger_wall = now
                 self.cycle(now, now)

@@ -16,7 +16,7 @@ from typing import Any
 
 from tiltlink.frames import body_frd_to_flu, quat_ned_frd_to_nwu_flu, vec_ned_to_nwu
 
-EARTH_RADIUS = 6378137.0  # [m] WGS-84 equatorial radius, for the flat-earth lat/lon -> north/east
+EARTH_RADIUS = 6371000.0  # [m] mean radius, as PX4 map projection, for lat/lon -> north/east
 _DEG7 = math.pi / 180.0 * 1e-7
 _MAV_FRAME_BODY_FRD = 12
 

@@ -1,0 +1,264 @@
+"""``tiltlink``: the command line. ``run`` flies one mission through the bridge; ``demo`` starts the built-in
+SITL and flies the error-recovery manoeuvre; ``review``, ``replay``, ``experiment`` are dispatched lazily.
+
+Every expected failure ends with one ``tiltlink: error: ...`` line and a non-zero exit code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import os
+import shlex
+import sys
+from collections.abc import Sequence
+from datetime import UTC, datetime
+from typing import Any
+
+from tiltlink import __version__
+
+LAZY = {
+    "review": "tiltlink.review",
+    "replay": "tiltlink.replay",
+    "experiment": "tiltlink.experiments",
+}
+
+
+def _err(text: str) -> None:
+    print(f"tiltlink: error: {text}", file=sys.stderr, flush=True)
+
+
+def _scenario_options(items: Sequence[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--scenario-option {item!r}: expected KEY=VALUE")
+        try:
+            out[key.strip().replace("-", "_")] = float(value)
+        except ValueError:
+            raise ValueError(f"--scenario-option {item!r}: VALUE must be a number") from None
+    return out
+
+
+def add_flight_arguments(ap: argparse.ArgumentParser, output_default: str | None) -> None:
+    """The options ``run`` and ``demo`` share."""
+    ap.add_argument(
+        "--output",
+        choices=("motors", "torque-thrust", "rates"),
+        default=output_default,
+        help="setpoint type: motors (HIL_ACTUATOR_CONTROLS to a simulator), torque-thrust "
+        "(SET_ACTUATOR_CONTROL_TARGET, PX4 <= 1.13), rates (SET_ATTITUDE_TARGET, PX4 1.14+)",
+    )
+    ap.add_argument("--law", choices=("tilt", "conventional"), default="tilt", help="attitude law (21) or (35)")
+    ap.add_argument(
+        "--allocation", choices=("prioritized", "clip", "px4"), default="prioritized", help="rotor allocation"
+    )
+    ap.add_argument("--rate", type=float, default=None, help="control rate [Hz] (default 1000 motors, 250 else)")
+    ap.add_argument("--record", metavar="PATH", default=None, help="MCAP log path (default logs/<scenario>-<UTC>.mcap)")
+    ap.add_argument("--no-record", action="store_true", help="do not record a log")
+    ap.add_argument("--max-age", type=float, default=0.05, help="telemetry older than this is stale [s]")
+    ap.add_argument("--grace", type=float, default=0.2, help="hold the last command this long on bad telemetry [s]")
+    ap.add_argument("-q", "--quiet", action="store_true", help="only errors and the summary")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="tiltlink", description="PX4/MAVLink offboard bridge, tilt-prioritized control")
+    ap.add_argument("--version", action="version", version=f"tiltlink {__version__}")
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND")
+    run = sub.add_parser("run", help="fly one mission through the bridge against PX4 or a simulator")
+    add_flight_arguments(run, "rates")
+    run.add_argument(
+        "--connect",
+        metavar="URL",
+        default=None,
+        help="pymavlink connection string (default udpin:127.0.0.1:14540 for PX4, "
+        "tcp:127.0.0.1:4560 for --output motors)",
+    )
+    run.add_argument("--config", metavar="FILE", default="configs/hummingbird.toml", help="vehicle and gains (TOML)")
+    run.add_argument("--scenario", default="hover", help="hover, step, flip, reorient, or a CSV file (t,x,y,z,yaw)")
+    run.add_argument(
+        "--scenario-option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="scenario parameter, e.g. dx=2 yaw_deg=135 duration=6 (repeatable)",
+    )
+    run.add_argument("--takeoff", type=float, default=2.0, help="takeoff duration [s]")
+    run.add_argument("--realtime", action="store_true", help="real time, timer-driven (default: lockstep)")
+    run.add_argument("--target-system", type=int, default=1, help="MAVLink system id to listen to (default 1)")
+    run.add_argument("--target-component", type=int, default=0, help="component id to listen to (0 = any)")
+    run.add_argument("--heartbeat-timeout", type=float, default=10.0, help="wait this long for a heartbeat [s]")
+    run.add_argument("--peer-timeout", type=float, default=1.5, help="peer lost after this long without heartbeat [s]")
+    run.add_argument("--reconnect", action="store_true", help="after peer loss wait for it and resume")
+    run.add_argument("--telemetry-rate", type=float, default=None, help="telemetry rate to request [Hz]")
+    run.add_argument("--max-rate", type=float, default=30.0, help="rates mode: body-rate clamp [rad/s]")
+    demo = sub.add_parser("demo", help="built-in SITL + error-recovery manoeuvre in lockstep; prints a summary")
+    add_flight_arguments(demo, "motors")
+    demo.add_argument("--realtime", action="store_true", help="pace by the wall clock instead of lockstep")
+    demo.add_argument("--config", metavar="FILE", default=None, help="vehicle (default configs/hummingbird.toml)")
+    for name in LAZY:
+        sub.add_parser(name, help=f"see tiltlink {name} --help", add_help=False)
+    return ap
+
+
+def make_recorder(args: argparse.Namespace, scenario: str, meta: dict[str, str]) -> tuple[Any, str | None]:
+    """The Recorder for --record/--no-record, and its path (None when not recording)."""
+    from tiltlink.recorder import NullRecorder, Recorder, default_log_path
+
+    if args.no_record:
+        return NullRecorder(), None
+    path = args.record or str(default_log_path(os.path.splitext(os.path.basename(scenario))[0]))
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    return Recorder(path, meta), path
+
+
+def metadata(args: argparse.Namespace, config: Any, scenario: str, argv: Sequence[str]) -> dict[str, str]:
+    """The "tiltlink" metadata record of the recorder contract."""
+    from dataclasses import asdict
+
+    g = config.geometry
+    return {
+        "version": __version__,
+        "command_line": shlex.join(["tiltlink", *argv]),
+        "config_path": str(config.path),
+        "config_toml": config.text,
+        "gains": json.dumps({"attitude": asdict(config.attitude), "position": asdict(config.position)}),
+        "output": args.output,
+        "law": args.law,
+        "allocation": args.allocation,
+        "scenario": scenario,
+        "start_time": datetime.now(UTC).isoformat(timespec="seconds"),
+        "u_min": repr(g.u_min),
+        "u_max": repr(g.u_max),
+        "n_rotors": str(g.n_rotors),
+    }
+
+
+def cmd_run(args: argparse.Namespace, argv: Sequence[str]) -> int:
+    from tiltlink.bridge import BridgeOptions
+    from tiltlink.config import ConfigError, load_config
+    from tiltlink.controller import Controller, ControllerOptions, VehicleState
+    from tiltlink.reference import Mission, Reference, make_scenario
+
+    try:
+        config = load_config(args.config)
+    except (ConfigError, OSError) as exc:
+        _err(f"config: {exc}")
+        return 2
+    try:
+        scenario = make_scenario(args.scenario, **_scenario_options(args.scenario_option))
+    except (ValueError, OSError) as exc:
+        _err(f"scenario: {exc}")
+        return 2
+    opts = BridgeOptions(
+        output=args.output,
+        connect=args.connect,
+        rate=args.rate,
+        lockstep=not args.realtime,
+        law=args.law,
+        allocation=args.allocation,
+        max_age=args.max_age,
+        grace=args.grace,
+        peer_timeout=args.peer_timeout,
+        heartbeat_timeout=args.heartbeat_timeout,
+        target_system=args.target_system,
+        target_component=args.target_component,
+        reconnect=args.reconnect,
+        max_rate=args.max_rate,
+        telemetry_rate=args.telemetry_rate,
+    )
+    try:
+        controller = Controller(config, ControllerOptions(law=args.law, allocation=args.allocation))
+    except ValueError as exc:
+        _err(str(exc))
+        return 2
+    mission = Mission(scenario, takeoff=args.takeoff)
+    return fly(opts, config, controller, mission, VehicleState, Reference, args, argv)
+
+
+def fly(
+    opts: Any,
+    config: Any,
+    controller: Any,
+    mission: Any,
+    state_type: Any,
+    ref_type: Any,
+    args: argparse.Namespace,
+    argv: Sequence[str],
+    summary_extra: dict[str, Any] | None = None,
+) -> int:
+    """Run one Bridge flight with recording; print the summary JSON on stdout; return the exit code."""
+    from tiltlink.bridge import Bridge, BridgeError
+
+    name = getattr(mission.scenario, "name", "flight")
+    try:
+        rec, path = make_recorder(args, name, metadata(args, config, name, argv))
+    except (OSError, ValueError) as exc:
+        _err(f"cannot record: {exc}")
+        return 2
+    say = (lambda s: None) if args.quiet else None
+    try:
+        bridge = Bridge(opts, config, controller, mission, state_type, ref_type, recorder=rec, say=say)
+    except ValueError as exc:
+        rec.close()
+        _err(str(exc))
+        return 2
+    code = 0
+    try:
+        with rec:
+            try:
+                stats = bridge.run()
+            except BridgeError as exc:
+                rec.event(bridge._t_ns(), "ERROR", str(exc))
+                _err(str(exc))
+                code = exc.code
+                stats = bridge.stats
+    except OSError as exc:
+        _err(f"recording failed: {exc}")
+        return 2
+    summary = stats.summary()
+    summary["exit_code"] = code
+    summary["ignored_messages"] = bridge.link.ignored
+    summary["telemetry_hz"] = bridge.link.meter.rates()
+    if path:
+        summary["log"] = path
+    if summary_extra:
+        summary.update(summary_extra)
+    print(json.dumps(summary), flush=True)
+    return code
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args_list = list(sys.argv[1:] if argv is None else argv)
+    if args_list and args_list[0] in LAZY:
+        try:
+            mod = importlib.import_module(LAZY[args_list[0]])
+        except ImportError as exc:
+            _err(f"'{args_list[0]}' is not available in this build ({exc})")
+            return 2
+        return int(mod.main(args_list[1:]) or 0)
+    ap = build_parser()
+    args = ap.parse_args(args_list)
+    if args.command is None:
+        ap.print_help()
+        return 2
+    try:
+        from tiltlink.recorder import exit_on_sigterm
+
+        exit_on_sigterm()
+    except ImportError:
+        pass
+    if args.command == "run":
+        return cmd_run(args, args_list)
+    if args.command == "demo":
+        from tiltlink.demo import run_demo
+
+        return run_demo(args, args_list)
+    ap.print_help()
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
