@@ -43,6 +43,7 @@ def _clamp(x: float, lo: float, hi: float) -> float:
 
 
 def _changed(a: float, b: float) -> bool:
+    """A stage flag: the applied value differs from the demand by more than rounding."""
     return abs(a - b) > 1e-9 * (1.0 + abs(b))
 
 
@@ -89,7 +90,9 @@ class PlusPrioritized:
             _clamp(a + by + bz, lo, hi),
             _clamp(a - bx - bz, lo, hi),
         )
-        return Allocation(hf, (htx, hty, htz), u, htx != tx or hty != ty, hf != f, htz != tz)
+        return Allocation(
+            hf, (htx, hty, htz), u, _changed(htx, tx) or _changed(hty, ty), _changed(hf, f), _changed(htz, tz)
+        )
 
 
 class Prioritized:
@@ -198,7 +201,7 @@ class Prioritized:
             z_lo = z_hi = 0.5 * (z_lo + z_hi)
         htz = z_lo if tz < z_lo else z_hi if tz > z_hi else tz
         u = tuple(_clamp(base[i] + r[0] * hf + r[3] * htz, lo, hi) for i, r in enumerate(rows))
-        return Allocation(hf, (htx, hty, htz), u, alpha != 1.0, hf != f, htz != tz)
+        return Allocation(hf, (htx, hty, htz), u, alpha < 1.0 - 1e-9, _changed(hf, f), _changed(htz, tz))
 
 
 class Clip:
