@@ -6,8 +6,8 @@ gets whenever it is attainable.
 
 ``motors`` (HIL_ACTUATOR_CONTROLS to a simulator): per rotor i, relative thrust rel_i = u_i / u_max [-] and
 command c_i in [0, 1] solving f c^2 + (1 - f) c = rel_i, with f = ``thrust_model_factor`` (PX4 THR_MDL_FAC):
-c = rel for f = 0, else c = (-(1 - f) + sqrt((1 - f)^2 + 4 f rel)) / (2 f). Channel order = config rotor
-order.
+c = 2 rel / ((1 - f) + sqrt((1 - f)^2 + 4 f rel)) (the positive root, free of cancellation).
+Channel order = config rotor order.
 
 ``torque-thrust`` (SET_ACTUATOR_CONTROL_TARGET group 0, PX4 <= v1.13, body FRD):
 roll = tau_x / (2 L T_max), pitch = tau_y / (2 L T_max), yaw = tau_z / (4 kappa T_max),
@@ -55,10 +55,11 @@ def motor_command(u: float, u_max: float, thrust_model_factor: float) -> float:
     """Normalized motor command c in [0, 1] for rotor thrust u [N] (inverse of ``motor_thrust``)."""
     rel = _clamp(u / u_max, 0.0, 1.0)
     f = thrust_model_factor
-    if f <= 0.0:
+    if f <= 0.0 or rel <= 0.0:
         return rel
     b = 1.0 - f
-    return _clamp((-b + math.sqrt(b * b + 4.0 * f * rel)) / (2.0 * f), 0.0, 1.0)
+    # the root of f c^2 + b c - rel = 0 in the form without cancellation for small f
+    return _clamp(2.0 * rel / (b + math.sqrt(b * b + 4.0 * f * rel)), 0.0, 1.0)
 
 
 def motor_thrust(c: float, u_min: float, u_max: float, thrust_model_factor: float) -> float:

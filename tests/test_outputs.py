@@ -1,0 +1,127 @@
+"""tiltlink.outputs: each normalization is the exact inverse of what the receiving side (the built-in SITL,
+PX4's v1.13 mixer) applies, and every command is finite and in range whatever the input."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sitl.config import load_vehicle
+from sitl.dynamics import thrust_from_command
+from sitl.hil import decode_controls
+from sitl.px4_mixer import Px4Mixer
+from tiltlink import outputs
+from tiltlink.config import load_config
+from tiltlink.controller import Controller, VehicleState
+from tiltlink.quat import from_axis_angle
+from tiltlink.reference import Reference
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIGS = [ROOT / "configs" / "hummingbird.toml", ROOT / "configs" / "sih_quadx.toml"]
+anything = st.floats(allow_nan=True, allow_infinity=True)
+
+
+@settings(max_examples=300)
+@given(st.floats(0.0, 1.0), st.floats(0.0, 1.0))
+def test_motor_command_inverts_the_sitl_thrust_curve(rel: float, fac: float) -> None:
+    params = dataclasses.replace(load_vehicle(CONFIGS[0]), thrust_model_factor=fac)
+    u = params.u_min + rel * (params.u_max - params.u_min)
+    c = outputs.motor_command(u, params.u_max, fac)
+    assert 0.0 <= c <= 1.0
+    assert thrust_from_command(c, params) == pytest.approx(u, rel=1e-9, abs=1e-12)
+    assert outputs.motor_thrust(c, params.u_min, params.u_max, fac) == pytest.approx(u, rel=1e-9, abs=1e-12)
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
+def test_motors_message_round_trip_through_sitl_decoder(path: Path) -> None:
+    cfg = load_config(path)
+    params = load_vehicle(path)
+    enc = outputs.OutputEncoder("motors", cfg.geometry)
+    out = _control_output(cfg, tilt_deg=5.0)
+    cmds = enc.commands(out)
+    msg = enc.message(cmds, 123, armed=True)
+    got = decode_controls(list(msg.controls), msg.mode, params)
+    assert got.armed and got.non_finite == 0 and got.out_of_range == 0
+    assert np.allclose(got.thrusts, out.u, rtol=1e-6)  # float32 on the wire
+    off = decode_controls(list(enc.message(cmds, 0, armed=False).controls), HIL_MODE := 1, params)
+    assert not off.armed and off.thrusts == (0.0,) * cfg.geometry.n_rotors and HIL_MODE == 1
+
+
+def _control_output(cfg, tilt_deg: float, yaw_err_deg: float = 30.0):  # type: ignore[no-untyped-def]
+    """A ControlOutput with a moderate attitude error: all rotor thrusts strictly inside their limits."""
+    ctrl = Controller(cfg)
+    q = from_axis_angle((1.0, 0.3, 0.0), math.radians(tilt_deg))
+    state = VehicleState(0.0, (0.0, 0.0, 1.0), (0.1, 0.0, 0.0), q, (0.2, -0.1, 0.05))
+    ref = Reference((0.2, 0.0, 1.0), yaw=math.radians(yaw_err_deg) * 0.1)
+    out = ctrl.step(state, ref)
+    g = cfg.geometry
+    assert all(g.u_min < u < g.u_max for u in out.u), "test needs an unsaturated allocation"
+    return out
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
+def test_torque_thrust_reproduces_rotor_thrusts_through_px4_mixer(path: Path) -> None:
+    """Group-0 controls mixed by PX4's v1.13 tables (airmode 2) give back exactly the allocated thrusts."""
+    cfg = load_config(path)
+    g = cfg.geometry
+    out = _control_output(cfg, tilt_deg=10.0)
+    enc = outputs.OutputEncoder("torque-thrust", g)
+    cmds = enc.commands(out)
+    mixer = Px4Mixer(g.positions, g.spin, g.kappa, g.u_max)
+    rel = mixer.mix(np.array(cmds), airmode=2)
+    assert np.allclose(rel * g.u_max, out.u, rtol=1e-9, atol=1e-9)
+    # and the SITL's physical <-> normalized formulas agree with ours
+    f, tau = outputs.torque_thrust_from_controls(cmds, g.arm_length, g.kappa, g.u_max)
+    assert f == pytest.approx(out.f) and np.allclose(tau, out.tau)
+    w = mixer.wrench_from_controls(np.array(cmds))  # FRD (tau_x, tau_y, tau_z, f)
+    assert np.allclose(w, (out.tau[0], -out.tau[1], -out.tau[2], out.f))
+    msg = enc.message(cmds, 5_000_000)
+    assert msg.group_mlx == 0 and list(msg.controls[:4]) == pytest.approx(cmds, rel=1e-6)
+
+
+def test_rates_mode_sends_frd_rates_and_normalized_thrust() -> None:
+    cfg = load_config(CONFIGS[0])
+    g = cfg.geometry
+    enc = outputs.OutputEncoder("rates", g, target_system=7, target_component=3, max_rate=10.0)
+    out = _control_output(cfg, tilt_deg=10.0)
+    p, q, r, thrust = enc.commands(out)
+    assert (p, q, r) == pytest.approx((out.rates_sp[0], -out.rates_sp[1], -out.rates_sp[2]))
+    assert thrust == pytest.approx(out.f_des / (g.n_rotors * g.u_max))
+    msg = enc.message((p, q, r, thrust), 2_500_000)
+    assert msg.type_mask == 128 and (msg.target_system, msg.target_component) == (7, 3)
+    assert msg.time_boot_ms == 2500
+    assert (msg.body_roll_rate, msg.thrust) == pytest.approx((p, thrust), rel=1e-6)
+    # clamped to +-max_rate and [0, 1]
+    big = out._replace(rates_sp=(100.0, -100.0, 0.0), f_des=1e3)
+    assert enc.commands(big) == (10.0, 10.0, -0.0, 1.0)
+
+
+@settings(max_examples=300)
+@given(st.lists(anything, min_size=4, max_size=4), st.tuples(anything, anything, anything), anything, anything)
+def test_commands_always_finite_and_in_range(u, rates, f, fdes) -> None:  # type: ignore[no-untyped-def]
+    cfg = load_config(CONFIGS[0])
+    base = _control_output(cfg, tilt_deg=5.0)
+    out = base._replace(u=tuple(u), rates_sp=rates, tau=rates, f=f, f_des=fdes)
+    for mode in outputs.MODES:
+        enc = outputs.OutputEncoder(mode, cfg.geometry)
+        cmds = enc.commands(out)
+        assert all(math.isfinite(c) for c in cmds)
+        if mode == "motors":
+            assert all(0.0 <= c <= 1.0 for c in cmds)
+        elif mode == "torque-thrust":
+            assert all(-1.0 <= c <= 1.0 for c in cmds[:3]) and 0.0 <= cmds[3] <= 1.0
+        else:
+            assert all(abs(c) <= enc.max_rate for c in cmds[:3]) and 0.0 <= cmds[3] <= 1.0
+    assert outputs.output_is_finite(out) == all(math.isfinite(x) for x in (*u, *rates, f, fdes))
+
+
+def test_unknown_mode_is_refused() -> None:
+    cfg = load_config(CONFIGS[0])
+    with pytest.raises(ValueError, match="unknown output mode"):
+        outputs.OutputEncoder("servo", cfg.geometry)
