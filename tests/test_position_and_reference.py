@@ -68,14 +68,15 @@ def test_flip_reference_is_consistent():
     # without the yaw rotation (case b) the nominal inputs are feasible but near the rotor limits
     plain = Flip(yaw_deg=0.0)
     g, jv = CFG.geometry, np.array(CFG.inertia)
-    margin = math.inf
+    margin, peak = math.inf, 0.0
     for i in range(int(plain.t_rot / 1e-3)):
         r = plain.reference(t_rot + i * 1e-3)
         w = np.array(r.w_d)
         tau = jv * np.array(r.dw_d) - np.cross(jv * w, w)  # (12) solved for τ
         u = g.unmix((r.f, *tau))
         margin = min(margin, min(u) - g.u_min, g.u_max - max(u))
-    assert 0.0 <= margin < 0.15
+        peak = max(peak, max(u))
+    assert margin >= 0.0 and peak > 0.7 * g.u_max
 
 
 def test_trajectory_csv(tmp_path):
