@@ -430,12 +430,18 @@ class Bridge:
         return True
 
     def _kick(self) -> None:
-        """Lockstep: if the peer waits for us (no telemetry for 50 ms wall), resend the last setpoint."""
+        """Lockstep: the peer's clock waits for our setpoints. Before the first attitude message, send idle
+        setpoints every 2 ms (wall) to start it; later, resend the last setpoint after 50 ms without telemetry."""
         now = time.monotonic()
-        if now - self.last_trigger_wall > 0.05 and self.stage in ("prestream", "flying"):
-            if self.tel.have_attitude:
+        if self.stage not in ("prestream", "flying"):
+            return
+        if not self.tel.have_attitude:
+            if now - self.last_trigger_wall > 0.002:
                 self.last_trigger_wall = now
-                self.cycle(now, now)
+                self.link.send(self.enc.message(self.enc.idle(), 0, armed=False))
+        elif now - self.last_trigger_wall > 0.05:
+            self.last_trigger_wall = now
+            self.cycle(now, now)
 
     def _connect(self) -> None:
         self.link.open(timeout=self.opts.heartbeat_timeout)

@@ -147,6 +147,7 @@ class Link:
         self.meter = RateMeter()
         self.last_heartbeat = 0.0
         self.heartbeat: Any = None
+        self.landed_state: int | None = None  # EXTENDED_SYS_STATE.landed_state
         self.on_raw: Callable[[str, Any], None] | None = None
         self.sent = 0
         self.bytes_in = 0
@@ -302,6 +303,8 @@ class Link:
             if name == "HEARTBEAT":
                 self.last_heartbeat = now
                 self.heartbeat = m
+            elif name == "EXTENDED_SYS_STATE":
+                self.landed_state = int(m.landed_state)
             if self.on_raw is not None:
                 self.on_raw("in", m)
             out.append(m)

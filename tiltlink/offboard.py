@@ -114,18 +114,32 @@ class Offboard:
                 "NOT_ARMED", f"arming was accepted but the heartbeat shows disarmed after {timeout:g} s"
             )
 
-    def disarm(self, timeout: float = 3.0) -> None:
-        """COMPONENT_ARM_DISARM(0), then wait for the heartbeat to show disarmed."""
+    def disarm(self, timeout: float = 3.0, landed_timeout: float = 5.0) -> None:
+        """Wait for the land detector (EXTENDED_SYS_STATE on ground), COMPONENT_ARM_DISARM(0), retried while
+        the autopilot answers TEMPORARILY_REJECTED, then wait for the heartbeat to show disarmed."""
         self.say("disarming")
-        result = self._command("disarm", MAV_CMD_COMPONENT_ARM_DISARM, (0.0,))
+        self.run_until(lambda: self.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND, landed_timeout)
+        deadline = time.monotonic() + landed_timeout
+        while True:
+            result = self._command("disarm", MAV_CMD_COMPONENT_ARM_DISARM, (0.0,))
+            if result == mavlink.MAV_RESULT_ACCEPTED or result != mavlink.MAV_RESULT_TEMPORARILY_REJECTED:
+                break
+            if time.monotonic() >= deadline:
+                break
+            self.run_until(lambda: False, 0.3)
         if result != mavlink.MAV_RESULT_ACCEPTED:
             raise OffboardError(
                 "COMMAND_DENIED",
-                f"the autopilot refused to disarm ({RESULT_NAMES.get(result, result)}): not landed yet? "
-                "It will auto-disarm after landing detection.",
+                f"the autopilot refused to disarm ({RESULT_NAMES.get(result, result)}): its land detector does "
+                "not see the vehicle on the ground. It will auto-disarm after landing detection (COM_DISARM_LAND).",
             )
         if not self.run_until(lambda: not is_armed(self.link.heartbeat), timeout):
             raise OffboardError("STILL_ARMED", f"disarm was accepted but the heartbeat shows armed after {timeout:g} s")
+
+    @property
+    def landed_state(self) -> int | None:
+        """EXTENDED_SYS_STATE.landed_state of the last one received (None if none yet)."""
+        return self.link.landed_state
 
 
 __all__ = ["Offboard", "OffboardError", "is_armed", "is_offboard"]
