@@ -1,0 +1,1 @@
+"""Benchmarks: each module prints one JSON object on stdout (``python -m bench.<name>``)."""

@@ -92,6 +92,12 @@ class VehicleBatch:
         self._u_max = col(lambda p: p.u_max)[None, :]
         self._weight = col(lambda p: p.mass * p.gravity)
         self._b = np.stack([mixer_matrix(p) for p in plist], axis=-1)  # (4, n_rotors, N)
+        same = all(np.array_equal(self._b[..., 0], self._b[..., i]) for i in range(1, self.n))
+        self._b_common = np.ascontiguousarray(self._b[..., 0]) if same else None  # one matrix: one matmul
+        self._lag = bool(np.any(self._tau > 0.0))
+        with np.errstate(divide="ignore"):
+            self._inv_tau = np.where(self._tau > 0.0, 1.0 / np.where(self._tau > 0.0, self._tau, 1.0), np.inf)
+        self._decay_cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self._wind_base = np.array([p.sim.wind for p in plist], dtype=float).T  # (3, N)
         self._gust_a = col(lambda p: p.sim.gust_amplitude)
         self._gust_om = np.array(
@@ -152,11 +158,22 @@ class VehicleBatch:
     # -- integration ---------------------------------------------------------------------------------------
     def _wrench(self, u: np.ndarray) -> np.ndarray:
         """(4, N) wrench from (n_rotors, N) thrusts."""
+        if self._b_common is not None:
+            return self._b_common @ u
         b = self._b
         out = b[:, 0, :] * u[0]
         for i in range(1, self.n_rotors):
             out += b[:, i, :] * u[i]
         return out
+
+    def _decay(self, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """Rotor-lag factors (exp(-h/2T), exp(-h/T)) per vehicle for a substep of h [s] (cached)."""
+        got = self._decay_cache.get(h)
+        if got is None:
+            got = (np.exp(-0.5 * h * self._inv_tau), np.exp(-h * self._inv_tau))
+            if len(self._decay_cache) < 16:
+                self._decay_cache[h] = got
+        return got
 
     def _wind(self, t: float) -> np.ndarray:
         if not self._gusty:
@@ -216,15 +233,13 @@ class VehicleBatch:
         h = self._h
         nsub = max(1, math.ceil(dt / h - 1e-9)) if dt > 0.0 else 0
         wc = self._wrench(uc)
-        lag = bool(np.any(self._tau > 0.0))
-        with np.errstate(divide="ignore", over="ignore"):
-            inv_tau = np.where(self._tau > 0.0, 1.0 / np.where(self._tau > 0.0, self._tau, 1.0), np.inf)
+        lag = self._lag
+        w0 = self._wrench(self._u) if lag else wc
         for i in range(nsub):
             hi = h if i < nsub - 1 else dt - (nsub - 1) * h
             if lag:
-                a_half, a_one = np.exp(-0.5 * hi * inv_tau), np.exp(-hi * inv_tau)
+                a_half, a_one = self._decay(hi)
                 u1 = uc + (self._u - uc) * a_one
-                w0 = self._wrench(self._u)
             else:
                 a_half = a_one = 0.0
                 u1, w0 = uc, wc
@@ -258,6 +273,7 @@ class VehicleBatch:
             if np.any(landed):
                 xn[:, landed] = x[:, landed]
             self._x, self._u, self._t = xn, np.array(u1, dtype=float), t + hi
+            w0 = w1  # the wrench is linear in u: this is the wrench of the new thrusts
             touch = (xn[2] < 0.0) & ~landed
             self.landed = landed | touch
             self._ground(touch)
