@@ -1,9 +1,9 @@
 """Flight recorder: every control cycle to an MCAP file that Foxglove Studio, PlotJuggler and `tiltlink review`
 can open.
 
-Format: MCAP (``mcap`` library), JSON message encoding, one JSON Schema per channel (see `tiltlink.schemas`),
-zstd-compressed chunks, publish_time = log_time [ns]. A metadata record named ``tiltlink`` holds the version,
-command line, vehicle config and gains.
+Format: MCAP (``mcap`` records, written by `tiltlink.mcapwriter`), JSON message encoding, one JSON Schema
+per channel (see `tiltlink.schemas`), zstd-compressed chunks, publish_time = log_time [ns]. A metadata record
+named ``tiltlink`` holds the version, command line, vehicle config and gains (`flight_metadata`).
 
 Durability: chunks are kept small (``chunk_size`` bytes uncompressed) and the writer is flushed to the OS at
 least every ``flush_interval_s`` seconds (by the logging call itself, or by a background thread when the loop
@@ -13,13 +13,15 @@ second (``os.fsync`` releases the GIL), so a power cut loses at most about one s
 `close` (or leaving the ``with`` block, including on KeyboardInterrupt / SystemExit) writes the summary and
 footer. Use `exit_on_sigterm` at the program's edge so SIGTERM also unwinds the ``with`` block.
 
-Cost: one ``json`` encode and one ``Writer.add_message`` per message, about 5-10 us [measured by
-``python -m bench.recorder``].
+Cost: one JSON encode (``orjson`` when installed, else the standard library; both write floats that read
+back bit for bit) and one ``struct.pack`` per message; see ``python -m bench.recorder``.
 """
 
 from __future__ import annotations
 
 import base64
+import dataclasses
+import datetime
 import json
 import math
 import os
@@ -27,15 +29,21 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from mcap.writer import CompressionType, Writer
-
 from tiltlink import __version__
+from tiltlink.mcapwriter import ChunkedWriter
 from tiltlink.schemas import LOG_LEVELS, TOPICS, schema_bytes
+
+try:  # optional accelerator: about 10x faster than json for float-heavy messages; NaN -> null; exact floats
+    import orjson as _orjson
+except ImportError:  # pragma: no cover - depends on the environment
+    _orjson = None
+
+_json_encode = json.JSONEncoder(allow_nan=False, separators=(",", ":")).encode
 
 METADATA_NAME = "tiltlink"
 PROFILE = ""  # no ROS profile: plain JSON channels
@@ -116,6 +124,7 @@ class Recorder:
         fsync_interval_s: a background thread fsyncs the file this often [s]; 0 disables it.
         clock_origin_ns: log time [ns] of flight-clock zero; MAVLink frames get ``t = (t_ns - origin) / 1e9``
             [s]. Settable later as the attribute ``clock_origin_ns``.
+        encoder: "auto" (orjson when installed, else json), "json" or "orjson".
     """
 
     def __init__(
@@ -127,14 +136,21 @@ class Recorder:
         flush_interval_s: float = 0.5,
         fsync_interval_s: float = 1.0,
         clock_origin_ns: int = 0,
+        encoder: str = "auto",
     ) -> None:
         self.clock_origin_ns = int(clock_origin_ns)
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.path, "wb")  # closed in close()
-        self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._writer = ChunkedWriter(self._file, chunk_size=chunk_size)
         self._writer.start(profile=PROFILE, library=LIBRARY)
-        self._encode = json.JSONEncoder(allow_nan=False, separators=(",", ":")).encode
+        if encoder not in ("auto", "json", "orjson"):
+            raise ValueError(f"encoder must be auto, json or orjson, got {encoder!r}")
+        if encoder == "orjson" and _orjson is None:
+            raise ValueError("encoder 'orjson' requested but orjson is not installed (pip install orjson)")
+        use_orjson = _orjson is not None and encoder != "json"
+        self.encoder = "orjson" if use_orjson else "json"
+        self._encode: Callable[[Any], bytes] = _orjson.dumps if use_orjson else self._encode_slow
         self._channels: dict[str, int] = {}
         self._seq: dict[int, int] = {}
         schema_ids: dict[str, int] = {}
@@ -163,19 +179,25 @@ class Recorder:
     def _write(self, topic: str, t_ns: int, msg: dict[str, Any]) -> None:
         try:
             data = self._encode(msg)
-        except ValueError:  # NaN / Infinity: store them as null
-            data = self._encode(_finite(msg))
-        except TypeError:  # bytes or other non-JSON values
-            data = json.dumps(_finite(msg), separators=(",", ":"), default=str)
+        except (ValueError, TypeError):  # NaN / Infinity (stored as null), bytes, numpy scalars, ...
+            data = self._encode_slow(msg)
         cid = self._channels[topic]
         seq = self._seq[cid] + 1
         self._seq[cid] = seq
         with self._lock:
-            self._writer.add_message(cid, t_ns, data.encode(), t_ns, seq)
+            self._writer.add_message(cid, t_ns, data, t_ns, seq)
             self._dirty = True
             self.messages += 1
             if time.monotonic_ns() - self._last_flush_ns >= self._flush_interval_ns:
                 self._flush_locked()
+
+    @staticmethod
+    def _encode_slow(msg: Any) -> bytes:
+        """Standard-library JSON; non-finite floats become null, bytes base64, unknown objects str."""
+        try:
+            return _json_encode(msg).encode()
+        except (ValueError, TypeError):
+            return json.dumps(_finite(msg), separators=(",", ":"), allow_nan=False, default=str).encode()
 
     def log(self, topic: str, t_ns: int, msg: dict[str, Any]) -> None:
         """Record ``msg`` on ``topic`` (one of `tiltlink.schemas.TOPICS`) at log time ``t_ns`` [ns]."""
@@ -344,6 +366,49 @@ class NullRecorder:
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         pass
+
+
+def flight_metadata(
+    config: Any,
+    options: Any,
+    *,
+    output: str,
+    scenario: str,
+    command_line: Sequence[str] | None = None,
+    start_time: float | None = None,
+    **extra: Any,
+) -> dict[str, str]:
+    """The ``tiltlink`` metadata record for a flight: everything `tiltlink replay` needs to rebuild the
+    controller (config TOML, controller options, output mode) plus what a reader wants to see first.
+
+    ``config`` is a `tiltlink.config.VehicleConfig`, ``options`` a `tiltlink.controller.ControllerOptions`;
+    ``extra`` (e.g. ``max_rate=30.0``, ``control_rate=1000``) is stored too, dicts/lists as JSON.
+    """
+    geometry = config.geometry
+    opts = dataclasses.asdict(options) if dataclasses.is_dataclass(options) else dict(vars(options))
+    when = time.time() if start_time is None else start_time
+    meta: dict[str, Any] = {
+        "version": __version__,
+        "command_line": json.dumps(list(sys.argv if command_line is None else command_line)),
+        "config_path": str(config.path),
+        "config_toml": str(config.text),
+        "vehicle": str(config.name),
+        "gains": {
+            "attitude": dataclasses.asdict(config.attitude),
+            "position": dataclasses.asdict(config.position),
+        },
+        "output": output,
+        "law": str(opts.get("law", "")),
+        "allocation": str(opts.get("allocation", "")),
+        "controller_options": opts,
+        "scenario": scenario,
+        "start_time": datetime.datetime.fromtimestamp(when, datetime.UTC).isoformat(),
+        "u_min": repr(float(geometry.u_min)),
+        "u_max": repr(float(geometry.u_max)),
+        "n_rotors": str(int(geometry.n_rotors)),
+    }
+    meta.update(extra)
+    return {k: v if isinstance(v, str) else json.dumps(_finite(v)) for k, v in meta.items()}
 
 
 def default_log_path(scenario: str, when: float | None = None, directory: str = "logs") -> Path:

@@ -1,0 +1,240 @@
+"""Recording cost at 1 kHz: ``python -m bench.recorder`` prints one JSON object.
+
+A closed-loop demo flight (the hummingbird of Table I, ``step`` scenario, rigid body integrated at the
+control rate) runs the work of one bridge cycle: parse a telemetry frame, `Controller.step`, encode the
+commands, pack the set-point frame. It runs twice, unpaced (as fast as possible), with `NullRecorder` and
+with `Recorder`, recording exactly what the bridge records per cycle (state, reference, errors, control,
+timing, pose, one MAVLink frame in and one out: 9 messages).
+
+Printed: ``msgs_per_s`` (messages recorded per second of recording work), ``loop_overhead_fraction`` (added
+time per cycle / the 1 ms cycle period, with the default encoder: orjson when installed),
+``loop_overhead_fraction_stdlib_json`` (the same with the standard-library encoder), ``overhead_vs_work``
+(added time / the cycle's own work), the per-cycle times [us] and the file size per second of flight.
+Best of three interleaved runs; the numbers move with the machine's load.
+
+`demo_flight` is reused by the tests to produce a realistic log.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from tiltlink.config import load_config
+from tiltlink.controller import Controller, ControllerOptions, VehicleState
+from tiltlink.mav import mavlink
+from tiltlink.outputs import OutputEncoder
+from tiltlink.recorder import NullRecorder, Recorder, flight_metadata
+from tiltlink.reference import Mission, make_scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIG = ROOT / "configs" / "hummingbird.toml"
+
+
+def _hmul(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, float, float, float]:
+    """Hamilton product a ⊗_H b."""
+    a0, a1, a2, a3 = a
+    b0, b1, b2, b3 = b
+    return (
+        a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
+        a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+        a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
+        a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0,
+    )
+
+
+def _rotate_body_to_world(q: tuple[float, ...], v: tuple[float, float, float]) -> tuple[float, float, float]:
+    r = _hmul(_hmul(q, (0.0, *v)), (q[0], -q[1], -q[2], -q[3]))
+    return (r[1], r[2], r[3])
+
+
+def demo_flight(
+    rec: Any,
+    cycles: int = 2000,
+    rate_hz: float = 1000.0,
+    scenario: str = "step",
+    options: ControllerOptions | None = None,
+    config_path: str | Path = CONFIG,
+    events: bool = True,
+) -> dict[str, Any]:
+    """Fly ``cycles`` control cycles of a closed-loop demo and record them on ``rec`` like the bridge does.
+
+    Returns ``{"cycles", "events", "work_s"}``: cycle count, events recorded and the time spent in the
+    non-recording work [s].
+    """
+    config = load_config(config_path)
+    options = options or ControllerOptions()
+    ctl = Controller(config, options)
+    enc = OutputEncoder("motors", config.geometry)
+    mission = Mission(make_scenario(scenario), takeoff=0.5, settle=0.2, land=0.5)
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    parser = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    m, (jx, jy, jz), g = config.mass, config.inertia, config.gravity
+    dt = 1.0 / rate_hz
+    p, v = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    q, w = (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    n_events = 0
+    if events:
+        rec.event(0, "INFO", "connected to demo vehicle")
+        rec.event(0, "INFO", "armed; mode OFFBOARD")
+        n_events = 2
+    work = 0.0
+    recording = not isinstance(rec, NullRecorder)
+    for k in range(cycles):
+        t = k * dt
+        t_ns = round(t * 1e9)
+        c0 = time.perf_counter()
+        # telemetry frame in (ground truth, as a simulator would send it) and its parse
+        tel = mavlink.MAVLink_attitude_quaternion_message(int(t * 1e3), *q, *w, [0.0, 0.0, 0.0, 0.0])
+        raw_in = tel.pack(mav)
+        msg_in = parser.parse_char(raw_in)
+        state = VehicleState(t, p, v, q, w)
+        ref = mission.reference(t)
+        phase = mission.phase(t)
+        out = ctl.step(state, ref)
+        cmds = enc.commands(out)
+        msg_out = enc.message(cmds, int(t * 1e6))
+        raw_out = msg_out.pack(parser)
+        work += time.perf_counter() - c0
+        # record like tiltlink.bridge does (it skips all of this with a NullRecorder)
+        if recording:
+            red, yaw = math.degrees(out.red_err), math.degrees(out.yaw_err)
+            e = (ref.p[0] - p[0], ref.p[1] - p[1], ref.p[2] - p[2])
+            rec.log_mavlink("in", t_ns, raw_in, msg_in)
+            rec.log("/tiltlink/state", t_ns, {"t": t, "p": p, "v": v, "q": q, "w": w})
+            rec.log(
+                "/tiltlink/reference",
+                t_ns,
+                {
+                    "t": t,
+                    "phase": phase,
+                    "p": ref.p,
+                    "v": ref.v,
+                    "a": ref.a,
+                    "yaw": ref.yaw,
+                    "q_d": out.q_d,
+                    "w_d": out.w_d,
+                    "dw_d": out.dw_d,
+                    "yaw_rate": ref.yaw_rate,
+                    "override": ref.q_d is not None,
+                    "f": ref.f,
+                },
+            )
+            rec.log(
+                "/tiltlink/errors",
+                t_ns,
+                {"t": t, "red_deg": red, "yaw_deg": yaw, "pos": e, "pos_norm": math.sqrt(sum(x * x for x in e))},
+            )
+            rec.log(
+                "/tiltlink/control",
+                t_ns,
+                {
+                    "t": t,
+                    "v_des": (out.f_des, *out.tau_des),
+                    "v_applied": (out.f, *out.tau),
+                    "u": out.u,
+                    "commands": cmds,
+                    "tilt_limited": bool(out.tilt_limited),
+                    "thrust_limited": bool(out.thrust_limited),
+                    "yaw_limited": bool(out.yaw_limited),
+                    "rates_sp": out.rates_sp,
+                },
+            )
+            rec.log(
+                "/tiltlink/timing",
+                t_ns,
+                {"t": t, "period_s": dt, "compute_s": 1e-4, "telemetry_age_s": 2e-4, "late": False},
+            )
+            rec.pose(t_ns, p, q, out.q_d)
+            rec.log_mavlink("out", t_ns, raw_out, msg_out)
+        # rigid body, explicit Euler at the control rate (applied virtual input)
+        a_w = _rotate_body_to_world(q, (0.0, 0.0, out.f / m))
+        a = (a_w[0], a_w[1], a_w[2] - g)
+        if p[2] <= 0.0 and a[2] < 0.0:  # on the ground
+            a, v = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+        tx, ty, tz = out.tau
+        wx, wy, wz = w
+        dw = (
+            (tx - (jz - jy) * wy * wz) / jx,
+            (ty - (jx - jz) * wz * wx) / jy,
+            (tz - (jy - jx) * wx * wy) / jz,
+        )
+        p = (p[0] + dt * v[0], p[1] + dt * v[1], max(0.0, p[2] + dt * v[2]))
+        v = (v[0] + dt * a[0], v[1] + dt * a[1], v[2] + dt * a[2])
+        dq = _hmul(q, (0.0, 0.5 * wx, 0.5 * wy, 0.5 * wz))
+        qn = (q[0] + dt * dq[0], q[1] + dt * dq[1], q[2] + dt * dq[2], q[3] + dt * dq[3])
+        nq = math.sqrt(sum(x * x for x in qn))
+        q = (qn[0] / nq, qn[1] / nq, qn[2] / nq, qn[3] / nq)
+        w = (wx + dt * dw[0], wy + dt * dw[1], wz + dt * dw[2])
+    if events:
+        rec.event(round(cycles * dt * 1e9), "INFO", "landed; disarmed")
+        n_events += 1
+    return {"cycles": cycles, "events": n_events, "work_s": work}
+
+
+def demo_metadata(scenario: str = "step", options: ControllerOptions | None = None) -> dict[str, str]:
+    """Metadata of a demo flight (as `tiltlink run` would write it)."""
+    return flight_metadata(
+        load_config(CONFIG),
+        options or ControllerOptions(),
+        output="motors",
+        scenario=scenario,
+        command_line=["bench.recorder", "demo"],
+        max_rate=30.0,
+        control_rate=1000.0,
+    )
+
+
+def main() -> int:
+    cycles = int(os.environ.get("BENCH_CYCLES", "3000"))
+    period = 1e-3
+    # warm-up (imports, caches)
+    demo_flight(NullRecorder(), cycles=200, events=False)
+    runs_null: list[float] = []
+    runs_rec: dict[str, list[float]] = {"auto": [], "json": []}
+    size = 0
+    messages = 0
+    encoder = ""
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(3):  # interleaved, best of 3: the machine is shared
+            t0 = time.perf_counter()
+            demo_flight(NullRecorder(), cycles=cycles, events=False)
+            runs_null.append(time.perf_counter() - t0)
+            for kind, runs in runs_rec.items():
+                path = Path(tmp) / f"bench{i}{kind}.mcap"
+                t0 = time.perf_counter()
+                with Recorder(path, demo_metadata(), encoder=kind) as rec:
+                    demo_flight(rec, cycles=cycles, events=False)
+                    messages = rec.messages
+                runs.append(time.perf_counter() - t0)
+                if kind == "auto":
+                    size = path.stat().st_size
+                    encoder = rec.encoder
+    t_null, t_rec = min(runs_null) / cycles, min(runs_rec["auto"]) / cycles
+    added = max(0.0, t_rec - t_null)
+    added_json = max(0.0, min(runs_rec["json"]) / cycles - t_null)
+    result = {
+        "msgs_per_s": (messages / cycles) / added if added > 0 else math.inf,
+        "loop_overhead_fraction": added / period,
+        "overhead_vs_work": added / t_null,
+        "cycle_work_us": t_null * 1e6,
+        "cycle_recording_us": added * 1e6,
+        "msgs_per_cycle": messages / cycles,
+        "bytes_per_flight_s": size / (cycles * period),
+        "cycles": cycles,
+        "encoder": encoder,
+        "loop_overhead_fraction_stdlib_json": added_json / period,
+    }
+    json.dump(result, sys.stdout)
+    print()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,244 @@
+"""A lean chunked MCAP writer for the 1 kHz recording path, built on the ``mcap`` library's record types.
+
+Why not ``mcap.writer.Writer``: its per-message path (a Message dataclass, statistics, a record builder doing
+one small write per field) costs about 3-6 us per message in CPython; at 9+ messages per 1 ms cycle that
+alone is 3-5 % of the cycle. Here a message is one ``struct.pack`` appended to a ``bytearray`` plus one index
+entry (about 1 us). Everything that is not a chunked message (header, schemas, channels, metadata, chunks,
+message indexes, chunk indexes, statistics, summary offsets, footer) is written with ``mcap.records`` and
+laid out as the MCAP specification and ``mcap.writer.Writer`` do, so every MCAP reader (the ``mcap`` library's
+seeking and streaming readers, Foxglove Studio, PlotJuggler) reads the file.
+
+Layout: magic, Header, Schema and Channel records (outside chunks, before any message, so a truncated file
+still declares them), Metadata, then Chunk + MessageIndex groups; at `finish`: DataEnd, the summary (schemas,
+channels, statistics, chunk indexes, metadata indexes), summary offsets, Footer, magic.
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from typing import BinaryIO
+
+import zstandard
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import (
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
+
+MAGIC = b"\x89MCAP0\r\n"
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel id, sequence, log time, publish time
+_INDEX_HEAD = struct.Struct("<BQHI")  # opcode, record length, channel id, entries byte length
+
+
+class ChunkedWriter:
+    """Write an MCAP file: JSON-agnostic, messages grouped in zstd chunks of about ``chunk_size`` bytes.
+
+    Args:
+        stream: a binary file object opened for writing at offset 0.
+        chunk_size: uncompressed bytes after which a chunk is closed [bytes].
+        zstd_level: zstd compression level (3 is zstd's default).
+    """
+
+    def __init__(self, stream: BinaryIO, chunk_size: int = 64 * 1024, zstd_level: int = 3) -> None:
+        self._f = stream
+        self._pos = 0
+        self._chunk_size = chunk_size
+        self._zstd = zstandard.ZstdCompressor(level=zstd_level)
+        self._schemas: list[Schema] = []
+        self._channels: list[Channel] = []
+        self._chunk = bytearray()
+        self._index: dict[int, list[int]] = {}  # channel id -> flat [log_time, offset, ...] of this chunk
+        self._chunk_start = 0
+        self._chunk_end = 0
+        self._chunk_messages = 0
+        self._counts: dict[int, int] = {}
+        self._message_count = 0
+        self._start_time = 0
+        self._end_time = 0
+        self._chunk_indexes: list[ChunkIndex] = []
+        self._metadata_indexes: list[MetadataIndex] = []
+
+    # --- low level -----------------------------------------------------------------------------------------
+    def _write(self, data: bytes | bytearray | memoryview) -> None:
+        self._f.write(data)
+        self._pos += len(data)
+
+    def _record(self, record: object) -> int:
+        """Write one mcap.records record at top level; return its offset."""
+        builder = RecordBuilder()
+        record.write(builder)  # type: ignore[attr-defined]
+        offset = self._pos
+        self._write(builder.end())
+        return offset
+
+    # --- public API ----------------------------------------------------------------------------------------
+    def start(self, profile: str = "", library: str = "") -> None:
+        """Magic and Header record."""
+        self._write(MAGIC)
+        self._record(Header(profile=profile, library=library))
+
+    def register_schema(self, name: str, encoding: str, data: bytes) -> int:
+        """Write a Schema record; return its id (1, 2, ...)."""
+        schema = Schema(id=len(self._schemas) + 1, name=name, encoding=encoding, data=data)
+        self._schemas.append(schema)
+        self._record(schema)
+        return schema.id
+
+    def register_channel(self, topic: str, message_encoding: str, schema_id: int) -> int:
+        """Write a Channel record; return its id (1, 2, ...)."""
+        channel = Channel(
+            id=len(self._channels) + 1,
+            topic=topic,
+            message_encoding=message_encoding,
+            schema_id=schema_id,
+            metadata={},
+        )
+        self._channels.append(channel)
+        self._counts[channel.id] = 0
+        self._index[channel.id] = []
+        self._record(channel)
+        return channel.id
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """Write a Metadata record (and remember its index). Closes the chunk in progress first."""
+        self.finalize_chunk()
+        builder = RecordBuilder()
+        Metadata(name=name, metadata=data).write(builder)
+        raw = builder.end()
+        self._metadata_indexes.append(MetadataIndex(offset=self._pos, length=len(raw), name=name))
+        self._write(raw)
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int) -> None:
+        """Append one message to the chunk in progress [times in ns]; closes the chunk when it is full."""
+        chunk = self._chunk
+        self._index[channel_id] += (log_time, len(chunk))
+        chunk += _MESSAGE_HEAD.pack(Opcode.MESSAGE, 22 + len(data), channel_id, sequence, log_time, publish_time)
+        chunk += data
+        self._counts[channel_id] += 1
+        if self._chunk_messages:
+            if log_time < self._chunk_start:
+                self._chunk_start = log_time
+            elif log_time > self._chunk_end:
+                self._chunk_end = log_time
+        else:
+            self._chunk_start = self._chunk_end = log_time
+        self._chunk_messages += 1
+        if len(chunk) >= self._chunk_size:
+            self.finalize_chunk()
+
+    def finalize_chunk(self) -> None:
+        """Compress and write the chunk in progress with its message indexes (nothing when it is empty)."""
+        if not self._chunk_messages:
+            return
+        raw = bytes(self._chunk)
+        compressed = self._zstd.compress(raw)
+        chunk = Chunk(
+            message_start_time=self._chunk_start,
+            message_end_time=self._chunk_end,
+            uncompressed_size=len(raw),
+            uncompressed_crc=zlib.crc32(raw),
+            compression="zstd",
+            data=compressed,
+        )
+        chunk_offset = self._pos
+        builder = RecordBuilder()
+        chunk.write(builder)
+        chunk_bytes = builder.end()
+        self._write(chunk_bytes)
+        index_start = self._pos
+        offsets: dict[int, int] = {}
+        parts: list[bytes] = []
+        at = index_start
+        for cid, flat in self._index.items():
+            n = len(flat) // 2
+            if not n:
+                continue
+            record = _INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 6 + 16 * n, cid, 16 * n) + struct.pack(f"<{2 * n}Q", *flat)
+            offsets[cid] = at
+            at += len(record)
+            parts.append(record)
+            flat.clear()
+        index_bytes = b"".join(parts)
+        self._write(index_bytes)
+        self._chunk_indexes.append(
+            ChunkIndex(
+                message_start_time=self._chunk_start,
+                message_end_time=self._chunk_end,
+                chunk_start_offset=chunk_offset,
+                chunk_length=len(chunk_bytes),
+                message_index_offsets=offsets,
+                message_index_length=len(index_bytes),
+                compression="zstd",
+                compressed_size=len(compressed),
+                uncompressed_size=len(raw),
+            )
+        )
+        if self._message_count:
+            self._start_time = min(self._start_time, self._chunk_start)
+            self._end_time = max(self._end_time, self._chunk_end)
+        else:
+            self._start_time, self._end_time = self._chunk_start, self._chunk_end
+        self._message_count += self._chunk_messages
+        self._chunk.clear()
+        self._chunk_messages = 0
+
+    def flush(self) -> None:
+        """Close the chunk in progress and flush the file object to the OS (no fsync)."""
+        self.finalize_chunk()
+        self._f.flush()
+
+    def finish(self) -> None:
+        """Write the last chunk, DataEnd, the summary section, the footer and the closing magic."""
+        self.finalize_chunk()
+        self._record(DataEnd(data_section_crc=0))
+        summary_start = self._pos
+        builder = RecordBuilder()
+        groups: list[SummaryOffset] = []
+
+        def group(opcode: Opcode, records: list) -> None:  # type: ignore[type-arg]
+            start = builder.count
+            for r in records:
+                r.write(builder)
+            groups.append(
+                SummaryOffset(
+                    group_opcode=opcode, group_start=summary_start + start, group_length=builder.count - start
+                )
+            )
+
+        group(Opcode.SCHEMA, self._schemas)
+        group(Opcode.CHANNEL, self._channels)
+        stats = Statistics(
+            message_count=self._message_count,
+            schema_count=len(self._schemas),
+            channel_count=len(self._channels),
+            attachment_count=0,
+            metadata_count=len(self._metadata_indexes),
+            chunk_count=len(self._chunk_indexes),
+            message_start_time=self._start_time,
+            message_end_time=self._end_time,
+            channel_message_counts={cid: n for cid, n in self._counts.items() if n},
+        )
+        group(Opcode.STATISTICS, [stats])
+        group(Opcode.CHUNK_INDEX, self._chunk_indexes)
+        group(Opcode.METADATA_INDEX, self._metadata_indexes)
+        summary_offset_start = summary_start + builder.count
+        for g in groups:
+            g.write(builder)
+        summary = builder.end()
+        crc = zlib.crc32(summary)
+        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), crc)
+        self._write(summary)
+        self._record(Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc))
+        self._write(MAGIC)
+        self._f.flush()
