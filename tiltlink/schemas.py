@@ -76,7 +76,11 @@ REFERENCE = _obj(
         "w_d": _vec(3, "desired angular velocity, desired frame [rad/s]"),
         "dw_d": _vec(3, "desired angular acceleration, desired frame [rad/s^2]"),
     },
-    {"yaw_rate": _num("reference yaw rate [rad/s]")},
+    {
+        "yaw_rate": _num("reference yaw rate [rad/s]"),
+        "override": {"type": "boolean", "description": "attitude-level reference (q_d, w_d, dw_d given)"},
+        "f": {"type": ["number", "null"], "description": "collective thrust of an attitude-level reference [N]"},
+    },
 )
 
 ERRORS = _obj(
