@@ -711,9 +711,10 @@ def _recv_all(sock: socket.socket, parser: Any, core: AutopilotCore, out: _UdpOu
             msgs = parser.parse_buffer(data) or []
         except Exception as exc:
             core.count("bad data (garbage, truncated or bad CRC)", repr(exc)[:60])
-            parser.buf = bytearray()
-            parser.buf_index = 0
-            continue
+            msgs = []
+        if parser.buf_len() > 0:  # a datagram carries whole packets: leftover bytes are a truncated one
+            core.count("bad data (garbage, truncated or bad CRC)", f"{parser.buf_len()} trailing bytes")
+        _reset_parser(parser)
         for msg in msgs:
             if msg.get_type() not in ("BAD_DATA",) and not state["peer_learned"]:
                 out.peer = addr
@@ -723,6 +724,14 @@ def _recv_all(sock: socket.socket, parser: Any, core: AutopilotCore, out: _UdpOu
                 if state["lockstep"]:
                     core.tick()
     return ticks
+
+
+def _reset_parser(parser: Any) -> None:
+    """Forget any partial packet (each UDP datagram is parsed on its own)."""
+    parser.buf = bytearray()
+    parser.buf_index = 0
+    parser.expected_length = mavlink.HEADER_LEN_V1 + 2
+    parser.have_prefix_error = False
 
 
 def main(argv: list[str]) -> int:
