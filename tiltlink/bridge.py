@@ -237,6 +237,7 @@ class Bridge:
         self.landing: LandingReference | None = None
         self.interrupts = 0
         self.next_tick = 0.0
+        self.next_hello = 0.0
         self.t_wall0 = time.monotonic()
         self.last_trigger_wall = 0.0
         self._time_usec = 0
@@ -277,6 +278,9 @@ class Bridge:
             else:
                 self.next_tick = (self.next_tick or now) + self.period
             self.cycle(now, tel.arr_att)
+        if now >= self.next_hello:
+            self.next_hello = now + 1.0
+            self.link.send_heartbeat()
         if self.link.heartbeat_age(now) > self.opts.peer_timeout and self.link.last_heartbeat:
             raise PeerLost(
                 f"no heartbeat from system {self.opts.target_system} on {self.link.url} for "

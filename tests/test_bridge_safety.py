@@ -1,0 +1,286 @@
+"""Bridge handshake order and safety paths against a small fake PX4 on UDP (real time, timer-driven).
+
+The fake answers commands like PX4 (ACK, heartbeat mode/armed), streams ATTITUDE_QUATERNION and
+LOCAL_POSITION_NED of a vehicle resting at the origin, records every message the bridge sends, and can be told
+to go stale, send NaN, send non-unit quaternions, stop its heartbeat, or be joined by a second system.
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from tiltlink.bridge import (
+    EXIT_HANDSHAKE,
+    EXIT_NO_PEER,
+    EXIT_PEER_LOST,
+    EXIT_TELEMETRY,
+    Bridge,
+    BridgeError,
+    BridgeOptions,
+)
+from tiltlink.config import load_config
+from tiltlink.controller import Controller, VehicleState
+from tiltlink.mav import mavlink, new_parser
+from tiltlink.reference import Mission, Reference, make_scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIG = load_config(ROOT / "configs" / "hummingbird.toml")
+
+
+@dataclass
+class FakePx4:
+    """A PX4 stand-in: sys 1 comp 1 on a UDP port; sends to the bridge's port."""
+
+    bridge_port: int
+    sysid: int = 1
+    rate: float = 200.0  # telemetry [Hz]
+    refuse_arm: bool = False
+    q: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    telemetry_on: bool = True
+    heartbeat_on: bool = True
+    intruder: bool = False  # a second system (sysid 42) sends a wildly different attitude
+    received: list[tuple[float, str, Any]] = field(default_factory=list)
+    armed: bool = False
+    offboard: bool = False
+
+    def __post_init__(self) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.001)
+        self.enc = new_parser(self.sysid, 1)
+        self.intr = new_parser(42, 1)
+        self.dec = new_parser()
+        self.stop = threading.Event()
+        self.t0 = time.monotonic()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _send(self, msg: Any, enc: Any = None) -> None:
+        enc = enc or self.enc
+        buf = msg.pack(enc)
+        enc.seq = (enc.seq + 1) & 0xFF
+        self.sock.sendto(buf, ("127.0.0.1", self.bridge_port))
+
+    def _heartbeat(self) -> None:
+        base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (128 if self.armed else 0)
+        custom = (6 << 16) if self.offboard else 0x03040000
+        self._send(mavlink.MAVLink_heartbeat_message(2, 12, base, custom, 4 if self.armed else 3, 3))
+        self._send(mavlink.MAVLink_extended_sys_state_message(0, 1))  # on ground
+
+    def _telemetry(self, now: float) -> None:
+        ms = int((now - self.t0) * 1000)
+        self._send(mavlink.MAVLink_attitude_quaternion_message(ms, *self.q, 0.0, 0.0, 0.0, (0.0,) * 4))
+        self._send(mavlink.MAVLink_local_position_ned_message(ms, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+        if self.intruder:
+            self._send(
+                mavlink.MAVLink_attitude_quaternion_message(ms, 0.0, 1.0, 0.0, 0.0, 5.0, 5.0, 5.0, (0.0,) * 4),
+                self.intr,
+            )
+
+    def _command(self, m: Any) -> None:
+        result = 0
+        if m.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            if m.param1 == 1.0:
+                if self.refuse_arm:
+                    result = 1
+                else:
+                    self.armed = True
+            else:
+                self.armed = False
+        elif m.command == mavlink.MAV_CMD_DO_SET_MODE:
+            self.offboard = int(m.param2) == 6
+        self._send(mavlink.MAVLink_command_ack_message(m.command, result))
+        self._heartbeat()
+
+    def _run(self) -> None:
+        next_hb = next_tel = 0.0
+        while not self.stop.is_set():
+            now = time.monotonic()
+            if self.heartbeat_on and now >= next_hb:
+                self._heartbeat()
+                next_hb = now + 0.2
+            if self.telemetry_on and now >= next_tel:
+                self._telemetry(now)
+                next_tel = now + 1.0 / self.rate
+            try:
+                data = self.sock.recv(4096)
+            except (TimeoutError, BlockingIOError, ConnectionRefusedError):
+                continue
+            for m in self.dec.parse_buffer(data) or []:
+                self.received.append((time.monotonic(), m.get_type(), m))
+                if m.get_type() == "COMMAND_LONG":
+                    self._command(m)
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(1.0)
+        self.sock.close()
+
+    def names(self) -> list[str]:
+        return [n for _, n, _ in self.received]
+
+    def setpoints(self) -> list[tuple[float, Any]]:
+        return [(t, m) for t, n, m in self.received if n == "SET_ATTITUDE_TARGET"]
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _bridge(port: int, **kw: Any) -> Bridge:
+    opts = BridgeOptions(
+        output="rates",
+        connect=f"udpin:127.0.0.1:{port}",
+        rate=100.0,
+        lockstep=False,
+        heartbeat_timeout=kw.pop("heartbeat_timeout", 3.0),
+        prestream=0.2,
+        **kw,
+    )
+    mission = Mission(make_scenario("hover", duration=0.5), takeoff=0.3, settle=0.1, land=0.3)
+    return Bridge(opts, CONFIG, Controller(CONFIG), mission, VehicleState, Reference, say=lambda s: None)
+
+
+@pytest.fixture
+def fake() -> Any:
+    made: list[FakePx4] = []
+
+    def make(**kw: Any) -> tuple[FakePx4, int]:
+        port = _free_port()
+        f = FakePx4(port, **kw)
+        made.append(f)
+        return f, port
+
+    yield make
+    for f in made:
+        f.close()
+
+
+def test_handshake_order_and_clean_landing(fake: Any) -> None:
+    px4, port = fake()
+    stats = _bridge(port).run()
+    names = px4.names()
+    cmds = [(i, m.command, m.param1) for i, (_, n, m) in enumerate(px4.received) if n == "COMMAND_LONG"]
+    intervals = [i for i, c, _ in cmds if c == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL]
+    (mode_i,) = [i for i, c, _ in cmds if c == mavlink.MAV_CMD_DO_SET_MODE]
+    arm_i = [i for i, c, p in cmds if c == mavlink.MAV_CMD_COMPONENT_ARM_DISARM and p == 1.0]
+    disarm_i = [i for i, c, p in cmds if c == mavlink.MAV_CMD_COMPONENT_ARM_DISARM and p == 0.0]
+    assert "HEARTBEAT" in names  # the bridge introduces itself (and keeps doing so at 1 Hz)
+    assert intervals and max(intervals) < mode_i  # streams requested before the handshake
+    assert names[:mode_i].count("SET_ATTITUDE_TARGET") >= 20  # 0.2 s at 100 Hz streamed before OFFBOARD
+    assert arm_i and mode_i < arm_i[0]  # OFFBOARD, then arm
+    assert disarm_i and disarm_i[0] > arm_i[0] and names[arm_i[0] : disarm_i[0]].count("SET_ATTITUDE_TARGET") > 50
+    assert not px4.armed and stats.control_cycles > 50
+    for _, m in px4.setpoints():
+        vals = (m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate, m.thrust)
+        assert all(math.isfinite(v) for v in vals) and 0.0 <= m.thrust <= 1.0
+    requested = {int(m.param1) for _, n, m in px4.received if n == "COMMAND_LONG" and m.command == 511}
+    assert {mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED} <= requested
+
+
+def _fly_then(px4: FakePx4, bridge: Bridge, action: Any, after: float = 0.3) -> BridgeError:
+    def trigger() -> None:
+        while bridge.stage != "flying":
+            time.sleep(0.005)
+        time.sleep(after)
+        action(px4)
+
+    threading.Thread(target=trigger, daemon=True).start()
+    with pytest.raises(BridgeError) as info:
+        bridge.run()
+    return info.value
+
+
+def _held_then_stopped(px4: FakePx4, t_fault: float, err: BridgeError, grace: float) -> None:
+    after = [(t, m) for t, m in px4.setpoints() if t > t_fault + 0.03]
+    values = {(m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate, m.thrust) for _, m in after}
+    assert len(values) == 1, "during the grace period the last safe command is held unchanged"
+    assert all(math.isfinite(v) for v in next(iter(values)))
+    assert after[-1][0] - t_fault < grace + 0.25  # then the stream stops
+    assert err.code == EXIT_TELEMETRY and "stopped streaming" in str(err) and "failsafe" in str(err)
+
+
+def test_stale_telemetry_holds_then_stops_streaming(fake: Any) -> None:
+    px4, port = fake()
+    bridge = _bridge(port, grace=0.2)
+    t_fault: list[float] = []
+
+    def go_stale(p: FakePx4) -> None:
+        t_fault.append(time.monotonic())
+        p.telemetry_on = False
+
+    err = _fly_then(px4, bridge, go_stale)
+    assert "stale" in str(err)
+    _held_then_stopped(px4, t_fault[0], err, 0.2)
+
+
+def test_nan_attitude_gives_no_new_control(fake: Any) -> None:
+    px4, port = fake()
+    bridge = _bridge(port, grace=0.15)
+    t_fault: list[float] = []
+
+    def send_nan(p: FakePx4) -> None:
+        t_fault.append(time.monotonic())
+        p.q = (math.nan, 0.0, 0.0, 0.0)
+
+    err = _fly_then(px4, bridge, send_nan)
+    assert "not finite" in str(err)
+    _held_then_stopped(px4, t_fault[0], err, 0.15)
+
+
+def test_non_unit_quaternion_gives_no_new_control(fake: Any) -> None:
+    px4, port = fake()
+    bridge = _bridge(port, grace=0.15)
+    t_fault: list[float] = []
+
+    def send_bad(p: FakePx4) -> None:
+        t_fault.append(time.monotonic())
+        p.q = (0.9, 0.0, 0.0, 0.0)
+
+    err = _fly_then(px4, bridge, send_bad)
+    assert "not unit" in str(err)
+    _held_then_stopped(px4, t_fault[0], err, 0.15)
+
+
+def test_peer_loss_is_reported(fake: Any) -> None:
+    px4, port = fake()
+    bridge = _bridge(port, peer_timeout=0.5)
+
+    def go_silent(p: FakePx4) -> None:
+        p.heartbeat_on = False
+
+    err = _fly_then(px4, bridge, go_silent, after=0.1)
+    assert err.code == EXIT_PEER_LOST and "no heartbeat" in str(err) and f"127.0.0.1:{port}" in str(err)
+
+
+def test_other_systems_are_ignored_and_counted(fake: Any) -> None:
+    _px4, port = fake(intruder=True)
+    bridge = _bridge(port)
+    stats = bridge.run()
+    assert bridge.link.ignored > 10 and (42, 1) in bridge.link.ignored_from
+    # the intruder's upside-down attitude never reached the controller: errors stayed tiny
+    assert stats.max_red_deg < 5.0
+
+
+def test_no_heartbeat_names_the_address() -> None:
+    port = _free_port()
+    with pytest.raises(BridgeError) as info:
+        _bridge(port, heartbeat_timeout=0.3).run()
+    assert info.value.code == EXIT_NO_PEER and f"udpin:127.0.0.1:{port}" in str(info.value)
+
+
+def test_refused_arm_is_a_named_handshake_error(fake: Any) -> None:
+    _px4, port = fake(refuse_arm=True)
+    with pytest.raises(BridgeError) as info:
+        _bridge(port).run()
+    assert info.value.code == EXIT_HANDSHAKE and "COMMAND_DENIED" in str(info.value) and "arm" in str(info.value)
