@@ -1,0 +1,302 @@
+"""Recorder: schemas validate every message, a demo flight reads back with the expected channels and counts,
+the file is standard MCAP, and kill -9 / SIGTERM / Ctrl-C leave a readable file."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
+
+from bench.recorder import demo_flight, demo_metadata
+from tiltlink.logread import LogError, read_log
+from tiltlink.mav import mavlink
+from tiltlink.recorder import NullRecorder, Recorder, default_log_path
+from tiltlink.schemas import FRAME_TRANSFORM, LOG, POSE_IN_FRAME, TOPICS, validate
+
+ROOT = Path(__file__).resolve().parent.parent
+CYCLES = 600
+
+
+@pytest.fixture(scope="module")
+def demo_log(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
+    path = tmp_path_factory.mktemp("rec") / "demo.mcap"
+    with Recorder(path, demo_metadata()) as rec:
+        info = demo_flight(rec, cycles=CYCLES)
+    return path, info
+
+
+def test_demo_reads_back_with_expected_channels_and_counts(demo_log: tuple[Path, dict]) -> None:
+    path, info = demo_log
+    log = read_log(path)
+    assert log.complete and log.warning is None
+    assert set(log.channels) == set(TOPICS)
+    counts = log.counts()
+    for topic in TOPICS:
+        expected = info["events"] if topic == "/events" else CYCLES
+        assert counts[topic] == expected, topic
+    state = log.messages("/tiltlink/state")
+    assert [m["t"] for m in state[:3]] == [0.0, 0.001, 0.002]
+    meta = log.tiltlink_metadata
+    assert meta["scenario"] == "step" and meta["law"] == "tilt" and meta["output"] == "motors"
+    assert "[attitude]" in meta["config_toml"] and json.loads(meta["gains"])["attitude"]["kp_xy"] == 3.286
+    assert float(meta["u_max"]) == 3.4 and meta["n_rotors"] == "4"
+    # the decoded MAVLink frame carries the exact bytes
+    frame = log.messages("/mavlink/out")[5]
+    assert frame["name"] == "HIL_ACTUATOR_CONTROLS" and frame["msgid"] == 93
+    import base64
+
+    raw = base64.b64decode(frame["raw"])
+    parsed = mavlink.MAVLink(None).parse_char(raw)
+    assert parsed is not None and parsed.get_type() == "HIL_ACTUATOR_CONTROLS"
+    assert list(parsed.controls[:4]) == pytest.approx(frame["fields"]["controls"][:4])
+
+
+def test_schemas_validate_every_recorded_message(demo_log: tuple[Path, dict]) -> None:
+    path, _ = demo_log
+    log = read_log(path)
+    checked = 0
+    for topic, channel in log.channels.items():
+        assert channel.encoding == "json" and channel.schema_encoding == "jsonschema"
+        assert channel.schema is not None and channel.schema_name == channel.schema["title"]
+        for msg in log.messages(topic):
+            errors = validate(msg, channel.schema)
+            assert not errors, (topic, errors[:3])
+            checked += 1
+    assert checked == log.message_count > 9 * CYCLES
+    assert log.channels["/tf"].schema_name == "foxglove.FrameTransform"
+    assert log.channels["/setpoint"].schema_name == "foxglove.PoseInFrame"
+    assert log.channels["/events"].schema_name == "foxglove.Log"
+
+
+def test_validator_rejects_what_the_schemas_forbid() -> None:
+    good = {"t": 0.0, "p": [0, 0, 0], "v": [0, 0, 0], "q": [1, 0, 0, 0], "w": [0, 0, 0]}
+    assert validate(good, TOPICS["/tiltlink/state"]) == []
+    assert validate({**good, "q": [1, 0, 0]}, TOPICS["/tiltlink/state"])  # wrong length
+    assert validate({**good, "t": None}, TOPICS["/tiltlink/state"])  # null where a number is due
+    assert validate({k: v for k, v in good.items() if k != "w"}, TOPICS["/tiltlink/state"])  # missing
+    log = {"timestamp": {"sec": 1, "nsec": 2}, "level": 2, "message": "x", "name": "n", "file": "", "line": 0}
+    assert validate(log, LOG) == []
+    assert validate({**log, "level": 7}, LOG)  # not a LogLevel
+    assert validate({**log, "timestamp": {"sec": 1, "nsec": 10**9}}, LOG)
+    ft = {
+        "timestamp": {"sec": 0, "nsec": 0},
+        "parent_frame_id": "world",
+        "child_frame_id": "base_link",
+        "translation": {"x": 0, "y": 0, "z": 0},
+        "rotation": {"x": 0, "y": 0, "z": 0, "w": 1},
+    }
+    assert validate(ft, FRAME_TRANSFORM) == []
+    assert validate({**ft, "rotation": {"x": 0, "y": 0, "z": 0}}, FRAME_TRANSFORM)
+    assert validate({"timestamp": ft["timestamp"], "frame_id": "world"}, POSE_IN_FRAME)
+
+
+def test_file_is_standard_mcap_with_zstd_chunks_and_summary(demo_log: tuple[Path, dict]) -> None:
+    path, info = demo_log
+    with path.open("rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        assert summary.statistics.message_count == 9 * CYCLES + info["events"]
+        assert summary.chunk_indexes and all(c.compression == "zstd" for c in summary.chunk_indexes)
+        by_topic = {c.topic: c.id for c in summary.channels.values()}
+        assert summary.statistics.channel_message_counts[by_topic["/tf"]] == CYCLES
+        seen = 0
+        for schema, _channel, message in reader.iter_messages(topics=["/tiltlink/control"]):
+            assert message.publish_time == message.log_time
+            assert schema is not None and schema.encoding == "jsonschema"
+            seen += 1
+        assert seen == CYCLES
+        (meta,) = list(reader.iter_metadata())
+        assert meta.name == "tiltlink"
+    with path.open("rb") as f:  # the streaming reader with CRC checks reaches the footer
+        records = list(StreamReader(f, validate_crcs=True).records)
+    assert type(records[-1]).__name__ == "Footer"
+
+
+def test_pose_and_events_use_foxglove_layouts(tmp_path: Path) -> None:
+    path = tmp_path / "pose.mcap"
+    with Recorder(path, {"scenario": "unit"}) as rec:
+        rec.pose(1_500_000_000, (1.0, 2.0, 3.0), (0.5, 0.5, 0.5, 0.5), (1.0, 0.0, 0.0, 0.0))
+        rec.event(2_000_000_001, "WARN", "offboard lost")
+    log = read_log(path)
+    (tf,) = log.messages("/tf")
+    assert tf["timestamp"] == {"sec": 1, "nsec": 500_000_000}
+    assert (tf["parent_frame_id"], tf["child_frame_id"]) == ("world", "base_link")
+    assert tf["translation"] == {"x": 1.0, "y": 2.0, "z": 3.0}
+    assert tf["rotation"] == {"x": 0.5, "y": 0.5, "z": 0.5, "w": 0.5}  # (w, x, y, z) -> {x, y, z, w}
+    (sp,) = log.messages("/setpoint")
+    assert sp["frame_id"] == "world" and sp["pose"]["orientation"]["w"] == 1.0
+    (ev,) = log.messages("/events")
+    assert ev["level"] == 3 and ev["message"] == "offboard lost"
+    assert ev["timestamp"] == {"sec": 2, "nsec": 1}
+
+
+def test_non_finite_values_are_written_as_null_and_floats_exactly(tmp_path: Path) -> None:
+    path = tmp_path / "nan.mcap"
+    x = 0.1 + 0.2
+    for encoder in ("json", "auto"):
+        with Recorder(path, {}, encoder=encoder) as rec:
+            rec.log(
+                "/tiltlink/errors",
+                0,
+                {"t": x, "red_deg": float("nan"), "yaw_deg": 1e-300, "pos": [0, 0, 0], "pos_norm": float("inf")},
+            )
+        (m,) = read_log(path).messages("/tiltlink/errors")
+        assert m["t"] == x and m["yaw_deg"] == 1e-300  # bit for bit
+        assert m["red_deg"] is None and m["pos_norm"] is None
+
+
+def test_bad_calls_are_refused(tmp_path: Path) -> None:
+    with Recorder(tmp_path / "bad.mcap", {}) as rec:
+        with pytest.raises(ValueError, match="unknown topic"):
+            rec.log("/nope", 0, {})
+        with pytest.raises(ValueError, match="log level"):
+            rec.event(0, "LOUD", "x")
+        with pytest.raises(ValueError, match="direction"):
+            rec.log_mavlink("sideways", 0, b"", None)
+    rec.log("/tiltlink/timing", 0, {"t": 0.0})  # after close: ignored, no crash
+    null = NullRecorder()
+    null.log("/nope", 0, {})  # the null recorder accepts everything and writes nothing
+    with null:
+        null.pose(0, (0, 0, 0), (1, 0, 0, 0), (1, 0, 0, 0))
+    assert default_log_path("flip", when=0).parent == Path("logs")
+    assert default_log_path("path/to/track.csv", when=0).name.startswith("track-")
+
+
+def test_reader_refuses_non_mcap(tmp_path: Path) -> None:
+    bad = tmp_path / "x.mcap"
+    bad.write_bytes(b"not an mcap file at all")
+    with pytest.raises(LogError, match="not an MCAP"):
+        read_log(bad)
+    with pytest.raises(LogError, match="cannot read"):
+        read_log(tmp_path / "missing.mcap")
+
+
+def test_truncated_and_damaged_files_read_up_to_the_damage(demo_log: tuple[Path, dict], tmp_path: Path) -> None:
+    path, _ = demo_log
+    data = path.read_bytes()
+    full = read_log(path).message_count
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    log = read_log(cut)
+    assert not log.complete and 0 < log.message_count < full
+    assert "truncated" in (log.warning or "") and f"recovered {log.message_count} messages" in (log.warning or "")
+    with path.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    chunk = summary.chunk_indexes[len(summary.chunk_indexes) // 3]
+    bad = bytearray(data)
+    bad[chunk.chunk_start_offset + chunk.chunk_length // 2] ^= 0xFF  # flip bits inside a chunk
+    dmg = tmp_path / "damaged.mcap"
+    dmg.write_bytes(bytes(bad))
+    log2 = read_log(dmg)
+    assert not log2.complete and 0 < log2.message_count < full
+    assert "damaged" in (log2.warning or "")
+    # what was recovered is intact: every message still validates and times are increasing
+    schema = log2.channels["/tiltlink/state"].schema
+    assert schema is not None
+    ts = [m["t"] for m in log2.messages("/tiltlink/state")]
+    assert ts == sorted(ts) and all(not validate(m, schema) for m in log2.messages("/tiltlink/state"))
+
+
+_CHILD = textwrap.dedent(
+    """
+    import sys, time
+    from tiltlink.recorder import Recorder, exit_on_sigterm
+    path, mode = sys.argv[1], sys.argv[2]
+    exit_on_sigterm()
+    with Recorder(path, {"scenario": "kill-test"}) as rec:
+        k = 0
+        while True:
+            t = k * 1_000_000
+            rec.log("/tiltlink/timing", t, {"t": k * 1e-3, "period_s": 1e-3, "compute_s": 1e-4,
+                                            "telemetry_age_s": 0.0, "late": False})
+            k += 1
+            if mode == "idle" and k == 500:
+                print("written", flush=True)
+                while True:
+                    time.sleep(0.05)
+            if k == 300 and mode != "idle":
+                print("running", flush=True)
+            time.sleep(0.0005)
+    """
+)
+
+
+def _spawn(path: Path, mode: str) -> subprocess.Popen[str]:
+    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    return subprocess.Popen(
+        [sys.executable, "-c", _CHILD, str(path), mode], stdout=subprocess.PIPE, text=True, env=env, cwd=ROOT
+    )
+
+
+def _stop(proc: subprocess.Popen[str]) -> None:
+    if proc.poll() is None:
+        proc.kill()
+    proc.wait(timeout=10)
+
+
+def test_kill_9_mid_flight_leaves_a_readable_file(tmp_path: Path) -> None:
+    path = tmp_path / "killed.mcap"
+    proc = _spawn(path, "flying")
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().strip() == "running"
+        time.sleep(1.2)  # let it fly past at least one flush interval
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        _stop(proc)
+    log = read_log(path)
+    assert not log.complete and log.warning is not None
+    ts = [m["t"] for m in log.messages("/tiltlink/timing")]
+    assert len(ts) >= 300 and ts == [k * 1e-3 for k in range(len(ts))]  # nothing lost before the tail
+    from tiltlink.review import main as review_main
+
+    assert review_main([str(path), "--json"]) == 0
+
+
+def test_idle_writer_reaches_the_disk_without_close(tmp_path: Path) -> None:
+    """Messages logged before the loop goes quiet reach the file (the background keeper flushes them)."""
+    path = tmp_path / "idle.mcap"
+    proc = _spawn(path, "idle")
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().strip() == "written"
+        deadline = time.monotonic() + 10.0
+        n = 0
+        while time.monotonic() < deadline:
+            n = read_log(path).counts().get("/tiltlink/timing", 0)
+            if n == 500:
+                break
+            time.sleep(0.1)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        _stop(proc)
+    assert n == 500
+    log = read_log(path)
+    assert log.counts()["/tiltlink/timing"] == 500 and not log.complete
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_sigterm_and_ctrl_c_finish_the_file(tmp_path: Path, sig: signal.Signals) -> None:
+    path = tmp_path / f"sig{int(sig)}.mcap"
+    proc = _spawn(path, "flying")
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().strip() == "running"
+        proc.send_signal(sig)
+        rc = proc.wait(timeout=10)
+    finally:
+        _stop(proc)
+    assert rc != 0  # exited by the signal, but through the with block
+    log = read_log(path)
+    assert log.complete and log.warning is None
+    assert log.counts()["/tiltlink/timing"] >= 300
