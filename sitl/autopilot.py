@@ -783,6 +783,7 @@ def main(argv: list[str]) -> int:
     )
     state: dict[str, Any] = {"peer_learned": False, "lockstep": args.lockstep}
     core.send_heartbeat()
+    core.streams[HEARTBEAT].next_t = core.streams[HEARTBEAT].interval  # that was the stream's first one
     try:
         if args.lockstep:
             _run_lockstep(sock, parser, core, out, state, stop, args.max_sim_time)
