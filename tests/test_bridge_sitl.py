@@ -1,0 +1,104 @@
+"""End to end: the bridge against both built-in SITL roles, all three output modes, in lockstep.
+
+Each test starts its SITL as a subprocess on a free loopback port and stops it by PID in the fixture teardown.
+Missions are shortened (and run at 250 Hz) to keep the file fast; the tolerances are the behaviour: hover holds,
+the 2 m / 135 deg step converges.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from tiltlink.bridge import EXIT_HANDSHAKE, Bridge, BridgeError, BridgeOptions
+from tiltlink.config import load_config
+from tiltlink.controller import Controller, VehicleState
+from tiltlink.demo import SitlProcess, free_udp_port
+from tiltlink.reference import Mission, Reference, make_scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+HUMMINGBIRD = ROOT / "configs" / "hummingbird.toml"
+SIH = ROOT / "configs" / "sih_quadx.toml"
+RATE = 250.0
+
+
+@pytest.fixture
+def sitl() -> Iterator[Any]:
+    procs: list[SitlProcess] = []
+
+    def start(output: str, config: Path, profile: str | None = None) -> str:
+        if output == "motors":
+            p = SitlProcess(["sim", "--config", str(config), "--port", "0", "--rate", f"{RATE:g}", "--max-wall", "60"])
+            procs.append(p)
+            return f"tcp:127.0.0.1:{p.wait_ready()}"
+        port = free_udp_port()
+        profile = profile or ("px4-1.13" if output == "torque-thrust" else "px4-1.14")
+        argv = ["autopilot", "--config", str(config), "--profile", profile, "--port", "0"]
+        argv += ["--peer", f"127.0.0.1:{port}", "--rate", f"{RATE:g}", "--lockstep"]
+        p = SitlProcess(argv)
+        procs.append(p)
+        p.wait_ready()
+        return f"udpin:127.0.0.1:{port}"
+
+    yield start
+    for p in procs:
+        p.stop()
+        assert p.proc.returncode is not None
+
+
+def _fly(url: str, output: str, config: Path, scenario: str, **scenario_opts: float) -> Any:
+    cfg = load_config(config)
+    opts = BridgeOptions(output=output, connect=url, rate=RATE, lockstep=True, heartbeat_timeout=10.0)
+    mission = Mission(make_scenario(scenario, **scenario_opts), takeoff=1.5, settle=0.5, land=1.5)
+    bridge = Bridge(opts, cfg, Controller(cfg), mission, VehicleState, Reference, say=lambda s: None)
+    stats = bridge.run()
+    return bridge, stats
+
+
+def _assert_hover_holds(stats: Any) -> None:
+    assert stats.control_cycles > 0.9 * RATE * 1.5
+    assert stats.final_pos_err < 0.03, stats.summary()
+    assert stats.max_red_deg < 3.0, stats.summary()
+    assert abs(stats.final_yaw_deg) < 1.0
+
+
+def _assert_step_converges(stats: Any, tilt_tol_deg: float = 3.0) -> None:
+    s = stats.summary()
+    assert stats.max_red_deg > 20.0, s  # it did fly the manoeuvre (tilted hard towards +x)
+    assert stats.max_yaw_deg > 120.0, s  # and saw the 135 deg yaw step
+    assert stats.final_pos_err < 0.1, s  # converged to the new set point
+    assert abs(stats.final_yaw_deg) < 3.0 and stats.final_red_deg < tilt_tol_deg, s
+
+
+@pytest.mark.parametrize("output", ["motors", "rates", "torque-thrust"])
+def test_hover_holds(sitl: Any, output: str) -> None:
+    url = sitl(output, HUMMINGBIRD)
+    bridge, stats = _fly(url, output, HUMMINGBIRD, "hover", duration=1.5)
+    _assert_hover_holds(stats)
+    assert bridge.link.ignored == 0
+
+
+@pytest.mark.parametrize("output", ["motors", "rates", "torque-thrust"])
+def test_step_converges(sitl: Any, output: str) -> None:
+    url = sitl(output, HUMMINGBIRD)
+    _, stats = _fly(url, output, HUMMINGBIRD, "step", duration=4.0)
+    # rates: the autopilot's own rate PID (not a pure K_d loop) and allocation settle the tilt more slowly
+    _assert_step_converges(stats, tilt_tol_deg=8.0 if output == "rates" else 3.0)
+
+
+def test_step_converges_on_the_x_vehicle_with_rotor_lag(sitl: Any) -> None:
+    url = sitl("rates", SIH)
+    _, stats = _fly(url, "rates", SIH, "step", duration=5.0)
+    _assert_step_converges(stats)
+
+
+def test_torque_thrust_against_px4_1_14_is_refused_clearly(sitl: Any) -> None:
+    """v1.14 ignores SET_ACTUATOR_CONTROL_TARGET: no proof of life, so OFFBOARD/arming is refused."""
+    url = sitl("torque-thrust", HUMMINGBIRD, profile="px4-1.14")
+    with pytest.raises(BridgeError) as info:
+        _fly(url, "torque-thrust", HUMMINGBIRD, "hover", duration=1.0)
+    assert info.value.code == EXIT_HANDSHAKE
+    assert "refused" in str(info.value)
