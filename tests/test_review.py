@@ -1,0 +1,271 @@
+"""`tiltlink review`: the numbers match values computed directly from a synthetic log with known content."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tiltlink.logread import read_log
+from tiltlink.mav import mavlink
+from tiltlink.recorder import Recorder
+from tiltlink.review import main, summarize
+
+N = 4000  # 4 s at 1 kHz
+EPOCH_NS = 1_700_000_000_000_000_000  # log times are wall-clock-like; flight time t starts at 0
+U_MIN, U_MAX = 0.2, 3.4
+LATE = (100, 2000, 3999)
+GAP = (2.0, 2.8)  # no set point sent in this interval [s]
+
+
+def _t(k: int) -> float:
+    return k / 1000.0
+
+
+def _phase(t: float) -> str:
+    return "takeoff" if t < 1.0 else ("scenario" if t < 3.0 else "land")
+
+
+def _red(t: float, scale: float) -> float:
+    return 20.0 if t < 1.0 else scale * 10.0 * math.exp(-(t - 1.0) / 0.2)
+
+
+def _yaw(t: float) -> float:
+    return 4.0 * math.cos(2.0 * math.pi * t)
+
+
+def _pos(t: float) -> tuple[float, float, float]:
+    return (0.1 * math.exp(-(t - 1.0)) if t >= 1.0 else 0.5, -0.02, 0.0)
+
+
+def _u(t: float) -> list[float]:
+    return [U_MAX if 1.0 <= t < 1.5 else 1.0, U_MIN if t < 0.25 else 1.0, 1.0, 1.0]
+
+
+def write_synthetic(path: Path, scale: float = 1.0) -> None:
+    mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    meta = {
+        "scenario": "step",
+        "law": "tilt",
+        "allocation": "prioritized",
+        "output": "rates",
+        "u_min": U_MIN,
+        "u_max": U_MAX,
+        "n_rotors": 4,
+    }
+    with Recorder(path, {k: str(v) for k, v in meta.items()}) as rec:
+        rec.event(EPOCH_NS, "INFO", "connected")
+        for k in range(N):
+            t = _t(k)
+            t_ns = EPOCH_NS + k * 1_000_000
+            if k == 500:
+                rec.event(t_ns, "INFO", "armed")
+            rec.log(
+                "/tiltlink/state", t_ns, {"t": t, "p": [0, 0, 1], "v": [0, 0, 0], "q": [1, 0, 0, 0], "w": [0, 0, 0]}
+            )
+            rec.log(
+                "/tiltlink/reference",
+                t_ns,
+                {
+                    "t": t,
+                    "phase": _phase(t),
+                    "p": [0, 0, 1],
+                    "v": [0, 0, 0],
+                    "a": [0, 0, 0],
+                    "yaw": 0.0,
+                    "q_d": [1, 0, 0, 0],
+                    "w_d": [0, 0, 0],
+                    "dw_d": [0, 0, 0],
+                },
+            )
+            e = _pos(t)
+            rec.log(
+                "/tiltlink/errors",
+                t_ns,
+                {"t": t, "red_deg": _red(t, scale), "yaw_deg": _yaw(t), "pos": e, "pos_norm": math.hypot(*e)},
+            )
+            rec.log(
+                "/tiltlink/control",
+                t_ns,
+                {
+                    "t": t,
+                    "v_des": [5, 0, 0, 0],
+                    "v_applied": [5, 0, 0, 0],
+                    "u": _u(t),
+                    "commands": [0, 0, 0, 0.5],
+                    "tilt_limited": k % 10 == 0,
+                    "thrust_limited": k < 400,
+                    "yaw_limited": False,
+                },
+            )
+            rec.log(
+                "/tiltlink/timing",
+                t_ns,
+                {
+                    "t": t,
+                    "period_s": 0.001 + 0.0001 * (-1) ** k,
+                    "compute_s": 1e-4 + 1e-6 * (k % 7),
+                    "telemetry_age_s": 2e-4,
+                    "late": k in LATE,
+                },
+            )
+            if k % 10 == 0:
+                m = mavlink.MAVLink_attitude_quaternion_message(k, 1, 0, 0, 0, 0, 0, 0, [0, 0, 0, 0])
+                rec.log_mavlink("in", t_ns, m.pack(mav), m)
+            if not GAP[0] < t < GAP[1]:
+                m = mavlink.MAVLink_set_attitude_target_message(k, 1, 1, 128, [1, 0, 0, 0], 0, 0, 0, 0.5)
+                rec.log_mavlink("out", t_ns, m.pack(mav), m)
+        rec.event(EPOCH_NS + 3_500_000_000, "WARN", "failsafe: offboard lost")
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    d = tmp_path_factory.mktemp("review")
+    a, b = d / "tilt.mcap", d / "conventional.mcap"
+    write_synthetic(a)
+    write_synthetic(b, scale=2.0)
+    return a, b
+
+
+def _window() -> np.ndarray:
+    return np.array([k for k in range(N) if _phase(_t(k)) == "scenario"])
+
+
+def test_error_statistics_match_direct_computation(logs: tuple[Path, Path]) -> None:
+    s = summarize(read_log(logs[0]), settle_pos_m=0.05, settle_deg=2.0)
+    ks = _window()
+    ts = ks / 1000.0
+    red = np.array([_red(t, 1.0) for t in ts])
+    yaw = np.abs([_yaw(t) for t in ts])
+    pos = np.array([math.hypot(*_pos(t)) for t in ts])
+    err = s["errors"]
+    assert err["window"] == "scenario" and err["window_s"] == [1.0, 2.999] and err["samples"] == len(ks)
+    assert err["red_rms_deg"] == pytest.approx(math.sqrt(np.mean(red**2)), rel=1e-12)
+    assert err["red_max_deg"] == pytest.approx(10.0)
+    assert err["yaw_rms_deg"] == pytest.approx(math.sqrt(np.mean(yaw**2)), rel=1e-12)
+    assert err["yaw_max_deg"] == pytest.approx(4.0)
+    assert err["pos_rms_m"] == pytest.approx(math.sqrt(np.mean(pos**2)), rel=1e-12)
+    assert err["red_max_all_deg"] == pytest.approx(20.0)  # takeoff is outside the window but counted here
+    # settling: red = 10 exp(-(t - 1)/0.2) falls below 2 deg after 0.2 ln 5 = 0.3219 s (next 1 ms sample)
+    st = s["settle"]
+    assert st["red_s"] == pytest.approx(math.ceil(0.2 * math.log(5.0) * 1000) / 1000, abs=1.5e-3)
+    # position: |(0.1 exp(-(t-1)), -0.02)| <= 0.05 once 0.1 exp(-s) <= sqrt(0.05^2 - 0.02^2)
+    assert st["pos_s"] == pytest.approx(-math.log(math.sqrt(0.05**2 - 0.02**2) / 0.1), abs=1.5e-3)
+    assert st["yaw_s"] is None  # a 4 deg oscillation never settles in a 2 deg band
+
+
+def test_allocation_saturation_and_timing(logs: tuple[Path, Path]) -> None:
+    s = summarize(read_log(logs[0]))
+    alloc = s["allocation"]
+    assert alloc["cycles"] == N
+    assert alloc["tilt_limited_fraction"] == pytest.approx(0.1)
+    assert alloc["thrust_limited_fraction"] == pytest.approx(0.1)
+    assert alloc["yaw_limited_fraction"] == 0.0
+    motors = s["saturation"]["motors"]
+    assert [m["motor"] for m in motors] == [1, 2, 3, 4]
+    assert motors[0]["at_max_s"] == pytest.approx(0.5, abs=1e-9) and motors[0]["at_min_s"] == 0.0
+    assert motors[1]["at_min_s"] == pytest.approx(0.25, abs=1e-9) and motors[1]["at_max_s"] == 0.0
+    assert motors[0]["at_max_fraction"] == pytest.approx(0.5 / 4.0, rel=1e-3)
+    loop = s["loop"]
+    periods = np.array([0.001 + 0.0001 * (-1) ** k for k in range(1, N)])
+    assert loop["cycles"] == N and loop["late_cycles"] == len(LATE)
+    assert loop["late_fraction"] == pytest.approx(len(LATE) / N)
+    assert loop["period_mean_s"] == pytest.approx(periods.mean(), rel=1e-12)
+    assert loop["period_jitter_s"] == pytest.approx(periods.std(), rel=1e-9)
+    assert loop["period_max_s"] == pytest.approx(0.0011)
+    assert loop["compute_max_s"] == pytest.approx(1e-4 + 6e-6)
+    assert s["duration_s"] == pytest.approx(3.999)
+
+
+def test_rates_gaps_offboard_rule_and_events(logs: tuple[Path, Path]) -> None:
+    s = summarize(read_log(logs[0]))
+    assert s["rates"]["/tiltlink/state"]["count"] == N
+    assert s["rates"]["/tiltlink/state"]["rate_hz"] == pytest.approx(1000.0)
+    att = s["mavlink"]["in"]["ATTITUDE_QUATERNION"]
+    assert att["count"] == N // 10 and att["rate_hz"] == pytest.approx(100.0)
+    sp = s["mavlink"]["out"]["SET_ATTITUDE_TARGET"]
+    ob = s["offboard"]
+    assert sp["max_gap_s"] == pytest.approx(0.8, abs=1.5e-3)
+    assert ob["max_gap_s"] == sp["max_gap_s"] and ob["max_gap_at_s"] == pytest.approx(2.0, abs=1.5e-3)
+    assert ob["gaps_over_0_5_s"] == 1 and ob["ok"] is False
+    events = s["events"]
+    assert [e["message"] for e in events] == ["connected", "armed", "failsafe: offboard lost"]
+    assert [e["t"] for e in events] == pytest.approx([0.0, 0.5, 3.5])  # flight time, not log time
+    assert [e["level"] for e in events] == ["INFO", "INFO", "WARN"]
+
+
+def test_json_output_is_the_summary(logs: tuple[Path, Path], capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([str(logs[0]), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out == json.loads(json.dumps(summarize(read_log(logs[0]))))
+    assert out["complete"] is True and out["run"]["scenario"] == "step"
+
+
+def test_text_table_and_compare(logs: tuple[Path, Path], capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([str(logs[0]), "--compare", str(logs[1])]) == 0
+    text = capsys.readouterr().out
+    assert "tilt.mcap" in text and "conventional.mcap" in text
+    row = next(line for line in text.splitlines() if line.startswith("reduced-attitude error RMS"))
+    a = summarize(read_log(logs[0]))["errors"]
+    b = summarize(read_log(logs[1]))["errors"]
+    assert f"{a['red_rms_deg']:.3f} / {a['red_max_deg']:.3f}" in row
+    assert f"{b['red_rms_deg']:.3f} / {b['red_max_deg']:.3f}" in row
+    assert b["red_max_deg"] == pytest.approx(2 * a["red_max_deg"])
+    assert "failsafe: offboard lost" in text and "offboard 2 Hz rule kept" in text
+    assert main([str(logs[0]), "--compare", str(logs[1]), "--json"]) == 0
+    both = json.loads(capsys.readouterr().out)
+    assert [Path(r["file"]).name for r in both["runs"]] == ["tilt.mcap", "conventional.mcap"]
+
+
+def test_csv_export(logs: tuple[Path, Path], tmp_path: Path) -> None:
+    assert main([str(logs[0]), "--csv", str(tmp_path / "csv")]) == 0
+    files = {p.name for p in (tmp_path / "csv").iterdir()}
+    assert {"tiltlink_control.csv", "tiltlink_errors.csv", "events.csv"} <= files
+    assert "mavlink_out_SET_ATTITUDE_TARGET.csv" in files and "mavlink_in_ATTITUDE_QUATERNION.csv" in files
+    with (tmp_path / "csv" / "tiltlink_control.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == N
+    assert float(rows[1200]["u[0]"]) == U_MAX and rows[0]["tilt_limited"] == "True"
+    with (tmp_path / "csv" / "mavlink_out_SET_ATTITUDE_TARGET.csv").open() as f:
+        first = next(csv.DictReader(f))
+    assert first["thrust"] == "0.5" and first["type_mask"] == "128"
+
+
+def test_truncated_log_is_reviewed_with_a_warning(
+    logs: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    cut = tmp_path / "cut.mcap"
+    data = logs[0].read_bytes()
+    cut.write_bytes(data[: int(len(data) * 0.6)])
+    assert main([str(cut)]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("WARNING:") and "recovered" in text
+    s = summarize(read_log(cut))
+    assert s["complete"] is False and 0 < s["loop"]["cycles"] < N
+
+
+def test_unreadable_log_exits_1(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([str(tmp_path / "nope.mcap")]) == 1
+    assert "cannot read" in capsys.readouterr().err
+
+
+def test_plot_written(logs: tuple[Path, Path], tmp_path: Path) -> None:
+    pytest.importorskip("matplotlib")
+    png = tmp_path / "fig.png"
+    assert main([str(logs[0]), "--compare", str(logs[1]), "--plot", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+
+
+def test_plot_without_matplotlib_says_how_to_install(
+    logs: tuple[Path, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # import matplotlib -> ImportError
+    assert main([str(logs[0]), "--plot", str(tmp_path / "x.png")]) == 1
+    err = capsys.readouterr().err
+    assert "matplotlib" in err and "pip install" in err and "tiltlink[plot]" in err
+    assert not (tmp_path / "x.png").exists()
