@@ -67,7 +67,8 @@ def hil_sensor_msg(vehicle: Vehicle, time_usec: int) -> mavlink.MAVLink_hil_sens
 
 def hil_state_msg(vehicle: Vehicle, time_usec: int) -> mavlink.MAVLink_hil_state_quaternion_message:
     """Ground truth: q body FRD -> NED, FRD rates [rad/s], lat/lon [degE7], alt [mm], NED velocity [cm/s],
-    body FRD kinematic acceleration [mm/s^2] (what PX4's simulators put in xacc..zacc)."""
+    air speed [cm/s] (|v - wind|, no pitot model), body FRD kinematic acceleration [mm/s^2] (what PX4's
+    simulators put in xacc..zacc, although the spec says mG)."""
     s = vehicle.state
     sp = vehicle.params.sim
     q_ned = frames.flip_quat(s.q)
@@ -79,12 +80,14 @@ def hil_state_msg(vehicle: Vehicle, time_usec: int) -> mavlink.MAVLink_hil_state
     f_b = vehicle.true_specific_force()
     g_b = frames.rotate_to_body(s.q, (0.0, 0.0, -vehicle.params.gravity))
     acc_frd = frames.flip((f_b[0] + g_b[0], f_b[1] + g_b[1], f_b[2] + g_b[2]))
-    speed = math.sqrt(vn * vn + ve * ve + vd * vd)
+    wind = frames.flip(vehicle.wind.at(s.t))
+    air = (vn - wind[0], ve - wind[1], vd - wind[2])
+    airspeed = math.sqrt(air[0] ** 2 + air[1] ** 2 + air[2] ** 2)
     return mavlink.MAVLink_hil_state_quaternion_message(
         time_usec, [float(c) for c in q_ned], rates[0], rates[1], rates[2],
         _i32(lat * 1e7), _i32(lon * 1e7), _i32(alt * 1000.0),
         _i16(vn * 100.0), _i16(ve * 100.0), _i16(vd * 100.0),
-        _u16(speed * 100.0), _u16(speed * 100.0),
+        _u16(airspeed * 100.0), _u16(airspeed * 100.0),
         _i16(acc_frd[0] * 1000.0), _i16(acc_frd[1] * 1000.0), _i16(acc_frd[2] * 1000.0),
     )  # fmt: skip
 

@@ -98,6 +98,7 @@ class SimServer:
             raise _Stop
 
     def serve(self, listener: socket.socket) -> int:
+        self.listener = listener
         try:
             while True:
                 conn = self._accept(listener)
@@ -188,8 +189,12 @@ class SimServer:
 
     def _receive(self, timeout: float) -> list[object] | None:
         """Messages that arrived within timeout [s]; None when the client closed the link."""
-        ready, _, _ = select.select([self.conn], [], [], timeout)
-        if not ready:
+        ready, _, _ = select.select([self.conn, self.listener], [], [], timeout)
+        if self.listener in ready:
+            extra, addr = self.listener.accept()
+            extra.close()
+            _say(f"refused a second client from {addr[0]}:{addr[1]} (one at a time)")
+        if self.conn not in ready:
             return []
         data = self.conn.recv(65536)
         if not data:
@@ -245,7 +250,8 @@ class SimServer:
                 self.issues.add("garbage", f"{len(m.data)} bytes that are not MAVLink")  # type: ignore[attr-defined]
             return False
         if mtype.startswith("UNKNOWN"):
-            self.issues.add("unknown_message", f"message id {m.get_msgId()} is not in the common dialect")  # type: ignore[attr-defined]
+            msg_id = mtype.removeprefix("UNKNOWN_")
+            self.issues.add("unknown_message", f"message id {msg_id} is not in the common dialect")
             return False
         sysid = m.get_srcSystem()  # type: ignore[attr-defined]
         if self.autopilot_sysid is None:

@@ -312,3 +312,18 @@ def test_keep_listening_serves_a_fresh_vehicle(spawn: Callable[..., object]) -> 
     assert proc.popen.poll() is None  # type: ignore[attr-defined]
     proc.signal(signal.SIGTERM)  # type: ignore[attr-defined]
     assert proc.wait(10) == 0  # type: ignore[attr-defined]
+
+
+def test_second_client_is_refused_while_one_is_served(spawn: Callable[..., object]) -> None:
+    proc, port = start_sim(spawn)
+    peer = Peer(port)
+    try:
+        peer.wait_sensor(-1)
+        with socket.create_connection(("127.0.0.1", port), timeout=5) as other:
+            other.settimeout(5)
+            assert other.recv(100) == b""  # closed by the simulator without a word
+        proc.wait_for("refused a second client")  # type: ignore[attr-defined]
+        assert peer.tick([0.0] * 4).time_usec == 1000  # the first client is still served
+    finally:
+        peer.close()
+    assert proc.wait(10) == 0  # type: ignore[attr-defined]
