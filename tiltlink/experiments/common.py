@@ -21,6 +21,7 @@ class Result:
     claims: list[dict[str, Any]]
     traces: list[Any] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    extra: dict[str, Any] = field(default_factory=dict)  # experiment-specific arrays for the plots
 
     @property
     def passed(self) -> bool:

@@ -51,7 +51,7 @@ def run(quick: bool = False, config: str | None = None, **_: object) -> Result:
     a, b, c = cases["a"], cases["b"], cases["c"]
     ratio = c["max_abs_y_m"] / max(a["max_abs_y_m"], 1e-9)
     tr_a = traces["a"]
-    k = max(1, int(round(0.1 / tr_a.dt)))  # the first 0.1 s
+    k = max(1, round(0.1 / tr_a.dt))  # the first 0.1 s
     yaw_share = float(np.abs(tr_a.v_app[:k, 3]).mean() / max(np.abs(tr_a.v_des[:k, 3]).mean(), 1e-12))
     cases["a"]["applied_over_desired_tau_z_first_100ms"] = yaw_share
     claims = [
@@ -61,7 +61,8 @@ def run(quick: bool = False, config: str | None = None, **_: object) -> Result:
               ratio, ratio > 10.0 and c["max_abs_y_m"] > 0.1),
         claim("Fig. 8: in (a) the yaw torque is constrained whenever the roll/pitch torque is "
               "(value: fraction of tilt-limited steps also yaw-limited)",
-              a["yaw_limited_when_tilt_limited"], a["yaw_limited_when_tilt_limited"] == 1.0 and a["tilt_limited_s"] > 0),
+              a["yaw_limited_when_tilt_limited"],
+              a["yaw_limited_when_tilt_limited"] == 1.0 and a["tilt_limited_s"] > 0),
         claim("Fig. 8: in (a) the yaw torque stays constrained longer than the roll/pitch torque "
               "(value: yaw-limited minus tilt-limited time [s])",
               a["yaw_limited_s"] - a["tilt_limited_s"], a["yaw_limited_s"] > a["tilt_limited_s"]),

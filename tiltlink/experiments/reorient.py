@@ -74,6 +74,7 @@ def run(quick: bool = False, config: str | None = None, **_: object) -> Result:
               cases["conventional_tz0"]["t_red_below_5deg_s"] - c["t_red_below_5deg_s"],
               cases["conventional_tz0"]["t_red_below_5deg_s"] > c["t_red_below_5deg_s"]),
     ]  # fmt: skip
-    notes = [f"initial reduced-attitude error {math.degrees(traces['proposed'].red_err[0]):.1f} deg, "
-             f"yaw error {math.degrees(traces['proposed'].yaw_err[0]):.1f} deg; horizon {duration} s at 1 kHz"]  # fmt: skip
+    t0 = traces["proposed"]
+    notes = [f"initial reduced-attitude error {math.degrees(t0.red_err[0]):.1f} deg, "
+             f"yaw error {math.degrees(t0.yaw_err[0]):.1f} deg; horizon {duration} s at 1 kHz"]  # fmt: skip
     return Result("reorient", cases, claims, list(traces.values()), notes)

@@ -24,7 +24,7 @@ import numpy as np
 
 from tiltlink import quat
 from tiltlink.config import VehicleConfig
-from tiltlink.controller import ControlOutput, Controller, ControllerOptions, VehicleState
+from tiltlink.controller import Controller, ControllerOptions, ControlOutput, VehicleState
 from tiltlink.reference import Reference
 from tiltlink.vectorized import rk4_attitude
 
@@ -131,7 +131,7 @@ def run_vehicle(
     p0, yaw0 = start
     hover_u = params.mass * params.gravity / params.n_rotors
     veh = Vehicle(params, State(p=np.array(p0), q=np.array(quat.from_yaw(yaw0)), u=np.full(params.n_rotors, hover_u)))
-    n = int(round(duration / dt)) + 1
+    n = round(duration / dt) + 1
     log = _Log(n)
     for i in range(n):
         st = veh.state
@@ -163,7 +163,7 @@ def run_attitude(
     ref = Reference((0.0, 0.0, 0.0), q_d=q_d, f=config.hover_thrust)
     q = np.array([q0], dtype=float)
     w = np.zeros((1, 3))
-    n = int(round(duration / dt)) + 1
+    n = round(duration / dt) + 1
     log = _Log(n)
     zero = (0.0, 0.0, 0.0)
     for i in range(n):
@@ -208,7 +208,7 @@ def record(traces: list[Trace], directory: Path, experiment: str, config: Vehicl
         with Recorder(path, meta, fsync_interval_s=0.0) as rec:
             for i in range(0, len(tr.t), every):
                 t = float(tr.t[i])
-                t_ns = int(round(t * 1e9))
+                t_ns = round(t * 1e9)
                 p, q = tr.p[i].tolist(), tr.q[i].tolist()
                 rec.log("/tiltlink/state", t_ns, {"t": t, "p": p, "v": tr.v[i].tolist(), "q": q, "w": tr.w[i].tolist()})
                 rec.log("/tiltlink/reference", t_ns, {
