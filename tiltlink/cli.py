@@ -191,6 +191,7 @@ def fly(
 ) -> int:
     """Run one Bridge flight with recording; print the summary JSON on stdout; return the exit code."""
     from tiltlink.bridge import Bridge, BridgeError
+    from tiltlink.link import LinkError
 
     name = getattr(mission.scenario, "name", "flight")
     try:
@@ -201,7 +202,7 @@ def fly(
     say = (lambda s: None) if args.quiet else None
     try:
         bridge = Bridge(opts, config, controller, mission, state_type, ref_type, recorder=rec, say=say)
-    except ValueError as exc:
+    except (ValueError, LinkError) as exc:
         rec.close()
         _err(str(exc))
         return 2

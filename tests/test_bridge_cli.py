@@ -1,0 +1,129 @@
+"""The ``tiltlink`` command line as users run it: demo, Ctrl-C, and one clear error line per failure."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from mcap.reader import make_reader
+
+from tiltlink.demo import SitlProcess, free_udp_port
+
+ROOT = Path(__file__).resolve().parent.parent
+ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
+
+
+def _tiltlink(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "tiltlink.cli", *args],
+        cwd=ROOT,
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def test_demo_flies_records_and_summarizes(tmp_path: Path) -> None:
+    log = tmp_path / "demo.mcap"
+    r = _tiltlink("demo", "--record", str(log), "-q")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout.strip().splitlines()[-1])
+    assert summary["exit_code"] == 0 and summary["log"] == str(log)
+    assert summary["max_yaw_err_deg"] > 120 and summary["final_pos_err_m"] < 0.05
+    assert summary["control_cycles"] > 10_000  # 1 kHz lockstep over the whole mission
+    assert summary["latency_us_p50"] is not None
+    with open(log, "rb") as f:
+        reader = make_reader(f)
+        topics = {ch.topic for ch in reader.get_summary().channels.values()}
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+    assert {"/tiltlink/state", "/tiltlink/control", "/mavlink/in", "/mavlink/out", "/events"} <= topics
+    assert meta["tiltlink"]["output"] == "motors" and meta["tiltlink"]["law"] == "tilt"
+
+
+def test_ctrl_c_lands_and_disarms(tmp_path: Path) -> None:
+    port = free_udp_port()
+    ap = SitlProcess(
+        [
+            "autopilot",
+            "--config",
+            "configs/hummingbird.toml",
+            "--profile",
+            "px4-1.14",
+            "--port",
+            "0",
+            "--peer",
+            f"127.0.0.1:{port}",
+            "--lockstep",
+        ]
+    )
+    try:
+        ap.wait_ready()
+        p = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "tiltlink.cli",
+                "run",
+                "--output",
+                "rates",
+                "--connect",
+                f"udpin:127.0.0.1:{port}",
+                "--scenario",
+                "hover",
+                "--scenario-option",
+                "duration=120",
+                "--no-record",
+            ],
+            cwd=ROOT,
+            env=ENV,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        try:
+            assert p.stderr is not None
+            seen: list[str] = []
+            deadline = time.monotonic() + 20
+            while time.monotonic() < deadline:
+                line = p.stderr.readline()
+                seen.append(line)
+                if "armed; flying" in line:
+                    break
+            time.sleep(1.0)
+            p.send_signal(signal.SIGINT)
+            out, err = p.communicate(timeout=30)
+        finally:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+        err = "".join(seen) + err
+        assert p.returncode == 130, err
+        assert "Ctrl-C: landing" in err and "landed and disarmed" in err and "Traceback" not in err
+        assert json.loads(out.strip().splitlines()[-1])["exit_code"] == 130
+    finally:
+        ap.stop()
+
+
+def test_no_heartbeat_is_one_clear_error() -> None:
+    port = free_udp_port()
+    r = _tiltlink("run", "--connect", f"udpin:127.0.0.1:{port}", "--heartbeat-timeout", "0.5", "--no-record", "-q")
+    assert r.returncode == 3
+    errors = [ln for ln in r.stderr.splitlines() if ln.startswith("tiltlink: error:")]
+    assert len(errors) == 1 and f"udpin:127.0.0.1:{port}" in errors[0] and "Traceback" not in r.stderr
+
+
+def test_bad_config_and_bad_url_are_usage_errors(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[vehicle]\nmass = -1\n")
+    r = _tiltlink("run", "--config", str(bad), "--no-record")
+    assert r.returncode == 2 and "tiltlink: error: config" in r.stderr and "Traceback" not in r.stderr
+    r = _tiltlink("run", "--connect", "serial:/dev/ttyS0", "--no-record", "--heartbeat-timeout", "0.2")
+    assert r.returncode == 2 and "connection" in r.stderr and "Traceback" not in r.stderr
+    r = _tiltlink("run", "--scenario", "loop-the-loop", "--no-record")
+    assert r.returncode == 2 and "scenario" in r.stderr
