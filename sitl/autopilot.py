@@ -88,6 +88,7 @@ CMD_GET_MESSAGE_INTERVAL, CMD_SET_MESSAGE_INTERVAL, CMD_REQUEST_MESSAGE = 510, 5
 CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
 
 LAND_SPEED = 0.7  # MPC_LAND_SPEED [m/s]
+CAP_SET_ACTUATOR_TARGET = 1024  # MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET (now RESERVED3 in common.xml)
 MAG_NED = np.array([0.21, 0.0, 0.43])  # earth field [gauss], roughly Zurich
 
 
@@ -501,7 +502,7 @@ class AutopilotCore:
             | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
         )
         if self.profile == "px4-1.13":
-            caps |= mavlink.MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET
+            caps |= CAP_SET_ACTUATOR_TARGET
         version = (1 << 24) | ((14 if self.profile == "px4-1.14" else 13) << 16) | 0xFF  # 1.x.0 release
         self.mav.autopilot_version_send(caps, version, version, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0)
 

@@ -394,3 +394,83 @@ def test_hostile_input_is_survived_and_reported_once(ap: Autopilot) -> None:
     m = re.search(r"non-finite setpoint rejected: (\d+)", err)
     assert m and int(m.group(1)) == 75 + 25
     assert ap.proc.returncode == 0
+
+
+def test_timesync_autopilot_version_and_peer_learning(ap: Autopilot) -> None:
+    ap.enc.timesync_send(0, 123456789)
+    ts = ap.wait_for(lambda m: m.get_type() == "TIMESYNC")
+    assert ts.ts1 == 123456789 and ts.tc1 >= 0
+    assert ap.command(512, 148) == 0
+    ver = ap.wait_for(lambda m: m.get_type() == "AUTOPILOT_VERSION")
+    assert ver.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+    assert not ver.capabilities & 1024  # SET_ACTUATOR_TARGET: not with px4-1.14
+    assert (ver.flight_sw_version >> 16) & 0xFF == 14
+
+
+def test_peer_is_learned_from_the_first_packet() -> None:
+    """A client on a port the autopilot was not told about gets the answers once it has spoken."""
+    ap = Autopilot()
+    other = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        other.bind(("127.0.0.1", 0))
+        enc = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+        other.sendto(mavlink.MAVLink_command_long_message(1, 1, 31999, 0, 0, 0, 0, 0, 0, 0, 0).pack(enc), ap.addr)
+        dec = mavlink.MAVLink(None)
+        other.settimeout(3.0)
+        ack = None
+        while ack is None:
+            for msg in dec.parse_buffer(other.recv(65535)) or []:
+                if msg.get_type() == "COMMAND_ACK":
+                    ack = msg
+        assert ack.command == 31999 and ack.result == 3
+        assert ack.target_system == 255 and ack.target_component == 190
+    finally:
+        other.close()
+        ap.stop()
+
+
+def test_failsafe_choice_from_the_command_line() -> None:
+    ap = Autopilot("--failsafe", "land", "--of-loss-t", "0.5")
+    try:
+        _arm_offboard(ap, ap.rates)
+        ap.fly(1.0, lambda: ap.rates(thrust=HOVER * 1.3))
+        msgs = ap.fly(0.7, ap.nan_setpoint)
+        hb = [m for m in msgs if m.get_type() == "HEARTBEAT"] or [ap.heartbeat_now()]
+        assert (hb[-1].base_mode, hb[-1].custom_mode, hb[-1].system_status) == (157, 0x06040000, 5)
+    finally:
+        ap.stop()
+
+
+def test_real_time_mode_streams_and_answers() -> None:
+    """Without --lockstep the clock runs by itself (no timing is asserted, only that it moves)."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    cmd = [sys.executable, "-m", "sitl", "autopilot", "--config", str(SIH), "--port", "0",
+           "--peer", f"127.0.0.1:{sock.getsockname()[1]}", "--max-sim-time", "1.0"]  # fmt: skip
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stderr is not None
+        assert "realtime" in proc.stderr.readline()
+        dec = mavlink.MAVLink(None)
+        sock.settimeout(5.0)
+        stamps: list[int] = []
+        while len(stamps) < 20:
+            stamps += [m.time_boot_ms for m in dec.parse_buffer(sock.recv(65535)) or [] if m.get_type() == "ATTITUDE"]
+        assert stamps == sorted(stamps) and stamps[-1] > stamps[0]
+        assert proc.wait(timeout=20) == 0  # --max-sim-time ends it
+    finally:
+        if proc.poll() is None:
+            os.kill(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=5)
+        sock.close()
+
+
+def test_bad_config_is_reported_not_a_traceback(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[vehicle]\nmass = -1\n")
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    out = subprocess.run([sys.executable, "-m", "sitl", "autopilot", "--config", str(bad), "--port", "0"],
+                         cwd=ROOT, env=env, capture_output=True, text=True, timeout=30)  # fmt: skip
+    assert out.returncode == 2
+    assert "bad.toml" in out.stderr and "Traceback" not in out.stderr
