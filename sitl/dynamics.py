@@ -239,6 +239,8 @@ class Vehicle:
         if len(vals) != 13 or not all(math.isfinite(x) for x in vals):
             raise ValueError("state needs finite p (3), v (3), q (4, nonzero), w (3)")
         u = [float(x) for x in np.asarray(st.u, float).ravel()]
+        if len(u) != self.n_rotors and not any(u):  # the default State() (4 stopped rotors) fits any vehicle
+            u = [0.0] * self.n_rotors
         if len(u) != self.n_rotors:
             raise ValueError(f"state.u needs {self.n_rotors} rotor thrusts, got {len(u)}")
         self._s, self._u, self._t = tuple(float(x) for x in vals), u, float(st.t)
