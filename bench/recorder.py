@@ -62,17 +62,19 @@ def demo_flight(
     options: ControllerOptions | None = None,
     config_path: str | Path = CONFIG,
     events: bool = True,
+    exact_reference: bool = True,
 ) -> dict[str, Any]:
     """Fly ``cycles`` control cycles of a closed-loop demo and record them on ``rec`` like the bridge does.
 
-    Returns ``{"cycles", "events", "work_s"}``: cycle count, events recorded and the time spent in the
-    non-recording work [s].
+    ``exact_reference=False`` leaves out the optional reference fields (yaw_rate, override, f), as a recorder
+    caller that only fills the contract's fields would. Returns ``{"cycles", "events", "work_s"}``: cycle
+    count, events recorded and the time spent in the non-recording work [s].
     """
     config = load_config(config_path)
     options = options or ControllerOptions()
     ctl = Controller(config, options)
     enc = OutputEncoder("motors", config.geometry)
-    mission = Mission(make_scenario(scenario), takeoff=0.5, settle=0.2, land=0.5)
+    mission = Mission(make_scenario(scenario), takeoff=1.5, settle=0.5, land=1.0)
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     parser = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
     m, (jx, jy, jz), g = config.mass, config.inertia, config.gravity
@@ -121,9 +123,11 @@ def demo_flight(
                     "q_d": out.q_d,
                     "w_d": out.w_d,
                     "dw_d": out.dw_d,
-                    "yaw_rate": ref.yaw_rate,
-                    "override": ref.q_d is not None,
-                    "f": ref.f,
+                    **(
+                        {"yaw_rate": ref.yaw_rate, "override": ref.q_d is not None, "f": ref.f}
+                        if exact_reference
+                        else {}
+                    ),
                 },
             )
             rec.log(

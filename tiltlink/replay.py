@@ -1,0 +1,230 @@
+"""`tiltlink replay LOG`: re-run the controller on a recorded flight and check it reproduces the set points.
+
+For every recorded control cycle the recorded state (``/tiltlink/state``) and reference
+(``/tiltlink/reference``) are fed to a `Controller` built from the recorded vehicle config (metadata
+``config_toml``) and controller options (``controller_options``, else ``law`` / ``allocation``); the output
+must equal the recorded ``/tiltlink/control`` bit for bit: desired and applied virtual input, rotor thrusts,
+allocation flags, and the commands as sent (through the recorded output mode's encoder). JSON floats read back
+exactly, so any difference is a change in the control code or its configuration: a regression test.
+
+Reference reconstruction: the recorded reference holds p, v, a, yaw and the attitude reference actually tracked
+(q_d, w_d, dw_d). When the recorder also stored ``yaw_rate``, ``override`` and ``f`` the reference is rebuilt
+exactly; otherwise the position-level reference (yaw rate = w_d_z) is tried first, then the attitude-level
+one (q_d, w_d, dw_d; thrust from the altitude loop, then the recorded desired thrust).
+
+Exit codes: 0 every cycle reproduced; 1 a cycle differs (the first one is reported); 2 the log cannot be
+replayed (unreadable, no config, no control cycles).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from tiltlink.config import ConfigError, VehicleConfig, load_config, parse_config
+from tiltlink.controller import Controller, ControllerOptions, ControlOutput, VehicleState
+from tiltlink.logread import LogError, LogFile, read_log
+from tiltlink.outputs import MODES, OutputEncoder
+from tiltlink.reference import Reference
+
+DEFAULT_MAX_RATE = 30.0  # [rad/s] the bridge's default rates-mode clamp, when the log does not say
+
+
+@dataclasses.dataclass
+class Mismatch:
+    """The first cycle whose replayed output differs from the recording."""
+
+    cycle: int
+    t: float
+    field: str
+    recorded: Any
+    replayed: Any
+
+    def describe(self) -> str:
+        return (
+            f"cycle {self.cycle} (t = {self.t:.6f} s): {self.field} differs\n"
+            f"  recorded: {self.recorded}\n  replayed: {self.replayed}"
+        )
+
+
+@dataclasses.dataclass
+class ReplayResult:
+    cycles: int
+    matched: int
+    mismatch: Mismatch | None
+    warning: str | None
+    reference_mode: dict[str, int]  # how each cycle's reference was rebuilt: exact / position / attitude
+
+    @property
+    def ok(self) -> bool:
+        return self.mismatch is None and self.cycles > 0
+
+
+class ReplayError(Exception):
+    """The log lacks what a replay needs."""
+
+
+def _tuple(xs: Sequence[float]) -> tuple[float, ...]:
+    return tuple(float(x) for x in xs)
+
+
+def recorded_config(log: LogFile) -> VehicleConfig:
+    """The vehicle config stored in the log's metadata."""
+    text = log.tiltlink_metadata.get("config_toml")
+    if not text:
+        raise ReplayError(f"{log.path}: no vehicle config in the metadata (config_toml); use --config FILE")
+    return parse_config(text, where=f"{log.path}:config_toml")
+
+
+def recorded_options(log: LogFile) -> ControllerOptions:
+    """The controller options stored in the log's metadata."""
+    meta = log.tiltlink_metadata
+    if "controller_options" in meta:
+        raw = json.loads(meta["controller_options"])
+        known = {f.name for f in dataclasses.fields(ControllerOptions)}
+        return ControllerOptions(**{k: v for k, v in raw.items() if k in known})
+    kwargs = {k: meta[k] for k in ("law", "allocation") if meta.get(k)}
+    return ControllerOptions(**kwargs)
+
+
+def _encoder(log: LogFile, config: VehicleConfig) -> OutputEncoder | None:
+    meta = log.tiltlink_metadata
+    mode = meta.get("output")
+    if mode not in MODES:
+        return None
+    max_rate = float(meta.get("max_rate", DEFAULT_MAX_RATE))
+    return OutputEncoder(mode, config.geometry, max_rate=max_rate)
+
+
+def _candidates(ref: dict[str, Any], ctl: dict[str, Any]) -> list[tuple[str, Reference]]:
+    p, v, a, yaw = _tuple(ref["p"]), _tuple(ref["v"]), _tuple(ref["a"]), float(ref["yaw"])
+    q_d, w_d, dw_d = _tuple(ref["q_d"]), _tuple(ref["w_d"]), _tuple(ref["dw_d"])
+    if "override" in ref:
+        yaw_rate = float(ref.get("yaw_rate", w_d[2]))
+        if ref["override"]:
+            f = ref.get("f")
+            return [("exact", Reference(p, v, a, yaw, yaw_rate, q_d, w_d, dw_d, None if f is None else float(f)))]
+        return [("exact", Reference(p, v, a, yaw, yaw_rate))]
+    return [
+        ("position", Reference(p, v, a, yaw, w_d[2])),
+        ("attitude", Reference(p, v, a, yaw, w_d[2], q_d, w_d, dw_d, None)),
+        ("attitude", Reference(p, v, a, yaw, w_d[2], q_d, w_d, dw_d, float(ctl["v_des"][0]))),
+    ]
+
+
+def _compare(out: ControlOutput, cmds: tuple[float, ...] | None, ctl: dict[str, Any]) -> tuple[str, Any, Any] | None:
+    """The first field that differs (name, recorded, replayed), or None."""
+    checks: list[tuple[str, Any, Any]] = [
+        ("v_des", ctl["v_des"], [out.f_des, *out.tau_des]),
+        ("v_applied", ctl["v_applied"], [out.f, *out.tau]),
+        ("u", ctl["u"], list(out.u)),
+        ("tilt_limited", ctl["tilt_limited"], bool(out.tilt_limited)),
+        ("thrust_limited", ctl["thrust_limited"], bool(out.thrust_limited)),
+        ("yaw_limited", ctl["yaw_limited"], bool(out.yaw_limited)),
+    ]
+    if cmds is not None:
+        checks.append(("commands", ctl["commands"], list(cmds)))
+    if "rates_sp" in ctl:
+        checks.append(("rates_sp", ctl["rates_sp"], list(out.rates_sp)))
+    for name, rec, rep in checks:
+        if isinstance(rec, list):
+            if len(rec) != len(rep) or any(float(x) != float(y) for x, y in zip(rec, rep, strict=False)):
+                return name, rec, rep
+        elif rec != rep:
+            return name, rec, rep
+    return None
+
+
+def replay(log: LogFile, config: VehicleConfig | None = None, options: ControllerOptions | None = None) -> ReplayResult:
+    """Re-run the controller over every recorded cycle of ``log``; stop at the first difference."""
+    config = config or recorded_config(log)
+    options = options or recorded_options(log)
+    controller = Controller(config, options)
+    enc = _encoder(log, config)
+    states = log.messages("/tiltlink/state")
+    refs = log.messages("/tiltlink/reference")
+    ctls = log.messages("/tiltlink/control")
+    n = min(len(states), len(refs), len(ctls))
+    if n == 0:
+        raise ReplayError(f"{log.path}: no recorded control cycles to replay")
+    modes: dict[str, int] = {}
+    for i in range(n):
+        st, ref, ctl = states[i], refs[i], ctls[i]
+        if not (st["t"] == ref["t"] == ctl["t"]):
+            raise ReplayError(f"{log.path}: state/reference/control out of step at cycle {i} (t = {st['t']})")
+        state = VehicleState(float(st["t"]), _tuple(st["p"]), _tuple(st["v"]), _tuple(st["q"]), _tuple(st["w"]))
+        first: tuple[str, Any, Any] | None = None
+        for mode, reference in _candidates(ref, ctl):
+            out = controller.step(state, reference)
+            cmds = enc.commands(out) if enc is not None else None
+            diff = _compare(out, cmds, ctl)
+            if diff is None:
+                modes[mode] = modes.get(mode, 0) + 1
+                break
+            first = first or diff
+        else:
+            assert first is not None
+            return ReplayResult(n, i, Mismatch(i, float(st["t"]), *first), log.warning, modes)
+    return ReplayResult(n, n, None, log.warning, modes)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="tiltlink replay",
+        description="Re-run the controller on a recorded flight; exit 0 when every set point is reproduced "
+        "bit for bit, 1 at the first cycle that differs.",
+    )
+    p.add_argument("log", help="MCAP log written by tiltlink run")
+    p.add_argument("--config", metavar="FILE", help="use this vehicle config instead of the recorded one")
+    p.add_argument("--law", choices=("tilt", "conventional"), help="override the recorded attitude law")
+    p.add_argument("--allocation", help="override the recorded allocation (prioritized, clip, px4)")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``tiltlink replay``; returns the exit code (0 reproduced, 1 differs, 2 cannot replay)."""
+    args = build_parser().parse_args(argv)
+    try:
+        log = read_log(args.log)
+        config = load_config(args.config) if args.config else recorded_config(log)
+        options = recorded_options(log)
+        overrides = {k: getattr(args, k) for k in ("law", "allocation") if getattr(args, k)}
+        if overrides:
+            options = dataclasses.replace(options, **overrides)
+        result = replay(log, config, options)
+    except (LogError, ReplayError, ConfigError, ValueError) as exc:
+        print(f"tiltlink replay: {exc}", file=sys.stderr)
+        return 2
+    if result.warning:
+        print(f"warning: {result.warning}", file=sys.stderr)
+    if args.json:
+        print(
+            json.dumps(
+                {
+                    "file": str(Path(args.log)),
+                    "ok": result.ok,
+                    "cycles": result.cycles,
+                    "matched": result.matched,
+                    "reference_mode": result.reference_mode,
+                    "mismatch": dataclasses.asdict(result.mismatch) if result.mismatch else None,
+                    "complete_log": result.warning is None,
+                }
+            )
+        )
+    elif result.ok:
+        print(f"replay: all {result.cycles} control cycles reproduced bit for bit ({args.log})")
+    else:
+        assert result.mismatch is not None
+        print(f"replay: {result.matched} of {result.cycles} cycles reproduced; first difference at")
+        print(result.mismatch.describe())
+    return 0 if result.ok else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
