@@ -329,6 +329,9 @@ def main(argv: list[str] | None = None) -> int:
     if not (args.rate > 0 and math.isfinite(args.rate)) or not (args.speed > 0 and math.isfinite(args.speed)):
         _say("error: --rate and --speed must be positive numbers")
         return 2
+    if args.speed != 1.0 and not args.realtime:
+        _say("error: --speed only applies with --realtime (lockstep runs as fast as the autopilot answers)")
+        return 2
     if not 0 <= args.port <= 65535:
         _say(f"error: --port {args.port} is not a TCP port")
         return 2
