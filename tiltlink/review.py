@@ -147,7 +147,7 @@ def summarize(log: LogFile, settle_pos_m: float = 0.05, settle_deg: float = 2.0)
     rates: dict[str, Any] = {}
     for topic, raw in log.raw.items():
         ts = [t * 1e-9 - offset for t, _, _ in raw]
-        gap, at = _largest_gap(ts)
+        gap, at = _largest_gap(ts) if topic != "/events" else (None, None)  # events are sporadic
         rates[topic] = {
             "count": len(ts),
             "rate_hz": (len(ts) - 1) / (ts[-1] - ts[0]) if len(ts) > 1 and ts[-1] > ts[0] else None,
