@@ -112,6 +112,7 @@ class VehicleBatch:
         self._acc_bias = np.array([p.sim.accel_bias for p in plist], dtype=float)
         self._gyr_bias = np.array([p.sim.gyro_bias for p in plist], dtype=float)
         self._last_imu_t: float | None = None
+        self._work: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._x = np.zeros((13, self.n))
         self._x[6] = 1.0
         self._u = np.zeros((nr, self.n))
@@ -180,11 +181,17 @@ class VehicleBatch:
             return self._wind_base
         return self._wind_base + self._gust_a * np.sin(self._gust_om * t + self._gust_phase)
 
-    def _deriv(self, x: np.ndarray, wr: np.ndarray, wind: np.ndarray) -> np.ndarray:
-        """Time derivative of the (13, N) state for the (4, N) wrench and (3, N) wind; zero terms skipped."""
+    def _buffers(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Three reusable (13, n) work arrays for the RK4 stages."""
+        if self._work is None or self._work[0].shape[1] != n:
+            self._work = (np.empty((13, n)), np.empty((13, n)), np.empty((13, n)))
+        return self._work
+
+    def _deriv(self, x: np.ndarray, wr: np.ndarray, wind: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """Time derivative of the (13, N) state into ``k`` for the (4, N) wrench and (3, N) wind (zero terms
+        skipped); returns ``k``."""
         vx, vy, vz, qw, qx, qy, qz, wx, wy, wz = x[3:13]
         f2m = wr[0] * self._m_inv2
-        k = np.empty((13, x.shape[1]))
         k[0:3] = x[3:6]
         np.multiply(qx * qz + qw * qy, f2m, out=k[3])
         np.multiply(qy * qz - qw * qx, f2m, out=k[4])
@@ -258,17 +265,23 @@ class VehicleBatch:
                 wind_a, wind_b, wind_c = self._wind(t), self._wind(t + hh), self._wind(t + hi)
             else:
                 wind_a = wind_b = wind_c = self._wind_base
-            k = self._deriv(x, w0, wind_a)
-            acc = k.copy()
-            k = self._deriv(x + hh * k, wh, wind_b)
-            acc += 2.0 * k
-            k = self._deriv(x + hh * k, wh, wind_b)
-            acc += 2.0 * k
-            k = self._deriv(x + hi * k, w1, wind_c)
+            buf = self._buffers(x.shape[1])
+            acc = self._deriv(x, w0, wind_a, buf[0])  # k1
+            xs = np.multiply(acc, hh, out=buf[2])
+            xs += x
+            k = self._deriv(xs, wh, wind_b, buf[1])  # k2
             acc += k
+            acc += k
+            np.multiply(k, hh, out=xs)
+            xs += x
+            k = self._deriv(xs, wh, wind_b, buf[1])  # k3
+            acc += k
+            acc += k
+            np.multiply(k, hi, out=xs)
+            xs += x
+            acc += self._deriv(xs, w1, wind_c, buf[1])  # k4
             acc *= hi / 6.0
-            xn = acc
-            xn += x
+            xn = acc + x
             xn[6:10] /= np.sqrt(np.einsum("ij,ij->j", xn[6:10], xn[6:10]))
             if np.any(landed):
                 xn[:, landed] = x[:, landed]
