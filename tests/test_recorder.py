@@ -300,3 +300,87 @@ def test_sigterm_and_ctrl_c_finish_the_file(tmp_path: Path, sig: signal.Signals)
     log = read_log(path)
     assert log.complete and log.warning is None
     assert log.counts()["/tiltlink/timing"] >= 300
+
+
+def test_kill_9_of_the_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_path: Path) -> None:
+    """End to end: `tiltlink run` against the built-in SITL, killed with SIGKILL mid-flight."""
+    import re
+    import threading
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    config = str(ROOT / "configs" / "hummingbird.toml")
+    sim = subprocess.Popen(
+        [sys.executable, "-m", "sitl", "sim", "--config", config, "--port", "0", "--rate", "1000", "--max-wall", "60"],
+        cwd=ROOT,
+        env=env,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    bridge: subprocess.Popen[str] | None = None
+    path = tmp_path / "bridge.mcap"
+    port: list[int] = []
+    ready = threading.Event()
+
+    def read_sim() -> None:
+        assert sim.stderr is not None
+        for line in sim.stderr:
+            m = re.search(r"(?:listening on|bound to|port)[^0-9]*(?:[\d.]+:)?(\d{2,5})", line)
+            if m and not port:
+                port.append(int(m.group(1)))
+                ready.set()
+        ready.set()
+
+    threading.Thread(target=read_sim, daemon=True).start()
+    try:
+        assert ready.wait(15.0) and port, "the SITL did not report its port"
+        bridge = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "tiltlink.cli",
+                "run",
+                "--output",
+                "motors",
+                "--connect",
+                f"tcp:127.0.0.1:{port[0]}",
+                "--config",
+                config,
+                "--scenario",
+                "step",
+                "--record",
+                str(path),
+                "-q",
+            ],
+            cwd=ROOT,
+            env=env,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        deadline = time.monotonic() + 30.0
+        n = 0
+        while time.monotonic() < deadline and bridge.poll() is None:
+            time.sleep(0.2)
+            if path.exists() and path.stat().st_size > 8:
+                n = read_log(path).counts().get("/tiltlink/control", 0)
+                if n >= 2500:
+                    break
+        assert n >= 2500, f"bridge recorded only {n} control cycles (rc={bridge.poll()})"
+        os.kill(bridge.pid, signal.SIGKILL)
+        bridge.wait(timeout=10)
+    finally:
+        for proc in (bridge, sim):
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+            if proc is not None:
+                proc.wait(timeout=10)
+    log = read_log(path)
+    assert not log.complete and log.warning is not None
+    assert log.counts()["/tiltlink/control"] >= n
+    from tiltlink.replay import main as replay_main
+    from tiltlink.review import main as review_main
+
+    assert review_main([str(path), "--json"]) == 0
+    assert replay_main([str(path)]) == 0
