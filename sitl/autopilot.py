@@ -13,6 +13,8 @@ simulated clock advances exactly one control period (1/--rate) per received setp
 this vehicle, whether accepted, rejected (NaN) or ignored by the profile (139 under px4-1.14): a client that
 stops sending stops the clock, so a client tests setpoint loss by sending setpoints that are not proof of life.
 Telemetry follows simulated time; while the clock stands still a HEARTBEAT still goes out every wall second.
+``--lockstep-idle S`` lets the clock run in real time after S wall seconds without a setpoint (until the next
+one), so a client that simply stops meets the offboard-loss failsafe as it would on PX4.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ import numpy as np
 from sitl import px4_modes as pm
 from sitl.config import ConfigError, VehicleParams, load_vehicle
 from sitl.dynamics import Vehicle, thrust_from_command
+from sitl.frames import MAG_FIELD_NED_GAUSS, baro_from_altitude, flip, flip_quat, rotate_to_body
 from sitl.mav import mavlink
 from sitl.px4_control import (
     AttitudeControl,
@@ -88,8 +91,11 @@ CMD_GET_MESSAGE_INTERVAL, CMD_SET_MESSAGE_INTERVAL, CMD_REQUEST_MESSAGE = 510, 5
 CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
 
 LAND_SPEED = 0.7  # MPC_LAND_SPEED [m/s]
+_OTHER_SETPOINTS = {
+    "SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT", "SET_ACTUATOR_CONTROL_TARGET_V2",
+    "HIL_ACTUATOR_CONTROLS", "ACTUATOR_OUTPUT_STATUS", "MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE",
+}  # fmt: skip
 CAP_SET_ACTUATOR_TARGET = 1024  # MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET (now RESERVED3 in common.xml)
-MAG_NED = np.array([0.21, 0.0, 0.43])  # earth field [gauss], roughly Zurich
 
 
 # -- configuration ----------------------------------------------------------------------------------------
@@ -219,13 +225,13 @@ def load_vehicle_with_autopilot(path: str | os.PathLike[str]) -> tuple[VehiclePa
         os.unlink(tmp)
 
 
-# -- frames (paper/internal: world NWU, body FLU  <->  wire: NED, FRD) ----------------------------------
+# -- frames (paper/internal: world NWU, body FLU  <->  wire: NED, FRD), via sitl.frames -----------------
 def _vec_ned(v: np.ndarray) -> np.ndarray:
-    return np.array([v[0], -v[1], -v[2]])
+    return np.array(flip(v))
 
 
 def _quat_ned(q: np.ndarray) -> np.ndarray:
-    return np.array([q[0], q[1], -q[2], -q[3]])
+    return np.array(flip_quat(q))
 
 
 def _finite(*xs: float) -> bool:
@@ -367,6 +373,9 @@ class AutopilotCore:
                 return False
             result = self.commander.set_mode(pm.mode_from_custom(int(msg.custom_mode)), self.t)
             self._ack(msg, CMD_DO_SET_MODE, result)
+            return False
+        if mtype in _OTHER_SETPOINTS:
+            self.count("setpoint message not supported by this SITL (ignored, no proof of life)", mtype)
             return False
         if mtype == "TIMESYNC":
             if msg.tc1 == 0:
@@ -634,29 +643,17 @@ class AutopilotCore:
         elif mid == HIGHRES_IMU:
             sf, gyro = self.vehicle.imu()
             a, g = _vec_ned(sf), _vec_ned(gyro)
-            r = _rot(q)
-            mag = r.T @ MAG_NED
+            mag = rotate_to_body(q, MAG_FIELD_NED_GAUSS)
             alt = self.params.sim.home_alt_m + float(st.p[2])
-            pressure = 1013.25 * (1.0 - 2.25577e-5 * alt) ** 5.25588
+            pressure, temperature = baro_from_altitude(alt)
             mav.highres_imu_send(
-                t_us, a[0], a[1], a[2], g[0], g[1], g[2], mag[0], mag[1], mag[2], pressure, 0.0, alt, 25.0, 63, 0
+                t_us, a[0], a[1], a[2], g[0], g[1], g[2], mag[0], mag[1], mag[2], pressure, 0.0, alt, temperature, 63, 0
             )
         elif mid == SYS_STATUS:
             sensors = 0x1 | 0x2 | 0x4 | 0x8 | 0x8000 | 0x200000  # gyro accel mag baro motors ahrs
             mav.sys_status_send(sensors, sensors, sensors, 250, 16200, -1, -1, 0, 0, 0, 0, 0, 0)
         elif mid == EXTENDED_SYS_STATE:
             mav.extended_sys_state_send(0, self.landed_state())
-
-
-def _rot(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = q
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 # -- the UDP shell ----------------------------------------------------------------------------------------
@@ -694,7 +691,16 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--failsafe", choices=[a.value for a in pm.FailsafeAction], help="offboard-loss action")
     ap.add_argument("--of-loss-t", type=float, help="COM_OF_LOSS_T [s] (default 1.0 or [sim.autopilot])")
     ap.add_argument("--airmode", type=int, choices=(0, 1, 2), help="MC_AIRMODE (default 0 or [sim.autopilot])")
+    ap.add_argument(
+        "--lockstep-idle",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="lockstep: after S wall seconds without a setpoint let the clock run in real time "
+        "until the next one, so a client that stops sending meets the offboard-loss failsafe (0: off)",
+    )
     ap.add_argument("--max-sim-time", type=float, default=0.0, help="exit after this much simulated time [s]")
+    ap.add_argument("--max-wall", type=float, default=0.0, help="exit after this many wall seconds (0: never)")
     return ap
 
 
@@ -768,7 +774,7 @@ def main(argv: list[str]) -> int:
     parser = mavlink.MAVLink(None, srcSystem=0, srcComponent=0)
     parser.robust_parsing = True
     core = AutopilotCore(params, mav, args.profile, config, args.rate)
-    stop = {"now": False}
+    stop: dict[str, Any] = {"now": False}
 
     def _stop(*_: Any) -> None:
         stop["now"] = True
@@ -782,12 +788,15 @@ def main(argv: list[str]) -> int:
         file=sys.stderr,
         flush=True,
     )
-    state: dict[str, Any] = {"peer_learned": False, "lockstep": args.lockstep}
+    state: dict[str, Any] = {"peer_learned": False, "lockstep": args.lockstep, "last_tick_wall": time.monotonic()}
+    if args.max_wall > 0:
+        deadline = time.monotonic() + args.max_wall
+        stop["deadline"] = deadline
     core.send_heartbeat()
     core.streams[HEARTBEAT].next_t = core.streams[HEARTBEAT].interval  # that was the stream's first one
     try:
         if args.lockstep:
-            _run_lockstep(sock, parser, core, out, state, stop, args.max_sim_time)
+            _run_lockstep(sock, parser, core, out, state, stop, args.max_sim_time, args.lockstep_idle)
         else:
             _run_realtime(sock, parser, core, out, state, stop, args.max_sim_time)
     finally:
@@ -798,25 +807,47 @@ def main(argv: list[str]) -> int:
     return 0
 
 
+def _stopping(stop: dict[str, Any]) -> bool:
+    return bool(stop["now"]) or ("deadline" in stop and time.monotonic() >= stop["deadline"])
+
+
 def _run_lockstep(
     sock: socket.socket,
     parser: Any,
     core: AutopilotCore,
     out: _UdpOut,
     state: dict[str, Any],
-    stop: dict[str, bool],
+    stop: dict[str, Any],
     max_sim_time: float,
+    idle: float,
 ) -> None:
-    while not stop["now"]:
+    dt = core.dt
+    free_since: tuple[float, float] | None = None  # (wall, sim) when the clock started running on its own
+    while not _stopping(stop):
         if max_sim_time > 0 and core.t >= max_sim_time:
             return
-        wait = max(0.0, 1.0 - (time.monotonic() - core.last_heartbeat_wall))
+        now = time.monotonic()
+        wait = max(0.0, 1.0 - (now - core.last_heartbeat_wall))
+        if free_since is not None:
+            wait = min(wait, dt)
+        elif idle > 0:
+            wait = min(wait, max(0.0, state["last_tick_wall"] + idle - now))
         try:
             ready, _, _ = select.select([sock], [], [], min(wait, 0.2))
         except InterruptedError:
             continue
-        if ready:
-            _recv_all(sock, parser, core, out, state)
+        if ready and _recv_all(sock, parser, core, out, state) > 0:
+            state["last_tick_wall"] = time.monotonic()
+            free_since = None
+        now = time.monotonic()
+        if idle > 0 and now - state["last_tick_wall"] >= idle:
+            if free_since is None:
+                free_since = (now, core.t)
+            due = free_since[1] + (now - free_since[0])
+            budget = 0
+            while core.t + 0.5 * dt <= due and budget < 50:
+                core.step()
+                budget += 1
         if time.monotonic() - core.last_heartbeat_wall >= 1.0:
             core.send_heartbeat()  # the clock may stand still: keep the link visibly alive
 
@@ -827,13 +858,13 @@ def _run_realtime(
     core: AutopilotCore,
     out: _UdpOut,
     state: dict[str, Any],
-    stop: dict[str, bool],
+    stop: dict[str, Any],
     max_sim_time: float,
 ) -> None:
     dt = core.dt
     t0 = time.monotonic()
     sim0 = core.t
-    while not stop["now"]:
+    while not _stopping(stop):
         if max_sim_time > 0 and core.t >= max_sim_time:
             return
         now = time.monotonic()

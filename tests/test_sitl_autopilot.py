@@ -381,6 +381,7 @@ def test_hostile_input_is_survived_and_reported_once(ap: Autopilot) -> None:
     ap.fly(0.1, lambda: ap.rates(target=42), ticks=False)
     inf_sp = lambda: ap.enc.set_attitude_target_send(0, 1, 1, 128, [1, 0, 0, 0], 0, 0, 0, math.inf)  # noqa: E731
     ap.fly(0.1, inf_sp)
+    ap.enc.set_position_target_local_ned_send(0, 1, 1, 1, 0xFF8, 0, 0, -2, 0, 0, 0, 0, 0, 0, 0, 0)
     hb = ap.heartbeat_now()
     assert hb.system_status == 3
     assert ap.command(400, 1) == 0
@@ -391,6 +392,7 @@ def test_hostile_input_is_survived_and_reported_once(ap: Autopilot) -> None:
     assert err.count("non-finite setpoint rejected (") == 1
     assert err.count("message for another system or component (") == 1
     assert "bad data" in err
+    assert "SET_POSITION_TARGET_LOCAL_NED" in err
     m = re.search(r"non-finite setpoint rejected: (\d+)", err)
     assert m and int(m.group(1)) == 75 + 25
     assert ap.proc.returncode == 0
@@ -474,3 +476,24 @@ def test_bad_config_is_reported_not_a_traceback(tmp_path: Path) -> None:
                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=30)  # fmt: skip
     assert out.returncode == 2
     assert "bad.toml" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_lockstep_idle_lets_a_silent_client_meet_the_failsafe() -> None:
+    ap = Autopilot("--lockstep-idle", "0.2", "--of-loss-t", "0.3", "--max-wall", "60")
+    try:
+        _arm_offboard(ap, ap.rates)
+        ap.fly(1.0, lambda: ap.rates(thrust=HOVER * 1.3))
+        ap.inbox.clear()
+        # the client goes silent: the clock runs on by itself, the loss is detected, RTL takes over
+        hb = ap.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == 0x05040000, timeout=10.0)
+        assert hb.base_mode == 157 and hb.system_status == 5
+    finally:
+        ap.stop()
+
+
+def test_max_wall_ends_the_process() -> None:
+    ap = Autopilot("--max-wall", "0.5")
+    try:
+        assert ap.proc.wait(timeout=20) == 0
+    finally:
+        ap.stop()
