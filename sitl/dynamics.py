@@ -105,40 +105,6 @@ def _make_rk4(params: VehicleParams) -> Kernel:
     cd = params.sim.linear_drag * m_inv
     dw = params.sim.angular_damping
 
-    def deriv(
-        vx: float,
-        vy: float,
-        vz: float,
-        qw: float,
-        qx: float,
-        qy: float,
-        qz: float,
-        wx: float,
-        wy: float,
-        wz: float,
-        f: float,
-        tx: float,
-        ty: float,
-        tz: float,
-        ux: float,
-        uy: float,
-        uz: float,
-    ) -> tuple[float, ...]:
-        fm = f * m_inv
-        ax = 2.0 * (qx * qz + qw * qy) * fm - cd * (vx - ux)
-        ay = 2.0 * (qy * qz - qw * qx) * fm - cd * (vy - uy)
-        az = (1.0 - 2.0 * (qx * qx + qy * qy)) * fm - g - cd * (vz - uz)
-        return (
-            ax, ay, az,
-            -0.5 * (qx * wx + qy * wy + qz * wz),
-            0.5 * (qw * wx + qy * wz - qz * wy),
-            0.5 * (qw * wy + qz * wx - qx * wz),
-            0.5 * (qw * wz + qx * wy - qy * wx),
-            ajx * wy * wz + (tx - dw * wx) * ijx,
-            ajy * wz * wx + (ty - dw * wy) * ijy,
-            ajz * wx * wy + (tz - dw * wz) * ijz,
-        )  # fmt: skip
-
     def rk4(
         s: tuple[float, ...],
         w0: tuple[float, ...],
@@ -150,47 +116,95 @@ def _make_rk4(params: VehicleParams) -> Kernel:
         wind1: tuple[float, ...],
         h: float,
     ) -> tuple[float, ...]:
-        px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz = s
+        """One classical RK4 step of h [s]; the four stages are written out (no calls: this is the hot path)."""
+        px, py, pz, vx1, vy1, vz1, qw1, qx1, qy1, qz1, wx1, wy1, wz1 = s
         f0, tx0, ty0, tz0 = w0
         fc, txc, tyc, tzc = wc
         df, dtx, dty, dtz = f0 - fc, tx0 - txc, ty0 - tyc, tz0 - tzc
         fh, txh, tyh, tzh = fc + a_half * df, txc + a_half * dtx, tyc + a_half * dty, tzc + a_half * dtz
+        f1, tx1, ty1, tz1 = fc + a_one * df, txc + a_one * dtx, tyc + a_one * dty, tzc + a_one * dtz
+        u0x, u0y, u0z = wind0
+        uhx, uhy, uhz = wind_half
+        u1x, u1y, u1z = wind1
         hh = 0.5 * h
-        k1 = deriv(vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, f0, tx0, ty0, tz0, *wind0)
-        v2x, v2y, v2z = vx + hh * k1[0], vy + hh * k1[1], vz + hh * k1[2]
-        k2 = deriv(
-            v2x, v2y, v2z, qw + hh * k1[3], qx + hh * k1[4], qy + hh * k1[5], qz + hh * k1[6],
-            wx + hh * k1[7], wy + hh * k1[8], wz + hh * k1[9], fh, txh, tyh, tzh, *wind_half,
-        )  # fmt: skip
-        v3x, v3y, v3z = vx + hh * k2[0], vy + hh * k2[1], vz + hh * k2[2]
-        k3 = deriv(
-            v3x, v3y, v3z, qw + hh * k2[3], qx + hh * k2[4], qy + hh * k2[5], qz + hh * k2[6],
-            wx + hh * k2[7], wy + hh * k2[8], wz + hh * k2[9], fh, txh, tyh, tzh, *wind_half,
-        )  # fmt: skip
-        v4x, v4y, v4z = vx + h * k3[0], vy + h * k3[1], vz + h * k3[2]
-        k4 = deriv(
-            v4x, v4y, v4z, qw + h * k3[3], qx + h * k3[4], qy + h * k3[5], qz + h * k3[6],
-            wx + h * k3[7], wy + h * k3[8], wz + h * k3[9],
-            fc + a_one * df, txc + a_one * dtx, tyc + a_one * dty, tzc + a_one * dtz, *wind1,
-        )  # fmt: skip
+        # stage 1
+        fm = f0 * m_inv
+        a1x = 2.0 * (qx1 * qz1 + qw1 * qy1) * fm - cd * (vx1 - u0x)
+        a1y = 2.0 * (qy1 * qz1 - qw1 * qx1) * fm - cd * (vy1 - u0y)
+        a1z = (1.0 - 2.0 * (qx1 * qx1 + qy1 * qy1)) * fm - g - cd * (vz1 - u0z)
+        e1w = -0.5 * (qx1 * wx1 + qy1 * wy1 + qz1 * wz1)
+        e1x = 0.5 * (qw1 * wx1 + qy1 * wz1 - qz1 * wy1)
+        e1y = 0.5 * (qw1 * wy1 + qz1 * wx1 - qx1 * wz1)
+        e1z = 0.5 * (qw1 * wz1 + qx1 * wy1 - qy1 * wx1)
+        b1x = ajx * wy1 * wz1 + (tx0 - dw * wx1) * ijx
+        b1y = ajy * wz1 * wx1 + (ty0 - dw * wy1) * ijy
+        b1z = ajz * wx1 * wy1 + (tz0 - dw * wz1) * ijz
+        vx2, vy2, vz2 = vx1 + hh * a1x, vy1 + hh * a1y, vz1 + hh * a1z
+        qw2, qx2, qy2, qz2 = qw1 + hh * e1w, qx1 + hh * e1x, qy1 + hh * e1y, qz1 + hh * e1z
+        wx2, wy2, wz2 = wx1 + hh * b1x, wy1 + hh * b1y, wz1 + hh * b1z
+        # stage 2
+        fm = fh * m_inv
+        a2x = 2.0 * (qx2 * qz2 + qw2 * qy2) * fm - cd * (vx2 - uhx)
+        a2y = 2.0 * (qy2 * qz2 - qw2 * qx2) * fm - cd * (vy2 - uhy)
+        a2z = (1.0 - 2.0 * (qx2 * qx2 + qy2 * qy2)) * fm - g - cd * (vz2 - uhz)
+        e2w = -0.5 * (qx2 * wx2 + qy2 * wy2 + qz2 * wz2)
+        e2x = 0.5 * (qw2 * wx2 + qy2 * wz2 - qz2 * wy2)
+        e2y = 0.5 * (qw2 * wy2 + qz2 * wx2 - qx2 * wz2)
+        e2z = 0.5 * (qw2 * wz2 + qx2 * wy2 - qy2 * wx2)
+        b2x = ajx * wy2 * wz2 + (txh - dw * wx2) * ijx
+        b2y = ajy * wz2 * wx2 + (tyh - dw * wy2) * ijy
+        b2z = ajz * wx2 * wy2 + (tzh - dw * wz2) * ijz
+        vx3, vy3, vz3 = vx1 + hh * a2x, vy1 + hh * a2y, vz1 + hh * a2z
+        qw3, qx3, qy3, qz3 = qw1 + hh * e2w, qx1 + hh * e2x, qy1 + hh * e2y, qz1 + hh * e2z
+        wx3, wy3, wz3 = wx1 + hh * b2x, wy1 + hh * b2y, wz1 + hh * b2z
+        # stage 3
+        fm = fh * m_inv
+        a3x = 2.0 * (qx3 * qz3 + qw3 * qy3) * fm - cd * (vx3 - uhx)
+        a3y = 2.0 * (qy3 * qz3 - qw3 * qx3) * fm - cd * (vy3 - uhy)
+        a3z = (1.0 - 2.0 * (qx3 * qx3 + qy3 * qy3)) * fm - g - cd * (vz3 - uhz)
+        e3w = -0.5 * (qx3 * wx3 + qy3 * wy3 + qz3 * wz3)
+        e3x = 0.5 * (qw3 * wx3 + qy3 * wz3 - qz3 * wy3)
+        e3y = 0.5 * (qw3 * wy3 + qz3 * wx3 - qx3 * wz3)
+        e3z = 0.5 * (qw3 * wz3 + qx3 * wy3 - qy3 * wx3)
+        b3x = ajx * wy3 * wz3 + (txh - dw * wx3) * ijx
+        b3y = ajy * wz3 * wx3 + (tyh - dw * wy3) * ijy
+        b3z = ajz * wx3 * wy3 + (tzh - dw * wz3) * ijz
+        vx4, vy4, vz4 = vx1 + h * a3x, vy1 + h * a3y, vz1 + h * a3z
+        qw4, qx4, qy4, qz4 = qw1 + h * e3w, qx1 + h * e3x, qy1 + h * e3y, qz1 + h * e3z
+        wx4, wy4, wz4 = wx1 + h * b3x, wy1 + h * b3y, wz1 + h * b3z
+        # stage 4
+        fm = f1 * m_inv
+        a4x = 2.0 * (qx4 * qz4 + qw4 * qy4) * fm - cd * (vx4 - u1x)
+        a4y = 2.0 * (qy4 * qz4 - qw4 * qx4) * fm - cd * (vy4 - u1y)
+        a4z = (1.0 - 2.0 * (qx4 * qx4 + qy4 * qy4)) * fm - g - cd * (vz4 - u1z)
+        e4w = -0.5 * (qx4 * wx4 + qy4 * wy4 + qz4 * wz4)
+        e4x = 0.5 * (qw4 * wx4 + qy4 * wz4 - qz4 * wy4)
+        e4y = 0.5 * (qw4 * wy4 + qz4 * wx4 - qx4 * wz4)
+        e4z = 0.5 * (qw4 * wz4 + qx4 * wy4 - qy4 * wx4)
+        b4x = ajx * wy4 * wz4 + (tx1 - dw * wx4) * ijx
+        b4y = ajy * wz4 * wx4 + (ty1 - dw * wy4) * ijy
+        b4z = ajz * wx4 * wy4 + (tz1 - dw * wz4) * ijz
         h6 = h / 6.0
-        nqw = qw + h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
-        nqx = qx + h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4])
-        nqy = qy + h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5])
-        nqz = qz + h6 * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6])
+        nqw = qw1 + h6 * (e1w + 2.0 * (e2w + e3w) + e4w)
+        nqx = qx1 + h6 * (e1x + 2.0 * (e2x + e3x) + e4x)
+        nqy = qy1 + h6 * (e1y + 2.0 * (e2y + e3y) + e4y)
+        nqz = qz1 + h6 * (e1z + 2.0 * (e2z + e3z) + e4z)
         inv = 1.0 / math.sqrt(nqw * nqw + nqx * nqx + nqy * nqy + nqz * nqz)
         return (
-            px + h6 * (vx + 2.0 * (v2x + v3x) + v4x),
-            py + h6 * (vy + 2.0 * (v2y + v3y) + v4y),
-            pz + h6 * (vz + 2.0 * (v2z + v3z) + v4z),
-            vx + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
-            vy + h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
-            vz + h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]),
-            nqw * inv, nqx * inv, nqy * inv, nqz * inv,
-            wx + h6 * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7]),
-            wy + h6 * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8]),
-            wz + h6 * (k1[9] + 2.0 * (k2[9] + k3[9]) + k4[9]),
-        )  # fmt: skip
+            px + h6 * (vx1 + 2.0 * (vx2 + vx3) + vx4),
+            py + h6 * (vy1 + 2.0 * (vy2 + vy3) + vy4),
+            pz + h6 * (vz1 + 2.0 * (vz2 + vz3) + vz4),
+            vx1 + h6 * (a1x + 2.0 * (a2x + a3x) + a4x),
+            vy1 + h6 * (a1y + 2.0 * (a2y + a3y) + a4y),
+            vz1 + h6 * (a1z + 2.0 * (a2z + a3z) + a4z),
+            nqw * inv,
+            nqx * inv,
+            nqy * inv,
+            nqz * inv,
+            wx1 + h6 * (b1x + 2.0 * (b2x + b3x) + b4x),
+            wy1 + h6 * (b1y + 2.0 * (b2y + b3y) + b4y),
+            wz1 + h6 * (b1z + 2.0 * (b2z + b3z) + b4z),
+        )
 
     return rk4
 
@@ -225,11 +239,8 @@ class Vehicle:
     # -- state ---------------------------------------------------------------------------------------------
     @property
     def state(self) -> State:
-        s = self._s
-        return State(
-            p=np.array(s[0:3]), v=np.array(s[3:6]), q=np.array(s[6:10]), w=np.array(s[10:13]),
-            u=np.array(self._u), t=self._t,
-        )  # fmt: skip
+        a = np.array(self._s + tuple(self._u))  # one fresh array; the fields are views of it
+        return State(p=a[0:3], v=a[3:6], q=a[6:10], w=a[10:13], u=a[13:], t=self._t)
 
     @state.setter
     def state(self, st: State) -> None:
