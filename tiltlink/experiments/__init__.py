@@ -1,7 +1,9 @@
 """``tiltlink experiment NAME``: the paper's experiments (Fig. 4-12) and a convergence sweep, with claims as numbers.
 
 Usage: ``tiltlink experiment {reorient,recovery,flip,sweep} [--through mavlink] [--plot PNG] [--json] [--quick]``.
-The closed loop runs in one process (core + SITL dynamics, 1 kHz, Table I vehicle). Each run records one MCAP
+The closed loop runs in one process (core + SITL dynamics, 1 kHz, Table I vehicle); ``--through mavlink`` flies
+``recovery`` and ``flip`` through the bridge against ``python -m sitl sim`` in lockstep instead (reorient and sweep
+are in-process only, see their modules). Each run records one MCAP
 per case (``--record DIR``, default ``runs/experiments``; ``--no-record`` to skip), prints a table of claims with
 the measured value and PASS/FAIL (or, with ``--json``, ``{"cases": {CASE: {METRIC: value}}, "claims": [...]}``),
 and exits 0 only when every claim passes.
@@ -49,6 +51,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--plot", metavar="PNG", help="draw the paper-style figure (needs matplotlib)")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
+    p.add_argument("--markdown", metavar="MD", help="also write the claims and metrics as a Markdown table")
     p.add_argument("--quick", action="store_true", help="the reduced form used by the tests")
     p.add_argument("--config", metavar="TOML", help="vehicle file (default configs/hummingbird.toml)")
     p.add_argument("--record", metavar="DIR", default="runs/experiments", help="MCAP output directory")
@@ -68,6 +71,21 @@ def format_table(result: Result) -> str:
     return "\n".join(lines)
 
 
+def format_markdown(result: Result, command: str) -> str:
+    """The claims and metrics as Markdown (for docs/results), with the command that produced them."""
+    lines = [f"### {result.name}", "", f"`{command}`", "", "| | value | claim |", "|---|---:|---|"]
+    for c in result.claims:
+        lines.append(f"| {'PASS' if c['pass'] else '**FAIL**'} | {c['value']:.4g} | {c['claim']} |")
+    keys: list[str] = []
+    for metrics in result.cases.values():
+        keys += [k for k in metrics if k not in keys]
+    lines += ["", "| case | " + " | ".join(keys) + " |", "|---|" + "---:|" * len(keys)]
+    for case, metrics in result.cases.items():
+        lines.append(f"| {case} | " + " | ".join(f"{metrics[k]:.4g}" if k in metrics else "" for k in keys) + " |")
+    lines += [""] + [f"- {n}" for n in result.notes] + [""]
+    return "\n".join(lines)
+
+
 def format_cases(result: Result) -> str:
     out = []
     for case, metrics in result.cases.items():
@@ -77,19 +95,14 @@ def format_cases(result: Result) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    if args.through == "mavlink":
-        print("tiltlink experiment: --through mavlink is not implemented yet (the bridge's lockstep run against the "
-              "SITL is not wired into the experiments); run without it for the in-process closed loop.",
-              file=sys.stderr)  # fmt: skip
-        return 2
-    options: dict[str, Any] = {"config": args.config}
+    options: dict[str, Any] = {"config": args.config, "through": args.through}
     if args.name == "flip":
         options["realistic"] = args.realistic
     if args.name == "sweep":
         options.update(n=args.n, seed=args.seed)
     try:
         result = run_experiment(args.name, quick=args.quick, **options)
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, RuntimeError) as exc:
         print(f"tiltlink experiment: {exc}", file=sys.stderr)
         return 2
     if result.traces and not args.no_record:
@@ -106,6 +119,9 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         plot(result, args.plot)
         result.notes.append(f"figure written to {args.plot}")
+    if args.markdown:
+        cmd = "tiltlink experiment " + " ".join(a for a in (argv if argv is not None else sys.argv[1:]))
+        Path(args.markdown).write_text(format_markdown(result, cmd), encoding="utf-8")
     if args.json:
         print(json.dumps(result.as_json(), indent=2))
     else:

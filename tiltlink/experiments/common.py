@@ -42,9 +42,14 @@ def _safe(x: Any) -> Any:
     return x
 
 
+def config_path(path: str | Path | None = None) -> Path:
+    """The vehicle file to use: ``path`` or ``configs/hummingbird.toml``."""
+    return Path(path) if path else DEFAULT_CONFIG
+
+
 def load(path: str | Path | None = None) -> tuple[VehicleConfig, Any]:
     """The controller's config and the SITL's vehicle parameters from the same file."""
     from sitl.config import load_vehicle
 
-    p = Path(path) if path else DEFAULT_CONFIG
+    p = config_path(path)
     return load_config(p), load_vehicle(p)

@@ -13,8 +13,9 @@ from __future__ import annotations
 import numpy as np
 
 from tiltlink.controller import ControllerOptions
-from tiltlink.experiments.common import Result, load
+from tiltlink.experiments.common import Result, config_path, load
 from tiltlink.experiments.runner import claim, plant_params, run_vehicle
+from tiltlink.experiments.through_mavlink import run_vehicle_mavlink
 from tiltlink.reference import Flip
 
 FAST = {"t_rot": 0.45, "f_rot": 4.5, "yaw_t0": None}
@@ -29,17 +30,24 @@ ROTOR_LAG = 0.015  # [s] the paper's measured rotor response time (Sec. III-A)
 INERTIA_SCALE = 1.1  # plant J = 1.1 × the controller's J
 
 
-def run(quick: bool = False, config: str | None = None, realistic: bool = False, **_: object) -> Result:
+def run(
+    quick: bool = False, config: str | None = None, realistic: bool = False, through: str = "process", **_: object
+) -> Result:
     cfg, params = load(config)
+    if realistic and through == "mavlink":
+        raise ValueError("flip --realistic changes the plant in-process only; run it without --through mavlink")
     if realistic:
         params = plant_params(params, rotor_lag=ROTOR_LAG, inertia_scale=INERTIA_SCALE)
     traces = {}
     cases: dict[str, dict[str, float]] = {}
     for name, (law, alloc, yaw, extra) in CASES.items():
         sc = Flip(yaw_deg=yaw, duration=2.5 if quick else 3.0, **extra)  # type: ignore[arg-type]
-        tr = run_vehicle(name, cfg, params, ControllerOptions(law=law, allocation=alloc), sc.reference,
-                         sc.duration, sc.start)  # fmt: skip
-        nom = np.array([sc.nominal(t)[0] for t in tr.t])
+        opts = ControllerOptions(law=law, allocation=alloc)
+        if through == "mavlink":
+            tr = run_vehicle_mavlink(name, cfg, opts, sc, config_path(config))
+        else:
+            tr = run_vehicle(name, cfg, params, opts, sc.reference, sc.duration, sc.start)
+        nom = np.array([sc.nominal(max(t, 0.0))[0] for t in tr.t])
         tr.p_ref[:] = nom
         err = np.linalg.norm(nom - tr.p, axis=1)
         traces[name] = tr
@@ -72,5 +80,8 @@ def run(quick: bool = False, config: str | None = None, realistic: bool = False,
               c["max_pos_err_m"] / max(a["max_pos_err_m"], 1e-9),
               0.5 < c["max_pos_err_m"] / max(a["max_pos_err_m"], 1e-9) < 2.0),
     ]  # fmt: skip
-    notes = ["plant: " + ("realistic (rotor lag 15 ms, J +10 %)" if realistic else "ideal (Table I, no lag)")]
+    notes = [
+        "plant: " + ("realistic (rotor lag 15 ms, J +10 %)" if realistic else "ideal (Table I, no lag)"),
+        f"through {through}",
+    ]
     return Result("flip", cases, claims, list(traces.values()), notes)

@@ -29,7 +29,12 @@ CASES = {  # name: (law, yaw_torque_zero, exact_decoupling)
 TWINS = {"proposed": "proposed_tz0", "conventional": "conventional_tz0", "proposed_exact": "proposed_exact_tz0"}
 
 
-def run(quick: bool = False, config: str | None = None, **_: object) -> Result:
+def run(quick: bool = False, config: str | None = None, through: str = "process", **_: object) -> Result:
+    if through == "mavlink":
+        raise ValueError(
+            "reorient --through mavlink: Fig. 4/5 turn saturation off (demanded roll/pitch torque ~1.6 N m needs "
+            "negative rotor thrusts), which no rotor model over MAVLink can fly; run it in-process"
+        )
     cfg, _params = load(config)
     duration = 2.5 if quick else 4.0
     q0 = quat.inv(FIG4_ERROR)  # q_e = q_d ⊗ q⁻¹ with q_d = identity

@@ -1,0 +1,117 @@
+"""``--through mavlink``: the same closed loop, but through the bridge against the SITL in lockstep.
+
+Each case starts the built-in simulator role (``python -m sitl sim``, PX4's HIL protocol on TCP, one physics
+step per HIL_ACTUATOR_CONTROLS) as a child process on a free port, flies a :class:`tiltlink.reference.Mission`
+around the case's scenario with :class:`tiltlink.bridge.Bridge` in ``motors`` output mode at 1 kHz, and keeps
+what the bridge logs (the recorder topics) in memory. The scenario phase of that log becomes a
+:class:`~tiltlink.experiments.runner.Trace` with t = 0 at the scenario start, so the metrics and claims are
+computed by exactly the same code as in-process.
+
+What differs from in-process: the state comes back over MAVLink (HIL_STATE_QUATERNION: float32 attitude and
+rates, position as lat/lon in 1e-7 deg, i.e. about 1 cm, velocity in cm/s), the vehicle takes off from the
+ground first, and the plant is the simulator's vehicle file (no "realistic" variant here).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tiltlink.config import VehicleConfig
+from tiltlink.controller import Controller, ControllerOptions, VehicleState
+from tiltlink.experiments.runner import Trace, _Log
+from tiltlink.reference import Mission, Reference, Scenario
+
+RATE = 1000.0  # [Hz]
+
+
+class MemoryRecorder:
+    """A recorder that keeps the bridge's per-cycle topics in lists (duck-types tiltlink.recorder.Recorder)."""
+
+    TOPICS = ("/tiltlink/state", "/tiltlink/reference", "/tiltlink/errors", "/tiltlink/control")
+
+    def __init__(self) -> None:
+        self.topics: dict[str, list[dict[str, Any]]] = {t: [] for t in self.TOPICS}
+        self.events: list[str] = []
+
+    def log(self, topic: str, t_ns: int, msg: dict[str, Any]) -> None:
+        if topic in self.topics:
+            self.topics[topic].append(msg)
+
+    def log_mavlink(self, direction: str, t_ns: int, raw: bytes, msg: Any) -> None:
+        pass
+
+    def event(self, t_ns: int, level: str, text: str) -> None:
+        self.events.append(f"{level}: {text}")
+
+    def pose(self, t_ns: int, p: Any, q: Any, q_d: Any) -> None:
+        pass
+
+    def flush(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self) -> MemoryRecorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        pass
+
+
+def trace_from_log(name: str, rec: MemoryRecorder, t_scenario: float, meta: dict[str, Any]) -> Trace:
+    """The scenario phase of a bridge log as a Trace (t = 0 at the scenario start)."""
+    st, ref = rec.topics["/tiltlink/state"], rec.topics["/tiltlink/reference"]
+    err, ctl = rec.topics["/tiltlink/errors"], rec.topics["/tiltlink/control"]
+    if not (len(st) == len(ref) == len(err) == len(ctl)):
+        raise RuntimeError("the bridge log is inconsistent: topics have different lengths")
+    idx = [i for i, r in enumerate(ref) if r["phase"] == "scenario"]
+    if not idx:
+        raise RuntimeError("the flight never reached the scenario phase: " + "; ".join(rec.events[-3:]))
+    log = _Log(len(idx))
+    for k, i in enumerate(idx):
+        s, r, e, c = st[i], ref[i], err[i], ctl[i]
+        log.t[k] = s["t"] - t_scenario
+        log.p[k], log.v[k], log.q[k], log.w[k] = s["p"], s["v"], s["q"], s["w"]
+        log.p_ref[k], log.q_d[k], log.w_d[k] = r["p"], r["q_d"], r["w_d"]
+        log.v_des[k], log.v_app[k], log.u[k] = c["v_des"], c["v_applied"], c["u"]
+        log.flags[k] = (c["tilt_limited"], c["thrust_limited"], c["yaw_limited"])
+        log.red[k], log.yaw[k] = math.radians(e["red_deg"]), math.radians(e["yaw_deg"])
+    return log.trace(name, meta)
+
+
+def run_vehicle_mavlink(
+    name: str,
+    config: VehicleConfig,
+    options: ControllerOptions,
+    scenario: Scenario,
+    config_path: str | Path,
+    rate: float = RATE,
+) -> Trace:
+    """Fly ``scenario`` (inside a Mission) through the bridge against ``python -m sitl sim`` in lockstep."""
+    from tiltlink.bridge import Bridge, BridgeOptions
+    from tiltlink.demo import SitlProcess
+
+    mission = Mission(scenario, takeoff=1.5, settle=1.0, land=1.5)
+    rec = MemoryRecorder()
+    argv = ["sim", "--config", str(config_path), "--port", "0", "--rate", f"{rate:g}", "--max-wall", "300"]
+    with SitlProcess(argv) as sitl:
+        url = f"tcp:127.0.0.1:{sitl.wait_ready()}"
+        opts = BridgeOptions(output="motors", connect=url, rate=rate, lockstep=True, heartbeat_timeout=10.0)
+        bridge = Bridge(opts, config, Controller(config, options), mission, VehicleState, Reference, recorder=rec,
+                        say=lambda s: None)  # fmt: skip
+        bridge.run()
+    meta = {"plant": "python -m sitl sim (HIL over TCP, lockstep)", "through": "mavlink", "rate_hz": rate}
+    tr = trace_from_log(name, rec, mission.t_scenario, meta)
+    return _resample(tr, 1.0 / rate)
+
+
+def _resample(tr: Trace, dt: float) -> Trace:
+    """Keep the samples as flown; only check that the control period is the expected one."""
+    if len(tr.t) > 2 and not np.allclose(np.diff(tr.t), dt, atol=0.25 * dt):
+        tr.meta["irregular_period"] = True
+    return tr
