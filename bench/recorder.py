@@ -1,16 +1,18 @@
 """Recording cost at 1 kHz: ``python -m bench.recorder`` prints one JSON object.
 
 A closed-loop demo flight (the hummingbird of Table I, ``step`` scenario, rigid body integrated at the
-control rate) runs the work of one bridge cycle: parse a telemetry frame, `Controller.step`, encode the
-commands, pack the set-point frame. It runs twice, unpaced (as fast as possible), with `NullRecorder` and
-with `Recorder`, recording exactly what the bridge records per cycle (state, reference, errors, control,
-timing, pose, one MAVLink frame in and one out: 9 messages).
+control rate) runs the work of one bridge cycle: pack and parse the telemetry frames (ATTITUDE_QUATERNION,
+LOCAL_POSITION_NED) into `Telemetry`, `Controller.step`, encode the commands, pack the set-point frame. It
+runs unpaced (as fast as possible), with `NullRecorder` and with `Recorder`, recording exactly what the bridge
+records per cycle (state, reference, errors, control, timing, pose, two MAVLink frames in and one out: 10
+messages).
 
 Printed: ``msgs_per_s`` (messages recorded per second of recording work), ``loop_overhead_fraction`` (added
 time per cycle / the 1 ms cycle period, with the default encoder: orjson when installed),
 ``loop_overhead_fraction_stdlib_json`` (the same with the standard-library encoder), ``overhead_vs_work``
 (added time / the cycle's own work), the per-cycle times [us] and the file size per second of flight.
-Best of three interleaved runs; the numbers move with the machine's load.
+Times are process CPU time (``time.process_time``: all threads, so the recorder's background flushes count),
+best of three interleaved runs, so other processes on a shared machine disturb them little.
 
 `demo_flight` is reused by the tests to produce a realistic log.
 """
@@ -28,10 +30,12 @@ from typing import Any
 
 from tiltlink.config import load_config
 from tiltlink.controller import Controller, ControllerOptions, VehicleState
+from tiltlink.frames import body_flu_to_frd, quat_nwu_flu_to_ned_frd, vec_nwu_to_ned
 from tiltlink.mav import mavlink
 from tiltlink.outputs import OutputEncoder
 from tiltlink.recorder import NullRecorder, Recorder, flight_metadata
 from tiltlink.reference import Mission, make_scenario
+from tiltlink.telemetry import Telemetry
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "hummingbird.toml"
@@ -77,6 +81,7 @@ def demo_flight(
     mission = Mission(make_scenario(scenario), takeoff=1.5, settle=0.5, land=1.0)
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     parser = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    tel = Telemetry()
     m, (jx, jy, jz), g = config.mass, config.inertia, config.gravity
     dt = 1.0 / rate_hz
     p, v = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
@@ -92,11 +97,19 @@ def demo_flight(
         t = k * dt
         t_ns = round(t * 1e9)
         c0 = time.perf_counter()
-        # telemetry frame in (ground truth, as a simulator would send it) and its parse
-        tel = mavlink.MAVLink_attitude_quaternion_message(int(t * 1e3), *q, *w, [0.0, 0.0, 0.0, 0.0])
-        raw_in = tel.pack(mav)
-        msg_in = parser.parse_char(raw_in)
-        state = VehicleState(t, p, v, q, w)
+        # telemetry frames in (as a PX4 link sends them: NED/FRD, float32), parsed and converted as the bridge does
+        ms = int(t * 1e3)
+        att = mavlink.MAVLink_attitude_quaternion_message(
+            ms, *quat_nwu_flu_to_ned_frd(q), *body_flu_to_frd(w), [0.0, 0.0, 0.0, 0.0]
+        )
+        pos = mavlink.MAVLink_local_position_ned_message(ms, *vec_nwu_to_ned(p), *vec_nwu_to_ned(v))
+        frames_in = []
+        for m_in in (pos, att):
+            raw_in = m_in.pack(mav)
+            msg_in = parser.parse_char(raw_in)
+            tel.update(msg_in, t)
+            frames_in.append((raw_in, msg_in))
+        state = VehicleState(t, tel.p, tel.v, tel.q, tel.w)
         ref = mission.reference(t)
         phase = mission.phase(t)
         out = ctl.step(state, ref)
@@ -107,9 +120,10 @@ def demo_flight(
         # record like tiltlink.bridge does (it skips all of this with a NullRecorder)
         if recording:
             red, yaw = math.degrees(out.red_err), math.degrees(out.yaw_err)
-            e = (ref.p[0] - p[0], ref.p[1] - p[1], ref.p[2] - p[2])
-            rec.log_mavlink("in", t_ns, raw_in, msg_in)
-            rec.log("/tiltlink/state", t_ns, {"t": t, "p": p, "v": v, "q": q, "w": w})
+            e = (ref.p[0] - state.p[0], ref.p[1] - state.p[1], ref.p[2] - state.p[2])
+            for raw_in, msg_in in frames_in:
+                rec.log_mavlink("in", t_ns, raw_in, msg_in)
+            rec.log("/tiltlink/state", t_ns, {"t": t, "p": state.p, "v": state.v, "q": state.q, "w": state.w})
             rec.log(
                 "/tiltlink/reference",
                 t_ns,
@@ -155,7 +169,7 @@ def demo_flight(
                 t_ns,
                 {"t": t, "period_s": dt, "compute_s": 1e-4, "telemetry_age_s": 2e-4, "late": False},
             )
-            rec.pose(t_ns, p, q, out.q_d)
+            rec.pose(t_ns, state.p, state.q, out.q_d)
             rec.log_mavlink("out", t_ns, raw_out, msg_out)
         # rigid body, explicit Euler at the control rate (applied virtual input)
         a_w = _rotate_body_to_world(q, (0.0, 0.0, out.f / m))
@@ -207,16 +221,16 @@ def main() -> int:
     encoder = ""
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(3):  # interleaved, best of 3: the machine is shared
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             demo_flight(NullRecorder(), cycles=cycles, events=False)
-            runs_null.append(time.perf_counter() - t0)
+            runs_null.append(time.process_time() - t0)
             for kind, runs in runs_rec.items():
                 path = Path(tmp) / f"bench{i}{kind}.mcap"
-                t0 = time.perf_counter()
+                t0 = time.process_time()
                 with Recorder(path, demo_metadata(), encoder=kind) as rec:
                     demo_flight(rec, cycles=cycles, events=False)
                     messages = rec.messages
-                runs.append(time.perf_counter() - t0)
+                runs.append(time.process_time() - t0)
                 if kind == "auto":
                     size = path.stat().st_size
                     encoder = rec.encoder

@@ -61,10 +61,12 @@ class LogFile:
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     channels: dict[str, ChannelInfo] = field(default_factory=dict)
     raw: dict[str, list[tuple[int, bytes, int]]] = field(default_factory=dict)
+    order: dict[str, list[int]] = field(default_factory=dict)  # position of each message in the file (0, 1, ...)
     complete: bool = False
     bytes_read: int = 0
     damage: str | None = None
     chunks: int = 0
+    chunk_messages: int = 0  # messages seen so far (file order counter)
     _decoded: dict[str, list[dict[str, Any]]] = field(default_factory=dict, repr=False)
 
     @property
@@ -128,6 +130,8 @@ def _parse_chunk_records(log: LogFile, data: bytes, schemas: dict[int, tuple[str
             topic = by_id.get(cid)
             if topic is not None:
                 log.raw[topic].append((log_time, data[body + 22 : body + length], seq))
+                log.order[topic].append(log.chunk_messages)
+                log.chunk_messages += 1
         elif opcode == Opcode.SCHEMA:
             _add_schema(data[body : body + length], schemas)
         elif opcode == Opcode.CHANNEL:
@@ -157,6 +161,7 @@ def _add_channel(log: LogFile, content: bytes, schemas: dict[int, tuple[str, str
     if c.topic not in log.channels:
         log.channels[c.topic] = ChannelInfo(c.id, c.topic, c.message_encoding, name, enc, parsed)
         log.raw.setdefault(c.topic, [])
+        log.order.setdefault(c.topic, [])
 
 
 def read_log(path: str | Path) -> LogFile:
@@ -219,6 +224,8 @@ def read_log(path: str | Path) -> LogFile:
                 topic = next((c.topic for c in log.channels.values() if c.id == cid), None)
                 if topic is not None:
                     log.raw[topic].append((log_time, content[22:], seq))
+                    log.order[topic].append(log.chunk_messages)
+                    log.chunk_messages += 1
             elif opcode == Opcode.FOOTER:
                 log.complete = True
                 log.bytes_read = body + length

@@ -12,6 +12,11 @@ Reference reconstruction: the recorded reference holds p, v, a, yaw and the atti
 exactly; otherwise the position-level reference (yaw rate = w_d_z) is tried first, then the attitude-level
 one (q_d, w_d, dw_d; thrust from the altitude loop, then the recorded desired thrust).
 
+Telemetry: the recorded MAVLink frames received (``/mavlink/in``, the exact bytes) are decoded again and fed,
+in file order, through `tiltlink.telemetry.Telemetry`; before each cycle its position, velocity, attitude and
+rates must equal the recorded state bit for bit, so a change in the decoding or frame conversion is caught
+too (``--no-telemetry-check`` skips this, e.g. for a log whose link reconnected mid-flight).
+
 Exit codes: 0 every cycle reproduced; 1 a cycle differs (the first one is reported); 2 the log cannot be
 replayed (unreadable, no config, no control cycles).
 """
@@ -19,6 +24,7 @@ replayed (unreadable, no config, no control cycles).
 from __future__ import annotations
 
 import argparse
+import base64
 import dataclasses
 import json
 import sys
@@ -59,10 +65,12 @@ class ReplayResult:
     mismatch: Mismatch | None
     warning: str | None
     reference_mode: dict[str, int]  # how each cycle's reference was rebuilt: exact / position / attitude
+    telemetry_checked: int = 0  # cycles whose state was re-derived from the recorded frames
+    telemetry_mismatch: Mismatch | None = None
 
     @property
     def ok(self) -> bool:
-        return self.mismatch is None and self.cycles > 0
+        return self.mismatch is None and self.telemetry_mismatch is None and self.cycles > 0
 
 
 class ReplayError(Exception):
@@ -173,6 +181,39 @@ def replay(log: LogFile, config: VehicleConfig | None = None, options: Controlle
     return ReplayResult(n, n, None, log.warning, modes)
 
 
+def check_telemetry(log: LogFile) -> tuple[int, Mismatch | None]:
+    """Decode the recorded received frames again and compare the telemetry state with every recorded state.
+
+    Returns (states compared, first mismatch or None). States recorded before any telemetry frame are skipped.
+    """
+    from tiltlink.mav import mavlink
+    from tiltlink.telemetry import Telemetry
+
+    frames = log.messages("/mavlink/in")
+    frame_order = log.order.get("/mavlink/in", [])
+    states = log.messages("/tiltlink/state")
+    state_order = log.order.get("/tiltlink/state", [])
+    parser = mavlink.MAVLink(None)
+    parser.robust_parsing = True
+    tel = Telemetry()
+    j = 0
+    compared = 0
+    for i, st in enumerate(states):
+        while j < len(frames) and frame_order[j] < state_order[i]:
+            msg = parser.parse_char(base64.b64decode(frames[j]["raw"]))
+            if msg is not None and msg.get_type() != "BAD_DATA":
+                tel.update(msg, 0.0)
+            j += 1
+        if not (tel.have_attitude or tel.have_position):
+            continue
+        for name in ("p", "v", "q", "w"):
+            rec, rep = [float(x) for x in st[name]], [float(x) for x in getattr(tel, name)]
+            if rec != rep:
+                return compared, Mismatch(i, float(st["t"]), f"state.{name} (from the recorded frames)", rec, rep)
+        compared += 1
+    return compared, None
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="tiltlink replay",
@@ -184,6 +225,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--law", choices=("tilt", "conventional"), help="override the recorded attitude law")
     p.add_argument("--allocation", help="override the recorded allocation (prioritized, clip, px4)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    p.add_argument(
+        "--no-telemetry-check", action="store_true", help="do not re-derive the states from the recorded frames"
+    )
     return p
 
 
@@ -198,6 +242,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if overrides:
             options = dataclasses.replace(options, **overrides)
         result = replay(log, config, options)
+        if not args.no_telemetry_check and log.raw.get("/mavlink/in"):
+            result.telemetry_checked, result.telemetry_mismatch = check_telemetry(log)
     except (LogError, ReplayError, ConfigError, ValueError) as exc:
         print(f"tiltlink replay: {exc}", file=sys.stderr)
         return 2
@@ -213,16 +259,25 @@ def main(argv: Sequence[str] | None = None) -> int:
                     "matched": result.matched,
                     "reference_mode": result.reference_mode,
                     "mismatch": dataclasses.asdict(result.mismatch) if result.mismatch else None,
+                    "telemetry_checked": result.telemetry_checked,
+                    "telemetry_mismatch": (
+                        dataclasses.asdict(result.telemetry_mismatch) if result.telemetry_mismatch else None
+                    ),
                     "complete_log": result.warning is None,
                 }
             )
         )
-    elif result.ok:
-        print(f"replay: all {result.cycles} control cycles reproduced bit for bit ({args.log})")
     else:
-        assert result.mismatch is not None
-        print(f"replay: {result.matched} of {result.cycles} cycles reproduced; first difference at")
-        print(result.mismatch.describe())
+        if result.mismatch is None:
+            print(f"replay: all {result.cycles} control cycles reproduced bit for bit ({args.log})")
+        else:
+            print(f"replay: {result.matched} of {result.cycles} cycles reproduced; first difference at")
+            print(result.mismatch.describe())
+        if result.telemetry_mismatch is not None:
+            print("replay: the states do not follow from the recorded telemetry frames; first difference at")
+            print(result.telemetry_mismatch.describe())
+        elif result.telemetry_checked:
+            print(f"replay: {result.telemetry_checked} states re-derived from the recorded frames bit for bit")
     return 0 if result.ok else 1
 
 
