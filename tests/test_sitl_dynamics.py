@@ -492,3 +492,18 @@ def test_batch_free_fall_hover_and_ground(hb: VehicleParams) -> None:
     assert st1.p[2, 2] == 0.0 and st1.landed[2]  # weight exactly balanced on the ground: stays
     st2 = batch.step(cmds, 2.0)
     assert st2.landed[0] and st2.p[0, 2] == 0.0 and np.all(st2.v[0] == 0.0)
+
+
+def test_rk4_converges_at_fourth_order_with_lag_drag_and_torques(sih: VehicleParams) -> None:
+    def final(rate: float) -> np.ndarray:
+        p = dataclasses.replace(sih, sim=dataclasses.replace(sih.sim, physics_rate_hz=rate))
+        veh = airborne(p, 50.0, w=[0.5, -0.3, 0.2])
+        for k in range(100):  # 1 s of changing commands, held for 10 ms each
+            veh.step([3.0 + math.sin(0.1 * k), 2.0, 2.5 + 0.5 * math.cos(0.2 * k), 2.2], 0.01)
+        s = veh.state
+        return np.concatenate([s.p, s.v, s.q, s.w])
+
+    ref = final(3200.0)
+    e1, e2 = np.abs(final(100.0) - ref).max(), np.abs(final(200.0) - ref).max()
+    assert e2 < 1e-6
+    assert 10.0 < e1 / e2 < 22.0  # halving the step cuts the error ~16x
