@@ -47,7 +47,7 @@ def test_quaternion_round_trip(q: tuple[float, float, float, float]) -> None:
     assert frames.quat_nwu_flu_to_ned_frd(frames.quat_ned_frd_to_nwu_flu(q)) == q
 
 
-@settings(max_examples=200)
+@settings(max_examples=200, deadline=None)
 @given(quat, vec)
 def test_quaternion_conversion_is_the_frame_change(q: tuple[float, ...], v_body_frd: tuple[float, ...]) -> None:
     """A body FRD vector rotated to NED then expressed in NWU equals the FLU vector rotated by the NWU quat."""

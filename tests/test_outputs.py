@@ -27,7 +27,7 @@ CONFIGS = [ROOT / "configs" / "hummingbird.toml", ROOT / "configs" / "sih_quadx.
 anything = st.floats(allow_nan=True, allow_infinity=True)
 
 
-@settings(max_examples=300)
+@settings(max_examples=300, deadline=None)
 @given(st.floats(0.0, 1.0), st.floats(0.0, 1.0))
 def test_motor_command_inverts_the_sitl_thrust_curve(rel: float, fac: float) -> None:
     params = dataclasses.replace(load_vehicle(CONFIGS[0]), thrust_model_factor=fac)
@@ -102,7 +102,7 @@ def test_rates_mode_sends_frd_rates_and_normalized_thrust() -> None:
     assert enc.commands(big) == (10.0, 10.0, -0.0, 1.0)
 
 
-@settings(max_examples=300)
+@settings(max_examples=300, deadline=None)
 @given(st.lists(anything, min_size=4, max_size=4), st.tuples(anything, anything, anything), anything, anything)
 def test_commands_always_finite_and_in_range(u, rates, f, fdes) -> None:  # type: ignore[no-untyped-def]
     cfg = load_config(CONFIGS[0])

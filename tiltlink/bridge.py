@@ -27,7 +27,7 @@ from tiltlink.link import HeartbeatTimeout, Link, LinkError, PeerLost
 from tiltlink.mav import mavlink
 from tiltlink.offboard import Offboard, OffboardError, is_armed
 from tiltlink.outputs import OutputEncoder, output_is_finite
-from tiltlink.telemetry import Telemetry
+from tiltlink.telemetry import RAW_IDS, Telemetry
 
 try:  # the recording helper's module; the bridge only needs the contract's methods
     from tiltlink.recorder import NullRecorder
@@ -47,6 +47,19 @@ DEFAULT_CONNECT = {
     "torque-thrust": "udpin:127.0.0.1:14540",
     "rates": "udpin:127.0.0.1:14540",
 }
+#: received but not needed by the loop: counted only (decoded when recording)
+SKIP_IDS = frozenset(
+    (
+        mavlink.MAVLINK_MSG_ID_HIL_SENSOR,
+        mavlink.MAVLINK_MSG_ID_ATTITUDE,
+        mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
+        mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+        mavlink.MAVLINK_MSG_ID_ALTITUDE,
+        mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW,
+        mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET,
+        mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED,
+    )
+)
 DEFAULT_RATE = {"motors": 1000.0, "torque-thrust": 250.0, "rates": 250.0}
 
 # Exit codes (one per failure class; 0 = flew and landed).
@@ -131,6 +144,7 @@ class FlightStats:
     thrust_limited: int = 0
     yaw_limited: int = 0
     late: int = 0
+    skipped: int = 0  # attitude samples that got no cycle of their own (a newer one came in the same batch)
     max_red_deg: float = 0.0
     max_yaw_deg: float = 0.0
     final_pos_err: float = math.nan
@@ -165,6 +179,7 @@ class FlightStats:
             "latency_us_p50": round(_pct(lat, 50) * 1e6, 1) if lat else None,
             "latency_us_p99": round(_pct(lat, 99) * 1e6, 1) if lat else None,
             "late_fraction": round(self.late / max(1, self.cycles), 5),
+            "skipped_telemetry": self.skipped,
         }
 
 
@@ -215,7 +230,7 @@ class Bridge:
         self.lockstep = opts.lockstep
         self.event_driven = self.motors or opts.lockstep
         self.period = 1.0 / opts.control_rate
-        self.link = Link(opts.url, opts.target_system, opts.target_component)
+        self.link = self._new_link()
         self.tel = Telemetry(max_age=opts.max_age)
         self.enc = OutputEncoder(
             opts.output,
@@ -241,8 +256,13 @@ class Bridge:
         self.t_wall0 = time.monotonic()
         self.last_trigger_wall = 0.0
         self._time_usec = 0
+
+    def _new_link(self) -> Link:
+        o = self.opts
+        link = Link(o.url, o.target_system, o.target_component, raw_ids=RAW_IDS, skip_ids=SKIP_IDS)
         if not isinstance(self.rec, NullRecorder):
-            self.link.on_raw = self._record_raw
+            link.on_raw = self._record_raw
+        return link
 
     # -- reporting ---------------------------------------------------------------------------------------
     def say(self, text: str, level: str = "INFO") -> None:
@@ -264,6 +284,8 @@ class Bridge:
         tel = self.tel
         for m in msgs:
             if tel.update(m, now):
+                if trig:
+                    self.stats.skipped += 1  # an older attitude sample superseded within this batch
                 trig = True
         if self.event_driven:
             if trig:
@@ -578,9 +600,7 @@ class Bridge:
                     raise
                 self.say(f"peer lost ({exc}); waiting to reconnect", "WARN")
                 self.link.close()
-                self.link = Link(self.opts.url, self.opts.target_system, self.opts.target_component)
-                if not isinstance(self.rec, NullRecorder):
-                    self.link.on_raw = self._record_raw
+                self.link = self._new_link()
                 self.tel = Telemetry(max_age=self.opts.max_age)
                 self.stage, self.armed_local, self.t_arm = "prestream", False, None
                 self.bad_since = None

@@ -20,7 +20,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
-from tiltlink.mav import mavlink, new_parser
+from tiltlink.mav import FrameParser, RawMessage, mavlink, new_parser
 
 HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 COMMAND_ACK_ID = mavlink.MAVLINK_MSG_ID_COMMAND_ACK
@@ -133,17 +133,21 @@ class Link:
         target_component: int = 0,
         src_system: int = 255,
         src_component: int = 190,
+        raw_ids: frozenset[int] = frozenset(),
+        skip_ids: frozenset[int] = frozenset(),
     ) -> None:
         self.endpoint = parse_url(url)
         self.target_system = int(target_system)
         self.target_component = int(target_component)
-        self.mav = new_parser(src_system, src_component)
+        self.mav = new_parser(src_system, src_component)  # encoder (sequence numbers, packing)
+        self.frames = FrameParser()
+        self.raw_ids = frozenset(raw_ids)  # returned as RawMessage (unpacked, decoded only on demand)
+        self.skip_ids = frozenset(skip_ids)  # counted, not returned (unless recording)
         self.sock: socket.socket | None = None
         self._listen: socket.socket | None = None
         self.peer: tuple[str, int] | None = None
         self.ignored = 0
         self.ignored_from: dict[tuple[int, int], int] = {}
-        self.bad_bytes = 0
         self.meter = RateMeter()
         self.last_heartbeat = 0.0
         self.heartbeat: Any = None
@@ -279,35 +283,44 @@ class Link:
 
     def _parse(self, data: bytes, out: list[Any]) -> None:
         self.bytes_in += len(data)
-        try:
-            msgs = self.mav.parse_buffer(data)
-        except mavlink.MAVError:
-            self.bad_bytes += len(data)
-            return
-        if not msgs:
+        frames = self.frames.feed(data)
+        if not frames:
             return
         now = time.monotonic()
         ts, tc = self.target_system, self.target_component
-        for m in msgs:
-            if m.get_msgId() < 0:  # BAD_DATA
-                self.bad_bytes += 1
-                continue
-            hdr = m.get_header()
-            if hdr.srcSystem != ts or (tc and hdr.srcComponent != tc):
+        raw_ids, skip_ids, on_raw = self.raw_ids, self.skip_ids, self.on_raw
+        fp = self.frames
+        for frame, msg_id, sysid, compid in frames:
+            if sysid != ts or (tc and compid != tc):
                 self.ignored += 1
-                key = (hdr.srcSystem, hdr.srcComponent)
+                key = (sysid, compid)
                 self.ignored_from[key] = self.ignored_from.get(key, 0) + 1
                 continue
-            name = m.get_type()
+            if msg_id in raw_ids:
+                m: Any = RawMessage(fp, frame, msg_id, sysid, compid)
+                name = m.name
+            elif msg_id in skip_ids:
+                self.meter.add(fp.name(msg_id), now)
+                if on_raw is not None:
+                    on_raw("in", fp.decode(frame, msg_id))
+                continue
+            else:
+                m = fp.decode(frame, msg_id)
+                name = m.get_type()
+                if msg_id == HEARTBEAT_ID:
+                    self.last_heartbeat = now
+                    self.heartbeat = m
+                elif name == "EXTENDED_SYS_STATE":
+                    self.landed_state = int(m.landed_state)
             self.meter.add(name, now)
-            if name == "HEARTBEAT":
-                self.last_heartbeat = now
-                self.heartbeat = m
-            elif name == "EXTENDED_SYS_STATE":
-                self.landed_state = int(m.landed_state)
-            if self.on_raw is not None:
-                self.on_raw("in", m)
+            if on_raw is not None:
+                on_raw("in", m.decoded() if type(m) is RawMessage else m)
             out.append(m)
+
+    @property
+    def bad_bytes(self) -> int:
+        """Bytes dropped while resynchronizing or for a wrong checksum, plus frames of unknown ids."""
+        return self.frames.bad + self.frames.unknown
 
     # -- sending -----------------------------------------------------------------------------------------
     def send(self, msg: Any) -> bytes:

@@ -10,10 +10,36 @@ import os
 
 os.environ["MAVLINK20"] = "1"  # must be set before pymavlink.mavutil is first imported
 
+import binascii
+from typing import Any
+
 from pymavlink import mavutil
 
 mavutil.set_dialect("common")
 mavlink = mavutil.mavlink
+
+_REFLECT8 = bytes(int(f"{i:08b}"[::-1], 2) for i in range(256))
+
+
+def mcrf4xx(data: bytes, crc: int = 0xFFFF) -> int:
+    """CRC-16/MCRF4XX (MAVLink's X.25 checksum) of ``data`` continuing from ``crc``, at C speed.
+
+    MCRF4XX is the bit-reflected form of CRC-CCITT (poly 0x1021, no final xor), so reflecting every input byte,
+    the initial and the final register turns it into ``binascii.crc_hqx``. Equal to pymavlink's pure-Python
+    ``x25crc`` bit for bit (tested), about 15x faster.
+    """
+    r = _REFLECT8
+    init = (r[crc & 0xFF] << 8) | r[crc >> 8]
+    out = binascii.crc_hqx(bytes(data).translate(r), init)
+    return (r[out & 0xFF] << 8) | r[out >> 8]
+
+
+# pymavlink uses the optional ``fastcrc`` package when installed and a per-byte Python loop otherwise
+# (~25 us per 70-byte frame here, the largest cost of parsing and packing). Give it the same checksum at C speed:
+# the one other process-global pymavlink choice tiltlink makes, made here.
+if getattr(mavlink, "mcrf4xx", None) is None and hasattr(mavlink, "_x25crc_fast"):
+    mavlink.mcrf4xx = mcrf4xx
+    mavlink.x25crc = mavlink._x25crc_fast
 
 #: PX4 custom_mode value of OFFBOARD (main mode 6 in bits 16-23, sub mode 0).
 PX4_CUSTOM_MODE_OFFBOARD = 6 << 16
@@ -33,11 +59,179 @@ def new_parser(src_system: int = 255, src_component: int = 190) -> mavlink.MAVLi
     return mav
 
 
+_V1, _V2 = 0xFE, 0xFD
+
+
+class FrameParser:
+    """Split received bytes into MAVLink 1/2 frames, checking length and checksum, without decoding them.
+
+    ``feed(data)`` returns ``(frame, msg_id, src_system, src_component)`` per valid frame; ``decode(frame,
+    msg_id)`` turns one into the pymavlink message (the same object ``MAVLink.parse_buffer`` would build, with
+    ``get_msgbuf()`` the exact bytes). Splitting first lets the caller drop frames from other systems, or that
+    it does not need, before paying for a decode. Counts: ``bad`` (bytes skipped while resynchronizing or with
+    a wrong checksum or unknown incompatibility flags), ``unknown`` (frames of ids not in the dialect).
+    """
+
+    __slots__ = ("_types", "bad", "buf", "unknown")
+
+    def __init__(self) -> None:
+        self.buf = bytearray()
+        self.bad = 0
+        self.unknown = 0
+        self._types: dict[int, tuple] = {}
+
+    def _type(self, msg_id: int) -> tuple | None:
+        t = self._types.get(msg_id)
+        if t is None:
+            cls = mavlink.mavlink_map.get(msg_id)
+            if cls is None:
+                return None
+            simple = sum(cls.lengths) == len(cls.lengths)
+            t = (cls, cls.unpacker, cls.unpacker.size, cls.crc_extra, simple, cls.orders, cls.lengths)
+            self._types[msg_id] = t
+        return t
+
+    def feed(self, data: bytes) -> list[tuple[bytes, int, int, int]]:
+        buf = self.buf
+        buf += data
+        out: list[tuple[bytes, int, int, int]] = []
+        i, n = 0, len(buf)
+        crc = mcrf4xx
+        while i < n:
+            b = buf[i]
+            if b != _V2 and b != _V1:
+                j2, j1 = buf.find(b"\xfd", i), buf.find(b"\xfe", i)
+                j = min(x for x in (j2, j1, n) if x >= 0)
+                self.bad += j - i
+                i = j
+                continue
+            if b == _V2:
+                if n - i < 10:
+                    break
+                plen, hdr = buf[i + 1], 10
+                total = hdr + plen + 2 + (13 if buf[i + 2] & 1 else 0)
+                msg_id = buf[i + 7] | (buf[i + 8] << 8) | (buf[i + 9] << 16)
+                sysid, compid = buf[i + 5], buf[i + 6]
+            else:
+                if n - i < 6:
+                    break
+                plen, hdr = buf[i + 1], 6
+                total = hdr + plen + 2
+                msg_id, sysid, compid = buf[i + 5], buf[i + 3], buf[i + 4]
+            if n - i < total:
+                break
+            # like pymavlink and the C library, a frame that fails is consumed whole
+            t = self._type(msg_id)
+            if t is None:
+                self.unknown += 1
+                i += total
+                continue
+            end = i + hdr + plen
+            want = buf[end] | (buf[end + 1] << 8)
+            if (b == _V2 and buf[i + 2] & 0xFE) or crc(bytes(buf[i + 1 : end]) + bytes((t[3],))) != want:
+                self.bad += total
+                i += total
+                continue
+            out.append((bytes(buf[i : i + total]), msg_id, sysid, compid))
+            i += total
+        del buf[:i]
+        return out
+
+    def name(self, msg_id: int) -> str:
+        return self._type(msg_id)[0].msgname  # type: ignore[index]
+
+    def unpack(self, frame: bytes, msg_id: int) -> tuple:
+        """The payload of one frame as a tuple in wire order (fields sorted by size, arrays flattened)."""
+        unpacker, size = self._type(msg_id)[1:3]  # type: ignore[index]
+        hdr = 10 if frame[0] == _V2 else 6
+        plen = frame[1]
+        payload = frame[hdr : hdr + plen]
+        if plen < size:
+            payload = payload + bytes(size - plen)
+        return unpacker.unpack(payload[:size])
+
+    def decode(self, frame: bytes, msg_id: int) -> Any:
+        """The pymavlink message of one frame returned by ``feed``."""
+        cls, unpacker, size, _extra, simple, orders, lengths = self._type(msg_id)  # type: ignore[misc]
+        v2 = frame[0] == _V2
+        hdr = 10 if v2 else 6
+        plen = frame[1]
+        payload = frame[hdr : hdr + plen]
+        if plen < size:
+            payload = payload + bytes(size - plen)
+        t = unpacker.unpack(payload[:size])
+        if simple:
+            args = [t[o] for o in orders]
+        else:
+            args = []
+            for o in orders:
+                ln = lengths[o]
+                tip = sum(lengths[:o])
+                f = t[tip]
+                args.append(f if ln == 1 or isinstance(f, bytes) else list(t[tip : tip + ln]))
+        for k, a in enumerate(args):
+            if isinstance(a, bytes):
+                args[k] = a.rstrip(b"\x00")
+        m = cls(*args)
+        m._signed = False
+        m._msgbuf = bytearray(frame)
+        m._payload = payload
+        m._crc = frame[hdr + plen] | (frame[hdr + plen + 1] << 8)
+        if v2:
+            m._header = mavlink.MAVLink_header(msg_id, frame[2], frame[3], plen, frame[4], frame[5], frame[6])
+        else:
+            m._header = mavlink.MAVLink_header(msg_id, 0, 0, plen, frame[2], frame[3], frame[4])
+        return m
+
+
+class RawMessage:
+    """A frame split by ``FrameParser`` and only unpacked: ``values`` is the payload in wire order.
+
+    Quacks like a pymavlink message for what the bridge's hot path asks (type, id, source); ``decoded()``
+    builds the full pymavlink message on demand (for recording, or anything else).
+    """
+
+    __slots__ = ("_msg", "frame", "msg_id", "name", "parser", "src_component", "src_system", "values")
+
+    def __init__(self, parser: FrameParser, frame: bytes, msg_id: int, sysid: int, compid: int) -> None:
+        self.parser = parser
+        self.frame = frame
+        self.msg_id = msg_id
+        self.src_system = sysid
+        self.src_component = compid
+        self.name = parser.name(msg_id)
+        self.values = parser.unpack(frame, msg_id)
+        self._msg: Any = None
+
+    def get_type(self) -> str:
+        return self.name
+
+    def get_msgId(self) -> int:
+        return self.msg_id
+
+    def get_srcSystem(self) -> int:
+        return self.src_system
+
+    def get_srcComponent(self) -> int:
+        return self.src_component
+
+    def get_msgbuf(self) -> bytes:
+        return self.frame
+
+    def decoded(self) -> Any:
+        if self._msg is None:
+            self._msg = self.parser.decode(self.frame, self.msg_id)
+        return self._msg
+
+
 __all__ = [
     "PX4_CUSTOM_MODE_OFFBOARD",
     "PX4_MAIN_MODE_OFFBOARD",
+    "FrameParser",
+    "RawMessage",
     "mavlink",
     "mavutil",
+    "mcrf4xx",
     "new_parser",
     "px4_main_mode",
 ]

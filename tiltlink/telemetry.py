@@ -15,15 +15,21 @@ import math
 from typing import Any
 
 from tiltlink.frames import body_frd_to_flu, quat_ned_frd_to_nwu_flu, vec_ned_to_nwu
+from tiltlink.mav import RawMessage, mavlink
 
 EARTH_RADIUS = 6371000.0  # [m] mean radius, as PX4 map projection, for lat/lon -> north/east
 _DEG7 = math.pi / 180.0 * 1e-7
 _MAV_FRAME_BODY_FRD = 12
+_HIL_STATE_QUATERNION = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
+_ATTITUDE_QUATERNION = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
+_LOCAL_POSITION_NED = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
+#: messages the telemetry reads straight from the unpacked payload (Link(raw_ids=RAW_IDS))
+RAW_IDS = frozenset((_HIL_STATE_QUATERNION, _ATTITUDE_QUATERNION, _LOCAL_POSITION_NED))
 
 
 def _finite(xs: tuple[float, ...]) -> bool:
-    isfinite = math.isfinite
-    return all(isfinite(x) for x in xs)
+    """All finite (a sum is NaN/inf when any term is; a finite overflow to inf also counts as invalid)."""
+    return math.isfinite(sum(xs))
 
 
 def _rotate_frd_to_ned(q: tuple[float, float, float, float], v: tuple[float, float, float]) -> tuple:
@@ -71,6 +77,8 @@ class Telemetry:
 
     def update(self, m: Any, now: float) -> bool:
         """Take one message (any type); True when it carried attitude (the control trigger)."""
+        if type(m) is RawMessage:
+            return self._update_raw(m.msg_id, m.values, now)
         name = m.get_type()
         if name == "HIL_STATE_QUATERNION":
             self._attitude(tuple(m.attitude_quaternion), (m.rollspeed, m.pitchspeed, m.yawspeed))
@@ -101,6 +109,31 @@ class Telemetry:
                 vel = _rotate_frd_to_ned(tuple(m.q), vel)
             self._position((m.x, m.y, m.z), vel)
             self.t_pos = m.time_usec * 1e-6
+            self.arr_pos = now
+            return False
+        return False
+
+    def _update_raw(self, msg_id: int, t: tuple, now: float) -> bool:
+        """Fast path: the payload in wire order (see pymavlink's unpacker formats in the comments)."""
+        if msg_id == _HIL_STATE_QUATERNION:  # <Q 4f fff iii hhh HH hhh
+            self._attitude((t[1], t[2], t[3], t[4]), (t[5], t[6], t[7]))
+            lat, lon, alt = t[8] * _DEG7, t[9] * _DEG7, t[10] * 1e-3
+            if self.origin is None:
+                self.origin = (lat, lon, alt)
+            lat0, lon0, alt0 = self.origin
+            ned = ((lat - lat0) * EARTH_RADIUS, (lon - lon0) * EARTH_RADIUS * math.cos(lat0), alt0 - alt)
+            self._position(ned, (t[11] * 1e-2, t[12] * 1e-2, t[13] * 1e-2))
+            self.t_att = self.t_pos = t[0] * 1e-6
+            self.arr_att = self.arr_pos = now
+            return True
+        if msg_id == _ATTITUDE_QUATERNION:  # <I ffff fff 4f
+            self._attitude((t[1], t[2], t[3], t[4]), (t[5], t[6], t[7]))
+            self.t_att = t[0] * 1e-3
+            self.arr_att = now
+            return True
+        if msg_id == _LOCAL_POSITION_NED:  # <I fff fff
+            self._position((t[1], t[2], t[3]), (t[4], t[5], t[6]))
+            self.t_pos = t[0] * 1e-3
             self.arr_pos = now
             return False
         return False
@@ -154,4 +187,4 @@ class Telemetry:
         return now - min(self.arr_att, self.arr_pos)
 
 
-__all__ = ["EARTH_RADIUS", "Telemetry"]
+__all__ = ["EARTH_RADIUS", "RAW_IDS", "Telemetry"]

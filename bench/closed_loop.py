@@ -1,0 +1,113 @@
+"""Closed-loop speed of the bridge with the built-in SITL ``sim`` role (``motors`` output, 1 kHz control).
+
+    python -m bench.closed_loop [--rate 1000] [--lockstep-duration 5] [--realtime-duration 3] [--record]
+
+Prints one JSON object:
+
+- ``lockstep_realtime_factor``: simulated flight time / wall time for bridge + SITL in lockstep (target >= 10);
+- ``latency_us_p50`` / ``latency_us_p99``: in real time, from the bridge receiving a telemetry datagram to its
+  setpoint leaving the socket [us] (targets <= 50 / <= 300);
+- ``deadline_miss_fraction``: in real time, the fraction of telemetry samples that did not get their own
+  setpoint within one control period (answered late, or superseded before being answered) (target < 0.005);
+
+plus the details (compute time of ``Controller.step``, cycle counts, the SITL command lines). Recording is off
+unless ``--record``, so the numbers are the loop's own.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from tiltlink.bridge import Bridge, BridgeOptions
+from tiltlink.config import load_config
+from tiltlink.controller import Controller, VehicleState
+from tiltlink.demo import SitlProcess
+from tiltlink.reference import Mission, Reference, make_scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIG = ROOT / "configs" / "hummingbird.toml"
+
+
+def fly(rate: float, duration: float, realtime: bool, record: bool) -> tuple[dict[str, Any], Any, list[str]]:
+    argv = ["sim", "--config", str(CONFIG), "--port", "0", "--rate", f"{rate:g}", "--max-wall", "120"]
+    if realtime:
+        argv.append("--realtime")
+    cfg = load_config(CONFIG)
+    rec = None
+    if record:
+        from tiltlink.recorder import Recorder
+
+        rec = Recorder(ROOT / "logs" / f"bench-{'rt' if realtime else 'ls'}.mcap", {"bench": "closed_loop"})
+    sim = SitlProcess(argv)
+    try:
+        port = sim.wait_ready()
+        opts = BridgeOptions(
+            output="motors", connect=f"tcp:127.0.0.1:{port}", rate=rate, lockstep=not realtime, heartbeat_timeout=10
+        )
+        mission = Mission(make_scenario("step", duration=duration))
+        bridge = Bridge(opts, cfg, Controller(cfg), mission, VehicleState, Reference, recorder=rec, say=lambda s: None)
+        stats = bridge.run()
+    finally:
+        sim.stop()
+        if rec is not None:
+            rec.close()
+    return stats.summary(), stats, argv
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m bench.closed_loop", description=__doc__.split("\n")[0])
+    ap.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz]")
+    ap.add_argument("--lockstep-duration", type=float, default=5.0, help="step scenario length, lockstep run [s]")
+    ap.add_argument("--realtime-duration", type=float, default=3.0, help="step scenario length, real-time run [s]")
+    ap.add_argument("--record", action="store_true", help="record MCAP logs while measuring")
+    args = ap.parse_args(argv)
+    ls, _, ls_argv = fly(args.rate, args.lockstep_duration, realtime=False, record=args.record)
+    rt, rt_stats, rt_argv = fly(args.rate, args.realtime_duration, realtime=True, record=args.record)
+    period = 1.0 / args.rate
+    late = sum(1 for x in rt_stats.latency if x > period)
+    samples = rt_stats.control_cycles + rt_stats.skipped
+    out = {
+        "lockstep_realtime_factor": ls["realtime_factor"],
+        "latency_us_p50": rt["latency_us_p50"],
+        "latency_us_p99": rt["latency_us_p99"],
+        "deadline_miss_fraction": round((late + rt_stats.skipped) / max(1, samples), 5),
+        "rate_hz": args.rate,
+        "recording": args.record,
+        "lockstep": {
+            k: ls[k]
+            for k in (
+                "control_cycles",
+                "flight_time_s",
+                "wall_time_s",
+                "compute_us_p50",
+                "compute_us_p99",
+                "latency_us_p50",
+                "latency_us_p99",
+                "final_pos_err_m",
+            )
+        },
+        "realtime": {
+            k: rt[k]
+            for k in (
+                "control_cycles",
+                "flight_time_s",
+                "wall_time_s",
+                "compute_us_p50",
+                "compute_us_p99",
+                "skipped_telemetry",
+                "final_pos_err_m",
+            )
+        },
+        "sitl_lockstep": " ".join(ls_argv),
+        "sitl_realtime": " ".join(rt_argv),
+    }
+    print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
