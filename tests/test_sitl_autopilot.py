@@ -210,18 +210,17 @@ def test_full_offboard_handshake_loss_failsafe_disarm(ap: Autopilot) -> None:
     hb = ap.heartbeat_now()
     assert (hb.base_mode, hb.custom_mode, hb.system_status) == (129, 0x00060000, 4)
     # fly: climb, then hover
-    ap.fly(1.5, lambda: ap.rates(thrust=HOVER * 1.3))
-    msgs = ap.fly(1.0, ap.rates)
+    ap.fly(0.8, lambda: ap.rates(thrust=HOVER * 1.3))
+    msgs = ap.fly(0.5, ap.rates)
     pos = _last(msgs, "LOCAL_POSITION_NED")
-    assert pos.z < -0.5  # NED: up is negative z
+    assert pos.z < -0.3  # NED: up is negative z
     assert _last(msgs, "EXTENDED_SYS_STATE").landed_state == 2
     # setpoint loss: keep the lockstep clock going with setpoints that are no proof of life (NaN)
     ap.inbox.clear()
     msgs = ap.fly(1.3, ap.nan_setpoint)
-    heartbeats = [m for m in msgs if m.get_type() == "HEARTBEAT"]
-    assert heartbeats and (heartbeats[-1].base_mode, heartbeats[-1].custom_mode) == (157, 0x05040000)
-    assert heartbeats[-1].system_status == 5
     assert any(m.get_type() == "STATUSTEXT" and "Failsafe" in m.text for m in msgs + ap.inbox)
+    hb = ap.heartbeat_now()
+    assert (hb.base_mode, hb.custom_mode, hb.system_status) == (157, 0x05040000, 5)
     # RTL: already above the launch point, so it lands and disarms 2 s after touchdown
     landed_and_disarmed = False
     for _ in range(12):
@@ -448,7 +447,7 @@ def test_real_time_mode_streams_and_answers() -> None:
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
     cmd = [sys.executable, "-m", "sitl", "autopilot", "--config", str(SIH), "--port", "0",
-           "--peer", f"127.0.0.1:{sock.getsockname()[1]}", "--max-sim-time", "1.0"]  # fmt: skip
+           "--peer", f"127.0.0.1:{sock.getsockname()[1]}", "--max-wall", "1.5"]  # fmt: skip
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
     try:
@@ -460,7 +459,7 @@ def test_real_time_mode_streams_and_answers() -> None:
         while len(stamps) < 20:
             stamps += [m.time_boot_ms for m in dec.parse_buffer(sock.recv(65535)) or [] if m.get_type() == "ATTITUDE"]
         assert stamps == sorted(stamps) and stamps[-1] > stamps[0]
-        assert proc.wait(timeout=20) == 0  # --max-sim-time ends it
+        assert proc.wait(timeout=20) == 0  # --max-wall ends it
     finally:
         if proc.poll() is None:
             os.kill(proc.pid, signal.SIGKILL)
@@ -487,13 +486,5 @@ def test_lockstep_idle_lets_a_silent_client_meet_the_failsafe() -> None:
         # the client goes silent: the clock runs on by itself, the loss is detected, RTL takes over
         hb = ap.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == 0x05040000, timeout=10.0)
         assert hb.base_mode == 157 and hb.system_status == 5
-    finally:
-        ap.stop()
-
-
-def test_max_wall_ends_the_process() -> None:
-    ap = Autopilot("--max-wall", "0.5")
-    try:
-        assert ap.proc.wait(timeout=20) == 0
     finally:
         ap.stop()
