@@ -41,7 +41,7 @@ def test_demo_reads_back_with_expected_channels_and_counts(demo_log: tuple[Path,
     assert set(log.channels) == set(TOPICS)
     counts = log.counts()
     for topic in TOPICS:
-        expected = info["events"] if topic == "/events" else CYCLES
+        expected = {"/events": info["events"], "/mavlink/in": 2 * CYCLES}.get(topic, CYCLES)
         assert counts[topic] == expected, topic
     state = log.messages("/tiltlink/state")
     assert [m["t"] for m in state[:3]] == [0.0, 0.001, 0.002]
@@ -71,7 +71,7 @@ def test_schemas_validate_every_recorded_message(demo_log: tuple[Path, dict]) ->
             errors = validate(msg, channel.schema)
             assert not errors, (topic, errors[:3])
             checked += 1
-    assert checked == log.message_count > 9 * CYCLES
+    assert checked == log.message_count > 10 * CYCLES
     assert log.channels["/tf"].schema_name == "foxglove.FrameTransform"
     assert log.channels["/setpoint"].schema_name == "foxglove.PoseInFrame"
     assert log.channels["/events"].schema_name == "foxglove.Log"
@@ -105,7 +105,7 @@ def test_file_is_standard_mcap_with_zstd_chunks_and_summary(demo_log: tuple[Path
         reader = make_reader(f)
         summary = reader.get_summary()
         assert summary is not None and summary.statistics is not None
-        assert summary.statistics.message_count == 9 * CYCLES + info["events"]
+        assert summary.statistics.message_count == 10 * CYCLES + info["events"]
         assert summary.chunk_indexes and all(c.compression == "zstd" for c in summary.chunk_indexes)
         by_topic = {c.topic: c.id for c in summary.channels.values()}
         assert summary.statistics.channel_message_counts[by_topic["/tf"]] == CYCLES

@@ -36,6 +36,7 @@ def test_recorded_flight_reproduces_bit_for_bit(step_log: Path, capsys: pytest.C
     out = json.loads(capsys.readouterr().out)
     assert out["ok"] and out["cycles"] == out["matched"] == CYCLES
     assert out["reference_mode"] == {"exact": CYCLES}
+    assert out["telemetry_checked"] == CYCLES and out["telemetry_mismatch"] is None  # states follow from frames
 
 
 def test_inferred_attitude_reference_reproduces(reorient_log: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -83,3 +84,15 @@ def test_log_without_config_cannot_be_replayed(tmp_path: Path, capsys: pytest.Ca
         pass
     assert main([str(path)]) == 2
     assert "config" in capsys.readouterr().err
+
+
+def test_state_not_following_from_the_frames_is_detected(step_log: Path) -> None:
+    from tiltlink.logread import read_log
+    from tiltlink.replay import check_telemetry
+
+    log = read_log(step_log)
+    assert check_telemetry(log) == (CYCLES, None)
+    log.messages("/tiltlink/state")[1234]["v"][1] += 1e-12  # a state the recorded telemetry does not give
+    compared, mismatch = check_telemetry(log)
+    assert compared == 1234 and mismatch is not None
+    assert mismatch.cycle == 1234 and mismatch.field.startswith("state.v")
