@@ -38,18 +38,19 @@ again. Outputs are then clipped to [0, 1].
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
 __all__ = ["Px4Mixer", "desaturate", "desaturation_gain"]
 
 
-def desaturation_gain(direction: np.ndarray, u: np.ndarray, lo: float, hi: float) -> float:
+def desaturation_gain(direction: Sequence[float], u: Sequence[float], lo: float, hi: float) -> float:
     """PX4's compute_desaturation_gain: k such that u + k direction is least saturated [-]."""
     k_min = 0.0
     k_max = 0.0
     for d, x in zip(direction, u, strict=True):
-        if abs(d) < 1e-7:
+        if -1e-7 < d < 1e-7:
             continue
         if x < lo:
             k = (lo - x) / d
@@ -61,18 +62,18 @@ def desaturation_gain(direction: np.ndarray, u: np.ndarray, lo: float, hi: float
 
 
 def desaturate(
-    u: np.ndarray, direction: np.ndarray, lo: float = 0.0, hi: float = 1.0, reduce_only: bool = False
-) -> np.ndarray:
+    u: Sequence[float], direction: Sequence[float], lo: float = 0.0, hi: float = 1.0, reduce_only: bool = False
+) -> list[float]:
     """PX4's minimize_saturation: shift u along direction by the gain, then by half the remaining gain.
 
     ``reduce_only`` (for the thrust direction) refuses a first gain > 0, i.e. never raises thrust.
     """
     k1 = desaturation_gain(direction, u, lo, hi)
     if reduce_only and k1 > 0.0:
-        return u
-    u = u + k1 * direction
-    k2 = 0.5 * desaturation_gain(direction, u, lo, hi)
-    return u + k2 * direction
+        return list(u)
+    v = [x + k1 * d for x, d in zip(u, direction, strict=True)]
+    k2 = 0.5 * desaturation_gain(direction, v, lo, hi)
+    return [x + k2 * d for x, d in zip(v, direction, strict=True)]
 
 
 class Px4Mixer:
@@ -108,6 +109,7 @@ class Px4Mixer:
         """(s_rp, s_rp, s_y, s_t) [1/m, 1/m, 1/(N m/N), -]: control_j = scales_j wrench_j / T_max."""
         self.matrix = m / scales
         """P (n x 4): relative rotor thrust per unit (roll, pitch, yaw, throttle) control [-]."""
+        self._cols = tuple(tuple(float(x) for x in self.matrix[:, j]) for j in range(4))
 
     # -- physical <-> normalized ----------------------------------------------------------------------------
     def controls_from_wrench(self, wrench_frd: np.ndarray) -> np.ndarray:
@@ -128,32 +130,31 @@ class Px4Mixer:
 
         Non-finite controls count as 0. ``airmode`` is MC_AIRMODE (0 disabled, 1 roll/pitch, 2 roll/pitch/yaw).
         """
-        c = np.array([float(x) if math.isfinite(float(x)) else 0.0 for x in controls[:4]], dtype=float)
-        c[:3] = np.clip(c[:3], -1.0, 1.0)
-        c[3] = min(max(c[3], 0.0), 1.0)
-        p = self.matrix
-        roll, pitch, yaw, thrust = p[:, 0], p[:, 1], p[:, 2], p[:, 3]
+        c = [float(x) if math.isfinite(float(x)) else 0.0 for x in controls[:4]]
+        r, p, y = (min(max(x, -1.0), 1.0) for x in c[:3])
+        t = min(max(c[3], 0.0), 1.0)
+        roll, pitch, yaw, thrust = self._cols
         if airmode == 2:
-            u = p @ c
+            u = [a * r + b * p + e * y + d * t for a, b, e, d in zip(roll, pitch, yaw, thrust, strict=True)]
             u = desaturate(u, thrust)
             u = desaturate(u, yaw)
         elif airmode == 1:
-            u = roll * c[0] + pitch * c[1] + thrust * c[3]
+            u = [a * r + b * p + d * t for a, b, d in zip(roll, pitch, thrust, strict=True)]
             u = desaturate(u, thrust)
-            u = self._mix_yaw(u, c[2])
+            u = self._mix_yaw(u, y)
         else:
-            u = roll * c[0] + pitch * c[1] + thrust * c[3]
+            u = [a * r + b * p + d * t for a, b, d in zip(roll, pitch, thrust, strict=True)]
             u = desaturate(u, thrust, reduce_only=True)
             u = desaturate(u, roll)
             u = desaturate(u, pitch)
-            u = self._mix_yaw(u, c[2])
-        return np.clip(u, 0.0, 1.0)
+            u = self._mix_yaw(u, y)
+        return np.clip(np.array(u), 0.0, 1.0)
 
-    def _mix_yaw(self, u: np.ndarray, yaw: float) -> np.ndarray:
-        y = self.matrix[:, 2]
-        u = u + yaw * y
-        u = desaturate(u, y, 0.0, 1.15)
-        return desaturate(u, self.matrix[:, 3], reduce_only=True)
+    def _mix_yaw(self, u: list[float], yaw: float) -> list[float]:
+        yc, tc = self._cols[2], self._cols[3]
+        u = [x + yaw * d for x, d in zip(u, yc, strict=True)]
+        u = desaturate(u, yc, 0.0, 1.15)
+        return desaturate(u, tc, reduce_only=True)
 
 
 def command_from_relative_thrust(rel: float, thrust_model_factor: float) -> float:
