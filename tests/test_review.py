@@ -269,3 +269,22 @@ def test_plot_without_matplotlib_says_how_to_install(
     err = capsys.readouterr().err
     assert "matplotlib" in err and "pip install" in err and "tiltlink[plot]" in err
     assert not (tmp_path / "x.png").exists()
+
+
+def test_repair_writes_a_complete_copy_of_what_was_recovered(logs: tuple[Path, Path], tmp_path: Path) -> None:
+    from mcap.reader import make_reader
+
+    cut = tmp_path / "cut.mcap"
+    data = logs[0].read_bytes()
+    cut.write_bytes(data[: int(len(data) * 0.7)])
+    fixed = tmp_path / "fixed.mcap"
+    assert main([str(cut), "--json", "--repair", str(fixed)]) == 0
+    a, b = read_log(cut), read_log(fixed)
+    assert not a.complete and b.complete and b.warning is None
+    assert a.metadata == b.metadata and a.counts() == b.counts()
+    assert all(a.raw[t] == b.raw[t] for t in a.raw)  # same bytes, times and sequence numbers
+    with fixed.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics is not None
+    assert summary.statistics.message_count == a.message_count
+    assert main([str(cut), "--repair", str(cut)]) == 1  # never overwrites the original

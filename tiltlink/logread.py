@@ -45,6 +45,7 @@ class ChannelInfo:
     schema_name: str
     schema_encoding: str
     schema: dict[str, Any] | None  # parsed JSON schema, when the schema encoding is jsonschema
+    schema_data: bytes = b""  # the schema exactly as stored
 
 
 @dataclass
@@ -159,7 +160,7 @@ def _add_channel(log: LogFile, content: bytes, schemas: dict[int, tuple[str, str
         except ValueError:
             parsed = None
     if c.topic not in log.channels:
-        log.channels[c.topic] = ChannelInfo(c.id, c.topic, c.message_encoding, name, enc, parsed)
+        log.channels[c.topic] = ChannelInfo(c.id, c.topic, c.message_encoding, name, enc, parsed, bytes(sdata))
         log.raw.setdefault(c.topic, [])
         log.order.setdefault(c.topic, [])
 

@@ -14,6 +14,7 @@ The summary reads only what the log says (channels, schemas, metadata; `tiltlink
 - per-motor time at u_min and at u_max [s];
 - events (connect, arm, mode changes, failsafes, STATUSTEXT, warnings).
 
+``--repair OUT`` writes what was recovered from a damaged or unfinished log as a complete, indexed MCAP file.
 ``--plot`` draws the paper's Fig. 6-8 / 10-12 style figure (needs matplotlib: ``pip install tiltlink[plot]``).
 """
 
@@ -424,6 +425,39 @@ def write_csv(log: LogFile, directory: str | Path) -> list[Path]:
     return paths
 
 
+# --- repair ------------------------------------------------------------------------------------------------
+def repair(log: LogFile, out: str | Path) -> Path:
+    """Write what was recovered from ``log`` as a complete, indexed MCAP file (schemas, channels, metadata and
+    every recovered message in the original order), for tools that need a summary section."""
+    from tiltlink.mcapwriter import ChunkedWriter
+
+    out = Path(out)
+    if out.resolve() == Path(log.path).resolve():
+        raise ValueError("--repair must write a new file, not overwrite the log")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with out.open("wb") as f:
+        w = ChunkedWriter(f)
+        w.start(library=f"{log.library} (recovered by tiltlink review --repair)".strip())
+        schema_ids: dict[tuple[str, str, bytes], int] = {}
+        channel_ids: dict[str, int] = {}
+        for ch in sorted(log.channels.values(), key=lambda c: c.id):
+            key = (ch.schema_name, ch.schema_encoding, ch.schema_data)
+            if key not in schema_ids:
+                schema_ids[key] = w.register_schema(*key)
+            channel_ids[ch.topic] = w.register_channel(ch.topic, ch.encoding, schema_ids[key])
+        for name, data in log.metadata.items():
+            w.add_metadata(name, data)
+        merged = sorted(
+            (order, topic, entry)
+            for topic, entries in log.raw.items()
+            for order, entry in zip(log.order[topic], entries, strict=True)
+        )
+        for _, topic, (t_ns, data, seq) in merged:
+            w.add_message(channel_ids[topic], t_ns, data, t_ns, seq)
+        w.finish()
+    return out
+
+
 # --- plot --------------------------------------------------------------------------------------------------
 class PlotUnavailable(RuntimeError):
     """matplotlib is not installed."""
@@ -518,6 +552,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--compare", metavar="LOG2", help="a second log shown side by side")
     p.add_argument("--csv", metavar="DIR", help="export every topic as CSV into DIR")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.add_argument(
+        "--repair", metavar="OUT", help="write what was recovered as a complete MCAP file (after kill -9 / power loss)"
+    )
     p.add_argument("--settle-pos", type=float, default=0.05, metavar="M", help="position settling band [m]")
     p.add_argument("--settle-deg", type=float, default=2.0, metavar="DEG", help="attitude settling band [deg]")
     return p
@@ -546,6 +583,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             directory = Path(args.csv) if i == 0 else Path(args.csv) / "compare"
             paths = write_csv(log, directory)
             print(f"wrote {len(paths)} CSV files to {directory}", file=sys.stderr)
+    if args.repair:
+        try:
+            out = repair(logs[0], args.repair)
+        except (OSError, ValueError) as exc:
+            print(f"tiltlink review: --repair: {exc}", file=sys.stderr)
+            return 1
+        print(f"wrote {out} ({logs[0].message_count} messages)", file=sys.stderr)
     if args.plot:
         try:
             png = plot(logs, args.plot)
