@@ -119,5 +119,44 @@ def test_cli_json_records_mcap_and_exit_codes(tmp_path, capsys) -> None:
     with path.open("rb") as fh:
         stats = make_reader(fh).get_summary().statistics
     assert stats is not None and stats.message_count > 1000
-    assert main(["recovery", "--through", "mavlink"]) == 2
-    assert "not implemented" in capsys.readouterr().err
+    assert main(["reorient", "--through", "mavlink"]) == 2  # saturation off cannot be flown through rotors
+    assert "saturation off" in capsys.readouterr().err
+
+
+def test_trace_from_log_keeps_the_scenario_phase_only() -> None:
+    from tiltlink.experiments.through_mavlink import MemoryRecorder, trace_from_log
+
+    rec = MemoryRecorder()
+    for i, phase in enumerate(("settle", "scenario", "scenario", "return")):
+        t = 1.0 + 0.1 * i
+        rec.log("/tiltlink/state", 0, {"t": t, "p": [i, 0, 1], "v": [0, 0, 0], "q": [1, 0, 0, 0], "w": [0, 0, 0]})
+        rec.log("/tiltlink/reference", 0, {"t": t, "phase": phase, "p": [2, 0, 1], "q_d": [1, 0, 0, 0],
+                                           "w_d": [0, 0, 0]})  # fmt: skip
+        rec.log("/tiltlink/errors", 0, {"t": t, "red_deg": 90.0, "yaw_deg": 0.0})
+        ctl = {"t": t, "v_des": [5, 0, 0, 0], "v_applied": [5, 0, 0, 0], "u": [1] * 4}
+        ctl.update(tilt_limited=False, thrust_limited=False, yaw_limited=i == 2)
+        rec.log("/tiltlink/control", 0, ctl)
+        rec.log("/tiltlink/timing", 0, {"t": t})  # not kept
+    tr = trace_from_log("x", rec, 1.1, {})
+    np.testing.assert_allclose(tr.t, [0.0, 0.1])
+    np.testing.assert_array_equal(tr.p[:, 0], [1, 2])
+    assert tr.red_err[0] == pytest.approx(math.pi / 2) and tr.flags[:, 2].tolist() == [False, True]
+
+
+def test_through_mavlink_matches_in_process() -> None:
+    """One short case through the bridge and the SITL sim (lockstep, 250 Hz) against the in-process loop."""
+    from tiltlink.controller import ControllerOptions
+    from tiltlink.experiments.common import DEFAULT_CONFIG, load
+    from tiltlink.experiments.runner import run_vehicle
+    from tiltlink.experiments.through_mavlink import run_vehicle_mavlink
+    from tiltlink.reference import Step
+
+    cfg, params = load()
+    sc = Step(dx=1.0, yaw_deg=90.0, duration=1.5)
+    mav = run_vehicle_mavlink("a", cfg, ControllerOptions(), sc, DEFAULT_CONFIG, rate=250.0)
+    proc = run_vehicle("a", cfg, params, ControllerOptions(), sc.reference, sc.duration, sc.start, dt=1 / 250)
+    n = min(len(mav.t), len(proc.t))
+    assert n > 300 and abs(mav.t[0] - proc.t[0]) < 0.01
+    assert np.abs(mav.p[:n] - proc.p[:n]).max() < 0.03  # 1.1 cm telemetry resolution, takeoff leftovers
+    assert np.degrees(np.abs(mav.yaw_err[:n] - proc.yaw_err[:n])).max() < 2.0
+    assert 0.8 < mav.p[n - 1, 0] == pytest.approx(proc.p[n - 1, 0], abs=0.03)  # the step is flown
