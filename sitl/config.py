@@ -1,7 +1,8 @@
 """Vehicle files (``configs/*.toml``) as the SITL reads them.
 
 Tables ``[vehicle]`` and ``[rotors]`` are shared with tiltlink, ``[sim]`` belongs to the SITL, and
-``[attitude]`` / ``[position]`` (tiltlink's controller gains) are accepted and ignored. Any other table,
+``[attitude]`` / ``[position]`` (tiltlink's controller gains) and ``[sim.autopilot]`` (the autopilot role's
+tunables, read by :mod:`sitl.autopilot`) are accepted and ignored here. Any other table,
 or an unknown key in ``[vehicle]``, ``[rotors]`` or ``[sim]``, raises :class:`ConfigError` naming the file
 and the key.
 
@@ -277,7 +278,11 @@ def load_vehicle(path: str | os.PathLike[str]) -> VehicleParams:
             raise ConfigError(f"{p}: [{table}]: missing table (required)")
     veh = _Reader(p, "vehicle", doc["vehicle"], _VEHICLE_KEYS)
     rot = _Reader(p, "rotors", doc["rotors"], _ROTOR_KEYS)
-    sim = _Reader(p, "sim", doc.get("sim", {}), _SIM_KEYS)
+    sim_table = dict(doc.get("sim", {}))
+    autopilot = sim_table.pop("autopilot", None)  # [sim.autopilot] belongs to sitl.autopilot: accepted, ignored
+    if autopilot is not None and not isinstance(autopilot, dict):
+        raise ConfigError(f"{p}: [sim] autopilot: expected a table [sim.autopilot]")
+    sim = _Reader(p, "sim", sim_table, _SIM_KEYS)
 
     stem = os.path.splitext(os.path.basename(p))[0]
     layout = rot.string("layout")

@@ -126,6 +126,14 @@ def test_base_loads_and_ignores_tiltlink_tables(tmp_path: Path) -> None:
     assert p.name == "v" and p.n_rotors == 4 and p.gravity == 9.81
 
 
+def test_sim_autopilot_table_is_left_to_the_autopilot_role(tmp_path: Path) -> None:
+    text = BASE + "[sim]\nlinear_drag = 0.5\n[sim.autopilot]\nairmode = 2\n[sim.autopilot.rates]\nattitude = 50.0\n"
+    p = load_vehicle(write(tmp_path, text))
+    assert p.sim.linear_drag == 0.5
+    with pytest.raises(ConfigError, match="autopilot"):
+        load_vehicle(write(tmp_path, BASE + "[sim]\nautopilot = 3\n"))
+
+
 def test_bad_values_fail_clearly(tmp_path: Path) -> None:
     for old, new, key in [
         ("mass = 1.0", "mass = -1.0", "mass"),
