@@ -32,7 +32,9 @@ ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "hummingbird.toml"
 
 
-def fly(rate: float, duration: float, realtime: bool, record: bool) -> tuple[dict[str, Any], Any, list[str]]:
+def fly(
+    rate: float, duration: float, realtime: bool, record: bool, busy_poll: bool = False
+) -> tuple[dict[str, Any], Any, list[str]]:
     argv = ["sim", "--config", str(CONFIG), "--port", "0", "--rate", f"{rate:g}", "--max-wall", "120"]
     if realtime:
         argv.append("--realtime")
@@ -46,7 +48,12 @@ def fly(rate: float, duration: float, realtime: bool, record: bool) -> tuple[dic
     try:
         port = sim.wait_ready()
         opts = BridgeOptions(
-            output="motors", connect=f"tcp:127.0.0.1:{port}", rate=rate, lockstep=not realtime, heartbeat_timeout=10
+            output="motors",
+            connect=f"tcp:127.0.0.1:{port}",
+            rate=rate,
+            lockstep=not realtime,
+            heartbeat_timeout=10,
+            busy_poll=busy_poll,
         )
         mission = Mission(make_scenario("step", duration=duration))
         bridge = Bridge(opts, cfg, Controller(cfg), mission, VehicleState, Reference, recorder=rec, say=lambda s: None)
@@ -64,9 +71,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--lockstep-duration", type=float, default=5.0, help="step scenario length, lockstep run [s]")
     ap.add_argument("--realtime-duration", type=float, default=3.0, help="step scenario length, real-time run [s]")
     ap.add_argument("--record", action="store_true", help="record MCAP logs while measuring")
+    ap.add_argument("--busy-poll", action="store_true", help="bridge spins on non-blocking reads (real-time run)")
     args = ap.parse_args(argv)
     ls, _, ls_argv = fly(args.rate, args.lockstep_duration, realtime=False, record=args.record)
-    rt, rt_stats, rt_argv = fly(args.rate, args.realtime_duration, realtime=True, record=args.record)
+    rt, rt_stats, rt_argv = fly(
+        args.rate, args.realtime_duration, realtime=True, record=args.record, busy_poll=args.busy_poll
+    )
     period = 1.0 / args.rate
     late = sum(1 for x in rt_stats.latency if x > period)
     samples = rt_stats.control_cycles + rt_stats.skipped
@@ -77,6 +87,7 @@ def main(argv: list[str] | None = None) -> int:
         "deadline_miss_fraction": round((late + rt_stats.skipped) / max(1, samples), 5),
         "rate_hz": args.rate,
         "recording": args.record,
+        "busy_poll": args.busy_poll,
         "lockstep": {
             k: ls[k]
             for k in (

@@ -284,3 +284,33 @@ def test_refused_arm_is_a_named_handshake_error(fake: Any) -> None:
     with pytest.raises(BridgeError) as info:
         _bridge(port).run()
     assert info.value.code == EXIT_HANDSHAKE and "COMMAND_DENIED" in str(info.value) and "arm" in str(info.value)
+
+
+def test_reconnect_waits_for_the_peer_and_resumes(fake: Any) -> None:
+    px4, port = fake()
+    said: list[str] = []
+    bridge = _bridge(port, peer_timeout=0.4, reconnect=True)
+    bridge._say = said.append
+
+    def blackout(p: FakePx4) -> None:
+        p.heartbeat_on = False
+        p.telemetry_on = False
+        time.sleep(0.8)
+        p.telemetry_on = True
+        p.heartbeat_on = True
+
+    threading.Thread(
+        target=lambda: (_wait_flying(bridge), blackout(px4)),
+        daemon=True,
+    ).start()
+    stats = bridge.run()
+    assert any("waiting to reconnect" in s for s in said)
+    assert sum("armed; flying" in s for s in said) == 2  # flew, lost the peer, flew again after it came back
+    assert any("landed and disarmed" in s for s in said) and not px4.armed
+    assert stats.control_cycles > 50
+
+
+def _wait_flying(bridge: Bridge) -> None:
+    while bridge.stage != "flying":
+        time.sleep(0.005)
+    time.sleep(0.2)

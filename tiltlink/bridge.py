@@ -111,6 +111,7 @@ class BridgeOptions:
     max_rate: float = 30.0  # rates-mode clamp [rad/s]
     land_speed: float = 0.5  # Ctrl-C landing descent [m/s]
     telemetry_rate: float | None = None  # requested telemetry rate; None: the control rate
+    busy_poll: bool = False  # spin on non-blocking reads instead of sleeping in select (lower latency, 1 core)
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -251,6 +252,7 @@ class Bridge:
         self.origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.landing: LandingReference | None = None
         self.interrupts = 0
+        self.reconnects = 0
         self.next_tick = 0.0
         self.next_hello = 0.0
         self.t_wall0 = time.monotonic()
@@ -299,7 +301,7 @@ class Bridge:
                 self.next_tick = now + self.period
             else:
                 self.next_tick = (self.next_tick or now) + self.period
-            self.cycle(now, tel.arr_att)
+            self.cycle(now, now)
         if now >= self.next_hello:
             self.next_hello = now + 1.0
             self.link.send_heartbeat()
@@ -447,7 +449,7 @@ class Bridge:
     # -- the flight --------------------------------------------------------------------------------------
     def run_until(self, done: Callable[[], bool], timeout: float | None = None) -> bool:
         deadline = None if timeout is None else time.monotonic() + timeout
-        poll_timeout = 0.0005 if not self.event_driven else 0.002
+        poll_timeout = 0.0 if self.opts.busy_poll else (0.0005 if not self.event_driven else 0.002)
         link, pump = self.link, self.pump
         while not done():
             if deadline is not None and time.monotonic() >= deadline:
@@ -470,10 +472,10 @@ class Bridge:
             self.cycle(now, now)
 
     def _connect(self) -> None:
-        self.link.open(timeout=self.opts.heartbeat_timeout)
-        hb = self.link.wait_heartbeat(
-            self.opts.heartbeat_timeout, on_message=lambda m: self.tel.update(m, time.monotonic())
-        )
+        # after a loss with --reconnect: wait until the peer is back (or Ctrl-C)
+        timeout = self.opts.heartbeat_timeout if not self.reconnects else 365 * 86400.0
+        self.link.open(timeout=timeout)
+        hb = self.link.wait_heartbeat(timeout, on_message=lambda m: self.tel.update(m, time.monotonic()))
         self.say(f"heartbeat from system {hb.get_srcSystem()}/{hb.get_srcComponent()} on {self.link.url}")
         self.link.last_heartbeat = time.monotonic()
 
@@ -595,10 +597,11 @@ class Bridge:
                 self.say(f"telemetry: {self.link.meter.rates()} Hz")
                 self._handshake_and_fly()
                 return
-            except PeerLost as exc:
+            except (PeerLost, TelemetryLost) as exc:
                 if not self.opts.reconnect:
                     raise
-                self.say(f"peer lost ({exc}); waiting to reconnect", "WARN")
+                self.say(f"{exc}; waiting to reconnect", "WARN")
+                self.reconnects += 1
                 self.link.close()
                 self.link = self._new_link()
                 self.tel = Telemetry(max_age=self.opts.max_age)
