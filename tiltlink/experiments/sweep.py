@@ -7,7 +7,8 @@ saturation (torque applied as demanded) and with it (the prioritized allocation 
 both laws, so only the law differs).
 
 A run counts as converged when, at the end of the horizon, φ_red < 1°, φ_yaw < 1° and |ω| < 0.05 rad/s; its
-time-to-converge is the time after which φ_red and φ_yaw both stay below 1°.
+time-to-converge is the time after which φ_red and φ_yaw both stay below 1° (``t_converge_*``), or φ_red alone
+(``t_red_converge_*``).
 """
 
 from __future__ import annotations
@@ -61,6 +62,7 @@ def simulate(
     f = np.full(n, cfg.hover_thrust)
     tol = np.radians(TOL_DEG)
     last_out = np.zeros(n)  # last time the run was outside the tolerance
+    last_red = np.zeros(n)  # ... the reduced attitude alone
     steps = round(horizon / dt)
     for k in range(steps):
         tau = batch(q, w, q_d, cfg.attitude, cfg.inertia)
@@ -68,8 +70,10 @@ def simulate(
             _, tau, _ = vz.allocate_plus(f, tau, g.arm_length, g.kappa, g.u_min, g.u_max)
         q, w = vz.rk4_attitude(q, w, tau, cfg.inertia, dt)
         q_e = vz.attitude_error(q, q_d)
-        out = (vz.reduced_angle(q_e) >= tol) | (vz.yaw_angle(q_e) >= tol)
+        red_out = vz.reduced_angle(q_e) >= tol
+        out = red_out | (vz.yaw_angle(q_e) >= tol)
         last_out[out] = (k + 1) * dt
+        last_red[red_out] = (k + 1) * dt
         if progress and (k % max(1, steps // 50) == 0 or k == steps - 1):
             done = (k + 1) / steps
             bar = "#" * int(30 * done)
@@ -80,7 +84,15 @@ def simulate(
     red, yaw = np.degrees(vz.reduced_angle(q_e)), np.degrees(vz.yaw_angle(q_e))
     converged = (red < TOL_DEG) & (yaw < TOL_DEG) & (np.linalg.norm(w, axis=1) < W_TOL)
     t_conv = np.where(converged, last_out, np.inf)
-    return {"converged": converged, "t_converge": t_conv, "red_deg": red, "yaw_deg": yaw, "w": w}
+    t_red = np.where(converged, last_red, np.inf)
+    return {
+        "converged": converged,
+        "t_converge": t_conv,
+        "t_red_converge": t_red,
+        "red_deg": red,
+        "yaw_deg": yaw,
+        "w": w,
+    }
 
 
 def run(
@@ -113,6 +125,8 @@ def run(
             "t_converge_p50_s": float(np.percentile(t, 50)) if len(t) else float("inf"),
             "t_converge_p95_s": float(np.percentile(t, 95)) if len(t) else float("inf"),
             "t_converge_max_s": float(t.max()) if len(t) else float("inf"),
+            "t_red_converge_p50_s": float(np.percentile(r["t_red_converge"][ok], 50)) if len(t) else float("inf"),
+            "t_red_converge_p95_s": float(np.percentile(r["t_red_converge"][ok], 95)) if len(t) else float("inf"),
             "n_not_converged": float((~ok).sum()),
         }
         for i in np.nonzero(~ok)[0][:10]:
@@ -129,5 +143,12 @@ def run(
               c["converged_fraction"], c["converged_fraction"] == 1.0),
         claim("... and with saturation (value: converged fraction)",
               cs["converged_fraction"], cs["converged_fraction"] == 1.0),
+        claim("Sec. IV-C: the reduced attitude typically converges faster with the proposed law "
+              "(value: median time to red. err < 1 deg, conventional - proposed [s])",
+              c["t_red_converge_p50_s"] - p["t_red_converge_p50_s"],
+              p["t_red_converge_p50_s"] < c["t_red_converge_p50_s"]),
+        claim("... at the expense of the yaw: the full error converges later with the proposed law "
+              "(value: median time to both < 1 deg, proposed - conventional [s])",
+              p["t_converge_p50_s"] - c["t_converge_p50_s"], p["t_converge_p50_s"] > c["t_converge_p50_s"]),
     ]  # fmt: skip
     return Result("sweep", cases, claims, [], notes, extra)
