@@ -91,6 +91,7 @@ CMD_GET_MESSAGE_INTERVAL, CMD_SET_MESSAGE_INTERVAL, CMD_REQUEST_MESSAGE = 510, 5
 CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
 
 LAND_SPEED = 0.7  # MPC_LAND_SPEED [m/s]
+BRAKE_ACCEL = 3.0  # MPC_ACC_HOR [m/s^2], used to place the hold point on entering a built-in mode
 _OTHER_SETPOINTS = {
     "SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT", "SET_ACTUATOR_CONTROL_TARGET_V2",
     "HIL_ACTUATOR_CONTROLS", "ACTUATOR_OUTPUT_STATUS", "MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE",
@@ -538,7 +539,7 @@ class AutopilotCore:
         p = _vec_ned(st.p)
         v = _vec_ned(st.v)
         if cm.mode != self._mode_seen:
-            self._enter_mode(cm.mode, p, q)
+            self._enter_mode(cm.mode, p, v, q)
         if not cm.armed:
             thrusts = np.zeros(veh.n_rotors)
             self.u_rel = np.zeros(veh.n_rotors)
@@ -557,9 +558,10 @@ class AutopilotCore:
         self._flush_texts()
         self._telemetry()
 
-    def _enter_mode(self, mode: pm.Mode, p: np.ndarray, q: np.ndarray) -> None:
+    def _enter_mode(self, mode: pm.Mode, p: np.ndarray, v: np.ndarray, q: np.ndarray) -> None:
         self._mode_seen = mode
-        self._hold_p = p.copy()
+        # hold where the vehicle comes to rest after braking (MPC_ACC_HOR 3, MPC_ACC_DOWN/UP ~3 m/s^2)
+        self._hold_p = p + v * np.abs(v) / (2.0 * BRAKE_ACCEL)
         self._hold_yaw = yaw_of(q)
         self._rtl_landing = False
         self.pos_ctrl.reset()

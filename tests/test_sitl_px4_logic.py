@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -11,8 +13,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sitl import px4_modes as pm
-from sitl.autopilot import AutopilotConfig, load_vehicle_with_autopilot, parse_autopilot_table
+from sitl.autopilot import AutopilotConfig, AutopilotCore, load_vehicle_with_autopilot, parse_autopilot_table
 from sitl.config import ConfigError, load_vehicle
+from sitl.mav import mavlink
 from sitl.px4_control import (
     AttitudeControl,
     AttitudeGains,
@@ -310,3 +313,72 @@ def test_vehicle_file_with_autopilot_table(tmp_path: Path) -> None:
     assert ap.commander.offboard_loss_timeout == 0.4
     assert ap.commander.failsafe is pm.FailsafeAction.HOLD
     assert ap.rates_hz[331] == 10
+
+
+# -- built-in failsafe behaviours, in process (AutopilotCore without sockets) --------------------------------
+class _Sink:
+    def write(self, buf: bytes) -> None:
+        pass
+
+
+def _core(failsafe: str) -> tuple[AutopilotCore, Callable[[Any], None]]:
+
+    params, ap = load_vehicle_with_autopilot(SIH)
+    ap = AutopilotConfig(ap.attitude, ap.rate, ap.scale_rate_gains, ap.airmode,
+                         pm.CommanderParams(failsafe=pm.FailsafeAction(failsafe)), ap.rates_hz)  # fmt: skip
+    core = AutopilotCore(params, mavlink.MAVLink(_Sink(), 1, 1), "px4-1.14", ap)
+    enc, dec = mavlink.MAVLink(None, 255, 190), mavlink.MAVLink(None)
+
+    def send(msg: Any) -> None:
+        core.handle(dec.parse_buffer(msg.pack(enc))[0])
+
+    return core, send
+
+
+def _fly_out_and_lose(failsafe: str) -> AutopilotCore:
+    """Climb and drift sideways on attitude setpoints, then stop sending: returns the core."""
+
+    core, send = _core(failsafe)
+    h = core.hover_thrust
+    rates = mavlink.MAVLink_set_attitude_target_message(0, 1, 1, 128, [1, 0, 0, 0], 0, 0, 0, h * 1.3)
+    send(rates)
+    send(mavlink.MAVLink_command_long_message(1, 1, 176, 0, 1, 6, 0, 0, 0, 0, 0))
+    send(mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
+    for _ in range(300):
+        send(rates)
+        core.tick()
+    a = math.radians(15.0)
+    tilt = mavlink.MAVLink_set_attitude_target_message(
+        0, 1, 1, 7, [math.cos(a / 2), math.sin(a / 2), 0, 0], 0, 0, 0, h / math.cos(a)
+    )
+    for _ in range(300):
+        send(tilt)
+        core.tick()
+    assert core.vehicle.state.p[1] < -0.5  # drifted east (paper y is west)
+    return core
+
+
+def test_hold_failsafe_brakes_and_holds_altitude() -> None:
+    core = _fly_out_and_lose("hold")
+    core.advance(4.0)
+    assert core.commander.mode == pm.AUTO_LOITER and core.commander.armed
+    p0 = core.vehicle.state.p
+    core.advance(2.0)
+    st = core.vehicle.state
+    assert np.linalg.norm(st.p - p0) < 0.1 and np.linalg.norm(st.v) < 0.05
+    assert st.p[2] > 2.0
+
+
+def test_rtl_failsafe_returns_lands_and_disarms() -> None:
+    core = _fly_out_and_lose("rtl")
+    core.advance(1.1)
+    assert core.commander.mode == pm.AUTO_RTL
+    assert core.commander.heartbeat(core.t) == (157, 0x05040000, 5)
+    for _ in range(30):
+        core.advance(1.0)
+        if not core.commander.armed:
+            break
+    assert not core.commander.armed
+    st = core.vehicle.state
+    assert core.vehicle.landed and np.linalg.norm(st.p[:2]) < 0.5
+    assert all(math.isfinite(x) for x in (*st.p, *st.v, *st.q, *st.w))
