@@ -488,3 +488,42 @@ def test_lockstep_idle_lets_a_silent_client_meet_the_failsafe() -> None:
         assert hb.base_mode == 157 and hb.system_status == 5
     finally:
         ap.stop()
+
+
+def test_pymavlink_mavutil_sees_a_px4_vehicle() -> None:
+    """A standard tool's view: mavutil's PX4 mode names, set_mode_px4 and its arming helpers."""
+    from sitl.mav import mavutil
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    cmd = [sys.executable, "-m", "sitl", "autopilot", "--config", str(SIH), "--port", "0",
+           "--peer", f"127.0.0.1:{port}", "--lockstep", "--max-wall", "60"]  # fmt: skip
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stderr=subprocess.DEVNULL)
+    try:
+        hb = conn.wait_heartbeat(timeout=10)
+        assert hb is not None and conn.target_system == 1
+        assert conn.flightmode == "LOITER"
+
+        def heartbeat() -> Any:
+            conn.mav.command_long_send(1, 1, 512, 0, 0, 0, 0, 0, 0, 0, 0)
+            return conn.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
+
+        conn.set_mode_px4("POSCTL", None, None)
+        ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
+        assert ack.command == 176 and ack.result == 0
+        assert heartbeat() is not None and conn.flightmode == "POSCTL"
+        conn.arducopter_arm()
+        ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
+        assert ack.command == 400 and ack.result == 0
+        assert heartbeat() is not None and conn.motors_armed()
+        conn.arducopter_disarm()
+        assert conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=5).result == 0
+        assert heartbeat() is not None and not conn.motors_armed()
+    finally:
+        conn.close()
+        if proc.poll() is None:
+            os.kill(proc.pid, signal.SIGTERM)
+            proc.wait(timeout=5)
