@@ -314,3 +314,13 @@ def _wait_flying(bridge: Bridge) -> None:
     while bridge.stage != "flying":
         time.sleep(0.005)
     time.sleep(0.2)
+
+
+def test_leaving_offboard_mid_flight_stops_the_bridge(fake: Any) -> None:
+    px4, port = fake()
+
+    def switch_to_position_mode(p: FakePx4) -> None:
+        p.offboard = False  # e.g. the pilot took over with RC
+
+    err = _fly_then(px4, _bridge(port), switch_to_position_mode)
+    assert err.code == EXIT_HANDSHAKE and "left OFFBOARD" in str(err)

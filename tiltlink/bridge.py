@@ -25,7 +25,7 @@ from typing import Any
 
 from tiltlink.link import HeartbeatTimeout, Link, LinkError, PeerLost
 from tiltlink.mav import mavlink
-from tiltlink.offboard import Offboard, OffboardError, is_armed
+from tiltlink.offboard import Offboard, OffboardError, is_armed, is_offboard
 from tiltlink.outputs import OutputEncoder, output_is_finite
 from tiltlink.telemetry import RAW_IDS, Telemetry
 
@@ -253,6 +253,7 @@ class Bridge:
         self.landing: LandingReference | None = None
         self.interrupts = 0
         self.reconnects = 0
+        self.auto_disarmed = False
         self.next_tick = 0.0
         self.next_hello = 0.0
         self.t_wall0 = time.monotonic()
@@ -302,6 +303,22 @@ class Bridge:
             else:
                 self.next_tick = (self.next_tick or now) + self.period
             self.cycle(now, now)
+        if self.stage == "flying" and not self.motors and not self.auto_disarmed:
+            hb = self.link.heartbeat
+            landing = self.landing is not None or self.mission.phase(tel.t_att - (self.t_arm or 0.0)) in (
+                "land",
+                "done",
+            )
+            if landing and not is_armed(hb):
+                self.auto_disarmed = True  # PX4's land detector disarmed it (COM_DISARM_LAND): a normal end
+                self.say("the autopilot disarmed after touchdown")
+            elif not (is_armed(hb) and is_offboard(hb)):
+                what = "disarmed" if not is_armed(hb) else f"left OFFBOARD (custom_mode 0x{hb.custom_mode:08x})"
+                raise BridgeError(
+                    f"the autopilot {what} during the flight (failsafe, RC or ground station?); the bridge stopped "
+                    "streaming and leaves the vehicle to the autopilot",
+                    EXIT_HANDSHAKE,
+                )
         if now >= self.next_hello:
             self.next_hello = now + 1.0
             self.link.send_heartbeat()
@@ -537,7 +554,7 @@ class Bridge:
         return getattr(sc, "name", "the mission")
 
     def _flight_done(self) -> bool:
-        if self.stage != "flying":
+        if self.stage != "flying" or self.auto_disarmed:
             return True
         t = self.tel.t_att - (self.t_arm or 0.0)
         if self.landing is not None:
@@ -628,7 +645,8 @@ class Bridge:
             self.run_until(lambda: self.streamed - start >= 5, timeout=2.0)
             self.say("landed; motors stopped (disarmed)")
         else:
-            off.disarm()
+            if not self.auto_disarmed:
+                off.disarm()
             self.say("landed and disarmed")
         self.stage = "done"
         self.say(f"telemetry received: {self.link.meter.rates()} Hz; ignored {self.link.ignored} messages from others")
