@@ -26,6 +26,10 @@ For the plus and X quads s_rp = 1 / (2 L), s_y = 1 / (4 kappa), s_t = 1 / 4 (L =
 roll = tau_x / (2 L T_max), pitch = tau_y / (2 L T_max), yaw = tau_z / (4 kappa T_max), throttle = f / (4 T_max),
 and P is PX4's quad_x table {-.7071, +.7071, +1, 1}, ... (quad_plus {-1, 0, +1, 1}, ...) in output order.
 
+Output (sitl.autopilot): rotor i gets T_i = u_i T_max [N]. The THR_MDL_FAC curve is inverted before the motor
+command and applied again by the rotor model, so it cancels; an armed rotor never stops, so T_i below the
+vehicle's u_min is raised to u_min (a running rotor's minimum), and a disarmed vehicle's rotors are stopped.
+
 Desaturation (PX4 MultirotorMixer / ControlAllocationSequentialDesaturation)
 --------------------------------------------------------------------------
 MC_AIRMODE 0: mix roll+pitch+thrust; reduce thrust only; then shift along roll, then pitch; add yaw and
