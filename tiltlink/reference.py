@@ -122,10 +122,10 @@ class Flip(Scenario):
     ends) over ``[yaw_t0, yaw_t1]`` (defaults: from the scenario start to the end of braking; ``None`` for
     yaw_t0 means ``t0``), so that the yaw rate during the rotation stays moderate: the gyroscopic term
     2 J_xx θ̇ ψ̇ of the nominal roll/pitch torque is what makes a fast yaw during the flip infeasible for the
-    Table I vehicle. With the defaults (t_rot = 0.5 s, f_rot = 6.5 N) the nominal rotor thrusts of the flip with
-    the 180° yaw stay within [u_min, u_max] with a margin of about 0.045 N (feasible, near the limits); without
-    the yaw the margin is about 0.75 N. A faster rotation or the yaw confined to [t0, end of braking] makes the
-    nominal roll/pitch torque exceed (41).
+    Table I vehicle. With the defaults (t_rot = 0.48 s, f_rot = 6.8 N) the nominal rotor thrusts of the flip with
+    the 180° yaw stay within [u_min, u_max] with a margin of about 0.04 N (0.24 .. 3.07 N: feasible, near the
+    limits); without the yaw they peak at 2.44 N (72 % of u_max). A faster rotation, or the yaw confined to
+    [t0, end of braking], makes the nominal roll/pitch torque exceed (41).
 
     Position-level with the nominal acceleration as feed-forward (and the yaw profile) except during the
     rotation, which is attitude-level with the nominal q_d, ω_d, ω̇_d and f. The nominal position (for the
@@ -138,8 +138,8 @@ class Flip(Scenario):
     t0: float = 0.5
     t_up: float = 0.37
     a_up: float = 11.0
-    t_rot: float = 0.5
-    f_rot: float = 6.5
+    t_rot: float = 0.48
+    f_rot: float = 6.8
     yaw_deg: float = 180.0
     t_brake: float = 0.5
     yaw_t0: float | None = 0.0

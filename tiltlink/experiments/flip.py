@@ -1,11 +1,12 @@
 """Fig. 9-12: the six-step flip with a 180 deg yaw rotation (Sec. VI-B2), designed after [38].
 
 The manoeuvre is :class:`tiltlink.reference.Flip` with its defaults: nominally feasible for Table I but near
-the rotor limits (rotor thrust margin about 0.045 N). Cases: ``a`` proposed law + prioritized allocation,
-``b`` the same without the yaw rotation, ``c`` conventional law (35) + per-rotor clipping. ``a_fast``/``c_fast``
-repeat (a)/(c) on a faster variant (rotation in 0.45 s at 4.5 N, yaw confined to the climb-rotation-brake
-window) whose nominal roll/pitch torque exceeds (41) — the "close to or beyond the limits" regime the paper's
-comparison is about. ``realistic`` selects the plant with a 15 ms rotor lag and +10 % inertia.
+the rotor limits (nominal rotor thrusts 0.24 .. 3.07 N for u_min = 0.2, u_max = 3.4). Cases: ``a`` proposed
+law + prioritized allocation, ``b`` the same without the yaw rotation, ``c`` conventional law (35) + per-rotor
+clipping. ``a_fast``/``c_fast`` repeat (a)/(c) on a faster variant (rotation in 0.45 s at 4.5 N, yaw confined
+to the climb-rotation-brake window) whose nominal roll/pitch torque exceeds (41) — the "close to or beyond the
+limits" regime the paper's comparison is about. ``realistic`` selects the plant with a 15 ms rotor lag and
++10 % inertia.
 """
 
 from __future__ import annotations

@@ -1,0 +1,15 @@
+#!/bin/sh
+# Regenerate docs/results: figures (PNG), claims/metrics tables (Markdown) and raw JSON, full forms.
+# Run from the repository root: sh docs/results/generate.sh   (the 10 000-run sweep takes several minutes)
+set -u
+out=docs/results
+exp() { python -m tiltlink.cli experiment "$@"; echo "exit $? : tiltlink experiment $*" >&2; }
+exp reorient --plot $out/reorient.png --markdown $out/reorient.md --record runs/experiments > $out/reorient.txt
+exp recovery --plot $out/recovery.png --markdown $out/recovery.md --record runs/experiments > $out/recovery.txt
+exp recovery --through mavlink --markdown $out/recovery-mavlink.md --no-record > $out/recovery-mavlink.txt
+exp flip --plot $out/flip.png --markdown $out/flip.md --record runs/experiments > $out/flip.txt
+exp flip --realistic --plot $out/flip-realistic.png --markdown $out/flip-realistic.md --no-record > $out/flip-realistic.txt
+exp flip --through mavlink --markdown $out/flip-mavlink.md --no-record > $out/flip-mavlink.txt
+exp sweep --plot $out/sweep.png --markdown $out/sweep.md > $out/sweep.txt
+cat $out/reorient.md $out/recovery.md $out/recovery-mavlink.md $out/flip.md $out/flip-realistic.md \
+    $out/flip-mavlink.md $out/sweep.md > $out/claims.md
