@@ -442,31 +442,6 @@ def test_failsafe_choice_from_the_command_line() -> None:
         ap.stop()
 
 
-def test_real_time_mode_streams_and_answers() -> None:
-    """Without --lockstep the clock runs by itself (no timing is asserted, only that it moves)."""
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.bind(("127.0.0.1", 0))
-    cmd = [sys.executable, "-m", "sitl", "autopilot", "--config", str(SIH), "--port", "0",
-           "--peer", f"127.0.0.1:{sock.getsockname()[1]}", "--max-wall", "1.5"]  # fmt: skip
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
-    try:
-        assert proc.stderr is not None
-        assert "realtime" in proc.stderr.readline()
-        dec = mavlink.MAVLink(None)
-        sock.settimeout(5.0)
-        stamps: list[int] = []
-        while len(stamps) < 20:
-            stamps += [m.time_boot_ms for m in dec.parse_buffer(sock.recv(65535)) or [] if m.get_type() == "ATTITUDE"]
-        assert stamps == sorted(stamps) and stamps[-1] > stamps[0]
-        assert proc.wait(timeout=20) == 0  # --max-wall ends it
-    finally:
-        if proc.poll() is None:
-            os.kill(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=5)
-        sock.close()
-
-
 def test_bad_config_is_reported_not_a_traceback(tmp_path: Path) -> None:
     bad = tmp_path / "bad.toml"
     bad.write_text("[vehicle]\nmass = -1\n")
@@ -527,3 +502,62 @@ def test_pymavlink_mavutil_sees_a_px4_vehicle() -> None:
         if proc.poll() is None:
             os.kill(proc.pid, signal.SIGTERM)
             proc.wait(timeout=5)
+
+
+def test_real_time_handshake_at_50_hz() -> None:
+    """Real time (no --lockstep), as observed on PX4: body-rate setpoints at 50 Hz for 1.2 s, then OFFBOARD
+    and arm are accepted; the clock runs by itself (only its order is checked) and --max-wall ends it."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    cmd = [sys.executable, "-m", "sitl", "autopilot", "--config", str(SIH), "--port", "0",
+           "--peer", f"127.0.0.1:{sock.getsockname()[1]}", "--max-wall", "4"]  # fmt: skip
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stderr is not None
+        ready = re.search(r"ready port=(\d+) .* realtime", proc.stderr.readline())
+        assert ready
+        addr = ("127.0.0.1", int(ready.group(1)))
+        enc = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+        dec = mavlink.MAVLink(None)
+        sock.settimeout(0.0)
+        acks: dict[int, int] = {}
+        heartbeats: list[Any] = []
+        stamps: list[int] = []
+
+        def pump(seconds: float) -> None:
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                sp = mavlink.MAVLink_set_attitude_target_message(0, 1, 1, 128, [1, 0, 0, 0], 0, 0, 0, 0.3)
+                sock.sendto(sp.pack(enc), addr)
+                time.sleep(0.02)
+                while True:
+                    try:
+                        data = sock.recv(65535)
+                    except BlockingIOError:
+                        break
+                    for m in dec.parse_buffer(data) or []:
+                        if m.get_type() == "COMMAND_ACK":
+                            acks[m.command] = m.result
+                        elif m.get_type() == "HEARTBEAT":
+                            heartbeats.append(m)
+                        elif m.get_type() == "ATTITUDE":
+                            stamps.append(m.time_boot_ms)
+
+        pump(1.2)
+        sock.sendto(mavlink.MAVLink_command_long_message(1, 1, 176, 0, 1, 6, 0, 0, 0, 0, 0).pack(enc), addr)
+        pump(0.2)
+        sock.sendto(mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(enc), addr)
+        pump(0.2)
+        assert acks == {176: 0, 400: 0}
+        heartbeats.clear()
+        pump(1.1)
+        assert heartbeats and (heartbeats[-1].base_mode, heartbeats[-1].custom_mode) == (129, 0x00060000)
+        assert heartbeats[-1].system_status == 4
+        assert len(stamps) > 20 and stamps == sorted(stamps)
+        assert proc.wait(timeout=20) == 0  # --max-wall
+    finally:
+        if proc.poll() is None:
+            os.kill(proc.pid, signal.SIGTERM)
+            proc.wait(timeout=5)
+        sock.close()
