@@ -76,11 +76,11 @@ def test_singularity_is_finite_and_deterministic():
         np.testing.assert_allclose(quat.mul(yaw, red), q_e, atol=1e-15)
         assert split(q_e) == (red, yaw)
         assert abs(reduced_angle(q_e) - math.pi) < 1e-15
-    # close to, but not at, the singularity: no underflow, still unit and (19)
-    tiny = quat.normalize((1e-200, 1.0, 0.0, 1e-200))
-    red, yaw = split(tiny)
-    assert abs(quat.norm(yaw) - 1.0) < 1e-12
-    np.testing.assert_allclose(quat.mul(yaw, red), tiny, atol=1e-12)
+    # close to, but not at, the singularity: no underflow or overflow, still unit and (19)
+    for tiny in (quat.normalize((1e-200, 1.0, 0.0, 1e-200)), (0.0, 0.0, 1.0, 2.225073858507e-311)):
+        red, yaw = split(tiny)
+        assert abs(quat.norm(yaw) - 1.0) < 1e-12 and abs(quat.norm(red) - 1.0) < 1e-12
+        np.testing.assert_allclose(quat.mul(yaw, red), tiny, atol=1e-12)
 
 
 @given(quats, vecs, vecs)

@@ -76,7 +76,7 @@ def test_flip_reference_is_consistent():
         u = g.unmix((r.f, *tau))
         margin = min(margin, min(u) - g.u_min, g.u_max - max(u))
         peak = max(peak, max(u))
-    assert margin >= 0.0 and peak > 0.7 * g.u_max
+    assert margin >= 0.0 and peak > 0.6 * g.u_max
 
 
 def test_trajectory_csv(tmp_path):

@@ -3,8 +3,8 @@
 The singularity of the split (q0² + q3² = 0: the desired thrust axis exactly opposite the current one) is
 resolved deterministically: the yaw error is taken as the identity and the reduced error as the whole error,
 ``q_red = (0, q1, q2, 0)``, ``q_yaw = (1, 0, 0, 0)``. That is one of the 180° shortest rotations (17) admits, it
-is finite, and (19) still holds. Using ``hypot`` keeps tiny but non-zero q0² + q3² away from underflow, so the
-special case applies only to an exact zero.
+is finite, and (19) still holds. Using ``hypot`` and dividing q0 and q3 (not the products) by it keeps tiny but non-zero
+q0² + q3² free of underflow and overflow, so the special case applies only to an exact zero.
 """
 
 from __future__ import annotations
@@ -62,10 +62,10 @@ def split(q_e: Quat) -> ErrorSplit:
     s = math.hypot(q0, q3)  # sqrt(q0² + q3²)
     if s == 0.0:  # thrust axis exactly reversed: see the module docstring
         return ErrorSplit((0.0, q1, q2, 0.0), (1.0, 0.0, 0.0, 0.0))
-    k = 1.0 / s
+    c0, c3 = q0 / s, q3 / s  # both within [-1, 1]: no overflow even for a subnormal s
     return ErrorSplit(
-        (s, (q0 * q1 - q2 * q3) * k, (q0 * q2 + q1 * q3) * k, 0.0),  # (18)
-        (q0 * k, 0.0, 0.0, q3 * k),  # (20)
+        (s, c0 * q1 - q2 * c3, c0 * q2 + q1 * c3, 0.0),  # (18)
+        (c0, 0.0, 0.0, c3),  # (20)
     )
 
 

@@ -112,10 +112,10 @@ def tilt_prioritized_terms(
     if s == 0.0:  # split singularity, resolved as in attitude_error.split: q_red = (0, q1, q2, 0), q_yaw = I
         rx, ry, yz = q1, q2, 0.0
     else:
-        k = 1.0 / s
-        rx = (q0 * q1 - q2 * q3) * k  # q~_red, (18)
-        ry = (q0 * q2 + q1 * q3) * k
-        yz = q3 * k if q0 >= 0.0 else -q3 * k  # sgn(q0) q~_yaw, (20) and (22)
+        c0, c3 = q0 / s, q3 / s
+        rx = c0 * q1 - q2 * c3  # q~_red, (18)
+        ry = c0 * q2 + q1 * c3
+        yz = c3 if q0 >= 0.0 else -c3  # sgn(q0) q~_yaw, (20) and (22)
     px = gains.kp_xy * rx
     py = gains.kp_xy * ry
     pz = gains.kp_z * yz
