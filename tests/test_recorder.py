@@ -384,3 +384,18 @@ def test_kill_9_of_the_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_pat
 
     assert review_main([str(path), "--json"]) == 0
     assert replay_main([str(path)]) == 0
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full")
+def test_a_write_error_stops_recording_without_stopping_the_flight(capsys: pytest.CaptureFixture[str]) -> None:
+    rec = Recorder("/dev/full", {"scenario": "disk-full"}, chunk_size=1024)  # every write fails: ENOSPC
+    for k in range(2000):  # the caller never sees an exception
+        rec.log(
+            "/tiltlink/timing",
+            k,
+            {"t": k * 1e-3, "period_s": 1e-3, "compute_s": 0.0, "telemetry_age_s": 0.0, "late": False},
+        )
+    rec.close()
+    assert isinstance(rec.error, OSError)
+    assert rec.messages < 2000  # it stopped accepting messages
+    assert "recording stopped" in capsys.readouterr().err

@@ -8,6 +8,10 @@ message indexes, chunk indexes, statistics, summary offsets, footer) is written 
 laid out as the MCAP specification and ``mcap.writer.Writer`` do, so every MCAP reader (the ``mcap`` library's
 seeking and streaming readers, Foxglove Studio, PlotJuggler) reads the file.
 
+Compression off the control thread: with ``background=True`` (the default) closing a chunk only hands the
+chunk's bytes to a worker thread, which compresses (zstd releases the GIL, so this runs on another core),
+writes and flushes it; file writes all happen on that thread, in submission order. `finish` drains it.
+
 Layout: magic, Header, Schema and Channel records (outside chunks, before any message, so a truncated file
 still declares them), Metadata, then Chunk + MessageIndex groups; at `finish`: DataEnd, the summary (schemas,
 channels, statistics, chunk indexes, metadata indexes), summary offsets, Footer, magic.
@@ -15,8 +19,11 @@ channels, statistics, chunk indexes, metadata indexes), summary offsets, Footer,
 
 from __future__ import annotations
 
+import queue
 import struct
+import threading
 import zlib
+from collections.abc import Callable
 from typing import BinaryIO
 
 import zstandard
@@ -48,9 +55,12 @@ class ChunkedWriter:
         stream: a binary file object opened for writing at offset 0.
         chunk_size: uncompressed bytes after which a chunk is closed [bytes].
         zstd_level: zstd compression level (3 is zstd's default).
+        background: compress and write chunks on a worker thread (all file writes then happen there).
     """
 
-    def __init__(self, stream: BinaryIO, chunk_size: int = 64 * 1024, zstd_level: int = 3) -> None:
+    def __init__(
+        self, stream: BinaryIO, chunk_size: int = 64 * 1024, zstd_level: int = 3, background: bool = True
+    ) -> None:
         self._f = stream
         self._pos = 0
         self._chunk_size = chunk_size
@@ -68,24 +78,61 @@ class ChunkedWriter:
         self._end_time = 0
         self._chunk_indexes: list[ChunkIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
+        self._error: BaseException | None = None
+        self._jobs: queue.SimpleQueue[Callable[[], None] | None] | None = None
+        self._worker: threading.Thread | None = None
+        if background:
+            self._jobs = queue.SimpleQueue()
+            self._worker = threading.Thread(target=self._run, name="tiltlink-mcap-writer", daemon=True)
+            self._worker.start()
 
     # --- low level -----------------------------------------------------------------------------------------
+    def _run(self) -> None:
+        assert self._jobs is not None
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            try:
+                job()
+            except BaseException as exc:  # keep it for the caller; later jobs are dropped
+                self._error = exc
+                return
+
+    def _submit(self, job: Callable[[], None]) -> None:
+        """Run ``job`` (a file write) on the worker, in order; or now without one."""
+        if self._error is not None:
+            raise OSError(f"MCAP writer failed: {self._error}") from self._error
+        if self._jobs is None:
+            job()
+        else:
+            self._jobs.put(job)
+
+    def _drain(self) -> None:
+        """Wait until every submitted job ran and stop the worker."""
+        if self._worker is not None and self._jobs is not None:
+            self._jobs.put(None)
+            self._worker.join()
+            self._worker = None
+            self._jobs = None
+        if self._error is not None:
+            raise OSError(f"MCAP writer failed: {self._error}") from self._error
+
     def _write(self, data: bytes | bytearray | memoryview) -> None:
         self._f.write(data)
         self._pos += len(data)
 
-    def _record(self, record: object) -> int:
-        """Write one mcap.records record at top level; return its offset."""
+    def _record(self, record: object) -> None:
+        """Write one mcap.records record at top level (on the worker when there is one)."""
         builder = RecordBuilder()
         record.write(builder)  # type: ignore[attr-defined]
-        offset = self._pos
-        self._write(builder.end())
-        return offset
+        data = builder.end()
+        self._submit(lambda: self._write(data))
 
     # --- public API ----------------------------------------------------------------------------------------
     def start(self, profile: str = "", library: str = "") -> None:
         """Magic and Header record."""
-        self._write(MAGIC)
+        self._submit(lambda: self._write(MAGIC))
         self._record(Header(profile=profile, library=library))
 
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:
@@ -116,8 +163,12 @@ class ChunkedWriter:
         builder = RecordBuilder()
         Metadata(name=name, metadata=data).write(builder)
         raw = builder.end()
-        self._metadata_indexes.append(MetadataIndex(offset=self._pos, length=len(raw), name=name))
-        self._write(raw)
+
+        def job() -> None:
+            self._metadata_indexes.append(MetadataIndex(offset=self._pos, length=len(raw), name=name))
+            self._write(raw)
+
+        self._submit(job)
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int) -> None:
         """Append one message to the chunk in progress [times in ns]; closes the chunk when it is full."""
@@ -138,29 +189,41 @@ class ChunkedWriter:
             self.finalize_chunk()
 
     def finalize_chunk(self) -> None:
-        """Compress and write the chunk in progress with its message indexes (nothing when it is empty)."""
+        """Close the chunk in progress (nothing when it is empty): hand it to the worker, or write it now."""
         if not self._chunk_messages:
             return
-        raw = bytes(self._chunk)
+        raw, start, end = self._chunk, self._chunk_start, self._chunk_end
+        index = self._index
+        self._chunk = bytearray()
+        self._index = {cid: [] for cid in index}
+        if self._message_count:
+            self._start_time = min(self._start_time, start)
+            self._end_time = max(self._end_time, end)
+        else:
+            self._start_time, self._end_time = start, end
+        self._message_count += self._chunk_messages
+        self._chunk_messages = 0
+        self._submit(lambda: self._write_chunk(raw, start, end, index))
+
+    def _write_chunk(self, raw: bytearray, start: int, end: int, index: dict[int, list[int]]) -> None:
+        """Compress and write one chunk and its message indexes; flush the file object."""
         compressed = self._zstd.compress(raw)
         chunk = Chunk(
-            message_start_time=self._chunk_start,
-            message_end_time=self._chunk_end,
+            message_start_time=start,
+            message_end_time=end,
             uncompressed_size=len(raw),
             uncompressed_crc=zlib.crc32(raw),
             compression="zstd",
             data=compressed,
         )
-        chunk_offset = self._pos
         builder = RecordBuilder()
         chunk.write(builder)
         chunk_bytes = builder.end()
-        self._write(chunk_bytes)
-        index_start = self._pos
+        chunk_offset = self._pos
         offsets: dict[int, int] = {}
         parts: list[bytes] = []
-        at = index_start
-        for cid, flat in self._index.items():
+        at = chunk_offset + len(chunk_bytes)
+        for cid, flat in index.items():
             n = len(flat) // 2
             if not n:
                 continue
@@ -168,13 +231,13 @@ class ChunkedWriter:
             offsets[cid] = at
             at += len(record)
             parts.append(record)
-            flat.clear()
         index_bytes = b"".join(parts)
+        self._write(chunk_bytes)
         self._write(index_bytes)
         self._chunk_indexes.append(
             ChunkIndex(
-                message_start_time=self._chunk_start,
-                message_end_time=self._chunk_end,
+                message_start_time=start,
+                message_end_time=end,
                 chunk_start_offset=chunk_offset,
                 chunk_length=len(chunk_bytes),
                 message_index_offsets=offsets,
@@ -184,23 +247,19 @@ class ChunkedWriter:
                 uncompressed_size=len(raw),
             )
         )
-        if self._message_count:
-            self._start_time = min(self._start_time, self._chunk_start)
-            self._end_time = max(self._end_time, self._chunk_end)
-        else:
-            self._start_time, self._end_time = self._chunk_start, self._chunk_end
-        self._message_count += self._chunk_messages
-        self._chunk.clear()
-        self._chunk_messages = 0
+        if self._jobs is not None:
+            self._f.flush()
 
     def flush(self) -> None:
-        """Close the chunk in progress and flush the file object to the OS (no fsync)."""
+        """Close the chunk in progress and flush the file object to the OS (no fsync); with a worker this
+        is queued behind the chunk and returns at once."""
         self.finalize_chunk()
-        self._f.flush()
+        self._submit(self._f.flush)
 
     def finish(self) -> None:
         """Write the last chunk, DataEnd, the summary section, the footer and the closing magic."""
         self.finalize_chunk()
+        self._drain()
         self._record(DataEnd(data_section_crc=0))
         summary_start = self._pos
         builder = RecordBuilder()

@@ -166,10 +166,12 @@ class Recorder:
         self._writer.add_metadata(METADATA_NAME, meta)
         self._file.flush()
         self.messages = 0
+        self.error: BaseException | None = None  # set when a write failed and recording stopped
         self._dirty = False
         self._flush_interval_ns = int(flush_interval_s * 1e9)
         self._last_flush_ns = time.monotonic_ns()
-        self._closed = False
+        self._closed = False  # True: messages are no longer accepted
+        self._finished = False  # close() ran
         self._fd = self._file.fileno()
         self._lock = threading.Lock()
         self._keeper = _Keeper(self, flush_interval_s, fsync_interval_s)
@@ -185,11 +187,21 @@ class Recorder:
         seq = self._seq[cid] + 1
         self._seq[cid] = seq
         with self._lock:
-            self._writer.add_message(cid, t_ns, data, t_ns, seq)
-            self._dirty = True
-            self.messages += 1
-            if time.monotonic_ns() - self._last_flush_ns >= self._flush_interval_ns:
-                self._flush_locked()
+            try:
+                self._writer.add_message(cid, t_ns, data, t_ns, seq)
+                self._dirty = True
+                self.messages += 1
+                if time.monotonic_ns() - self._last_flush_ns >= self._flush_interval_ns:
+                    self._flush_locked()
+            except OSError as exc:  # disk full, file gone: stop recording, keep flying
+                self._fail(exc)
+
+    def _fail(self, exc: BaseException) -> None:
+        """Stop recording after a write error; the flight goes on. ``self.error`` keeps the reason."""
+        if self.error is None:
+            self.error = exc
+            print(f"tiltlink: recording stopped: {exc} ({self.path})", file=sys.stderr, flush=True)
+        self._closed = True
 
     @staticmethod
     def _encode_slow(msg: Any) -> bytes:
@@ -300,21 +312,32 @@ class Recorder:
         """Finish the chunk in progress and hand everything to the OS (not fsync)."""
         with self._lock:
             if not self._closed:
-                self._flush_locked()
+                try:
+                    self._flush_locked()
+                except OSError as exc:
+                    self._fail(exc)
 
     def close(self) -> None:
-        """Write the summary and footer and close the file. Idempotent."""
-        if self._closed:
+        """Write the summary and footer and close the file. Idempotent. After a write error the file is only
+        closed (it is then read up to its last complete chunk)."""
+        if self._finished:
             return
+        self._finished = True
         self._keeper.stop()
         with self._lock:
             self._closed = True
         try:
-            self._writer.finish()
-            self._file.flush()
-            os.fsync(self._file.fileno())
+            if self.error is None:
+                self._writer.finish()
+                self._file.flush()
+                os.fsync(self._file.fileno())
+        except OSError as exc:
+            self._fail(exc)
         finally:
-            self._file.close()
+            try:
+                self._file.close()
+            except OSError as exc:
+                self._fail(exc)
 
     def __enter__(self) -> Recorder:
         return self
@@ -325,7 +348,7 @@ class Recorder:
         self.close()
 
     def __del__(self) -> None:
-        if not getattr(self, "_closed", True) and not sys.is_finalizing():
+        if not getattr(self, "_finished", True) and not sys.is_finalizing():
             try:
                 self.close()
             except Exception:
