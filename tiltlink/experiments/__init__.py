@@ -75,7 +75,8 @@ def format_markdown(result: Result, command: str) -> str:
     """The claims and metrics as Markdown (for docs/results), with the command that produced them."""
     lines = [f"### {result.name}", "", f"`{command}`", "", "| | value | claim |", "|---|---:|---|"]
     for c in result.claims:
-        lines.append(f"| {'PASS' if c['pass'] else '**FAIL**'} | {c['value']:.4g} | {c['claim']} |")
+        text = c["claim"].replace("|", "\\|")
+        lines.append(f"| {'PASS' if c['pass'] else '**FAIL**'} | {c['value']:.4g} | {text} |")
     keys: list[str] = []
     for metrics in result.cases.values():
         keys += [k for k in metrics if k not in keys]
