@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from tiltlink.link import HeartbeatTimeout, Link, LinkError, PeerLost
-from tiltlink.mav import mavlink
+from tiltlink.mav import RawMessage, mavlink
 from tiltlink.offboard import Offboard, OffboardError, is_armed, is_offboard
 from tiltlink.outputs import OutputEncoder, output_is_finite
 from tiltlink.telemetry import RAW_IDS, Telemetry
@@ -253,6 +253,7 @@ class Bridge:
         self.landing: LandingReference | None = None
         self.interrupts = 0
         self.reconnects = 0
+        self._raw_queue: list[tuple[str, int, Any]] = []
         self.auto_disarmed = False
         self.next_tick = 0.0
         self.next_hello = 0.0
@@ -277,7 +278,19 @@ class Bridge:
         return max(0, int(t * 1e9))
 
     def _record_raw(self, direction: str, msg: Any) -> None:
-        self.rec.log_mavlink(direction, self._t_ns(), msg.get_msgbuf(), msg)
+        """Queue a MAVLink message for the log; written by ``_flush_raw`` after the setpoint is out."""
+        self._raw_queue.append((direction, self._t_ns(), msg))
+
+    def _flush_raw(self) -> None:
+        q = self._raw_queue
+        if not q:
+            return
+        log = self.rec.log_mavlink
+        for direction, t_ns, m in q:
+            if type(m) is RawMessage:
+                m = m.decoded()
+            log(direction, t_ns, m.get_msgbuf(), m)
+        q.clear()
 
     # -- the per-batch pump ------------------------------------------------------------------------------
     def pump(self, msgs: list[Any]) -> None:
@@ -322,6 +335,8 @@ class Bridge:
         if now >= self.next_hello:
             self.next_hello = now + 1.0
             self.link.send_heartbeat()
+        if self._raw_queue:
+            self._flush_raw()
         if self.link.heartbeat_age(now) > self.opts.peer_timeout and self.link.last_heartbeat:
             raise PeerLost(
                 f"no heartbeat from system {self.opts.target_system} on {self.link.url} for "
@@ -395,6 +410,8 @@ class Bridge:
         if out is not None:
             stats.latency.append(time.monotonic() - t_in)
             self._account(out, ref, state, phase, cmds)
+        if self._raw_queue:
+            self._flush_raw()
 
     def _account(self, out: Any, ref: Any, state: Any, phase: str, cmds: tuple[float, ...]) -> None:
         stats = self.stats
@@ -595,6 +612,7 @@ class Bridge:
                 "interrupted: stopped streaming setpoints at once (the autopilot's failsafe takes over)"
             ) from None
         finally:
+            self._flush_raw()
             self.stats.wall_time = time.monotonic() - self.t_wall0
             if self.t_arm is not None and self.tel.have_attitude:
                 self.stats.flight_time = self.tel.t_att - self.t_arm
@@ -611,7 +629,6 @@ class Bridge:
                 self._connect()
                 self._request_streams()
                 self._wait_telemetry(self.opts.heartbeat_timeout)
-                self.say(f"telemetry: {self.link.meter.rates()} Hz")
                 self._handshake_and_fly()
                 return
             except (PeerLost, TelemetryLost) as exc:
@@ -630,6 +647,7 @@ class Bridge:
         n_pre = max(3, int(self.opts.prestream * self.opts.control_rate))
         off = Offboard(self.link, self.pump, lambda: self.streamed, say=self.say)
         off.prestream(n_pre, timeout=max(10.0, 4 * self.opts.prestream))
+        self.say(self.rates_report())
         if self.motors:
             self.armed_local = True
         else:
@@ -649,7 +667,19 @@ class Bridge:
                 off.disarm()
             self.say("landed and disarmed")
         self.stage = "done"
-        self.say(f"telemetry received: {self.link.meter.rates()} Hz; ignored {self.link.ignored} messages from others")
+        self.say(f"{self.rates_report()}; ignored {self.link.ignored} messages from other systems")
+
+    def rates_report(self) -> str:
+        """What arrives, against what was asked for: wall-clock Hz, and per second of the peer's clock."""
+        want = self.opts.telemetry_rate or self.opts.control_rate
+        used = ("HIL_STATE_QUATERNION",) if self.motors else ("ATTITUDE_QUATERNION", "LOCAL_POSITION_NED")
+        wall = self.link.meter.rates(min_count=2)
+        got = ", ".join(f"{n} {wall.get(n, 0.0):g} Hz" for n in used)
+        fr = self.tel.flight_rates()
+        return (
+            f"telemetry (requested {want:g} Hz): {got} wall clock; attitude {fr['attitude']:g} Hz, "
+            f"position {fr['position']:g} Hz of the peer's clock"
+        )
 
 
 __all__ = [

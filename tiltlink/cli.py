@@ -223,12 +223,41 @@ def fly(
     summary["exit_code"] = code
     summary["ignored_messages"] = bridge.link.ignored
     summary["telemetry_hz"] = bridge.link.meter.rates()
+    summary["telemetry_hz_peer_clock"] = bridge.tel.flight_rates()
+    summary["requested_hz"] = opts.telemetry_rate or opts.control_rate
     if path:
         summary["log"] = path
     if summary_extra:
         summary.update(summary_extra)
+    if not args.quiet:
+        print(human_summary(summary, name, opts), flush=True)
     print(json.dumps(summary), flush=True)
     return code
+
+
+def _f(x: Any, fmt: str) -> str:
+    return "n/a" if x is None else format(x, fmt)
+
+
+def human_summary(s: dict[str, Any], scenario: str, opts: Any) -> str:
+    """The short summary for people: errors, saturation, timing (the JSON line after it has everything)."""
+    mode = "lockstep" if opts.lockstep else "real time"
+    lines = [
+        f"summary: {scenario}, {opts.law} law, {opts.allocation} allocation, {opts.output} output, {mode}, "
+        f"exit {s['exit_code']}",
+        f"  errors: max reduced-attitude {_f(s['max_reduced_err_deg'], '.1f')} deg, max yaw "
+        f"{_f(s['max_yaw_err_deg'], '.1f')} deg; at the end: position {_f(s['final_pos_err_m'], '.4f')} m, "
+        f"reduced {_f(s['final_reduced_err_deg'], '.2f')} deg, yaw {_f(s['final_yaw_err_deg'], '.2f')} deg",
+        f"  saturation: tilt-limited {100 * s['tilt_limited_fraction']:.1f} %, thrust-limited "
+        f"{100 * s['thrust_limited_fraction']:.1f} %, yaw-limited {100 * s['yaw_limited_fraction']:.1f} % of cycles",
+        f"  timing: {s['control_cycles']} control cycles, {s['flight_time_s']:.1f} s flown in {s['wall_time_s']:.1f} s "
+        f"wall ({_f(s['realtime_factor'], '.1f')}x real time); Controller.step p50 {_f(s['compute_us_p50'], '.0f')} "
+        f"us, p99 {_f(s['compute_us_p99'], '.0f')} us; telemetry-in to setpoint-out p50 "
+        f"{_f(s['latency_us_p50'], '.0f')} us, p99 {_f(s['latency_us_p99'], '.0f')} us; held {s['held_cycles']}",
+    ]
+    if s.get("log"):
+        lines.append(f"  log: {s['log']}")
+    return "\n".join(lines)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -113,8 +113,9 @@ class RateMeter:
         span = self.last[name] - self.first[name]
         return (n - 1) / span if span > 0 else 0.0
 
-    def rates(self) -> dict[str, float]:
-        return {name: round(self.rate(name), 1) for name in sorted(self.counts)}
+    def rates(self, min_count: int = 5) -> dict[str, float]:
+        """Mean rates [Hz] of every message seen at least ``min_count`` times (fewer give no useful rate)."""
+        return {name: round(self.rate(name), 1) for name in sorted(self.counts) if self.counts[name] >= min_count}
 
 
 class Link:
@@ -123,7 +124,8 @@ class Link:
     ``poll(timeout)`` returns the accepted messages that arrived (waiting up to ``timeout`` [s] for the first
     byte); ``send(msg)`` packs and sends one message. ``last_heartbeat`` [s, time.monotonic] and
     ``heartbeat`` (the last HEARTBEAT message) track the peer. ``on_raw(direction, msg)`` can be set to
-    record every accepted message ("in") and every sent message ("out").
+    record every accepted message ("in", a pymavlink message or a ``RawMessage``: call ``decoded()``) and every
+    sent message ("out").
     """
 
     def __init__(
@@ -302,7 +304,7 @@ class Link:
             elif msg_id in skip_ids:
                 self.meter.add(fp.name(msg_id), now)
                 if on_raw is not None:
-                    on_raw("in", fp.decode(frame, msg_id))
+                    on_raw("in", RawMessage(fp, frame, msg_id, sysid, compid))
                 continue
             else:
                 m = fp.decode(frame, msg_id)
@@ -314,7 +316,7 @@ class Link:
                     self.landed_state = int(m.landed_state)
             self.meter.add(name, now)
             if on_raw is not None:
-                on_raw("in", m.decoded() if type(m) is RawMessage else m)
+                on_raw("in", m)
             out.append(m)
 
     @property

@@ -64,6 +64,8 @@ class Telemetry:
         self.arr_pos = -math.inf
         self.n_att = 0
         self.n_pos = 0
+        self.t_att_first = math.nan  # message time of the first sample [s]
+        self.t_pos_first = math.nan
         self.origin: tuple[float, float, float] | None = None  # lat [rad], lon [rad], alt [m] of first fix
         self._bad = ""  # why the last message was rejected ("" = fine)
 
@@ -78,7 +80,16 @@ class Telemetry:
     def update(self, m: Any, now: float) -> bool:
         """Take one message (any type); True when it carried attitude (the control trigger)."""
         if type(m) is RawMessage:
-            return self._update_raw(m.msg_id, m.values, now)
+            trig = self._update_raw(m.msg_id, m.values, now)
+        else:
+            trig = self._update_msg(m, now)
+        if self.t_att_first != self.t_att_first and self.n_att:  # NaN: first sample
+            self.t_att_first = self.t_att
+        if self.t_pos_first != self.t_pos_first and self.n_pos:
+            self.t_pos_first = self.t_pos
+        return trig
+
+    def _update_msg(self, m: Any, now: float) -> bool:
         name = m.get_type()
         if name == "HIL_STATE_QUATERNION":
             self._attitude(tuple(m.attitude_quaternion), (m.rollspeed, m.pitchspeed, m.yawspeed))
@@ -156,6 +167,17 @@ class Telemetry:
             self._bad = "position or velocity not finite"
         self.p, self.v = p, v
         self.n_pos += 1
+
+    def flight_rates(self) -> dict[str, float]:
+        """Attitude and position samples per second of the peer's clock [Hz] (lockstep: per simulated s)."""
+        out = {}
+        for name, n, t0, t1 in (
+            ("attitude", self.n_att, self.t_att_first, self.t_att),
+            ("position", self.n_pos, self.t_pos_first, self.t_pos),
+        ):
+            span = t1 - t0
+            out[name] = round((n - 1) / span, 1) if n > 1 and span > 0 else 0.0
+        return out
 
     def problem(self, now: float, lockstep: bool = False) -> str | None:
         """Why the newest telemetry must not be used for control at ``now``, or None.
