@@ -184,8 +184,21 @@ def replay(log: LogFile, config: VehicleConfig | None = None, options: Controlle
 def check_telemetry(log: LogFile) -> tuple[int, Mismatch | None]:
     """Decode the recorded received frames again and compare the telemetry state with every recorded state.
 
-    Returns (states compared, first mismatch or None). States recorded before any telemetry frame are skipped.
+    A recorder caller may log a cycle's received frames before the cycle's messages, or (to keep the set point
+    latency low) right after them; both orders are tried and the one that explains more states is reported.
+    Returns (states compared, first mismatch or None). States recorded before any telemetry are skipped.
     """
+    best: tuple[int, Mismatch | None] = (0, None)
+    for frames_after_cycle in (False, True):
+        result = _check_telemetry(log, frames_after_cycle)
+        if result[1] is None:
+            return result
+        if best[1] is None or result[0] > best[0]:
+            best = result
+    return best
+
+
+def _check_telemetry(log: LogFile, frames_after_cycle: bool) -> tuple[int, Mismatch | None]:
     from tiltlink.mav import mavlink
     from tiltlink.telemetry import Telemetry
 
@@ -198,8 +211,13 @@ def check_telemetry(log: LogFile) -> tuple[int, Mismatch | None]:
     tel = Telemetry()
     j = 0
     compared = 0
+    end = len(log.raw.get("/mavlink/in", ())) + sum(len(v) for v in log.raw.values())
     for i, st in enumerate(states):
-        while j < len(frames) and frame_order[j] < state_order[i]:
+        if frames_after_cycle:  # frames of cycle i were logged after its messages, before cycle i + 1
+            limit = state_order[i + 1] if i + 1 < len(states) else end
+        else:
+            limit = state_order[i]
+        while j < len(frames) and frame_order[j] < limit:
             msg = parser.parse_char(base64.b64decode(frames[j]["raw"]))
             if msg is not None and msg.get_type() != "BAD_DATA":
                 tel.update(msg, 0.0)
