@@ -47,6 +47,7 @@ class FakePx4:
     telemetry_on: bool = True
     heartbeat_on: bool = True
     intruder: bool = False  # a second system (sysid 42) sends a wildly different attitude
+    camera: bool = False  # a camera component (1/100) of the same system sends its own heartbeat
     received: list[tuple[float, str, Any]] = field(default_factory=list)
     armed: bool = False
     offboard: bool = False
@@ -57,6 +58,7 @@ class FakePx4:
         self.sock.settimeout(0.001)
         self.enc = new_parser(self.sysid, 1)
         self.intr = new_parser(42, 1)
+        self.cam = new_parser(self.sysid, 100)
         self.dec = new_parser()
         self.stop = threading.Event()
         self.t0 = time.monotonic()
@@ -74,6 +76,8 @@ class FakePx4:
         custom = (6 << 16) if self.offboard else 0x03040000
         self._send(mavlink.MAVLink_heartbeat_message(2, 12, base, custom, 4 if self.armed else 3, 3))
         self._send(mavlink.MAVLink_extended_sys_state_message(0, 1))  # on ground
+        if self.camera:
+            self._send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_CAMERA, 8, 0, 0, 4, 3), self.cam)
 
     def _telemetry(self, now: float) -> None:
         ms = int((now - self.t0) * 1000)
@@ -270,6 +274,13 @@ def test_other_systems_are_ignored_and_counted(fake: Any) -> None:
     assert bridge.link.ignored > 10 and (42, 1) in bridge.link.ignored_from
     # the intruder's upside-down attitude never reached the controller: errors stayed tiny
     assert stats.max_red_deg < 5.0
+
+
+def test_a_camera_heartbeat_of_the_same_system_is_not_the_autopilot(fake: Any) -> None:
+    px4, port = fake(camera=True)
+    bridge = _bridge(port, target_component=0)
+    stats = bridge.run()
+    assert bridge.link.heartbeat_component == 1 and stats.control_cycles > 50 and not px4.armed
 
 
 def test_no_heartbeat_names_the_address() -> None:

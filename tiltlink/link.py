@@ -25,6 +25,17 @@ from tiltlink.mav import FrameParser, RawMessage, mavlink, new_parser
 HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 COMMAND_ACK_ID = mavlink.MAVLINK_MSG_ID_COMMAND_ACK
 
+#: HEARTBEAT.type values of components that are not the vehicle (their heartbeats are not tracked)
+_NOT_A_VEHICLE = frozenset(
+    (
+        mavlink.MAV_TYPE_GCS,
+        mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
+        mavlink.MAV_TYPE_GIMBAL,
+        mavlink.MAV_TYPE_CAMERA,
+        mavlink.MAV_TYPE_ADSB,
+    )
+)
+
 RESULT_NAMES = {
     0: "ACCEPTED",
     1: "TEMPORARILY_REJECTED",
@@ -154,6 +165,7 @@ class Link:
         self.last_heartbeat = 0.0
         self.heartbeat: Any = None
         self.landed_state: int | None = None  # EXTENDED_SYS_STATE.landed_state
+        self.heartbeat_component: int | None = int(target_component) or None
         self.on_raw: Callable[[str, Any], None] | None = None
         self.sent = 0
         self.bytes_in = 0
@@ -309,7 +321,13 @@ class Link:
             else:
                 m = fp.decode(frame, msg_id)
                 name = m.get_type()
-                if msg_id == HEARTBEAT_ID:
+                if msg_id == HEARTBEAT_ID and (
+                    self.heartbeat_component == compid
+                    or (self.heartbeat_component is None and m.type not in _NOT_A_VEHICLE)
+                ):
+                    # track one component's heartbeat (the first seen, or the target component): a camera or
+                    # gimbal of the same system must not look like the autopilot changing mode
+                    self.heartbeat_component = compid
                     self.last_heartbeat = now
                     self.heartbeat = m
                 elif name == "EXTENDED_SYS_STATE":
@@ -377,7 +395,7 @@ class Link:
             for m in self.poll(min(0.05, max(0.0, deadline - now))):
                 if on_message is not None:
                     on_message(m)
-                if m.get_msgId() == HEARTBEAT_ID:
+                if m.get_msgId() == HEARTBEAT_ID and m is self.heartbeat:  # the vehicle's, not a camera's
                     return m
             if time.monotonic() >= deadline:
                 others = ""
