@@ -382,3 +382,43 @@ def test_rtl_failsafe_returns_lands_and_disarms() -> None:
     st = core.vehicle.state
     assert core.vehicle.landed and np.linalg.norm(st.p[:2]) < 0.5
     assert all(math.isfinite(x) for x in (*st.p, *st.v, *st.q, *st.w))
+
+
+_floats = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True, width=32),
+    st.sampled_from([0.0, 1.0, -1.0, 1e38, -1e38, 3.0e-39]),
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    mask=st.integers(0, 255),
+    q=st.lists(_floats, min_size=4, max_size=4),
+    rates=st.lists(_floats, min_size=3, max_size=3),
+    thrust=_floats,
+    controls=st.lists(_floats, min_size=4, max_size=4),
+    cmd=st.sampled_from([20, 21, 176, 400, 510, 511, 512, 520, 31999]),
+    params=st.lists(_floats, min_size=4, max_size=4),
+)
+def test_hostile_fields_never_crash_nor_make_a_nan_state(
+    mask: int, q: list[float], rates: list[float], thrust: float, controls: list[float], cmd: int, params: list[float]
+) -> None:
+    core, send = _core("rtl")
+    core.profile = "px4-1.13"
+    good = mavlink.MAVLink_set_attitude_target_message(0, 1, 1, 128, [1, 0, 0, 0], 0, 0, 0, 0.6)
+    send(good)
+    send(mavlink.MAVLink_command_long_message(1, 1, 176, 0, 1, 6, 0, 0, 0, 0, 0))
+    send(mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
+    for _ in range(5):
+        send(good)
+        core.tick()
+    send(mavlink.MAVLink_command_long_message(1, 1, cmd, 0, *params, 0, 0, 0))
+    for _ in range(25):
+        send(mavlink.MAVLink_set_attitude_target_message(0, 1, 1, mask, q, *rates, thrust))
+        core.tick()
+        send(mavlink.MAVLink_set_actuator_control_target_message(0, 0, 1, 1, [*controls, 0, 0, 0, 0]))
+        core.tick()
+    st_ = core.vehicle.state
+    assert all(math.isfinite(x) for x in (*st_.p, *st_.v, *st_.q, *st_.w, *st_.u))
+    assert all(math.isfinite(x) for x in core.rotor_thrust)
+    assert not [k for k in core.counters if k.startswith("message that could not be handled")]
