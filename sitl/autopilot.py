@@ -235,6 +235,11 @@ def _quat_ned(q: np.ndarray) -> np.ndarray:
     return np.array(flip_quat(q))
 
 
+def _msg_id(x: float) -> int | None:
+    """A MAVLink message id (uint16 on the wire in MESSAGE_INTERVAL) from a command parameter, or None."""
+    return int(x) if math.isfinite(x) and 0 <= x <= 0xFFFF else None
+
+
 def _finite(*xs: float) -> bool:
     return all(math.isfinite(float(x)) for x in xs)
 
@@ -460,8 +465,9 @@ class AutopilotCore:
         elif cmd == CMD_SET_MESSAGE_INTERVAL:
             self._ack(msg, cmd, self._set_interval(p[0], p[1]))
         elif cmd == CMD_GET_MESSAGE_INTERVAL:
-            self._ack(msg, cmd, pm.ACCEPTED if _finite(p[0]) else pm.DENIED)
-            if _finite(p[0]):
+            ok = _msg_id(p[0]) is not None
+            self._ack(msg, cmd, pm.ACCEPTED if ok else pm.DENIED)
+            if ok:
                 self._send_interval(int(p[0]))
         elif cmd == CMD_REQUEST_MESSAGE:
             if not _finite(p[0], p[1]):
@@ -469,6 +475,9 @@ class AutopilotCore:
                 return
             mid = int(p[0])
             if mid == MESSAGE_INTERVAL:
+                if _msg_id(p[1]) is None:
+                    self._ack(msg, cmd, pm.DENIED)
+                    return
                 self._ack(msg, cmd, pm.ACCEPTED)
                 self._send_interval(int(p[1]))
             elif mid == AUTOPILOT_VERSION:
@@ -501,7 +510,7 @@ class AutopilotCore:
 
     def _send_interval(self, mid: int) -> None:
         s = self.streams.get(mid)
-        interval_us = -1 if s is None or s.interval <= 0.0 else round(s.interval * 1e6)
+        interval_us = -1 if s is None or s.interval <= 0.0 else min(round(s.interval * 1e6), 2**31 - 1)
         self.mav.message_interval_send(mid, interval_us)
 
     def _send_autopilot_version(self) -> None:

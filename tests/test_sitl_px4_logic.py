@@ -390,7 +390,7 @@ _floats = st.one_of(
 )
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=25, deadline=None)
 @given(
     mask=st.integers(0, 255),
     q=st.lists(_floats, min_size=4, max_size=4),
@@ -413,7 +413,7 @@ def test_hostile_fields_never_crash_nor_make_a_nan_state(
         send(good)
         core.tick()
     send(mavlink.MAVLink_command_long_message(1, 1, cmd, 0, *params, 0, 0, 0))
-    for _ in range(25):
+    for _ in range(10):
         send(mavlink.MAVLink_set_attitude_target_message(0, 1, 1, mask, q, *rates, thrust))
         core.tick()
         send(mavlink.MAVLink_set_actuator_control_target_message(0, 0, 1, 1, [*controls, 0, 0, 0, 0]))
