@@ -27,7 +27,6 @@ import select
 import signal
 import socket
 import sys
-import tempfile
 import time
 import tomllib
 from collections.abc import Callable
@@ -197,33 +196,8 @@ _TABLE_HEADER = re.compile(r"^\s*\[\[?\s*([A-Za-z0-9_.\-\" ]+?)\s*\]\]?\s*(#.*)?
 
 
 def load_vehicle_with_autopilot(path: str | os.PathLike[str]) -> tuple[VehicleParams, AutopilotConfig]:
-    """Vehicle params (sitl.config) and autopilot config from one file.
-
-    sitl.config's loader may reject the ``[sim.autopilot]`` table as an unknown [sim] key; then the vehicle
-    is loaded from a copy of the file with that table (and its sub-tables) removed.
-    """
-    ap = load_autopilot_config(path)
-    try:
-        return load_vehicle(path), ap
-    except ConfigError as exc:
-        if "autopilot" not in str(exc):
-            raise
-    kept: list[str] = []
-    skipping = False
-    with open(path, encoding="utf-8") as fh:
-        for line in fh:
-            m = _TABLE_HEADER.match(line)
-            if m:
-                skipping = m.group(1).replace(" ", "").startswith("sim.autopilot")
-            if not skipping:
-                kept.append(line)
-    fd, tmp = tempfile.mkstemp(suffix=".toml", prefix=os.path.splitext(os.path.basename(path))[0] + "_")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.writelines(kept)
-        return load_vehicle(tmp), ap
-    finally:
-        os.unlink(tmp)
+    """Vehicle params (sitl.config, which ignores ``[sim.autopilot]``) and the autopilot config from one file."""
+    return load_vehicle(path), load_autopilot_config(path)
 
 
 # -- frames (paper/internal: world NWU, body FLU  <->  wire: NED, FRD), via sitl.frames -----------------
