@@ -211,9 +211,8 @@ def test_truncated_and_damaged_files_read_up_to_the_damage(demo_log: tuple[Path,
 _CHILD = textwrap.dedent(
     """
     import sys, time
-    from tiltlink.recorder import Recorder, exit_on_sigterm
+    from tiltlink.recorder import Recorder
     path, mode = sys.argv[1], sys.argv[2]
-    exit_on_sigterm()
     with Recorder(path, {"scenario": "kill-test"}) as rec:
         k = 0
         while True:
@@ -302,8 +301,10 @@ def test_sigterm_and_ctrl_c_finish_the_file(tmp_path: Path, sig: signal.Signals)
     assert log.counts()["/tiltlink/timing"] >= 300
 
 
-def test_kill_9_of_the_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_path: Path) -> None:
-    """End to end: `tiltlink run` against the built-in SITL, killed with SIGKILL mid-flight."""
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
+def test_killed_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_path: Path, sig: signal.Signals) -> None:
+    """End to end: `tiltlink run` against the built-in SITL, killed mid-flight (SIGKILL: the log is read up to
+    its last chunk; SIGTERM: the Recorder turns it into SystemExit and the file is finished)."""
     import re
     import threading
 
@@ -368,7 +369,7 @@ def test_kill_9_of_the_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_pat
                 if n >= 2500:
                     break
         assert n >= 2500, f"bridge recorded only {n} control cycles (rc={bridge.poll()})"
-        os.kill(bridge.pid, signal.SIGKILL)
+        os.kill(bridge.pid, sig)
         bridge.wait(timeout=10)
     finally:
         for proc in (bridge, sim):
@@ -377,7 +378,10 @@ def test_kill_9_of_the_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_pat
             if proc is not None:
                 proc.wait(timeout=10)
     log = read_log(path)
-    assert not log.complete and log.warning is not None
+    if sig == signal.SIGKILL:
+        assert not log.complete and log.warning is not None
+    else:
+        assert log.complete and log.warning is None
     assert log.counts()["/tiltlink/control"] >= n
     from tiltlink.replay import main as replay_main
     from tiltlink.review import main as review_main

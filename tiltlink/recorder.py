@@ -11,7 +11,8 @@ is idle), so after ``kill -9`` at most that much is missing; the same thread fsy
 second (``os.fsync`` releases the GIL), so a power cut loses at most about one second more. The reader
 (`tiltlink.logread`) needs no summary or index, so such a file is read up to its last complete chunk.
 `close` (or leaving the ``with`` block, including on KeyboardInterrupt / SystemExit) writes the summary and
-footer. Use `exit_on_sigterm` at the program's edge so SIGTERM also unwinds the ``with`` block.
+footer. While a Recorder is open, SIGTERM (if it still had its default action) raises SystemExit in the main
+thread, so ``kill PID`` also unwinds the ``with`` block and finishes the file.
 
 Cost: one JSON encode (``orjson`` when installed, else the standard library; both write floats that read
 back bit for bit) and one ``struct.pack`` per message; see ``python -m bench.recorder``.
@@ -70,17 +71,17 @@ def _stamp(t_ns: int) -> dict[str, int]:
     return {"sec": max(sec, 0), "nsec": nsec if sec >= 0 else 0}
 
 
+def _raise_system_exit(signum: int, frame: object) -> None:
+    raise SystemExit(128 + signum)
+
+
 def exit_on_sigterm() -> None:
     """Make SIGTERM raise SystemExit(143) in the main thread, so ``with Recorder(...)`` closes the file.
 
-    Call once from the command-line entry point (signal handlers are process-wide; libraries should not
-    install them on import). Ctrl-C already raises KeyboardInterrupt.
+    `Recorder` does this itself while it is open (when SIGTERM had its default action); call this from an
+    entry point that wants it for the whole process. Ctrl-C already raises KeyboardInterrupt.
     """
-
-    def _handler(signum: int, frame: object) -> None:
-        raise SystemExit(128 + signum)
-
-    signal.signal(signal.SIGTERM, _handler)
+    signal.signal(signal.SIGTERM, _raise_system_exit)
 
 
 class _Keeper(threading.Thread):
@@ -125,6 +126,8 @@ class Recorder:
         clock_origin_ns: log time [ns] of flight-clock zero; MAVLink frames get ``t = (t_ns - origin) / 1e9``
             [s]. Settable later as the attribute ``clock_origin_ns``.
         encoder: "auto" (orjson when installed, else json), "json" or "orjson".
+        handle_sigterm: when SIGTERM still has its default action (kill the process) and this is the main
+            thread, make it raise SystemExit(143) until `close`, so ``kill PID`` finishes the file like Ctrl-C.
     """
 
     def __init__(
@@ -137,6 +140,7 @@ class Recorder:
         fsync_interval_s: float = 1.0,
         clock_origin_ns: int = 0,
         encoder: str = "auto",
+        handle_sigterm: bool = True,
     ) -> None:
         self.clock_origin_ns = int(clock_origin_ns)
         self.path = Path(path)
@@ -176,6 +180,14 @@ class Recorder:
         self._lock = threading.Lock()
         self._keeper = _Keeper(self, flush_interval_s, fsync_interval_s)
         self._keeper.start()
+        self._sigterm_installed = False
+        if (
+            handle_sigterm
+            and threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+        ):
+            signal.signal(signal.SIGTERM, _raise_system_exit)
+            self._sigterm_installed = True
 
     # --- writing -------------------------------------------------------------------------------------------
     def _write(self, topic: str, t_ns: int, msg: dict[str, Any]) -> None:
@@ -323,6 +335,10 @@ class Recorder:
         if self._finished:
             return
         self._finished = True
+        if self._sigterm_installed and threading.current_thread() is threading.main_thread():
+            if signal.getsignal(signal.SIGTERM) is _raise_system_exit:
+                signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            self._sigterm_installed = False
         self._keeper.stop()
         with self._lock:
             self._closed = True

@@ -212,7 +212,10 @@ def _check_telemetry(log: LogFile, frames_after_cycle: bool) -> tuple[int, Misma
     j = 0
     compared = 0
     end = len(log.raw.get("/mavlink/in", ())) + sum(len(v) for v in log.raw.values())
-    for i, st in enumerate(states):
+    last = len(states)
+    if frames_after_cycle and states and (not log.complete or not (frame_order and frame_order[-1] > state_order[-1])):
+        last -= 1  # the last cycle's frames may never have been logged (the recording ended first)
+    for i, st in enumerate(states[:last]):
         if frames_after_cycle:  # frames of cycle i were logged after its messages, before cycle i + 1
             limit = state_order[i + 1] if i + 1 < len(states) else end
         else:

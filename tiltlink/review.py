@@ -271,7 +271,7 @@ def summarize(log: LogFile, settle_pos_m: float = 0.05, settle_deg: float = 2.0)
     # events
     out["events"] = [
         {
-            "t": t_ns * 1e-9 - offset,
+            "t": round(t_ns * 1e-9 - offset, 9),
             "level": LEVEL_NAMES.get(int(m.get("level", 0)), "UNKNOWN"),
             "message": m.get("message", ""),
         }
