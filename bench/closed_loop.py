@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +47,7 @@ def fly(
 
         rec = Recorder(ROOT / "logs" / f"bench-{'rt' if realtime else 'ls'}.mcap", {"bench": "closed_loop"})
     sim = SitlProcess(argv)
+    cpu0 = time.process_time()
     try:
         port = sim.wait_ready()
         opts = BridgeOptions(
@@ -58,11 +61,25 @@ def fly(
         mission = Mission(make_scenario("step", duration=duration))
         bridge = Bridge(opts, cfg, Controller(cfg), mission, VehicleState, Reference, recorder=rec, say=lambda s: None)
         stats = bridge.run()
+        sitl_cpu = _cpu_seconds(sim.proc.pid)
     finally:
         sim.stop()
         if rec is not None:
             rec.close()
-    return stats.summary(), stats, argv
+    summary = stats.summary()
+    cycles = max(1, stats.cycles)
+    summary["bridge_cpu_us_per_cycle"] = round((time.process_time() - cpu0) / cycles * 1e6, 1)
+    summary["sitl_cpu_us_per_cycle"] = round(sitl_cpu / cycles * 1e6, 1)
+    return summary, stats, argv
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time [s] of a process so far (Linux /proc), NaN elsewhere."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return float("nan")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -99,6 +116,8 @@ def main(argv: list[str] | None = None) -> int:
                 "latency_us_p50",
                 "latency_us_p99",
                 "final_pos_err_m",
+                "bridge_cpu_us_per_cycle",
+                "sitl_cpu_us_per_cycle",
             )
         },
         "realtime": {

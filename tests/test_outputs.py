@@ -125,3 +125,23 @@ def test_unknown_mode_is_refused() -> None:
     cfg = load_config(CONFIGS[0])
     with pytest.raises(ValueError, match="unknown output mode"):
         outputs.OutputEncoder("servo", cfg.geometry)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.lists(st.floats(-50, 50, width=32), min_size=4, max_size=4),
+    st.integers(0, 2**40),
+    st.booleans(),
+    st.integers(0, 255),
+)
+def test_fast_frames_equal_pymavlink_pack(cmds, t_us, armed, seq) -> None:  # type: ignore[no-untyped-def]
+    from tiltlink.mav import new_parser
+
+    cfg = load_config(CONFIGS[0])
+    for mode in outputs.MODES:
+        enc = outputs.OutputEncoder(mode, cfg.geometry, target_system=1, target_component=1)
+        mav = new_parser(255, 190)
+        mav.seq = seq
+        want = enc.message(tuple(cmds), t_us, armed).pack(mav)
+        got = enc.packer.pack(enc.wire(tuple(cmds), t_us, armed), seq, 255, 190)
+        assert got == want, mode

@@ -404,8 +404,7 @@ class Bridge:
                     self.say("telemetry valid again; control resumed")
                 self.bad_since = None
                 self.last_cmds = cmds
-        msg = enc.message(cmds, self._time_usec, armed=armed if self.motors else True)
-        self.link.send(msg)
+        self.link.send_frame(enc.packer, enc.wire(cmds, self._time_usec, armed if self.motors else True))
         self.streamed += 1
         if out is not None:
             stats.latency.append(time.monotonic() - t_in)

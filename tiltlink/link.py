@@ -20,7 +20,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
-from tiltlink.mav import FrameParser, RawMessage, mavlink, new_parser
+from tiltlink.mav import FramePacker, FrameParser, RawMessage, mavlink, new_parser
 
 HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 COMMAND_ACK_ID = mavlink.MAVLINK_MSG_ID_COMMAND_ACK
@@ -351,6 +351,16 @@ class Link:
         self.send_bytes(buf)
         if self.on_raw is not None:
             self.on_raw("out", msg)
+        return buf
+
+    def send_frame(self, packer: FramePacker, values: tuple) -> bytes:
+        """Pack ``values`` (wire order) with ``packer`` and the next sequence number, send; returns the bytes."""
+        mav = self.mav
+        buf = packer.pack(values, mav.seq, mav.srcSystem, mav.srcComponent)
+        mav.seq = (mav.seq + 1) & 0xFF
+        self.send_bytes(buf)
+        if self.on_raw is not None:
+            self.on_raw("out", RawMessage(self.frames, buf, packer.msg_id, mav.srcSystem, mav.srcComponent))
         return buf
 
     def send_bytes(self, buf: bytes) -> None:

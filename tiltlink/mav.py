@@ -184,6 +184,31 @@ class FrameParser:
         return m
 
 
+class FramePacker:
+    """Pack one message type into a MAVLink 2 frame from its payload values in wire order, at C speed.
+
+    Wire order is pymavlink's ``ordered_fieldnames`` (fields sorted by size) with arrays flattened, e.g.
+    HIL_ACTUATOR_CONTROLS: (time_usec, flags, controls[0..15], mode). Trailing zero bytes of the payload are
+    truncated as MAVLink 2 requires; the result equals pymavlink's ``pack`` byte for byte (tested).
+    """
+
+    __slots__ = ("_crc_extra", "_id_bytes", "_struct", "msg_id")
+
+    def __init__(self, msg_id: int) -> None:
+        cls = mavlink.mavlink_map[msg_id]
+        self.msg_id = msg_id
+        self._struct = cls.unpacker
+        self._crc_extra = bytes((cls.crc_extra,))
+        self._id_bytes = bytes((msg_id & 0xFF, (msg_id >> 8) & 0xFF, msg_id >> 16))
+
+    def pack(self, values: tuple, seq: int, src_system: int, src_component: int) -> bytes:
+        payload = self._struct.pack(*values).rstrip(b"\x00") or b"\x00"
+        head = bytes((len(payload), 0, 0, seq, src_system, src_component)) + self._id_bytes
+        body = head + payload
+        crc = mcrf4xx(body + self._crc_extra)
+        return b"\xfd" + body + bytes((crc & 0xFF, crc >> 8))
+
+
 class RawMessage:
     """A frame split by ``FrameParser`` and only unpacked: ``values`` is the payload in wire order.
 
@@ -227,6 +252,7 @@ class RawMessage:
 __all__ = [
     "PX4_CUSTOM_MODE_OFFBOARD",
     "PX4_MAIN_MODE_OFFBOARD",
+    "FramePacker",
     "FrameParser",
     "RawMessage",
     "mavlink",

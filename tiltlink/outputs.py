@@ -31,7 +31,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from tiltlink.frames import body_flu_to_frd
-from tiltlink.mav import mavlink
+from tiltlink.mav import FramePacker, mavlink
 
 MODES = ("motors", "torque-thrust", "rates")
 
@@ -42,6 +42,7 @@ HIL_MODE_ARMED = 129
 HIL_MODE_DISARMED = 1
 #: HIL_ACTUATOR_CONTROLS flags bit 0: lockstep.
 HIL_FLAG_LOCKSTEP = 1
+_ZEROS16 = (0.0,) * 16
 
 
 def _clamp(x: float, lo: float, hi: float) -> float:
@@ -155,6 +156,12 @@ class OutputEncoder:
         self.hil_flags = HIL_FLAG_LOCKSTEP if lockstep else 0
         self._hil_pad = (0.0,) * (16 - self.n)
         self._act_pad = (0.0,) * 4
+        msg_id = {
+            "motors": mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS,
+            "torque-thrust": mavlink.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET,
+            "rates": mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET,
+        }[mode]
+        self.packer = FramePacker(msg_id)
 
     def commands(self, out: Any) -> tuple[float, ...]:
         """The commands of this mode for ControlOutput ``out`` (finite, in range)."""
@@ -170,6 +177,21 @@ class OutputEncoder:
         if self.mode == "motors":
             return (0.0,) * self.n
         return (0.0, 0.0, 0.0, 0.0)
+
+    def wire(self, commands: Sequence[float], time_usec: int, armed: bool = True) -> tuple:
+        """The payload of ``message(...)`` in wire order, for ``self.packer`` (the fast path; same bytes)."""
+        if self.mode == "motors":
+            controls = tuple(commands) + self._hil_pad if armed else _ZEROS16
+            return (time_usec, self.hil_flags, *controls, HIL_MODE_ARMED if armed else HIL_MODE_DISARMED)
+        if self.mode == "torque-thrust":
+            return (time_usec, *commands, *self._act_pad, 0, self.target_system, self.target_component)
+        p, q, r, thrust = commands
+        return (
+            (time_usec // 1000) & 0xFFFFFFFF,
+            1.0, 0.0, 0.0, 0.0,
+            p, q, r, thrust,
+            self.target_system, self.target_component, ATTITUDE_TARGET_RATES_THRUST,
+        )  # fmt: skip
 
     def message(self, commands: Sequence[float], time_usec: int, armed: bool = True) -> Any:
         """The MAVLink message carrying ``commands``."""
