@@ -21,7 +21,6 @@ The summary reads only what the log says (channels, schemas, metadata; `tiltlink
 from __future__ import annotations
 
 import argparse
-import csv
 import itertools
 import json
 import math
@@ -31,7 +30,9 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
+from tiltlink.logexport import repair, write_csv
 from tiltlink.logread import LogError, LogFile, read_log
+from tiltlink.reviewplot import PlotUnavailable, plot
 from tiltlink.schemas import LEVEL_NAMES
 
 #: MAVLink messages that keep PX4's offboard mode alive (proof of life) or drive the simulator.
@@ -381,167 +382,6 @@ def format_summary(runs: Sequence[Summary]) -> str:
             for e in shown:
                 lines.append("  ..." if e is None else f"  {e['t']:9.3f} s  {e['level']:5s} {e['message']}")
     return "\n".join(lines)
-
-
-# --- CSV ---------------------------------------------------------------------------------------------------
-def _flatten(prefix: str, value: Any, row: dict[str, Any]) -> None:
-    if isinstance(value, dict):
-        for k, v in value.items():
-            _flatten(f"{prefix}.{k}" if prefix else str(k), v, row)
-    elif isinstance(value, list):
-        for i, v in enumerate(value):
-            _flatten(f"{prefix}[{i}]", v, row)
-    else:
-        row[prefix] = value
-
-
-def write_csv(log: LogFile, directory: str | Path) -> list[Path]:
-    """One CSV per topic (MAVLink: one per direction and message name), flattened columns; return paths."""
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    groups: dict[str, list[dict[str, Any]]] = {}
-    for topic, raw in log.raw.items():
-        for (t_ns, _, _), m in zip(raw, log.messages(topic), strict=True):
-            row: dict[str, Any] = {"log_time_ns": t_ns}
-            if topic.startswith("/mavlink/"):
-                name = f"{topic.strip('/').replace('/', '_')}_{m.get('name')}"
-                _flatten("", {k: v for k, v in m.items() if k != "fields"}, row)
-                _flatten("", m.get("fields", {}), row)
-            else:
-                name = topic.strip("/").replace("/", "_")
-                _flatten("", m, row)
-            groups.setdefault(name, []).append(row)
-    paths = []
-    for name, rows in sorted(groups.items()):
-        columns: dict[str, None] = {}
-        for row in rows:
-            columns.update(dict.fromkeys(row))
-        path = directory / f"{name}.csv"
-        with path.open("w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(columns))
-            w.writeheader()
-            w.writerows(rows)
-        paths.append(path)
-    return paths
-
-
-# --- repair ------------------------------------------------------------------------------------------------
-def repair(log: LogFile, out: str | Path) -> Path:
-    """Write what was recovered from ``log`` as a complete, indexed MCAP file (schemas, channels, metadata and
-    every recovered message in the original order), for tools that need a summary section."""
-    from tiltlink.mcapwriter import ChunkedWriter
-
-    out = Path(out)
-    if out.resolve() == Path(log.path).resolve():
-        raise ValueError("--repair must write a new file, not overwrite the log")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with out.open("wb") as f:
-        w = ChunkedWriter(f)
-        w.start(library=f"{log.library} (recovered by tiltlink review --repair)".strip())
-        schema_ids: dict[tuple[str, str, bytes], int] = {}
-        channel_ids: dict[str, int] = {}
-        for ch in sorted(log.channels.values(), key=lambda c: c.id):
-            key = (ch.schema_name, ch.schema_encoding, ch.schema_data)
-            if key not in schema_ids:
-                schema_ids[key] = w.register_schema(*key)
-            channel_ids[ch.topic] = w.register_channel(ch.topic, ch.encoding, schema_ids[key])
-        for name, data in log.metadata.items():
-            w.add_metadata(name, data)
-        merged = sorted(
-            (order, topic, entry)
-            for topic, entries in log.raw.items()
-            for order, entry in zip(log.order[topic], entries, strict=True)
-        )
-        for _, topic, (t_ns, data, seq) in merged:
-            w.add_message(channel_ids[topic], t_ns, data, t_ns, seq)
-        w.finish()
-    return out
-
-
-# --- plot --------------------------------------------------------------------------------------------------
-class PlotUnavailable(RuntimeError):
-    """matplotlib is not installed."""
-
-
-def _series(log: LogFile, topic: str, key: str, index: int | None = None) -> tuple[list[float], list[float]]:
-    ms = log.messages(topic)
-    if index is None:
-        return [m["t"] for m in ms], [m[key] for m in ms]
-    return [m["t"] for m in ms], [m[key][index] for m in ms]
-
-
-def plot(logs: Sequence[LogFile], png: str | Path) -> Path:
-    """Figure in the style of the paper's Fig. 6-8 and 10-12: position vs reference, reduced and yaw error
-    angles, desired vs applied virtual inputs, rotor thrusts and commands with their limits. Further logs
-    (``--compare``) are overlaid dashed."""
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError as exc:
-        raise PlotUnavailable(
-            "--plot needs matplotlib, which is not installed: pip install 'tiltlink[plot]' (or pip install matplotlib)"
-        ) from exc
-    fig, axes = plt.subplots(5, 2, figsize=(13, 15), sharex=True)
-    styles = ("-", "--", ":")
-    inputs = ((axes[2, 0], "f [N]"), (axes[3, 0], "τx [N m]"), (axes[3, 1], "τy [N m]"), (axes[2, 1], "τz [N m]"))
-    for li, log in enumerate(logs):
-        ls = styles[li % len(styles)]
-        tag = f" ({Path(log.path).stem})" if len(logs) > 1 else ""
-        for i, axis in enumerate("xyz"):
-            ax = axes[0, 0] if i < 2 else axes[0, 1]
-            t, p = _series(log, "/tiltlink/state", "p", i)
-            tr, pr = _series(log, "/tiltlink/reference", "p", i)
-            ax.plot(t, p, ls, color=f"C{i}", label=f"{axis}{tag}")
-            if li == 0:
-                ax.plot(tr, pr, color=f"C{i}", lw=0.8, alpha=0.5, label=f"{axis} reference")
-        t, red = _series(log, "/tiltlink/errors", "red_deg")
-        _, yaw = _series(log, "/tiltlink/errors", "yaw_deg")
-        axes[1, 0].plot(t, red, ls, color="C3", label=f"reduced attitude{tag}")
-        axes[1, 1].plot(t, yaw, ls, color="C4", label=f"yaw{tag}")
-        for i, (ax, name) in enumerate(inputs):
-            t, vd = _series(log, "/tiltlink/control", "v_des", i)
-            _, va = _series(log, "/tiltlink/control", "v_applied", i)
-            ax.plot(t, vd, ls, color="C7", alpha=0.7, label=f"desired{tag}")
-            ax.plot(t, va, ls, color=f"C{li}", label=f"applied{tag}")
-            ax.set_ylabel(name)
-        ctl = log.messages("/tiltlink/control")
-        if ctl:
-            for i in range(len(ctl[0]["u"])):
-                t, u = _series(log, "/tiltlink/control", "u", i)
-                axes[4, 0].plot(t, u, ls, color=f"C{i}", label=f"u{i + 1}{tag}")
-            for i in range(len(ctl[0]["commands"])):
-                t, c = _series(log, "/tiltlink/control", "commands", i)
-                axes[4, 1].plot(t, c, ls, color=f"C{i}", label=f"command {i + 1}{tag}")
-        if li == 0:
-            meta = log.tiltlink_metadata
-            for key in ("u_min", "u_max"):
-                v = _float(meta, key)
-                if v is not None:
-                    axes[4, 0].axhline(v, color="k", lw=0.8, ls="--")
-    labels = ("x, y [m]", "z [m]", "reduced-attitude error [deg]", "yaw error [deg]")
-    for ax, label in zip((axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]), labels, strict=True):
-        ax.set_ylabel(label)
-    axes[4, 0].set_ylabel("rotor thrust [N] (limits dashed)")
-    axes[4, 1].set_ylabel("commands as sent")
-    for ax in axes.flat:
-        ax.grid(True, alpha=0.3)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7, loc="best")
-    for ax in axes[-1]:
-        ax.set_xlabel("t [s]")
-    names = []
-    for log in logs:
-        meta = log.tiltlink_metadata
-        names.append(" ".join(str(meta[k]) for k in ("scenario", "law", "allocation") if meta.get(k)) or log.path.name)
-    fig.suptitle(" vs ".join(names))
-    fig.tight_layout()
-    png = Path(png)
-    png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(png, dpi=100)
-    plt.close(fig)
-    return png
 
 
 # --- command line ------------------------------------------------------------------------------------------
