@@ -141,3 +141,15 @@ def test_urls() -> None:
     for bad in ("serial:/dev/ttyACM0", "udpin:127.0.0.1", "tcp:host:port", "udpin:1.2.3.4:70000"):
         with pytest.raises(LinkError):
             parse_url(bad)
+
+
+def test_odometry_is_a_fallback_position_source() -> None:
+    tel = Telemetry()
+    odo = mavlink.MAVLink_odometry_message(
+        1000, 1, 12, 1.0, 2.0, -3.0, (1.0, 0.0, 0.0, 0.0), 0.5, 0.0, 0.0, 0, 0, 0, [math.nan] * 21, [math.nan] * 21
+    )
+    tel.update(odo, 0.0)
+    assert tel.p == pytest.approx((1.0, -2.0, 3.0)) and tel.v == pytest.approx((0.5, 0.0, 0.0))
+    tel.update(mavlink.MAVLink_local_position_ned_message(1001, 5.0, 0.0, 0.0, 0.0, 0.0, 0.0), 0.0)
+    tel.update(odo, 0.0)  # once LOCAL_POSITION_NED flows, ODOMETRY no longer moves the estimate
+    assert tel.p == pytest.approx((5.0, 0.0, 0.0))

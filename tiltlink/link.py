@@ -279,19 +279,19 @@ class Link:
 
     def poll(self, timeout: float = 0.0) -> list[Any]:
         """All accepted messages now pending, after waiting up to ``timeout`` [s] for the first data."""
-        data = self._read()
-        if data is None:
-            if timeout <= 0.0:
-                return []
+        if timeout > 0.0:
             r, _, _ = select.select([self.sock], [], [], timeout)
             if not r:
                 return []
-            data = self._read()
-            if data is None:
-                return []
+        data = self._read()
+        if data is None:
+            return []
         out: list[Any] = []
+        stream = self.endpoint.kind in ("tcp", "tcpin")
         while data is not None:
             self._parse(data, out)
+            if stream and len(data) < 65536:
+                break  # a short read drained the socket; what arrives later is the next poll's
             data = self._read()
         return out
 

@@ -68,6 +68,7 @@ class Telemetry:
         self.t_pos_first = math.nan
         self.origin: tuple[float, float, float] | None = None  # lat [rad], lon [rad], alt [m] of first fix
         self._bad = ""  # why the last message was rejected ("" = fine)
+        self._lpn_seen = False  # LOCAL_POSITION_NED arrives: ODOMETRY is then ignored
 
     @property
     def have_attitude(self) -> bool:
@@ -110,11 +111,12 @@ class Telemetry:
             self.arr_att = now
             return True
         if name == "LOCAL_POSITION_NED":
+            self._lpn_seen = True
             self._position((m.x, m.y, m.z), (m.vx, m.vy, m.vz))
             self.t_pos = m.time_boot_ms * 1e-3
             self.arr_pos = now
             return False
-        if name == "ODOMETRY":
+        if name == "ODOMETRY" and not self._lpn_seen:  # fallback only: never mix two position sources
             vel = (m.vx, m.vy, m.vz)
             if m.child_frame_id == _MAV_FRAME_BODY_FRD:
                 vel = _rotate_frd_to_ned(tuple(m.q), vel)
@@ -143,6 +145,7 @@ class Telemetry:
             self.arr_att = now
             return True
         if msg_id == _LOCAL_POSITION_NED:  # <I fff fff
+            self._lpn_seen = True
             self._position((t[1], t[2], t[3]), (t[4], t[5], t[6]))
             self.t_pos = t[0] * 1e-3
             self.arr_pos = now
