@@ -12,6 +12,7 @@ import textwrap
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
@@ -150,9 +151,23 @@ def test_non_finite_values_are_written_as_null_and_floats_exactly(tmp_path: Path
                 0,
                 {"t": x, "red_deg": float("nan"), "yaw_deg": 1e-300, "pos": [0, 0, 0], "pos_norm": float("inf")},
             )
-        (m,) = read_log(path).messages("/tiltlink/errors")
+            rec.log(
+                "/tiltlink/state",
+                0,
+                {
+                    "t": np.float64(x),
+                    "p": np.array([1.0, 2.0, x]),
+                    "v": [0, 0, 0],
+                    "q": (1.0, 0.0, 0.0, 0.0),
+                    "w": np.array([np.nan, 0.0, 0.0]),
+                },
+            )
+        log = read_log(path)
+        (m,) = log.messages("/tiltlink/errors")
         assert m["t"] == x and m["yaw_deg"] == 1e-300  # bit for bit
         assert m["red_deg"] is None and m["pos_norm"] is None
+        (s,) = log.messages("/tiltlink/state")  # numpy values are written as plain JSON numbers
+        assert s["t"] == x and s["p"] == [1.0, 2.0, x] and s["w"] == [None, 0.0, 0.0]
 
 
 def test_bad_calls_are_refused(tmp_path: Path) -> None:

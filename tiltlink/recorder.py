@@ -23,6 +23,7 @@ from __future__ import annotations
 import base64
 import dataclasses
 import datetime
+import functools
 import json
 import math
 import os
@@ -63,6 +64,8 @@ def _finite(value: Any) -> Any:
         return [_finite(v) for v in value]
     if isinstance(value, bytes | bytearray):
         return base64.b64encode(bytes(value)).decode("ascii")
+    if hasattr(value, "tolist"):  # numpy arrays and scalars
+        return _finite(value.tolist())
     return value
 
 
@@ -154,7 +157,9 @@ class Recorder:
             raise ValueError("encoder 'orjson' requested but orjson is not installed (pip install orjson)")
         use_orjson = _orjson is not None and encoder != "json"
         self.encoder = "orjson" if use_orjson else "json"
-        self._encode: Callable[[Any], bytes] = _orjson.dumps if use_orjson else self._encode_slow
+        self._encode: Callable[[Any], bytes] = (
+            functools.partial(_orjson.dumps, option=_orjson.OPT_SERIALIZE_NUMPY) if use_orjson else self._encode_slow
+        )
         self._channels: dict[str, int] = {}
         self._seq: dict[int, int] = {}
         schema_ids: dict[str, int] = {}
