@@ -4,10 +4,10 @@
 set -u
 out=docs/results
 exp() { python -m tiltlink.cli experiment "$@"; echo "exit $? : tiltlink experiment $*" >&2; }
-exp reorient --plot $out/reorient.png --markdown $out/reorient.md --record runs/experiments > $out/reorient.txt
-exp recovery --plot $out/recovery.png --markdown $out/recovery.md --record runs/experiments > $out/recovery.txt
+exp reorient --plot $out/reorient.png --markdown $out/reorient.md --record logs/experiments > $out/reorient.txt
+exp recovery --plot $out/recovery.png --markdown $out/recovery.md --record logs/experiments > $out/recovery.txt
 exp recovery --through mavlink --markdown $out/recovery-mavlink.md --no-record > $out/recovery-mavlink.txt
-exp flip --plot $out/flip.png --markdown $out/flip.md --record runs/experiments > $out/flip.txt
+exp flip --plot $out/flip.png --markdown $out/flip.md --record logs/experiments > $out/flip.txt
 exp flip --realistic --plot $out/flip-realistic.png --markdown $out/flip-realistic.md --no-record > $out/flip-realistic.txt
 exp flip --through mavlink --markdown $out/flip-mavlink.md --no-record > $out/flip-mavlink.txt
 exp sweep --plot $out/sweep.png --markdown $out/sweep.md > $out/sweep.txt

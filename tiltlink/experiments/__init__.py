@@ -4,7 +4,7 @@ Usage: ``tiltlink experiment {reorient,recovery,flip,sweep} [--through mavlink] 
 The closed loop runs in one process (core + SITL dynamics, 1 kHz, Table I vehicle); ``--through mavlink`` flies
 ``recovery`` and ``flip`` through the bridge against ``python -m sitl sim`` in lockstep instead (reorient and sweep
 are in-process only, see their modules). Each run records one MCAP
-per case (``--record DIR``, default ``runs/experiments``; ``--no-record`` to skip), prints a table of claims with
+per case (``--record DIR``, default ``logs/experiments``; ``--no-record`` to skip), prints a table of claims with
 the measured value and PASS/FAIL (or, with ``--json``, ``{"cases": {CASE: {METRIC: value}}, "claims": [...]}``),
 and exits 0 only when every claim passes.
 
@@ -54,7 +54,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--markdown", metavar="MD", help="also write the claims and metrics as a Markdown table")
     p.add_argument("--quick", action="store_true", help="the reduced form used by the tests")
     p.add_argument("--config", metavar="TOML", help="vehicle file (default configs/hummingbird.toml)")
-    p.add_argument("--record", metavar="DIR", default="runs/experiments", help="MCAP output directory")
+    p.add_argument("--record", metavar="DIR", default="logs/experiments", help="MCAP output directory")
     p.add_argument("--no-record", action="store_true", help="do not write MCAP files")
     p.add_argument("--realistic", action="store_true", help="flip: plant with 15 ms rotor lag and +10 %% inertia")
     p.add_argument("-n", type=int, help="sweep: number of initial conditions (default 10000; 200 with --quick)")
