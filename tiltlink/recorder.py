@@ -45,7 +45,22 @@ try:  # optional accelerator: about 10x faster than json for float-heavy message
 except ImportError:  # pragma: no cover - depends on the environment
     _orjson = None
 
-_json_encode = json.JSONEncoder(allow_nan=False, separators=(",", ":")).encode
+
+def _make_json_encode() -> Callable[[Any], str]:
+    """Compact standard-library JSON encoder that refuses NaN; built once (``JSONEncoder.encode`` builds its C
+    encoder on every call, about 30 % of its cost for our messages)."""
+    c_make = getattr(json.encoder, "c_make_encoder", None)
+    if c_make is None:  # pragma: no cover - pure-Python json
+        return json.JSONEncoder(allow_nan=False, separators=(",", ":")).encode
+
+    def default(o: Any) -> Any:
+        raise TypeError(f"{type(o).__name__} is not JSON serializable")
+
+    c_encode = c_make(None, default, json.encoder.encode_basestring_ascii, None, ":", ",", False, False, False)
+    return lambda obj: "".join(c_encode(obj, 0))
+
+
+_json_encode = _make_json_encode()
 
 METADATA_NAME = "tiltlink"
 PROFILE = ""  # no ROS profile: plain JSON channels
