@@ -75,9 +75,10 @@ def split(q_e: Array) -> tuple[Array, Array]:
     q0, q1, q2, q3 = q_e[:, 0], q_e[:, 1], q_e[:, 2], q_e[:, 3]
     s = np.hypot(q0, q3)
     sing = s == 0.0
-    k = 1.0 / np.where(sing, 1.0, s)
-    red = np.stack((s, (q0 * q1 - q2 * q3) * k, (q0 * q2 + q1 * q3) * k, np.zeros_like(s)), axis=1)  # (18)
-    yaw = np.stack((q0 * k, np.zeros_like(s), np.zeros_like(s), q3 * k), axis=1)  # (20)
+    d = np.where(sing, 1.0, s)
+    c0, c3 = q0 / d, q3 / d  # within [-1, 1]: no overflow for a subnormal s (as the scalar core)
+    red = np.stack((s, c0 * q1 - q2 * c3, c0 * q2 + q1 * c3, np.zeros_like(s)), axis=1)  # (18)
+    yaw = np.stack((c0, np.zeros_like(s), np.zeros_like(s), c3), axis=1)  # (20)
     if sing.any():
         red[sing] = np.stack((np.zeros(sing.sum()), q1[sing], q2[sing], np.zeros(sing.sum())), axis=1)
         yaw[sing] = (1.0, 0.0, 0.0, 0.0)
