@@ -95,6 +95,11 @@ class FakePx4:
             if m.param1 == 1.0:
                 if self.refuse_arm:
                     result = 1
+                    self._send(
+                        mavlink.MAVLink_statustext_message(
+                            4, b"Arming denied: Resolve system health failures first", 0, 0
+                        )
+                    )
                 else:
                     self.armed = True
             else:
@@ -295,6 +300,7 @@ def test_refused_arm_is_a_named_handshake_error(fake: Any) -> None:
     with pytest.raises(BridgeError) as info:
         _bridge(port).run()
     assert info.value.code == EXIT_HANDSHAKE and "COMMAND_DENIED" in str(info.value) and "arm" in str(info.value)
+    assert "Resolve system health failures" in str(info.value)  # PX4's reason is passed on
 
 
 def test_reconnect_waits_for_the_peer_and_resumes(fake: Any) -> None:

@@ -144,7 +144,7 @@ class FlightStats:
     tilt_limited: int = 0
     thrust_limited: int = 0
     yaw_limited: int = 0
-    late: int = 0
+    late: int = 0  # control cycles more than one period late (timer behind, or latency > period)
     skipped: int = 0  # attitude samples that got no cycle of their own (a newer one came in the same batch)
     max_red_deg: float = 0.0
     max_yaw_deg: float = 0.0
@@ -179,7 +179,7 @@ class FlightStats:
             "compute_us_p99": round(_pct(c, 99) * 1e6, 1) if c else None,
             "latency_us_p50": round(_pct(lat, 50) * 1e6, 1) if lat else None,
             "latency_us_p99": round(_pct(lat, 99) * 1e6, 1) if lat else None,
-            "late_fraction": round(self.late / max(1, self.cycles), 5),
+            "late_fraction": round(self.late / max(1, self.control_cycles), 5),
             "skipped_telemetry": self.skipped,
         }
 
@@ -253,6 +253,8 @@ class Bridge:
         self.landing: LandingReference | None = None
         self.interrupts = 0
         self.reconnects = 0
+        self._tick_late = False
+        self._texts_seen = 0
         self._raw_queue: list[tuple[str, int, Any]] = []
         self.auto_disarmed = False
         self.next_tick = 0.0
@@ -311,11 +313,12 @@ class Bridge:
                 self._kick()
         elif now >= self.next_tick:
             if self.next_tick and now - self.next_tick > self.period:
-                self.stats.late += 1
+                self._tick_late = True  # more than one period behind the schedule: resynchronize
                 self.next_tick = now + self.period
             else:
                 self.next_tick = (self.next_tick or now) + self.period
             self.cycle(now, now)
+            self._tick_late = False
         if self.stage == "flying" and not self.motors and not self.auto_disarmed:
             hb = self.link.heartbeat
             landing = self.landing is not None or self.mission.phase(tel.t_att - (self.t_arm or 0.0)) in (
@@ -335,6 +338,10 @@ class Bridge:
         if now >= self.next_hello:
             self.next_hello = now + 1.0
             self.link.send_heartbeat()
+        if len(self.link.statustexts) > self._texts_seen:
+            for sev, text in self.link.statustexts[self._texts_seen :]:
+                self.say(f"autopilot: {text}", "WARN" if sev <= mavlink.MAV_SEVERITY_WARNING else "INFO")
+            self._texts_seen = len(self.link.statustexts)
         if self._raw_queue:
             self._flush_raw()
         if self.link.heartbeat_age(now) > self.opts.peer_timeout and self.link.last_heartbeat:
@@ -407,12 +414,15 @@ class Bridge:
         self.link.send_frame(enc.packer, enc.wire(cmds, self._time_usec, armed if self.motors else True))
         self.streamed += 1
         if out is not None:
-            stats.latency.append(time.monotonic() - t_in)
-            self._account(out, ref, state, phase, cmds)
+            lat = time.monotonic() - t_in
+            stats.latency.append(lat)
+            late = self._tick_late or lat > self.period
+            stats.late += late
+            self._account(out, ref, state, phase, cmds, late)
         if self._raw_queue:
             self._flush_raw()
 
-    def _account(self, out: Any, ref: Any, state: Any, phase: str, cmds: tuple[float, ...]) -> None:
+    def _account(self, out: Any, ref: Any, state: Any, phase: str, cmds: tuple[float, ...], late: bool = False) -> None:
         stats = self.stats
         stats.control_cycles += 1
         stats.tilt_limited += out.tilt_limited
@@ -428,8 +438,8 @@ class Bridge:
         rec = self.rec
         if isinstance(rec, NullRecorder):
             return
-        t = state.t
         t_ns = self._t_ns()
+        t = t_ns * 1e-9  # the flight clock: the peer's (simulated, in lockstep) time
         rec.log("/tiltlink/state", t_ns, {"t": t, "p": state.p, "v": state.v, "q": state.q, "w": state.w})
         rec.log(
             "/tiltlink/reference",
@@ -474,7 +484,7 @@ class Bridge:
                 "period_s": self.period,
                 "compute_s": self.stats.compute[-1],
                 "telemetry_age_s": max(0.0, time.monotonic() - self.tel.arr_att),
-                "late": False,
+                "late": bool(late),
             },
         )
         rec.pose(t_ns, state.p, state.q, out.q_d)
@@ -637,6 +647,7 @@ class Bridge:
                 self.reconnects += 1
                 self.link.close()
                 self.link = self._new_link()
+                self._texts_seen = 0
                 self.tel = Telemetry(max_age=self.opts.max_age)
                 self.stage, self.armed_local, self.t_arm = "prestream", False, None
                 self.bad_since = None

@@ -166,6 +166,7 @@ class Link:
         self.heartbeat: Any = None
         self.landed_state: int | None = None  # EXTENDED_SYS_STATE.landed_state
         self.heartbeat_component: int | None = int(target_component) or None
+        self.statustexts: list[tuple[int, str]] = []  # (MAV_SEVERITY, text) as received
         self.on_raw: Callable[[str, Any], None] | None = None
         self.sent = 0
         self.bytes_in = 0
@@ -332,6 +333,9 @@ class Link:
                     self.heartbeat = m
                 elif name == "EXTENDED_SYS_STATE":
                     self.landed_state = int(m.landed_state)
+                elif name == "STATUSTEXT":
+                    text = m.text.decode("utf-8", "replace") if isinstance(m.text, bytes) else str(m.text)
+                    self.statustexts.append((int(m.severity), text.rstrip("\x00")))
             self.meter.add(name, now)
             if on_raw is not None:
                 on_raw("in", m)

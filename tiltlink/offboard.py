@@ -74,6 +74,11 @@ class Offboard:
                 "no valid telemetry to compute them from? Check the telemetry rates reported above.",
             )
 
+    def _said(self) -> str:
+        """The autopilot's latest STATUSTEXT, as a suffix for error messages ("" if none)."""
+        texts = self.link.statustexts
+        return f' The autopilot said: "{texts[-1][1]}".' if texts else ""
+
     def _command(self, what: str, command: int, params: tuple[float, ...]) -> int:
         try:
             return self.link.command_long(command, params, timeout=1.0, retries=3, tick=self.pump)
@@ -89,7 +94,7 @@ class Offboard:
             raise OffboardError(
                 "COMMAND_DENIED",
                 f"the autopilot refused OFFBOARD ({RESULT_NAMES.get(result, result)}). PX4 needs a live "
-                "setpoint stream and a local position estimate; check its STATUSTEXT messages.",
+                f"setpoint stream and a local position estimate.{self._said()}",
             )
         if not self.run_until(lambda: is_offboard(self.link.heartbeat), timeout):
             mode = self.link.heartbeat.custom_mode if self.link.heartbeat is not None else None
@@ -107,7 +112,7 @@ class Offboard:
             raise OffboardError(
                 "COMMAND_DENIED",
                 f"the autopilot refused to arm ({RESULT_NAMES.get(result, result)}). Pre-flight checks failing "
-                "or no setpoint stream; see its STATUSTEXT messages.",
+                f"or no setpoint stream.{self._said()}",
             )
         if not self.run_until(lambda: is_armed(self.link.heartbeat), timeout):
             raise OffboardError(
@@ -131,7 +136,8 @@ class Offboard:
             raise OffboardError(
                 "COMMAND_DENIED",
                 f"the autopilot refused to disarm ({RESULT_NAMES.get(result, result)}): its land detector does "
-                "not see the vehicle on the ground. It will auto-disarm after landing detection (COM_DISARM_LAND).",
+                "not see the vehicle on the ground. It will auto-disarm after landing detection (COM_DISARM_LAND)."
+                f"{self._said()}",
             )
         if not self.run_until(lambda: not is_armed(self.link.heartbeat), timeout):
             raise OffboardError("STILL_ARMED", f"disarm was accepted but the heartbeat shows armed after {timeout:g} s")
