@@ -181,16 +181,23 @@ def replay(log: LogFile, config: VehicleConfig | None = None, options: Controlle
     return ReplayResult(n, n, None, log.warning, modes)
 
 
+#: set-point messages: a cycle's last frame when the recorder caller logs its frames after the cycle
+_SETPOINT_NAMES = frozenset(
+    {"SET_ATTITUDE_TARGET", "SET_ACTUATOR_CONTROL_TARGET", "SET_POSITION_TARGET_LOCAL_NED", "HIL_ACTUATOR_CONTROLS"}
+)
+
+
 def check_telemetry(log: LogFile) -> tuple[int, Mismatch | None]:
     """Decode the recorded received frames again and compare the telemetry state with every recorded state.
 
-    A recorder caller may log a cycle's received frames before the cycle's messages, or (to keep the set point
-    latency low) right after them; both orders are tried and the one that explains more states is reported.
-    Returns (states compared, first mismatch or None). States recorded before any telemetry are skipped.
+    A recorder caller may log the frames a cycle used before the cycle's messages, or (to keep the set-point
+    latency low) right after them, followed by the cycle's set-point frame; both orders are tried and the one
+    that explains more states is reported. Returns (states compared, first mismatch or None). States recorded
+    before any telemetry are skipped.
     """
     best: tuple[int, Mismatch | None] = (0, None)
-    for frames_after_cycle in (False, True):
-        result = _check_telemetry(log, frames_after_cycle)
+    for deferred in (False, True):
+        result = _check_telemetry(log, deferred)
         if result[1] is None:
             return result
         if best[1] is None or result[0] > best[0]:
@@ -198,28 +205,46 @@ def check_telemetry(log: LogFile) -> tuple[int, Mismatch | None]:
     return best
 
 
-def _check_telemetry(log: LogFile, frames_after_cycle: bool) -> tuple[int, Mismatch | None]:
+def _frame_limits(log: LogFile, deferred: bool) -> list[int]:
+    """For each state, the file position before which every received frame had been processed."""
+    state_order = log.order.get("/tiltlink/state", [])
+    if not deferred:
+        return list(state_order)
+    out_order = [
+        o
+        for o, m in zip(log.order.get("/mavlink/out", []), log.messages("/mavlink/out"), strict=True)
+        if m.get("name") in _SETPOINT_NAMES
+    ]
+    limits = []
+    k = 0
+    for i, so in enumerate(state_order):
+        while k < len(out_order) and out_order[k] < so:
+            k += 1
+        nxt = state_order[i + 1] if i + 1 < len(state_order) else None
+        limit = out_order[k] if k < len(out_order) else None
+        if limit is None or (nxt is not None and nxt < limit):
+            limit = -1  # no set-point frame of this cycle: its frames are unknown
+        limits.append(limit)
+    return limits
+
+
+def _check_telemetry(log: LogFile, deferred: bool) -> tuple[int, Mismatch | None]:
     from tiltlink.mav import mavlink
     from tiltlink.telemetry import Telemetry
 
     frames = log.messages("/mavlink/in")
     frame_order = log.order.get("/mavlink/in", [])
     states = log.messages("/tiltlink/state")
-    state_order = log.order.get("/tiltlink/state", [])
+    limits = _frame_limits(log, deferred)
     parser = mavlink.MAVLink(None)
     parser.robust_parsing = True
     tel = Telemetry()
     j = 0
     compared = 0
-    end = len(log.raw.get("/mavlink/in", ())) + sum(len(v) for v in log.raw.values())
-    last = len(states)
-    if frames_after_cycle and states and (not log.complete or not (frame_order and frame_order[-1] > state_order[-1])):
-        last -= 1  # the last cycle's frames may never have been logged (the recording ended first)
-    for i, st in enumerate(states[:last]):
-        if frames_after_cycle:  # frames of cycle i were logged after its messages, before cycle i + 1
-            limit = state_order[i + 1] if i + 1 < len(states) else end
-        else:
-            limit = state_order[i]
+    for i, st in enumerate(states):
+        limit = limits[i]
+        if limit < 0:  # skip: which frames this cycle used is not in the log
+            continue
         while j < len(frames) and frame_order[j] < limit:
             msg = parser.parse_char(base64.b64decode(frames[j]["raw"]))
             if msg is not None and msg.get_type() != "BAD_DATA":
