@@ -67,12 +67,15 @@ def demo_flight(
     config_path: str | Path = CONFIG,
     events: bool = True,
     exact_reference: bool = True,
+    frames_after_cycle: bool = False,
 ) -> dict[str, Any]:
     """Fly ``cycles`` control cycles of a closed-loop demo and record them on ``rec`` like the bridge does.
 
     ``exact_reference=False`` leaves out the optional reference fields (yaw_rate, override, f), as a recorder
-    caller that only fills the contract's fields would. Returns ``{"cycles", "events", "work_s"}``: cycle
-    count, events recorded and the time spent in the non-recording work [s].
+    caller that only fills the contract's fields would; ``frames_after_cycle=True`` logs the received frames
+    after the cycle's messages, just before the set-point frame (as `tiltlink.bridge` does). Returns
+    ``{"cycles", "events", "work_s"}``: cycle count, events recorded and the time spent in the non-recording
+    work [s].
     """
     config = load_config(config_path)
     options = options or ControllerOptions()
@@ -121,8 +124,9 @@ def demo_flight(
         if recording:
             red, yaw = math.degrees(out.red_err), math.degrees(out.yaw_err)
             e = (ref.p[0] - state.p[0], ref.p[1] - state.p[1], ref.p[2] - state.p[2])
-            for raw_in, msg_in in frames_in:
-                rec.log_mavlink("in", t_ns, raw_in, msg_in)
+            if not frames_after_cycle:
+                for raw_in, msg_in in frames_in:
+                    rec.log_mavlink("in", t_ns, raw_in, msg_in)
             rec.log("/tiltlink/state", t_ns, {"t": t, "p": state.p, "v": state.v, "q": state.q, "w": state.w})
             rec.log(
                 "/tiltlink/reference",
@@ -170,6 +174,9 @@ def demo_flight(
                 {"t": t, "period_s": dt, "compute_s": 1e-4, "telemetry_age_s": 2e-4, "late": False},
             )
             rec.pose(t_ns, state.p, state.q, out.q_d)
+            if frames_after_cycle:  # as tiltlink.bridge does: received frames logged after the set point
+                for raw_in, msg_in in frames_in:
+                    rec.log_mavlink("in", t_ns, raw_in, msg_in)
             rec.log_mavlink("out", t_ns, raw_out, msg_out)
         # rigid body, explicit Euler at the control rate (applied virtual input)
         a_w = _rotate_body_to_world(q, (0.0, 0.0, out.f / m))

@@ -14,9 +14,9 @@ from tiltlink.replay import main
 CYCLES = 2300  # takeoff 1.5 s + settle 0.5 s, then 0.3 s of the scenario
 
 
-def _record(path: Path, scenario: str, exact: bool) -> Path:
+def _record(path: Path, scenario: str, exact: bool, frames_after_cycle: bool = False) -> Path:
     with Recorder(path, demo_metadata(scenario)) as rec:
-        demo_flight(rec, cycles=CYCLES, scenario=scenario, exact_reference=exact)
+        demo_flight(rec, cycles=CYCLES, scenario=scenario, exact_reference=exact, frames_after_cycle=frames_after_cycle)
     return path
 
 
@@ -28,7 +28,9 @@ def step_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="module")
 def reorient_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
     # without the optional reference fields: replay has to infer the attitude-level reference
-    return _record(tmp_path_factory.mktemp("replay") / "reorient.mcap", "reorient", exact=False)
+    return _record(
+        tmp_path_factory.mktemp("replay") / "reorient.mcap", "reorient", exact=False, frames_after_cycle=True
+    )
 
 
 def test_recorded_flight_reproduces_bit_for_bit(step_log: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -44,6 +46,7 @@ def test_inferred_attitude_reference_reproduces(reorient_log: Path, capsys: pyte
     out = json.loads(capsys.readouterr().out)
     assert out["ok"] and out["matched"] == CYCLES
     assert out["reference_mode"].get("attitude", 0) > 0  # the reorientation is attitude-level
+    assert out["telemetry_checked"] == CYCLES  # frames logged after their cycle, as the bridge does
 
 
 def test_altered_gain_is_detected_at_the_first_differing_cycle(
