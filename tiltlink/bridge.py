@@ -151,8 +151,9 @@ class FlightStats:
     final_pos_err: float = math.nan
     final_red_deg: float = math.nan
     final_yaw_deg: float = math.nan
-    flight_time: float = 0.0
-    wall_time: float = 0.0
+    flight_time: float = 0.0  # [s] of the flight clock from arming to the end of the mission
+    flight_wall_time: float = 0.0  # [s] of wall clock over the same span
+    wall_time: float = 0.0  # [s] of wall clock of the whole run (connect, handshake, flight, disarm)
     compute: list[float] = field(default_factory=list)
     latency: list[float] = field(default_factory=list)
 
@@ -166,7 +167,10 @@ class FlightStats:
             "held_cycles": self.held,
             "flight_time_s": round(self.flight_time, 3),
             "wall_time_s": round(self.wall_time, 3),
-            "realtime_factor": round(self.flight_time / self.wall_time, 2) if self.wall_time > 0 else None,
+            "flight_wall_time_s": round(self.flight_wall_time, 3),
+            "realtime_factor": round(self.flight_time / self.flight_wall_time, 2)
+            if self.flight_wall_time > 0
+            else None,
             "max_reduced_err_deg": round(self.max_red_deg, 2),
             "max_yaw_err_deg": round(self.max_yaw_deg, 2),
             "final_pos_err_m": _num(self.final_pos_err, 4),
@@ -623,8 +627,6 @@ class Bridge:
         finally:
             self._flush_raw()
             self.stats.wall_time = time.monotonic() - self.t_wall0
-            if self.t_arm is not None and self.tel.have_attitude:
-                self.stats.flight_time = self.tel.t_att - self.t_arm
             if prev is not None:
                 signal.signal(signal.SIGINT, prev)
             self.link.close()
@@ -665,7 +667,10 @@ class Bridge:
                 off.start_offboard()
                 off.arm()
         self._start_flying()
+        t_wall_arm, t_arm = time.monotonic(), self.tel.t_att
         self.run_until(self._flight_done)
+        self.stats.flight_wall_time += time.monotonic() - t_wall_arm
+        self.stats.flight_time += self.tel.t_att - t_arm
         self.stage = "landed"
         if self.motors:
             self.armed_local = False

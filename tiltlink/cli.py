@@ -250,10 +250,11 @@ def human_summary(s: dict[str, Any], scenario: str, opts: Any) -> str:
         f"reduced {_f(s['final_reduced_err_deg'], '.2f')} deg, yaw {_f(s['final_yaw_err_deg'], '.2f')} deg",
         f"  saturation: tilt-limited {100 * s['tilt_limited_fraction']:.1f} %, thrust-limited "
         f"{100 * s['thrust_limited_fraction']:.1f} %, yaw-limited {100 * s['yaw_limited_fraction']:.1f} % of cycles",
-        f"  timing: {s['control_cycles']} control cycles, {s['flight_time_s']:.1f} s flown in {s['wall_time_s']:.1f} s "
-        f"wall ({_f(s['realtime_factor'], '.1f')}x real time); Controller.step p50 {_f(s['compute_us_p50'], '.0f')} "
-        f"us, p99 {_f(s['compute_us_p99'], '.0f')} us; telemetry-in to setpoint-out p50 "
-        f"{_f(s['latency_us_p50'], '.0f')} us, p99 {_f(s['latency_us_p99'], '.0f')} us; held {s['held_cycles']}",
+        f"  timing: {s['control_cycles']} control cycles, {s['flight_time_s']:.1f} s flown in "
+        f"{s['flight_wall_time_s']:.1f} s wall ({_f(s['realtime_factor'], '.1f')}x real time); "
+        f"Controller.step p50 {_f(s['compute_us_p50'], '.0f')} us, p99 {_f(s['compute_us_p99'], '.0f')} us; "
+        f"telemetry-in to setpoint-out p50 {_f(s['latency_us_p50'], '.0f')} us, "
+        f"p99 {_f(s['latency_us_p99'], '.0f')} us; late {100 * s['late_fraction']:.2f} %; held {s['held_cycles']}",
     ]
     if s.get("log"):
         lines.append(f"  log: {s['log']}")
