@@ -9,7 +9,8 @@ messages).
 
 Printed: ``msgs_per_s`` (messages recorded per second of recording work), ``loop_overhead_fraction`` (added
 time per cycle / the 1 ms cycle period, with the default encoder: orjson when installed),
-``loop_overhead_fraction_stdlib_json`` (the same with the standard-library encoder), ``overhead_vs_work``
+``loop_overhead_fraction_stdlib_json`` (the same with the standard-library encoder),
+``loop_overhead_fraction_mcap_writer`` (default encoder, the mcap library's own ``Writer``), ``overhead_vs_work``
 (added time / the cycle's own work), the per-cycle times [us] and the file size per second of flight.
 Times are process CPU time (``time.process_time``: all threads, so the recorder's background flushes count),
 best of three interleaved runs, so other processes on a shared machine disturb them little.
@@ -222,7 +223,7 @@ def main() -> int:
     # warm-up (imports, caches)
     demo_flight(NullRecorder(), cycles=200, events=False)
     runs_null: list[float] = []
-    runs_rec: dict[str, list[float]] = {"auto": [], "json": []}
+    runs_rec: dict[str, list[float]] = {"auto": [], "json": [], "mcap-writer": []}
     size = 0
     messages = 0
     encoder = ""
@@ -234,7 +235,8 @@ def main() -> int:
             for kind, runs in runs_rec.items():
                 path = Path(tmp) / f"bench{i}{kind}.mcap"
                 t0 = time.process_time()
-                with Recorder(path, demo_metadata(), encoder=kind) as rec:
+                options: dict[str, str] = {"writer": "mcap"} if kind == "mcap-writer" else {"encoder": kind}
+                with Recorder(path, demo_metadata(), **options) as rec:  # type: ignore[arg-type]
                     demo_flight(rec, cycles=cycles, events=False)
                     messages = rec.messages
                 runs.append(time.process_time() - t0)
@@ -244,6 +246,7 @@ def main() -> int:
     t_null, t_rec = min(runs_null) / cycles, min(runs_rec["auto"]) / cycles
     added = max(0.0, t_rec - t_null)
     added_json = max(0.0, min(runs_rec["json"]) / cycles - t_null)
+    added_mcap = max(0.0, min(runs_rec["mcap-writer"]) / cycles - t_null)
     result = {
         "msgs_per_s": (messages / cycles) / added if added > 0 else math.inf,
         "loop_overhead_fraction": added / period,
@@ -255,6 +258,7 @@ def main() -> int:
         "cycles": cycles,
         "encoder": encoder,
         "loop_overhead_fraction_stdlib_json": added_json / period,
+        "loop_overhead_fraction_mcap_writer": added_mcap / period,
     }
     json.dump(result, sys.stdout)
     print()

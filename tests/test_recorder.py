@@ -418,3 +418,22 @@ def test_a_write_error_stops_recording_without_stopping_the_flight(capsys: pytes
     assert isinstance(rec.error, OSError)
     assert rec.messages < 2000  # it stopped accepting messages
     assert "recording stopped" in capsys.readouterr().err
+
+
+def test_the_mcap_library_writer_gives_the_same_messages(tmp_path: Path) -> None:
+    logs = {}
+    for writer in ("lean", "mcap"):
+        path = tmp_path / f"{writer}.mcap"
+        with Recorder(path, demo_metadata(), writer=writer) as rec:
+            demo_flight(rec, cycles=300)
+        logs[writer] = read_log(path)
+    lean, lib = logs["lean"], logs["mcap"]
+    assert lean.complete and lib.complete
+    strip = {k: v for k, v in lean.tiltlink_metadata.items() if k != "start_time"}
+    assert strip == {k: v for k, v in lib.tiltlink_metadata.items() if k != "start_time"}
+    assert set(lean.channels) == set(lib.channels)
+    for topic in lean.channels:
+        assert [(t, d) for t, d, _ in lean.raw[topic]] == [(t, d) for t, d, _ in lib.raw[topic]], topic
+        assert lean.channels[topic].schema_data == lib.channels[topic].schema_data
+    with pytest.raises(ValueError, match="writer"):
+        Recorder(tmp_path / "x.mcap", {}, writer="fast")

@@ -144,6 +144,8 @@ class Recorder:
         clock_origin_ns: log time [ns] of flight-clock zero; MAVLink frames get ``t = (t_ns - origin) / 1e9``
             [s]. Settable later as the attribute ``clock_origin_ns``.
         encoder: "auto" (orjson when installed, else json), "json" or "orjson".
+        writer: "lean" (`tiltlink.mcapwriter.ChunkedWriter`, chunks compressed off the control thread) or
+            "mcap" (``mcap.writer.Writer``, about 2-3 us more per message, compression inline).
         handle_sigterm: when SIGTERM still has its default action (kill the process) and this is the main
             thread, make it raise SystemExit(143) until `close`, so ``kill PID`` finishes the file like Ctrl-C.
     """
@@ -159,12 +161,20 @@ class Recorder:
         clock_origin_ns: int = 0,
         encoder: str = "auto",
         handle_sigterm: bool = True,
+        writer: str = "lean",
     ) -> None:
         self.clock_origin_ns = int(clock_origin_ns)
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.path, "wb")  # closed in close()
-        self._writer = ChunkedWriter(self._file, chunk_size=chunk_size)
+        if writer == "lean":
+            self._writer: Any = ChunkedWriter(self._file, chunk_size=chunk_size)
+        elif writer == "mcap":  # the mcap library's own Writer: same file format, slower per message
+            from mcap.writer import CompressionType, Writer
+
+            self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        else:
+            raise ValueError(f"writer must be 'lean' or 'mcap', got {writer!r}")
         self._writer.start(profile=PROFILE, library=LIBRARY)
         if encoder not in ("auto", "json", "orjson"):
             raise ValueError(f"encoder must be auto, json or orjson, got {encoder!r}")
