@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import struct
 import subprocess
 import sys
 import textwrap
@@ -14,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 
@@ -437,3 +440,22 @@ def test_the_mcap_library_writer_gives_the_same_messages(tmp_path: Path) -> None
         assert lean.channels[topic].schema_data == lib.channels[topic].schema_data
     with pytest.raises(ValueError, match="writer"):
         Recorder(tmp_path / "x.mcap", {}, writer="fast")
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    xs=st.lists(st.floats(allow_nan=False, allow_infinity=False), min_size=13, max_size=13),
+    encoder=st.sampled_from(["json", "auto"]),
+)
+def test_every_finite_float_reads_back_bit_for_bit(
+    tmp_path_factory: pytest.TempPathFactory, xs: list[float], encoder: str
+) -> None:
+    """Replay depends on it: what the recorder writes is exactly what the controller saw."""
+    path = tmp_path_factory.mktemp("floats") / "f.mcap"
+    msg = {"t": xs[0], "p": xs[1:4], "v": xs[4:7], "q": xs[7:11], "w": [xs[11], xs[12], -0.0]}
+    with Recorder(path, {}, encoder=encoder) as rec:
+        rec.log("/tiltlink/state", 1, msg)
+    (back,) = read_log(path).messages("/tiltlink/state")
+    for key in ("p", "v", "q", "w"):
+        assert [struct.pack("<d", x) for x in back[key]] == [struct.pack("<d", x) for x in msg[key]]
+    assert struct.pack("<d", back["t"]) == struct.pack("<d", xs[0])
