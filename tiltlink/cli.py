@@ -12,6 +12,7 @@ import json
 import os
 import shlex
 import sys
+import time
 from collections.abc import Sequence
 from datetime import UTC, datetime
 from typing import Any
@@ -104,12 +105,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def make_recorder(args: argparse.Namespace, scenario: str, meta: dict[str, str]) -> tuple[Any, str | None]:
-    """The Recorder for --record/--no-record, and its path (None when not recording)."""
-    from tiltlink.recorder import NullRecorder, Recorder, default_log_path
+    """The Recorder for --record/--no-record, and its path (None when not recording).
+
+    Default path: ``logs/<scenario>-<UTC time YYYYmmdd-HHMMSS>.mcap``."""
+    from tiltlink.recorder import NullRecorder, Recorder
 
     if args.no_record:
         return NullRecorder(), None
-    path = args.record or str(default_log_path(os.path.splitext(os.path.basename(scenario))[0]))
+    stem = os.path.splitext(os.path.basename(scenario))[0]
+    path = args.record or os.path.join("logs", f"{stem}-{time.strftime('%Y%m%d-%H%M%S', time.gmtime())}.mcap")
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     return Recorder(path, meta), path
 
@@ -188,6 +192,7 @@ def fly(
     args: argparse.Namespace,
     argv: Sequence[str],
     summary_extra: dict[str, Any] | None = None,
+    log_name: str | None = None,
 ) -> int:
     """Run one Bridge flight with recording; print the summary JSON on stdout; return the exit code."""
     from tiltlink.bridge import Bridge, BridgeError
@@ -195,7 +200,7 @@ def fly(
 
     name = getattr(mission.scenario, "name", "flight")
     try:
-        rec, path = make_recorder(args, name, metadata(args, config, name, argv))
+        rec, path = make_recorder(args, log_name or name, metadata(args, config, name, argv))
     except (OSError, ValueError) as exc:
         _err(f"cannot record: {exc}")
         return 2

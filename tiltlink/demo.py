@@ -159,7 +159,7 @@ def run_demo(args: argparse.Namespace, argv: Sequence[str]) -> int:
             heartbeat_timeout=10.0,
         )
         extra: dict[str, Any] = {"sitl": " ".join(sitl_argv)}
-        code = fly(opts, config, controller, mission, VehicleState, Reference, args, argv, extra)
+        code = fly(opts, config, controller, mission, VehicleState, Reference, args, argv, extra, log_name="demo")
     finally:
         sitl.stop()
     if code != 0 and sitl.lines:
