@@ -48,6 +48,7 @@ class SitlProcess:
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
             text=True,
+            start_new_session=True,  # Ctrl-C reaches only the bridge, which lands, then stops the SITL by PID
         )
         self.lines: list[str] = []
         self.port: int | None = None
