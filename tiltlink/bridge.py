@@ -27,20 +27,8 @@ from tiltlink.link import HeartbeatTimeout, Link, LinkError, PeerLost
 from tiltlink.mav import RawMessage, mavlink
 from tiltlink.offboard import Offboard, OffboardError, is_armed, is_offboard
 from tiltlink.outputs import OutputEncoder, output_is_finite
+from tiltlink.recorder import NullRecorder
 from tiltlink.telemetry import RAW_IDS, Telemetry
-
-try:  # the recording helper's module; the bridge only needs the contract's methods
-    from tiltlink.recorder import NullRecorder
-except ImportError:  # pragma: no cover - until recorder.py exists
-
-    class NullRecorder:  # type: ignore[no-redef]
-        def __init__(self, *a: Any, **k: Any) -> None: ...
-        def log(self, *a: Any) -> None: ...
-        def log_mavlink(self, *a: Any) -> None: ...
-        def event(self, *a: Any) -> None: ...
-        def pose(self, *a: Any) -> None: ...
-        def close(self) -> None: ...
-
 
 DEFAULT_CONNECT = {
     "motors": "tcp:127.0.0.1:4560",
