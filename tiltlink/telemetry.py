@@ -111,7 +111,8 @@ class Telemetry:
             self.arr_att = now
             return True
         if name == "LOCAL_POSITION_NED":
-            self._lpn_seen = True
+            if not self._lpn_seen:  # switching from the ODOMETRY fallback: rates count from here
+                self._lpn_seen, self.n_pos, self.t_pos_first = True, 0, math.nan
             self._position((m.x, m.y, m.z), (m.vx, m.vy, m.vz))
             self.t_pos = m.time_boot_ms * 1e-3
             self.arr_pos = now
@@ -145,7 +146,8 @@ class Telemetry:
             self.arr_att = now
             return True
         if msg_id == _LOCAL_POSITION_NED:  # <I fff fff
-            self._lpn_seen = True
+            if not self._lpn_seen:  # switching from the ODOMETRY fallback: rates count from here
+                self._lpn_seen, self.n_pos, self.t_pos_first = True, 0, math.nan
             self._position((t[1], t[2], t[3]), (t[4], t[5], t[6]))
             self.t_pos = t[0] * 1e-3
             self.arr_pos = now
