@@ -163,6 +163,12 @@ class Recorder:
         handle_sigterm: bool = True,
         writer: str = "lean",
     ) -> None:
+        if writer not in ("lean", "mcap"):
+            raise ValueError(f"writer must be 'lean' or 'mcap', got {writer!r}")
+        if encoder not in ("auto", "json", "orjson"):
+            raise ValueError(f"encoder must be auto, json or orjson, got {encoder!r}")
+        if encoder == "orjson" and _orjson is None:
+            raise ValueError("encoder 'orjson' requested but orjson is not installed (pip install orjson)")
         self.clock_origin_ns = int(clock_origin_ns)
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -173,13 +179,7 @@ class Recorder:
             from mcap.writer import CompressionType, Writer
 
             self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
-        else:
-            raise ValueError(f"writer must be 'lean' or 'mcap', got {writer!r}")
         self._writer.start(profile=PROFILE, library=LIBRARY)
-        if encoder not in ("auto", "json", "orjson"):
-            raise ValueError(f"encoder must be auto, json or orjson, got {encoder!r}")
-        if encoder == "orjson" and _orjson is None:
-            raise ValueError("encoder 'orjson' requested but orjson is not installed (pip install orjson)")
         use_orjson = _orjson is not None and encoder != "json"
         self.encoder = "orjson" if use_orjson else "json"
         self._encode: Callable[[Any], bytes] = (
@@ -198,7 +198,7 @@ class Recorder:
         meta = {str(k): v if isinstance(v, str) else json.dumps(_finite(v)) for k, v in metadata.items()}
         meta.setdefault("version", __version__)
         self._writer.add_metadata(METADATA_NAME, meta)
-        self._file.flush()
+        self._writer.flush()  # header, schemas, channels and metadata reach the file at once
         self.messages = 0
         self.error: BaseException | None = None  # set when a write failed and recording stopped
         self._dirty = False
