@@ -145,3 +145,24 @@ def test_fast_frames_equal_pymavlink_pack(cmds, t_us, armed, seq) -> None:  # ty
         want = enc.message(tuple(cmds), t_us, armed).pack(mav)
         got = enc.packer.pack(enc.wire(tuple(cmds), t_us, armed), seq, 255, 190)
         assert got == want, mode
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.tuples(*[st.floats(-1, 1)] * 3).filter(lambda a: sum(x * x for x in a) > 1e-3),
+    st.floats(0.0, 2.5),
+    st.floats(-3.0, 3.0),
+)
+def test_rates_mode_reproduces_law_21_through_a_kd_rate_loop(axis, angle, yaw) -> None:  # type: ignore[no-untyped-def]
+    """At rest (omega = 0, no feed-forward), a rate loop tau = K_d (omega_sp - omega) on the vehicle, fed the
+    FRD rates we send, applies exactly the law's desired torque (FLU)."""
+    cfg = load_config(CONFIGS[0])
+    a = cfg.attitude
+    ctrl = Controller(cfg)
+    state = VehicleState(0.0, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0), from_axis_angle(axis, angle), (0.0, 0.0, 0.0))
+    out = ctrl.step(state, Reference((0.3, -0.2, 1.2), yaw=yaw))
+    enc = outputs.OutputEncoder("rates", cfg.geometry, max_rate=1e6)
+    p, q, r, _ = enc.commands(out)
+    tau_frd = (a.kd_xy * p, a.kd_xy * q, a.kd_z * r)  # what the autopilot's K_d rate loop applies (omega = 0)
+    tau_flu = (tau_frd[0], -tau_frd[1], -tau_frd[2])
+    assert np.allclose(tau_flu, out.tau_des, rtol=1e-9, atol=1e-9)
