@@ -286,12 +286,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         exit_on_sigterm()
     except ImportError:
         pass
-    if args.command == "run":
-        return cmd_run(args, args_list)
-    if args.command == "demo":
-        from tiltlink.demo import run_demo
+    try:
+        if args.command == "run":
+            return cmd_run(args, args_list)
+        if args.command == "demo":
+            from tiltlink.demo import run_demo
 
-        return run_demo(args, args_list)
+            return run_demo(args, args_list)
+    except KeyboardInterrupt:
+        _err("interrupted")
+        return 130
+    except Exception as exc:  # a bug, not an expected failure: still one line, the traceback on request
+        if os.environ.get("TILTLINK_DEBUG"):
+            raise
+        _err(f"internal error: {type(exc).__name__}: {exc} (run with TILTLINK_DEBUG=1 for the traceback)")
+        return 1
     ap.print_help()
     return 2
 
