@@ -257,7 +257,14 @@ class Bridge:
 
     def _new_link(self) -> Link:
         o = self.opts
-        link = Link(o.url, o.target_system, o.target_component, raw_ids=RAW_IDS, skip_ids=SKIP_IDS)
+        link = Link(
+            o.url,
+            o.target_system,
+            o.target_component,
+            raw_ids=RAW_IDS,
+            skip_ids=SKIP_IDS,
+            any_message_is_alive=o.output == "motors",
+        )
         if not isinstance(self.rec, NullRecorder):
             link.on_raw = self._record_raw
         return link
@@ -338,7 +345,8 @@ class Bridge:
             self._flush_raw()
         if self.link.heartbeat_age(now) > self.opts.peer_timeout and self.link.last_heartbeat:
             raise PeerLost(
-                f"no heartbeat from system {self.opts.target_system} on {self.link.url} for "
+                f"no {'message' if self.motors else 'heartbeat'} from system {self.opts.target_system} on "
+                f"{self.link.url} for "
                 f"{self.link.heartbeat_age(now):.1f} s (limit {self.opts.peer_timeout:g} s)"
             )
 
@@ -511,7 +519,7 @@ class Bridge:
         timeout = self.opts.heartbeat_timeout if not self.reconnects else 365 * 86400.0
         self.link.open(timeout=timeout)
         hb = self.link.wait_heartbeat(timeout, on_message=lambda m: self.tel.update(m, time.monotonic()))
-        self.say(f"heartbeat from system {hb.get_srcSystem()}/{hb.get_srcComponent()} on {self.link.url}")
+        self.say(f"{hb.get_type()} from system {hb.get_srcSystem()}/{hb.get_srcComponent()} on {self.link.url}")
         self.link.last_heartbeat = time.monotonic()
 
     def _request_streams(self) -> None:

@@ -148,6 +148,7 @@ class Link:
         src_component: int = 190,
         raw_ids: frozenset[int] = frozenset(),
         skip_ids: frozenset[int] = frozenset(),
+        any_message_is_alive: bool = False,
     ) -> None:
         self.endpoint = parse_url(url)
         self.target_system = int(target_system)
@@ -167,6 +168,8 @@ class Link:
         self.landed_state: int | None = None  # EXTENDED_SYS_STATE.landed_state
         self.heartbeat_component: int | None = int(target_component) or None
         self.statustexts: list[tuple[int, str]] = []  # (MAV_SEVERITY, text) as received
+        # simulators need not send HEARTBEAT (PX4's HIL protocol starts with HIL_SENSOR): their stream is the pulse
+        self.any_message_is_alive = any_message_is_alive
         self.on_raw: Callable[[str, Any], None] | None = None
         self.sent = 0
         self.bytes_in = 0
@@ -311,6 +314,8 @@ class Link:
                 key = (sysid, compid)
                 self.ignored_from[key] = self.ignored_from.get(key, 0) + 1
                 continue
+            if self.any_message_is_alive:
+                self.last_heartbeat = now
             if msg_id in raw_ids:
                 m: Any = RawMessage(fp, frame, msg_id, sysid, compid)
                 name = m.name
@@ -409,15 +414,16 @@ class Link:
             for m in self.poll(min(0.05, max(0.0, deadline - now))):
                 if on_message is not None:
                     on_message(m)
-                if m.get_msgId() == HEARTBEAT_ID and m is self.heartbeat:  # the vehicle's, not a camera's
-                    return m
+                if (m.get_msgId() == HEARTBEAT_ID and m is self.heartbeat) or self.any_message_is_alive:
+                    return m  # the vehicle's heartbeat (not a camera's), or any message from a simulator
             if time.monotonic() >= deadline:
                 others = ""
                 if self.ignored_from:
                     ids = ", ".join(f"{s}/{c}" for s, c in sorted(self.ignored_from))
                     others = f" (messages did arrive from system/component {ids}: check --target-system)"
                 raise HeartbeatTimeout(
-                    f"no heartbeat from system {self.target_system} on {self.url} within {timeout:g} s"
+                    f"no {'message' if self.any_message_is_alive else 'heartbeat'} from system "
+                    f"{self.target_system} on {self.url} within {timeout:g} s"
                     f"{others}. Is the autopilot/simulator running and sending to this address?"
                 )
 
