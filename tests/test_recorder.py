@@ -411,15 +411,18 @@ def test_killed_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_path: Path
 @pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full")
 def test_a_write_error_stops_recording_without_stopping_the_flight(capsys: pytest.CaptureFixture[str]) -> None:
     rec = Recorder("/dev/full", {"scenario": "disk-full"}, chunk_size=1024)  # every write fails: ENOSPC
-    for k in range(2000):  # the caller never sees an exception
-        rec.log(
-            "/tiltlink/timing",
-            k,
-            {"t": k * 1e-3, "period_s": 1e-3, "compute_s": 0.0, "telemetry_age_s": 0.0, "late": False},
-        )
-    rec.close()
+    msg = {"t": 0.0, "period_s": 1e-3, "compute_s": 0.0, "telemetry_age_s": 0.0, "late": False}
+    deadline = time.monotonic() + 10.0
+    while rec.error is None and time.monotonic() < deadline:  # the caller never sees an exception
+        for k in range(100):
+            rec.log("/tiltlink/timing", k, msg)
+        time.sleep(0.001)  # the writes fail on the writer thread; let it run
     assert isinstance(rec.error, OSError)
-    assert rec.messages < 2000  # it stopped accepting messages
+    stopped_at = rec.messages
+    for k in range(100):
+        rec.log("/tiltlink/timing", k, msg)
+    assert rec.messages == stopped_at  # no longer accepting messages
+    rec.close()
     assert "recording stopped" in capsys.readouterr().err
 
 
