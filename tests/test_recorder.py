@@ -339,6 +339,7 @@ def test_killed_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_path: Path
     )
     bridge: subprocess.Popen[str] | None = None
     path = tmp_path / "bridge.mcap"
+    errors = (tmp_path / "bridge.err").open("w")
     port: list[int] = []
     ready = threading.Event()
 
@@ -370,13 +371,17 @@ def test_killed_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_path: Path
                 "step",
                 "--record",
                 str(path),
+                "--peer-timeout",
+                "10",  # a loaded CI machine must not turn into a lost peer
+                "--heartbeat-timeout",
+                "20",
                 "-q",
             ],
             cwd=ROOT,
             env=env,
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
+            stderr=errors,
         )
         deadline = time.monotonic() + 30.0
         n = 0
@@ -386,7 +391,10 @@ def test_killed_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_path: Path
                 n = read_log(path).counts().get("/tiltlink/control", 0)
                 if n >= 2500:
                     break
-        assert n >= 2500, f"bridge recorded only {n} control cycles (rc={bridge.poll()})"
+        if n < 2500:
+            errors.flush()
+            tail = (tmp_path / "bridge.err").read_text()[-800:]
+            pytest.fail(f"bridge recorded only {n} control cycles (rc={bridge.poll()}):\n{tail}")
         os.kill(bridge.pid, sig)
         bridge.wait(timeout=10)
     finally:
@@ -395,6 +403,7 @@ def test_killed_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_path: Path
                 proc.kill()
             if proc is not None:
                 proc.wait(timeout=10)
+        errors.close()
     log = read_log(path)
     if sig == signal.SIGKILL:
         assert not log.complete and log.warning is not None
