@@ -79,6 +79,7 @@ def test_ctrl_c_lands_and_disarms(tmp_path: Path) -> None:
                 "--scenario-option",
                 "duration=120",
                 "--no-record",
+                "--lockstep",
             ],
             cwd=ROOT,
             env=ENV,

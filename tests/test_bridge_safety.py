@@ -151,7 +151,7 @@ def _bridge(port: int, **kw: Any) -> Bridge:
         output="rates",
         connect=f"udpin:127.0.0.1:{port}",
         rate=100.0,
-        lockstep=False,
+        lockstep=kw.pop("lockstep", False),
         heartbeat_timeout=kw.pop("heartbeat_timeout", 3.0),
         prestream=0.2,
         **kw,
@@ -341,3 +341,17 @@ def test_leaving_offboard_mid_flight_stops_the_bridge(fake: Any) -> None:
 
     err = _fly_then(px4, _bridge(port), switch_to_position_mode)
     assert err.code == EXIT_HANDSHAKE and "left OFFBOARD" in str(err)
+
+
+def test_lockstep_peer_that_stops_answering_is_lost_not_held_forever(fake: Any) -> None:
+    """Lockstep: no telemetry means the peer's clock stopped; after peer_timeout of wall clock, stop."""
+    px4, port = fake()
+    bridge = _bridge(port, lockstep=True, peer_timeout=0.5)
+
+    def stop_answering(p: FakePx4) -> None:
+        p.telemetry_on = False  # heartbeats continue
+
+    t0 = time.monotonic()
+    err = _fly_then(px4, bridge, stop_answering)
+    assert err.code == EXIT_PEER_LOST and "no telemetry" in str(err)
+    assert time.monotonic() - t0 < 5.0

@@ -253,6 +253,7 @@ class Bridge:
         self.next_hello = 0.0
         self.t_wall0 = time.monotonic()
         self.last_trigger_wall = 0.0
+        self.last_telemetry_wall = 0.0
         self._time_usec = 0
 
     def _new_link(self) -> Link:
@@ -306,7 +307,7 @@ class Bridge:
                 trig = True
         if self.event_driven:
             if trig:
-                self.last_trigger_wall = now
+                self.last_trigger_wall = self.last_telemetry_wall = now
                 self.cycle(now, now)
             else:
                 self._kick()
@@ -511,6 +512,11 @@ class Bridge:
                 self.last_trigger_wall = now
                 self.link.send(self.enc.message(self.enc.idle(), 0, armed=False))
         elif now - self.last_trigger_wall > 0.05:
+            if self.last_telemetry_wall and now - self.last_telemetry_wall > self.opts.peer_timeout:
+                raise PeerLost(
+                    f"{self.link.url}: no telemetry for {now - self.last_telemetry_wall:.1f} s although setpoints "
+                    "keep going out (limit {:g} s)".format(self.opts.peer_timeout)
+                )
             self.last_trigger_wall = now
             self.cycle(now, now)
 
@@ -520,7 +526,7 @@ class Bridge:
         self.link.open(timeout=timeout)
         hb = self.link.wait_heartbeat(timeout, on_message=lambda m: self.tel.update(m, time.monotonic()))
         self.say(f"{hb.get_type()} from system {hb.get_srcSystem()}/{hb.get_srcComponent()} on {self.link.url}")
-        self.link.last_heartbeat = time.monotonic()
+        self.link.last_heartbeat = self.last_telemetry_wall = time.monotonic()
 
     def _request_streams(self) -> None:
         rate = self.opts.telemetry_rate or self.opts.control_rate
@@ -649,7 +655,7 @@ class Bridge:
                 self.tel = Telemetry(max_age=self.opts.max_age)
                 self.stage, self.armed_local, self.t_arm = "prestream", False, None
                 self.bad_since = None
-                self.last_trigger_wall = 0.0
+                self.last_trigger_wall = self.last_telemetry_wall = 0.0
 
     def _handshake_and_fly(self) -> None:
         n_pre = max(3, int(self.opts.prestream * self.opts.control_rate))

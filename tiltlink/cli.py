@@ -87,7 +87,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="scenario parameter, e.g. dx=2 yaw_deg=135 duration=6 (repeatable)",
     )
     run.add_argument("--takeoff", type=float, default=2.0, help="takeoff duration [s]")
-    run.add_argument("--realtime", action="store_true", help="real time, timer-driven (default: lockstep)")
+    run.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="the peer's clock advances one step per setpoint: control on each telemetry arrival, staleness on the "
+        "peer's clock (default for --output motors, as PX4's simulators run; the SITL autopilot's --lockstep)",
+    )
+    run.add_argument(
+        "--realtime",
+        action="store_true",
+        help="real time: timer-driven at --rate, staleness on the wall clock (default for rates and torque-thrust, "
+        "as against a real PX4)",
+    )
     run.add_argument("--target-system", type=int, default=1, help="MAVLink system id to listen to (default 1)")
     run.add_argument("--target-component", type=int, default=0, help="component id to listen to (0 = any)")
     run.add_argument("--heartbeat-timeout", type=float, default=10.0, help="wait this long for a heartbeat [s]")
@@ -146,6 +157,9 @@ def cmd_run(args: argparse.Namespace, argv: Sequence[str]) -> int:
     from tiltlink.controller import Controller, ControllerOptions, VehicleState
     from tiltlink.reference import Mission, Reference, make_scenario
 
+    if args.lockstep and args.realtime:
+        _err("--lockstep and --realtime exclude each other")
+        return 2
     try:
         config = load_config(args.config)
     except (ConfigError, OSError) as exc:
@@ -160,7 +174,7 @@ def cmd_run(args: argparse.Namespace, argv: Sequence[str]) -> int:
         output=args.output,
         connect=args.connect,
         rate=args.rate,
-        lockstep=not args.realtime,
+        lockstep=args.lockstep or (args.output == "motors" and not args.realtime),
         law=args.law,
         allocation=args.allocation,
         max_age=args.max_age,
