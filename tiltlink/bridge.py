@@ -493,12 +493,19 @@ class Bridge:
     # -- the flight --------------------------------------------------------------------------------------
     def run_until(self, done: Callable[[], bool], timeout: float | None = None) -> bool:
         deadline = None if timeout is None else time.monotonic() + timeout
-        poll_timeout = 0.0 if self.opts.busy_poll else (0.0005 if not self.event_driven else 0.002)
+        busy, timer = self.opts.busy_poll, not self.event_driven
         link, pump = self.link, self.pump
         while not done():
-            if deadline is not None and time.monotonic() >= deadline:
+            now = time.monotonic()
+            if deadline is not None and now >= deadline:
                 return False
-            pump(link.poll(poll_timeout))
+            if busy:
+                wait = 0.0
+            elif timer:  # sleep until the next tick, waking for telemetry meanwhile
+                wait = min(0.002, max(0.0, self.next_tick - now))
+            else:
+                wait = 0.002
+            pump(link.poll(wait))
         return True
 
     def _kick(self) -> None:
