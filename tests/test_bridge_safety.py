@@ -355,3 +355,11 @@ def test_lockstep_peer_that_stops_answering_is_lost_not_held_forever(fake: Any) 
     err = _fly_then(px4, bridge, stop_answering)
     assert err.code == EXIT_PEER_LOST and "no telemetry" in str(err)
     assert time.monotonic() - t0 < 5.0
+
+
+def test_wrong_target_system_is_named_in_the_error(fake: Any) -> None:
+    _px4, port = fake(sysid=5)
+    with pytest.raises(BridgeError) as info:
+        _bridge(port, heartbeat_timeout=0.6).run()
+    msg = str(info.value)
+    assert info.value.code == EXIT_NO_PEER and "system/component 5/1" in msg and "--target-system" in msg
