@@ -49,9 +49,13 @@ def sitl() -> Iterator[Any]:
         assert p.proc.returncode is not None
 
 
-def _fly(url: str, output: str, config: Path, scenario: str, **scenario_opts: float) -> Any:
+def _fly(
+    url: str, output: str, config: Path, scenario: str, telemetry_rate: float | None = None, **scenario_opts: float
+) -> Any:
     cfg = load_config(config)
-    opts = BridgeOptions(output=output, connect=url, rate=RATE, lockstep=True, heartbeat_timeout=10.0)
+    opts = BridgeOptions(
+        output=output, connect=url, rate=RATE, lockstep=True, heartbeat_timeout=10.0, telemetry_rate=telemetry_rate
+    )
     mission = Mission(make_scenario(scenario, **scenario_opts), takeoff=1.5, settle=0.5, land=1.5)
     bridge = Bridge(opts, cfg, Controller(cfg), mission, VehicleState, Reference, say=lambda s: None)
     stats = bridge.run()
@@ -87,6 +91,17 @@ def test_step_converges(sitl: Any, output: str) -> None:
     _, stats = _fly(url, output, HUMMINGBIRD, "step", duration=4.0)
     # rates: the autopilot's own rate PID (not a pure K_d loop) and allocation settle the tilt more slowly
     _assert_step_converges(stats, tilt_tol_deg=8.0 if output == "rates" else 3.0)
+
+
+def test_motors_follow_hil_sensor_steps_when_ground_truth_is_slower(sitl: Any) -> None:
+    """A simulator sending HIL_STATE_QUATERNION every 4th step (as asked) still gets one setpoint per step:
+    HIL_SENSOR is the lockstep tick, as for PX4; the state is at most 3 steps old."""
+    url = sitl("motors", HUMMINGBIRD)
+    bridge, stats = _fly(url, "motors", HUMMINGBIRD, "hover", telemetry_rate=RATE / 4, duration=1.5)
+    _assert_hover_holds(stats)
+    rates = bridge.tel.flight_rates()
+    assert rates["attitude"] == pytest.approx(RATE / 4, rel=0.05)  # ground truth at the requested rate
+    assert stats.flight_time * RATE * 0.98 < stats.cycles  # ... and still a setpoint for every step
 
 
 def test_step_converges_on_the_x_vehicle_with_rotor_lag(sitl: Any) -> None:

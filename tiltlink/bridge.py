@@ -38,7 +38,6 @@ DEFAULT_CONNECT = {
 #: received but not needed by the loop: counted only (decoded when recording)
 SKIP_IDS = frozenset(
     (
-        mavlink.MAVLINK_MSG_ID_HIL_SENSOR,
         mavlink.MAVLINK_MSG_ID_ATTITUDE,
         mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
         mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
@@ -246,6 +245,7 @@ class Bridge:
         self.interrupts = 0
         self.reconnects = 0
         self._tick_late = False
+        self._last_cycle_clock = -math.inf
         self._texts_seen = 0
         self._raw_queue: list[tuple[str, int, Any]] = []
         self.auto_disarmed = False
@@ -276,7 +276,7 @@ class Bridge:
         self.rec.event(self._t_ns(), level, text)
 
     def _t_ns(self) -> int:
-        t = self.tel.t_att if self.tel.have_attitude else 0.0
+        t = self.tel.t_now if self.tel.have_attitude else 0.0
         return max(0, int(t * 1e9))
 
     def _record_raw(self, direction: str, msg: Any) -> None:
@@ -305,6 +305,10 @@ class Bridge:
                 if trig:
                     self.stats.skipped += 1  # an older attitude sample superseded within this batch
                 trig = True
+        if self.motors:
+            # one cycle per simulator step: HIL_SENSOR is PX4's lockstep tick, and HIL_STATE_QUATERNION of the same
+            # step arriving in a later read must not trigger a second setpoint (the simulator would step twice)
+            trig = tel.t_clock > self._last_cycle_clock
         if self.event_driven:
             if trig:
                 self.last_trigger_wall = self.last_telemetry_wall = now
@@ -321,7 +325,7 @@ class Bridge:
             self._tick_late = False
         if self.stage == "flying" and not self.motors and not self.auto_disarmed:
             hb = self.link.heartbeat
-            landing = self.landing is not None or self.mission.phase(tel.t_att - (self.t_arm or 0.0)) in (
+            landing = self.landing is not None or self.mission.phase(tel.t_now - (self.t_arm or 0.0)) in (
                 "land",
                 "done",
             )
@@ -371,7 +375,8 @@ class Bridge:
         enc = self.enc
         stats = self.stats
         stats.cycles += 1
-        t_flight = tel.t_att
+        t_flight = tel.t_now
+        self._last_cycle_clock = tel.t_clock
         self._time_usec = int(t_flight * 1e6) if math.isfinite(t_flight) else 0
         armed = self._armed()
         flying = self.stage == "flying" and armed
@@ -380,7 +385,7 @@ class Bridge:
             cmds = enc.idle()
             prob = None
         else:
-            clock = max(tel.t_att, tel.t_pos) if self.lockstep else now
+            clock = max(tel.t_att, tel.t_pos, tel.t_clock) if self.lockstep else now
             prob = tel.problem(clock, lockstep=self.lockstep)
             if prob is None:
                 t0 = time.perf_counter()
@@ -583,7 +588,7 @@ class Bridge:
 
     def _start_flying(self) -> None:
         tel = self.tel
-        self.t_arm = tel.t_att
+        self.t_arm = tel.t_now
         self.origin = (tel.p[0], tel.p[1], tel.p[2])
         self.stage = "flying"
         self.say(f"armed; flying {self.mission_name()} from ({tel.p[0]:.2f}, {tel.p[1]:.2f}, {tel.p[2]:.2f}) m")
@@ -595,7 +600,7 @@ class Bridge:
     def _flight_done(self) -> bool:
         if self.stage != "flying" or self.auto_disarmed:
             return True
-        t = self.tel.t_att - (self.t_arm or 0.0)
+        t = self.tel.t_now - (self.t_arm or 0.0)
         if self.landing is not None:
             z_ground = self.landing.ground
             return self.tel.p[2] < z_ground + 0.05 and abs(self.tel.v[2]) < 0.2 and t - self.landing.t0 > 0.5
@@ -606,7 +611,7 @@ class Bridge:
         if self.interrupts >= 2 or self.stage != "flying":
             raise KeyboardInterrupt
         tel = self.tel
-        t = tel.t_att - (self.t_arm or 0.0)
+        t = tel.t_now - (self.t_arm or 0.0)
         yaw = 2.0 * math.atan2(tel.q[3], tel.q[0])
         self.landing = LandingReference(self.Reference, tel.p, yaw, t, self.opts.land_speed, self.origin[2])
         self._say("Ctrl-C: landing where we are, then disarming (Ctrl-C again to stop streaming at once)")
@@ -663,6 +668,7 @@ class Bridge:
                 self.stage, self.armed_local, self.t_arm = "prestream", False, None
                 self.bad_since = None
                 self.last_trigger_wall = self.last_telemetry_wall = 0.0
+                self._last_cycle_clock = -math.inf
 
     def _handshake_and_fly(self) -> None:
         n_pre = max(3, int(self.opts.prestream * self.opts.control_rate))
@@ -676,10 +682,10 @@ class Bridge:
                 off.start_offboard()
                 off.arm()
         self._start_flying()
-        t_wall_arm, t_arm = time.monotonic(), self.tel.t_att
+        t_wall_arm, t_arm = time.monotonic(), self.tel.t_now
         self.run_until(self._flight_done)
         self.stats.flight_wall_time += time.monotonic() - t_wall_arm
-        self.stats.flight_time += self.tel.t_att - t_arm
+        self.stats.flight_time += self.tel.t_now - t_arm
         self.stage = "landed"
         if self.motors:
             self.armed_local = False

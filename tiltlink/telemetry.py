@@ -23,8 +23,9 @@ _MAV_FRAME_BODY_FRD = 12
 _HIL_STATE_QUATERNION = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
 _ATTITUDE_QUATERNION = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
 _LOCAL_POSITION_NED = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
+_HIL_SENSOR = mavlink.MAVLINK_MSG_ID_HIL_SENSOR
 #: messages the telemetry reads straight from the unpacked payload (Link(raw_ids=RAW_IDS))
-RAW_IDS = frozenset((_HIL_STATE_QUATERNION, _ATTITUDE_QUATERNION, _LOCAL_POSITION_NED))
+RAW_IDS = frozenset((_HIL_STATE_QUATERNION, _ATTITUDE_QUATERNION, _LOCAL_POSITION_NED, _HIL_SENSOR))
 
 
 def _finite(xs: tuple[float, ...]) -> bool:
@@ -60,6 +61,7 @@ class Telemetry:
         self.v: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.t_att = -math.inf  # message time [s]
         self.t_pos = -math.inf
+        self.t_clock = -math.inf  # newest simulator time seen (HIL_SENSOR / HIL_STATE_QUATERNION) [s]
         self.arr_att = -math.inf  # arrival [s] on the caller's clock
         self.arr_pos = -math.inf
         self.n_att = 0
@@ -69,6 +71,11 @@ class Telemetry:
         self.origin: tuple[float, float, float] | None = None  # lat [rad], lon [rad], alt [m] of first fix
         self._bad = ""  # why the last message was rejected ("" = fine)
         self._lpn_seen = False  # LOCAL_POSITION_NED arrives: ODOMETRY is then ignored
+
+    @property
+    def t_now(self) -> float:
+        """The flight clock [s]: the newest attitude time, or the simulator's newest step time if later."""
+        return self.t_clock if self.t_clock > self.t_att else self.t_att
 
     @property
     def have_attitude(self) -> bool:
@@ -129,6 +136,11 @@ class Telemetry:
 
     def _update_raw(self, msg_id: int, t: tuple, now: float) -> bool:
         """Fast path: the payload in wire order (see pymavlink's unpacker formats in the comments)."""
+        if msg_id == _HIL_SENSOR:  # <Q fff fff fff ffff I B: only its time, the simulator's lockstep tick
+            ts = t[0] * 1e-6
+            if ts > self.t_clock:
+                self.t_clock = ts
+            return False
         if msg_id == _HIL_STATE_QUATERNION:  # <Q 4f fff iii hhh HH hhh
             self._attitude((t[1], t[2], t[3], t[4]), (t[5], t[6], t[7]))
             lat, lon, alt = t[8] * _DEG7, t[9] * _DEG7, t[10] * 1e-3
@@ -138,6 +150,8 @@ class Telemetry:
             ned = ((lat - lat0) * EARTH_RADIUS, (lon - lon0) * EARTH_RADIUS * math.cos(lat0), alt0 - alt)
             self._position(ned, (t[11] * 1e-2, t[12] * 1e-2, t[13] * 1e-2))
             self.t_att = self.t_pos = t[0] * 1e-6
+            if self.t_att > self.t_clock:
+                self.t_clock = self.t_att
             self.arr_att = self.arr_pos = now
             return True
         if msg_id == _ATTITUDE_QUATERNION:  # <I ffff fff 4f
