@@ -1,16 +1,24 @@
 """The bridge loop: telemetry -> state -> reference -> Controller.step -> setpoint, with PX4's handshake.
 
-A thin imperative shell around the pure ``Controller.step``. One ``pump(messages)`` does everything per batch
-of received messages: telemetry update, and a control cycle when one is due — on every attitude message in
-lockstep (the peer's clock advances one step per setpoint) and for ``motors`` (the simulator paces), on a
-timer at ``rate`` otherwise (real PX4 in real time).
+A thin imperative shell around the pure ``Controller.step``. ``pump(messages)`` does everything per batch of
+received messages: telemetry update, and a control cycle when one is due:
+
+- lockstep (``motors`` by default; ``--lockstep`` against the SITL autopilot): on telemetry arrival, the peer's
+  clock advancing one step per setpoint. For a simulator, one cycle per simulator step (HIL_SENSOR is the
+  tick, as for PX4; HIL_STATE_QUATERNION gives the state), never two. Staleness is judged on the peer's clock.
+- real time (``rates``/``torque-thrust`` by default, as against a real PX4): a timer at ``rate`` using the
+  newest telemetry; staleness is judged on the wall clock.
 
 Safety: a cycle whose telemetry is stale (older than ``max_age``), not finite or not unit, or whose controller
 output is not finite, sends no new control: the last safe command is held for ``grace`` seconds, then the
 stream stops (so the autopilot's own offboard-loss failsafe takes over) and ``TelemetryLost`` is raised. No
-heartbeat from the peer for ``peer_timeout`` seconds raises ``PeerLost`` (``reconnect`` waits and resumes).
-Ctrl-C (SIGINT) switches to a landing reference from where the vehicle is, lands, disarms, and ends with
-``Interrupted``; a second Ctrl-C stops streaming at once.
+heartbeat from the peer for ``peer_timeout`` seconds (a simulator: no message at all; lockstep: no telemetry
+although setpoints go out) raises ``PeerLost``; ``reconnect`` waits for the peer and flies again. The
+autopilot leaving OFFBOARD or disarming mid-flight ends the flight with a clear message (a disarm by PX4's land
+detector at touchdown is a normal end). Ctrl-C (SIGINT) switches to a landing reference from where the
+vehicle is, lands, disarms, and ends with ``Interrupted`` (exit 130); a second Ctrl-C stops streaming at once.
+
+Every failure raises ``BridgeError`` with one message and an exit code (``EXIT_*``).
 """
 
 from __future__ import annotations
