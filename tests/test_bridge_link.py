@@ -153,3 +153,66 @@ def test_odometry_is_a_fallback_position_source() -> None:
     tel.update(mavlink.MAVLink_local_position_ned_message(1001, 5.0, 0.0, 0.0, 0.0, 0.0, 0.0), 0.0)
     tel.update(odo, 0.0)  # once LOCAL_POSITION_NED flows, ODOMETRY no longer moves the estimate
     assert tel.p == pytest.approx((5.0, 0.0, 0.0))
+
+
+def _free(kind: int) -> int:
+    import socket
+
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _exchange(a, b) -> None:  # type: ignore[no-untyped-def]
+    """b speaks first, a answers: both see the other's heartbeat (system 255 on both ends, as a bridge)."""
+    import time
+
+    b.send_heartbeat()
+    got_a = []
+    deadline = time.monotonic() + 2.0
+    while not got_a and time.monotonic() < deadline:
+        got_a = [m for m in a.poll(0.05) if m.get_type() == "HEARTBEAT"]
+    a.send_heartbeat()
+    got_b = []
+    while not got_b and time.monotonic() < deadline:
+        got_b = [m for m in b.poll(0.05) if m.get_type() == "HEARTBEAT"]
+    assert got_a and got_b
+
+
+def test_udpin_udpout_and_tcpin_tcp_links_talk() -> None:
+    import socket
+    import threading
+
+    from tiltlink.link import Link
+
+    port = _free(socket.SOCK_DGRAM)
+    a, b = Link(f"udpin:127.0.0.1:{port}", 255), Link(f"udpout:127.0.0.1:{port}", 255)
+    a.open()
+    b.open()
+    try:
+        _exchange(a, b)
+    finally:
+        a.close()
+        b.close()
+    port = _free(socket.SOCK_STREAM)
+    server = Link(f"tcpin:127.0.0.1:{port}", 255)
+    t = threading.Thread(target=server.open, kwargs={"timeout": 3.0})
+    t.start()
+    client = Link(f"tcp:127.0.0.1:{port}", 255)
+    client.open(timeout=3.0)
+    t.join(3.0)
+    try:
+        _exchange(server, client)
+    finally:
+        server.close()
+        client.close()
+
+
+def test_tcp_connect_refused_is_a_clear_link_error() -> None:
+    import socket
+
+    from tiltlink.link import Link
+
+    port = _free(socket.SOCK_STREAM)
+    with pytest.raises(LinkError, match=f"cannot connect to tcp:127.0.0.1:{port}"):
+        Link(f"tcp:127.0.0.1:{port}").open(timeout=0.3)
