@@ -9,6 +9,8 @@ Prints one JSON object:
   setpoint leaving the socket [us] (targets <= 50 / <= 300);
 - ``deadline_miss_fraction``: in real time, the fraction of telemetry samples that did not get their own
   setpoint within one control period (answered late, or superseded before being answered) (target < 0.005);
+- ``latency_to_send_call_us_p50/p99``: the same latency up to the moment the finished frame is handed to
+  ``send()``; the difference is the send syscall itself, which on loopback TCP includes waking the SITL process;
 
 plus the details (compute time of ``Controller.step``, cycle counts, the SITL command lines). Recording is off
 unless ``--record``, so the numbers are the loop's own.
@@ -102,6 +104,8 @@ def main(argv: list[str] | None = None) -> int:
         "latency_us_p50": rt["latency_us_p50"],
         "latency_us_p99": rt["latency_us_p99"],
         "deadline_miss_fraction": round((late + rt_stats.skipped) / max(1, samples), 5),
+        "latency_to_send_call_us_p50": rt["to_send_us_p50"],
+        "latency_to_send_call_us_p99": rt["to_send_us_p99"],
         "rate_hz": args.rate,
         "recording": args.record,
         "busy_poll": args.busy_poll,

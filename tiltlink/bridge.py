@@ -150,11 +150,13 @@ class FlightStats:
     flight_wall_time: float = 0.0  # [s] of wall clock over the same span
     wall_time: float = 0.0  # [s] of wall clock of the whole run (connect, handshake, flight, disarm)
     compute: list[float] = field(default_factory=list)
-    latency: list[float] = field(default_factory=list)
+    latency: list[float] = field(default_factory=list)  # [s] telemetry batch in -> send() returned
+    to_send: list[float] = field(default_factory=list)  # [s] telemetry batch in -> send() called
 
     def summary(self) -> dict[str, Any]:
         c = sorted(self.compute)
         lat = sorted(self.latency)
+        pre = sorted(self.to_send)
         n = max(1, self.control_cycles)
         return {
             "cycles": self.cycles,
@@ -178,6 +180,8 @@ class FlightStats:
             "compute_us_p99": round(_pct(c, 99) * 1e6, 1) if c else None,
             "latency_us_p50": round(_pct(lat, 50) * 1e6, 1) if lat else None,
             "latency_us_p99": round(_pct(lat, 99) * 1e6, 1) if lat else None,
+            "to_send_us_p50": round(_pct(pre, 50) * 1e6, 1) if pre else None,
+            "to_send_us_p99": round(_pct(pre, 99) * 1e6, 1) if pre else None,
             "late_fraction": round(self.late / max(1, self.control_cycles), 5),
             "skipped_telemetry": self.skipped,
         }
@@ -425,9 +429,12 @@ class Bridge:
                     self.say("telemetry valid again; control resumed")
                 self.bad_since = None
                 self.last_cmds = cmds
-        self.link.send_frame(enc.packer, enc.wire(cmds, self._time_usec, armed if self.motors else True))
+        frame = enc.wire(cmds, self._time_usec, armed if self.motors else True)
+        t_send = time.monotonic()
+        self.link.send_frame(enc.packer, frame)
         self.streamed += 1
         if out is not None:
+            stats.to_send.append(t_send - t_in)
             lat = time.monotonic() - t_in
             stats.latency.append(lat)
             late = self._tick_late or lat > self.period
