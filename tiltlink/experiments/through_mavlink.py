@@ -106,7 +106,8 @@ def run_vehicle_mavlink(
                         say=lambda s: None)  # fmt: skip
         bridge.run()
     meta = {"plant": "python -m sitl sim (HIL over TCP, lockstep)", "through": "mavlink", "rate_hz": rate}
-    tr = trace_from_log(name, rec, mission.t_scenario, meta)
+    # recorded times are on the flight clock, the mission's on the clock since arming
+    tr = trace_from_log(name, rec, mission.t_scenario + (bridge.t_arm or 0.0), meta)
     return _resample(tr, 1.0 / rate)
 
 
