@@ -234,6 +234,7 @@ class Bridge:
         self.lockstep = opts.lockstep
         self.event_driven = self.motors or opts.lockstep
         self.period = 1.0 / opts.control_rate
+        self._prev_cycle: tuple[int | None, float] = (None, 0.0)  # (flight clock [ns], wall send time [s])
         self.link = self._new_link()
         self.tel = Telemetry(max_age=opts.max_age)
         self.enc = OutputEncoder(
@@ -439,11 +440,13 @@ class Bridge:
             stats.latency.append(lat)
             late = self._tick_late or lat > self.period
             stats.late += late
-            self._account(out, ref, state, phase, cmds, late)
+            self._account(out, ref, state, phase, cmds, late, t_send)
         if self._raw_queue:
             self._flush_raw()
 
-    def _account(self, out: Any, ref: Any, state: Any, phase: str, cmds: tuple[float, ...], late: bool = False) -> None:
+    def _account(
+        self, out: Any, ref: Any, state: Any, phase: str, cmds: tuple[float, ...], late: bool, t_send: float
+    ) -> None:
         stats = self.stats
         stats.control_cycles += 1
         stats.tilt_limited += out.tilt_limited
@@ -461,6 +464,13 @@ class Bridge:
             return
         t_ns = self._t_ns()
         t = t_ns * 1e-9  # the flight clock: the peer's (simulated, in lockstep) time
+        # measured period since the previous control cycle: flight clock in lockstep, wall clock in real time
+        prev_ns, prev_send = self._prev_cycle
+        if prev_ns is None:
+            period = self.period
+        else:
+            period = (t_ns - prev_ns) * 1e-9 if self.lockstep else t_send - prev_send
+        self._prev_cycle = (t_ns, t_send)
         rec.log("/tiltlink/state", t_ns, {"t": t, "p": state.p, "v": state.v, "q": state.q, "w": state.w})
         rec.log(
             "/tiltlink/reference",
@@ -502,7 +512,7 @@ class Bridge:
             t_ns,
             {
                 "t": t,
-                "period_s": self.period,
+                "period_s": period,
                 "compute_s": self.stats.compute[-1],
                 "telemetry_age_s": max(0.0, time.monotonic() - self.tel.arr_att),
                 "late": bool(late),
