@@ -10,11 +10,8 @@ import argparse
 import importlib
 import json
 import os
-import shlex
 import sys
-import time
 from collections.abc import Sequence
-from datetime import UTC, datetime
 from typing import Any
 
 from tiltlink import __version__
@@ -119,36 +116,13 @@ def make_recorder(args: argparse.Namespace, scenario: str, meta: dict[str, str])
     """The Recorder for --record/--no-record, and its path (None when not recording).
 
     Default path: ``logs/<scenario>-<UTC time YYYYmmdd-HHMMSS>.mcap``."""
-    from tiltlink.recorder import NullRecorder, Recorder
+    from tiltlink.recorder import NullRecorder, Recorder, default_log_path
 
     if args.no_record:
         return NullRecorder(), None
-    stem = os.path.splitext(os.path.basename(scenario))[0]
-    path = args.record or os.path.join("logs", f"{stem}-{time.strftime('%Y%m%d-%H%M%S', time.gmtime())}.mcap")
+    path = args.record or str(default_log_path(scenario))
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     return Recorder(path, meta), path
-
-
-def metadata(args: argparse.Namespace, config: Any, scenario: str, argv: Sequence[str]) -> dict[str, str]:
-    """The "tiltlink" metadata record of the recorder contract."""
-    from dataclasses import asdict
-
-    g = config.geometry
-    return {
-        "version": __version__,
-        "command_line": shlex.join(["tiltlink", *argv]),
-        "config_path": str(config.path),
-        "config_toml": config.text,
-        "gains": json.dumps({"attitude": asdict(config.attitude), "position": asdict(config.position)}),
-        "output": args.output,
-        "law": args.law,
-        "allocation": args.allocation,
-        "scenario": scenario,
-        "start_time": datetime.now(UTC).isoformat(timespec="seconds"),
-        "u_min": repr(g.u_min),
-        "u_max": repr(g.u_max),
-        "n_rotors": str(g.n_rotors),
-    }
 
 
 def cmd_run(args: argparse.Namespace, argv: Sequence[str]) -> int:
@@ -211,10 +185,20 @@ def fly(
     """Run one Bridge flight with recording; print the summary JSON on stdout; return the exit code."""
     from tiltlink.bridge import Bridge, BridgeError
     from tiltlink.link import LinkError
+    from tiltlink.recorder import flight_metadata
 
     name = getattr(mission.scenario, "name", "flight")
     try:
-        rec, path = make_recorder(args, log_name or name, metadata(args, config, name, argv))
+        meta = flight_metadata(
+            config,
+            controller.options,
+            output=args.output,
+            scenario=name,
+            command_line=["tiltlink", *argv],
+            max_rate=opts.max_rate,
+            control_rate=opts.control_rate,
+        )
+        rec, path = make_recorder(args, log_name or name, meta)
     except (OSError, ValueError) as exc:
         _err(f"cannot record: {exc}")
         return 2

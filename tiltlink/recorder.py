@@ -481,7 +481,7 @@ def flight_metadata(
 
 
 def default_log_path(scenario: str, when: float | None = None, directory: str = "logs") -> Path:
-    """``logs/<scenario>-<YYYYmmdd-HHMMSS>.mcap`` (local time) for a scenario name or CSV path."""
-    stem = Path(scenario).stem if scenario.endswith(".csv") else scenario
-    stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(time.time() if when is None else when))
+    """``logs/<scenario>-<YYYYmmdd-HHMMSS>.mcap`` (UTC) for a scenario name or CSV path."""
+    stem = Path(scenario).stem
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime(time.time() if when is None else when))
     return Path(directory) / f"{stem}-{stamp}.mcap"
