@@ -29,6 +29,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from tiltlink import quat
 from tiltlink.config import load_config
 from tiltlink.controller import Controller, ControllerOptions, VehicleState
 from tiltlink.frames import body_flu_to_frd, quat_nwu_flu_to_ned_frd, vec_nwu_to_ned
@@ -40,23 +41,6 @@ from tiltlink.telemetry import Telemetry
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "hummingbird.toml"
-
-
-def _hmul(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, float, float, float]:
-    """Hamilton product a ⊗_H b."""
-    a0, a1, a2, a3 = a
-    b0, b1, b2, b3 = b
-    return (
-        a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
-        a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
-        a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
-        a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0,
-    )
-
-
-def _rotate_body_to_world(q: tuple[float, ...], v: tuple[float, float, float]) -> tuple[float, float, float]:
-    r = _hmul(_hmul(q, (0.0, *v)), (q[0], -q[1], -q[2], -q[3]))
-    return (r[1], r[2], r[3])
 
 
 def demo_flight(
@@ -123,64 +107,17 @@ def demo_flight(
         work += time.perf_counter() - c0
         # record like tiltlink.bridge does (it skips all of this with a NullRecorder)
         if recording:
-            red, yaw = math.degrees(out.red_err), math.degrees(out.yaw_err)
-            e = (ref.p[0] - state.p[0], ref.p[1] - state.p[1], ref.p[2] - state.p[2])
             if not frames_after_cycle:
                 for raw_in, msg_in in frames_in:
                     rec.log_mavlink("in", t_ns, raw_in, msg_in)
-            rec.log("/tiltlink/state", t_ns, {"t": t, "p": state.p, "v": state.v, "q": state.q, "w": state.w})
-            rec.log(
-                "/tiltlink/reference",
-                t_ns,
-                {
-                    "t": t,
-                    "phase": phase,
-                    "p": ref.p,
-                    "v": ref.v,
-                    "a": ref.a,
-                    "yaw": ref.yaw,
-                    "q_d": out.q_d,
-                    "w_d": out.w_d,
-                    "dw_d": out.dw_d,
-                    **(
-                        {"yaw_rate": ref.yaw_rate, "override": ref.q_d is not None, "f": ref.f}
-                        if exact_reference
-                        else {}
-                    ),
-                },
-            )
-            rec.log(
-                "/tiltlink/errors",
-                t_ns,
-                {"t": t, "red_deg": red, "yaw_deg": yaw, "pos": e, "pos_norm": math.sqrt(sum(x * x for x in e))},
-            )
-            rec.log(
-                "/tiltlink/control",
-                t_ns,
-                {
-                    "t": t,
-                    "v_des": (out.f_des, *out.tau_des),
-                    "v_applied": (out.f, *out.tau),
-                    "u": out.u,
-                    "commands": cmds,
-                    "tilt_limited": bool(out.tilt_limited),
-                    "thrust_limited": bool(out.thrust_limited),
-                    "yaw_limited": bool(out.yaw_limited),
-                    "rates_sp": out.rates_sp,
-                },
-            )
-            rec.log(
-                "/tiltlink/timing",
-                t_ns,
-                {"t": t, "period_s": dt, "compute_s": 1e-4, "telemetry_age_s": 2e-4, "late": False},
-            )
-            rec.pose(t_ns, state.p, state.q, out.q_d)
+            timing = {"period_s": dt, "compute_s": 1e-4, "telemetry_age_s": 2e-4, "late": False}
+            rec.cycle(t_ns, state, ref, out, phase, cmds, timing, exact_reference=exact_reference)
             if frames_after_cycle:  # as tiltlink.bridge does: received frames logged after the set point
                 for raw_in, msg_in in frames_in:
                     rec.log_mavlink("in", t_ns, raw_in, msg_in)
             rec.log_mavlink("out", t_ns, raw_out, msg_out)
         # rigid body, explicit Euler at the control rate (applied virtual input)
-        a_w = _rotate_body_to_world(q, (0.0, 0.0, out.f / m))
+        a_w = quat.rotate_inv(q, (0.0, 0.0, out.f / m))
         a = (a_w[0], a_w[1], a_w[2] - g)
         if p[2] <= 0.0 and a[2] < 0.0:  # on the ground
             a, v = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
@@ -193,7 +130,7 @@ def demo_flight(
         )
         p = (p[0] + dt * v[0], p[1] + dt * v[1], max(0.0, p[2] + dt * v[2]))
         v = (v[0] + dt * a[0], v[1] + dt * a[1], v[2] + dt * a[2])
-        dq = _hmul(q, (0.0, 0.5 * wx, 0.5 * wy, 0.5 * wz))
+        dq = quat.hamilton_mul(q, (0.0, 0.5 * wx, 0.5 * wy, 0.5 * wz))
         qn = (q[0] + dt * dq[0], q[1] + dt * dq[1], q[2] + dt * dq[2], q[3] + dt * dq[3])
         nq = math.sqrt(sum(x * x for x in qn))
         q = (qn[0] / nq, qn[1] / nq, qn[2] / nq, qn[3] / nq)

@@ -462,8 +462,7 @@ class Bridge:
         rec = self.rec
         if isinstance(rec, NullRecorder):
             return
-        t_ns = self._t_ns()
-        t = t_ns * 1e-9  # the flight clock: the peer's (simulated, in lockstep) time
+        t_ns = self._t_ns()  # the flight clock: the peer's (simulated, in lockstep) time
         # measured period since the previous control cycle: flight clock in lockstep, wall clock in real time
         prev_ns, prev_send = self._prev_cycle
         if prev_ns is None:
@@ -471,54 +470,13 @@ class Bridge:
         else:
             period = (t_ns - prev_ns) * 1e-9 if self.lockstep else t_send - prev_send
         self._prev_cycle = (t_ns, t_send)
-        rec.log("/tiltlink/state", t_ns, {"t": t, "p": state.p, "v": state.v, "q": state.q, "w": state.w})
-        rec.log(
-            "/tiltlink/reference",
-            t_ns,
-            {
-                "t": t,
-                "phase": phase,
-                "p": ref.p,
-                "v": ref.v,
-                "a": ref.a,
-                "yaw": ref.yaw,
-                "q_d": out.q_d,
-                "w_d": out.w_d,
-                "dw_d": out.dw_d,
-            },
-        )
-        e = (ref.p[0] - state.p[0], ref.p[1] - state.p[1], ref.p[2] - state.p[2])
-        rec.log(
-            "/tiltlink/errors",
-            t_ns,
-            {"t": t, "red_deg": red, "yaw_deg": yaw, "pos": e, "pos_norm": math.sqrt(sum(x * x for x in e))},
-        )
-        rec.log(
-            "/tiltlink/control",
-            t_ns,
-            {
-                "t": t,
-                "v_des": (out.f_des, *out.tau_des),
-                "v_applied": (out.f, *out.tau),
-                "u": out.u,
-                "commands": cmds,
-                "tilt_limited": bool(out.tilt_limited),
-                "thrust_limited": bool(out.thrust_limited),
-                "yaw_limited": bool(out.yaw_limited),
-            },
-        )
-        rec.log(
-            "/tiltlink/timing",
-            t_ns,
-            {
-                "t": t,
-                "period_s": period,
-                "compute_s": self.stats.compute[-1],
-                "telemetry_age_s": max(0.0, time.monotonic() - self.tel.arr_att),
-                "late": bool(late),
-            },
-        )
-        rec.pose(t_ns, state.p, state.q, out.q_d)
+        timing = {
+            "period_s": period,
+            "compute_s": self.stats.compute[-1],
+            "telemetry_age_s": max(0.0, time.monotonic() - self.tel.arr_att),
+            "late": bool(late),
+        }
+        rec.cycle(t_ns, state, ref, out, phase, cmds, timing)
 
     # -- the flight --------------------------------------------------------------------------------------
     def run_until(self, done: Callable[[], bool], timeout: float | None = None) -> bool:
