@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from tiltlink.quat import Quat, Vec3
+from tiltlink.quat import Quat, Vec3, mul
 
 
 class ErrorSplit(NamedTuple):
@@ -24,15 +24,7 @@ class ErrorSplit(NamedTuple):
 
 def attitude_error(q: Quat, q_d: Quat) -> Quat:
     """Eq. (13): ``q_e = q_d ⊗ q⁻¹`` (paper product), i.e. ``q⁻¹ ⊗_H q_d``; its vector part is in body axes."""
-    a0, a1, a2, a3 = q[0], -q[1], -q[2], -q[3]  # q⁻¹
-    b0, b1, b2, b3 = q_d
-    # mul(q_d, q⁻¹) expanded, eq. (3)
-    return (
-        b0 * a0 - b1 * a1 - b2 * a2 - b3 * a3,
-        b1 * a0 + b0 * a1 + b3 * a2 - b2 * a3,
-        b2 * a0 - b3 * a1 + b0 * a2 + b1 * a3,
-        b3 * a0 + b2 * a1 - b1 * a2 + b0 * a3,
-    )
+    return mul(q_d, (q[0], -q[1], -q[2], -q[3]))  # (13), with q⁻¹ of a unit quaternion
 
 
 def desired_rate_in_body(q_e: Quat, w_d: Vec3) -> Vec3:
