@@ -259,6 +259,16 @@ class Vehicle:
         if self.landed:
             self._ground()
 
+    @property
+    def values(self) -> tuple[float, ...]:
+        """The state as 13 floats (p, v, q, w), without building the arrays of ``state`` (the telemetry fast path)."""
+        return self._s
+
+    @property
+    def t(self) -> float:
+        """Simulated time [s] (``state.t``)."""
+        return self._t
+
     def _ground(self) -> None:
         s = self._s
         self._s = (s[0], s[1], 0.0, 0.0, 0.0, 0.0, *_level(*s[6:10]), 0.0, 0.0, 0.0)

@@ -48,20 +48,51 @@ def _i32(x: float) -> int:
     return 0 if not math.isfinite(x) else max(-(2**31), min(2**31 - 1, round(x)))
 
 
+def hil_sensor_values(vehicle: Vehicle, time_usec: int) -> tuple:
+    """HIL_SENSOR's payload in wire order (``<Q 13f I B``), for ``sitl.wire.FrameEncoder``: see ``hil_sensor_msg``.
+
+    Reads the vehicle's flat state (``Vehicle.values``) instead of building ``Vehicle.state`` arrays.
+    """
+    acc, gyr = vehicle.imu()
+    s = vehicle.values
+    alt = vehicle.params.sim.home_alt_m + s[2]
+    mag = frames.rotate_to_body((s[6], s[7], -s[8], -s[9]), frames.MAG_FIELD_NED_GAUSS)  # q body FRD -> NED
+    pressure_hpa, temp_c = frames.baro_from_altitude(alt)
+    return (
+        time_usec, float(acc[0]), -float(acc[1]), -float(acc[2]), float(gyr[0]), -float(gyr[1]), -float(gyr[2]),
+        mag[0], mag[1], mag[2], pressure_hpa, 0.0, alt, temp_c, SENSOR_FIELDS, 0,
+    )  # fmt: skip
+
+
 def hil_sensor_msg(vehicle: Vehicle, time_usec: int) -> mavlink.MAVLink_hil_sensor_message:
     """IMU (configured noise/bias), magnetometer and barometer, body FRD, PX4 units (m/s^2, rad/s, G, hPa)."""
-    acc, gyr = vehicle.imu()
+    return mavlink.MAVLink_hil_sensor_message(*hil_sensor_values(vehicle, time_usec))
+
+
+def hil_state_values(vehicle: Vehicle, time_usec: int) -> tuple:
+    """HIL_STATE_QUATERNION's payload in wire order (``<Q 4f 3f 3i 3h 2H 3h``): see ``hil_state_msg``.
+
+    Reads the vehicle's flat state (``Vehicle.values``) instead of building ``Vehicle.state`` arrays.
+    """
+    s = vehicle.values
     sp = vehicle.params.sim
-    s = vehicle.state
-    q_ned = frames.flip_quat(s.q)
-    mag = frames.rotate_to_body(q_ned, frames.MAG_FIELD_NED_GAUSS)
-    alt = sp.home_alt_m + float(s.p[2])
-    pressure_hpa, temp_c = frames.baro_from_altitude(alt)
-    ax, ay, az = frames.flip(acc)
-    gx, gy, gz = frames.flip(gyr)
-    return mavlink.MAVLink_hil_sensor_message(
-        time_usec, ax, ay, az, gx, gy, gz, mag[0], mag[1], mag[2],
-        pressure_hpa, 0.0, alt, temp_c, SENSOR_FIELDS, 0,
+    q = (s[6], s[7], s[8], s[9])
+    n, e, d = s[0], -s[1], -s[2]
+    lat, lon, alt = frames.geodetic_from_local_ned(n, e, d, sp.home_lat_deg, sp.home_lon_deg, sp.home_alt_m)
+    vn, ve, vd = s[3], -s[4], -s[5]
+    # kinematic acceleration in the body = specific force + gravity expressed in the body
+    f_b = vehicle.true_specific_force()
+    g_b = frames.rotate_to_body(q, (0.0, 0.0, -vehicle.params.gravity))
+    acc_x, acc_y, acc_z = f_b[0] + g_b[0], -(f_b[1] + g_b[1]), -(f_b[2] + g_b[2])
+    wx, wy, wz = vehicle.wind.at(vehicle.t)
+    air = (vn - wx, ve + wy, vd + wz)
+    airspeed = _u16(math.sqrt(air[0] ** 2 + air[1] ** 2 + air[2] ** 2) * 100.0)
+    return (
+        time_usec, s[6], s[7], -s[8], -s[9], s[10], -s[11], -s[12],
+        _i32(lat * 1e7), _i32(lon * 1e7), _i32(alt * 1000.0),
+        _i16(vn * 100.0), _i16(ve * 100.0), _i16(vd * 100.0),
+        airspeed, airspeed,
+        _i16(acc_x * 1000.0), _i16(acc_y * 1000.0), _i16(acc_z * 1000.0),
     )  # fmt: skip
 
 
@@ -69,27 +100,8 @@ def hil_state_msg(vehicle: Vehicle, time_usec: int) -> mavlink.MAVLink_hil_state
     """Ground truth: q body FRD -> NED, FRD rates [rad/s], lat/lon [degE7], alt [mm], NED velocity [cm/s],
     air speed [cm/s] (|v - wind|, no pitot model), body FRD kinematic acceleration [mm/s^2] (what PX4's
     simulators put in xacc..zacc, although the spec says mG)."""
-    s = vehicle.state
-    sp = vehicle.params.sim
-    q_ned = frames.flip_quat(s.q)
-    rates = frames.flip(s.w)
-    n, e, d = frames.flip(s.p)
-    lat, lon, alt = frames.geodetic_from_local_ned(n, e, d, sp.home_lat_deg, sp.home_lon_deg, sp.home_alt_m)
-    vn, ve, vd = frames.flip(s.v)
-    # kinematic acceleration in the body = specific force + gravity expressed in the body
-    f_b = vehicle.true_specific_force()
-    g_b = frames.rotate_to_body(s.q, (0.0, 0.0, -vehicle.params.gravity))
-    acc_frd = frames.flip((f_b[0] + g_b[0], f_b[1] + g_b[1], f_b[2] + g_b[2]))
-    wind = frames.flip(vehicle.wind.at(s.t))
-    air = (vn - wind[0], ve - wind[1], vd - wind[2])
-    airspeed = math.sqrt(air[0] ** 2 + air[1] ** 2 + air[2] ** 2)
-    return mavlink.MAVLink_hil_state_quaternion_message(
-        time_usec, [float(c) for c in q_ned], rates[0], rates[1], rates[2],
-        _i32(lat * 1e7), _i32(lon * 1e7), _i32(alt * 1000.0),
-        _i16(vn * 100.0), _i16(ve * 100.0), _i16(vd * 100.0),
-        _u16(airspeed * 100.0), _u16(airspeed * 100.0),
-        _i16(acc_frd[0] * 1000.0), _i16(acc_frd[1] * 1000.0), _i16(acc_frd[2] * 1000.0),
-    )  # fmt: skip
+    t = hil_state_values(vehicle, time_usec)
+    return mavlink.MAVLink_hil_state_quaternion_message(t[0], list(t[1:5]), *t[5:])
 
 
 def heartbeat_msg() -> mavlink.MAVLink_heartbeat_message:

@@ -29,7 +29,7 @@ import time
 from collections import Counter
 from types import FrameType
 
-from sitl import hil
+from sitl import hil, wire
 from sitl.config import ConfigError, VehicleParams, load_vehicle
 from sitl.dynamics import Vehicle
 from sitl.mav import mavlink
@@ -37,7 +37,11 @@ from sitl.mav import mavlink
 __all__ = ["Issues", "SimServer", "main"]
 
 PREFIX = "sitl sim"
+SEND_TIMEOUT = 5.0
+"""[s] a send may wait for room in the socket buffer before the link counts as lost."""
 HIL_STATE_ID = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
+_SENSOR_FRAME = wire.FrameEncoder(mavlink.MAVLINK_MSG_ID_HIL_SENSOR)
+_STATE_FRAME = wire.FrameEncoder(HIL_STATE_ID)
 
 
 def _say(text: str) -> None:
@@ -126,7 +130,7 @@ class SimServer:
             if ready:
                 conn, addr = listener.accept()
                 conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-                conn.settimeout(5.0)
+                conn.setblocking(False)  # reads wait in select(); writes: _send (timeout SEND_TIMEOUT)
                 _say(f"client connected from {addr[0]}:{addr[1]}")
                 return conn
 
@@ -167,18 +171,50 @@ class SimServer:
         return self.step_count * self.period_us
 
     def _emit(self) -> None:
-        """Send HIL_SENSOR (+ HIL_STATE_QUATERNION, + HEARTBEAT when due) for the current state."""
+        """Send HIL_SENSOR (+ HIL_STATE_QUATERNION, + HEARTBEAT when due) for the current state.
+
+        The two per-step messages are framed by ``sitl.wire`` (struct + CRC, the bytes pymavlink's ``send``
+        would write, continuing its sequence numbers) instead of pymavlink message objects; all in one send.
+        """
         t_us = self._now_us()
         v = self.vehicle
-        self.enc.send(hil.hil_sensor_msg(v, t_us))
+        enc = self.enc
+        seq = enc.seq
+        buf = _SENSOR_FRAME.frame(hil.hil_sensor_values(v, t_us), seq, hil.SIM_SYSTEM_ID, hil.SIM_COMPONENT_ID)
+        seq = (seq + 1) & 0xFF
         if self.state_interval_us >= 0 and t_us >= self.next_state_us:
-            self.enc.send(hil.hil_state_msg(v, t_us))
+            buf += _STATE_FRAME.frame(hil.hil_state_values(v, t_us), seq, hil.SIM_SYSTEM_ID, hil.SIM_COMPONENT_ID)
+            seq = (seq + 1) & 0xFF
             self.next_state_us = t_us + self.state_interval_us
+        enc.seq = seq
         if t_us >= self.next_heartbeat_us:
-            self.enc.send(hil.heartbeat_msg())
+            enc.send(hil.heartbeat_msg())
             self.next_heartbeat_us = t_us + 1_000_000
-        self.conn.sendall(self.out.buf)
-        self.out.buf.clear()
+            buf += self.out.buf
+            self.out.buf.clear()
+        self._send(buf)
+
+    def _send(self, buf: bytes | bytearray) -> None:
+        """``sendall`` on the non-blocking connection: one send() syscall when the buffer takes it all (always,
+        in practice); otherwise wait for room up to ``SEND_TIMEOUT`` (then TimeoutError, as the blocking socket
+        with a timeout raised before; its timeout made CPython poll() before every send and recv)."""
+        conn = self.conn
+        try:
+            sent = conn.send(buf)
+        except BlockingIOError:
+            sent = 0
+        if sent == len(buf):
+            return
+        view = memoryview(buf)[sent:]
+        deadline = time.monotonic() + SEND_TIMEOUT
+        while view:
+            left = deadline - time.monotonic()
+            if left <= 0 or not select.select([], [conn], [], left)[1]:
+                raise TimeoutError("timed out")
+            try:
+                view = view[conn.send(view) :]
+            except BlockingIOError:
+                pass
 
     def _advance(self) -> None:
         self.vehicle.advance(self.thrusts, self.period)
@@ -196,17 +232,28 @@ class SimServer:
             _say(f"refused a second client from {addr[0]}:{addr[1]} (one at a time)")
         if self.conn not in ready:
             return []
-        data = self.conn.recv(65536)
+        try:
+            data = self.conn.recv(65536)
+        except BlockingIOError:
+            return []
         if not data:
             _say("client disconnected")
             return None
+        msgs: list[object] = []
+        if not self.dec.buf_len():  # the fast path, unless pymavlink holds an unfinished packet
+            fast, used = wire.split_actuator_frames(data)
+            msgs += fast
+            if used == len(data):
+                return msgs
+            data = data[used:]
         try:
-            return list(self.dec.parse_buffer(data) or [])
+            msgs.extend(self.dec.parse_buffer(data) or [])
+            return msgs
         except Exception as exc:  # pymavlink can raise on pathological input even in robust mode
             self.issues.add("garbage", f"parser error {exc!r}")
             self.dec = mavlink.MAVLink(None)
             self.dec.robust_parsing = True
-            return []
+            return msgs  # the valid frames the fast path took before the garbage
 
     def _run_lockstep(self) -> None:
         while True:
@@ -299,7 +346,7 @@ class SimServer:
         else:
             result = mavlink.MAV_RESULT_UNSUPPORTED
         self.enc.send(mavlink.MAVLink_command_ack_message(cmd, result))
-        self.conn.sendall(self.out.buf)
+        self._send(self.out.buf)
         self.out.buf.clear()
 
 
