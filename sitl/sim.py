@@ -39,6 +39,8 @@ __all__ = ["Issues", "SimServer", "main"]
 PREFIX = "sitl sim"
 SEND_TIMEOUT = 5.0
 """[s] a send may wait for room in the socket buffer before the link counts as lost."""
+LOCKSTEP_SPIN = 0.001
+"""[s] lockstep: poll for the autopilot's answer this long before sleeping in select() (see _spin_recv)."""
 HIL_STATE_ID = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
 _SENSOR_FRAME = wire.FrameEncoder(mavlink.MAVLINK_MSG_ID_HIL_SENSOR)
 _STATE_FRAME = wire.FrameEncoder(HIL_STATE_ID)
@@ -150,6 +152,7 @@ class SimServer:
         self.dec = mavlink.MAVLink(None)
         self.dec.robust_parsing = True
         self.actuator_msgs = 0
+        self._next_listener_check = 0.0
         try:
             self._emit()
             if self.args.realtime:
@@ -223,19 +226,48 @@ class SimServer:
         if self.args.duration is not None and self._now_us() >= round(self.args.duration * 1e6):
             self.request_stop(f"--duration {self.args.duration:g} s simulated")
 
-    def _receive(self, timeout: float) -> list[object] | None:
+    def _refuse_second_client(self) -> None:
+        extra, addr = self.listener.accept()
+        extra.close()
+        _say(f"refused a second client from {addr[0]}:{addr[1]} (one at a time)")
+
+    def _spin_recv(self, spin: float) -> bytes | None:
+        """Up to ``spin`` [s] of non-blocking reads: the bytes, or None when nothing came (then wait in select).
+
+        Lockstep only: the answer to a step usually comes within tens of microseconds, far less than what
+        sleeping in select() and being woken costs here; the listener is still checked every 0.1 s.
+        """
+        conn = self.conn
+        recv = conn.recv
+        clock = time.perf_counter
+        end = clock() + spin
+        while True:
+            try:
+                data = recv(65536)
+                break
+            except BlockingIOError:
+                if clock() > end:
+                    return None
+        now = time.monotonic()
+        if now >= self._next_listener_check:
+            self._next_listener_check = now + 0.1
+            if select.select([self.listener], [], [], 0.0)[0]:
+                self._refuse_second_client()
+        return data
+
+    def _receive(self, timeout: float, spin: float = 0.0) -> list[object] | None:
         """Messages that arrived within timeout [s]; None when the client closed the link."""
-        ready, _, _ = select.select([self.conn, self.listener], [], [], timeout)
-        if self.listener in ready:
-            extra, addr = self.listener.accept()
-            extra.close()
-            _say(f"refused a second client from {addr[0]}:{addr[1]} (one at a time)")
-        if self.conn not in ready:
-            return []
-        try:
-            data = self.conn.recv(65536)
-        except BlockingIOError:
-            return []
+        data = self._spin_recv(spin) if spin > 0.0 else None
+        if data is None:
+            ready, _, _ = select.select([self.conn, self.listener], [], [], timeout)
+            if self.listener in ready:
+                self._refuse_second_client()
+            if self.conn not in ready:
+                return []
+            try:
+                data = self.conn.recv(65536)
+            except BlockingIOError:
+                return []
         if not data:
             _say("client disconnected")
             return None
@@ -258,7 +290,7 @@ class SimServer:
     def _run_lockstep(self) -> None:
         while True:
             self._check_stop()
-            msgs = self._receive(0.1)
+            msgs = self._receive(0.1, LOCKSTEP_SPIN)
             if msgs is None:
                 return
             for m in msgs:
