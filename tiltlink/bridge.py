@@ -56,6 +56,8 @@ SKIP_IDS = frozenset(
     )
 )
 DEFAULT_RATE = {"motors": 1000.0, "torque-thrust": 250.0, "rates": 250.0}
+#: [s] lockstep: non-blocking reads for the peer's next step this long before sleeping in select() (run_until)
+LOCKSTEP_SPIN = 0.001
 
 # Exit codes (one per failure class; 0 = flew and landed).
 EXIT_OK = 0
@@ -480,9 +482,17 @@ class Bridge:
 
     # -- the flight --------------------------------------------------------------------------------------
     def run_until(self, done: Callable[[], bool], timeout: float | None = None) -> bool:
+        """Poll and pump until ``done()``; False when ``timeout`` [s] passed first.
+
+        Lockstep: up to ``LOCKSTEP_SPIN`` of non-blocking reads before sleeping in select(), because the peer's
+        next step comes within tens of microseconds of our setpoint, and being woken from select() costs more
+        than that here (it was most of the lockstep cycle). Real time sleeps in select() unless ``busy_poll``.
+        """
         deadline = None if timeout is None else time.monotonic() + timeout
         busy, timer = self.opts.busy_poll, not self.event_driven
+        spin = LOCKSTEP_SPIN if self.lockstep and self.event_driven and not busy else 0.0
         link, pump = self.link, self.pump
+        clock = time.perf_counter
         while not done():
             now = time.monotonic()
             if deadline is not None and now >= deadline:
@@ -493,7 +503,15 @@ class Bridge:
                 wait = min(0.002, max(0.0, self.next_tick - now))
             else:
                 wait = 0.002
-            pump(link.poll(wait))
+            if spin:
+                poll = link.poll
+                end = clock() + spin
+                msgs = poll(0.0)
+                while not msgs and clock() < end:
+                    msgs = poll(0.0)
+                pump(msgs or poll(wait))
+            else:
+                pump(link.poll(wait))
         return True
 
     def _kick(self) -> None:
