@@ -41,6 +41,8 @@ SEND_TIMEOUT = 5.0
 """[s] a send may wait for room in the socket buffer before the link counts as lost."""
 LOCKSTEP_SPIN = 0.001
 """[s] lockstep: poll for the autopilot's answer this long before sleeping in select() (see _spin_recv)."""
+REALTIME_SPIN = 0.0005
+"""[s] real time: after sending a step, poll this long (at most until the next step) before select()."""
 HIL_STATE_ID = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
 _SENSOR_FRAME = wire.FrameEncoder(mavlink.MAVLINK_MSG_ID_HIL_SENSOR)
 _STATE_FRAME = wire.FrameEncoder(HIL_STATE_ID)
@@ -234,8 +236,9 @@ class SimServer:
     def _spin_recv(self, spin: float) -> bytes | None:
         """Up to ``spin`` [s] of non-blocking reads: the bytes, or None when nothing came (then wait in select).
 
-        Lockstep only: the answer to a step usually comes within tens of microseconds, far less than what
-        sleeping in select() and being woken costs here; the listener is still checked every 0.1 s.
+        Used right after a step went out: the answer usually comes within tens of microseconds, far less than
+        what sleeping in select() and being woken costs here (for both sides: a sleeping peer makes the
+        autopilot's send() pay for the wakeup); the listener is still checked every 0.1 s.
         """
         conn = self.conn
         recv = conn.recv
@@ -311,7 +314,10 @@ class SimServer:
                 caught += 1
                 self._check_stop()
             next_due = wall_start + (self.step_count + 1) * self.period / speed
-            msgs = self._receive(max(0.0, min(0.05, next_due - time.monotonic())))
+            wait = max(0.0, min(0.05, next_due - time.monotonic()))
+            # just sent a step: the answer usually comes within ~100 us; poll for it rather than sleep, so the
+            # autopilot's send does not have to wake this process (the largest part of its send() time)
+            msgs = self._receive(wait, min(REALTIME_SPIN, wait) if caught else 0.0)
             if msgs is None:
                 return
             for m in msgs:
