@@ -373,3 +373,10 @@ class Vehicle:
         interval = self._t - last if last is not None and self._t > last else self._h
         self._last_imu_t = self._t
         return self.noise.apply(self.true_specific_force(), self._s[10:13], interval)
+
+    def imu_values(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """:meth:`imu` as tuples of floats (the same numbers and the same noise stream, without numpy arrays)."""
+        last = self._last_imu_t
+        interval = self._t - last if last is not None and self._t > last else self._h
+        self._last_imu_t = self._t
+        return self.noise.apply_floats(self.true_specific_force(), self._s[10:13], interval)

@@ -7,6 +7,7 @@ All outgoing quantities are in PX4's frames (earth NED, body FRD) and MAVLink's 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from sitl import frames
@@ -53,13 +54,13 @@ def hil_sensor_values(vehicle: Vehicle, time_usec: int) -> tuple:
 
     Reads the vehicle's flat state (``Vehicle.values``) instead of building ``Vehicle.state`` arrays.
     """
-    acc, gyr = vehicle.imu()
+    acc, gyr = vehicle.imu_values()
     s = vehicle.values
     alt = vehicle.params.sim.home_alt_m + s[2]
     mag = frames.rotate_to_body((s[6], s[7], -s[8], -s[9]), frames.MAG_FIELD_NED_GAUSS)  # q body FRD -> NED
     pressure_hpa, temp_c = frames.baro_from_altitude(alt)
     return (
-        time_usec, float(acc[0]), -float(acc[1]), -float(acc[2]), float(gyr[0]), -float(gyr[1]), -float(gyr[2]),
+        time_usec, acc[0], -acc[1], -acc[2], gyr[0], -gyr[1], -gyr[2],
         mag[0], mag[1], mag[2], pressure_hpa, 0.0, alt, temp_c, SENSOR_FIELDS, 0,
     )  # fmt: skip
 
@@ -123,15 +124,23 @@ class Controls:
     """Finite motor channels outside 0..1 (below: stopped; above: u_max)."""
 
 
-def decode_controls(controls: list[float], mode: int, params: VehicleParams) -> Controls:
+def decode_controls(controls: Sequence[float], mode: int, params: VehicleParams) -> Controls:
     """Map HIL_ACTUATOR_CONTROLS.controls[0:n] (motors 0..1) to rotor thrusts [N] via the thrust curve.
 
-    Without the armed flag (mode bit 128) every rotor is stopped, as PX4's simulators do.
+    Without the armed flag (mode bit 128) every rotor is stopped, as PX4's simulators do. One pass over the
+    channels (it was three generator passes plus a copy of the message's list).
     """
     n = params.n_rotors
-    raw = [float(c) for c in controls[:n]] + [0.0] * max(0, n - len(controls))
-    non_finite = sum(1 for c in raw if not math.isfinite(c))
-    out_of_range = sum(1 for c in raw if math.isfinite(c) and not 0.0 <= c <= 1.0)
+    raw = [float(c) for c in controls[:n]]
+    if len(raw) < n:
+        raw += [0.0] * (n - len(raw))
+    non_finite = out_of_range = 0
+    isfinite = math.isfinite
+    for c in raw:
+        if not isfinite(c):
+            non_finite += 1
+        elif not 0.0 <= c <= 1.0:
+            out_of_range += 1
     armed = bool(int(mode) & MAV_MODE_FLAG_SAFETY_ARMED)
-    thrusts = tuple(thrust_from_command(c, params) for c in raw) if armed else (0.0,) * n
+    thrusts = tuple([thrust_from_command(c, params) for c in raw]) if armed else (0.0,) * n
     return Controls(thrusts, armed, non_finite, out_of_range)

@@ -70,3 +70,19 @@ class ImuNoise:
             a += self.accel_density * n[:3]
             g += self.gyro_density * n[3:]
         return a, g
+
+    def apply_floats(
+        self, accel: tuple[float, float, float], gyro: tuple[float, float, float], interval: float
+    ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """:meth:`apply` on Python floats, returning tuples: the same RNG draws and the same float64 operations,
+        so the same numbers bit for bit (tested), without numpy's per-call overhead on 3-vectors (the SITL's
+        per-step HIL_SENSOR path)."""
+        ab, gb = self.accel_bias, self.gyro_bias
+        ax, ay, az = accel[0] + ab[0], accel[1] + ab[1], accel[2] + ab[2]
+        gx, gy, gz = gyro[0] + gb[0], gyro[1] + gb[1], gyro[2] + gb[2]
+        if self.noisy:
+            n = (self.rng.standard_normal(6) / math.sqrt(interval)).tolist()
+            da, dg = self.accel_density, self.gyro_density
+            ax, ay, az = ax + da * n[0], ay + da * n[1], az + da * n[2]
+            gx, gy, gz = gx + dg * n[3], gy + dg * n[4], gz + dg * n[5]
+        return (ax, ay, az), (gx, gy, gz)

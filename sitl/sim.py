@@ -356,7 +356,7 @@ class SimServer:
         return False
 
     def _actuators(self, m: object) -> bool:
-        c = hil.decode_controls(list(m.controls), int(m.mode), self.params)  # type: ignore[attr-defined]
+        c = hil.decode_controls(m.controls, int(m.mode), self.params)  # type: ignore[attr-defined]
         self.issues.add("non_finite_command", "NaN/inf motor command (NaN, -inf: stopped; +inf: full)", c.non_finite)
         self.issues.add("out_of_range_command", "motor command outside 0..1 (clamped)", c.out_of_range)
         if not c.armed and not self.warned_disarmed:

@@ -97,3 +97,22 @@ def test_actuator_fast_path_leaves_the_rest_to_pymavlink(cut: str) -> None:
         tail = bytes(out.buf)
     msgs, used = wire.split_actuator_frames(good + tail)
     assert len(msgs) == 1 and used == len(good)
+
+
+def test_imu_values_equal_imu_arrays() -> None:
+    import dataclasses
+
+    sim = dataclasses.replace(
+        HB.sim, accel_noise_density=0.01, gyro_noise_density=0.002, accel_bias=(0.1, -0.2, 0.05),
+        gyro_bias=(0.001, 0.0, -0.003), seed=7,
+    )  # fmt: skip
+    params = dataclasses.replace(HB, sim=sim)
+    rng = random.Random(5)
+    a, b = Vehicle(params), Vehicle(params)
+    for _ in range(200):
+        th = [rng.uniform(0, HB.u_max) for _ in range(HB.n_rotors)]
+        dt = rng.choice([0.0, 0.001, 0.004])
+        for v in (a, b):
+            v.advance(th, dt)
+        acc, gyr = a.imu()
+        assert b.imu_values() == (tuple(acc.tolist()), tuple(gyr.tolist()))
