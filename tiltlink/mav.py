@@ -87,16 +87,28 @@ class FrameParser:
             if cls is None:
                 return None
             simple = sum(cls.lengths) == len(cls.lengths)
-            t = (cls, cls.unpacker, cls.unpacker.size, cls.crc_extra, simple, cls.orders, cls.lengths)
+            t = (cls, cls.unpacker, cls.unpacker.size, cls.crc_extra, simple, cls.orders, cls.lengths,
+                 bytes((cls.crc_extra,)), cls.msgname)  # fmt: skip
             self._types[msg_id] = t
         return t
 
     def feed(self, data: bytes) -> list[tuple[bytes, int, int, int]]:
-        buf = self.buf
-        buf += data
+        """Split ``data`` (after what an earlier call left unfinished) into checked frames.
+
+        Works on one immutable ``bytes`` (the usual case: nothing left over, ``data`` itself) and keeps only the
+        unfinished tail in ``self.buf``; it appended to and trimmed a bytearray and copied each frame's header
+        and payload twice for the checksum.
+        """
+        own = self.buf
+        if own:
+            own += data
+            buf = bytes(own)
+        else:
+            buf = bytes(data)
         out: list[tuple[bytes, int, int, int]] = []
         i, n = 0, len(buf)
         crc = mcrf4xx
+        types = self._types
         while i < n:
             b = buf[i]
             if b != _V2 and b != _V1:
@@ -121,38 +133,44 @@ class FrameParser:
             if n - i < total:
                 break
             # like pymavlink and the C library, a frame that fails is consumed whole
-            t = self._type(msg_id)
+            t = types.get(msg_id) or self._type(msg_id)
             if t is None:
                 self.unknown += 1
                 i += total
                 continue
             end = i + hdr + plen
             want = buf[end] | (buf[end + 1] << 8)
-            if (b == _V2 and buf[i + 2] & 0xFE) or crc(bytes(buf[i + 1 : end]) + bytes((t[3],))) != want:
+            if (b == _V2 and buf[i + 2] & 0xFE) or crc(buf[i + 1 : end] + t[7]) != want:
                 self.bad += total
                 i += total
                 continue
-            out.append((bytes(buf[i : i + total]), msg_id, sysid, compid))
+            out.append((buf[i : i + total], msg_id, sysid, compid))
             i += total
-        del buf[:i]
+        if i < n:
+            own[:] = buf[i:]
+        else:
+            own.clear()
         return out
 
     def name(self, msg_id: int) -> str:
-        return self._type(msg_id)[0].msgname  # type: ignore[index]
+        return self._type(msg_id)[8]  # type: ignore[index]
 
     def unpack(self, frame: bytes, msg_id: int) -> tuple:
-        """The payload of one frame as a tuple in wire order (fields sorted by size, arrays flattened)."""
-        unpacker, size = self._type(msg_id)[1:3]  # type: ignore[index]
+        """The payload of one frame as a tuple in wire order (fields sorted by size, arrays flattened).
+
+        A full-length payload is unpacked in place (``unpack_from``), without slicing it out of the frame.
+        """
+        t = self._types.get(msg_id) or self._type(msg_id)
+        unpacker, size = t[1], t[2]  # type: ignore[index]
         hdr = 10 if frame[0] == _V2 else 6
         plen = frame[1]
-        payload = frame[hdr : hdr + plen]
-        if plen < size:
-            payload = payload + bytes(size - plen)
-        return unpacker.unpack(payload[:size])
+        if plen >= size:
+            return unpacker.unpack_from(frame, hdr)
+        return unpacker.unpack(frame[hdr : hdr + plen] + bytes(size - plen))
 
     def decode(self, frame: bytes, msg_id: int) -> Any:
         """The pymavlink message of one frame returned by ``feed``."""
-        cls, unpacker, size, _extra, simple, orders, lengths = self._type(msg_id)  # type: ignore[misc]
+        cls, unpacker, size, _extra, simple, orders, lengths = self._type(msg_id)[:7]  # type: ignore[index]
         v2 = frame[0] == _V2
         hdr = 10 if v2 else 6
         plen = frame[1]
