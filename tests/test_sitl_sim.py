@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import select
 import signal
 import socket
 import struct
@@ -311,6 +312,24 @@ def test_keep_listening_serves_a_fresh_vehicle(spawn: Callable[..., object]) -> 
         proc.wait_for(r"session end: t = 0\.050 s")  # type: ignore[attr-defined]
     assert proc.popen.poll() is None  # type: ignore[attr-defined]
     proc.signal(signal.SIGTERM)  # type: ignore[attr-defined]
+    assert proc.wait(10) == 0  # type: ignore[attr-defined]
+
+
+def test_second_client_is_refused_while_lockstep_runs_flat_out(spawn: Callable[..., object]) -> None:
+    """The lockstep spin (answers read without select) still checks the listener (every 0.1 s)."""
+    proc, port = start_sim(spawn)
+    peer = Peer(port)
+    try:
+        peer.wait_sensor(-1)
+        with socket.create_connection(("127.0.0.1", port), timeout=5) as other:
+            deadline = time.monotonic() + 5.0
+            while not select.select([other], [], [], 0.0)[0]:
+                assert time.monotonic() < deadline, "the second client was never refused"
+                peer.tick([0.0] * 4)
+            assert other.recv(100) == b""
+        proc.wait_for("refused a second client")  # type: ignore[attr-defined]
+    finally:
+        peer.close()
     assert proc.wait(10) == 0  # type: ignore[attr-defined]
 
 
