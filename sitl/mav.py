@@ -7,7 +7,7 @@ import os
 
 os.environ["MAVLINK20"] = "1"  # must be set before pymavlink.mavutil is first imported
 
-from pymavlink import mavutil  # noqa: E402
+from pymavlink import mavutil
 
 mavutil.set_dialect("common")
 mavlink = mavutil.mavlink
