@@ -23,6 +23,7 @@ import numpy as np
 from tiltlink.config import VehicleConfig
 from tiltlink.controller import Controller, ControllerOptions, VehicleState
 from tiltlink.experiments.runner import Trace, _Log
+from tiltlink.recorder import record_cycle
 from tiltlink.reference import Mission, Reference, Scenario
 
 RATE = 1000.0  # [Hz]
@@ -49,6 +50,9 @@ class MemoryRecorder:
 
     def pose(self, t_ns: int, p: Any, q: Any, q_d: Any) -> None:
         pass
+
+    def cycle(self, *args: Any, **kwargs: Any) -> None:
+        record_cycle(self, *args, **kwargs)
 
     def flush(self) -> None:
         pass
