@@ -77,7 +77,7 @@ def test_torque_thrust_reproduces_rotor_thrusts_through_px4_mixer(path: Path) ->
     rel = mixer.mix(np.array(cmds), airmode=2)
     assert np.allclose(rel * g.u_max, out.u, rtol=1e-9, atol=1e-9)
     # and the SITL's physical <-> normalized formulas agree with ours
-    f, tau = outputs.torque_thrust_from_controls(cmds, g.arm_length, g.kappa, g.u_max)
+    f, tau = outputs.torque_thrust_from_controls(cmds, enc.tt_scales, g.u_max)
     assert f == pytest.approx(out.f) and np.allclose(tau, out.tau)
     w = mixer.wrench_from_controls(np.array(cmds))  # FRD (tau_x, tau_y, tau_z, f)
     assert np.allclose(w, (out.tau[0], -out.tau[1], -out.tau[2], out.f))
@@ -166,3 +166,24 @@ def test_rates_mode_reproduces_law_21_through_a_kd_rate_loop(axis, angle, yaw) -
     tau_frd = (a.kd_xy * p, a.kd_xy * q, a.kd_z * r)  # what the autopilot's K_d rate loop applies (omega = 0)
     tau_flu = (tau_frd[0], -tau_frd[1], -tau_frd[2])
     assert np.allclose(tau_flu, out.tau_des, rtol=1e-9, atol=1e-9)
+
+
+def test_torque_thrust_scales_for_plus_x_and_a_custom_layout() -> None:
+    """The general v1.13 scales reduce to 1/(2L), 1/(4 kappa), 1/4 for plus and X, and a custom layout's
+    controls mixed by the SITL's PX4 mixer give back the allocated thrusts."""
+    from tiltlink.config import parse_config
+
+    for path in CONFIGS:
+        g = load_config(path).geometry
+        assert outputs.px4_v113_scales(g) == pytest.approx((1 / (2 * g.arm_length), 1 / (4 * g.kappa), 0.25))
+    text = CONFIGS[0].read_text().replace(
+        'layout = "plus"',
+        'layout = "custom"\npositions = [[0.19, 0.01], [0.0, 0.16], [-0.17, 0.0], [0.02, -0.18]]\n'
+        'spin = ["cw", "ccw", "cw", "ccw"]',
+    )
+    cfg = parse_config(text, "custom.toml")
+    g = cfg.geometry
+    out = _control_output(cfg, tilt_deg=5.0)
+    cmds = outputs.OutputEncoder("torque-thrust", g).commands(out)
+    rel = Px4Mixer(g.positions, g.spin, g.kappa, g.u_max).mix(np.array(cmds), airmode=2)
+    assert np.allclose(rel * g.u_max, out.u, rtol=1e-9, atol=1e-9)

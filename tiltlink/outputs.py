@@ -10,10 +10,13 @@ c = 2 rel / ((1 - f) + sqrt((1 - f)^2 + 4 f rel)) (the positive root, free of ca
 Channel order = config rotor order.
 
 ``torque-thrust`` (SET_ACTUATOR_CONTROL_TARGET group 0, PX4 <= v1.13, body FRD):
-roll = tau_x / (2 L T_max), pitch = tau_y / (2 L T_max), yaw = tau_z / (4 kappa T_max),
-throttle = f / (4 T_max), with L = arm length [m], T_max = u_max [N], kappa [N m / N]; roll, pitch, yaw
-clamped to [-1, 1], throttle to [0, 1]. The applied (allocated) f and tau are sent, so PX4's mixer reproduces
-the rotor thrusts exactly.
+roll = s_rp tau_x / T_max, pitch = s_rp tau_y / T_max, yaw = s_y tau_z / T_max, throttle = s_t f / T_max, with
+T_max = u_max [N] and the scales of PX4's v1.13 mixer generator for the geometry (:func:`px4_v113_scales`: the
+pseudo-inverse M of the FRD effectiveness, s_rp = max(|M_roll|, |M_pitch|) / sqrt(n/2), s_y = max |M_yaw|,
+s_t = mean of M_thrust). For the plus and X quads this is roll = tau_x / (2 L T_max), pitch = tau_y / (2 L T_max),
+yaw = tau_z / (4 kappa T_max), throttle = f / (4 T_max) (L arm length [m], kappa [N m / N]). Roll, pitch, yaw
+are clamped to [-1, 1], throttle to [0, 1]. The applied (allocated) f and tau are sent, so PX4's mixer
+reproduces the rotor thrusts exactly.
 
 ``rates`` (SET_ATTITUDE_TARGET, PX4 v1.14+, body FRD): body rates
 omega_sp = omega_d + K_d^-1 (P terms of (21)) [rad/s], computed by the controller
@@ -29,6 +32,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from typing import Any
+
+import numpy as np
 
 from tiltlink.frames import body_flu_to_frd
 from tiltlink.mav import FramePacker, mavlink
@@ -75,26 +80,46 @@ def motor_thrust(c: float, u_min: float, u_max: float, thrust_model_factor: floa
     return _clamp(rel * u_max, u_min, u_max)
 
 
+def px4_v113_scales(geometry: Any) -> tuple[float, float, float]:
+    """(s_rp, s_y, s_t) [1/m, N/(N m), -] of PX4's v1.13 multirotor mixer generator for this rotor geometry.
+
+    The FRD effectiveness of rotor i (at x_i forward, y_i left, spin s_i = +1 cw) per newton is
+    (tau_x, tau_y, tau_z, f) = (y_i, x_i, -s_i kappa, 1); M = pinv of that 4 x n matrix. The generator normalizes
+    roll and pitch by one shared divisor, yaw by its largest entry and thrust by its mean, so that a control c_j
+    means a wrench c_j T_max / s_j.
+    """
+    rotors = zip(geometry.positions, geometry.spin, strict=True)
+    a = np.array([(y, x, -s * geometry.kappa, 1.0) for (x, y), s in rotors]).T
+    m = np.linalg.pinv(a)
+    n = a.shape[1]
+    s_rp = max(float(np.linalg.norm(m[:, 0])), float(np.linalg.norm(m[:, 1]))) / math.sqrt(n / 2.0)
+    s_y = float(np.max(np.abs(m[:, 2])))
+    thrust = m[:, 3][np.abs(m[:, 3]) > 1e-9]
+    return s_rp, s_y, float(np.mean(thrust))
+
+
 def torque_thrust_controls(
-    f: float, tau: Sequence[float], arm_length: float, kappa: float, u_max: float
+    f: float, tau: Sequence[float], scales: tuple[float, float, float], u_max: float
 ) -> tuple[float, float, float, float]:
     """Group-0 (roll, pitch, yaw, throttle) for collective thrust f [N] and body FLU torque tau [N m]."""
     tx, ty, tz = body_flu_to_frd((tau[0], tau[1], tau[2]))
+    s_rp, s_y, s_t = scales
     return (
-        _clamp(tx / (2.0 * arm_length * u_max), -1.0, 1.0),
-        _clamp(ty / (2.0 * arm_length * u_max), -1.0, 1.0),
-        _clamp(tz / (4.0 * kappa * u_max), -1.0, 1.0),
-        _clamp(f / (4.0 * u_max), 0.0, 1.0),
+        _clamp(s_rp * tx / u_max, -1.0, 1.0),
+        _clamp(s_rp * ty / u_max, -1.0, 1.0),
+        _clamp(s_y * tz / u_max, -1.0, 1.0),
+        _clamp(s_t * f / u_max, 0.0, 1.0),
     )
 
 
 def torque_thrust_from_controls(
-    controls: Sequence[float], arm_length: float, kappa: float, u_max: float
+    controls: Sequence[float], scales: tuple[float, float, float], u_max: float
 ) -> tuple[float, tuple[float, float, float]]:
     """Inverse of ``torque_thrust_controls``: (f [N], tau FLU [N m]) as the SITL applies it. For tests."""
     roll, pitch, yaw, thr = controls[0], controls[1], controls[2], controls[3]
-    tau_frd = (roll * 2.0 * arm_length * u_max, pitch * 2.0 * arm_length * u_max, yaw * 4.0 * kappa * u_max)
-    return thr * 4.0 * u_max, body_flu_to_frd(tau_frd)
+    s_rp, s_y, s_t = scales
+    tau_frd = (roll * u_max / s_rp, pitch * u_max / s_rp, yaw * u_max / s_y)
+    return thr * u_max / s_t, body_flu_to_frd(tau_frd)
 
 
 def rates_thrust(
@@ -148,8 +173,7 @@ class OutputEncoder:
         self.u_min = float(geometry.u_min)
         self.u_max = float(geometry.u_max)
         self.fac = float(geometry.thrust_model_factor)
-        self.arm_length = float(geometry.arm_length)
-        self.kappa = float(geometry.kappa)
+        self.tt_scales = px4_v113_scales(geometry)  # torque-thrust normalization
         self.max_rate = float(max_rate)
         self.target_system = int(target_system)
         self.target_component = int(target_component)
@@ -169,7 +193,7 @@ class OutputEncoder:
             u_max, fac = self.u_max, self.fac
             return tuple(motor_command(u, u_max, fac) for u in out.u)
         if self.mode == "torque-thrust":
-            return torque_thrust_controls(out.f, out.tau, self.arm_length, self.kappa, self.u_max)
+            return torque_thrust_controls(out.f, out.tau, self.tt_scales, self.u_max)
         return rates_thrust(out.rates_sp, out.f_des, self.n, self.u_max, self.max_rate)
 
     def idle(self) -> tuple[float, ...]:
@@ -224,6 +248,7 @@ __all__ = [
     "motor_command",
     "motor_thrust",
     "output_is_finite",
+    "px4_v113_scales",
     "rates_thrust",
     "torque_thrust_controls",
     "torque_thrust_from_controls",
