@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 from mcap.reader import make_reader
 
 from tiltlink.demo import SitlProcess, free_udp_port
@@ -46,7 +47,8 @@ def test_demo_flies_records_and_summarizes(tmp_path: Path) -> None:
     assert meta["tiltlink"]["output"] == "motors" and meta["tiltlink"]["law"] == "tilt"
 
 
-def test_ctrl_c_lands_and_disarms(tmp_path: Path) -> None:
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_ctrl_c_lands_and_disarms(tmp_path: Path, sig: int) -> None:
     port = free_udp_port()
     ap = SitlProcess(
         [
@@ -97,7 +99,7 @@ def test_ctrl_c_lands_and_disarms(tmp_path: Path) -> None:
                 if "armed; flying" in line:
                     break
             time.sleep(1.0)
-            p.send_signal(signal.SIGINT)
+            p.send_signal(sig)
             out, err = p.communicate(timeout=30)
         finally:
             if p.poll() is None:
@@ -105,7 +107,8 @@ def test_ctrl_c_lands_and_disarms(tmp_path: Path) -> None:
                 p.wait()
         err = "".join(seen) + err
         assert p.returncode == 130, err
-        assert "Ctrl-C: landing" in err and "landed and disarmed" in err and "Traceback" not in err
+        name = "Ctrl-C" if sig == signal.SIGINT else "SIGTERM"
+        assert f"{name}: landing" in err and "landed and disarmed" in err and "Traceback" not in err
         assert json.loads(out.strip().splitlines()[-1])["exit_code"] == 130
     finally:
         ap.stop()

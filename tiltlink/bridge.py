@@ -615,15 +615,17 @@ class Bridge:
         t = tel.t_now - (self.t_arm or 0.0)
         yaw = 2.0 * math.atan2(tel.q[3], tel.q[0])
         self.landing = LandingReference(self.Reference, tel.p, yaw, t, self.opts.land_speed, self.origin[2])
-        self._say("Ctrl-C: landing where we are, then disarming (Ctrl-C again to stop streaming at once)")
+        name = "SIGTERM" if signum == signal.SIGTERM else "Ctrl-C"
+        self._say(f"{name}: landing where we are, then disarming (again to stop streaming at once)")
 
     def run(self) -> FlightStats:
         """Fly the whole mission. Raises BridgeError (with .code) on every failure path."""
-        prev = None
-        try:
-            prev = signal.signal(signal.SIGINT, self._on_sigint)
-        except ValueError:  # not in the main thread
-            prev = None
+        prev: dict[int, Any] = {}
+        for sig in (signal.SIGINT, signal.SIGTERM):  # SIGTERM (a supervisor stopping us) lands too
+            try:
+                prev[sig] = signal.signal(sig, self._on_sigint)
+            except ValueError:  # not in the main thread
+                break
         self.t_wall0 = time.monotonic()
         try:
             self._fly()
@@ -642,11 +644,11 @@ class Bridge:
         finally:
             self._flush_raw()
             self.stats.wall_time = time.monotonic() - self.t_wall0
-            if prev is not None:
-                signal.signal(signal.SIGINT, prev)
+            for sig, handler in prev.items():
+                signal.signal(sig, handler)
             self.link.close()
         if self.landing is not None:
-            raise Interrupted("interrupted by Ctrl-C: landed and disarmed")
+            raise Interrupted("interrupted (Ctrl-C or SIGTERM): landed and disarmed")
         return self.stats
 
     def _fly(self) -> None:
