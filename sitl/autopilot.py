@@ -326,24 +326,21 @@ class AutopilotCore:
         if mtype.startswith("UNKNOWN"):
             self.count("unknown message id", mtype)
             return False
-        if mtype == "SET_ATTITUDE_TARGET":
+        # addressed messages: (handler, is a lockstep tick)
+        addressed = {
+            "SET_ATTITUDE_TARGET": (self._on_attitude_target, True),
+            "SET_ACTUATOR_CONTROL_TARGET": (self._on_actuator_target, True),
+            "COMMAND_LONG": (self._on_command, False),
+            "COMMAND_INT": (self._on_command, False),
+        }.get(mtype)
+        if addressed is not None:
             if not self._for_us(msg.target_system, msg.target_component):
-                self.count("message for another system or component", mtype)
+                what = f"{mtype} {msg.command}" if mtype.startswith("COMMAND") else mtype
+                self.count("message for another system or component", what)
                 return False
-            self._on_attitude_target(msg)
-            return True
-        if mtype == "SET_ACTUATOR_CONTROL_TARGET":
-            if not self._for_us(msg.target_system, msg.target_component):
-                self.count("message for another system or component", mtype)
-                return False
-            self._on_actuator_target(msg)
-            return True
-        if mtype in ("COMMAND_LONG", "COMMAND_INT"):
-            if not self._for_us(msg.target_system, msg.target_component):
-                self.count("message for another system or component", f"{mtype} {msg.command}")
-                return False
-            self._on_command(msg)
-            return False
+            handler, tick = addressed
+            handler(msg)
+            return tick
         if mtype == "SET_MODE":
             if msg.target_system not in (0, SYSID):
                 self.count("message for another system or component", mtype)
