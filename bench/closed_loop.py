@@ -26,11 +26,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-from tiltlink.bridge import Bridge, BridgeOptions
-from tiltlink.config import load_config
-from tiltlink.controller import Controller, VehicleState
-from tiltlink.demo import SitlProcess
-from tiltlink.reference import Mission, Reference, make_scenario
+from tiltlink.bridge.loop import Bridge, BridgeOptions
+from tiltlink.control.config import load_config
+from tiltlink.control.controller import Controller, VehicleState
+from tiltlink.control.reference import Mission, Reference, make_scenario
+from tiltlink.experiments.sitl_process import SitlProcess
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "hummingbird.toml"
@@ -45,7 +45,7 @@ def fly(
     cfg = load_config(CONFIG)
     rec = None
     if record:
-        from tiltlink.recorder import Recorder
+        from tiltlink.log.recorder import Recorder
 
         rec = Recorder(ROOT / "logs" / f"bench-{'rt' if realtime else 'ls'}.mcap", {"bench": "closed_loop"})
     sim = SitlProcess(argv)

@@ -22,12 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
-from tiltlink import quat
-from tiltlink.allocation import PlusPrioritized
-from tiltlink.config import load_config
-from tiltlink.controller import Controller, VehicleState
-from tiltlink.laws import tilt_prioritized_terms
-from tiltlink.reference import Reference
+from tiltlink.control import quat
+from tiltlink.control.allocation import PlusPrioritized
+from tiltlink.control.config import load_config
+from tiltlink.control.controller import Controller, VehicleState
+from tiltlink.control.laws import tilt_prioritized_terms
+from tiltlink.control.reference import Reference
 
 CONFIG = Path(__file__).resolve().parents[1] / "configs" / "hummingbird.toml"
 

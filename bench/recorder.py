@@ -29,15 +29,15 @@ import time
 from pathlib import Path
 from typing import Any
 
-from tiltlink import quat
-from tiltlink.config import load_config
-from tiltlink.controller import Controller, ControllerOptions, VehicleState
-from tiltlink.frames import body_flu_to_frd, quat_nwu_flu_to_ned_frd, vec_nwu_to_ned
-from tiltlink.mav import mavlink
-from tiltlink.outputs import OutputEncoder
-from tiltlink.recorder import NullRecorder, Recorder, flight_metadata
-from tiltlink.reference import Mission, make_scenario
-from tiltlink.telemetry import Telemetry
+from tiltlink.control import quat
+from tiltlink.control.config import load_config
+from tiltlink.control.controller import Controller, ControllerOptions, VehicleState
+from tiltlink.control.reference import Mission, make_scenario
+from tiltlink.link.frames import body_flu_to_frd, quat_nwu_flu_to_ned_frd, vec_nwu_to_ned
+from tiltlink.link.mavlink.framing import mavlink
+from tiltlink.link.mavlink.outputs import OutputEncoder
+from tiltlink.link.mavlink.telemetry import Telemetry
+from tiltlink.log.recorder import NullRecorder, Recorder, flight_metadata
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "hummingbird.toml"
@@ -58,7 +58,7 @@ def demo_flight(
 
     ``exact_reference=False`` leaves out the optional reference fields (yaw_rate, override, f), as a recorder
     caller that only fills the contract's fields would; ``frames_after_cycle=True`` logs the received frames
-    after the cycle's messages, just before the set-point frame (as `tiltlink.bridge` does). Returns
+    after the cycle's messages, just before the set-point frame (as `tiltlink.bridge.loop` does). Returns
     ``{"cycles", "events", "work_s"}``: cycle count, events recorded and the time spent in the non-recording
     work [s].
     """
@@ -105,14 +105,14 @@ def demo_flight(
         msg_out = enc.message(cmds, int(t * 1e6))
         raw_out = msg_out.pack(parser)
         work += time.perf_counter() - c0
-        # record like tiltlink.bridge does (it skips all of this with a NullRecorder)
+        # record like tiltlink.bridge.loop does (it skips all of this with a NullRecorder)
         if recording:
             if not frames_after_cycle:
                 for raw_in, msg_in in frames_in:
                     rec.log_mavlink("in", t_ns, raw_in, msg_in)
             timing = {"period_s": dt, "compute_s": 1e-4, "telemetry_age_s": 2e-4, "late": False}
             rec.cycle(t_ns, state, ref, out, phase, cmds, timing, exact_reference=exact_reference)
-            if frames_after_cycle:  # as tiltlink.bridge does: received frames logged after the set point
+            if frames_after_cycle:  # as tiltlink.bridge.loop does: received frames logged after the set point
                 for raw_in, msg_in in frames_in:
                     rec.log_mavlink("in", t_ns, raw_in, msg_in)
             rec.log_mavlink("out", t_ns, raw_out, msg_out)

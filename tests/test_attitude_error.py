@@ -8,8 +8,8 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from tiltlink import quat
-from tiltlink.attitude_error import attitude_error, rate_error, reduced_angle, split, yaw_angle
+from tiltlink.control import quat
+from tiltlink.control.attitude_error import attitude_error, rate_error, reduced_angle, split, yaw_angle
 
 finite = st.floats(-1.0, 1.0, allow_nan=False)
 quats = st.tuples(finite, finite, finite, finite).filter(lambda q: quat.norm(q) > 1e-3).map(quat.normalize)

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from tiltlink.demo import SitlProcess, free_udp_port
+from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
 
 ROOT = Path(__file__).resolve().parent.parent
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -21,7 +21,7 @@ ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
 
 def _tiltlink(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "tiltlink.cli", *args],
+        [sys.executable, "-m", "tiltlink.app.cli", *args],
         cwd=ROOT,
         env=ENV,
         capture_output=True,
@@ -70,7 +70,7 @@ def test_ctrl_c_lands_and_disarms(tmp_path: Path, sig: int) -> None:
             [
                 sys.executable,
                 "-m",
-                "tiltlink.cli",
+                "tiltlink.app.cli",
                 "run",
                 "--output",
                 "rates",

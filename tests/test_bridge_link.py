@@ -11,9 +11,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tiltlink.link import LinkError, parse_url
-from tiltlink.mav import FrameParser, RawMessage, mavlink, mcrf4xx, new_parser
-from tiltlink.telemetry import Telemetry
+from tiltlink.link.mavlink.framing import FrameParser, RawMessage, mavlink, mcrf4xx, new_parser
+from tiltlink.link.mavlink.telemetry import Telemetry
+from tiltlink.link.mavlink.transport import LinkError, parse_url
 
 
 def _slow_crc(data: bytes, crc: int = 0xFFFF) -> int:
@@ -183,7 +183,7 @@ def test_udpin_udpout_and_tcpin_tcp_links_talk() -> None:
     import socket
     import threading
 
-    from tiltlink.link import Link
+    from tiltlink.link.mavlink.transport import Link
 
     port = _free(socket.SOCK_DGRAM)
     a, b = Link(f"udpin:127.0.0.1:{port}", 255), Link(f"udpout:127.0.0.1:{port}", 255)
@@ -211,7 +211,7 @@ def test_udpin_udpout_and_tcpin_tcp_links_talk() -> None:
 def test_tcp_connect_refused_is_a_clear_link_error() -> None:
     import socket
 
-    from tiltlink.link import Link
+    from tiltlink.link.mavlink.transport import Link
 
     port = _free(socket.SOCK_STREAM)
     with pytest.raises(LinkError, match=f"cannot connect to tcp:127.0.0.1:{port}"):

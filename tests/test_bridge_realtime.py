@@ -9,11 +9,11 @@ from typing import Any
 
 import pytest
 
-from tiltlink.bridge import Bridge, BridgeOptions
-from tiltlink.config import load_config
-from tiltlink.controller import Controller, VehicleState
-from tiltlink.demo import SitlProcess, free_udp_port
-from tiltlink.reference import Mission, Reference, make_scenario
+from tiltlink.bridge.loop import Bridge, BridgeOptions
+from tiltlink.control.config import load_config
+from tiltlink.control.controller import Controller, VehicleState
+from tiltlink.control.reference import Mission, Reference, make_scenario
+from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "hummingbird.toml"

@@ -17,7 +17,7 @@ from typing import Any
 
 import pytest
 
-from tiltlink.bridge import (
+from tiltlink.bridge.loop import (
     EXIT_HANDSHAKE,
     EXIT_NO_PEER,
     EXIT_PEER_LOST,
@@ -26,10 +26,10 @@ from tiltlink.bridge import (
     BridgeError,
     BridgeOptions,
 )
-from tiltlink.config import load_config
-from tiltlink.controller import Controller, VehicleState
-from tiltlink.mav import mavlink, new_parser
-from tiltlink.reference import Mission, Reference, make_scenario
+from tiltlink.control.config import load_config
+from tiltlink.control.controller import Controller, VehicleState
+from tiltlink.control.reference import Mission, Reference, make_scenario
+from tiltlink.link.mavlink.framing import mavlink, new_parser
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = load_config(ROOT / "configs" / "hummingbird.toml")

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tiltlink.config import ConfigError, load_config, parse_config
+from tiltlink.control.config import ConfigError, load_config, parse_config
 
 ROOT = Path(__file__).resolve().parents[1]
 GOOD = (ROOT / "configs" / "hummingbird.toml").read_text()

@@ -8,12 +8,12 @@ import math
 import numpy as np
 import pytest
 
-from tiltlink.config import load_config
+from tiltlink.control.config import load_config
+from tiltlink.control.reference import Flip
 from tiltlink.experiments import main, run_experiment
 from tiltlink.experiments.common import Result
 from tiltlink.experiments.runner import time_below
 from tiltlink.experiments.sweep import initial_conditions
-from tiltlink.reference import Flip
 
 METRICS = {
     "reorient": {
@@ -145,11 +145,11 @@ def test_trace_from_log_keeps_the_scenario_phase_only() -> None:
 
 def test_through_mavlink_matches_in_process() -> None:
     """One short case through the bridge and the SITL sim (lockstep, 250 Hz) against the in-process loop."""
-    from tiltlink.controller import ControllerOptions
+    from tiltlink.control.controller import ControllerOptions
+    from tiltlink.control.reference import Step
     from tiltlink.experiments.common import DEFAULT_CONFIG, load
     from tiltlink.experiments.runner import run_vehicle
     from tiltlink.experiments.through_mavlink import run_vehicle_mavlink
-    from tiltlink.reference import Step
 
     cfg, params = load()
     sc = Step(dx=1.0, yaw_deg=90.0, duration=1.5)

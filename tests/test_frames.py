@@ -1,4 +1,4 @@
-"""tiltlink.frames: NED/FRD <-> NWU/FLU conversions are involutions and agree with the rotation they encode."""
+"""tiltlink.link.frames: NED/FRD <-> NWU/FLU conversions are involutions and agree with the rotation they encode."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tiltlink import frames
-from tiltlink.quat import from_yaw, rotate_inv, yaw_of
+from tiltlink.control.quat import from_yaw, rotate_inv, yaw_of
+from tiltlink.link import frames
 
 C = np.diag([1.0, -1.0, -1.0])
 finite = st.floats(-1e3, 1e3, allow_nan=False)

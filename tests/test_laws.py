@@ -9,11 +9,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from tiltlink import quat
-from tiltlink.attitude_error import attitude_error, reduced_angle, split, yaw_angle
-from tiltlink.config import load_config
-from tiltlink.laws import AttitudeGains, conventional, rate_setpoint, tilt_prioritized, tilt_prioritized_terms
-from tiltlink.reference import FIG4_ERROR
+from tiltlink.control import quat
+from tiltlink.control.attitude_error import attitude_error, reduced_angle, split, yaw_angle
+from tiltlink.control.config import load_config
+from tiltlink.control.laws import AttitudeGains, conventional, rate_setpoint, tilt_prioritized, tilt_prioritized_terms
+from tiltlink.control.reference import FIG4_ERROR
 
 CFG = load_config("configs/hummingbird.toml")
 G, J = CFG.attitude, CFG.inertia

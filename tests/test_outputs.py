@@ -1,4 +1,4 @@
-"""tiltlink.outputs: each normalization is the exact inverse of what the receiving side (the built-in SITL,
+"""tiltlink.link.mavlink.outputs: each normalization is the exact inverse of what the receiving side (the built-in SITL,
 PX4's v1.13 mixer) applies, and every command is finite and in range whatever the input."""
 
 from __future__ import annotations
@@ -11,16 +11,16 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from tiltlink.link.mavlink import outputs
 
 from sitl.config import load_vehicle
 from sitl.dynamics import thrust_from_command
 from sitl.hil import decode_controls
 from sitl.px4_mixer import Px4Mixer
-from tiltlink import outputs
-from tiltlink.config import load_config
-from tiltlink.controller import Controller, VehicleState
-from tiltlink.quat import from_axis_angle
-from tiltlink.reference import Reference
+from tiltlink.control.config import load_config
+from tiltlink.control.controller import Controller, VehicleState
+from tiltlink.control.quat import from_axis_angle
+from tiltlink.control.reference import Reference
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = [ROOT / "configs" / "hummingbird.toml", ROOT / "configs" / "sih_quadx.toml"]
@@ -135,7 +135,7 @@ def test_unknown_mode_is_refused() -> None:
     st.integers(0, 255),
 )
 def test_fast_frames_equal_pymavlink_pack(cmds, t_us, armed, seq) -> None:  # type: ignore[no-untyped-def]
-    from tiltlink.mav import new_parser
+    from tiltlink.link.mavlink.framing import new_parser
 
     cfg = load_config(CONFIGS[0])
     for mode in outputs.MODES:
@@ -171,7 +171,7 @@ def test_rates_mode_reproduces_law_21_through_a_kd_rate_loop(axis, angle, yaw) -
 def test_torque_thrust_scales_for_plus_x_and_a_custom_layout() -> None:
     """The general v1.13 scales reduce to 1/(2L), 1/(4 kappa), 1/4 for plus and X, and a custom layout's
     controls mixed by the SITL's PX4 mixer give back the allocated thrusts."""
-    from tiltlink.config import parse_config
+    from tiltlink.control.config import parse_config
 
     for path in CONFIGS:
         g = load_config(path).geometry

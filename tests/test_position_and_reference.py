@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from tiltlink import quat
-from tiltlink.config import load_config
-from tiltlink.controller import Controller, ControllerOptions, VehicleState, is_valid_state
-from tiltlink.position import collective_thrust, commanded_acceleration, desired_attitude
-from tiltlink.reference import FIG4_ERROR, Flip, Mission, Reference, make_scenario
+from tiltlink.control import quat
+from tiltlink.control.config import load_config
+from tiltlink.control.controller import Controller, ControllerOptions, VehicleState, is_valid_state
+from tiltlink.control.position import collective_thrust, commanded_acceleration, desired_attitude
+from tiltlink.control.reference import FIG4_ERROR, Flip, Mission, Reference, make_scenario
 
 CFG = load_config("configs/hummingbird.toml")
 

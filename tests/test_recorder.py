@@ -21,10 +21,10 @@ from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 
 from bench.recorder import demo_flight, demo_metadata
-from tiltlink.logread import LogError, read_log
-from tiltlink.mav import mavlink
-from tiltlink.recorder import NullRecorder, Recorder, default_log_path
-from tiltlink.schemas import FRAME_TRANSFORM, LOG, POSE_IN_FRAME, TOPICS, validate
+from tiltlink.link.mavlink.framing import mavlink
+from tiltlink.log.read import LogError, read_log
+from tiltlink.log.recorder import NullRecorder, Recorder, default_log_path
+from tiltlink.log.schemas import FRAME_TRANSFORM, LOG, POSE_IN_FRAME, TOPICS, validate
 
 ROOT = Path(__file__).resolve().parent.parent
 CYCLES = 600
@@ -229,7 +229,7 @@ def test_truncated_and_damaged_files_read_up_to_the_damage(demo_log: tuple[Path,
 _CHILD = textwrap.dedent(
     """
     import sys, time
-    from tiltlink.recorder import Recorder
+    from tiltlink.log.recorder import Recorder
     path, mode = sys.argv[1], sys.argv[2]
     with Recorder(path, {"scenario": "kill-test"}) as rec:
         k = 0
@@ -276,7 +276,7 @@ def test_kill_9_mid_flight_leaves_a_readable_file(tmp_path: Path) -> None:
     assert not log.complete and log.warning is not None
     ts = [m["t"] for m in log.messages("/tiltlink/timing")]
     assert len(ts) >= 300 and ts == [k * 1e-3 for k in range(len(ts))]  # nothing lost before the tail
-    from tiltlink.review import main as review_main
+    from tiltlink.review.summary import main as review_main
 
     assert review_main([str(path), "--json"]) == 0
 
@@ -359,7 +359,7 @@ def test_killed_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_path: Path
             [
                 sys.executable,
                 "-m",
-                "tiltlink.cli",
+                "tiltlink.app.cli",
                 "run",
                 "--output",
                 "motors",
@@ -410,8 +410,8 @@ def test_killed_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_path: Path
     else:
         assert log.complete and log.warning is None
     assert log.counts()["/tiltlink/control"] >= n
-    from tiltlink.replay import main as replay_main
-    from tiltlink.review import main as review_main
+    from tiltlink.review.replay import main as replay_main
+    from tiltlink.review.summary import main as review_main
 
     assert review_main([str(path), "--json"]) == 0
     assert replay_main([str(path)]) == 0

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from bench.recorder import CONFIG, demo_flight, demo_metadata
-from tiltlink.recorder import Recorder
-from tiltlink.replay import main
+from tiltlink.log.recorder import Recorder
+from tiltlink.review.replay import main
 
 CYCLES = 2300  # takeoff 1.5 s + settle 0.5 s, then 0.3 s of the scenario
 
@@ -90,8 +90,8 @@ def test_log_without_config_cannot_be_replayed(tmp_path: Path, capsys: pytest.Ca
 
 
 def test_state_not_following_from_the_frames_is_detected(step_log: Path) -> None:
-    from tiltlink.logread import read_log
-    from tiltlink.replay import check_telemetry
+    from tiltlink.log.read import read_log
+    from tiltlink.review.replay import check_telemetry
 
     log = read_log(step_log)
     assert check_telemetry(log) == (CYCLES, None)

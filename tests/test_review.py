@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tiltlink.logread import read_log
-from tiltlink.mav import mavlink
-from tiltlink.recorder import Recorder
-from tiltlink.review import main, summarize
+from tiltlink.link.mavlink.framing import mavlink
+from tiltlink.log.read import read_log
+from tiltlink.log.recorder import Recorder
+from tiltlink.review.summary import main, summarize
 
 N = 4000  # 4 s at 1 kHz
 EPOCH_NS = 1_700_000_000_000_000_000  # log times are wall-clock-like; flight time t starts at 0

@@ -1,15 +1,15 @@
-"""The batch forms in tiltlink.vectorized equal the scalar core on random inputs."""
+"""The batch forms in tiltlink.control.batch equal the scalar core on random inputs."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from tiltlink import attitude_error as ae
-from tiltlink import laws, quat
-from tiltlink import vectorized as vz
-from tiltlink.allocation import PlusPrioritized
-from tiltlink.config import load_config
+from tiltlink.control import attitude_error as ae
+from tiltlink.control import batch as vz
+from tiltlink.control import laws, quat
+from tiltlink.control.allocation import PlusPrioritized
+from tiltlink.control.config import load_config
 
 CFG = load_config("configs/hummingbird.toml")
 N = 200

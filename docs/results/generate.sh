@@ -3,7 +3,7 @@
 # Run from the repository root: sh docs/results/generate.sh   (the 10 000-run sweep takes several minutes)
 set -u
 out=docs/results
-exp() { python -m tiltlink.cli experiment "$@"; echo "exit $? : tiltlink experiment $*" >&2; }
+exp() { python -m tiltlink.app.cli experiment "$@"; echo "exit $? : tiltlink experiment $*" >&2; }
 exp reorient --plot $out/reorient.png --markdown $out/reorient.md --record logs/experiments > $out/reorient.txt
 exp recovery --plot $out/recovery.png --markdown $out/recovery.md --record logs/experiments > $out/recovery.txt
 exp recovery --through mavlink --markdown $out/recovery-mavlink.md --no-record > $out/recovery-mavlink.txt

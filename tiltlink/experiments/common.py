@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from tiltlink.config import VehicleConfig, load_config
+from tiltlink.control.config import VehicleConfig, load_config
 
 DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "hummingbird.toml"
 

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from tiltlink.controller import ControllerOptions
+from tiltlink.control.controller import ControllerOptions
+from tiltlink.control.reference import Step
 from tiltlink.experiments.common import Result, config_path, load
 from tiltlink.experiments.runner import active_time, claim, run_vehicle, time_below
 from tiltlink.experiments.through_mavlink import run_vehicle_mavlink
-from tiltlink.reference import Step
 
 CASES = {  # name: (law, yaw step [deg], allocation)
     "a": ("tilt", 135.0, "prioritized"),

@@ -12,11 +12,11 @@ import math
 
 import numpy as np
 
-from tiltlink import quat
-from tiltlink.controller import ControllerOptions
+from tiltlink.control import quat
+from tiltlink.control.controller import ControllerOptions
+from tiltlink.control.reference import FIG4_ERROR
 from tiltlink.experiments.common import Result, load
 from tiltlink.experiments.runner import claim, run_attitude, time_below
-from tiltlink.reference import FIG4_ERROR
 
 CASES = {  # name: (law, yaw_torque_zero, exact_decoupling)
     "proposed": ("tilt", False, False),

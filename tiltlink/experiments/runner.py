@@ -1,4 +1,4 @@
-"""The shared closed loop of the experiments: the pure core (:class:`tiltlink.controller.Controller`) against a
+"""The shared closed loop of the experiments: the pure core (:class:`tiltlink.control.controller.Controller`) against a
 plant, one control step per physics step (1 kHz by default), everything recorded in a :class:`Trace`.
 
 Two plants:
@@ -6,7 +6,7 @@ Two plants:
 * :func:`run_vehicle` — the SITL's rigid-body model (:class:`sitl.dynamics.Vehicle`: RK4 of (10)-(12), rotor
   lag from the vehicle file, commands clamped to [u_min, u_max]); the controller's rotor thrusts u are the input.
 * :func:`run_attitude` — the attitude equations (11)-(12) alone, integrated by RK4 with the controller's desired
-  body torque applied directly (:func:`tiltlink.vectorized.rk4_attitude`). Used for Fig. 4/5, where the paper
+  body torque applied directly (:func:`tiltlink.control.batch.rk4_attitude`). Used for Fig. 4/5, where the paper
   turns saturation off: there the demanded roll/pitch torque (about 1.6 N m) needs negative rotor thrusts,
   which the SITL (rightly) refuses, so the torque is integrated without rotors at all.
 """
@@ -22,11 +22,11 @@ from typing import Any
 
 import numpy as np
 
-from tiltlink import quat
-from tiltlink.config import VehicleConfig
-from tiltlink.controller import Controller, ControllerOptions, ControlOutput, VehicleState
-from tiltlink.reference import Reference
-from tiltlink.vectorized import rk4_attitude
+from tiltlink.control import quat
+from tiltlink.control.batch import rk4_attitude
+from tiltlink.control.config import VehicleConfig
+from tiltlink.control.controller import Controller, ControllerOptions, ControlOutput, VehicleState
+from tiltlink.control.reference import Reference
 
 DT = 1e-3  # [s] control and physics step (1 kHz, Sec. VI-A)
 
@@ -199,7 +199,7 @@ def claim(text: str, value: float, passed: bool) -> dict[str, Any]:
 def record(traces: list[Trace], directory: Path, experiment: str, config: VehicleConfig, every: int = 5) -> list[Path]:
     """Write one MCAP per case (``DIR/EXPERIMENT-CASE.mcap``) on the standard tiltlink topics, every ``every``-th
     step (200 Hz at 1 kHz). Returns the paths."""
-    from tiltlink.recorder import Recorder
+    from tiltlink.log.recorder import Recorder
 
     paths = []
     for tr in traces:

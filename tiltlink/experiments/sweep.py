@@ -2,7 +2,7 @@
 
 Initial attitude errors uniform on S³, initial body rates uniform in a ball of radius ``w_max`` [rad/s]
 (seeded), set point q_d = identity, ω_d = 0. The attitude equations (11)-(12) are integrated for all N vehicles
-at once (:mod:`tiltlink.vectorized`, RK4 at 1 kHz, torque held over each step). Cases: both laws, without
+at once (:mod:`tiltlink.control.batch`, RK4 at 1 kHz, torque held over each step). Cases: both laws, without
 saturation (torque applied as demanded) and with it (the prioritized allocation (41)-(47) at hover thrust for
 both laws, so only the law differs).
 
@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from tiltlink import vectorized as vz
+from tiltlink.control import batch as vz
 from tiltlink.experiments.common import Result, load
 from tiltlink.experiments.runner import claim
 

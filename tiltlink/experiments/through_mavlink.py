@@ -1,8 +1,8 @@
 """``--through mavlink``: the same closed loop, but through the bridge against the SITL in lockstep.
 
 Each case starts the built-in simulator role (``python -m sitl sim``, PX4's HIL protocol on TCP, one physics
-step per HIL_ACTUATOR_CONTROLS) as a child process on a free port, flies a :class:`tiltlink.reference.Mission`
-around the case's scenario with :class:`tiltlink.bridge.Bridge` in ``motors`` output mode at 1 kHz, and keeps
+step per HIL_ACTUATOR_CONTROLS) as a child process on a free port, flies a :class:`tiltlink.control.reference.Mission`
+around the case's scenario with :class:`tiltlink.bridge.loop.Bridge` in ``motors`` output mode at 1 kHz, and keeps
 what the bridge logs (the recorder topics) in memory. The scenario phase of that log becomes a
 :class:`~tiltlink.experiments.runner.Trace` with t = 0 at the scenario start, so the metrics and claims are
 computed by exactly the same code as in-process.
@@ -20,17 +20,17 @@ from typing import Any
 
 import numpy as np
 
-from tiltlink.config import VehicleConfig
-from tiltlink.controller import Controller, ControllerOptions, VehicleState
+from tiltlink.control.config import VehicleConfig
+from tiltlink.control.controller import Controller, ControllerOptions, VehicleState
+from tiltlink.control.reference import Mission, Reference, Scenario
 from tiltlink.experiments.runner import Trace, _Log
-from tiltlink.recorder import record_cycle
-from tiltlink.reference import Mission, Reference, Scenario
+from tiltlink.log.recorder import record_cycle
 
 RATE = 1000.0  # [Hz]
 
 
 class MemoryRecorder:
-    """A recorder that keeps the bridge's per-cycle topics in lists (duck-types tiltlink.recorder.Recorder)."""
+    """A recorder that keeps the bridge's per-cycle topics in lists (duck-types tiltlink.log.recorder.Recorder)."""
 
     TOPICS = ("/tiltlink/state", "/tiltlink/reference", "/tiltlink/errors", "/tiltlink/control")
 
@@ -97,8 +97,8 @@ def run_vehicle_mavlink(
     rate: float = RATE,
 ) -> Trace:
     """Fly ``scenario`` (inside a Mission) through the bridge against ``python -m sitl sim`` in lockstep."""
-    from tiltlink.bridge import Bridge, BridgeOptions
-    from tiltlink.demo import SitlProcess
+    from tiltlink.bridge.loop import Bridge, BridgeOptions
+    from tiltlink.experiments.sitl_process import SitlProcess
 
     mission = Mission(scenario, takeoff=1.5, settle=1.0, land=1.5)
     rec = MemoryRecorder()

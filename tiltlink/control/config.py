@@ -15,9 +15,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from tiltlink.geometry import LAYOUTS, Geometry, plus_layout, x_layout
-from tiltlink.laws import AttitudeGains
-from tiltlink.quat import Vec3
+from tiltlink.control.geometry import LAYOUTS, Geometry, plus_layout, x_layout
+from tiltlink.control.laws import AttitudeGains
+from tiltlink.control.quat import Vec3
 
 __all__ = ["AttitudeGains", "ConfigError", "Geometry", "PositionGains", "VehicleConfig", "load_config", "parse_config"]
 

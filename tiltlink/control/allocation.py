@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple, Protocol
 
-from tiltlink.geometry import Geometry
+from tiltlink.control.geometry import Geometry
 
 ALLOCATORS = ("prioritized", "clip", "px4")
 

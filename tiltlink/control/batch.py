@@ -4,11 +4,11 @@ Every function takes arrays with a leading batch axis — quaternions ``(N, 4)``
 ``(N, 3)`` — and returns arrays of the same kind. Each one is the batch twin of a scalar function of the core
 (tested equal on random inputs in ``tests/test_vectorized.py``):
 
-* :func:`attitude_error` — eq. (13), :func:`tiltlink.attitude_error.attitude_error`;
-* :func:`split` — eqs. (18) and (20), :func:`tiltlink.attitude_error.split` (same singularity rule);
-* :func:`tilt_prioritized` — eq. (21) with (22), (23), :func:`tiltlink.laws.tilt_prioritized` (and ``exact``);
-* :func:`conventional` — eq. (35), :func:`tiltlink.laws.conventional`;
-* :func:`allocate_plus` — eqs. (41)-(47), :class:`tiltlink.allocation.PlusPrioritized`;
+* :func:`attitude_error` — eq. (13), :func:`tiltlink.control.attitude_error.attitude_error`;
+* :func:`split` — eqs. (18) and (20), :func:`tiltlink.control.attitude_error.split` (same singularity rule);
+* :func:`tilt_prioritized` — eq. (21) with (22), (23), :func:`tiltlink.control.laws.tilt_prioritized` (and ``exact``);
+* :func:`conventional` — eq. (35), :func:`tiltlink.control.laws.conventional`;
+* :func:`allocate_plus` — eqs. (41)-(47), :class:`tiltlink.control.allocation.PlusPrioritized`;
 * :func:`rk4_attitude` — one RK4 step of the attitude dynamics (11)-(12) with the torque held.
 
 The laws here take the set-point case the sweep needs: constant ``q_d`` with ω_d = ω̇_d = 0 is allowed, and so
@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from tiltlink.laws import AttitudeGains
+from tiltlink.control.laws import AttitudeGains
 
 Array = NDArray[np.float64]
 

@@ -17,8 +17,8 @@ from typing import Any
 from tiltlink import __version__
 
 LAZY = {
-    "review": "tiltlink.review",
-    "replay": "tiltlink.replay",
+    "review": "tiltlink.review.summary",
+    "replay": "tiltlink.review.replay",
     "experiment": "tiltlink.experiments",
 }
 
@@ -116,7 +116,7 @@ def make_recorder(args: argparse.Namespace, scenario: str, meta: dict[str, str])
     """The Recorder for --record/--no-record, and its path (None when not recording).
 
     Default path: ``logs/<scenario>-<UTC time YYYYmmdd-HHMMSS>.mcap``."""
-    from tiltlink.recorder import NullRecorder, Recorder, default_log_path
+    from tiltlink.log.recorder import NullRecorder, Recorder, default_log_path
 
     if args.no_record:
         return NullRecorder(), None
@@ -126,10 +126,10 @@ def make_recorder(args: argparse.Namespace, scenario: str, meta: dict[str, str])
 
 
 def cmd_run(args: argparse.Namespace, argv: Sequence[str]) -> int:
-    from tiltlink.bridge import BridgeOptions
-    from tiltlink.config import ConfigError, load_config
-    from tiltlink.controller import Controller, ControllerOptions, VehicleState
-    from tiltlink.reference import Mission, Reference, make_scenario
+    from tiltlink.bridge.loop import BridgeOptions
+    from tiltlink.control.config import ConfigError, load_config
+    from tiltlink.control.controller import Controller, ControllerOptions, VehicleState
+    from tiltlink.control.reference import Mission, Reference, make_scenario
 
     if args.lockstep and args.realtime:
         _err("--lockstep and --realtime exclude each other")
@@ -183,9 +183,9 @@ def fly(
     log_name: str | None = None,
 ) -> int:
     """Run one Bridge flight with recording; print the summary JSON on stdout; return the exit code."""
-    from tiltlink.bridge import Bridge, BridgeError
-    from tiltlink.link import LinkError
-    from tiltlink.recorder import flight_metadata
+    from tiltlink.bridge.loop import Bridge, BridgeError
+    from tiltlink.link.mavlink.transport import LinkError
+    from tiltlink.log.recorder import flight_metadata
 
     name = getattr(mission.scenario, "name", "flight")
     try:
@@ -279,7 +279,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         ap.print_help()
         return 2
     try:
-        from tiltlink.recorder import exit_on_sigterm
+        from tiltlink.log.recorder import exit_on_sigterm
 
         exit_on_sigterm()
     except ImportError:
@@ -288,7 +288,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "run":
             return cmd_run(args, args_list)
         if args.command == "demo":
-            from tiltlink.demo import run_demo
+            from tiltlink.app.demo import run_demo
 
             return run_demo(args, args_list)
     except KeyboardInterrupt:

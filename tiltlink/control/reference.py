@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
-from tiltlink import quat
-from tiltlink.quat import Quat, Vec3
+from tiltlink.control import quat
+from tiltlink.control.quat import Quat, Vec3
 
 ZERO: Vec3 = (0.0, 0.0, 0.0)
 FIG4_ERROR: Quat = quat.normalize((0.37, 0.31, -0.39, 0.78))  # Fig. 4 initial attitude error q_e

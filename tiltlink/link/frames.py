@@ -8,8 +8,8 @@ C = diag(1, -1, -1), so every conversion is its own inverse:
 - attitude quaternions (Hamilton, body -> earth, (w, x, y, z)): q' = c q c^-1 with c = (0, 1, 0, 0), which is
   (w, x, -y, -z).
 
-Telemetry is converted once, where it enters (``tiltlink.telemetry``); setpoints once, where they leave
-(``tiltlink.outputs``). Nothing else in tiltlink knows about NED or FRD.
+Telemetry is converted once, where it enters (``tiltlink.link.mavlink.telemetry``); setpoints once, where they leave
+(``tiltlink.link.mavlink.outputs``). Nothing else in tiltlink knows about NED or FRD.
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 
-from tiltlink.quat import Quat, Vec3
+from tiltlink.control.quat import Quat, Vec3
 
 
 def commanded_acceleration(

@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from tiltlink.logread import LogFile
+from tiltlink.log.read import LogFile
 
 
 def _float(meta: dict[str, str], key: str) -> float | None:

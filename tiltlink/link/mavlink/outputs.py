@@ -35,8 +35,8 @@ from typing import Any
 
 import numpy as np
 
-from tiltlink.frames import body_flu_to_frd
-from tiltlink.mav import FramePacker, mavlink
+from tiltlink.link.frames import body_flu_to_frd
+from tiltlink.link.mavlink.framing import FramePacker, mavlink
 
 MODES = ("motors", "torque-thrust", "rates")
 

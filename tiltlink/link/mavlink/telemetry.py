@@ -14,8 +14,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from tiltlink.frames import body_frd_to_flu, quat_ned_frd_to_nwu_flu, vec_ned_to_nwu
-from tiltlink.mav import RawMessage, mavlink
+from tiltlink.link.frames import body_frd_to_flu, quat_ned_frd_to_nwu_flu, vec_ned_to_nwu
+from tiltlink.link.mavlink.framing import RawMessage, mavlink
 
 EARTH_RADIUS = 6371000.0  # [m] mean radius, as PX4 map projection, for lat/lon -> north/east
 _DEG7 = math.pi / 180.0 * 1e-7

@@ -7,7 +7,7 @@ import csv
 from pathlib import Path
 from typing import Any
 
-from tiltlink.logread import LogFile
+from tiltlink.log.read import LogFile
 
 
 def _flatten(prefix: str, value: Any, row: dict[str, Any]) -> None:
@@ -54,7 +54,7 @@ def write_csv(log: LogFile, directory: str | Path) -> list[Path]:
 def repair(log: LogFile, out: str | Path) -> Path:
     """Write what was recovered from ``log`` as a complete, indexed MCAP file (schemas, channels, metadata and
     every recovered message in the original order), for tools that need a summary section."""
-    from tiltlink.mcapwriter import ChunkedWriter
+    from tiltlink.log.writer import ChunkedWriter
 
     out = Path(out)
     if out.resolve() == Path(log.path).resolve():

@@ -12,8 +12,8 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from tiltlink.link import RESULT_NAMES, CommandTimeout, Link
-from tiltlink.mav import PX4_CUSTOM_MODE_OFFBOARD, PX4_MAIN_MODE_OFFBOARD, mavlink, px4_main_mode
+from tiltlink.link.mavlink.framing import PX4_CUSTOM_MODE_OFFBOARD, PX4_MAIN_MODE_OFFBOARD, mavlink, px4_main_mode
+from tiltlink.link.mavlink.transport import RESULT_NAMES, CommandTimeout, Link
 
 MAV_CMD_DO_SET_MODE = mavlink.MAV_CMD_DO_SET_MODE  # 176
 MAV_CMD_COMPONENT_ARM_DISARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM  # 400

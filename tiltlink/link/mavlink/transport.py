@@ -20,7 +20,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
-from tiltlink.mav import FramePacker, FrameParser, RawMessage, mavlink, new_parser
+from tiltlink.link.mavlink.framing import FramePacker, FrameParser, RawMessage, mavlink, new_parser
 
 HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 COMMAND_ACK_ID = mavlink.MAVLINK_MSG_ID_COMMAND_ACK

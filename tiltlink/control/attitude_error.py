@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from tiltlink.quat import Quat, Vec3, mul
+from tiltlink.control.quat import Quat, Vec3, mul
 
 
 class ErrorSplit(NamedTuple):

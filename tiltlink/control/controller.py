@@ -10,13 +10,13 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from tiltlink.allocation import ALLOCATORS, make_allocator
-from tiltlink.attitude_error import reduced_angle, yaw_angle
-from tiltlink.config import VehicleConfig
-from tiltlink.laws import conventional_terms, rate_setpoint, tilt_prioritized_terms
-from tiltlink.position import collective_thrust, commanded_acceleration, desired_attitude
-from tiltlink.quat import Quat, Vec3
-from tiltlink.reference import Reference
+from tiltlink.control.allocation import ALLOCATORS, make_allocator
+from tiltlink.control.attitude_error import reduced_angle, yaw_angle
+from tiltlink.control.config import VehicleConfig
+from tiltlink.control.laws import conventional_terms, rate_setpoint, tilt_prioritized_terms
+from tiltlink.control.position import collective_thrust, commanded_acceleration, desired_attitude
+from tiltlink.control.quat import Quat, Vec3
+from tiltlink.control.reference import Reference
 
 __all__ = ["ControlOutput", "Controller", "ControllerOptions", "Reference", "VehicleState"]
 

@@ -1,15 +1,15 @@
 """Flight recorder: every control cycle to an MCAP file that Foxglove Studio, PlotJuggler and `tiltlink review`
 can open.
 
-Format: MCAP (``mcap`` records, written by `tiltlink.mcapwriter`), JSON message encoding, one JSON Schema
-per channel (see `tiltlink.schemas`), zstd-compressed chunks, publish_time = log_time [ns]. A metadata record
+Format: MCAP (``mcap`` records, written by `tiltlink.log.writer`), JSON message encoding, one JSON Schema
+per channel (see `tiltlink.log.schemas`), zstd-compressed chunks, publish_time = log_time [ns]. A metadata record
 named ``tiltlink`` holds the version, command line, vehicle config and gains (`flight_metadata`).
 
 Durability: chunks are kept small (``chunk_size`` bytes uncompressed) and the writer is flushed to the OS at
 least every ``flush_interval_s`` seconds (by the logging call itself, or by a background thread when the loop
 is idle), so after ``kill -9`` at most that much is missing; the same thread fsyncs the file about once a
 second (``os.fsync`` releases the GIL), so a power cut loses at most about one second more. The reader
-(`tiltlink.logread`) needs no summary or index, so such a file is read up to its last complete chunk.
+(`tiltlink.log.read`) needs no summary or index, so such a file is read up to its last complete chunk.
 `close` (or leaving the ``with`` block, including on KeyboardInterrupt / SystemExit) writes the summary and
 footer. While a Recorder is open, SIGTERM (if it still had its default action) raises SystemExit in the main
 thread, so ``kill PID`` also unwinds the ``with`` block and finishes the file.
@@ -37,8 +37,8 @@ from types import TracebackType
 from typing import Any
 
 from tiltlink import __version__
-from tiltlink.mcapwriter import ChunkedWriter
-from tiltlink.schemas import LOG_LEVELS, TOPICS, schema_bytes
+from tiltlink.log.schemas import LOG_LEVELS, TOPICS, schema_bytes
+from tiltlink.log.writer import ChunkedWriter
 
 try:  # optional accelerator: about 10x faster than json for float-heavy messages; NaN -> null; exact floats
     import orjson as _orjson
@@ -144,7 +144,7 @@ class Recorder:
         clock_origin_ns: log time [ns] of flight-clock zero; MAVLink frames get ``t = (t_ns - origin) / 1e9``
             [s]. Settable later as the attribute ``clock_origin_ns``.
         encoder: "auto" (orjson when installed, else json), "json" or "orjson".
-        writer: "lean" (`tiltlink.mcapwriter.ChunkedWriter`, chunks compressed off the control thread) or
+        writer: "lean" (`tiltlink.log.writer.ChunkedWriter`, chunks compressed off the control thread) or
             "mcap" (``mcap.writer.Writer``, about 2-3 us more per message, compression inline).
         handle_sigterm: when SIGTERM still has its default action (kill the process) and this is the main
             thread, make it raise SystemExit(143) until `close`, so ``kill PID`` finishes the file like Ctrl-C.
@@ -254,7 +254,7 @@ class Recorder:
             return json.dumps(_finite(msg), separators=(",", ":"), allow_nan=False, default=str).encode()
 
     def log(self, topic: str, t_ns: int, msg: dict[str, Any]) -> None:
-        """Record ``msg`` on ``topic`` (one of `tiltlink.schemas.TOPICS`) at log time ``t_ns`` [ns]."""
+        """Record ``msg`` on ``topic`` (one of `tiltlink.log.schemas.TOPICS`) at log time ``t_ns`` [ns]."""
         if self._closed:
             return
         if topic not in self._channels:
@@ -547,8 +547,9 @@ def flight_metadata(
     """The ``tiltlink`` metadata record for a flight: everything `tiltlink replay` needs to rebuild the
     controller (config TOML, controller options, output mode) plus what a reader wants to see first.
 
-    ``config`` is a `tiltlink.config.VehicleConfig`, ``options`` a `tiltlink.controller.ControllerOptions`;
-    ``extra`` (e.g. ``max_rate=30.0``, ``control_rate=1000``) is stored too, dicts/lists as JSON.
+    ``config`` is a `tiltlink.control.config.VehicleConfig`, ``options`` a
+    `tiltlink.control.controller.ControllerOptions`; ``extra`` (e.g. ``max_rate=30.0``,
+    ``control_rate=1000``) is stored too, dicts/lists as JSON.
     """
     geometry = config.geometry
     opts = dataclasses.asdict(options) if dataclasses.is_dataclass(options) else dict(vars(options))

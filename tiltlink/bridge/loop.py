@@ -31,12 +31,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from tiltlink.link import HeartbeatTimeout, Link, LinkError, PeerLost
-from tiltlink.mav import RawMessage, mavlink
-from tiltlink.offboard import Offboard, OffboardError, is_armed, is_offboard
-from tiltlink.outputs import OutputEncoder, output_is_finite
-from tiltlink.recorder import NullRecorder
-from tiltlink.telemetry import RAW_IDS, Telemetry
+from tiltlink.link.mavlink.framing import RawMessage, mavlink
+from tiltlink.link.mavlink.offboard import Offboard, OffboardError, is_armed, is_offboard
+from tiltlink.link.mavlink.outputs import OutputEncoder, output_is_finite
+from tiltlink.link.mavlink.telemetry import RAW_IDS, Telemetry
+from tiltlink.link.mavlink.transport import HeartbeatTimeout, Link, LinkError, PeerLost
+from tiltlink.log.recorder import NullRecorder
 
 DEFAULT_CONNECT = {
     "motors": "tcp:127.0.0.1:4560",
@@ -207,8 +207,8 @@ class LandingReference:
 class Bridge:
     """One flight: connect, handshake, fly ``mission``, land, disarm. ``run()`` returns the stats.
 
-    ``controller``: an object with ``step(state, ref) -> ControlOutput`` (tiltlink.controller.Controller).
-    ``mission``: ``reference(t)``, ``phase(t)``, ``duration`` (tiltlink.reference.Mission), t from arming.
+    ``controller``: an object with ``step(state, ref) -> ControlOutput`` (tiltlink.control.controller.Controller).
+    ``mission``: ``reference(t)``, ``phase(t)``, ``duration`` (tiltlink.control.reference.Mission), t from arming.
     ``state_type``/``reference_type``: the core's VehicleState and Reference (passed in, so this shell does
     not fix the core's import paths).
     """

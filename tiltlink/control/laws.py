@@ -19,8 +19,8 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from tiltlink.attitude_error import attitude_error, desired_rate_in_body
-from tiltlink.quat import Quat, Vec3
+from tiltlink.control.attitude_error import attitude_error, desired_rate_in_body
+from tiltlink.control.quat import Quat, Vec3
 
 
 @dataclass(frozen=True, slots=True)

@@ -13,8 +13,8 @@ exactly; otherwise the position-level reference (yaw rate = w_d_z) is tried firs
 one (q_d, w_d, dw_d; thrust from the altitude loop, then the recorded desired thrust).
 
 Telemetry: the recorded MAVLink frames received (``/mavlink/in``, the exact bytes) are decoded again and fed,
-in file order, through `tiltlink.telemetry.Telemetry`; before each cycle its position, velocity, attitude and
-rates must equal the recorded state bit for bit, so a change in the decoding or frame conversion is caught
+in file order, through `tiltlink.link.mavlink.telemetry.Telemetry`; before each cycle its position, velocity,
+attitude and rates must equal the recorded state bit for bit, so a change in the decoding or frame conversion is caught
 too (``--no-telemetry-check`` skips this, e.g. for a log whose link reconnected mid-flight).
 
 Exit codes: 0 every cycle reproduced; 1 a cycle differs (the first one is reported); 2 the log cannot be
@@ -32,11 +32,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from tiltlink.config import ConfigError, VehicleConfig, load_config, parse_config
-from tiltlink.controller import Controller, ControllerOptions, ControlOutput, VehicleState
-from tiltlink.logread import LogError, LogFile, read_log
-from tiltlink.outputs import MODES, OutputEncoder
-from tiltlink.reference import Reference
+from tiltlink.control.config import ConfigError, VehicleConfig, load_config, parse_config
+from tiltlink.control.controller import Controller, ControllerOptions, ControlOutput, VehicleState
+from tiltlink.control.reference import Reference
+from tiltlink.link.mavlink.outputs import MODES, OutputEncoder
+from tiltlink.log.read import LogError, LogFile, read_log
 
 DEFAULT_MAX_RATE = 30.0  # [rad/s] the bridge's default rates-mode clamp, when the log does not say
 
@@ -229,8 +229,8 @@ def _frame_limits(log: LogFile, deferred: bool) -> list[int]:
 
 
 def _check_telemetry(log: LogFile, deferred: bool) -> tuple[int, Mismatch | None]:
-    from tiltlink.mav import mavlink
-    from tiltlink.telemetry import Telemetry
+    from tiltlink.link.mavlink.framing import mavlink
+    from tiltlink.link.mavlink.telemetry import Telemetry
 
     frames = log.messages("/mavlink/in")
     frame_order = log.order.get("/mavlink/in", [])

@@ -1,6 +1,6 @@
 """`tiltlink review LOG [--plot PNG] [--compare LOG2] [--csv DIR] [--json]`: what the controller did.
 
-The summary reads only what the log says (channels, schemas, metadata; `tiltlink.logread`):
+The summary reads only what the log says (channels, schemas, metadata; `tiltlink.log.read`):
 
 - duration; message rates and the largest gap per topic and per MAVLink message, and the largest gap of the
   offboard set-point stream against PX4's rule (more than 2 Hz, i.e. no gap over 0.5 s);
@@ -30,10 +30,10 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from tiltlink.logexport import repair, write_csv
-from tiltlink.logread import LogError, LogFile, read_log
-from tiltlink.reviewplot import PlotUnavailable, plot
-from tiltlink.schemas import LEVEL_NAMES
+from tiltlink.log.export import repair, write_csv
+from tiltlink.log.read import LogError, LogFile, read_log
+from tiltlink.log.schemas import LEVEL_NAMES
+from tiltlink.review.plot import PlotUnavailable, plot
 
 #: MAVLink messages that keep PX4's offboard mode alive (proof of life) or drive the simulator.
 SETPOINT_MESSAGES = frozenset(
