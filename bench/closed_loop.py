@@ -26,11 +26,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from tiltlink.bridge.loop import Bridge, BridgeOptions
+from tiltlink.bridge import Bridge, BridgeOptions
 from tiltlink.control.config import load_config
-from tiltlink.control.controller import Controller, VehicleState
-from tiltlink.control.reference import Mission, Reference, make_scenario
+from tiltlink.control.controller import Controller
+from tiltlink.control.reference import Mission, make_scenario
 from tiltlink.experiments.sitl_process import SitlProcess
+from tiltlink.link.factory import make_link
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "hummingbird.toml"
@@ -61,7 +62,9 @@ def fly(
             busy_poll=busy_poll,
         )
         mission = Mission(make_scenario("step", duration=duration))
-        bridge = Bridge(opts, cfg, Controller(cfg), mission, VehicleState, Reference, recorder=rec, say=lambda s: None)
+        bridge = Bridge(
+            opts, lambda: make_link(opts, cfg.geometry), Controller(cfg), mission, recorder=rec, say=lambda s: None
+        )
         stats = bridge.run()
         sitl_cpu = _cpu_seconds(sim.proc.pid)
     finally:

@@ -9,11 +9,12 @@ from typing import Any
 
 import pytest
 
-from tiltlink.bridge.loop import Bridge, BridgeOptions
+from tiltlink.bridge import Bridge, BridgeOptions
 from tiltlink.control.config import load_config
-from tiltlink.control.controller import Controller, VehicleState
-from tiltlink.control.reference import Mission, Reference, make_scenario
+from tiltlink.control.controller import Controller
+from tiltlink.control.reference import Mission, make_scenario
 from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
+from tiltlink.link.factory import make_link
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "hummingbird.toml"
@@ -35,7 +36,7 @@ def test_realtime_hover_holds(output: str) -> None:
         cfg = load_config(CONFIG)
         opts = BridgeOptions(output=output, connect=url, rate=rate, lockstep=False, heartbeat_timeout=10.0)
         mission = Mission(make_scenario("hover", duration=1.0), takeoff=1.0, settle=0.3, land=1.0)
-        bridge = Bridge(opts, cfg, Controller(cfg), mission, VehicleState, Reference, say=lambda s: None)
+        bridge = Bridge(opts, lambda: make_link(opts, cfg.geometry), Controller(cfg), mission, say=lambda s: None)
         stats: Any = bridge.run()
     finally:
         sitl.stop()

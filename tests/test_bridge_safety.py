@@ -17,7 +17,7 @@ from typing import Any
 
 import pytest
 
-from tiltlink.bridge.loop import (
+from tiltlink.bridge import (
     EXIT_HANDSHAKE,
     EXIT_NO_PEER,
     EXIT_PEER_LOST,
@@ -27,8 +27,9 @@ from tiltlink.bridge.loop import (
     BridgeOptions,
 )
 from tiltlink.control.config import load_config
-from tiltlink.control.controller import Controller, VehicleState
-from tiltlink.control.reference import Mission, Reference, make_scenario
+from tiltlink.control.controller import Controller
+from tiltlink.control.reference import Mission, make_scenario
+from tiltlink.link.factory import make_link
 from tiltlink.link.mavlink.framing import mavlink, new_parser
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -157,7 +158,7 @@ def _bridge(port: int, **kw: Any) -> Bridge:
         **kw,
     )
     mission = Mission(make_scenario("hover", duration=0.5), takeoff=0.3, settle=0.1, land=0.3)
-    return Bridge(opts, CONFIG, Controller(CONFIG), mission, VehicleState, Reference, say=lambda s: None)
+    return Bridge(opts, lambda: make_link(opts, CONFIG.geometry), Controller(CONFIG), mission, say=lambda s: None)
 
 
 @pytest.fixture

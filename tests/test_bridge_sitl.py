@@ -13,11 +13,12 @@ from typing import Any
 
 import pytest
 
-from tiltlink.bridge.loop import EXIT_HANDSHAKE, Bridge, BridgeError, BridgeOptions
+from tiltlink.bridge import EXIT_HANDSHAKE, Bridge, BridgeError, BridgeOptions
 from tiltlink.control.config import load_config
-from tiltlink.control.controller import Controller, VehicleState
-from tiltlink.control.reference import Mission, Reference, make_scenario
+from tiltlink.control.controller import Controller
+from tiltlink.control.reference import Mission, make_scenario
 from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
+from tiltlink.link.factory import make_link
 
 ROOT = Path(__file__).resolve().parent.parent
 HUMMINGBIRD = ROOT / "configs" / "hummingbird.toml"
@@ -57,7 +58,7 @@ def _fly(
         output=output, connect=url, rate=RATE, lockstep=True, heartbeat_timeout=10.0, telemetry_rate=telemetry_rate
     )
     mission = Mission(make_scenario(scenario, **scenario_opts), takeoff=1.5, settle=0.5, land=1.5)
-    bridge = Bridge(opts, cfg, Controller(cfg), mission, VehicleState, Reference, say=lambda s: None)
+    bridge = Bridge(opts, lambda: make_link(opts, cfg.geometry), Controller(cfg), mission, say=lambda s: None)
     stats = bridge.run()
     return bridge, stats
 

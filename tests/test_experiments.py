@@ -8,9 +8,10 @@ import math
 import numpy as np
 import pytest
 
+from tiltlink.app.experiment import main
 from tiltlink.control.config import load_config
 from tiltlink.control.reference import Flip
-from tiltlink.experiments import main, run_experiment
+from tiltlink.experiments import run_experiment
 from tiltlink.experiments.common import Result
 from tiltlink.experiments.runner import time_below
 from tiltlink.experiments.sweep import initial_conditions

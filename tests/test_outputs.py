@@ -11,16 +11,16 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from tiltlink.link.mavlink import outputs
 
 from sitl.config import load_vehicle
 from sitl.dynamics import thrust_from_command
 from sitl.hil import decode_controls
 from sitl.px4_mixer import Px4Mixer
 from tiltlink.control.config import load_config
-from tiltlink.control.controller import Controller, VehicleState
+from tiltlink.control.controller import Controller, VehicleState, output_is_finite
 from tiltlink.control.quat import from_axis_angle
 from tiltlink.control.reference import Reference
+from tiltlink.link.mavlink import outputs
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = [ROOT / "configs" / "hummingbird.toml", ROOT / "configs" / "sih_quadx.toml"]
@@ -118,7 +118,7 @@ def test_commands_always_finite_and_in_range(u, rates, f, fdes) -> None:  # type
             assert all(-1.0 <= c <= 1.0 for c in cmds[:3]) and 0.0 <= cmds[3] <= 1.0
         else:
             assert all(abs(c) <= enc.max_rate for c in cmds[:3]) and 0.0 <= cmds[3] <= 1.0
-    assert outputs.output_is_finite(out) == all(math.isfinite(x) for x in (*u, *rates, f, fdes))
+    assert output_is_finite(out) == all(math.isfinite(x) for x in (*u, *rates, f, fdes))
 
 
 def test_unknown_mode_is_refused() -> None:

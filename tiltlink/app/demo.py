@@ -15,23 +15,23 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+from tiltlink.app.console import err
+from tiltlink.app.flight import fly
+from tiltlink.bridge.options import BridgeOptions
+from tiltlink.control.config import ConfigError, load_config
+from tiltlink.control.controller import Controller, ControllerOptions
+from tiltlink.control.reference import Mission, make_scenario
 from tiltlink.experiments.sitl_process import ROOT, SitlProcess, free_udp_port
 
 DEFAULT_CONFIG = ROOT / "configs" / "hummingbird.toml"
 
 
 def run_demo(args: argparse.Namespace, argv: Sequence[str]) -> int:
-    from tiltlink.app.cli import _err, fly
-    from tiltlink.bridge.loop import BridgeOptions
-    from tiltlink.control.config import ConfigError, load_config
-    from tiltlink.control.controller import Controller, ControllerOptions, VehicleState
-    from tiltlink.control.reference import Mission, Reference, make_scenario
-
     config_path = args.config or str(DEFAULT_CONFIG)
     try:
         config = load_config(config_path)
     except (ConfigError, OSError) as exc:
-        _err(f"config: {exc}")
+        err(f"config: {exc}")
         return 2
     output = args.output or "motors"
     rate = args.rate or (1000.0 if output == "motors" else 250.0)
@@ -68,7 +68,7 @@ def run_demo(args: argparse.Namespace, argv: Sequence[str]) -> int:
         try:
             port = sitl.wait_ready()
         except RuntimeError as exc:
-            _err(str(exc))
+            err(str(exc))
             return 3
         if output == "motors":
             connect = f"tcp:127.0.0.1:{port}"
@@ -84,7 +84,7 @@ def run_demo(args: argparse.Namespace, argv: Sequence[str]) -> int:
             heartbeat_timeout=10.0,
         )
         extra: dict[str, Any] = {"sitl": " ".join(sitl_argv)}
-        code = fly(opts, config, controller, mission, VehicleState, Reference, args, argv, extra, log_name="demo")
+        code = fly(opts, config, controller, mission, args, argv, extra, log_name="demo")
     finally:
         sitl.stop()
     if code != 0 and sitl.lines:
@@ -94,4 +94,4 @@ def run_demo(args: argparse.Namespace, argv: Sequence[str]) -> int:
     return code
 
 
-__all__ = ["SitlProcess", "free_udp_port", "run_demo"]
+__all__ = ["run_demo"]

@@ -1,1 +1,33 @@
-"""bridge"""
+"""The bridge: the control loop between a ``VehicleLink`` and the pure controller (``loop``), its safety gate
+(``safety``), when cycles run (``scheduler``), what happened (``stats``), and its options and exit codes."""
+
+from tiltlink.bridge.loop import Bridge, Stage
+from tiltlink.bridge.options import (
+    EXIT_HANDSHAKE,
+    EXIT_INTERRUPTED,
+    EXIT_NO_PEER,
+    EXIT_OK,
+    EXIT_PEER_LOST,
+    EXIT_TELEMETRY,
+    EXIT_USAGE,
+    BridgeError,
+    BridgeOptions,
+    Interrupted,
+    TelemetryLost,
+)
+
+__all__ = [
+    "EXIT_HANDSHAKE",
+    "EXIT_INTERRUPTED",
+    "EXIT_NO_PEER",
+    "EXIT_OK",
+    "EXIT_PEER_LOST",
+    "EXIT_TELEMETRY",
+    "EXIT_USAGE",
+    "Bridge",
+    "BridgeError",
+    "BridgeOptions",
+    "Interrupted",
+    "Stage",
+    "TelemetryLost",
+]

@@ -130,6 +130,19 @@ class Controller:
         )
 
 
+def output_is_finite(out: ControlOutput) -> bool:
+    """True when every number a link reads from a ControlOutput (thrusts, torques, rotor thrusts, rate set
+    point) is finite."""
+    isfinite = math.isfinite
+    if not (isfinite(out.f) and isfinite(out.f_des)):
+        return False
+    for seq in (out.tau, out.u, out.rates_sp):
+        for x in seq:
+            if not isfinite(x):
+                return False
+    return True
+
+
 def is_valid_state(state: VehicleState) -> bool:
     """Finite everywhere and a unit attitude quaternion (|q| within 1e-3): the bridge's telemetry check."""
     vals = (*state.p, *state.v, *state.q, *state.w, state.t)

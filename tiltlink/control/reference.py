@@ -381,3 +381,21 @@ class Mission:
             return Reference(end_p, yaw=end.yaw)
         touch = (end_p[0], end_p[1], g[2] - 0.05)
         return self._between(end_p, touch, min(tl, self.land), self.land, end.yaw)
+
+
+@dataclass(frozen=True)
+class Landing:
+    """The interrupted flight's way down: hold x, y and yaw where the vehicle is, descend at ``speed`` [m/s] from
+    ``p`` (at mission time ``t0`` [s]) to 10 cm below ``ground`` [m] (so that the vehicle sits on it)."""
+
+    p: Vec3
+    yaw: float
+    t0: float
+    speed: float
+    ground: float
+
+    def reference(self, t: float) -> Reference:
+        z = max(self.ground - 0.1, self.p[2] - self.speed * (t - self.t0))
+        vz = -self.speed if z > self.ground - 0.1 else 0.0
+        return Reference((self.p[0], self.p[1], z), (0.0, 0.0, vz), ZERO, self.yaw, 0.0)
+

@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 from tiltlink.control.config import VehicleConfig
-from tiltlink.control.controller import Controller, ControllerOptions, VehicleState
-from tiltlink.control.reference import Mission, Reference, Scenario
+from tiltlink.control.controller import Controller, ControllerOptions
+from tiltlink.control.reference import Mission, Scenario
 from tiltlink.experiments.runner import Trace, _Log
 from tiltlink.log.recorder import record_cycle
 
@@ -42,7 +42,9 @@ class MemoryRecorder:
         if topic in self.topics:
             self.topics[topic].append(msg)
 
-    def log_mavlink(self, direction: str, t_ns: int, raw: bytes, msg: Any) -> None:
+    enabled = True
+
+    def log_wire(self, direction: str, t_ns: int, record: Any) -> None:
         pass
 
     def event(self, t_ns: int, level: str, text: str) -> None:
@@ -97,8 +99,10 @@ def run_vehicle_mavlink(
     rate: float = RATE,
 ) -> Trace:
     """Fly ``scenario`` (inside a Mission) through the bridge against ``python -m sitl sim`` in lockstep."""
-    from tiltlink.bridge.loop import Bridge, BridgeOptions
+    from tiltlink.bridge.loop import Bridge
+    from tiltlink.bridge.options import BridgeOptions
     from tiltlink.experiments.sitl_process import SitlProcess
+    from tiltlink.link.factory import make_link
 
     mission = Mission(scenario, takeoff=1.5, settle=1.0, land=1.5)
     rec = MemoryRecorder()
@@ -106,8 +110,8 @@ def run_vehicle_mavlink(
     with SitlProcess(argv) as sitl:
         url = f"tcp:127.0.0.1:{sitl.wait_ready()}"
         opts = BridgeOptions(output="motors", connect=url, rate=rate, lockstep=True, heartbeat_timeout=10.0)
-        bridge = Bridge(opts, config, Controller(config, options), mission, VehicleState, Reference, recorder=rec,
-                        say=lambda s: None)  # fmt: skip
+        bridge = Bridge(opts, lambda: make_link(opts, config.geometry), Controller(config, options), mission,
+                        recorder=rec, say=lambda s: None)  # fmt: skip
         bridge.run()
     meta = {"plant": "python -m sitl sim (HIL over TCP, lockstep)", "through": "mavlink", "rate_hz": rate}
     # recorded times are on the flight clock, the mission's on the clock since arming

@@ -261,6 +261,19 @@ class Recorder:
             raise ValueError(f"unknown topic {topic!r}; expected one of {sorted(self._channels)}")
         self._write(topic, t_ns, msg)
 
+    enabled = True
+
+    def log_wire(self, direction: str, t_ns: int, record: Any) -> None:
+        if self._closed:
+            return
+        self._write(
+            f"/{record.protocol}/{direction}",
+            t_ns,
+            {"t": (t_ns - self.clock_origin_ns) * 1e-9, "msgid": record.msgid, "name": record.name,
+             "sysid": record.sysid, "compid": record.compid,
+             "raw": base64.b64encode(bytes(record.raw)).decode("ascii"), "fields": record.fields},
+        )  # fmt: skip
+
     def log_mavlink(self, direction: str, t_ns: int, raw: bytes, msg: Any) -> None:
         """Record one MAVLink frame: ``raw`` the exact bytes, ``msg`` the pymavlink message [t_ns in ns].
 
@@ -490,6 +503,10 @@ class NullRecorder:
 
     path = None
     messages = 0
+    enabled = False
+
+    def log_wire(self, direction: str, t_ns: int, record: Any) -> None:
+        """Do nothing."""
 
     def __init__(self, path: str | os.PathLike[str] | None = None, metadata: dict[str, Any] | None = None) -> None:
         pass

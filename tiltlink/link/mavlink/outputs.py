@@ -135,18 +135,6 @@ def rates_thrust(
     )
 
 
-def output_is_finite(out: Any) -> bool:
-    """True when every number the outputs read from a ControlOutput is finite."""
-    isfinite = math.isfinite
-    if not (isfinite(out.f) and isfinite(out.f_des)):
-        return False
-    for seq in (out.tau, out.u, out.rates_sp):
-        for x in seq:
-            if not isfinite(x):
-                return False
-    return True
-
-
 class OutputEncoder:
     """Turns a ControlOutput into the commands and the MAVLink message of one output mode.
 
@@ -247,7 +235,6 @@ __all__ = [
     "OutputEncoder",
     "motor_command",
     "motor_thrust",
-    "output_is_finite",
     "px4_v113_scales",
     "rates_thrust",
     "torque_thrust_controls",

@@ -20,6 +20,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
+from tiltlink.link.errors import CommandTimeout, HeartbeatTimeout, LinkError, PeerLost
 from tiltlink.link.mavlink.framing import FramePacker, FrameParser, RawMessage, mavlink, new_parser
 
 HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
@@ -36,31 +37,12 @@ _NOT_A_VEHICLE = frozenset(
     )
 )
 
-RESULT_NAMES = {
-    0: "ACCEPTED",
-    1: "TEMPORARILY_REJECTED",
-    2: "DENIED",
-    3: "UNSUPPORTED",
-    4: "FAILED",
-    5: "IN_PROGRESS",
-    6: "CANCELLED",
-}
 
 
-class LinkError(RuntimeError):
-    """A connection problem with a message that says what happened and what to do."""
-
-
-class HeartbeatTimeout(LinkError):
-    """No heartbeat from the target within the timeout."""
-
-
-class PeerLost(LinkError):
-    """The peer stopped sending heartbeats."""
-
-
-class CommandTimeout(LinkError):
-    """A COMMAND_LONG got no COMMAND_ACK."""
+def result_name(result: int) -> str:
+    """MAV_RESULT name without the prefix (ACCEPTED, TEMPORARILY_REJECTED, ...), from pymavlink's enum table."""
+    entry = mavlink.enums["MAV_RESULT"].get(int(result))
+    return entry.name.removeprefix("MAV_RESULT_") if entry is not None else str(result)
 
 
 @dataclass(frozen=True)
@@ -168,11 +150,11 @@ class Link:
         self.landed_state: int | None = None  # EXTENDED_SYS_STATE.landed_state
         self.heartbeat_component: int | None = int(target_component) or None
         self.statustexts: list[tuple[int, str]] = []  # (MAV_SEVERITY, text) as received
+        self.acks: dict[int, int] = {}  # command id -> MAV_RESULT of its newest COMMAND_ACK
         # simulators need not send HEARTBEAT (PX4's HIL protocol starts with HIL_SENSOR): their stream is the pulse
         self.any_message_is_alive = any_message_is_alive
         self.on_raw: Callable[[str, Any], None] | None = None
         self.sent = 0
-        self.bytes_in = 0
 
     # -- connection --------------------------------------------------------------------------------------
     @property
@@ -237,12 +219,6 @@ class Link:
         assert self.sock is not None
         self.sock.setblocking(False)
 
-    @property
-    def local_port(self) -> int:
-        """The local port of the socket (useful after binding port 0)."""
-        assert self.sock is not None
-        return int(self.sock.getsockname()[1])
-
     def close(self) -> None:
         for s in (self.sock, self._listen):
             if s is not None:
@@ -300,7 +276,6 @@ class Link:
         return out
 
     def _parse(self, data: bytes, out: list[Any]) -> None:
-        self.bytes_in += len(data)
         frames = self.frames.feed(data)
         if not frames:
             return
@@ -338,6 +313,8 @@ class Link:
                     self.heartbeat = m
                 elif name == "EXTENDED_SYS_STATE":
                     self.landed_state = int(m.landed_state)
+                elif msg_id == COMMAND_ACK_ID:
+                    self.acks[int(m.command)] = int(m.result)
                 elif name == "STATUSTEXT":
                     text = m.text.decode("utf-8", "replace") if isinstance(m.text, bytes) else str(m.text)
                     self.statustexts.append((int(m.severity), text.rstrip("\x00")))
@@ -345,11 +322,6 @@ class Link:
             if on_raw is not None:
                 on_raw("in", m)
             out.append(m)
-
-    @property
-    def bad_bytes(self) -> int:
-        """Bytes dropped while resynchronizing or for a wrong checksum, plus frames of unknown ids."""
-        return self.frames.bad + self.frames.unknown
 
     # -- sending -----------------------------------------------------------------------------------------
     def send(self, msg: Any) -> bytes:
@@ -433,16 +405,19 @@ class Link:
         params: Iterable[float] = (),
         timeout: float = 1.0,
         retries: int = 3,
-        tick: Callable[[list[Any]], None] | None = None,
+        tick: Callable[[float], None] | None = None,
     ) -> int:
         """Send COMMAND_LONG and return the COMMAND_ACK result (MAV_RESULT) for it.
 
-        ``tick(messages)`` is called on every poll with the messages received meanwhile, so the caller can keep
-        streaming setpoints and tracking telemetry. Raises CommandTimeout after ``retries`` unanswered tries.
+        ``tick(timeout)`` is called instead of a plain ``poll`` while waiting, so the caller can keep streaming
+        setpoints and tracking telemetry (it must poll this link). Raises CommandTimeout after ``retries``
+        unanswered tries.
         """
         p = [float(x) for x in params] + [0.0] * 7
         target_comp = self.target_component or 1
+        wait = tick if tick is not None else self.poll
         for attempt in range(retries):
+            self.acks.pop(command, None)
             self.send(
                 mavlink.MAVLink_command_long_message(
                     self.target_system, target_comp, command, attempt, p[0], p[1], p[2], p[3], p[4], p[5], p[6]
@@ -450,13 +425,8 @@ class Link:
             )
             deadline = time.monotonic() + timeout
             while time.monotonic() < deadline:
-                msgs = self.poll(0.002)
-                result = None
-                for m in msgs:
-                    if m.get_msgId() == COMMAND_ACK_ID and m.command == command:
-                        result = int(m.result)
-                if tick is not None:
-                    tick(msgs)
+                wait(0.002)
+                result = self.acks.pop(command, None)
                 if result is not None and result != mavlink.MAV_RESULT_IN_PROGRESS:
                     return result
         name = mavlink.enums["MAV_CMD"][command].name if command in mavlink.enums["MAV_CMD"] else str(command)
@@ -465,7 +435,7 @@ class Link:
             f"after {retries} tries of {timeout:g} s"
         )
 
-    def request_interval(self, msg_id: int, rate_hz: float, tick: Callable[[list[Any]], None] | None = None) -> int:
+    def request_interval(self, msg_id: int, rate_hz: float, tick: Callable[[float], None] | None = None) -> int:
         """MAV_CMD_SET_MESSAGE_INTERVAL for ``msg_id`` at ``rate_hz`` [Hz]; returns the MAV_RESULT."""
         interval_us = 1e6 / rate_hz if rate_hz > 0 else -1.0
         return self.command_long(
@@ -479,13 +449,5 @@ class Link:
         return (time.monotonic() if now is None else now) - self.last_heartbeat
 
 
-__all__ = [
-    "CommandTimeout",
-    "Endpoint",
-    "HeartbeatTimeout",
-    "Link",
-    "LinkError",
-    "PeerLost",
-    "RateMeter",
-    "parse_url",
-]
+__all__ = ["CommandTimeout", "Endpoint", "HeartbeatTimeout", "Link", "LinkError", "PeerLost", "RateMeter",
+           "parse_url", "result_name"]  # fmt: skip

@@ -1,0 +1,81 @@
+"""The safety gate and the timer schedule as pure objects: an injected clock, no sockets, no sleeps."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from tiltlink.bridge.safety import SafetyGate
+from tiltlink.bridge.scheduler import TimerTicks
+
+IDLE = (0.0, 0.0, 0.0, 0.0)
+A = (0.1, 0.2, 0.3, 0.5)
+B = (0.4, 0.3, 0.2, 0.6)
+
+
+def test_good_cycles_pass_and_become_the_last_safe_command():
+    g = SafetyGate(0.2, IDLE)
+    assert g.judge(0.0, A, None) is A and g.note is None and not g.held
+    assert g.judge(0.01, B, None) is B and g.last is B
+
+
+def test_bad_input_holds_the_last_safe_command_for_grace_then_stops():
+    g = SafetyGate(0.2, IDLE)
+    g.judge(0.0, A, None)
+    assert g.judge(1.0, None, "attitude telemetry stale (80 ms old, limit 50 ms)") is A
+    assert g.held and g.note is not None and "stale" in g.note and "holding the last safe command" in g.note
+    assert g.judge(1.1, None, "attitude telemetry stale") is A and g.note is None  # said once, not every cycle
+    assert g.judge(1.2, None, "attitude telemetry stale") is A  # exactly grace: still held
+    assert g.judge(1.2001, None, "attitude telemetry stale") is None  # beyond grace: stop streaming
+    assert "stale" in g.stop_message and "0.2 s" in g.stop_message and "failsafe" in g.stop_message
+    assert g.judge(1.3, A, None) is None, "once stopped, a good cycle does not restart the stream"
+
+
+def test_grace_counts_from_the_first_bad_cycle_of_a_run_and_restarts_after_recovery():
+    g = SafetyGate(0.2, IDLE)
+    g.judge(0.0, A, None)
+    g.judge(0.15, None, "telemetry not finite")
+    assert g.judge(0.2, B, None) is B and g.note == "telemetry valid again; control resumed"
+    assert g.judge(0.3, None, "telemetry not finite") is B  # a new run of bad cycles: its own grace
+    assert g.judge(0.45, None, "telemetry not finite") is B
+    assert g.judge(0.51, None, "telemetry not finite") is None
+
+
+def test_before_any_good_cycle_the_idle_command_is_held():
+    g = SafetyGate(0.2, IDLE)
+    assert g.judge(5.0, None, "no position telemetry yet") is IDLE
+
+
+def test_a_non_finite_elapsed_time_stops_at_once():
+    g = SafetyGate(0.2, IDLE)
+    g.judge(0.0, A, None)
+    assert g.judge(math.inf, None, "stale") is None  # the first bad cycle at an infinite clock
+
+
+def test_non_finite_controller_output_is_bad_input_too():
+    g = SafetyGate(0.05, IDLE)
+    g.judge(0.0, A, None)
+    assert g.judge(0.01, None, "controller output not finite") is A
+    assert "controller output not finite" in (g.note or "")
+
+
+def test_reset_forgets_the_stop_and_the_last_command():
+    g = SafetyGate(0.1, IDLE)
+    g.judge(0.0, A, None)
+    g.judge(1.0, None, "stale")
+    assert g.judge(2.0, None, "stale") is None
+    g.reset(IDLE)
+    assert g.judge(3.0, None, "no attitude telemetry yet") is IDLE and not g.stopped
+
+
+def test_timer_ticks_once_per_period_and_resynchronizes_when_behind():
+    t = TimerTicks(0.01)
+    assert t.due(100.0) and not t.late  # the first call is due at once
+    assert not t.due(100.005)
+    assert t.wait(100.009) == pytest.approx(0.001)
+    assert t.due(100.0101) and not t.late  # on schedule (next at 100.02)
+    assert t.next_tick == pytest.approx(100.02)
+    assert t.due(100.05) and t.late  # 30 ms behind: flagged, and the schedule restarts from now
+    assert t.next_tick == pytest.approx(100.06)
+    assert t.wait(99.0) == 0.002  # capped

@@ -1,0 +1,222 @@
+"""The bridge loop against an in-memory ``VehicleLink``: no sockets, no sleeps, the flight clock is the fake's.
+
+The fake is a PX4-like autopilot in lockstep: each set point advances its clock by one step and produces one
+attitude + position sample of a vehicle resting at (0, 0, ``z``) (NED in, as a real link would convert). It
+answers the handshake, records everything, and can be told to send NaN from a given step on, or to go silent.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import pytest
+
+from tiltlink.bridge import EXIT_HANDSHAKE, EXIT_PEER_LOST, EXIT_TELEMETRY, Bridge, BridgeError, BridgeOptions
+from tiltlink.control.config import load_config
+from tiltlink.control.controller import Controller, ControlOutput
+from tiltlink.control.reference import Mission, make_scenario
+from tiltlink.link.errors import OffboardError, PeerLost
+from tiltlink.link.state import TelemetryState
+from tiltlink.link.vehicle import Commands, Tick, VehicleLink, WireItem
+
+CONFIG = load_config(Path(__file__).resolve().parents[1] / "configs" / "hummingbird.toml")
+DT = 0.004
+
+
+class FakeLink:
+    """A lockstep PX4 stand-in in memory (implements VehicleLink)."""
+
+    url = "fake:0"
+    simulator = False
+    ignored = 0
+    telemetry_needed = "the fake sends attitude and position"
+
+    def __init__(self, nan_from_step: int | None = None, silent_from_step: int | None = None) -> None:
+        self.telemetry = TelemetryState(max_age=0.05)
+        self.on_wire = None
+        self.t = 0.0
+        self.steps = 0
+        self.pending = 1  # the first sample comes unasked
+        self.nan_from_step = nan_from_step
+        self.silent_from_step = silent_from_step
+        self.events: list[str] = []
+        self.setpoints: list[tuple[float, Commands]] = []
+        self._armed = False
+        self._offboard = False
+        self.alive_at = 0.0
+
+    # VehicleLink
+    def open(self, timeout: float) -> str:
+        self.events.append("open")
+        return "fake autopilot"
+
+    def close(self) -> None:
+        self.events.append("close")
+
+    def request_telemetry(self, rate_hz: float, tick: Tick) -> list[str]:
+        self.events.append(f"telemetry {rate_hz:g}")
+        return []
+
+    def poll(self, timeout: float) -> int:
+        n = 0
+        silent = self.silent_from_step is not None and self.steps >= self.silent_from_step
+        while self.pending and not silent:
+            self.pending -= 1
+            bad = self.nan_from_step is not None and self.steps >= self.nan_from_step
+            q = (math.nan, 0.0, 0.0, 0.0) if bad else (1.0, 0.0, 0.0, 0.0)
+            tel = self.telemetry
+            tel.attitude(q, (0.0, 0.0, 0.0))
+            tel.position((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+            tel.t_att = tel.t_pos = self.t
+            tel.note_first_samples()
+            n += 2
+        return n
+
+    def commands(self, out: ControlOutput) -> Commands:
+        return (out.f, *out.tau)
+
+    def idle(self) -> Commands:
+        return (0.0, 0.0, 0.0, 0.0)
+
+    def send_setpoint(self, commands: Commands, time_usec: int, armed: bool) -> None:
+        self.setpoints.append((self.t, commands))
+        self.steps += 1
+        self.t = self.steps * DT
+        self.pending += 1
+
+    def keepalive(self) -> None:
+        pass
+
+    def check_alive(self, now: float, timeout: float) -> None:
+        pass
+
+    def mark_alive(self, now: float) -> None:
+        self.alive_at = now
+
+    @property
+    def armed(self) -> bool:
+        return self._armed
+
+    @property
+    def offboard(self) -> bool:
+        return self._offboard
+
+    @property
+    def mode(self) -> str:
+        return "OFFBOARD" if self.offboard else "HOLD"
+
+    def status_texts(self) -> Sequence[tuple[str, str]]:
+        return ()
+
+    def start_offboard(self, tick: Tick) -> None:
+        self.events.append(f"offboard after {len(self.setpoints)} setpoints")
+        self._offboard = True
+
+    def arm(self, tick: Tick) -> None:
+        self.events.append("arm")
+        self._armed = True
+
+    def disarm(self, tick: Tick) -> None:
+        self.events.append("disarm")
+        self._armed = False
+
+    def rates(self, min_count: int = 5) -> dict[str, float]:
+        return {}
+
+    def rates_report(self, requested_hz: float) -> str:
+        return "fake rates"
+
+    def wire_item(self, item: object) -> WireItem:
+        raise AssertionError("not recording")
+
+
+def _bridge(link: VehicleLink, **kw: object) -> Bridge:
+    opts = BridgeOptions(output="rates", rate=1.0 / DT, lockstep=True, prestream=0.2, **kw)  # type: ignore[arg-type]
+    mission = Mission(make_scenario("hover", duration=0.5), takeoff=0.3, settle=0.1, land=0.3)
+    said: list[str] = []
+    b = Bridge(opts, lambda: link, Controller(CONFIG), mission, say=said.append)
+    b.said = said  # type: ignore[attr-defined]
+    return b
+
+
+def test_the_loop_flies_a_fake_link_through_the_whole_handshake():
+    link = FakeLink()
+    bridge = _bridge(link)
+    stats = bridge.run()
+    assert link.events[:2] == ["open", "telemetry 250"]
+    offboard = next(e for e in link.events if e.startswith("offboard"))
+    assert int(offboard.split()[2]) >= 50  # 0.2 s at 250 Hz streamed before asking for OFFBOARD
+    assert link.events.index(offboard) < link.events.index("arm") < link.events.index("disarm")
+    assert link.events[-1] == "close"
+    flight = bridge.mission.duration
+    assert stats.control_cycles == pytest.approx(flight / DT, abs=3)  # one cycle per lockstep step
+    assert stats.flight_time == pytest.approx(flight, abs=2 * DT)
+    # every flying set point is the controller's, finite; hover at rest on the ground: thrust near m g
+    fs = [c[0] for t, c in link.setpoints if c[0] > 0.0]
+    assert fs and all(math.isfinite(f) for f in fs)
+    assert stats.held == 0 and "landed and disarmed" in bridge.said  # type: ignore[attr-defined]
+
+
+def test_nan_telemetry_holds_the_last_command_for_grace_then_stops():
+    link = FakeLink(nan_from_step=300)  # 1.2 s: flying
+    bridge = _bridge(link, grace=0.1)
+    with pytest.raises(BridgeError) as info:
+        bridge.run()
+    assert info.value.code == EXIT_TELEMETRY and "not finite" in str(info.value)
+    after = [c for t, c in link.setpoints if t >= 300 * DT]
+    assert len(set(after)) == 1, "the last safe command is held unchanged"
+    assert len(after) == pytest.approx(0.1 / DT, abs=2)  # for grace on the flight clock, then no more
+    assert bridge.stats.held == len(after)
+
+
+def test_a_link_that_goes_silent_is_lost_after_peer_timeout():
+    class Silent(FakeLink):
+        def check_alive(self, now: float, timeout: float) -> None:
+            if self.silent_from_step is not None and self.steps >= self.silent_from_step:
+                raise PeerLost("fake: silent")
+
+    link = Silent(silent_from_step=200)
+    with pytest.raises(BridgeError) as info:
+        _bridge(link).run()
+    assert info.value.code == EXIT_PEER_LOST and "silent" in str(info.value)
+
+
+def test_a_refused_arm_is_a_handshake_error_with_the_reason():
+    class Refusing(FakeLink):
+        def arm(self, tick: Tick) -> None:
+            raise OffboardError("COMMAND_DENIED", "the autopilot refused to arm (TEMPORARILY_REJECTED)")
+
+    with pytest.raises(BridgeError) as info:
+        _bridge(Refusing()).run()
+    assert info.value.code == EXIT_HANDSHAKE and "COMMAND_DENIED" in str(info.value)
+
+
+def test_leaving_offboard_mid_flight_ends_the_flight():
+    class Pilot(FakeLink):
+        @property
+        def offboard(self) -> bool:
+            return self._offboard and self.steps < 250
+
+    with pytest.raises(BridgeError) as info:
+        _bridge(Pilot()).run()
+    assert info.value.code == EXIT_HANDSHAKE and "left OFFBOARD (HOLD)" in str(info.value)
+
+
+def test_interrupt_while_flying_lands_where_the_vehicle_is():
+    class Interrupting(FakeLink):
+        bridge: Bridge | None = None
+
+        def send_setpoint(self, commands: Commands, time_usec: int, armed: bool) -> None:
+            super().send_setpoint(commands, time_usec, armed)
+            if self.steps == 300 and self.bridge is not None:
+                self.bridge.interrupt("SIGTERM")
+
+    link = Interrupting()
+    bridge = _bridge(link)
+    link.bridge = bridge
+    with pytest.raises(BridgeError) as info:
+        bridge.run()
+    assert info.value.code == 130 and "landed and disarmed" in str(info.value)
+    assert "disarm" in link.events and bridge.landing is not None

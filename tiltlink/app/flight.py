@@ -1,0 +1,182 @@
+"""One flight from the command line: options -> Bridge over the chosen link -> recorded log -> summary.
+
+``run_command`` is ``tiltlink run``; ``fly`` is shared with ``tiltlink demo``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from collections.abc import Sequence
+from typing import Any
+
+from tiltlink.app.console import err
+from tiltlink.app.signals import landing_on_signals
+from tiltlink.bridge.loop import Bridge
+from tiltlink.bridge.options import BridgeError, BridgeOptions
+from tiltlink.control.config import ConfigError, VehicleConfig, load_config
+from tiltlink.control.controller import Controller, ControllerOptions
+from tiltlink.control.reference import Mission, make_scenario
+from tiltlink.link.errors import LinkError
+from tiltlink.link.factory import make_link
+from tiltlink.log.protocol import FlightRecorder
+from tiltlink.log.recorder import NullRecorder, Recorder, default_log_path, flight_metadata
+
+
+def scenario_options(items: Sequence[str]) -> dict[str, Any]:
+    """``--scenario-option KEY=VALUE`` items as keyword arguments (numbers)."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--scenario-option {item!r}: expected KEY=VALUE")
+        try:
+            out[key.strip().replace("-", "_")] = float(value)
+        except ValueError:
+            raise ValueError(f"--scenario-option {item!r}: VALUE must be a number") from None
+    return out
+
+
+def make_recorder(args: argparse.Namespace, scenario: str, meta: dict[str, str]) -> tuple[FlightRecorder, str | None]:
+    """The Recorder for --record/--no-record, and its path (None when not recording).
+
+    Default path: ``logs/<scenario>-<UTC time YYYYmmdd-HHMMSS>.mcap``."""
+    if args.no_record:
+        return NullRecorder(), None
+    path = args.record or str(default_log_path(scenario))
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    return Recorder(path, meta), path
+
+
+def run_command(args: argparse.Namespace, argv: Sequence[str]) -> int:
+    """``tiltlink run``: one mission through the bridge against PX4 or a simulator."""
+    if args.lockstep and args.realtime:
+        err("--lockstep and --realtime exclude each other")
+        return 2
+    try:
+        config = load_config(args.config)
+    except (ConfigError, OSError) as exc:
+        err(f"config: {exc}")
+        return 2
+    try:
+        scenario = make_scenario(args.scenario, **scenario_options(args.scenario_option))
+    except (ValueError, OSError) as exc:
+        err(f"scenario: {exc}")
+        return 2
+    opts = BridgeOptions(
+        output=args.output,
+        connect=args.connect,
+        rate=args.rate,
+        lockstep=args.lockstep or (args.output == "motors" and not args.realtime),
+        law=args.law,
+        allocation=args.allocation,
+        max_age=args.max_age,
+        grace=args.grace,
+        peer_timeout=args.peer_timeout,
+        heartbeat_timeout=args.heartbeat_timeout,
+        target_system=args.target_system,
+        target_component=args.target_component,
+        reconnect=args.reconnect,
+        max_rate=args.max_rate,
+        telemetry_rate=args.telemetry_rate,
+    )
+    try:
+        controller = Controller(config, ControllerOptions(law=args.law, allocation=args.allocation))
+    except ValueError as exc:
+        err(str(exc))
+        return 2
+    mission = Mission(scenario, takeoff=args.takeoff)
+    return fly(opts, config, controller, mission, args, argv)
+
+
+def fly(
+    opts: BridgeOptions,
+    config: VehicleConfig,
+    controller: Controller,
+    mission: Mission,
+    args: argparse.Namespace,
+    argv: Sequence[str],
+    summary_extra: dict[str, Any] | None = None,
+    log_name: str | None = None,
+) -> int:
+    """Run one Bridge flight with recording; print the summary JSON on stdout; return the exit code."""
+    name = getattr(mission.scenario, "name", "flight")
+    try:
+        meta = flight_metadata(
+            config,
+            controller.options,
+            output=args.output,
+            scenario=name,
+            command_line=["tiltlink", *argv],
+            max_rate=opts.max_rate,
+            control_rate=opts.control_rate,
+        )
+        rec, path = make_recorder(args, log_name or name, meta)
+    except (OSError, ValueError) as exc:
+        err(f"cannot record: {exc}")
+        return 2
+    say = (lambda s: None) if args.quiet else None
+    try:
+        bridge = Bridge(opts, lambda: make_link(opts, config.geometry), controller, mission, recorder=rec, say=say)
+    except (ValueError, LinkError) as exc:
+        rec.close()
+        err(str(exc))
+        return 2
+    code = 0
+    try:
+        with rec:
+            try:
+                with landing_on_signals(bridge):
+                    stats = bridge.run()
+            except BridgeError as exc:
+                rec.event(bridge.t_ns(), "ERROR", str(exc))
+                err(str(exc))
+                code = exc.code
+                stats = bridge.stats
+    except OSError as exc:
+        err(f"recording failed: {exc}")
+        return 2
+    summary = stats.summary()
+    summary["exit_code"] = code
+    summary["ignored_messages"] = bridge.link.ignored
+    summary["telemetry_hz"] = bridge.link.rates()
+    summary["telemetry_hz_peer_clock"] = bridge.tel.flight_rates()
+    summary["requested_hz"] = opts.telemetry_rate or opts.control_rate
+    if path:
+        summary["log"] = path
+    if summary_extra:
+        summary.update(summary_extra)
+    if not args.quiet:
+        print(human_summary(summary, name, opts), flush=True)
+    print(json.dumps(summary), flush=True)
+    return code
+
+
+def _f(x: Any, fmt: str) -> str:
+    return "n/a" if x is None else format(x, fmt)
+
+
+def human_summary(s: dict[str, Any], scenario: str, opts: Any) -> str:
+    """The short summary for people: errors, saturation, timing (the JSON line after it has everything)."""
+    mode = "lockstep" if opts.lockstep else "real time"
+    lines = [
+        f"summary: {scenario}, {opts.law} law, {opts.allocation} allocation, {opts.output} output, {mode}, "
+        f"exit {s['exit_code']}",
+        f"  errors: max reduced-attitude {_f(s['max_reduced_err_deg'], '.1f')} deg, max yaw "
+        f"{_f(s['max_yaw_err_deg'], '.1f')} deg; at the end: position {_f(s['final_pos_err_m'], '.4f')} m, "
+        f"reduced {_f(s['final_reduced_err_deg'], '.2f')} deg, yaw {_f(s['final_yaw_err_deg'], '.2f')} deg",
+        f"  saturation: tilt-limited {100 * s['tilt_limited_fraction']:.1f} %, thrust-limited "
+        f"{100 * s['thrust_limited_fraction']:.1f} %, yaw-limited {100 * s['yaw_limited_fraction']:.1f} % of cycles",
+        f"  timing: {s['control_cycles']} control cycles, {s['flight_time_s']:.1f} s flown in "
+        f"{s['flight_wall_time_s']:.1f} s wall ({_f(s['realtime_factor'], '.1f')}x real time); "
+        f"Controller.step p50 {_f(s['compute_us_p50'], '.0f')} us, p99 {_f(s['compute_us_p99'], '.0f')} us; "
+        f"telemetry-in to setpoint-out p50 {_f(s['latency_us_p50'], '.0f')} us, "
+        f"p99 {_f(s['latency_us_p99'], '.0f')} us; late {100 * s['late_fraction']:.2f} %; held {s['held_cycles']}",
+    ]
+    if s.get("log"):
+        lines.append(f"  log: {s['log']}")
+    return "\n".join(lines)
+
+
+__all__ = ["fly", "human_summary", "make_recorder", "run_command", "scenario_options"]

@@ -1,0 +1,80 @@
+"""What ``tiltlink run`` configures for one flight, the exit codes, and the one error type that ends a flight."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+DEFAULT_RATE = {"motors": 1000.0, "torque-thrust": 250.0, "rates": 250.0}
+
+# Exit codes (one per failure class; 0 = flew and landed).
+EXIT_OK = 0
+EXIT_USAGE = 2
+EXIT_NO_PEER = 3
+EXIT_PEER_LOST = 4
+EXIT_HANDSHAKE = 5
+EXIT_TELEMETRY = 6
+EXIT_INTERRUPTED = 130
+
+
+class BridgeError(RuntimeError):
+    """A failure that ends the flight: one clear message and the process exit code."""
+
+    def __init__(self, message: str, code: int) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+class TelemetryLost(BridgeError):
+    def __init__(self, message: str) -> None:
+        super().__init__(message, EXIT_TELEMETRY)
+
+
+class Interrupted(BridgeError):
+    def __init__(self, message: str) -> None:
+        super().__init__(message, EXIT_INTERRUPTED)
+
+
+@dataclass(frozen=True)
+class BridgeOptions:
+    """What ``tiltlink run`` configures. Times in [s], rates in [Hz]."""
+
+    output: str = "motors"  # motors | torque-thrust | rates
+    connect: str | None = None  # None: the link's default for the output mode
+    rate: float | None = None  # control rate; None: DEFAULT_RATE[output]
+    lockstep: bool = True  # peer advances one step per setpoint (False: real time, timer-driven)
+    law: str = "tilt"
+    allocation: str = "prioritized"
+    max_age: float = 0.05
+    grace: float = 0.2
+    peer_timeout: float = 1.5
+    heartbeat_timeout: float = 10.0
+    target_system: int = 1
+    target_component: int = 0  # 0: any component of the target system
+    reconnect: bool = False
+    prestream: float = 0.5  # setpoints streamed before OFFBOARD / arming [s of flight clock]
+    max_rate: float = 30.0  # rates-mode clamp [rad/s]
+    land_speed: float = 0.5  # Ctrl-C landing descent [m/s]
+    telemetry_rate: float | None = None  # requested telemetry rate; None: the control rate
+    busy_poll: bool = False  # spin on non-blocking reads instead of sleeping in select (lower latency, 1 core)
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def control_rate(self) -> float:
+        return float(self.rate or DEFAULT_RATE[self.output])
+
+
+__all__ = [
+    "DEFAULT_RATE",
+    "EXIT_HANDSHAKE",
+    "EXIT_INTERRUPTED",
+    "EXIT_NO_PEER",
+    "EXIT_OK",
+    "EXIT_PEER_LOST",
+    "EXIT_TELEMETRY",
+    "EXIT_USAGE",
+    "BridgeError",
+    "BridgeOptions",
+    "Interrupted",
+    "TelemetryLost",
+]

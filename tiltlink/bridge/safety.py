@@ -1,0 +1,74 @@
+"""The safety gate between the controller and the link: what to send when the input cannot be trusted.
+
+Pure: no clock of its own (the caller passes ``clock``: the peer's flight clock in lockstep, the monotonic wall
+clock in real time), no I/O. Rules:
+
+- a good cycle (no ``problem``, finite ``commands``) sends its commands, which become the last safe command;
+- a bad cycle (stale / non-finite / non-unit telemetry, or a non-finite controller output: ``problem`` says
+  which) sends no new control: the last safe command is held, for at most ``grace`` seconds of ``clock`` since
+  the first bad cycle of the run of bad cycles;
+- after that (or if the elapsed time is not finite) ``judge`` returns None: stop streaming, so the autopilot's
+  own offboard-loss failsafe takes over. The gate stays stopped until ``reset``.
+
+``note`` is set on the cycles worth reporting (the first bad one, the first good one after bad ones), else None.
+"""
+
+from __future__ import annotations
+
+import math
+
+Commands = tuple[float, ...]
+
+
+class SafetyGate:
+    """Hold the last safe command for ``grace`` [s] on bad input, then stop. ``idle``: the command before any
+    good cycle (motors stopped, zero rates and thrust)."""
+
+    __slots__ = ("bad_since", "grace", "held", "last", "note", "reason", "stopped")
+
+    def __init__(self, grace: float, idle: Commands) -> None:
+        self.grace = float(grace)
+        self.last = idle
+        self.bad_since: float | None = None  # clock of the first bad cycle of the current run of bad cycles
+        self.reason = ""  # the problem of that first bad cycle
+        self.held = False  # the last judged cycle held the last safe command
+        self.note: str | None = None
+        self.stopped = False
+
+    def judge(self, clock: float, commands: Commands | None, problem: str | None) -> Commands | None:
+        """The commands to send this cycle, or None to stop streaming."""
+        if self.stopped:
+            self.note = None
+            return None
+        if problem is None and commands is not None:
+            self.note = "telemetry valid again; control resumed" if self.bad_since is not None else None
+            self.bad_since = None
+            self.held = False
+            self.last = commands
+            return commands
+        if self.bad_since is None:
+            self.bad_since = clock
+            self.reason = problem or "no control output"
+            self.note = f"no new control: {self.reason}; holding the last safe command"
+        else:
+            self.note = None
+        elapsed = clock - self.bad_since
+        if elapsed > self.grace or not math.isfinite(elapsed):
+            self.stopped = True
+            return None
+        self.held = True
+        return self.last
+
+    @property
+    def stop_message(self) -> str:
+        return (
+            f"stopped streaming setpoints: {self.reason} for more than {self.grace:g} s; "
+            "the autopilot's own offboard-loss failsafe takes over"
+        )
+
+    def reset(self, idle: Commands) -> None:
+        """Start over (after a reconnect)."""
+        self.__init__(self.grace, idle)  # type: ignore[misc]
+
+
+__all__ = ["Commands", "SafetyGate"]

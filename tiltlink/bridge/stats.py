@@ -1,0 +1,79 @@
+"""What happened during a flight, for the summary: counts, errors [deg, m], saturation, timing [s]."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+
+def _num(x: float, digits: int) -> float | None:
+    return round(x, digits) if math.isfinite(x) else None
+
+
+def _pct(sorted_xs: list[float], p: float) -> float:
+    if not sorted_xs:
+        return math.nan
+    i = min(len(sorted_xs) - 1, max(0, round(p / 100.0 * (len(sorted_xs) - 1))))
+    return sorted_xs[i]
+
+
+@dataclass
+class FlightStats:
+    """What happened, for the summary: counts, errors [deg, m], saturation, timing [s]."""
+
+    cycles: int = 0
+    control_cycles: int = 0
+    held: int = 0
+    tilt_limited: int = 0
+    thrust_limited: int = 0
+    yaw_limited: int = 0
+    late: int = 0  # control cycles more than one period late (timer behind, or latency > period)
+    skipped: int = 0  # attitude samples that got no cycle of their own (a newer one came in the same batch)
+    max_red_deg: float = 0.0
+    max_yaw_deg: float = 0.0
+    final_pos_err: float = math.nan
+    final_red_deg: float = math.nan
+    final_yaw_deg: float = math.nan
+    flight_time: float = 0.0  # [s] of the flight clock from arming to the end of the mission
+    flight_wall_time: float = 0.0  # [s] of wall clock over the same span
+    wall_time: float = 0.0  # [s] of wall clock of the whole run (connect, handshake, flight, disarm)
+    compute: list[float] = field(default_factory=list)
+    latency: list[float] = field(default_factory=list)  # [s] telemetry batch in -> send() returned
+    to_send: list[float] = field(default_factory=list)  # [s] telemetry batch in -> send() called
+
+    def summary(self) -> dict[str, Any]:
+        c = sorted(self.compute)
+        lat = sorted(self.latency)
+        pre = sorted(self.to_send)
+        n = max(1, self.control_cycles)
+        return {
+            "cycles": self.cycles,
+            "control_cycles": self.control_cycles,
+            "held_cycles": self.held,
+            "flight_time_s": round(self.flight_time, 3),
+            "wall_time_s": round(self.wall_time, 3),
+            "flight_wall_time_s": round(self.flight_wall_time, 3),
+            "realtime_factor": round(self.flight_time / self.flight_wall_time, 2)
+            if self.flight_wall_time > 0
+            else None,
+            "max_reduced_err_deg": round(self.max_red_deg, 2),
+            "max_yaw_err_deg": round(self.max_yaw_deg, 2),
+            "final_pos_err_m": _num(self.final_pos_err, 4),
+            "final_reduced_err_deg": _num(self.final_red_deg, 3),
+            "final_yaw_err_deg": _num(self.final_yaw_deg, 3),
+            "tilt_limited_fraction": round(self.tilt_limited / n, 4),
+            "thrust_limited_fraction": round(self.thrust_limited / n, 4),
+            "yaw_limited_fraction": round(self.yaw_limited / n, 4),
+            "compute_us_p50": round(_pct(c, 50) * 1e6, 1) if c else None,
+            "compute_us_p99": round(_pct(c, 99) * 1e6, 1) if c else None,
+            "latency_us_p50": round(_pct(lat, 50) * 1e6, 1) if lat else None,
+            "latency_us_p99": round(_pct(lat, 99) * 1e6, 1) if lat else None,
+            "to_send_us_p50": round(_pct(pre, 50) * 1e6, 1) if pre else None,
+            "to_send_us_p99": round(_pct(pre, 99) * 1e6, 1) if pre else None,
+            "late_fraction": round(self.late / max(1, self.control_cycles), 5),
+            "skipped_telemetry": self.skipped,
+        }
+
+
+__all__ = ["FlightStats"]

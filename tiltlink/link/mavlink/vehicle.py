@@ -1,0 +1,233 @@
+"""``MavlinkLink``: the ``VehicleLink`` over MAVLink, to PX4 (offboard link, UDP 14540) or to a PX4 simulator
+(HIL over TCP 4560, where tiltlink plays the autopilot).
+
+Composed of the connection (``transport.Link``: sockets, frame splitting, target filtering), the telemetry
+decoder (``telemetry.Telemetry``, which converts NED/FRD once), the set-point encoder (``outputs.OutputEncoder``)
+and the handshake (``offboard.Offboard``).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+
+from tiltlink.control.controller import ControlOutput
+from tiltlink.control.geometry import Geometry
+from tiltlink.link.errors import PeerLost
+from tiltlink.link.mavlink.framing import RawMessage, mavlink
+from tiltlink.link.mavlink.offboard import Offboard, is_armed, is_offboard
+from tiltlink.link.mavlink.outputs import OutputEncoder
+from tiltlink.link.mavlink.telemetry import RAW_IDS, Telemetry
+from tiltlink.link.mavlink.transport import Link, LinkError, result_name
+from tiltlink.link.vehicle import Commands, Tick, WireItem
+
+#: where the vehicle usually is, per output mode
+DEFAULT_CONNECT = {
+    "motors": "tcp:127.0.0.1:4560",
+    "torque-thrust": "udpin:127.0.0.1:14540",
+    "rates": "udpin:127.0.0.1:14540",
+}
+#: received but not needed by the loop: counted only (decoded when recording)
+SKIP_IDS = frozenset(
+    (
+        mavlink.MAVLINK_MSG_ID_ATTITUDE,
+        mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
+        mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+        mavlink.MAVLINK_MSG_ID_ALTITUDE,
+        mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW,
+        mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET,
+        mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED,
+    )
+)
+
+
+class MavlinkLink:
+    """One PX4 autopilot (``rates``, ``torque-thrust``) or simulator (``motors``) over MAVLink.
+
+    ``output``: motors | torque-thrust | rates; ``geometry``: the vehicle's rotors (normalizations);
+    ``url``: pymavlink-style connection string (``DEFAULT_CONNECT`` when None); ``target_system`` /
+    ``target_component`` (0 = any): whom to listen to; ``max_rate`` [rad/s]: rates-mode clamp; ``lockstep``:
+    the peer's clock advances one step per set point; ``max_age`` [s]: telemetry staleness limit.
+    """
+
+    def __init__(
+        self,
+        output: str,
+        geometry: Geometry,
+        url: str | None = None,
+        target_system: int = 1,
+        target_component: int = 0,
+        max_rate: float = 30.0,
+        lockstep: bool = True,
+        max_age: float = 0.05,
+    ) -> None:
+        self.output = output
+        self.simulator = output == "motors"
+        self.enc = OutputEncoder(output, geometry, target_system, target_component or 1, max_rate, lockstep)
+        self.conn = Link(
+            url or DEFAULT_CONNECT[output],
+            target_system,
+            target_component,
+            raw_ids=RAW_IDS,
+            skip_ids=SKIP_IDS,
+            any_message_is_alive=self.simulator,
+        )
+        self.url = self.conn.url
+        self.target_system = int(target_system)
+        self.telemetry = Telemetry(max_age=max_age)
+        self.telemetry_needed = (
+            "The bridge needs ATTITUDE_QUATERNION + LOCAL_POSITION_NED (or ODOMETRY) from an autopilot, "
+            "HIL_STATE_QUATERNION from a simulator."
+        )
+        self._texts_seen = 0
+
+    # -- connection ----------------------------------------------------------------------------------------
+    @property
+    def on_wire(self) -> Callable[[str, object], None] | None:
+        return self.conn.on_raw
+
+    @on_wire.setter
+    def on_wire(self, hook: Callable[[str, object], None] | None) -> None:
+        self.conn.on_raw = hook
+
+    @property
+    def ignored(self) -> int:
+        return self.conn.ignored
+
+    @property
+    def ignored_from(self) -> dict[tuple[int, int], int]:
+        return self.conn.ignored_from
+
+    @property
+    def heartbeat_component(self) -> int | None:
+        return self.conn.heartbeat_component
+
+    def open(self, timeout: float) -> str:
+        self.conn.open(timeout=timeout)
+        tel = self.telemetry
+        hb = self.conn.wait_heartbeat(timeout, on_message=lambda m: tel.update(m, time.monotonic()))
+        return f"{hb.get_type()} from system {hb.get_srcSystem()}/{hb.get_srcComponent()} on {self.url}"
+
+    def close(self) -> None:
+        self.conn.close()
+
+    def request_telemetry(self, rate_hz: float, tick: Tick) -> list[str]:
+        warnings: list[str] = []
+        conn = self.conn
+        if self.simulator:  # PX4 itself asks its simulator this way and expects no answer
+            msg_id = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
+            conn.send(
+                mavlink.MAVLink_command_long_message(
+                    self.target_system, conn.target_component or 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                    msg_id, 1e6 / rate_hz, 0, 0, 0, 0, 0,
+                )
+            )  # fmt: skip
+            return warnings
+        for msg_id in (mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED):
+            name = mavlink.mavlink_map[msg_id].msgname
+            try:
+                result = conn.request_interval(msg_id, rate_hz, tick=tick)
+            except LinkError:
+                warnings.append(f"SET_MESSAGE_INTERVAL {name} at {rate_hz:g} Hz: no answer")
+                continue
+            if result != mavlink.MAV_RESULT_ACCEPTED:
+                warnings.append(f"SET_MESSAGE_INTERVAL {name} at {rate_hz:g} Hz refused (result {result})")
+        return warnings
+
+    # -- receiving -----------------------------------------------------------------------------------------
+    def poll(self, timeout: float) -> int:
+        msgs = self.conn.poll(timeout)
+        if msgs:
+            now = time.monotonic()
+            update = self.telemetry.update
+            for m in msgs:
+                update(m, now)
+        return len(msgs)
+
+    def check_alive(self, now: float, timeout: float) -> None:
+        conn = self.conn
+        if conn.last_heartbeat and conn.heartbeat_age(now) > timeout:
+            raise PeerLost(
+                f"no {'message' if self.simulator else 'heartbeat'} from system {self.target_system} on "
+                f"{self.url} for {conn.heartbeat_age(now):.1f} s (limit {timeout:g} s)"
+            )
+
+    def mark_alive(self, now: float) -> None:
+        self.conn.last_heartbeat = now
+
+    @property
+    def armed(self) -> bool:
+        return is_armed(self.conn.heartbeat)
+
+    @property
+    def offboard(self) -> bool:
+        return is_offboard(self.conn.heartbeat)
+
+    @property
+    def mode(self) -> str:
+        hb = self.conn.heartbeat
+        return "no heartbeat" if hb is None else f"custom_mode 0x{hb.custom_mode:08x}"
+
+    def status_texts(self) -> Sequence[tuple[str, str]]:
+        texts = self.conn.statustexts
+        if len(texts) <= self._texts_seen:
+            return ()
+        new = texts[self._texts_seen :]
+        self._texts_seen = len(texts)
+        warn = mavlink.MAV_SEVERITY_WARNING
+        return [("WARN" if sev <= warn else "INFO", text) for sev, text in new]
+
+    # -- sending -------------------------------------------------------------------------------------------
+    def commands(self, out: ControlOutput) -> Commands:
+        return self.enc.commands(out)
+
+    def idle(self) -> Commands:
+        return self.enc.idle()
+
+    def send_setpoint(self, commands: Commands, time_usec: int, armed: bool) -> None:
+        enc = self.enc
+        self.conn.send_frame(enc.packer, enc.wire(commands, time_usec, armed))
+
+    def keepalive(self) -> None:
+        self.conn.send_heartbeat()
+
+    # -- handshake -----------------------------------------------------------------------------------------
+    def start_offboard(self, tick: Tick) -> None:
+        Offboard(self.conn, tick).start_offboard()
+
+    def arm(self, tick: Tick) -> None:
+        Offboard(self.conn, tick).arm()
+
+    def disarm(self, tick: Tick) -> None:
+        Offboard(self.conn, tick).disarm()
+
+    # -- reporting -----------------------------------------------------------------------------------------
+    def rates(self, min_count: int = 5) -> dict[str, float]:
+        return self.conn.meter.rates(min_count)
+
+    def rates_report(self, requested_hz: float) -> str:
+        used = ("HIL_STATE_QUATERNION",) if self.simulator else ("ATTITUDE_QUATERNION", "LOCAL_POSITION_NED")
+        wall = self.conn.meter.rates(min_count=2)
+        got = ", ".join(f"{n} {wall.get(n, 0.0):g} Hz" for n in used)
+        fr = self.telemetry.flight_rates()
+        return (
+            f"telemetry (requested {requested_hz:g} Hz): {got} wall clock; attitude {fr['attitude']:g} Hz, "
+            f"position {fr['position']:g} Hz of the peer's clock"
+        )
+
+    def wire_item(self, item: object) -> WireItem:
+        m = item.decoded() if type(item) is RawMessage else item
+        fields = m.to_dict()  # type: ignore[attr-defined]
+        fields.pop("mavpackettype", None)
+        return WireItem(
+            "mavlink",
+            m.get_msgId(),  # type: ignore[attr-defined]
+            m.get_type(),  # type: ignore[attr-defined]
+            m.get_srcSystem(),  # type: ignore[attr-defined]
+            m.get_srcComponent(),  # type: ignore[attr-defined]
+            bytes(m.get_msgbuf()),  # type: ignore[attr-defined]
+            fields,
+        )
+
+
+__all__ = ["DEFAULT_CONNECT", "SKIP_IDS", "MavlinkLink", "result_name"]

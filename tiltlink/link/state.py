@@ -1,0 +1,130 @@
+"""The vehicle's newest state as the bridge sees it, in the paper's frames, with staleness and validity checks.
+
+Link-neutral: a link's decoder (MAVLink: ``tiltlink.link.mavlink.telemetry``) feeds PX4's NED/FRD numbers into
+``attitude`` and ``position``, which convert them once through ``tiltlink.link.frames``. Each group keeps the
+message's own time [s] (the peer's clock; the flight clock in lockstep) and its arrival time [s, the link's
+monotonic clock].
+
+``problem(now)`` says why the newest data must not be used for control (None when it may): missing, too old,
+not finite, or a quaternion that is not unit length.
+"""
+
+from __future__ import annotations
+
+import math
+
+from tiltlink.link.frames import Quat, Vec3, body_frd_to_flu, quat_ned_frd_to_nwu_flu, vec_ned_to_nwu
+
+
+def finite(xs: tuple[float, ...]) -> bool:
+    """All finite (a sum is NaN/inf when any term is; a finite overflow to inf also counts as invalid)."""
+    return math.isfinite(sum(xs))
+
+
+class TelemetryState:
+    """The newest attitude/rates and position/velocity of the vehicle, in the paper's frames (NWU/FLU).
+
+    ``max_age`` [s]: older data is stale. ``unit_tol`` [-]: allowed | |q| - 1 |.
+    """
+
+    def __init__(self, max_age: float = 0.05, unit_tol: float = 1e-3) -> None:
+        self.max_age = float(max_age)
+        self.unit_tol = float(unit_tol)
+        self.q: Quat = (1.0, 0.0, 0.0, 0.0)
+        self.w: Vec3 = (0.0, 0.0, 0.0)
+        self.p: Vec3 = (0.0, 0.0, 0.0)
+        self.v: Vec3 = (0.0, 0.0, 0.0)
+        self.t_att = -math.inf  # message time [s]
+        self.t_pos = -math.inf
+        self.t_clock = -math.inf  # newest simulator step time seen [s] (lockstep tick)
+        self.arr_att = -math.inf  # arrival [s] on the link's clock
+        self.arr_pos = -math.inf
+        self.n_att = 0
+        self.n_pos = 0
+        self.t_att_first = math.nan  # message time of the first sample [s]
+        self.t_pos_first = math.nan
+        self._bad = ""  # why the last sample was rejected ("" = fine)
+
+    @property
+    def t_now(self) -> float:
+        """The flight clock [s]: the newest attitude time, or the simulator's newest step time if later."""
+        return self.t_clock if self.t_clock > self.t_att else self.t_att
+
+    @property
+    def have_attitude(self) -> bool:
+        return self.n_att > 0
+
+    @property
+    def have_position(self) -> bool:
+        return self.n_pos > 0
+
+    def attitude(self, q_ned: Quat, w_frd: Vec3) -> None:
+        """Take an attitude quaternion (w, x, y, z; body FRD -> NED) and body rates FRD [rad/s]."""
+        q = quat_ned_frd_to_nwu_flu(q_ned)
+        w = body_frd_to_flu(w_frd)
+        if not (finite(q) and finite(w)):
+            self._bad = "attitude or rates not finite"
+            self.q, self.w = (math.nan,) * 4, (math.nan,) * 3
+        else:
+            self.q, self.w = q, w
+            n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+            self._bad = "" if abs(n - 1.0) <= self.unit_tol else f"attitude quaternion not unit (|q| = {n:.4g})"
+        self.n_att += 1
+
+    def position(self, p_ned: Vec3, v_ned: Vec3) -> None:
+        """Take a position [m] and velocity [m/s], both NED."""
+        p, v = vec_ned_to_nwu(p_ned), vec_ned_to_nwu(v_ned)
+        if not (finite(p) and finite(v)):
+            self._bad = "position or velocity not finite"
+        self.p, self.v = p, v
+        self.n_pos += 1
+
+    def note_first_samples(self) -> None:
+        """Remember the message time of the first attitude and position sample (for ``flight_rates``)."""
+        if self.t_att_first != self.t_att_first and self.n_att:  # NaN: first sample
+            self.t_att_first = self.t_att
+        if self.t_pos_first != self.t_pos_first and self.n_pos:
+            self.t_pos_first = self.t_pos
+
+    def flight_rates(self) -> dict[str, float]:
+        """Attitude and position samples per second of the peer's clock [Hz] (lockstep: per simulated s)."""
+        out = {}
+        for name, n, t0, t1 in (
+            ("attitude", self.n_att, self.t_att_first, self.t_att),
+            ("position", self.n_pos, self.t_pos_first, self.t_pos),
+        ):
+            span = t1 - t0
+            out[name] = round((n - 1) / span, 1) if n > 1 and span > 0 else 0.0
+        return out
+
+    def problem(self, now: float, lockstep: bool = False) -> str | None:
+        """Why the newest telemetry must not be used for control at ``now``, or None.
+
+        Real time: ``now`` is on the arrival clock and both groups must be younger than ``max_age``.
+        Lockstep: ``now`` is the newest message time and the older group must lag it by at most ``max_age``.
+        """
+        if not self.n_att:
+            return "no attitude telemetry yet"
+        if not self.n_pos:
+            return "no position telemetry yet"
+        if self._bad:
+            return self._bad
+        if not (finite(self.q) and finite(self.w) and finite(self.p) and finite(self.v)):
+            return "telemetry not finite"
+        if lockstep:
+            age = now - min(self.t_att, self.t_pos)
+            older_att = self.t_att <= self.t_pos
+        else:
+            age = now - min(self.arr_att, self.arr_pos)
+            older_att = self.arr_att <= self.arr_pos
+        if not age <= self.max_age:
+            which = "attitude" if older_att else "position"
+            return f"{which} telemetry stale ({age * 1e3:.0f} ms old, limit {self.max_age * 1e3:.0f} ms)"
+        return None
+
+    def age(self, now: float) -> float:
+        """Age [s] of the older of the two groups at ``now`` (link's clock)."""
+        return now - min(self.arr_att, self.arr_pos)
+
+
+__all__ = ["TelemetryState", "finite"]

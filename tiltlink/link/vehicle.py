@@ -1,0 +1,125 @@
+"""``VehicleLink``: everything the bridge loop knows about a vehicle, whatever the wire (MAVLink, Zenoh).
+
+A link connects to one vehicle, keeps its newest state in the paper's frames (``telemetry``, a
+``TelemetryState``), turns the controller's output into the set points of its output mode and sends them, runs
+PX4's handshake steps (OFFBOARD, arm, disarm) and says whether the vehicle is still alive. Implementations:
+``tiltlink.link.mavlink.MavlinkLink``. The bridge, its safety gate and the recorder use only this interface.
+
+Waiting inside a link (for an acknowledgement, a mode change) never blocks the set-point stream: the link calls
+the bridge's ``tick(timeout)`` instead of sleeping; ``tick`` polls the link and sends set points when due, as PX4
+needs proof of life all the time.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any, NamedTuple, Protocol
+
+from tiltlink.control.controller import ControlOutput
+from tiltlink.link.state import TelemetryState
+
+#: the numbers one set point carries, in the output mode's own units (normalized, FRD where applicable)
+Commands = tuple[float, ...]
+#: the bridge's "poll the link for up to ``timeout`` [s] and keep streaming" callback
+Tick = Callable[[float], None]
+
+
+class WireItem(NamedTuple):
+    """One frame as received or sent, for the log: link-neutral fields (see ``tiltlink.log``'s WireRecord)."""
+
+    protocol: str  # "mavlink", ...
+    msgid: int
+    name: str
+    sysid: int
+    compid: int
+    raw: bytes
+    fields: dict[str, Any]
+
+
+class VehicleLink(Protocol):
+    """One vehicle (autopilot or simulator) on one connection. Times [s] on the monotonic clock."""
+
+    url: str
+    #: the peer is a simulator: the bridge is the autopilot (arms itself, one set point per simulator step)
+    simulator: bool
+    #: the newest state, already in the paper's frames
+    telemetry: TelemetryState
+    #: messages from other systems, counted and dropped
+    ignored: int
+    #: what telemetry the link needs from the vehicle, said when none arrives
+    telemetry_needed: str
+    #: set by the bridge to record frames: ``on_wire(direction "in"/"out", item)``; call ``wire_item(item)`` later
+    on_wire: Callable[[str, object], None] | None
+
+    def open(self, timeout: float) -> str:
+        """Connect and wait for the vehicle; returns a line saying who answered. Raises LinkError/HeartbeatTimeout."""
+        ...
+
+    def close(self) -> None: ...
+
+    def request_telemetry(self, rate_hz: float, tick: Tick) -> list[str]:
+        """Ask for attitude and position telemetry at ``rate_hz``; returns warnings (refused, unanswered)."""
+        ...
+
+    def poll(self, timeout: float) -> int:
+        """Receive what is pending (waiting up to ``timeout`` for the first data), update ``telemetry``; returns
+        the number of accepted messages."""
+        ...
+
+    def commands(self, out: ControlOutput) -> Commands:
+        """The set point of this link's output mode for one controller output (finite, in range)."""
+        ...
+
+    def idle(self) -> Commands:
+        """The set point on the ground / disarmed."""
+        ...
+
+    def send_setpoint(self, commands: Commands, time_usec: int, armed: bool) -> None: ...
+
+    def keepalive(self) -> None:
+        """Our own proof of life to the vehicle (called about once a second)."""
+        ...
+
+    def check_alive(self, now: float, timeout: float) -> None:
+        """Raise PeerLost when the vehicle gave no proof of life for more than ``timeout``."""
+        ...
+
+    def mark_alive(self, now: float) -> None:
+        """Count ``now`` as proof of life (after a connect)."""
+        ...
+
+    @property
+    def armed(self) -> bool: ...
+
+    @property
+    def offboard(self) -> bool: ...
+
+    @property
+    def mode(self) -> str:
+        """The vehicle's mode for messages, e.g. ``custom_mode 0x00030000``."""
+        ...
+
+    def status_texts(self) -> Sequence[tuple[str, str]]:
+        """(level DEBUG/INFO/WARN/ERROR, text) the vehicle said since the last call."""
+        ...
+
+    def start_offboard(self, tick: Tick) -> None: ...
+
+    def arm(self, tick: Tick) -> None: ...
+
+    def disarm(self, tick: Tick) -> None: ...
+
+    def rates(self, min_count: int = 5) -> dict[str, float]:
+        """Measured arrival rates [Hz] per message name."""
+        ...
+
+    def rates_report(self, requested_hz: float) -> str:
+        """One line: the telemetry the bridge uses, as received, against what was asked for."""
+        ...
+
+    def wire_item(self, item: object) -> WireItem:
+        """The log record of something ``on_wire`` was given."""
+        ...
+
+
+__all__ = ["Commands", "Tick", "VehicleLink", "WireItem"]
