@@ -57,7 +57,7 @@ class Trace:
         return float(self.t[1] - self.t[0]) if len(self.t) > 1 else DT
 
 
-class _Log:
+class TraceLog:
     """Preallocated per-step storage filled by the loops below."""
 
     def __init__(self, n: int) -> None:
@@ -132,7 +132,7 @@ def run_vehicle(
     hover_u = params.mass * params.gravity / params.n_rotors
     veh = Vehicle(params, State(p=np.array(p0), q=np.array(quat.from_yaw(yaw0)), u=np.full(params.n_rotors, hover_u)))
     n = round(duration / dt) + 1
-    log = _Log(n)
+    log = TraceLog(n)
     for i in range(n):
         st = veh.state
         s = VehicleState(i * dt, tuple(st.p), tuple(st.v), tuple(st.q), tuple(st.w))  # type: ignore[arg-type]
@@ -164,7 +164,7 @@ def run_attitude(
     q = np.array([q0], dtype=float)
     w = np.zeros((1, 3))
     n = round(duration / dt) + 1
-    log = _Log(n)
+    log = TraceLog(n)
     zero = (0.0, 0.0, 0.0)
     for i in range(n):
         s = VehicleState(i * dt, zero, zero, tuple(q[0]), tuple(w[0]))  # type: ignore[arg-type]

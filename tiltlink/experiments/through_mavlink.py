@@ -23,7 +23,7 @@ import numpy as np
 from tiltlink.control.config import VehicleConfig
 from tiltlink.control.controller import Controller, ControllerOptions
 from tiltlink.control.reference import Mission, Scenario
-from tiltlink.experiments.runner import Trace, _Log
+from tiltlink.experiments.runner import Trace, TraceLog
 from tiltlink.log.recorder import record_cycle
 
 RATE = 1000.0  # [Hz]
@@ -78,7 +78,7 @@ def trace_from_log(name: str, rec: MemoryRecorder, t_scenario: float, meta: dict
     idx = [i for i, r in enumerate(ref) if r["phase"] == "scenario"]
     if not idx:
         raise RuntimeError("the flight never reached the scenario phase: " + "; ".join(rec.events[-3:]))
-    log = _Log(len(idx))
+    log = TraceLog(len(idx))
     for k, i in enumerate(idx):
         s, r, e, c = st[i], ref[i], err[i], ctl[i]
         log.t[k] = s["t"] - t_scenario

@@ -1,0 +1,1 @@
+"""Development tools (not installed): import-linter contract types."""
