@@ -221,6 +221,8 @@ def _held_then_stopped(px4: FakePx4, t_fault: float, err: BridgeError, grace: fl
 
 
 def test_stale_telemetry_holds_then_stops_streaming(fake: Any) -> None:
+    """End to end through the real MAVLink link; the gate's rules themselves (NaN, non-unit, grace, recovery)
+    are unit-tested without sockets or sleeps in test_bridge_gate.py and test_bridge_loop.py."""
     px4, port = fake()
     bridge = _bridge(port, grace=0.2)
     t_fault: list[float] = []
@@ -232,34 +234,6 @@ def test_stale_telemetry_holds_then_stops_streaming(fake: Any) -> None:
     err = _fly_then(px4, bridge, go_stale)
     assert "stale" in str(err)
     _held_then_stopped(px4, t_fault[0], err, 0.2)
-
-
-def test_nan_attitude_gives_no_new_control(fake: Any) -> None:
-    px4, port = fake()
-    bridge = _bridge(port, grace=0.15)
-    t_fault: list[float] = []
-
-    def send_nan(p: FakePx4) -> None:
-        t_fault.append(time.monotonic())
-        p.q = (math.nan, 0.0, 0.0, 0.0)
-
-    err = _fly_then(px4, bridge, send_nan)
-    assert "not finite" in str(err)
-    _held_then_stopped(px4, t_fault[0], err, 0.15)
-
-
-def test_non_unit_quaternion_gives_no_new_control(fake: Any) -> None:
-    px4, port = fake()
-    bridge = _bridge(port, grace=0.15)
-    t_fault: list[float] = []
-
-    def send_bad(p: FakePx4) -> None:
-        t_fault.append(time.monotonic())
-        p.q = (0.9, 0.0, 0.0, 0.0)
-
-    err = _fly_then(px4, bridge, send_bad)
-    assert "not unit" in str(err)
-    _held_then_stopped(px4, t_fault[0], err, 0.15)
 
 
 def test_peer_loss_is_reported(fake: Any) -> None:

@@ -13,7 +13,7 @@ from typing import Any
 
 from tiltlink.app.console import err
 from tiltlink.app.signals import landing_on_signals
-from tiltlink.bridge.loop import Bridge
+from tiltlink.bridge.flight import Bridge
 from tiltlink.bridge.options import BridgeError, BridgeOptions
 from tiltlink.control.config import ConfigError, VehicleConfig, load_config
 from tiltlink.control.controller import Controller, ControllerOptions

@@ -1,7 +1,8 @@
 """The bridge: the control loop between a ``VehicleLink`` and the pure controller (``loop``), its safety gate
 (``safety``), when cycles run (``scheduler``), what happened (``stats``), and its options and exit codes."""
 
-from tiltlink.bridge.loop import Bridge, Stage
+from tiltlink.bridge.flight import Bridge
+from tiltlink.bridge.loop import Stage
 from tiltlink.bridge.options import (
     EXIT_HANDSHAKE,
     EXIT_INTERRUPTED,

@@ -1,4 +1,4 @@
-"""The bridge loop: telemetry -> state -> reference -> Controller.step -> set point, with PX4's handshake.
+"""The bridge loop: telemetry -> state -> reference -> Controller.step -> set point.
 
 A thin imperative shell around the pure ``Controller.step``, talking to the vehicle only through a
 ``VehicleLink`` (``tiltlink.link.vehicle``). ``pump(n)`` runs after every poll of the link: a control cycle when
@@ -32,22 +32,20 @@ from collections.abc import Callable
 
 from tiltlink.bridge.options import (
     EXIT_HANDSHAKE,
-    EXIT_NO_PEER,
-    EXIT_PEER_LOST,
     BridgeError,
     BridgeOptions,
-    Interrupted,
     TelemetryLost,
 )
+from tiltlink.bridge.recording import FlightLog
 from tiltlink.bridge.safety import SafetyGate
 from tiltlink.bridge.scheduler import TimerTicks
 from tiltlink.bridge.stats import FlightStats
 from tiltlink.control.controller import Controller, ControlOutput, VehicleState, output_is_finite
 from tiltlink.control.reference import Landing, Mission, Reference
-from tiltlink.link.errors import HeartbeatTimeout, LinkError, OffboardError, PeerLost
+from tiltlink.link.errors import PeerLost
 from tiltlink.link.state import TelemetryState
 from tiltlink.link.vehicle import Commands, VehicleLink
-from tiltlink.log.protocol import FlightRecorder, WireRecord
+from tiltlink.log.protocol import FlightRecorder
 from tiltlink.log.recorder import NullRecorder
 
 #: [s] lockstep: non-blocking reads for the peer's next step this long before sleeping in select() (run_until)
@@ -61,11 +59,12 @@ class Stage(enum.StrEnum):
     DONE = "done"
 
 
-class Bridge:
-    """One flight: connect, handshake, fly ``mission``, land, disarm. ``run()`` returns the stats.
+class ControlLoop:
+    """The per-cycle machinery of a flight: poll the link, run a control cycle when due, watch the vehicle.
 
     ``connect()`` makes a new, unopened ``VehicleLink`` (called again after a peer loss with ``reconnect``);
-    ``controller``: the pure ``Controller``; ``mission``: the references from arming (t = 0) to landing.
+    ``controller``: the pure ``Controller``; ``mission``: the references from arming (t = 0) to landing. The
+    flight sequence around it (connect, handshake, land, disarm) is ``tiltlink.bridge.flight.Bridge``.
     """
 
     def __init__(
@@ -85,7 +84,7 @@ class Bridge:
         self._say = say or (lambda s: print(f"tiltlink: {s}", file=sys.stderr, flush=True))
         self.lockstep = opts.lockstep
         self.period = 1.0 / opts.control_rate
-        self._prev_cycle: tuple[int | None, float] = (None, 0.0)  # (flight clock [ns], wall send time [s])
+        self.log = FlightLog(self.rec, self.t_ns, opts.lockstep, self.period)
         self.link = self._new_link()
         self.simulator = self.link.simulator  # we are the autopilot: arm locally, one set point per step
         self.event_driven = self.simulator or opts.lockstep
@@ -102,7 +101,6 @@ class Bridge:
         self.reconnects = 0
         self._last_cycle_clock = -math.inf
         self._n_att_seen = 0
-        self._raw_queue: list[tuple[str, int, object]] = []
         self.auto_disarmed = False
         self.next_hello = 0.0
         self.t_wall0 = time.monotonic()
@@ -117,7 +115,7 @@ class Bridge:
     def _new_link(self) -> VehicleLink:
         link = self.connect()
         if self.rec.enabled:
-            link.on_wire = self._record_raw
+            link.on_wire = self.log.frame
         return link
 
     # -- reporting ---------------------------------------------------------------------------------------
@@ -130,19 +128,6 @@ class Bridge:
         tel = self.tel
         t = tel.t_now if tel.have_attitude else 0.0
         return max(0, int(t * 1e9))
-
-    def _record_raw(self, direction: str, item: object) -> None:
-        """Queue a frame for the log; written by ``_flush_raw`` after the set point is out."""
-        self._raw_queue.append((direction, self.t_ns(), item))
-
-    def _flush_raw(self) -> None:
-        q = self._raw_queue
-        if not q:
-            return
-        log, item_of = self.rec.log_wire, self.link.wire_item
-        for direction, t_ns, item in q:
-            log(direction, t_ns, WireRecord(*item_of(item)))
-        q.clear()
 
     # -- the per-poll pump -------------------------------------------------------------------------------
     def tick(self, timeout: float) -> None:
@@ -193,8 +178,8 @@ class Bridge:
             link.keepalive()
         for level, text in link.status_texts():
             self.say(f"autopilot: {text}", level)
-        if self._raw_queue:
-            self._flush_raw()
+        if self.log.queue:
+            self.log.flush(link.wire_item)
         link.check_alive(now, self.opts.peer_timeout)
 
     def _armed(self) -> bool:
@@ -258,50 +243,12 @@ class Bridge:
             stats.latency.append(lat)
             late = (self.ticks.late and not self.event_driven) or lat > self.period
             stats.late += late
-            self._account(out, ref, state, phase, cmds, late, t_send)
-        if self._raw_queue:
-            self._flush_raw()
-
-    def _account(
-        self,
-        out: ControlOutput,
-        ref: Reference,
-        state: VehicleState,
-        phase: str,
-        cmds: Commands,
-        late: bool,
-        t_send: float,
-    ) -> None:
-        stats = self.stats
-        stats.control_cycles += 1
-        stats.tilt_limited += out.tilt_limited
-        stats.thrust_limited += out.thrust_limited
-        stats.yaw_limited += out.yaw_limited
-        red, yaw = math.degrees(out.red_err), math.degrees(out.yaw_err)
-        if phase == "scenario":
-            stats.max_red_deg = max(stats.max_red_deg, red)
-            stats.max_yaw_deg = max(stats.max_yaw_deg, abs(yaw))
-            e = (ref.p[0] - state.p[0], ref.p[1] - state.p[1], ref.p[2] - state.p[2])
-            stats.final_pos_err = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
-            stats.final_red_deg, stats.final_yaw_deg = red, yaw
-        rec = self.rec
-        if not rec.enabled:
-            return
-        t_ns = self.t_ns()  # the flight clock: the peer's (simulated, in lockstep) time
-        # measured period since the previous control cycle: flight clock in lockstep, wall clock in real time
-        prev_ns, prev_send = self._prev_cycle
-        if prev_ns is None:
-            period = self.period
-        else:
-            period = (t_ns - prev_ns) * 1e-9 if self.lockstep else t_send - prev_send
-        self._prev_cycle = (t_ns, t_send)
-        timing = {
-            "period_s": period,
-            "compute_s": self.stats.compute[-1],
-            "telemetry_age_s": max(0.0, time.monotonic() - self.tel.arr_att),
-            "late": bool(late),
-        }
-        rec.cycle(t_ns, state, ref, out, phase, cmds, timing)
+            p, rp = state.p, ref.p
+            stats.account(out, (rp[0] - p[0], rp[1] - p[1], rp[2] - p[2]), phase == "scenario")
+            if self.rec.enabled:
+                self.log.cycle(state, ref, out, phase, cmds, late, t_send, stats.compute[-1], tel.arr_att)
+        if self.log.queue:
+            self.log.flush(link.wire_item)
 
     # -- the flight --------------------------------------------------------------------------------------
     def run_until(self, done: Callable[[], bool], timeout: float | None = None) -> bool:
@@ -357,152 +304,5 @@ class Bridge:
             self.last_trigger_wall = now
             self.cycle(now, now)
 
-    def _connect(self) -> None:
-        # after a loss with --reconnect: wait until the peer is back (or Ctrl-C)
-        timeout = self.opts.heartbeat_timeout if not self.reconnects else 365 * 86400.0
-        self.say(self.link.open(timeout))
-        now = time.monotonic()
-        self.link.mark_alive(now)
-        self.last_telemetry_wall = now
-        self._n_att_seen = self.tel.n_att
 
-    def _request_streams(self) -> None:
-        rate = self.opts.telemetry_rate or self.opts.control_rate
-        for warning in self.link.request_telemetry(rate, self.tick):
-            self.say(warning, "WARN")
-
-    def _wait_telemetry(self, timeout: float) -> None:
-        def ok() -> bool:
-            return self.tel.have_attitude and self.tel.have_position
-
-        if not self.run_until(ok, timeout):
-            rates = self.link.rates()
-            raise BridgeError(
-                f"no attitude and position telemetry from {self.link.url} within {timeout:g} s "
-                f"(received: {rates or 'nothing'}). {self.link.telemetry_needed}",
-                EXIT_NO_PEER,
-            )
-
-    def _prestream(self, count: int, timeout: float) -> None:
-        """Stream at least ``count`` set points before asking for OFFBOARD (PX4 wants > 2 Hz beforehand)."""
-        start = self.streamed
-        if not self.run_until(lambda: self.streamed - start >= count, timeout):
-            raise OffboardError(
-                "NO_SETPOINT_SET",
-                f"could not stream {count} setpoints within {timeout:g} s (sent {self.streamed - start}): "
-                "no valid telemetry to compute them from? Check the telemetry rates reported above.",
-            )
-
-    def _start_flying(self) -> None:
-        tel = self.tel
-        self.t_arm = tel.t_now
-        self.origin = (tel.p[0], tel.p[1], tel.p[2])
-        self.stage = Stage.FLYING
-        self.say(f"armed; flying {self.mission_name()} from ({tel.p[0]:.2f}, {tel.p[1]:.2f}, {tel.p[2]:.2f}) m")
-
-    def mission_name(self) -> str:
-        return getattr(self.mission.scenario, "name", "the mission")
-
-    def _flight_done(self) -> bool:
-        if self.stage is not Stage.FLYING or self.auto_disarmed:
-            return True
-        t = self.tel.t_now - (self.t_arm or 0.0)
-        if self.landing is not None:
-            z_ground = self.landing.ground
-            return self.tel.p[2] < z_ground + 0.05 and abs(self.tel.v[2]) < 0.2 and t - self.landing.t0 > 0.5
-        return self.mission.phase(t) == "done"
-
-    def interrupt(self, what: str = "Ctrl-C") -> None:
-        """A stop request (the app calls this on SIGINT / SIGTERM): the first, while flying, lands where the
-        vehicle is and disarms; a second one, or one before flying, raises KeyboardInterrupt (stop at once)."""
-        self.interrupts += 1
-        if self.interrupts >= 2 or self.stage is not Stage.FLYING:
-            raise KeyboardInterrupt
-        tel = self.tel
-        t = tel.t_now - (self.t_arm or 0.0)
-        yaw = 2.0 * math.atan2(tel.q[3], tel.q[0])
-        self.landing = Landing(tel.p, yaw, t, self.opts.land_speed, self.origin[2])
-        self._say(f"{what}: landing where we are, then disarming (again to stop streaming at once)")
-
-    def run(self) -> FlightStats:
-        """Fly the whole mission. Raises BridgeError (with .code) on every failure path."""
-        self.t_wall0 = time.monotonic()
-        try:
-            self._fly()
-        except HeartbeatTimeout as exc:
-            raise BridgeError(str(exc), EXIT_NO_PEER) from None
-        except PeerLost as exc:
-            raise BridgeError(f"peer lost: {exc}; stopped", EXIT_PEER_LOST) from None
-        except OffboardError as exc:
-            raise BridgeError(f"handshake failed ({exc.result}): {exc}", EXIT_HANDSHAKE) from None
-        except LinkError as exc:
-            raise BridgeError(str(exc), EXIT_NO_PEER) from None
-        except KeyboardInterrupt:
-            raise Interrupted(
-                "interrupted: stopped streaming setpoints at once (the autopilot's failsafe takes over)"
-            ) from None
-        finally:
-            self._flush_raw()
-            self.stats.wall_time = time.monotonic() - self.t_wall0
-            self.link.close()
-        if self.landing is not None:
-            raise Interrupted("interrupted (Ctrl-C or SIGTERM): landed and disarmed")
-        return self.stats
-
-    def _fly(self) -> None:
-        while True:
-            try:
-                self._connect()
-                self._request_streams()
-                self._wait_telemetry(self.opts.heartbeat_timeout)
-                self._handshake_and_fly()
-                return
-            except (PeerLost, TelemetryLost) as exc:
-                if not self.opts.reconnect:
-                    raise
-                self.say(f"{exc}; waiting to reconnect", "WARN")
-                self.reconnects += 1
-                self.link.close()
-                self.link = self._new_link()
-                self.gate.reset(self.link.idle())
-                self.stage, self.armed_local, self.t_arm = Stage.PRESTREAM, False, None
-                self.last_trigger_wall = self.last_telemetry_wall = 0.0
-                self._last_cycle_clock = -math.inf
-
-    def _handshake_and_fly(self) -> None:
-        n_pre = max(3, int(self.opts.prestream * self.opts.control_rate))
-        self._prestream(n_pre, timeout=max(10.0, 4 * self.opts.prestream))
-        self.say(self.rates_report())
-        link = self.link
-        if self.simulator:
-            self.armed_local = True
-        elif not link.armed:
-            self.say("switching to OFFBOARD")
-            link.start_offboard(self.tick)
-            self.say("arming")
-            link.arm(self.tick)
-        self._start_flying()
-        t_wall_arm, t_arm = time.monotonic(), self.tel.t_now
-        self.run_until(self._flight_done)
-        self.stats.flight_wall_time += time.monotonic() - t_wall_arm
-        self.stats.flight_time += self.tel.t_now - t_arm
-        self.stage = Stage.LANDED
-        if self.simulator:
-            self.armed_local = False
-            start = self.streamed
-            self.run_until(lambda: self.streamed - start >= 5, timeout=2.0)
-            self.say("landed; motors stopped (disarmed)")
-        else:
-            if not self.auto_disarmed:
-                self.say("disarming")
-                link.disarm(self.tick)
-            self.say("landed and disarmed")
-        self.stage = Stage.DONE
-        self.say(f"{self.rates_report()}; ignored {link.ignored} messages from other systems")
-
-    def rates_report(self) -> str:
-        """What arrives, against what was asked for: wall-clock Hz, and per second of the peer's clock."""
-        return self.link.rates_report(self.opts.telemetry_rate or self.opts.control_rate)
-
-
-__all__ = ["LOCKSTEP_SPIN", "Bridge", "Stage"]
+__all__ = ["LOCKSTEP_SPIN", "ControlLoop", "Stage"]

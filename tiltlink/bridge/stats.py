@@ -6,6 +6,9 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from tiltlink.control.controller import ControlOutput
+from tiltlink.control.quat import Vec3
+
 
 def _num(x: float, digits: int) -> float | None:
     return round(x, digits) if math.isfinite(x) else None
@@ -41,6 +44,19 @@ class FlightStats:
     compute: list[float] = field(default_factory=list)
     latency: list[float] = field(default_factory=list)  # [s] telemetry batch in -> send() returned
     to_send: list[float] = field(default_factory=list)  # [s] telemetry batch in -> send() called
+
+    def account(self, out: ControlOutput, p_err: Vec3, scenario: bool) -> None:
+        """Count one control cycle: saturation flags; errors while the scenario runs (``p_err`` [m])."""
+        self.control_cycles += 1
+        self.tilt_limited += out.tilt_limited
+        self.thrust_limited += out.thrust_limited
+        self.yaw_limited += out.yaw_limited
+        if scenario:
+            red, yaw = math.degrees(out.red_err), math.degrees(out.yaw_err)
+            self.max_red_deg = max(self.max_red_deg, red)
+            self.max_yaw_deg = max(self.max_yaw_deg, abs(yaw))
+            self.final_pos_err = math.sqrt(p_err[0] * p_err[0] + p_err[1] * p_err[1] + p_err[2] * p_err[2])
+            self.final_red_deg, self.final_yaw_deg = red, yaw
 
     def summary(self) -> dict[str, Any]:
         c = sorted(self.compute)

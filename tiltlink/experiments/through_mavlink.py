@@ -99,7 +99,7 @@ def run_vehicle_mavlink(
     rate: float = RATE,
 ) -> Trace:
     """Fly ``scenario`` (inside a Mission) through the bridge against ``python -m sitl sim`` in lockstep."""
-    from tiltlink.bridge.loop import Bridge
+    from tiltlink.bridge.flight import Bridge
     from tiltlink.bridge.options import BridgeOptions
     from tiltlink.experiments.sitl_process import SitlProcess
     from tiltlink.link.factory import make_link

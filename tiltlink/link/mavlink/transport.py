@@ -17,11 +17,12 @@ import select
 import socket
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
 from typing import Any
 
 from tiltlink.link.errors import CommandTimeout, HeartbeatTimeout, LinkError, PeerLost
+from tiltlink.link.mavlink.endpoint import Endpoint, parse_url
 from tiltlink.link.mavlink.framing import FramePacker, FrameParser, RawMessage, mavlink, new_parser
+from tiltlink.link.rates import RateMeter
 
 HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 COMMAND_ACK_ID = mavlink.MAVLINK_MSG_ID_COMMAND_ACK
@@ -43,72 +44,6 @@ def result_name(result: int) -> str:
     """MAV_RESULT name without the prefix (ACCEPTED, TEMPORARILY_REJECTED, ...), from pymavlink's enum table."""
     entry = mavlink.enums["MAV_RESULT"].get(int(result))
     return entry.name.removeprefix("MAV_RESULT_") if entry is not None else str(result)
-
-
-@dataclass(frozen=True)
-class Endpoint:
-    """A parsed connection string."""
-
-    kind: str  # "udpin" | "udpout" | "tcp" | "tcpin"
-    host: str
-    port: int
-
-    @property
-    def url(self) -> str:
-        return f"{self.kind}:{self.host}:{self.port}"
-
-
-def parse_url(url: str) -> Endpoint:
-    """Parse a pymavlink-style network connection string (see module docstring)."""
-    parts = url.strip().split(":")
-    if len(parts) != 3:
-        raise LinkError(
-            f"cannot use connection string {url!r}: expected udpin:HOST:PORT, udpout:HOST:PORT, "
-            "tcp:HOST:PORT or tcpin:HOST:PORT (serial links are not supported by the bridge)"
-        )
-    kind, host, port_s = parts
-    kind = {"udp": "udpin"}.get(kind, kind)
-    if kind not in ("udpin", "udpout", "tcp", "tcpin"):
-        raise LinkError(f"unknown connection type {parts[0]!r} in {url!r}: use udpin, udpout, tcp or tcpin")
-    try:
-        port = int(port_s)
-    except ValueError:
-        raise LinkError(f"bad port {port_s!r} in connection string {url!r}") from None
-    if not 0 <= port <= 65535:
-        raise LinkError(f"port {port} out of range in {url!r}")
-    return Endpoint(kind, host or "127.0.0.1", port)
-
-
-class RateMeter:
-    """Counts messages per name and measures their mean arrival rate [Hz] (wall clock)."""
-
-    __slots__ = ("counts", "first", "last")
-
-    def __init__(self) -> None:
-        self.counts: dict[str, int] = {}
-        self.first: dict[str, float] = {}
-        self.last: dict[str, float] = {}
-
-    def add(self, name: str, now: float) -> None:
-        n = self.counts.get(name)
-        if n is None:
-            self.counts[name] = 1
-            self.first[name] = now
-        else:
-            self.counts[name] = n + 1
-        self.last[name] = now
-
-    def rate(self, name: str) -> float:
-        """Mean rate [Hz] of ``name`` between its first and last arrival (0 if fewer than 2)."""
-        n = self.counts.get(name, 0)
-        if n < 2:
-            return 0.0
-        span = self.last[name] - self.first[name]
-        return (n - 1) / span if span > 0 else 0.0
-
-    def rates(self, min_count: int = 5) -> dict[str, float]:
-        """Mean rates [Hz] of every message seen at least ``min_count`` times (fewer give no useful rate)."""
-        return {name: round(self.rate(name), 1) for name in sorted(self.counts) if self.counts[name] >= min_count}
 
 
 class Link:
