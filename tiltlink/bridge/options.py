@@ -57,6 +57,8 @@ class BridgeOptions:
     land_speed: float = 0.5  # Ctrl-C landing descent [m/s]
     telemetry_rate: float | None = None  # requested telemetry rate; None: the control rate
     busy_poll: bool = False  # spin on non-blocking reads instead of sleeping in select (lower latency, 1 core)
+    zenoh_domain: int = 0  # Zenoh links: PX4's ZENOH_DOMAIN_ID (the first key segment)
+    embed_router: bool = True  # Zenoh links: run the router in this process when none answers (--no-router: off)
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property

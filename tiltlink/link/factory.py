@@ -1,8 +1,9 @@
 """The one place that picks a ``VehicleLink`` implementation for a connection string.
 
-``make_link(settings, geometry)`` reads what it needs from ``settings`` (any object with the attributes of
-``tiltlink.bridge.options.BridgeOptions``: output, connect, target_system, target_component, max_rate,
-lockstep, max_age), so the bridge's options pass straight through without this layer importing the bridge.
+``zenoh:LOCATOR`` is PX4's Zenoh bridge (``ZenohLink``); anything else is MAVLink (``MavlinkLink``; None: the
+output mode's default). ``make_link(settings, geometry)`` reads what it needs from ``settings`` (any object with
+the attributes of ``tiltlink.bridge.options.BridgeOptions``), so the bridge's options pass straight through
+without this layer importing the bridge.
 """
 
 from __future__ import annotations
@@ -21,13 +22,32 @@ class LinkSettings(Protocol):
     max_rate: float
     lockstep: bool
     max_age: float
+    zenoh_domain: int
+    embed_router: bool
+
+    @property
+    def control_rate(self) -> float: ...
 
 
 def make_link(settings: LinkSettings, geometry: Geometry) -> VehicleLink:
-    """A new, unopened link to the vehicle at ``settings.connect`` (MAVLink; the output mode's default when None)."""
+    """A new, unopened link to the vehicle at ``settings.connect``."""
+    s = settings
+    if s.connect is not None and s.connect.startswith("zenoh:"):
+        from tiltlink.link.zenoh.vehicle import ZenohLink
+
+        return ZenohLink(
+            s.output,
+            geometry,
+            s.connect,
+            target_system=s.target_system,
+            domain=s.zenoh_domain,
+            max_rate=s.max_rate,
+            max_age=s.max_age,
+            embed_router=s.embed_router,
+            control_rate=s.control_rate,
+        )
     from tiltlink.link.mavlink.vehicle import MavlinkLink
 
-    s = settings
     return MavlinkLink(
         s.output,
         geometry,

@@ -21,6 +21,7 @@ import numpy as np
 
 from tiltlink.control.geometry import Geometry
 from tiltlink.link.frames import Vec3, body_flu_to_frd
+from tiltlink.link.setpoints import clamp
 
 
 class AllocatorUnits(NamedTuple):
@@ -61,22 +62,15 @@ def allocator_units(geometry: Geometry) -> AllocatorUnits:
     )
 
 
-def _clamp(x: float, lo: float, hi: float) -> float:
-    """x clamped to [lo, hi]; NaN -> lo."""
-    if x >= lo:
-        return x if x <= hi else hi
-    return lo
-
-
 def torque_thrust_setpoint(f: float, tau_flu: Vec3, units: AllocatorUnits) -> tuple[float, float, float, float]:
     """(roll, pitch, yaw in [-1, 1], thrust in [0, 1]) normalized for PX4's allocator, from collective thrust f [N]
     and body torque FLU [N m]. The thrust set point's z is minus the returned thrust (z down in FRD)."""
     tx, ty, tz = body_flu_to_frd(tau_flu)
     return (
-        _clamp(tx / units.roll, -1.0, 1.0),
-        _clamp(ty / units.pitch, -1.0, 1.0),
-        _clamp(tz / units.yaw, -1.0, 1.0),
-        _clamp(f / units.thrust, 0.0, 1.0),
+        clamp(tx / units.roll, -1.0, 1.0),
+        clamp(ty / units.pitch, -1.0, 1.0),
+        clamp(tz / units.yaw, -1.0, 1.0),
+        clamp(f / units.thrust, 0.0, 1.0),
     )
 
 

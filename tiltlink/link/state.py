@@ -71,6 +71,15 @@ class TelemetryState:
             self._bad = "" if abs(n - 1.0) <= self.unit_tol else f"attitude quaternion not unit (|q| = {n:.4g})"
         self.n_att += 1
 
+    def rates(self, w_frd: Vec3) -> None:
+        """Take body rates FRD [rad/s] from a separate, faster source (not an attitude sample: no new cycle)."""
+        w = body_frd_to_flu(w_frd)
+        if not finite(w):
+            self._bad = "attitude or rates not finite"
+            self.w = (math.nan,) * 3
+        else:
+            self.w = w
+
     def position(self, p_ned: Vec3, v_ned: Vec3) -> None:
         """Take a position [m] and velocity [m/s], both NED."""
         p, v = vec_ned_to_nwu(p_ned), vec_ned_to_nwu(v_ned)

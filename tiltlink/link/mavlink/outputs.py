@@ -37,6 +37,7 @@ import numpy as np
 
 from tiltlink.link.frames import body_flu_to_frd
 from tiltlink.link.mavlink.framing import FramePacker, mavlink
+from tiltlink.link.setpoints import clamp, motor_command, motor_thrust, rates_thrust
 
 MODES = ("motors", "torque-thrust", "rates")
 
@@ -48,36 +49,6 @@ HIL_MODE_DISARMED = 1
 #: HIL_ACTUATOR_CONTROLS flags bit 0: lockstep.
 HIL_FLAG_LOCKSTEP = 1
 _ZEROS16 = (0.0,) * 16
-
-
-def _clamp(x: float, lo: float, hi: float) -> float:
-    """x clamped to [lo, hi]; NaN -> lo."""
-    if x >= lo:
-        return x if x <= hi else hi
-    return lo  # also NaN
-
-
-def motor_command(u: float, u_max: float, thrust_model_factor: float) -> float:
-    """Normalized motor command c in [0, 1] for rotor thrust u [N] (inverse of ``motor_thrust``)."""
-    rel = _clamp(u / u_max, 0.0, 1.0)
-    f = thrust_model_factor
-    if f <= 0.0 or rel <= 0.0:
-        return rel
-    b = 1.0 - f
-    # the root of f c^2 + b c - rel = 0 in the form without cancellation for small f
-    return _clamp(2.0 * rel / (b + math.sqrt(b * b + 4.0 * f * rel)), 0.0, 1.0)
-
-
-def motor_thrust(c: float, u_min: float, u_max: float, thrust_model_factor: float) -> float:
-    """Rotor thrust [N] a simulator produces from command c: rel = f c^2 + (1 - f) c, T = rel u_max clamped.
-
-    c <= 0 or NaN means the rotor is stopped (0 N). Used by tests for the round trip.
-    """
-    if not c > 0.0:
-        return 0.0
-    f = thrust_model_factor
-    rel = f * c * c + (1.0 - f) * c
-    return _clamp(rel * u_max, u_min, u_max)
 
 
 def px4_v113_scales(geometry: Any) -> tuple[float, float, float]:
@@ -105,10 +76,10 @@ def torque_thrust_controls(
     tx, ty, tz = body_flu_to_frd((tau[0], tau[1], tau[2]))
     s_rp, s_y, s_t = scales
     return (
-        _clamp(s_rp * tx / u_max, -1.0, 1.0),
-        _clamp(s_rp * ty / u_max, -1.0, 1.0),
-        _clamp(s_y * tz / u_max, -1.0, 1.0),
-        _clamp(s_t * f / u_max, 0.0, 1.0),
+        clamp(s_rp * tx / u_max, -1.0, 1.0),
+        clamp(s_rp * ty / u_max, -1.0, 1.0),
+        clamp(s_y * tz / u_max, -1.0, 1.0),
+        clamp(s_t * f / u_max, 0.0, 1.0),
     )
 
 
@@ -120,19 +91,6 @@ def torque_thrust_from_controls(
     s_rp, s_y, s_t = scales
     tau_frd = (roll * u_max / s_rp, pitch * u_max / s_rp, yaw * u_max / s_y)
     return thr * u_max / s_t, body_flu_to_frd(tau_frd)
-
-
-def rates_thrust(
-    rates_sp: Sequence[float], f: float, n_rotors: int, u_max: float, max_rate: float
-) -> tuple[float, float, float, float]:
-    """(roll, pitch, yaw rate FRD [rad/s], normalized thrust [0, 1]) for SET_ATTITUDE_TARGET."""
-    p, q, r = body_flu_to_frd((rates_sp[0], rates_sp[1], rates_sp[2]))
-    return (
-        _clamp(p, -max_rate, max_rate),
-        _clamp(q, -max_rate, max_rate),
-        _clamp(r, -max_rate, max_rate),
-        _clamp(f / (n_rotors * u_max), 0.0, 1.0),
-    )
 
 
 class OutputEncoder:

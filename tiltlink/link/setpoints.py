@@ -1,0 +1,55 @@
+"""Set-point normalizations every link shares: rotor thrust -> motor command through the thrust curve, and body
+rates + thrust for PX4's rate loop. Each is the exact inverse of what the receiving side applies."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from tiltlink.link.frames import body_flu_to_frd
+
+
+def clamp(x: float, lo: float, hi: float) -> float:
+    """x clamped to [lo, hi]; NaN -> lo."""
+    if x >= lo:
+        return x if x <= hi else hi
+    return lo  # also NaN
+
+
+def motor_command(u: float, u_max: float, thrust_model_factor: float) -> float:
+    """Normalized motor command c in [0, 1] for rotor thrust u [N] (inverse of ``motor_thrust``)."""
+    rel = clamp(u / u_max, 0.0, 1.0)
+    f = thrust_model_factor
+    if f <= 0.0 or rel <= 0.0:
+        return rel
+    b = 1.0 - f
+    # the root of f c^2 + b c - rel = 0 in the form without cancellation for small f
+    return clamp(2.0 * rel / (b + math.sqrt(b * b + 4.0 * f * rel)), 0.0, 1.0)
+
+
+def motor_thrust(c: float, u_min: float, u_max: float, thrust_model_factor: float) -> float:
+    """Rotor thrust [N] a simulator produces from command c: rel = f c^2 + (1 - f) c, T = rel u_max clamped.
+
+    c <= 0 or NaN means the rotor is stopped (0 N). Used by tests for the round trip.
+    """
+    if not c > 0.0:
+        return 0.0
+    f = thrust_model_factor
+    rel = f * c * c + (1.0 - f) * c
+    return clamp(rel * u_max, u_min, u_max)
+
+
+def rates_thrust(
+    rates_sp: Sequence[float], f: float, n_rotors: int, u_max: float, max_rate: float
+) -> tuple[float, float, float, float]:
+    """(roll, pitch, yaw rate FRD [rad/s], normalized thrust [0, 1]) for SET_ATTITUDE_TARGET."""
+    p, q, r = body_flu_to_frd((rates_sp[0], rates_sp[1], rates_sp[2]))
+    return (
+        clamp(p, -max_rate, max_rate),
+        clamp(q, -max_rate, max_rate),
+        clamp(r, -max_rate, max_rate),
+        clamp(f / (n_rotors * u_max), 0.0, 1.0),
+    )
+
+
+__all__ = ["clamp", "motor_command", "motor_thrust", "rates_thrust"]

@@ -1,0 +1,74 @@
+"""The Zenoh session to PX4: a client of the router at the locator, or that router itself.
+
+PX4's zenoh module is a client of a router (default ``tcp/127.0.0.1:7447``). When nothing answers at the
+locator, tiltlink opens its own session in router mode listening there (``embed_router``), so a user needs
+nothing but PX4 and tiltlink; PX4 connects to it (it retries every 5 s). Multicast scouting is off: PX4 does not
+scout, and a lab network should not find our vehicle by accident.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import zenoh
+
+from tiltlink.link.errors import LinkError
+
+DEFAULT_LOCATOR = "tcp/127.0.0.1:7447"
+
+
+def parse_locator(url: str) -> str:
+    """``zenoh:tcp/127.0.0.1:7447`` (or ``zenoh:`` for the default) -> the Zenoh locator ``tcp/127.0.0.1:7447``."""
+    if not url.startswith("zenoh:"):
+        raise LinkError(f"not a Zenoh connection string: {url!r} (expected zenoh:tcp/HOST:PORT)")
+    loc = url[len("zenoh:") :].strip() or DEFAULT_LOCATOR
+    proto, sep, rest = loc.partition("/")
+    host, colon, port = rest.rpartition(":")
+    if not sep or proto not in ("tcp", "udp", "tls", "quic", "ws", "unixsock-stream") or not rest:
+        raise LinkError(f"bad Zenoh locator {loc!r} in {url!r}: expected e.g. tcp/127.0.0.1:7447")
+    if proto != "unixsock-stream" and (not colon or not host or not port.isdigit() or not 0 < int(port) < 65536):
+        raise LinkError(f"bad Zenoh locator {loc!r} in {url!r}: expected PROTO/HOST:PORT, e.g. tcp/127.0.0.1:7447")
+    return loc
+
+
+def _config(mode: str, locator: str) -> zenoh.Config:
+    c = zenoh.Config()
+    c.insert_json5("mode", json.dumps(mode))
+    key = "listen/endpoints" if mode == "router" else "connect/endpoints"
+    c.insert_json5(key, json.dumps([locator]))
+    if mode == "router":
+        c.insert_json5("connect/endpoints", "[]")
+    c.insert_json5("scouting/multicast/enabled", "false")
+    c.insert_json5("connect/timeout_ms", "1000")
+    return c
+
+
+@dataclass
+class Opened:
+    session: zenoh.Session
+    router: bool  # True: this process is the router at the locator
+
+
+def open_session(locator: str, embed_router: bool = True) -> Opened:
+    """A client session at ``locator``; when nothing answers there and ``embed_router``, a router session
+    listening on it instead. Raises LinkError with the reason and the remedy."""
+    try:
+        return Opened(zenoh.open(_config("client", locator)), router=False)
+    except zenoh.ZError as exc:
+        client_error = str(exc).split(" at ")[0]
+    if not embed_router:
+        raise LinkError(
+            f"no Zenoh router answers at {locator} ({client_error}). Start one (zenohd), let PX4's own router "
+            "run there, or drop --no-router so tiltlink runs it."
+        )
+    try:
+        return Opened(zenoh.open(_config("router", locator)), router=True)
+    except zenoh.ZError as exc:
+        raise LinkError(
+            f"cannot run a Zenoh router on {locator}: {str(exc).split(' at ')[0]} (port in use by a process that is "
+            "not a Zenoh router? choose another with --connect zenoh:tcp/HOST:PORT)"
+        ) from None
+
+
+__all__ = ["DEFAULT_LOCATOR", "Opened", "open_session", "parse_locator"]

@@ -1,0 +1,140 @@
+"""PX4's uORB telemetry over Zenoh decoded into the link-neutral ``TelemetryState`` (NED/FRD converted there).
+
+Sources: ``vehicle_odometry`` (position, velocity, attitude, body rates: the pose of PX4's estimator), then
+``vehicle_attitude`` when its sample is newer (PX4 publishes it twice as often), ``vehicle_angular_velocity``
+(body rates) when PX4 publishes it. Message time is each message's ``timestamp_sample`` [us] on PX4's clock.
+Also kept: ``vehicle_status`` (arming, nav_state, failsafe, pre-flight checks, system id),
+``vehicle_land_detected`` and ``vehicle_command_ack`` results.
+"""
+
+from __future__ import annotations
+
+import math
+
+from tiltlink.link.state import TelemetryState
+from tiltlink.link.zenoh import messages as msg
+
+_POSE_NED = 1
+_VEL_NED = 1
+_VEL_BODY_FRD = 3
+
+
+def _rotate_frd_to_ned(q: tuple[float, float, float, float], v: tuple[float, float, float]) -> tuple:
+    """Body FRD vector -> NED with the Hamilton body->earth quaternion q = (w, x, y, z)."""
+    w, x, y, z = q
+    vx, vy, vz = v
+    cx, cy, cz = y * vz - z * vy, z * vx - x * vz, x * vy - y * vx
+    return (
+        vx + 2.0 * (w * cx + y * cz - z * cy),
+        vy + 2.0 * (w * cy + z * cx - x * cz),
+        vz + 2.0 * (w * cz + x * cy - y * cx),
+    )
+
+
+class VehicleStatus:
+    """The fields of PX4's ``vehicle_status`` the bridge needs."""
+
+    __slots__ = ("arming_state", "failsafe", "nav_state", "pre_flight_checks_pass", "system_id", "t")
+
+    def __init__(self) -> None:
+        self.t = -math.inf  # [s] PX4 clock
+        self.arming_state = 0
+        self.nav_state = 0
+        self.failsafe = False
+        self.pre_flight_checks_pass = False
+        self.system_id = 0
+
+
+class ZenohTelemetry(TelemetryState):
+    """A ``TelemetryState`` fed by PX4's uORB messages (flat CDR values, see ``cdr.Codec.unpack``)."""
+
+    def __init__(self, max_age: float = 0.05, unit_tol: float = 1e-3) -> None:
+        super().__init__(max_age, unit_tol)
+        self.status = VehicleStatus()
+        self.landed: bool | None = None
+        self.acks: dict[int, int] = {}  # command -> newest result
+        self._w_frd: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self._t_rates = -math.inf  # sample time of the rates in use [s]
+
+    def odometry(self, v: tuple, now: float) -> bool:
+        """VehicleOdometry; True when it gave a new attitude sample (the control trigger)."""
+        t = v[1] * 1e-6
+        q = (v[6], v[7], v[8], v[9])
+        vel = (v[11], v[12], v[13])
+        if v[2] != _POSE_NED:
+            self._bad = f"vehicle_odometry pose_frame {v[2]} is not NED (1)"
+            return False
+        if v[10] == _VEL_BODY_FRD:
+            vel = _rotate_frd_to_ned(q, vel)
+        elif v[10] != _VEL_NED:
+            self._bad = f"vehicle_odometry velocity_frame {v[10]} is neither NED (1) nor body FRD (3)"
+            return False
+        self.position((v[3], v[4], v[5]), vel)
+        self.t_pos, self.arr_pos = t, now
+        trig = False
+        if t > self._t_rates:  # no newer rates from vehicle_angular_velocity
+            self._w_frd, self._t_rates = (v[14], v[15], v[16]), t
+        if t > self.t_att:
+            self.attitude(q, self._w_frd)
+            self.t_att, self.arr_att = t, now
+            trig = True
+        if t > self.t_clock:
+            self.t_clock = t
+        self.note_first_samples()
+        return trig
+
+    def attitude_sample(self, v: tuple, now: float) -> bool:
+        """VehicleAttitude (used when newer than the odometry's attitude)."""
+        t = v[1] * 1e-6
+        if not t > self.t_att:
+            return False
+        self.attitude((v[2], v[3], v[4], v[5]), self._w_frd)
+        self.t_att, self.arr_att = t, now
+        if t > self.t_clock:
+            self.t_clock = t
+        self.note_first_samples()
+        return True
+
+    def angular_velocity(self, v: tuple, now: float) -> None:
+        """VehicleAngularVelocity: body rates FRD, used when newer."""
+        t = v[1] * 1e-6
+        if t > self._t_rates:
+            self._w_frd, self._t_rates = (v[2], v[3], v[4]), t
+            self.rates(self._w_frd)
+
+    def vehicle_status(self, d: dict) -> None:
+        s = self.status
+        s.t = d["timestamp"] * 1e-6
+        s.arming_state = int(d["arming_state"])
+        s.nav_state = int(d["nav_state"])
+        s.failsafe = bool(d["failsafe"])
+        s.pre_flight_checks_pass = bool(d["pre_flight_checks_pass"])
+        s.system_id = int(d["system_id"])
+
+    def land_detected(self, d: dict) -> None:
+        self.landed = bool(d["landed"])
+
+    def command_ack(self, d: dict) -> None:
+        self.acks[int(d["command"])] = int(d["result"])
+
+
+NAV_STATE_NAMES = {
+    0: "MANUAL",
+    1: "ALTCTL",
+    2: "POSCTL",
+    3: "AUTO.MISSION",
+    msg.NAV_STATE_AUTO_LOITER: "AUTO.LOITER",
+    msg.NAV_STATE_AUTO_RTL: "AUTO.RTL",
+    10: "ACRO",
+    12: "DESCEND",
+    13: "TERMINATION",
+    msg.NAV_STATE_OFFBOARD: "OFFBOARD",
+    15: "STAB",
+    17: "AUTO.TAKEOFF",
+    msg.NAV_STATE_AUTO_LAND: "AUTO.LAND",
+    19: "AUTO.FOLLOW_TARGET",
+    20: "AUTO.PRECLAND",
+    21: "ORBIT",
+}
+
+__all__ = ["NAV_STATE_NAMES", "VehicleStatus", "ZenohTelemetry"]

@@ -1,0 +1,442 @@
+"""``ZenohLink``: the ``VehicleLink`` to PX4 over its Zenoh uORB bridge (PX4 main; experimental since v1.16).
+
+Over Zenoh PX4 accepts what it refuses over MAVLink since v1.14: ``actuator_motors`` (``motors``: the
+prioritized allocation's rotor thrusts), ``vehicle_torque_setpoint`` + ``vehicle_thrust_setpoint``
+(``torque-thrust``, normalized as PX4's control allocator expects for this geometry), and
+``vehicle_rates_setpoint`` (``rates``), each with ``offboard_control_mode`` saying which. Mode and arming go as
+``vehicle_command`` (176, 400) answered on ``vehicle_command_ack``.
+
+Samples arrive on Zenoh's threads: the callbacks only queue ``(topic, payload, attachment)``; ``poll`` decodes
+them on the bridge's thread. The vehicle is the PX4 whose ``vehicle_status.system_id`` is ``target_system``:
+its samples' publisher GID (the attachment's last 16 bytes) is locked at ``open``; samples from any other GID
+are counted in ``ignored`` and dropped.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import struct
+import threading
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import zenoh
+
+from tiltlink.control.controller import ControlOutput
+from tiltlink.control.geometry import Geometry
+from tiltlink.link.errors import CommandTimeout, HeartbeatTimeout, LinkError, OffboardError, PeerLost
+from tiltlink.link.px4_units import allocator_units, torque_thrust_setpoint
+from tiltlink.link.rates import RateMeter
+from tiltlink.link.setpoints import motor_command, rates_thrust
+from tiltlink.link.vehicle import Commands, Tick, WireItem
+from tiltlink.link.zenoh import messages as msg
+from tiltlink.link.zenoh.cdr import CdrError, MessageType
+from tiltlink.link.zenoh.discovery import Endpoint, parse_token, token_key
+from tiltlink.link.zenoh.session import open_session, parse_locator
+from tiltlink.link.zenoh.telemetry import NAV_STATE_NAMES, ZenohTelemetry
+
+SETPOINT_TOPICS = {
+    "motors": ("/fmu/in/actuator_motors",),
+    "torque-thrust": ("/fmu/in/vehicle_torque_setpoint", "/fmu/in/vehicle_thrust_setpoint"),
+    "rates": ("/fmu/in/vehicle_rates_setpoint",),
+}
+REQUIRED_OUT = ("/fmu/out/vehicle_odometry", "/fmu/out/vehicle_status", "/fmu/out/vehicle_command_ack")
+#: offboard_control_mode goes out with every set point up to this rate, then decimated to it [Hz] (PX4: > 2 Hz)
+OCM_RATE = 50.0
+_ATTACHMENT = struct.Struct("<qqB16s")
+SOURCE_SYSTEM, SOURCE_COMPONENT = 255, 190  # as a ground station's, like the MAVLink link
+
+
+class ZenohLink:
+    """One PX4 over Zenoh. ``url``: ``zenoh:tcp/HOST:PORT``; ``domain``: ZENOH_DOMAIN_ID; ``embed_router``:
+    run the router in this process when nothing answers at the locator."""
+
+    simulator = False
+    telemetry_needed = (
+        "The bridge needs /fmu/out/vehicle_odometry from PX4's Zenoh bridge (is PX4's zenoh module running with "
+        "ZENOH_ENABLE=1 and connected to this router?)."
+    )
+
+    def __init__(
+        self,
+        output: str,
+        geometry: Geometry,
+        url: str,
+        target_system: int = 1,
+        domain: int = 0,
+        max_rate: float = 30.0,
+        max_age: float = 0.05,
+        embed_router: bool = True,
+        control_rate: float = 250.0,
+    ) -> None:
+        if output not in SETPOINT_TOPICS:
+            raise ValueError(f"unknown output mode {output!r}; choose one of {', '.join(SETPOINT_TOPICS)}")
+        self.output = output
+        self.url = url
+        self.locator = parse_locator(url)
+        self.domain = int(domain)
+        self.target_system = int(target_system)
+        self.embed_router = embed_router
+        self.n = int(geometry.n_rotors)
+        self.u_max = float(geometry.u_max)
+        self.fac = float(geometry.thrust_model_factor)
+        self.units = allocator_units(geometry)
+        self.max_rate = float(max_rate)
+        self.telemetry = ZenohTelemetry(max_age=max_age)
+        self.meter = RateMeter()
+        self.ignored = 0
+        self.bad = 0  # payloads that did not decode
+        self.on_wire: Callable[[str, object], None] | None = None
+        self.session: zenoh.Session | None = None
+        self.router = False
+        self.endpoints: dict[str, Endpoint] = {}
+        self.gid: bytes | None = None  # the locked vehicle's publisher GID
+        self.ocm_every = max(1, math.ceil(control_rate / OCM_RATE))
+        self._queue: collections.deque[tuple[str, bytes, bytes]] = collections.deque()
+        self._event = threading.Event()
+        self._subs: list[Any] = []
+        self._pubs: dict[str, Any] = {}
+        self._token_sub: Any = None
+        self._seq = 0
+        self._sent = 0
+        self._last_alive = 0.0
+        self._texts: list[tuple[str, str]] = []
+        self._failsafe_said = False
+        self._codecs = {t: m.codec for t, m in msg.OUT_TOPICS.items()}
+        self._gid_out = bytes((0x74, 0x6C, SOURCE_SYSTEM)) + bytes(13)  # ours, in our attachments
+
+    # -- connection ----------------------------------------------------------------------------------------
+    def open(self, timeout: float) -> str:
+        """Open the session (or the embedded router), subscribe PX4's topics, wait for its tokens and for a
+        ``vehicle_status`` of ``target_system``; then lock onto that vehicle."""
+        opened = open_session(self.locator, self.embed_router)
+        self.session, self.router = opened.session, opened.router
+        s = self.session
+        self._token_sub = s.liveliness().declare_subscriber(token_key(self.domain), self._on_token, history=True)
+        for topic, m in msg.OUT_TOPICS.items():
+            key = f"{self.domain}/{topic.lstrip('/')}/{m.ros_type}/**"
+            self._subs.append(s.declare_subscriber(key, self._sample_handler(topic)))
+        deadline = time.monotonic() + timeout
+        needed = (*REQUIRED_OUT, "/fmu/in/offboard_control_mode", "/fmu/in/vehicle_command",
+                  *SETPOINT_TOPICS[self.output])  # fmt: skip
+        where = f"{self.url} (domain {self.domain}{', tiltlink is the router' if self.router else ''})"
+        while True:
+            self.poll(0.01)
+            st = self.telemetry.status
+            missing = [t for t in needed if t not in self.endpoints]
+            if not missing and st.system_id == self.target_system and self.gid is not None:
+                break
+            if time.monotonic() >= deadline:
+                self.close()
+                if not self.endpoints:
+                    raise HeartbeatTimeout(
+                        f"no PX4 on {where} within {timeout:g} s: no liveliness token of any PX4 topic. Is PX4 "
+                        "running with ZENOH_ENABLE=1 and its zenoh module pointed at this locator?"
+                    )
+                if missing:
+                    raise LinkError(
+                        f"PX4 on {where} does not offer {', '.join(missing)}: add them to its Zenoh topics "
+                        "(PX4 shell: zenoh config add publisher|subscriber TOPIC TYPE; then zenoh stop; zenoh start)"
+                    )
+                others = f" (vehicle_status came from system {st.system_id}: check --target-system)" if st.t > 0 else ""
+                raise HeartbeatTimeout(f"no vehicle_status from system {self.target_system} on {where}{others}")
+        for topic in ("/fmu/in/offboard_control_mode", "/fmu/in/vehicle_command", *SETPOINT_TOPICS[self.output]):
+            self._pubs[topic] = s.declare_publisher(self.endpoints[topic].key)
+        zid = self.endpoints["/fmu/out/vehicle_status"].zid
+        return f"vehicle_status from system {self.target_system} (PX4 zid {zid}) on {where}"
+
+    def close(self) -> None:
+        for sub in self._subs:
+            try:
+                sub.undeclare()
+            except zenoh.ZError:
+                pass
+        self._subs.clear()
+        self._pubs.clear()
+        if self._token_sub is not None:
+            try:
+                self._token_sub.undeclare()
+            except zenoh.ZError:
+                pass
+            self._token_sub = None
+        if self.session is not None:
+            try:
+                self.session.close()
+            except zenoh.ZError:
+                pass
+            self.session = None
+
+    def request_telemetry(self, rate_hz: float, tick: Tick) -> list[str]:
+        if "/fmu/out/vehicle_angular_velocity" not in self.endpoints:
+            return [
+                "PX4 does not publish vehicle_angular_velocity: body rates come from vehicle_odometry "
+                f"({self.meter.rate('/fmu/out/vehicle_odometry'):.0f} Hz); see the README to add it"
+            ]
+        return []
+
+    # -- receiving (Zenoh threads: queue only) ----------------------------------------------------------------
+    def _on_token(self, sample: zenoh.Sample) -> None:
+        if sample.kind != zenoh.SampleKind.PUT:
+            return
+        ep = parse_token(str(sample.key_expr))
+        if ep is not None and ep.domain == self.domain:
+            self.endpoints.setdefault(ep.topic, ep)
+
+    def _sample_handler(self, topic: str) -> Callable[[zenoh.Sample], None]:
+        queue, event = self._queue, self._event
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            att = sample.attachment
+            queue.append((topic, sample.payload.to_bytes(), att.to_bytes() if att is not None else b""))
+            event.set()
+
+        return on_sample
+
+    def poll(self, timeout: float) -> int:
+        q = self._queue
+        if not q:
+            if timeout <= 0.0:
+                return 0
+            self._event.wait(timeout)
+        self._event.clear()
+        n = 0
+        now = time.monotonic()
+        tel = self.telemetry
+        on_wire = self.on_wire
+        while q:
+            topic, payload, att = q.popleft()
+            gid = att[17:33] if len(att) >= 33 else None
+            if self.gid is not None and gid is not None and gid != self.gid:
+                self.ignored += 1
+                continue
+            try:
+                if topic == "/fmu/out/vehicle_odometry":
+                    tel.odometry(self._codecs[topic].unpack(payload), now)
+                elif topic == "/fmu/out/vehicle_attitude":
+                    tel.attitude_sample(self._codecs[topic].unpack(payload), now)
+                elif topic == "/fmu/out/vehicle_angular_velocity":
+                    tel.angular_velocity(self._codecs[topic].unpack(payload), now)
+                elif topic == "/fmu/out/vehicle_status":
+                    d = self._codecs[topic].decode(payload)
+                    if int(d["system_id"]) != self.target_system:
+                        self.ignored += 1  # another vehicle on the same domain
+                        continue
+                    if self.gid is None and gid is not None:
+                        self.gid = gid
+                    tel.vehicle_status(d)
+                    self._watch_failsafe()
+                elif topic == "/fmu/out/vehicle_land_detected":
+                    tel.land_detected(self._codecs[topic].decode(payload))
+                elif topic == "/fmu/out/vehicle_command_ack":
+                    d = self._codecs[topic].decode(payload)
+                    if d["target_system"] in (SOURCE_SYSTEM, 0):
+                        tel.command_ack(d)
+            except CdrError:
+                self.bad += 1
+                continue
+            self._last_alive = now
+            self.meter.add(topic, now)
+            if on_wire is not None:
+                on_wire("in", (topic, payload))
+            n += 1
+        return n
+
+    def _watch_failsafe(self) -> None:
+        st = self.telemetry.status
+        if st.failsafe and not self._failsafe_said:
+            self._texts.append(("WARN", f"PX4 reports a failsafe ({self.mode})"))
+        self._failsafe_said = st.failsafe
+
+    def check_alive(self, now: float, timeout: float) -> None:
+        if self._last_alive and now - self._last_alive > timeout:
+            raise PeerLost(
+                f"no message from PX4 (system {self.target_system}) on {self.url} for "
+                f"{now - self._last_alive:.1f} s (limit {timeout:g} s): PX4 or the router went away"
+            )
+
+    def mark_alive(self, now: float) -> None:
+        self._last_alive = now
+
+    @property
+    def armed(self) -> bool:
+        return self.telemetry.status.arming_state == msg.ARMING_STATE_ARMED
+
+    @property
+    def offboard(self) -> bool:
+        return self.telemetry.status.nav_state == msg.NAV_STATE_OFFBOARD
+
+    @property
+    def mode(self) -> str:
+        st = self.telemetry.status
+        name = NAV_STATE_NAMES.get(st.nav_state, "?")
+        return f"nav_state {st.nav_state} {name}" + (", failsafe" if st.failsafe else "")
+
+    def status_texts(self) -> Sequence[tuple[str, str]]:
+        if not self._texts:
+            return ()
+        out, self._texts = self._texts, []
+        return out
+
+    # -- sending -------------------------------------------------------------------------------------------
+    def _put(self, topic: str, payload: bytes, time_usec: int) -> None:
+        self._seq += 1
+        att = _ATTACHMENT.pack(self._seq, time_usec, 16, self._gid_out)
+        try:
+            self._pubs[topic].put(payload, attachment=att)
+        except zenoh.ZError as exc:
+            raise PeerLost(f"{self.url}: cannot publish {topic}: {exc}") from None
+        if self.on_wire is not None:
+            self.on_wire("out", (topic, payload))
+
+    def commands(self, out: ControlOutput) -> Commands:
+        if self.output == "motors":
+            u_max, fac = self.u_max, self.fac
+            return tuple(motor_command(u, u_max, fac) for u in out.u)
+        if self.output == "torque-thrust":
+            return torque_thrust_setpoint(out.f, out.tau, self.units)
+        return rates_thrust(out.rates_sp, out.f_des, self.n, self.u_max, self.max_rate)
+
+    def idle(self) -> Commands:
+        return (0.0,) * self.n if self.output == "motors" else (0.0, 0.0, 0.0, 0.0)
+
+    def send_setpoint(self, commands: Commands, time_usec: int, armed: bool) -> None:
+        ts = time_usec
+        if self._sent % self.ocm_every == 0:
+            self._put(
+                "/fmu/in/offboard_control_mode",
+                msg.OFFBOARD_CONTROL_MODE.codec.pack(
+                    ts, False, False, False, False,
+                    self.output == "rates", self.output == "torque-thrust", self.output == "motors",
+                ),
+                ts,
+            )  # fmt: skip
+        self._sent += 1
+        if self.output == "motors":
+            control = (*commands, *(math.nan,) * (12 - len(commands)))
+            self._put("/fmu/in/actuator_motors", msg.ACTUATOR_MOTORS.codec.pack(ts, ts, 0, *control), ts)
+        elif self.output == "torque-thrust":
+            roll, pitch, yaw, thrust = commands
+            self._put("/fmu/in/vehicle_torque_setpoint",
+                      msg.VEHICLE_TORQUE_SETPOINT.codec.pack(ts, ts, roll, pitch, yaw), ts)  # fmt: skip
+            self._put("/fmu/in/vehicle_thrust_setpoint",
+                      msg.VEHICLE_THRUST_SETPOINT.codec.pack(ts, ts, 0.0, 0.0, -thrust), ts)  # fmt: skip
+        else:
+            p, q, r, thrust = commands
+            self._put("/fmu/in/vehicle_rates_setpoint",
+                      msg.VEHICLE_RATES_SETPOINT.codec.pack(ts, p, q, r, 0.0, 0.0, -thrust, False), ts)  # fmt: skip
+
+    def keepalive(self) -> None:
+        """Nothing to send: PX4 sees us through the set-point stream (offboard_control_mode)."""
+
+    # -- handshake -----------------------------------------------------------------------------------------
+    def command(self, command: int, params: Sequence[float], tick: Tick, timeout: float = 1.0, retries: int = 3) -> int:
+        """Send ``vehicle_command`` and return ``vehicle_command_ack.result`` (MAV_RESULT numbering)."""
+        p = [float(x) for x in params] + [0.0] * 7
+        acks = self.telemetry.acks
+        for _ in range(retries):
+            acks.pop(command, None)
+            payload = msg.VEHICLE_COMMAND.codec.pack(
+                0, p[0], p[1], p[2], p[3], p[4], p[5], p[6], command, self.target_system, 1,
+                SOURCE_SYSTEM, SOURCE_COMPONENT, 0, True,
+            )  # fmt: skip
+            self._put("/fmu/in/vehicle_command", payload, 0)
+            deadline = time.monotonic() + timeout
+            while time.monotonic() < deadline:
+                tick(0.002)
+                result = acks.pop(command, None)
+                if result is not None and result != 5:  # 5: IN_PROGRESS
+                    return result
+        raise CommandTimeout(
+            f"vehicle_command {command} got no vehicle_command_ack from system {self.target_system} on {self.url} "
+            f"after {retries} tries of {timeout:g} s"
+        )
+
+    def _run_until(self, done: Callable[[], bool], tick: Tick, timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while not done():
+            if time.monotonic() >= deadline:
+                return done()
+            tick(0.001)
+        return True
+
+    def _checked(self, what: str, command: int, params: Sequence[float], tick: Tick) -> None:
+        try:
+            result = self.command(command, params, tick)
+        except CommandTimeout as exc:
+            raise OffboardError("TIMEOUT", f"{what}: {exc}. Is the target system id right?") from None
+        if result != 0:
+            raise OffboardError(
+                "COMMAND_DENIED",
+                f"PX4 refused {what} ({msg.RESULT_NAMES.get(result, result)}; now {self.mode}"
+                f"{', pre-flight checks failing' if not self.telemetry.status.pre_flight_checks_pass else ''}).",
+            )
+
+    def start_offboard(self, tick: Tick, timeout: float = 3.0) -> None:
+        self._checked("OFFBOARD", msg.CMD_DO_SET_MODE, (1.0, 6.0), tick)
+        if not self._run_until(lambda: self.offboard, tick, timeout):
+            raise OffboardError(
+                "MODE_NOT_ENTERED",
+                f"OFFBOARD was accepted but vehicle_status still shows {self.mode} after {timeout:g} s",
+            )
+
+    def arm(self, tick: Tick, timeout: float = 3.0) -> None:
+        if not self.telemetry.status.pre_flight_checks_pass:
+            self._run_until(lambda: self.telemetry.status.pre_flight_checks_pass, tick, timeout)
+        self._checked("to arm", msg.CMD_COMPONENT_ARM_DISARM, (1.0,), tick)
+        if not self._run_until(lambda: self.armed, tick, timeout):
+            raise OffboardError(
+                "NOT_ARMED", f"arming was accepted but vehicle_status shows disarmed after {timeout:g} s"
+            )
+
+    def disarm(self, tick: Tick, timeout: float = 3.0, landed_timeout: float = 5.0) -> None:
+        """Wait for the land detector, then disarm, retried while PX4 answers TEMPORARILY_REJECTED."""
+        self._run_until(lambda: self.telemetry.landed is True, tick, landed_timeout)
+        deadline = time.monotonic() + landed_timeout
+        while True:
+            try:
+                result = self.command(msg.CMD_COMPONENT_ARM_DISARM, (0.0,), tick)
+            except CommandTimeout as exc:
+                raise OffboardError("TIMEOUT", f"disarm: {exc}") from None
+            if result != 1 or time.monotonic() >= deadline:
+                break
+            self._run_until(lambda: False, tick, 0.3)
+        if result != 0:
+            raise OffboardError(
+                "COMMAND_DENIED",
+                f"PX4 refused to disarm ({msg.RESULT_NAMES.get(result, result)}): its land detector does not see "
+                "the vehicle on the ground. It will auto-disarm after landing detection (COM_DISARM_LAND).",
+            )
+        if not self._run_until(lambda: not self.armed, tick, timeout):
+            raise OffboardError(
+                "STILL_ARMED", f"disarm was accepted but vehicle_status shows armed after {timeout:g} s"
+            )
+
+    # -- reporting -----------------------------------------------------------------------------------------
+    def rates(self, min_count: int = 5) -> dict[str, float]:
+        return self.meter.rates(min_count)
+
+    def rates_report(self, requested_hz: float) -> str:
+        wall = self.meter.rates(min_count=2)
+        used = [t for t in ("/fmu/out/vehicle_odometry", "/fmu/out/vehicle_attitude") if t in wall]
+        got = ", ".join(f"{t.rsplit('/', 1)[1]} {wall[t]:g} Hz" for t in used) or "nothing"
+        fr = self.telemetry.flight_rates()
+        return (
+            f"telemetry (PX4's own rates over Zenoh; {requested_hz:g} Hz control): {got} wall clock; attitude "
+            f"{fr['attitude']:g} Hz, position {fr['position']:g} Hz of PX4's clock"
+        )
+
+    def wire_item(self, item: object) -> WireItem:
+        topic, payload = item  # type: ignore[misc]
+        m: MessageType | None = msg.OUT_TOPICS.get(topic) or msg.IN_TOPICS.get(topic)
+        fields: dict[str, Any] = {}
+        if m is not None:
+            try:
+                fields = m.codec.decode(payload)
+            except CdrError:
+                fields = {}
+        return WireItem("zenoh", 0, topic, self.target_system, 0, bytes(payload), fields)
+
+
+__all__ = ["OCM_RATE", "SETPOINT_TOPICS", "ZenohLink"]
