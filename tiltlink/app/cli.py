@@ -55,7 +55,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="URL",
         default=None,
         help="pymavlink connection string (default udpin:127.0.0.1:14540 for PX4, "
-        "tcp:127.0.0.1:4560 for --output motors)",
+        "tcp:127.0.0.1:4560 for --output motors), or zenoh:LOCATOR for PX4's Zenoh bridge "
+        "(e.g. zenoh:tcp/127.0.0.1:7447)",
+    )
+    run.add_argument("--zenoh-domain", type=int, default=0, metavar="N", help="Zenoh: PX4's ZENOH_DOMAIN_ID (0)")
+    run.add_argument(
+        "--no-router",
+        action="store_true",
+        help="Zenoh: do not run a router in this process when none answers at the locator",
     )
     run.add_argument("--config", metavar="FILE", default="configs/hummingbird.toml", help="vehicle and gains (TOML)")
     run.add_argument("--scenario", default="hover", help="hover, step, flip, reorient, or a CSV file (t,x,y,z,yaw)")
@@ -71,7 +78,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--lockstep",
         action="store_true",
         help="the peer's clock advances one step per setpoint: control on each telemetry arrival, staleness on the "
-        "peer's clock (default for --output motors, as PX4's simulators run; the SITL autopilot's --lockstep)",
+        "peer's clock (default for --output motors over MAVLink, as PX4's simulators run; the SITL autopilot's "
+        "--lockstep)",
     )
     run.add_argument(
         "--realtime",
@@ -89,6 +97,13 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="built-in SITL + error-recovery manoeuvre in lockstep; prints a summary")
     add_flight_arguments(demo, "motors")
     demo.add_argument("--realtime", action="store_true", help="pace by the wall clock instead of lockstep")
+    demo.add_argument(
+        "--link",
+        choices=("mavlink", "zenoh"),
+        default="mavlink",
+        help="mavlink (default): the SITL's HIL / MAVLink roles; zenoh: the SITL's PX4 Zenoh bridge and a router "
+        "in this process",
+    )
     demo.add_argument("--config", metavar="FILE", default=None, help="vehicle (default configs/hummingbird.toml)")
     for name in LAZY:
         sub.add_parser(name, help=f"see tiltlink {name} --help", add_help=False)

@@ -51,6 +51,7 @@ def make_recorder(args: argparse.Namespace, scenario: str, meta: dict[str, str])
 
 def run_command(args: argparse.Namespace, argv: Sequence[str]) -> int:
     """``tiltlink run``: one mission through the bridge against PX4 or a simulator."""
+    zenoh = bool(args.connect) and args.connect.startswith("zenoh:")
     if args.lockstep and args.realtime:
         err("--lockstep and --realtime exclude each other")
         return 2
@@ -68,7 +69,7 @@ def run_command(args: argparse.Namespace, argv: Sequence[str]) -> int:
         output=args.output,
         connect=args.connect,
         rate=args.rate,
-        lockstep=args.lockstep or (args.output == "motors" and not args.realtime),
+        lockstep=args.lockstep or (args.output == "motors" and not args.realtime and not zenoh),
         law=args.law,
         allocation=args.allocation,
         max_age=args.max_age,
@@ -80,6 +81,8 @@ def run_command(args: argparse.Namespace, argv: Sequence[str]) -> int:
         reconnect=args.reconnect,
         max_rate=args.max_rate,
         telemetry_rate=args.telemetry_rate,
+        zenoh_domain=args.zenoh_domain,
+        embed_router=not args.no_router,
     )
     try:
         controller = Controller(config, ControllerOptions(law=args.law, allocation=args.allocation))
