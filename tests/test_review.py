@@ -288,3 +288,19 @@ def test_repair_writes_a_complete_copy_of_what_was_recovered(logs: tuple[Path, P
     assert summary is not None and summary.statistics is not None
     assert summary.statistics.message_count == a.message_count
     assert main([str(cut), "--repair", str(cut)]) == 1  # never overwrites the original
+
+
+def test_percentile_is_nearest_rank_and_none_without_data() -> None:
+    from tiltlink.log.stats import percentile
+
+    assert percentile([], 99) is None
+    xs = [float(x) for x in range(1, 101)]  # 1..100: the p-th percentile is p itself
+    assert [percentile(xs, p) for p in (0, 1, 50, 99, 99.5, 100)] == [1.0, 1.0, 50.0, 99.0, 100.0, 100.0]
+    assert percentile([4.0, 1.0, 3.0, 2.0], 50) == 2.0  # unsorted input; the lower middle (never interpolated)
+    assert percentile([4.0, 1.0, 3.0, 2.0], 51) == 3.0
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 7, 1000):
+        v = rng.normal(size=n).tolist()
+        s = sorted(v)
+        for p in (50, 90, 99):  # the definition review used before: s[ceil(p/100 n) - 1]
+            assert percentile(v, p) == s[min(n - 1, max(0, math.ceil(p / 100 * n) - 1))]

@@ -33,6 +33,7 @@ from typing import Any
 from tiltlink.log.export import repair, write_csv
 from tiltlink.log.read import LogError, LogFile, read_log
 from tiltlink.log.schemas import LEVEL_NAMES
+from tiltlink.log.stats import percentile
 from tiltlink.review.plot import PlotUnavailable, plot
 
 #: MAVLink messages that keep PX4's offboard mode alive (proof of life) or drive the simulator.
@@ -57,15 +58,6 @@ def _max(xs: Iterable[float]) -> float | None:
 
 def _mean(xs: Sequence[float]) -> float | None:
     return math.fsum(xs) / len(xs) if xs else None
-
-
-def _pct(xs: Sequence[float], p: float) -> float | None:
-    """The p-th percentile (nearest rank) of xs."""
-    if not xs:
-        return None
-    s = sorted(xs)
-    k = min(len(s) - 1, max(0, math.ceil(p / 100.0 * len(s)) - 1))
-    return s[k]
 
 
 def _largest_gap(times_s: Sequence[float]) -> tuple[float | None, float | None]:
@@ -193,12 +185,12 @@ def summarize(log: LogFile, settle_pos_m: float = 0.05, settle_deg: float = 2.0)
         "cycles": len(timing),
         "period_mean_s": _mean(periods),
         "period_jitter_s": statistics.pstdev(periods) if len(periods) > 1 else None,
-        "period_p99_s": _pct(periods, 99),
+        "period_p99_s": percentile(periods, 99),
         "period_max_s": _max(periods),
         "late_cycles": late,
         "late_fraction": late / len(timing) if timing else None,
         "compute_mean_s": _mean(computes),
-        "compute_p99_s": _pct(computes, 99),
+        "compute_p99_s": percentile(computes, 99),
         "compute_max_s": _max(computes),
         "telemetry_age_mean_s": _mean(ages),
         "telemetry_age_max_s": _max(ages),
