@@ -13,6 +13,7 @@ import textwrap
 import time
 from pathlib import Path
 
+import jsonschema
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -24,10 +25,17 @@ from bench.recorder import demo_flight, demo_metadata
 from tiltlink.link.mavlink.framing import mavlink
 from tiltlink.log.read import LogError, read_log
 from tiltlink.log.recorder import NullRecorder, Recorder, default_log_path
-from tiltlink.log.schemas import FRAME_TRANSFORM, LOG, POSE_IN_FRAME, TOPICS, validate
+from tiltlink.log.schemas import FRAME_TRANSFORM, LOG, POSE_IN_FRAME, TOPICS
 
 ROOT = Path(__file__).resolve().parent.parent
 CYCLES = 600
+
+
+def validate(instance: object, schema: dict | jsonschema.Draft202012Validator) -> list[str]:
+    """The violations of ``schema`` (JSON Schema draft 2020-12, checked by the jsonschema package) by
+    ``instance``; empty when it is valid."""
+    v = schema if isinstance(schema, jsonschema.Draft202012Validator) else jsonschema.Draft202012Validator(schema)
+    return [f"$/{'/'.join(map(str, e.absolute_path))}: {e.message}" for e in v.iter_errors(instance)]
 
 
 @pytest.fixture(scope="module")
@@ -71,14 +79,21 @@ def test_schemas_validate_every_recorded_message(demo_log: tuple[Path, dict]) ->
     for topic, channel in log.channels.items():
         assert channel.encoding == "json" and channel.schema_encoding == "jsonschema"
         assert channel.schema is not None and channel.schema_name == channel.schema["title"]
+        validator = jsonschema.Draft202012Validator(channel.schema)
         for msg in log.messages(topic):
-            errors = validate(msg, channel.schema)
+            errors = validate(msg, validator)
             assert not errors, (topic, errors[:3])
             checked += 1
     assert checked == log.message_count > 10 * CYCLES
     assert log.channels["/tf"].schema_name == "foxglove.FrameTransform"
     assert log.channels["/setpoint"].schema_name == "foxglove.PoseInFrame"
     assert log.channels["/events"].schema_name == "foxglove.Log"
+
+
+def test_schemas_are_valid_json_schemas() -> None:
+    for topic, schema in TOPICS.items():
+        assert schema["$schema"] == "https://json-schema.org/draft/2020-12/schema", topic
+        jsonschema.Draft202012Validator.check_schema(schema)
 
 
 def test_validator_rejects_what_the_schemas_forbid() -> None:
@@ -223,7 +238,8 @@ def test_truncated_and_damaged_files_read_up_to_the_damage(demo_log: tuple[Path,
     schema = log2.channels["/tiltlink/state"].schema
     assert schema is not None
     ts = [m["t"] for m in log2.messages("/tiltlink/state")]
-    assert ts == sorted(ts) and all(not validate(m, schema) for m in log2.messages("/tiltlink/state"))
+    validator = jsonschema.Draft202012Validator(schema)
+    assert ts == sorted(ts) and all(not validate(m, validator) for m in log2.messages("/tiltlink/state"))
 
 
 _CHILD = textwrap.dedent(

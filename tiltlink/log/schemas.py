@@ -1,4 +1,4 @@
-"""JSON schemas of every channel in a tiltlink MCAP recording, and a small validator for them.
+"""JSON schemas of every channel in a tiltlink MCAP recording.
 
 Every channel is JSON-encoded (MCAP message encoding ``json``) and carries a JSON Schema (draft 2020-12, MCAP
 schema encoding ``jsonschema``). Three channels use Foxglove's well-known schemas so that Foxglove Studio's 3D
@@ -15,7 +15,6 @@ Frames are the paper's: inertial x north, y west, z up; body x forward, y left, 
 from __future__ import annotations
 
 import json
-import math
 from typing import Any
 
 JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
@@ -248,66 +247,3 @@ def schema_name(topic: str) -> str:
 def schema_bytes(schema: Schema) -> bytes:
     """The schema as stored in the MCAP Schema record (UTF-8 JSON)."""
     return json.dumps(schema, separators=(",", ":")).encode()
-
-
-_TYPES: dict[str, tuple[type, ...]] = {
-    "object": (dict,),
-    "array": (list, tuple),
-    "string": (str,),
-    "boolean": (bool,),
-    "null": (type(None),),
-}
-
-
-def _type_ok(value: Any, name: str) -> bool:
-    if name == "number":
-        return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
-    if name == "integer":
-        return (isinstance(value, int) and not isinstance(value, bool)) or (
-            isinstance(value, float) and value.is_integer()
-        )
-    return isinstance(value, _TYPES[name])
-
-
-def validate(instance: Any, schema: Schema, path: str = "$") -> list[str]:
-    """Check ``instance`` against ``schema``; return the list of violations (empty when valid).
-
-    Supports the subset of JSON Schema used in this module: type, properties, required, items, minItems,
-    maxItems, minimum, maximum, const, enum, oneOf. Other keywords are ignored. Non-finite numbers are
-    violations (JSON has no NaN).
-    """
-    errors: list[str] = []
-    kind = schema.get("type")
-    if kind is not None:
-        kinds = kind if isinstance(kind, list) else [kind]
-        if not any(_type_ok(instance, k) for k in kinds):
-            return [f"{path}: expected {kind}, got {type(instance).__name__} {instance!r:.60}"]
-    if "const" in schema and not (instance == schema["const"] and type(instance) is type(schema["const"])):
-        errors.append(f"{path}: expected const {schema['const']!r}, got {instance!r:.60}")
-    if "enum" in schema and instance not in schema["enum"]:
-        errors.append(f"{path}: {instance!r:.60} not in {schema['enum']}")
-    if "oneOf" in schema:
-        matches = sum(1 for sub in schema["oneOf"] if not validate(instance, sub, path))
-        if matches != 1:
-            errors.append(f"{path}: {instance!r:.60} matches {matches} of oneOf (need exactly 1)")
-    if isinstance(instance, int | float) and not isinstance(instance, bool):
-        if "minimum" in schema and instance < schema["minimum"]:
-            errors.append(f"{path}: {instance} < minimum {schema['minimum']}")
-        if "maximum" in schema and instance > schema["maximum"]:
-            errors.append(f"{path}: {instance} > maximum {schema['maximum']}")
-    if isinstance(instance, dict):
-        for key in schema.get("required", ()):
-            if key not in instance:
-                errors.append(f"{path}: missing required property {key!r}")
-        for key, sub in schema.get("properties", {}).items():
-            if key in instance:
-                errors.extend(validate(instance[key], sub, f"{path}.{key}"))
-    if isinstance(instance, list | tuple):
-        if "minItems" in schema and len(instance) < schema["minItems"]:
-            errors.append(f"{path}: {len(instance)} items < minItems {schema['minItems']}")
-        if "maxItems" in schema and len(instance) > schema["maxItems"]:
-            errors.append(f"{path}: {len(instance)} items > maxItems {schema['maxItems']}")
-        if "items" in schema:
-            for i, item in enumerate(instance):
-                errors.extend(validate(item, schema["items"], f"{path}[{i}]"))
-    return errors
