@@ -37,14 +37,31 @@ from tiltlink.link.frames import body_flu_to_frd, quat_nwu_flu_to_ned_frd, vec_n
 from tiltlink.link.mavlink.framing import mavlink
 from tiltlink.link.mavlink.outputs import OutputEncoder
 from tiltlink.link.mavlink.telemetry import Telemetry
-from tiltlink.log.recorder import NullRecorder, Recorder, flight_metadata
+from tiltlink.log import CycleTiming, FlightRecorder, NullRecorder, WireRecord
+from tiltlink.log.metadata import flight_metadata
+from tiltlink.log.recorder import Recorder
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "hummingbird.toml"
 
 
+def wire_record(msg: Any) -> WireRecord:
+    """The log record of a pymavlink message (packed or parsed, so that ``get_msgbuf`` is its exact bytes)."""
+    fields = msg.to_dict()
+    fields.pop("mavpackettype", None)
+    return WireRecord(
+        "mavlink",
+        msg.get_msgId(),
+        msg.get_type(),
+        msg.get_srcSystem(),
+        msg.get_srcComponent(),
+        bytes(msg.get_msgbuf()),
+        fields,
+    )
+
+
 def demo_flight(
-    rec: Any,
+    rec: FlightRecorder,
     cycles: int = 2000,
     rate_hz: float = 1000.0,
     scenario: str = "step",
@@ -80,7 +97,7 @@ def demo_flight(
         rec.event(0, "INFO", "armed; mode OFFBOARD")
         n_events = 2
     work = 0.0
-    recording = not isinstance(rec, NullRecorder)
+    recording = rec.enabled
     for k in range(cycles):
         t = k * dt
         t_ns = round(t * 1e9)
@@ -96,26 +113,26 @@ def demo_flight(
             raw_in = m_in.pack(mav)
             msg_in = parser.parse_char(raw_in)
             tel.update(msg_in, t)
-            frames_in.append((raw_in, msg_in))
+            frames_in.append(msg_in)
         state = VehicleState(t, tel.p, tel.v, tel.q, tel.w)
         ref = mission.reference(t)
         phase = mission.phase(t)
         out = ctl.step(state, ref)
         cmds = enc.commands(out)
         msg_out = enc.message(cmds, int(t * 1e6))
-        raw_out = msg_out.pack(parser)
+        msg_out.pack(parser)
         work += time.perf_counter() - c0
-        # record like tiltlink.bridge.loop does (it skips all of this with a NullRecorder)
+        # record like tiltlink.bridge.loop does (it skips all of this when the recorder is not enabled)
         if recording:
             if not frames_after_cycle:
-                for raw_in, msg_in in frames_in:
-                    rec.log_mavlink("in", t_ns, raw_in, msg_in)
-            timing = {"period_s": dt, "compute_s": 1e-4, "telemetry_age_s": 2e-4, "late": False}
+                for msg_in in frames_in:
+                    rec.log_wire("in", t_ns, wire_record(msg_in))
+            timing: CycleTiming = {"period_s": dt, "compute_s": 1e-4, "telemetry_age_s": 2e-4, "late": False}
             rec.cycle(t_ns, state, ref, out, phase, cmds, timing, exact_reference=exact_reference)
             if frames_after_cycle:  # as tiltlink.bridge.loop does: received frames logged after the set point
-                for raw_in, msg_in in frames_in:
-                    rec.log_mavlink("in", t_ns, raw_in, msg_in)
-            rec.log_mavlink("out", t_ns, raw_out, msg_out)
+                for msg_in in frames_in:
+                    rec.log_wire("in", t_ns, wire_record(msg_in))
+            rec.log_wire("out", t_ns, wire_record(msg_out))
         # rigid body, explicit Euler at the control rate (applied virtual input)
         a_w = quat.rotate_inv(q, (0.0, 0.0, out.f / m))
         a = (a_w[0], a_w[1], a_w[2] - g)

@@ -21,11 +21,13 @@ from hypothesis import strategies as st
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 
-from bench.recorder import demo_flight, demo_metadata
+from bench.recorder import demo_flight, demo_metadata, wire_record
 from tiltlink.link.mavlink.framing import mavlink
+from tiltlink.log import FlightRecorder, NullRecorder, WireRecord
+from tiltlink.log.metadata import default_log_path
 from tiltlink.log.read import LogError, read_log
-from tiltlink.log.recorder import NullRecorder, Recorder, default_log_path
-from tiltlink.log.schemas import FRAME_TRANSFORM, LOG, POSE_IN_FRAME, TOPICS
+from tiltlink.log.recorder import Recorder
+from tiltlink.log.schemas import FRAME_TRANSFORM, LOG, POSE_IN_FRAME, TOPICS, WIRE_SCHEMAS
 
 ROOT = Path(__file__).resolve().parent.parent
 CYCLES = 600
@@ -94,6 +96,8 @@ def test_schemas_are_valid_json_schemas() -> None:
     for topic, schema in TOPICS.items():
         assert schema["$schema"] == "https://json-schema.org/draft/2020-12/schema", topic
         jsonschema.Draft202012Validator.check_schema(schema)
+    for protocol in WIRE_SCHEMAS:  # every link protocol has its in and out channel
+        assert {f"/{protocol}/in", f"/{protocol}/out"} <= set(TOPICS)
 
 
 def test_validator_rejects_what_the_schemas_forbid() -> None:
@@ -195,14 +199,66 @@ def test_bad_calls_are_refused(tmp_path: Path) -> None:
         with pytest.raises(ValueError, match="log level"):
             rec.event(0, "LOUD", "x")
         with pytest.raises(ValueError, match="direction"):
+            rec.log_wire("sideways", 0, WireRecord("mavlink", 0, "HEARTBEAT", 1, 1, b"", {}))
+        with pytest.raises(ValueError, match="unknown wire protocol 'carrier-pigeon'"):
+            rec.log_wire("in", 0, WireRecord("carrier-pigeon", 0, "COO", 1, 1, b"", {}))
+        with pytest.raises(ValueError, match="direction"):  # the transitional pymavlink entry point
             rec.log_mavlink("sideways", 0, b"", None)
     rec.log("/tiltlink/timing", 0, {"t": 0.0})  # after close: ignored, no crash
     null = NullRecorder()
+    assert not null.enabled and rec.enabled
     null.log("/nope", 0, {})  # the null recorder accepts everything and writes nothing
+    null.log_wire("sideways", 0, WireRecord("carrier-pigeon", 0, "", 0, 0, b"", {}))
     with null:
         null.pose(0, (0, 0, 0), (1, 0, 0, 0), (1, 0, 0, 0))
     assert default_log_path("flip", when=0).parent == Path("logs")
     assert default_log_path("path/to/track.csv", when=0).name.startswith("track-")
+
+
+def test_recorders_implement_the_flight_recorder_protocol(tmp_path: Path) -> None:
+    """Recorder, NullRecorder and the experiments' MemoryRecorder: every FlightRecorder member, same parameters."""
+    import inspect
+
+    from tiltlink.experiments.through_mavlink import MemoryRecorder
+
+    members = ("event", "cycle", "log_wire", "flush", "close", "__enter__", "__exit__")
+    with Recorder(tmp_path / "p.mcap", {}) as rec:
+        for impl in (rec, NullRecorder(), MemoryRecorder()):
+            assert isinstance(impl, FlightRecorder) and isinstance(impl.enabled, bool), type(impl)
+            for name in members:
+                want = list(inspect.signature(getattr(FlightRecorder, name)).parameters)
+                got = list(inspect.signature(getattr(type(impl), name)).parameters)
+                assert got == want, (type(impl).__name__, name, got)
+    assert [r.enabled for r in (rec, NullRecorder(), MemoryRecorder())] == [True, False, True]
+    with pytest.raises(ValueError, match="unknown wire protocol"):
+        MemoryRecorder().log_wire("in", 0, WireRecord("zenoh", 0, "", 0, 0, b"", {}))
+
+
+def test_log_mavlink_writes_what_log_wire_writes(tmp_path: Path) -> None:
+    """Transitional (tiltlink.bridge.loop still calls log_mavlink): the same bytes on the same channel."""
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    msgs = [
+        mavlink.MAVLink_attitude_quaternion_message(5, 1, 0, 0, 0, 0.1, -0.2, 0.3, [0, 0, 0, 0]),
+        mavlink.MAVLink_heartbeat_message(6, 12, 0, 0, 4, 3),
+    ]
+    raws = [m.pack(mav) for m in msgs]
+    logs = {}
+    for how in ("wire", "mavlink"):
+        path = tmp_path / f"{how}.mcap"
+        with Recorder(path, {}, clock_origin_ns=1000) as rec:
+            for k, (m, raw) in enumerate(zip(msgs, raws)):
+                direction = ("in", "out")[k % 2]
+                if how == "wire":
+                    rec.log_wire(direction, 5000 + k, wire_record(m))
+                else:
+                    rec.log_mavlink(direction, 5000 + k, raw, m)
+        logs[how] = read_log(path)
+    for topic in ("/mavlink/in", "/mavlink/out"):
+        assert logs["wire"].raw[topic] == logs["mavlink"].raw[topic] and len(logs["wire"].raw[topic]) == 1
+    (frame,) = logs["wire"].messages("/mavlink/in")
+    assert frame["t"] == 4000 * 1e-9 and frame["name"] == "ATTITUDE_QUATERNION" and frame["msgid"] == 31
+    assert (frame["sysid"], frame["compid"]) == (1, 1) and "mavpackettype" not in frame["fields"]
+    assert list(frame) == ["t", "msgid", "name", "sysid", "compid", "raw", "fields"]
 
 
 def test_reader_refuses_non_mcap(tmp_path: Path) -> None:

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bench.recorder import wire_record
 from tiltlink.link.mavlink.framing import mavlink
 from tiltlink.log.read import read_log
 from tiltlink.log.recorder import Recorder
@@ -116,10 +117,12 @@ def write_synthetic(path: Path, scale: float = 1.0) -> None:
             )
             if k % 10 == 0:
                 m = mavlink.MAVLink_attitude_quaternion_message(k, 1, 0, 0, 0, 0, 0, 0, [0, 0, 0, 0])
-                rec.log_mavlink("in", t_ns, m.pack(mav), m)
+                m.pack(mav)
+                rec.log_wire("in", t_ns, wire_record(m))
             if not GAP[0] < t < GAP[1]:
                 m = mavlink.MAVLink_set_attitude_target_message(k, 1, 1, 128, [1, 0, 0, 0], 0, 0, 0, 0.5)
-                rec.log_mavlink("out", t_ns, m.pack(mav), m)
+                m.pack(mav)
+                rec.log_wire("out", t_ns, wire_record(m))
         rec.event(EPOCH_NS + 3_500_000_000, "WARN", "failsafe: offboard lost")
 
 

@@ -12,9 +12,12 @@ import json
 import os
 import sys
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from tiltlink import __version__
+
+if TYPE_CHECKING:
+    from tiltlink.log import FlightRecorder
 
 LAZY = {
     "review": "tiltlink.review.summary",
@@ -112,11 +115,13 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def make_recorder(args: argparse.Namespace, scenario: str, meta: dict[str, str]) -> tuple[Any, str | None]:
+def make_recorder(args: argparse.Namespace, scenario: str, meta: dict[str, str]) -> tuple[FlightRecorder, str | None]:
     """The Recorder for --record/--no-record, and its path (None when not recording).
 
     Default path: ``logs/<scenario>-<UTC time YYYYmmdd-HHMMSS>.mcap``."""
-    from tiltlink.log.recorder import NullRecorder, Recorder, default_log_path
+    from tiltlink.log import NullRecorder
+    from tiltlink.log.metadata import default_log_path
+    from tiltlink.log.recorder import Recorder
 
     if args.no_record:
         return NullRecorder(), None
@@ -185,7 +190,7 @@ def fly(
     """Run one Bridge flight with recording; print the summary JSON on stdout; return the exit code."""
     from tiltlink.bridge.loop import Bridge, BridgeError
     from tiltlink.link.mavlink.transport import LinkError
-    from tiltlink.log.recorder import flight_metadata
+    from tiltlink.log.metadata import flight_metadata
 
     name = getattr(mission.scenario, "name", "flight")
     try:

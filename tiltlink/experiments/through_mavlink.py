@@ -15,24 +15,29 @@ ground first, and the plant is the simulator's vehicle file (no "realistic" vari
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from types import TracebackType
+from typing import Any, Self
 
 import numpy as np
 
 from tiltlink.control.config import VehicleConfig
-from tiltlink.control.controller import Controller, ControllerOptions, VehicleState
+from tiltlink.control.controller import Controller, ControllerOptions, ControlOutput, VehicleState
 from tiltlink.control.reference import Mission, Reference, Scenario
 from tiltlink.experiments.runner import Trace, _Log
-from tiltlink.log.recorder import record_cycle
+from tiltlink.log import CycleTiming, WireRecord
+from tiltlink.log.cycle import record_cycle
+from tiltlink.log.schemas import wire_topic
 
 RATE = 1000.0  # [Hz]
 
 
 class MemoryRecorder:
-    """A recorder that keeps the bridge's per-cycle topics in lists (duck-types tiltlink.log.recorder.Recorder)."""
+    """A `tiltlink.log.FlightRecorder` that keeps the bridge's per-cycle topics in lists (and events as text)."""
 
     TOPICS = ("/tiltlink/state", "/tiltlink/reference", "/tiltlink/errors", "/tiltlink/control")
+    enabled = True
 
     def __init__(self) -> None:
         self.topics: dict[str, list[dict[str, Any]]] = {t: [] for t in self.TOPICS}
@@ -42,17 +47,30 @@ class MemoryRecorder:
         if topic in self.topics:
             self.topics[topic].append(msg)
 
+    def log_wire(self, direction: str, t_ns: int, record: WireRecord) -> None:
+        wire_topic(record.protocol, direction)  # refuse what a Recorder refuses; frames are not kept
+
     def log_mavlink(self, direction: str, t_ns: int, raw: bytes, msg: Any) -> None:
-        pass
+        """Transitional, for tiltlink.bridge.loop until it calls log_wire (frames are not kept)."""
 
     def event(self, t_ns: int, level: str, text: str) -> None:
         self.events.append(f"{level}: {text}")
 
-    def pose(self, t_ns: int, p: Any, q: Any, q_d: Any) -> None:
+    def pose(self, t_ns: int, p: Sequence[float], q: Sequence[float], q_d: Sequence[float]) -> None:
         pass
 
-    def cycle(self, *args: Any, **kwargs: Any) -> None:
-        record_cycle(self, *args, **kwargs)
+    def cycle(
+        self,
+        t_ns: int,
+        state: VehicleState,
+        ref: Reference,
+        out: ControlOutput,
+        phase: str,
+        cmds: Sequence[float],
+        timing: CycleTiming,
+        exact_reference: bool = True,
+    ) -> None:
+        record_cycle(self, t_ns, state, ref, out, phase, cmds, timing, exact_reference)
 
     def flush(self) -> None:
         pass
@@ -60,10 +78,12 @@ class MemoryRecorder:
     def close(self) -> None:
         pass
 
-    def __enter__(self) -> MemoryRecorder:
+    def __enter__(self) -> Self:
         return self
 
-    def __exit__(self, *exc: object) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         pass
 
 

@@ -224,15 +224,35 @@ LOG = {
     "required": ["timestamp", "level", "message", "name", "file", "line"],
 }
 
-#: topic -> schema; the schema's title is the MCAP schema name.
+#: link protocol -> schema of its raw frames (`tiltlink.log.protocol.WireRecord`), recorded on
+#: ``/<protocol>/in`` and ``/<protocol>/out``. A new link's frames are one entry here.
+WIRE_SCHEMAS: dict[str, Schema] = {
+    "mavlink": MAVLINK,
+}
+WIRE_DIRECTIONS = ("in", "out")
+#: (protocol, direction) -> topic
+WIRE_TOPICS: dict[tuple[str, str], str] = {(p, d): f"/{p}/{d}" for p in WIRE_SCHEMAS for d in WIRE_DIRECTIONS}
+
+
+def wire_topic(protocol: str, direction: str) -> str:
+    """The topic of a link's raw frames, ``/<protocol>/<direction>``; ValueError for an unknown protocol
+    (not in `WIRE_SCHEMAS`) or direction (not "in" or "out")."""
+    topic = WIRE_TOPICS.get((protocol, direction))
+    if topic is not None:
+        return topic
+    if direction not in WIRE_DIRECTIONS:
+        raise ValueError(f"direction must be 'in' or 'out', got {direction!r}")
+    raise ValueError(f"unknown wire protocol {protocol!r}; expected one of {sorted(WIRE_SCHEMAS)}")
+
+
+#: topic -> schema; the schema's title is the MCAP schema name. The order is the channel order in the file.
 TOPICS: dict[str, Schema] = {
     "/tiltlink/state": STATE,
     "/tiltlink/reference": REFERENCE,
     "/tiltlink/errors": ERRORS,
     "/tiltlink/control": CONTROL,
     "/tiltlink/timing": TIMING,
-    "/mavlink/in": MAVLINK,
-    "/mavlink/out": MAVLINK,
+    **{topic: WIRE_SCHEMAS[protocol] for (protocol, _), topic in WIRE_TOPICS.items()},
     "/tf": FRAME_TRANSFORM,
     "/setpoint": POSE_IN_FRAME,
     "/events": LOG,

@@ -1,0 +1,87 @@
+"""What one control cycle writes, on which topic: `record_cycle` (on the 1 kHz control loop: keep it lean)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any, Protocol
+
+if TYPE_CHECKING:
+    from tiltlink.control.controller import ControlOutput, Reference, VehicleState
+    from tiltlink.log.protocol import CycleTiming
+
+
+class TopicSink(Protocol):
+    """What `record_cycle` writes to: `tiltlink.log.recorder.Recorder`, or a recorder that keeps messages."""
+
+    def log(self, topic: str, t_ns: int, msg: dict[str, Any]) -> None: ...
+
+    def pose(self, t_ns: int, p: Sequence[float], q: Sequence[float], q_d: Sequence[float]) -> None: ...
+
+
+def record_cycle(
+    rec: TopicSink,
+    t_ns: int,
+    state: VehicleState,
+    ref: Reference,
+    out: ControlOutput,
+    phase: str,
+    cmds: Sequence[float],
+    timing: CycleTiming,
+    exact_reference: bool = True,
+) -> None:
+    """Record one control cycle on ``rec``: /tiltlink/state, reference, errors, control, timing, and the pose
+    (/tf, /setpoint).
+
+    ``cmds`` the commands as sent, ``timing`` the /tiltlink/timing fields other than ``t``. The reference
+    carries ``yaw_rate``, ``override`` and ``f`` as well, so that ``tiltlink replay`` rebuilds it exactly
+    (``exact_reference=False`` leaves them out, as a producer that fills only the contract's fields would).
+    """
+    t = t_ns * 1e-9
+    p = state.p
+    rp = ref.p
+    e = (rp[0] - p[0], rp[1] - p[1], rp[2] - p[2])
+    log = rec.log
+    log("/tiltlink/state", t_ns, {"t": t, "p": p, "v": state.v, "q": state.q, "w": state.w})
+    reference = {
+        "t": t,
+        "phase": phase,
+        "p": rp,
+        "v": ref.v,
+        "a": ref.a,
+        "yaw": ref.yaw,
+        "q_d": out.q_d,
+        "w_d": out.w_d,
+        "dw_d": out.dw_d,
+    }
+    if exact_reference:
+        reference.update(yaw_rate=ref.yaw_rate, override=ref.q_d is not None, f=ref.f)
+    log("/tiltlink/reference", t_ns, reference)
+    log(
+        "/tiltlink/errors",
+        t_ns,
+        {
+            "t": t,
+            "red_deg": math.degrees(out.red_err),
+            "yaw_deg": math.degrees(out.yaw_err),
+            "pos": e,
+            "pos_norm": math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]),
+        },
+    )
+    log(
+        "/tiltlink/control",
+        t_ns,
+        {
+            "t": t,
+            "v_des": (out.f_des, *out.tau_des),
+            "v_applied": (out.f, *out.tau),
+            "u": out.u,
+            "commands": cmds,
+            "tilt_limited": bool(out.tilt_limited),
+            "thrust_limited": bool(out.thrust_limited),
+            "yaw_limited": bool(out.yaw_limited),
+            "rates_sp": out.rates_sp,
+        },
+    )
+    log("/tiltlink/timing", t_ns, {"t": t, **timing})
+    rec.pose(t_ns, p, state.q, out.q_d)

@@ -1,0 +1,145 @@
+"""What the bridge and the experiments record through: the `FlightRecorder` protocol, its data types, and the
+`NullRecorder` that records nothing.
+
+Implementations: `tiltlink.log.recorder.Recorder` (an MCAP file), `NullRecorder` (``--no-record``) and
+`tiltlink.experiments.through_mavlink.MemoryRecorder` (lists in memory). A caller checks ``rec.enabled``
+before building what only a log needs.
+
+`WireRecord` is one raw link frame, link-neutral: the log package knows no MAVLink library. A caller holding
+a pymavlink message ``msg`` builds it as::
+
+    fields = msg.to_dict()
+    fields.pop("mavpackettype", None)
+    WireRecord("mavlink", msg.get_msgId(), msg.get_type(), msg.get_srcSystem(), msg.get_srcComponent(),
+               bytes(msg.get_msgbuf()), fields)
+
+It is recorded on ``/<protocol>/<direction>`` (``/mavlink/in``, ``/mavlink/out``); the protocols a log can
+hold are the keys of `tiltlink.log.schemas.WIRE_SCHEMAS`.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from types import TracebackType
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol, Self, TypedDict, runtime_checkable
+
+if TYPE_CHECKING:
+    from tiltlink.control.controller import ControlOutput, Reference, VehicleState
+
+
+class WireRecord(NamedTuple):
+    """One frame as it went over a link (``raw``) and as the link library decoded it (``fields``)."""
+
+    protocol: str  # "mavlink"; a key of tiltlink.log.schemas.WIRE_SCHEMAS
+    msgid: int  # message id
+    name: str  # message name, e.g. "HIL_ACTUATOR_CONTROLS"
+    sysid: int  # sender's system id
+    compid: int  # sender's component id
+    raw: bytes  # the exact frame bytes
+    fields: dict[str, Any]  # decoded fields (JSON values)
+
+
+class CycleTiming(TypedDict):
+    """Control-loop timing of one cycle (/tiltlink/timing without ``t``)."""
+
+    period_s: float  # time since the previous cycle [s]
+    compute_s: float  # time spent computing this cycle [s]
+    telemetry_age_s: float  # age of the newest telemetry used [s]
+    late: bool  # the cycle missed its deadline
+
+
+@runtime_checkable
+class FlightRecorder(Protocol):
+    """Where a flight is recorded. Times ``t_ns`` are log times [ns] (the flight clock)."""
+
+    #: False: nothing is recorded, so callers need not build log data (`NullRecorder`)
+    enabled: bool
+
+    def event(self, t_ns: int, level: str, text: str) -> None:
+        """An event (connect, arm, mode change, failsafe, STATUSTEXT); ``level`` DEBUG, INFO, WARN, ERROR or
+        FATAL (ValueError otherwise)."""
+        ...
+
+    def cycle(
+        self,
+        t_ns: int,
+        state: VehicleState,
+        ref: Reference,
+        out: ControlOutput,
+        phase: str,
+        cmds: Sequence[float],
+        timing: CycleTiming,
+        exact_reference: bool = True,
+    ) -> None:
+        """One control cycle (see `tiltlink.log.cycle.record_cycle`): ``cmds`` the commands as sent."""
+        ...
+
+    def log_wire(self, direction: str, t_ns: int, record: WireRecord) -> None:
+        """One raw link frame; ``direction`` "in" (received) or "out" (sent). ValueError for an unknown
+        direction or protocol."""
+        ...
+
+    def flush(self) -> None:
+        """Hand everything recorded so far to the OS."""
+        ...
+
+    def close(self) -> None:
+        """Finish the recording. Idempotent."""
+        ...
+
+    def __enter__(self) -> Self: ...
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None: ...
+
+
+class NullRecorder:
+    """Records nothing (``--no-record``); ``enabled`` is False. Also accepts `Recorder`'s ``log`` and ``pose``."""
+
+    enabled = False
+    path = None
+    messages = 0
+
+    def __init__(self, path: str | os.PathLike[str] | None = None, metadata: dict[str, Any] | None = None) -> None:
+        pass
+
+    def log(self, topic: str, t_ns: int, msg: dict[str, Any]) -> None:
+        """Do nothing."""
+
+    def log_wire(self, direction: str, t_ns: int, record: WireRecord) -> None:
+        """Do nothing."""
+
+    def event(self, t_ns: int, level: str, text: str) -> None:
+        """Do nothing."""
+
+    def cycle(
+        self,
+        t_ns: int,
+        state: VehicleState,
+        ref: Reference,
+        out: ControlOutput,
+        phase: str,
+        cmds: Sequence[float],
+        timing: CycleTiming,
+        exact_reference: bool = True,
+    ) -> None:
+        """Do nothing."""
+
+    def pose(self, t_ns: int, p: Sequence[float], q: Sequence[float], q_d: Sequence[float]) -> None:
+        """Do nothing."""
+
+    def flush(self) -> None:
+        """Do nothing."""
+
+    def close(self) -> None:
+        """Do nothing."""
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        pass
