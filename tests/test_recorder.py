@@ -261,6 +261,17 @@ def test_log_mavlink_writes_what_log_wire_writes(tmp_path: Path) -> None:
     assert list(frame) == ["t", "msgid", "name", "sysid", "compid", "raw", "fields"]
 
 
+def test_recorder_installs_no_signal_handler_unless_asked(tmp_path: Path) -> None:
+    before = signal.getsignal(signal.SIGTERM)
+    with Recorder(tmp_path / "a.mcap", {}):
+        assert signal.getsignal(signal.SIGTERM) is before
+    if before != signal.SIG_DFL:
+        pytest.skip("SIGTERM has a handler in this process already")
+    with Recorder(tmp_path / "b.mcap", {}, handle_sigterm=True):  # the opt-in keeps the old behaviour
+        assert signal.getsignal(signal.SIGTERM) not in (signal.SIG_DFL, None)
+    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+
+
 def test_reader_refuses_non_mcap(tmp_path: Path) -> None:
     bad = tmp_path / "x.mcap"
     bad.write_bytes(b"not an mcap file at all")
@@ -301,8 +312,9 @@ def test_truncated_and_damaged_files_read_up_to_the_damage(demo_log: tuple[Path,
 _CHILD = textwrap.dedent(
     """
     import sys, time
-    from tiltlink.log.recorder import Recorder
+    from tiltlink.log.recorder import Recorder, exit_on_sigterm
     path, mode = sys.argv[1], sys.argv[2]
+    exit_on_sigterm()  # as the application does at start-up: kill PID unwinds the with block
     with Recorder(path, {"scenario": "kill-test"}) as rec:
         k = 0
         while True:

@@ -13,8 +13,9 @@ is idle), so after ``kill -9`` at most that much is missing; the same thread fsy
 second (``os.fsync`` releases the GIL), so a power cut loses at most about one second more. The reader
 (`tiltlink.log.read`) needs no summary or index, so such a file is read up to its last complete chunk.
 `close` (or leaving the ``with`` block, including on KeyboardInterrupt / SystemExit) writes the summary and
-footer. While a Recorder is open, SIGTERM (if it still had its default action) raises SystemExit in the main
-thread, so ``kill PID`` also unwinds the ``with`` block and finishes the file.
+footer. So that ``kill PID`` finishes the file too, the application calls `exit_on_sigterm` once at start-up
+(SIGTERM then raises SystemExit, which unwinds the ``with`` block); a Recorder installs no signal handler
+unless asked to (``handle_sigterm=True``).
 
 Cost: one JSON encode (``orjson`` when installed, else the standard library; both write floats that read
 back bit for bit) and one ``struct.pack`` per message; see ``python -m bench.recorder``.
@@ -64,8 +65,8 @@ def _raise_system_exit(signum: int, frame: object) -> None:
 def exit_on_sigterm() -> None:
     """Make SIGTERM raise SystemExit(143) in the main thread, so ``with Recorder(...)`` closes the file.
 
-    `Recorder` does this itself while it is open (when SIGTERM had its default action); call this from an
-    entry point that wants it for the whole process. Ctrl-C already raises KeyboardInterrupt.
+    For the application to call once, from the main thread, at start-up (a Recorder does not install it
+    unless ``handle_sigterm=True``). Ctrl-C already raises KeyboardInterrupt.
     """
     signal.signal(signal.SIGTERM, _raise_system_exit)
 
@@ -114,8 +115,9 @@ class Recorder:
         encoder: "auto" (orjson when installed, else json), "json" or "orjson".
         writer: "lean" (`tiltlink.log.writer.ChunkedWriter`, chunks compressed off the control thread) or
             "mcap" (``mcap.writer.Writer``, about 2-3 us more per message, compression inline).
-        handle_sigterm: when SIGTERM still has its default action (kill the process) and this is the main
-            thread, make it raise SystemExit(143) until `close`, so ``kill PID`` finishes the file like Ctrl-C.
+        handle_sigterm: default False: the application installs signal handlers (`exit_on_sigterm`). True:
+            when SIGTERM still has its default action (kill the process) and this is the main thread, make it
+            raise SystemExit(143) until `close`, so ``kill PID`` finishes the file like Ctrl-C.
     """
 
     enabled = True
@@ -130,7 +132,7 @@ class Recorder:
         fsync_interval_s: float = 1.0,
         clock_origin_ns: int = 0,
         encoder: str = "auto",
-        handle_sigterm: bool = True,
+        handle_sigterm: bool = False,
         writer: str = "lean",
     ) -> None:
         if writer not in ("lean", "mcap"):
