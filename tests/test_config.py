@@ -30,9 +30,10 @@ def test_hummingbird_is_table_one():
 def test_sih_quadx_is_an_x_layout_in_px4_order():
     cfg = load_config(ROOT / "configs" / "sih_quadx.toml")
     g = cfg.geometry
-    a = 0.2 / math.sqrt(2.0)
+    a = 0.2  # SIH_L_ROLL = SIH_L_PITCH: the moment arm per axis; 0.283 m centre to rotor
     assert g.layout == "x"
     np.testing.assert_allclose(g.positions, [(a, -a), (-a, a), (a, a), (-a, -a)])
+    assert g.arm_length == pytest.approx(0.2 * math.sqrt(2.0))
     assert g.spin == (-1, -1, 1, 1)  # front-right and rear-left spin counter-clockwise
     assert cfg.attitude.kp_xy == pytest.approx(2 * 0.025 / 0.1**2)  # (37) from sigma_xy
 

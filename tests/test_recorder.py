@@ -3,6 +3,7 @@ the file is standard MCAP, and kill -9 / SIGTERM / Ctrl-C leave a readable file.
 
 from __future__ import annotations
 
+import base64
 import json
 import os
 import signal
@@ -13,6 +14,7 @@ import textwrap
 import time
 from pathlib import Path
 
+import jsonschema
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -20,14 +22,23 @@ from hypothesis import strategies as st
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 
-from bench.recorder import demo_flight, demo_metadata
+from bench.recorder import demo_flight, demo_metadata, wire_record
 from tiltlink.link.mavlink.framing import mavlink
+from tiltlink.log import FlightRecorder, NullRecorder, WireRecord
+from tiltlink.log.metadata import default_log_path
 from tiltlink.log.read import LogError, read_log
-from tiltlink.log.recorder import NullRecorder, Recorder, default_log_path
-from tiltlink.log.schemas import FRAME_TRANSFORM, LOG, POSE_IN_FRAME, TOPICS, validate
+from tiltlink.log.recorder import Recorder
+from tiltlink.log.schemas import FRAME_TRANSFORM, LOG, POSE_IN_FRAME, TOPICS, WIRE_SCHEMAS
 
 ROOT = Path(__file__).resolve().parent.parent
 CYCLES = 600
+
+
+def validate(instance: object, schema: dict | jsonschema.Draft202012Validator) -> list[str]:
+    """The violations of ``schema`` (JSON Schema draft 2020-12, checked by the jsonschema package) by
+    ``instance``; empty when it is valid."""
+    v = schema if isinstance(schema, jsonschema.Draft202012Validator) else jsonschema.Draft202012Validator(schema)
+    return [f"$/{'/'.join(map(str, e.absolute_path))}: {e.message}" for e in v.iter_errors(instance)]
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +56,9 @@ def test_demo_reads_back_with_expected_channels_and_counts(demo_log: tuple[Path,
     assert set(log.channels) == set(TOPICS)
     counts = log.counts()
     for topic in TOPICS:
-        expected = {"/events": info["events"], "/mavlink/in": 2 * CYCLES}.get(topic, CYCLES)
+        expected = {"/events": info["events"], "/mavlink/in": 2 * CYCLES, "/zenoh/in": 0, "/zenoh/out": 0}.get(
+            topic, CYCLES
+        )  # a MAVLink flight: its Zenoh channels exist and stay empty
         assert counts[topic] == expected, topic
     state = log.messages("/tiltlink/state")
     assert [m["t"] for m in state[:3]] == [0.0, 0.001, 0.002]
@@ -71,14 +84,23 @@ def test_schemas_validate_every_recorded_message(demo_log: tuple[Path, dict]) ->
     for topic, channel in log.channels.items():
         assert channel.encoding == "json" and channel.schema_encoding == "jsonschema"
         assert channel.schema is not None and channel.schema_name == channel.schema["title"]
+        validator = jsonschema.Draft202012Validator(channel.schema)
         for msg in log.messages(topic):
-            errors = validate(msg, channel.schema)
+            errors = validate(msg, validator)
             assert not errors, (topic, errors[:3])
             checked += 1
     assert checked == log.message_count > 10 * CYCLES
     assert log.channels["/tf"].schema_name == "foxglove.FrameTransform"
     assert log.channels["/setpoint"].schema_name == "foxglove.PoseInFrame"
     assert log.channels["/events"].schema_name == "foxglove.Log"
+
+
+def test_schemas_are_valid_json_schemas() -> None:
+    for topic, schema in TOPICS.items():
+        assert schema["$schema"] == "https://json-schema.org/draft/2020-12/schema", topic
+        jsonschema.Draft202012Validator.check_schema(schema)
+    for protocol in WIRE_SCHEMAS:  # every link protocol has its in and out channel
+        assert {f"/{protocol}/in", f"/{protocol}/out"} <= set(TOPICS)
 
 
 def test_validator_rejects_what_the_schemas_forbid() -> None:
@@ -180,14 +202,65 @@ def test_bad_calls_are_refused(tmp_path: Path) -> None:
         with pytest.raises(ValueError, match="log level"):
             rec.event(0, "LOUD", "x")
         with pytest.raises(ValueError, match="direction"):
-            rec.log_mavlink("sideways", 0, b"", None)
+            rec.log_wire("sideways", 0, WireRecord("mavlink", 0, "HEARTBEAT", 1, 1, b"", {}))
+        with pytest.raises(ValueError, match="unknown wire protocol 'carrier-pigeon'"):
+            rec.log_wire("in", 0, WireRecord("carrier-pigeon", 0, "COO", 1, 1, b"", {}))
     rec.log("/tiltlink/timing", 0, {"t": 0.0})  # after close: ignored, no crash
     null = NullRecorder()
+    assert not null.enabled and rec.enabled
     null.log("/nope", 0, {})  # the null recorder accepts everything and writes nothing
+    null.log_wire("sideways", 0, WireRecord("carrier-pigeon", 0, "", 0, 0, b"", {}))
     with null:
         null.pose(0, (0, 0, 0), (1, 0, 0, 0), (1, 0, 0, 0))
     assert default_log_path("flip", when=0).parent == Path("logs")
     assert default_log_path("path/to/track.csv", when=0).name.startswith("track-")
+
+
+def test_recorders_implement_the_flight_recorder_protocol(tmp_path: Path) -> None:
+    """Recorder, NullRecorder and the experiments' MemoryRecorder: every FlightRecorder member, same parameters."""
+    import inspect
+
+    from tiltlink.experiments.through_mavlink import MemoryRecorder
+
+    members = ("event", "cycle", "log_wire", "flush", "close", "__enter__", "__exit__")
+    with Recorder(tmp_path / "p.mcap", {}) as rec:
+        for impl in (rec, NullRecorder(), MemoryRecorder()):
+            assert isinstance(impl, FlightRecorder) and isinstance(impl.enabled, bool), type(impl)
+            for name in members:
+                want = list(inspect.signature(getattr(FlightRecorder, name)).parameters)
+                got = list(inspect.signature(getattr(type(impl), name)).parameters)
+                assert got == want, (type(impl).__name__, name, got)
+    assert [r.enabled for r in (rec, NullRecorder(), MemoryRecorder())] == [True, False, True]
+    with pytest.raises(ValueError, match="unknown wire protocol"):
+        MemoryRecorder().log_wire("in", 0, WireRecord("carrier-pigeon", 0, "", 0, 0, b"", {}))
+
+
+def test_log_wire_writes_a_mavlink_frame_as_the_schema_says(tmp_path: Path) -> None:
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    msgs = [
+        mavlink.MAVLink_attitude_quaternion_message(5, 1, 0, 0, 0, 0.1, -0.2, 0.3, [0, 0, 0, 0]),
+        mavlink.MAVLink_heartbeat_message(6, 12, 0, 0, 4, 3),
+    ]
+    raws = [bytes(m.pack(mav)) for m in msgs]
+    path = tmp_path / "wire.mcap"
+    with Recorder(path, {}, clock_origin_ns=1000) as rec:
+        for k, m in enumerate(msgs):
+            rec.log_wire(("in", "out")[k % 2], 5000 + k, wire_record(m))
+    log = read_log(path)
+    for topic in ("/mavlink/in", "/mavlink/out"):
+        assert len(log.raw[topic]) == 1
+    (frame,) = log.messages("/mavlink/in")
+    assert frame["t"] == 4000 * 1e-9 and frame["name"] == "ATTITUDE_QUATERNION" and frame["msgid"] == 31
+    assert base64.b64decode(frame["raw"]) == raws[0]
+    assert (frame["sysid"], frame["compid"]) == (1, 1) and "mavpackettype" not in frame["fields"]
+    assert list(frame) == ["t", "msgid", "name", "sysid", "compid", "raw", "fields"]
+
+
+def test_recorder_installs_no_signal_handler(tmp_path: Path) -> None:
+    before = signal.getsignal(signal.SIGTERM)
+    with Recorder(tmp_path / "a.mcap", {}):
+        assert signal.getsignal(signal.SIGTERM) is before
+    assert signal.getsignal(signal.SIGTERM) is before
 
 
 def test_reader_refuses_non_mcap(tmp_path: Path) -> None:
@@ -223,14 +296,17 @@ def test_truncated_and_damaged_files_read_up_to_the_damage(demo_log: tuple[Path,
     schema = log2.channels["/tiltlink/state"].schema
     assert schema is not None
     ts = [m["t"] for m in log2.messages("/tiltlink/state")]
-    assert ts == sorted(ts) and all(not validate(m, schema) for m in log2.messages("/tiltlink/state"))
+    validator = jsonschema.Draft202012Validator(schema)
+    assert ts == sorted(ts) and all(not validate(m, validator) for m in log2.messages("/tiltlink/state"))
 
 
 _CHILD = textwrap.dedent(
     """
     import sys, time
+    from tiltlink.app.signals import exit_on_sigterm
     from tiltlink.log.recorder import Recorder
     path, mode = sys.argv[1], sys.argv[2]
+    exit_on_sigterm()  # as the application does at start-up: kill PID unwinds the with block
     with Recorder(path, {"scenario": "kill-test"}) as rec:
         k = 0
         while True:

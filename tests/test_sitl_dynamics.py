@@ -78,7 +78,7 @@ def test_x_layout_matches_px4_quad_x_in_frd(sih: VehicleParams) -> None:
     b = Vehicle(sih).mixer()
     frd = np.stack([b[1], -b[2], -b[3]], axis=1)  # tau FLU -> FRD: (x, -y, -z)
     np.testing.assert_allclose(np.sign(frd), px4)
-    d = 0.2 / math.sqrt(2)
+    d = 0.2  # SIH_L_ROLL = SIH_L_PITCH: the moment arm per axis
     np.testing.assert_allclose(np.abs(frd[:, :2]), d)
     np.testing.assert_allclose(np.abs(frd[:, 2]), 0.02)
 

@@ -20,8 +20,9 @@ from tiltlink.control.controller import Controller, ControllerOptions
 from tiltlink.control.reference import Mission, make_scenario
 from tiltlink.link.errors import LinkError
 from tiltlink.link.factory import make_link
-from tiltlink.log.protocol import FlightRecorder
-from tiltlink.log.recorder import NullRecorder, Recorder, default_log_path, flight_metadata
+from tiltlink.log import FlightRecorder, NullRecorder
+from tiltlink.log.metadata import default_log_path, flight_metadata
+from tiltlink.log.recorder import Recorder
 
 
 def scenario_options(items: Sequence[str]) -> dict[str, Any]:
@@ -160,7 +161,7 @@ def _f(x: Any, fmt: str) -> str:
     return "n/a" if x is None else format(x, fmt)
 
 
-def human_summary(s: dict[str, Any], scenario: str, opts: Any) -> str:
+def human_summary(s: dict[str, Any], scenario: str, opts: BridgeOptions) -> str:
     """The short summary for people: errors, saturation, timing (the JSON line after it has everything)."""
     mode = "lockstep" if opts.lockstep else "real time"
     lines = [

@@ -45,8 +45,7 @@ from tiltlink.control.reference import Landing, Mission, Reference
 from tiltlink.link.errors import PeerLost
 from tiltlink.link.state import TelemetryState
 from tiltlink.link.vehicle import Commands, VehicleLink
-from tiltlink.log.protocol import FlightRecorder
-from tiltlink.log.recorder import NullRecorder
+from tiltlink.log import FlightRecorder, NullRecorder
 
 #: [s] lockstep: non-blocking reads for the peer's next step this long before sleeping in select() (run_until)
 LOCKSTEP_SPIN = 0.001

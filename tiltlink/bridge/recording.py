@@ -9,7 +9,7 @@ from collections.abc import Callable
 from tiltlink.control.controller import ControlOutput, VehicleState
 from tiltlink.control.reference import Reference
 from tiltlink.link.vehicle import Commands, WireItem
-from tiltlink.log.protocol import FlightRecorder, WireRecord
+from tiltlink.log import CycleTiming, FlightRecorder, WireRecord
 
 
 class FlightLog:
@@ -59,7 +59,7 @@ class FlightLog:
         else:
             period = (t_ns - prev_ns) * 1e-9 if self.lockstep else t_send - prev_send
         self._prev = (t_ns, t_send)
-        timing = {
+        timing: CycleTiming = {
             "period_s": period,
             "compute_s": compute_s,
             "telemetry_age_s": max(0.0, time.monotonic() - arrival),

@@ -8,17 +8,16 @@ from typing import Any
 
 from tiltlink.control.controller import ControlOutput
 from tiltlink.control.quat import Vec3
+from tiltlink.log.stats import percentile
+
+
+def _us(x: float | None) -> float | None:
+    """Seconds -> microseconds, 0.1 us resolution (None stays None)."""
+    return None if x is None else round(x * 1e6, 1)
 
 
 def _num(x: float, digits: int) -> float | None:
     return round(x, digits) if math.isfinite(x) else None
-
-
-def _pct(sorted_xs: list[float], p: float) -> float:
-    if not sorted_xs:
-        return math.nan
-    i = min(len(sorted_xs) - 1, max(0, round(p / 100.0 * (len(sorted_xs) - 1))))
-    return sorted_xs[i]
 
 
 @dataclass
@@ -59,9 +58,9 @@ class FlightStats:
             self.final_red_deg, self.final_yaw_deg = red, yaw
 
     def summary(self) -> dict[str, Any]:
-        c = sorted(self.compute)
-        lat = sorted(self.latency)
-        pre = sorted(self.to_send)
+        c = self.compute
+        lat = self.latency
+        pre = self.to_send
         n = max(1, self.control_cycles)
         return {
             "cycles": self.cycles,
@@ -81,12 +80,12 @@ class FlightStats:
             "tilt_limited_fraction": round(self.tilt_limited / n, 4),
             "thrust_limited_fraction": round(self.thrust_limited / n, 4),
             "yaw_limited_fraction": round(self.yaw_limited / n, 4),
-            "compute_us_p50": round(_pct(c, 50) * 1e6, 1) if c else None,
-            "compute_us_p99": round(_pct(c, 99) * 1e6, 1) if c else None,
-            "latency_us_p50": round(_pct(lat, 50) * 1e6, 1) if lat else None,
-            "latency_us_p99": round(_pct(lat, 99) * 1e6, 1) if lat else None,
-            "to_send_us_p50": round(_pct(pre, 50) * 1e6, 1) if pre else None,
-            "to_send_us_p99": round(_pct(pre, 99) * 1e6, 1) if pre else None,
+            "compute_us_p50": _us(percentile(c, 50)),
+            "compute_us_p99": _us(percentile(c, 99)),
+            "latency_us_p50": _us(percentile(lat, 50)),
+            "latency_us_p99": _us(percentile(lat, 99)),
+            "to_send_us_p50": _us(percentile(pre, 50)),
+            "to_send_us_p99": _us(percentile(pre, 99)),
             "late_fraction": round(self.late / max(1, self.control_cycles), 5),
             "skipped_telemetry": self.skipped,
         }

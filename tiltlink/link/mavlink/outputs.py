@@ -35,6 +35,8 @@ from typing import Any
 
 import numpy as np
 
+from tiltlink.control.controller import ControlOutput
+from tiltlink.control.geometry import Geometry
 from tiltlink.link.frames import body_flu_to_frd
 from tiltlink.link.mavlink.framing import FramePacker, mavlink
 from tiltlink.link.setpoints import clamp, motor_command, motor_thrust, rates_thrust
@@ -51,7 +53,7 @@ HIL_FLAG_LOCKSTEP = 1
 _ZEROS16 = (0.0,) * 16
 
 
-def px4_v113_scales(geometry: Any) -> tuple[float, float, float]:
+def px4_v113_scales(geometry: Geometry) -> tuple[float, float, float]:
     """(s_rp, s_y, s_t) [1/m, N/(N m), -] of PX4's v1.13 multirotor mixer generator for this rotor geometry.
 
     The FRD effectiveness of rotor i (at x_i forward, y_i left, spin s_i = +1 cw) per newton is
@@ -104,7 +106,7 @@ class OutputEncoder:
     def __init__(
         self,
         mode: str,
-        geometry: Any,
+        geometry: Geometry,
         target_system: int = 1,
         target_component: int = 1,
         max_rate: float = 30.0,
@@ -133,7 +135,7 @@ class OutputEncoder:
         }[mode]
         self.packer = FramePacker(msg_id)
 
-    def commands(self, out: Any) -> tuple[float, ...]:
+    def commands(self, out: ControlOutput) -> tuple[float, ...]:
         """The commands of this mode for ControlOutput ``out`` (finite, in range)."""
         if self.mode == "motors":
             u_max, fac = self.u_max, self.fac
