@@ -5,7 +5,7 @@ MAVLink message it answers wherever that came from. Identity sys 1 / comp 1. The
 wire frames are PX4's (earth NED with the origin at the start point, body FRD).
 
 Setpoints (OFFBOARD): SET_ATTITUDE_TARGET (82) in both branches (profiles px4-1.14 and px4-1.13), and with
-``--profile px4-1.13`` also SET_ACTUATOR_CONTROL_TARGET (139) group 0, mixed as sitl.px4_mixer documents.
+``--profile px4-1.13`` also SET_ACTUATOR_CONTROL_TARGET (139) group 0, mixed as sitl.px4.mixer documents.
 Each accepted setpoint is proof of life; non-finite ones are rejected (counted, no proof of life).
 
 Time: real time by default (physics at physics_rate_hz paced by the wall clock). With ``--lockstep`` the
@@ -35,12 +35,12 @@ from typing import Any
 
 import numpy as np
 
-from sitl import px4_modes as pm
 from sitl.config import ConfigError, VehicleParams, load_vehicle
 from sitl.dynamics import Vehicle, thrust_from_command
 from sitl.frames import MAG_FIELD_NED_GAUSS, baro_from_altitude, flip, flip_quat, rotate_to_body
 from sitl.mav import mavlink
-from sitl.px4_control import (
+from sitl.px4 import modes as pm
+from sitl.px4.control import (
     AttitudeControl,
     AttitudeGains,
     PositionHold,
@@ -50,7 +50,7 @@ from sitl.px4_control import (
     scaled_rate_gains,
     yaw_of,
 )
-from sitl.px4_mixer import Px4Mixer, command_from_relative_thrust
+from sitl.px4.mixer import Px4Mixer, command_from_relative_thrust
 
 __all__ = ["AutopilotConfig", "AutopilotCore", "load_autopilot_config", "load_vehicle_with_autopilot", "main"]
 

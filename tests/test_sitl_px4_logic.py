@@ -12,11 +12,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sitl import px4_modes as pm
 from sitl.autopilot import AutopilotConfig, AutopilotCore, load_vehicle_with_autopilot, parse_autopilot_table
 from sitl.config import ConfigError, load_vehicle
 from sitl.mav import mavlink
-from sitl.px4_control import (
+from sitl.px4 import modes as pm
+from sitl.px4.control import (
     AttitudeControl,
     AttitudeGains,
     PositionHold,
@@ -27,7 +27,7 @@ from sitl.px4_control import (
     quat_mul,
     scaled_rate_gains,
 )
-from sitl.px4_mixer import Px4Mixer, command_from_relative_thrust
+from sitl.px4.mixer import Px4Mixer, command_from_relative_thrust
 
 ROOT = Path(__file__).resolve().parents[1]
 SIH = ROOT / "configs" / "sih_quadx.toml"

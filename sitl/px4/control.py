@@ -2,7 +2,7 @@
 (mc_rate_control) and a small position hold for the built-in failsafe modes. Pure numpy/float code.
 
 Frames are PX4's: earth NED, body FRD; quaternions Hamilton (w, x, y, z) body -> earth. Torques are PX4's
-normalized controls (see sitl.px4_mixer for their physical meaning); thrust is normalized collective 0..1.
+normalized controls (see sitl.px4.mixer for their physical meaning); thrust is normalized collective 0..1.
 
 Gains default to PX4's (MC_ROLL_P 6.5, MC_PITCH_P 6.5, MC_YAW_P 2.8, MC_YAW_WEIGHT 0.4, MC_ROLLRATE_P 0.15,
 I 0.2, D 0.003, MC_YAWRATE_P 0.2, I 0.1, rate limits 220/220/200 deg/s, integrator limits 0.3). The rate
