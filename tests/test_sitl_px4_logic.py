@@ -181,7 +181,8 @@ def test_documented_normalization_reproduces_the_wrench(tx: float, ty: float, tz
     mx, v = _mixer(SIH)
     L, tmax, k = v.arm_length, v.u_max, v.kappa
     controls = np.array([tx / (2 * L * tmax), ty / (2 * L * tmax), tz / (4 * k * tmax), f / (4 * tmax)])
-    np.testing.assert_allclose(mx.controls_from_wrench([tx, ty, tz, f]), controls)
+    # atol: hypothesis finds subnormal torques (5e-324), where one rounding is a 50 % relative difference
+    np.testing.assert_allclose(mx.controls_from_wrench([tx, ty, tz, f]), controls, atol=1e-15)
     u = mx.mix(controls, airmode=2)
     if np.all(u > 1e-9) and np.all(u < 1 - 1e-9):
         np.testing.assert_allclose(mx.effectiveness @ (u * tmax), [tx, ty, tz, f], atol=1e-9)
