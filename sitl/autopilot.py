@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import re
 import select
 import signal
 import socket
@@ -190,9 +189,6 @@ def load_autopilot_config(path: str | os.PathLike[str]) -> AutopilotConfig:
     if not isinstance(table, dict):
         raise ConfigError(f"{path}: [sim] autopilot: expected a table [sim.autopilot]")
     return parse_autopilot_table(table)
-
-
-_TABLE_HEADER = re.compile(r"^\s*\[\[?\s*([A-Za-z0-9_.\-\" ]+?)\s*\]\]?\s*(#.*)?$")
 
 
 def load_vehicle_with_autopilot(path: str | os.PathLike[str]) -> tuple[VehicleParams, AutopilotConfig]:
@@ -645,13 +641,12 @@ class _UdpOut:
     def __init__(self, sock: socket.socket, peer: tuple[str, int]) -> None:
         self.sock = sock
         self.peer = peer
-        self.errors = 0
 
     def write(self, buf: bytes) -> None:
         try:
             self.sock.sendto(buf, self.peer)
         except OSError:
-            self.errors += 1  # nobody listening yet (ICMP port unreachable) or a full buffer
+            pass  # nobody listening yet (ICMP port unreachable) or a full buffer
 
 
 def _parse_peer(text: str) -> tuple[str, int]:

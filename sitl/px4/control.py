@@ -79,10 +79,6 @@ def quat_from_two_vectors(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q)
 
 
-def quat_from_yaw(yaw: float) -> np.ndarray:
-    return np.array([math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)])
-
-
 def yaw_of(q: np.ndarray) -> float:
     """Yaw angle [rad] of a body -> NED quaternion (ZYX Euler)."""
     w, x, y, z = q
