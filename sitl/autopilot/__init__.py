@@ -1,0 +1,41 @@
+"""``python -m sitl autopilot``: the built-in SITL playing PX4 on the offboard (onboard) UDP link.
+
+Binds UDP 14580 and sends to 127.0.0.1:14540 like PX4 SITL (``--port``, ``--peer``); after the first valid
+MAVLink message it answers wherever that came from. Identity sys 1 / comp 1. The vehicle is sitl.dynamics;
+wire frames are PX4's (earth NED with the origin at the start point, body FRD).
+
+Setpoints (OFFBOARD): SET_ATTITUDE_TARGET (82) in both branches (profiles px4-1.14 and px4-1.13), and with
+``--profile px4-1.13`` also SET_ACTUATOR_CONTROL_TARGET (139) group 0, mixed as sitl.px4.mixer documents.
+Each accepted setpoint is proof of life; non-finite ones are rejected (counted, no proof of life).
+
+Time: real time by default (physics at physics_rate_hz paced by the wall clock). With ``--lockstep`` the
+simulated clock advances exactly one control period (1/--rate) per received setpoint message addressed to
+this vehicle, whether accepted, rejected (NaN) or ignored by the profile (139 under px4-1.14): a client that
+stops sending stops the clock, so a client tests setpoint loss by sending setpoints that are not proof of life.
+Telemetry follows simulated time; while the clock stands still a HEARTBEAT still goes out every wall second.
+``--lockstep-idle S`` lets the clock run in real time after S wall seconds without a setpoint (until the next
+one), so a client that simply stops meets the offboard-loss failsafe as it would on PX4.
+
+Modules: ``config`` (profiles, the ``[sim.autopilot]`` tunables), ``core`` (:class:`AutopilotCore`: vehicle,
+commander, controllers, setpoints; no sockets), ``commands`` (COMMAND_LONG/INT, a table of handlers),
+``streams`` (telemetry and its rates), ``server`` (the UDP socket, the run loops, the command line) and
+``common`` (ids and checks they share). The commander's state machine and the controllers are in sitl.px4.
+"""
+
+from sitl.autopilot.config import (
+    AutopilotConfig,
+    load_autopilot_config,
+    load_vehicle_with_autopilot,
+    parse_autopilot_table,
+)
+from sitl.autopilot.core import AutopilotCore
+from sitl.autopilot.server import main
+
+__all__ = [
+    "AutopilotConfig",
+    "AutopilotCore",
+    "load_autopilot_config",
+    "load_vehicle_with_autopilot",
+    "main",
+    "parse_autopilot_table",
+]

@@ -1,0 +1,48 @@
+"""What the autopilot's modules share: its MAVLink identity, the message and command ids it handles, the
+checks a number from a message must pass before it is used, and the one frame change (via sitl.frames)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sitl.frames import flip, flip_quat
+
+SYSID, COMPID = 1, 1
+"""The autopilot's MAVLink system and component id (PX4: 1, 1)."""
+
+# message ids
+HEARTBEAT, SYS_STATUS, ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED = 0, 1, 30, 31, 32
+HIGHRES_IMU, EXTENDED_SYS_STATE, ODOMETRY, MESSAGE_INTERVAL, AUTOPILOT_VERSION = 105, 245, 331, 244, 148
+
+# MAV_CMD
+CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_LAND, CMD_DO_SET_MODE, CMD_ARM_DISARM = 20, 21, 176, 400
+CMD_GET_MESSAGE_INTERVAL, CMD_SET_MESSAGE_INTERVAL, CMD_REQUEST_MESSAGE = 510, 511, 512
+CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
+
+
+def for_us(target_system: int, target_component: int) -> bool:
+    """Whether a message addressed to (system, component) is for this autopilot (0 = broadcast)."""
+    return target_system in (0, SYSID) and target_component in (0, COMPID)
+
+
+def finite(*xs: float) -> bool:
+    """True when every number is finite (no NaN, no infinity)."""
+    return all(math.isfinite(float(x)) for x in xs)
+
+
+def msg_id(x: float) -> int | None:
+    """A MAVLink message id (uint16 on the wire in MESSAGE_INTERVAL) from a command parameter, or None."""
+    return int(x) if math.isfinite(x) and 0 <= x <= 0xFFFF else None
+
+
+# -- frames (paper/internal: world NWU, body FLU  <->  wire: NED, FRD), via sitl.frames -----------------
+def vec_ned(v: np.ndarray) -> np.ndarray:
+    """A vector of the paper's frames (NWU/FLU) in PX4's (NED/FRD)."""
+    return np.array(flip(v))
+
+
+def quat_ned(q: np.ndarray) -> np.ndarray:
+    """A body FLU -> NWU quaternion as body FRD -> NED."""
+    return np.array(flip_quat(q))

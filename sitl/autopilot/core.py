@@ -1,0 +1,304 @@
+"""The autopilot itself, without sockets: decoded MAVLink messages and time steps in, telemetry out.
+
+:class:`AutopilotCore` holds the vehicle (sitl.dynamics), PX4's commander (sitl.px4.modes: arming, modes,
+OFFBOARD rules, offboard-loss failsafe, auto-disarm), its controllers and mixer (sitl.px4.control,
+sitl.px4.mixer) and the telemetry (sitl.autopilot.streams). Setpoints are handled here; commands by the table
+in sitl.autopilot.commands. Frames inside: the paper's (world NWU, body FLU); on the wire: NED / FRD.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Callable
+
+import numpy as np
+
+from sitl.autopilot.commands import CommandMessage, handle_command
+from sitl.autopilot.common import CMD_DO_SET_MODE, SYSID, finite, for_us, quat_ned, vec_ned
+from sitl.autopilot.config import PROFILES, AutopilotConfig
+from sitl.autopilot.streams import Telemetry
+from sitl.config import VehicleParams
+from sitl.dynamics import Vehicle, thrust_from_command
+from sitl.mav import mavlink
+from sitl.px4 import modes as pm
+from sitl.px4.control import AttitudeControl, PositionHold, RateControl, scaled_rate_gains, yaw_of
+from sitl.px4.mixer import Px4Mixer, command_from_relative_thrust
+
+__all__ = ["AutopilotCore"]
+
+LAND_SPEED = 0.7  # MPC_LAND_SPEED [m/s]
+BRAKE_ACCEL = 3.0  # MPC_ACC_HOR [m/s^2], used to place the hold point on entering a built-in mode
+_OTHER_SETPOINTS = {
+    "SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT", "SET_ACTUATOR_CONTROL_TARGET_V2",
+    "HIL_ACTUATOR_CONTROLS", "ACTUATOR_OUTPUT_STATUS", "MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE",
+}  # fmt: skip
+
+
+class AutopilotCore:
+    """Commander + controllers + vehicle + telemetry, driven by decoded MAVLink messages and time steps.
+
+    ``mav`` is a pymavlink ``MAVLink`` encoder (srcSystem 1, srcComponent 1) whose file sends to the peer.
+    """
+
+    def __init__(
+        self,
+        params: VehicleParams,
+        mav: mavlink.MAVLink,
+        profile: str = "px4-1.14",
+        config: AutopilotConfig | None = None,
+        control_rate_hz: float = 250.0,
+        report: Callable[[str], None] | None = None,
+    ) -> None:
+        if profile not in PROFILES:
+            raise ValueError(f"unknown profile {profile!r} (expected one of {', '.join(PROFILES)})")
+        self.params = params
+        self.mav = mav
+        self.profile = profile
+        self.config = config or AutopilotConfig()
+        self.vehicle = Vehicle(params, seed=params.sim.seed)
+        self.dt = 1.0 / params.sim.physics_rate_hz
+        self.control_period = 1.0 / control_rate_hz
+        self.substeps = max(1, round(self.control_period / self.dt))
+        self.t = 0.0
+        self.commander = pm.Commander(self.config.commander)
+        self.mixer = Px4Mixer(params.positions, params.spin, params.kappa, params.u_max)
+        self.att = AttitudeControl(self.config.attitude)
+        rg = self.config.rate
+        if self.config.scale_rate_gains:
+            rg = scaled_rate_gains(params.inertia, self.mixer.torque_authority(), rg)
+        self.rate_ctrl = RateControl(rg)
+        n = params.n_rotors
+        self.hover_thrust = params.mass * params.gravity / (n * params.u_max)
+        self.pos_ctrl = PositionHold(params.mass, params.gravity, n * params.u_max)
+        self.counters: dict[str, int] = {}
+        self._reported: set[str] = set()
+        self._report = report or (lambda s: print(s, file=sys.stderr, flush=True))
+        self.telemetry = Telemetry(mav, self, self.config.rates_hz, self.dt)
+        # offboard setpoint: kind in {"rates", "attitude", "actuator"}
+        self.sp_kind: str | None = None
+        self.sp_rates = np.zeros(3)
+        self.sp_q = np.array([1.0, 0.0, 0.0, 0.0])
+        self.sp_yaw_ff = 0.0
+        self.sp_thrust = 0.0
+        self.sp_controls = np.zeros(4)
+        # built-in modes
+        self._mode_seen: pm.Mode | None = None
+        self._hold_p = np.zeros(3)
+        self._hold_yaw = 0.0
+        self._rtl_landing = False
+        self.rotor_thrust = np.zeros(n)
+        self.u_rel = np.zeros(n)
+
+    # -- helpers ------------------------------------------------------------------------------------------
+    def count(self, kind: str, detail: str = "") -> None:
+        """Count a kind of bad/ignored input; report the first of each kind on stderr."""
+        self.counters[kind] = self.counters.get(kind, 0) + 1
+        if kind not in self._reported:
+            self._reported.add(kind)
+            extra = f" ({detail})" if detail else ""
+            self._report(f"sitl autopilot: {kind}{extra}; further ones are counted silently")
+
+    def ack(self, msg: CommandMessage | mavlink.MAVLink_set_mode_message, command: int, result: int) -> None:
+        """COMMAND_ACK to the sender of ``msg``."""
+        self.mav.command_ack_send(command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+
+    def _flush_texts(self) -> None:
+        for severity, text in self.commander.texts:
+            self.mav.statustext_send(severity, text.encode()[:50])
+        self.commander.texts.clear()
+
+    # -- input ----------------------------------------------------------------------------------------------
+    def handle(self, msg: mavlink.MAVLink_message) -> bool:
+        """Act on one decoded message; returns True if it is a setpoint message for us (a lockstep tick)."""
+        try:
+            return self._handle(msg)
+        except Exception as exc:  # a hostile message must never take the autopilot down
+            self.count(f"message that could not be handled ({msg.get_type()})", repr(exc))
+            return False
+        finally:
+            self._flush_texts()
+
+    def _handle(self, msg: mavlink.MAVLink_message) -> bool:
+        mtype = msg.get_type()
+        if mtype == "BAD_DATA":
+            self.count("bad data (garbage, truncated or bad CRC)", str(getattr(msg, "reason", ""))[:60])
+            return False
+        if mtype.startswith("UNKNOWN"):
+            self.count("unknown message id", mtype)
+            return False
+        # addressed messages: (handler, is a lockstep tick)
+        addressed = {
+            "SET_ATTITUDE_TARGET": (self._on_attitude_target, True),
+            "SET_ACTUATOR_CONTROL_TARGET": (self._on_actuator_target, True),
+            "COMMAND_LONG": (self._on_command, False),
+            "COMMAND_INT": (self._on_command, False),
+        }.get(mtype)
+        if addressed is not None:
+            if not for_us(msg.target_system, msg.target_component):
+                what = f"{mtype} {msg.command}" if mtype.startswith("COMMAND") else mtype
+                self.count("message for another system or component", what)
+                return False
+            handler, tick = addressed
+            handler(msg)
+            return tick
+        if mtype == "SET_MODE":
+            if msg.target_system not in (0, SYSID):
+                self.count("message for another system or component", mtype)
+                return False
+            if not msg.base_mode & pm.FLAG_CUSTOM_MODE_ENABLED:
+                self.ack(msg, CMD_DO_SET_MODE, pm.DENIED)
+                return False
+            result = self.commander.set_mode(pm.mode_from_custom(int(msg.custom_mode)), self.t)
+            self.ack(msg, CMD_DO_SET_MODE, result)
+            return False
+        if mtype in _OTHER_SETPOINTS:
+            self.count("setpoint message not supported by this SITL (ignored, no proof of life)", mtype)
+            return False
+        if mtype == "TIMESYNC":
+            if msg.tc1 == 0:
+                self.mav.timesync_send(int(self.t * 1e9), msg.ts1)
+            return False
+        return False
+
+    def _on_command(self, msg: CommandMessage) -> None:
+        handle_command(self, msg)
+
+    def _on_attitude_target(self, msg: mavlink.MAVLink_set_attitude_target_message) -> None:
+        mask = int(msg.type_mask)
+        use_att = not mask & 128
+        use_rates = not (mask & 1 or mask & 2)
+        thrust: float | None = None if mask & 64 else float(msg.thrust)
+        tb = getattr(msg, "thrust_body", None)
+        if mask & 32 and tb is not None:
+            thrust = -float(tb[2])
+        if not use_att and not use_rates:
+            self.count("SET_ATTITUDE_TARGET ignoring both attitude and rates", f"type_mask {mask}")
+            return
+        if thrust is not None and not math.isfinite(thrust):
+            self.count("non-finite setpoint rejected", "thrust")
+            return
+        if use_att:
+            q = np.array([float(x) for x in msg.q])
+            yaw_ff = 0.0 if mask & 4 else float(msg.body_yaw_rate)
+            norm = float(np.linalg.norm(q)) if finite(*q) else math.nan
+            if not (math.isfinite(norm) and norm > 0.5 and math.isfinite(yaw_ff)):
+                self.count("non-finite setpoint rejected", "attitude quaternion")
+                return
+            self.sp_kind, self.sp_q, self.sp_yaw_ff = "attitude", q / norm, yaw_ff
+        else:
+            r = np.array([msg.body_roll_rate, msg.body_pitch_rate, 0.0 if mask & 4 else msg.body_yaw_rate], float)
+            if not finite(*r):
+                self.count("non-finite setpoint rejected", "body rates")
+                return
+            self.sp_kind, self.sp_rates = "rates", r
+        if thrust is not None:
+            self.sp_thrust = min(max(thrust, 0.0), 1.0)
+        self.commander.setpoint(self.t)
+
+    def _on_actuator_target(self, msg: mavlink.MAVLink_set_actuator_control_target_message) -> None:
+        if self.profile != "px4-1.13":
+            self.counters["SET_ACTUATOR_CONTROL_TARGET ignored (px4-1.14)"] = (
+                self.counters.get("SET_ACTUATOR_CONTROL_TARGET ignored (px4-1.14)", 0) + 1
+            )
+            return
+        if msg.group_mlx != 0:
+            self.count("SET_ACTUATOR_CONTROL_TARGET for a group other than 0 ignored", f"group {msg.group_mlx}")
+            return
+        c = [float(x) for x in msg.controls[:4]]
+        if not finite(*c):
+            self.count("non-finite setpoint rejected", "actuator controls")
+            return
+        self.sp_kind = "actuator"
+        self.sp_controls = np.array([*np.clip(c[:3], -1.0, 1.0), min(max(c[3], 0.0), 1.0)])
+        self.commander.setpoint(self.t)
+
+    # -- time -----------------------------------------------------------------------------------------------
+    def advance(self, duration: float) -> None:
+        """Run physics, control and telemetry for ``duration`` [s] of simulated time."""
+        n = max(1, round(duration / self.dt))
+        for _ in range(n):
+            self.step()
+
+    def tick(self) -> None:
+        """One control period (lockstep)."""
+        for _ in range(self.substeps):
+            self.step()
+
+    def step(self) -> None:
+        """One physics step of dt = 1/physics_rate_hz."""
+        veh = self.vehicle
+        cm = self.commander
+        cm.update(self.t, veh.landed)
+        st = veh.state
+        q = quat_ned(st.q)
+        w = vec_ned(st.w)
+        p = vec_ned(st.p)
+        v = vec_ned(st.v)
+        if cm.mode != self._mode_seen:
+            self._enter_mode(cm.mode, p, v, q)
+        if not cm.armed:
+            thrusts = np.zeros(veh.n_rotors)
+            self.u_rel = np.zeros(veh.n_rotors)
+            self.rate_ctrl.reset()
+        else:
+            controls = self._controls(p, v, q, w, veh.landed)
+            self.u_rel = self.mixer.mix(controls, self.config.airmode)
+            f = self.params.thrust_model_factor
+            # armed: a rotor never stops (PX4 idles at its minimum output)
+            thrusts = np.array(
+                [thrust_from_command(max(command_from_relative_thrust(u, f), 1e-6), self.params) for u in self.u_rel]
+            )
+        self.rotor_thrust = thrusts
+        veh.advance(thrusts, self.dt)
+        self.t += self.dt
+        self._flush_texts()
+        self.telemetry.update()
+
+    def _enter_mode(self, mode: pm.Mode, p: np.ndarray, v: np.ndarray, q: np.ndarray) -> None:
+        self._mode_seen = mode
+        # hold where the vehicle comes to rest after braking (MPC_ACC_HOR 3, MPC_ACC_DOWN/UP ~3 m/s^2)
+        self._hold_p = p + v * np.abs(v) / (2.0 * BRAKE_ACCEL)
+        self._hold_yaw = yaw_of(q)
+        self._rtl_landing = False
+        self.pos_ctrl.reset()
+
+    def _controls(self, p: np.ndarray, v: np.ndarray, q: np.ndarray, w: np.ndarray, landed: bool) -> np.ndarray:
+        cm = self.commander
+        if cm.mode == pm.OFFBOARD and cm.offboard_alive(self.t) and self.sp_kind is not None:
+            if self.sp_kind == "actuator":
+                return self.sp_controls
+            if self.sp_kind == "rates":
+                rate_sp = self.sp_rates
+            else:
+                rate_sp = self.att.update(q, self.sp_q, self.sp_yaw_ff)
+            torque = self.rate_ctrl.update(w, rate_sp, self.dt, landed)
+            return np.array([*torque, self.sp_thrust])
+        # built-in behaviours: hold / position / return / land
+        target = self._hold_p.copy()
+        vz_sp: float | None = None
+        if cm.mode == pm.AUTO_RTL:
+            target[:2] = 0.0
+            if not self._rtl_landing and float(np.linalg.norm(p[:2])) < 0.5 and float(np.linalg.norm(v)) < 0.5:
+                self._rtl_landing = True
+            if self._rtl_landing:
+                vz_sp = LAND_SPEED
+        elif cm.mode == pm.AUTO_LAND:
+            vz_sp = LAND_SPEED
+        if landed and (vz_sp is not None or target[2] > -0.1):
+            self.rate_ctrl.reset()
+            return np.zeros(4)  # on the ground: idle
+        qd, thrust = self.pos_ctrl.update(p, v, target, self._hold_yaw, self.dt, vz_sp)
+        rate_sp = self.att.update(q, qd)
+        torque = self.rate_ctrl.update(w, rate_sp, self.dt, landed)
+        return np.array([*torque, thrust])
+
+    # -- what the telemetry reports -------------------------------------------------------------------------
+    def landed_state(self) -> int:
+        """MAV_LANDED_STATE: 1 on ground, 2 in air, 4 landing."""
+        if self.vehicle.landed:
+            return 1
+        cm = self.commander
+        if cm.mode == pm.AUTO_LAND or (cm.mode == pm.AUTO_RTL and self._rtl_landing):
+            return 4
+        return 2

@@ -1,0 +1,267 @@
+"""``python -m sitl autopilot``: the built-in SITL playing PX4 on the offboard (onboard) UDP link.
+
+The UDP shell around :class:`~sitl.autopilot.core.AutopilotCore`: the socket, the peer it learns, the
+lockstep and real-time run loops, and the command line (the behaviour is described in sitl.autopilot).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import select
+import signal
+import socket
+import sys
+import time
+import tomllib
+from dataclasses import dataclass
+from types import FrameType
+
+from sitl.autopilot.common import COMPID, SYSID
+from sitl.autopilot.config import PROFILES, load_vehicle_with_autopilot, with_overrides
+from sitl.autopilot.core import AutopilotCore
+from sitl.config import ConfigError
+from sitl.mav import mavlink
+from sitl.px4 import modes as pm
+
+__all__ = ["build_parser", "main"]
+
+
+class _UdpOut:
+    """File-like sink for pymavlink's encoder: each write is one datagram to the current peer."""
+
+    def __init__(self, sock: socket.socket, peer: tuple[str, int]) -> None:
+        self.sock = sock
+        self.peer = peer
+
+    def write(self, buf: bytes) -> None:
+        try:
+            self.sock.sendto(buf, self.peer)
+        except OSError:
+            pass  # nobody listening yet (ICMP port unreachable) or a full buffer
+
+
+@dataclass
+class _LinkState:
+    """What the receive side keeps between datagrams."""
+
+    lockstep: bool
+    last_tick_wall: float
+    """time.monotonic() of the last datagram batch that held a setpoint [s]."""
+    peer_learned: bool = False
+    """Whether replies go to where the first valid message came from (instead of ``--peer``)."""
+
+
+@dataclass
+class _StopFlag:
+    """Set by SIGTERM/SIGINT; ``deadline`` is ``--max-wall`` as a time.monotonic() value."""
+
+    now: bool = False
+    deadline: float | None = None
+
+    def stopping(self) -> bool:
+        return self.now or (self.deadline is not None and time.monotonic() >= self.deadline)
+
+
+def _parse_peer(text: str) -> tuple[str, int]:
+    host, _, port = text.rpartition(":")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise argparse.ArgumentTypeError(f"expected HOST:PORT, got {text!r}")
+    return host, int(port)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m sitl autopilot", description=__doc__.split("\n")[0])
+    ap.add_argument("--config", default="configs/sih_quadx.toml", help="vehicle file (TOML)")
+    ap.add_argument("--profile", choices=PROFILES, default="px4-1.14", help="PX4 version to imitate")
+    ap.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    ap.add_argument("--port", type=int, default=14580, help="UDP port to bind (0: a free one; default 14580)")
+    ap.add_argument("--peer", type=_parse_peer, default=("127.0.0.1", 14540), help="HOST:PORT to send to")
+    ap.add_argument("--lockstep", action="store_true", help="advance one control period per setpoint")
+    ap.add_argument("--rate", type=float, default=250.0, help="control rate [Hz] (lockstep period 1/rate)")
+    ap.add_argument("--failsafe", choices=[a.value for a in pm.FailsafeAction], help="offboard-loss action")
+    ap.add_argument("--of-loss-t", type=float, help="COM_OF_LOSS_T [s] (default 1.0 or [sim.autopilot])")
+    ap.add_argument("--airmode", type=int, choices=(0, 1, 2), help="MC_AIRMODE (default 0 or [sim.autopilot])")
+    ap.add_argument(
+        "--lockstep-idle",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="lockstep: after S wall seconds without a setpoint let the clock run in real time "
+        "until the next one, so a client that stops sending meets the offboard-loss failsafe (0: off)",
+    )
+    ap.add_argument("--max-sim-time", type=float, default=0.0, help="exit after this much simulated time [s]")
+    ap.add_argument("--max-wall", type=float, default=0.0, help="exit after this many wall seconds (0: never)")
+    return ap
+
+
+def _recv_all(
+    sock: socket.socket, parser: mavlink.MAVLink, core: AutopilotCore, out: _UdpOut, state: _LinkState
+) -> int:
+    """Drain the socket; returns the number of lockstep ticks (setpoints) handled (each already applied)."""
+    ticks = 0
+    for _ in range(512):
+        try:
+            data, addr = sock.recvfrom(65535)
+        except (BlockingIOError, InterruptedError):
+            break
+        except OSError:
+            break  # e.g. ECONNREFUSED reported for an earlier send
+        try:
+            msgs = parser.parse_buffer(data) or []
+        except Exception as exc:
+            core.count("bad data (garbage, truncated or bad CRC)", repr(exc)[:60])
+            msgs = []
+        if parser.buf_len() > 0:  # a datagram carries whole packets: leftover bytes are a truncated one
+            core.count("bad data (garbage, truncated or bad CRC)", f"{parser.buf_len()} trailing bytes")
+        _reset_parser(parser)
+        for msg in msgs:
+            if msg.get_type() not in ("BAD_DATA",) and not state.peer_learned:
+                out.peer = addr
+                state.peer_learned = True
+            if core.handle(msg):
+                ticks += 1
+                if state.lockstep:
+                    core.tick()
+    return ticks
+
+
+def _reset_parser(parser: mavlink.MAVLink) -> None:
+    """Forget any partial packet (each UDP datagram is parsed on its own)."""
+    parser.buf = bytearray()
+    parser.buf_index = 0
+    parser.expected_length = mavlink.HEADER_LEN_V1 + 2
+    parser.have_prefix_error = False
+
+
+def main(argv: list[str]) -> int:
+    """CLI entry; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        params, config = load_vehicle_with_autopilot(args.config)
+    except (ConfigError, OSError, tomllib.TOMLDecodeError) as exc:
+        print(f"sitl autopilot: {exc}", file=sys.stderr)
+        return 2
+    if args.failsafe or args.of_loss_t is not None or args.airmode is not None:
+        config = with_overrides(
+            config, failsafe=args.failsafe, offboard_loss_timeout=args.of_loss_t, airmode=args.airmode
+        )
+    if not (args.rate > 0 and math.isfinite(args.rate)):
+        print("sitl autopilot: --rate must be > 0", file=sys.stderr)
+        return 2
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.bind((args.host, args.port))
+    except OSError as exc:
+        print(f"sitl autopilot: cannot bind {args.host}:{args.port}: {exc}", file=sys.stderr)
+        return 2
+    sock.setblocking(False)
+    out = _UdpOut(sock, args.peer)
+    mav = mavlink.MAVLink(out, srcSystem=SYSID, srcComponent=COMPID)
+    parser = mavlink.MAVLink(None, srcSystem=0, srcComponent=0)
+    parser.robust_parsing = True
+    core = AutopilotCore(params, mav, args.profile, config, args.rate)
+    stop = _StopFlag()
+
+    def _stop(_signum: int, _frame: FrameType | None) -> None:
+        stop.now = True
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    port = sock.getsockname()[1]
+    print(
+        f"sitl autopilot ready port={port} peer={args.peer[0]}:{args.peer[1]} profile={args.profile} "
+        f"vehicle={params.name} {'lockstep' if args.lockstep else 'realtime'}",
+        file=sys.stderr,
+        flush=True,
+    )
+    state = _LinkState(lockstep=args.lockstep, last_tick_wall=time.monotonic())
+    if args.max_wall > 0:
+        stop.deadline = time.monotonic() + args.max_wall
+    core.telemetry.start()
+    try:
+        if args.lockstep:
+            _run_lockstep(sock, parser, core, out, state, stop, args.max_sim_time, args.lockstep_idle)
+        else:
+            _run_realtime(sock, parser, core, out, state, stop, args.max_sim_time)
+    finally:
+        sock.close()
+        if core.counters:
+            summary = ", ".join(f"{k}: {v}" for k, v in sorted(core.counters.items()))
+            print(f"sitl autopilot: counted {summary}", file=sys.stderr, flush=True)
+    return 0
+
+
+def _run_lockstep(
+    sock: socket.socket,
+    parser: mavlink.MAVLink,
+    core: AutopilotCore,
+    out: _UdpOut,
+    state: _LinkState,
+    stop: _StopFlag,
+    max_sim_time: float,
+    idle: float,
+) -> None:
+    dt = core.dt
+    telemetry = core.telemetry
+    free_since: tuple[float, float] | None = None  # (wall, sim) when the clock started running on its own
+    while not stop.stopping():
+        if max_sim_time > 0 and core.t >= max_sim_time:
+            return
+        now = time.monotonic()
+        wait = max(0.0, 1.0 - (now - telemetry.last_heartbeat_wall))
+        if free_since is not None:
+            wait = min(wait, dt)
+        elif idle > 0:
+            wait = min(wait, max(0.0, state.last_tick_wall + idle - now))
+        try:
+            ready, _, _ = select.select([sock], [], [], min(wait, 0.2))
+        except InterruptedError:
+            continue
+        if ready and _recv_all(sock, parser, core, out, state) > 0:
+            state.last_tick_wall = time.monotonic()
+            free_since = None
+        now = time.monotonic()
+        if idle > 0 and now - state.last_tick_wall >= idle:
+            if free_since is None:
+                free_since = (now, core.t)
+            due = free_since[1] + (now - free_since[0])
+            budget = 0
+            while core.t + 0.5 * dt <= due and budget < 50:
+                core.step()
+                budget += 1
+        if time.monotonic() - telemetry.last_heartbeat_wall >= 1.0:
+            telemetry.send_heartbeat()  # the clock may stand still: keep the link visibly alive
+
+
+def _run_realtime(
+    sock: socket.socket,
+    parser: mavlink.MAVLink,
+    core: AutopilotCore,
+    out: _UdpOut,
+    state: _LinkState,
+    stop: _StopFlag,
+    max_sim_time: float,
+) -> None:
+    dt = core.dt
+    t0 = time.monotonic()
+    sim0 = core.t
+    while not stop.stopping():
+        if max_sim_time > 0 and core.t >= max_sim_time:
+            return
+        now = time.monotonic()
+        due = sim0 + (now - t0)
+        if due - core.t > 0.25:  # fell far behind (machine busy): drop the backlog instead of spiralling
+            t0 = now - (core.t - sim0)
+            due = core.t
+        budget = 0
+        while core.t + 0.5 * dt <= due and budget < 50:
+            core.step()
+            budget += 1
+        timeout = max(0.0, (core.t + dt - sim0) - (time.monotonic() - t0))
+        try:
+            ready, _, _ = select.select([sock], [], [], min(timeout, dt))
+        except InterruptedError:
+            continue
+        if ready:
+            _recv_all(sock, parser, core, out, state)
