@@ -10,15 +10,17 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from sitl import frames
+from sitl import frames, wire
 from sitl.config import VehicleParams
 from sitl.dynamics import Vehicle, thrust_from_command
 from sitl.mav import mavlink
 
 __all__ = [
     "SENSOR_FIELDS",
+    "SENSOR_FRAME",
     "SIM_COMPONENT_ID",
     "SIM_SYSTEM_ID",
+    "STATE_FRAME",
     "Controls",
     "decode_controls",
     "heartbeat_msg",
@@ -32,6 +34,10 @@ SIM_COMPONENT_ID = 200
 SENSOR_FIELDS = 0x7 | 0x38 | 0x1C0 | 0x1A00
 """HIL_SENSOR.fields_updated: accel, gyro, mag and baro (abs pressure, pressure alt, temperature)."""
 MAV_MODE_FLAG_SAFETY_ARMED = 128
+SENSOR_FRAME = wire.FrameEncoder(mavlink.MAVLINK_MSG_ID_HIL_SENSOR)
+"""HIL_SENSOR framed from :func:`hil_sensor_values` (the simulator's hot path; the same bytes as pymavlink)."""
+STATE_FRAME = wire.FrameEncoder(mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION)
+"""HIL_STATE_QUATERNION framed from :func:`hil_state_values`."""
 
 
 def _i16(x: float) -> int:

@@ -32,20 +32,17 @@ from types import FrameType
 from sitl import hil, wire
 from sitl.config import ConfigError, VehicleParams, load_vehicle
 from sitl.dynamics import Vehicle
+from sitl.hil_link import HilLink
 from sitl.mav import mavlink
 
 __all__ = ["Issues", "SimServer", "main"]
 
 PREFIX = "sitl sim"
-SEND_TIMEOUT = 5.0
-"""[s] a send may wait for room in the socket buffer before the link counts as lost."""
 LOCKSTEP_SPIN = 0.001
-"""[s] lockstep: poll for the autopilot's answer this long before sleeping in select() (see _spin_recv)."""
+"""[s] lockstep: poll for the autopilot's answer this long before sleeping in select() (see HilLink.receive)."""
 REALTIME_SPIN = 0.0005
 """[s] real time: after sending a step, poll this long (at most until the next step) before select()."""
 HIL_STATE_ID = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
-_SENSOR_FRAME = wire.FrameEncoder(mavlink.MAVLINK_MSG_ID_HIL_SENSOR)
-_STATE_FRAME = wire.FrameEncoder(HIL_STATE_ID)
 
 
 def _say(text: str) -> None:
@@ -67,16 +64,6 @@ class Issues:
 
     def summary(self) -> str:
         return ", ".join(f"{k}={v}" for k, v in sorted(self.counts.items()))
-
-
-class _Outbox:
-    """File-like sink for pymavlink's ``MAVLink.send`` (which also advances the sequence number)."""
-
-    def __init__(self) -> None:
-        self.buf = bytearray()
-
-    def write(self, data: bytes) -> None:
-        self.buf += data
 
 
 class _Stop(Exception):
@@ -134,13 +121,13 @@ class SimServer:
             if ready:
                 conn, addr = listener.accept()
                 conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-                conn.setblocking(False)  # reads wait in select(); writes: _send (timeout SEND_TIMEOUT)
+                conn.setblocking(False)  # reads wait in select(); writes: HilLink.send (timeout SEND_TIMEOUT)
                 _say(f"client connected from {addr[0]}:{addr[1]}")
                 return conn
 
     # -- one client ----------------------------------------------------------------------------------------
     def _session(self, conn: socket.socket) -> None:
-        self.conn = conn
+        self.link = HilLink(conn, self.listener, self.issues, _say)
         self.vehicle = Vehicle(self.params)
         self.step_count = 0
         self.thrusts: tuple[float, ...] = (0.0,) * self.params.n_rotors
@@ -149,12 +136,9 @@ class SimServer:
         self.next_state_us = 0
         self.next_heartbeat_us = 0
         self.warned_disarmed = False
-        self.out = _Outbox()
+        self.out = wire.Outbox()
         self.enc = mavlink.MAVLink(self.out, srcSystem=hil.SIM_SYSTEM_ID, srcComponent=hil.SIM_COMPONENT_ID)
-        self.dec = mavlink.MAVLink(None)
-        self.dec.robust_parsing = True
         self.actuator_msgs = 0
-        self._next_listener_check = 0.0
         try:
             self._emit()
             if self.args.realtime:
@@ -166,7 +150,7 @@ class SimServer:
         except OSError as exc:  # includes ConnectionError and TimeoutError
             _say(f"client link lost: {exc}")
         finally:
-            pending = self.dec.buf_len()
+            pending = self.link.pending()
             if pending:
                 self.issues.add("truncated", f"{pending} bytes of an unfinished packet when the link closed")
             t = self.step_count * self.period
@@ -185,10 +169,10 @@ class SimServer:
         v = self.vehicle
         enc = self.enc
         seq = enc.seq
-        buf = _SENSOR_FRAME.frame(hil.hil_sensor_values(v, t_us), seq, hil.SIM_SYSTEM_ID, hil.SIM_COMPONENT_ID)
+        buf = hil.SENSOR_FRAME.frame(hil.hil_sensor_values(v, t_us), seq, hil.SIM_SYSTEM_ID, hil.SIM_COMPONENT_ID)
         seq = (seq + 1) & 0xFF
         if self.state_interval_us >= 0 and t_us >= self.next_state_us:
-            buf += _STATE_FRAME.frame(hil.hil_state_values(v, t_us), seq, hil.SIM_SYSTEM_ID, hil.SIM_COMPONENT_ID)
+            buf += hil.STATE_FRAME.frame(hil.hil_state_values(v, t_us), seq, hil.SIM_SYSTEM_ID, hil.SIM_COMPONENT_ID)
             seq = (seq + 1) & 0xFF
             self.next_state_us = t_us + self.state_interval_us
         enc.seq = seq
@@ -197,29 +181,7 @@ class SimServer:
             self.next_heartbeat_us = t_us + 1_000_000
             buf += self.out.buf
             self.out.buf.clear()
-        self._send(buf)
-
-    def _send(self, buf: bytes | bytearray) -> None:
-        """``sendall`` on the non-blocking connection: one send() syscall when the buffer takes it all (always,
-        in practice); otherwise wait for room up to ``SEND_TIMEOUT`` (then TimeoutError, as the blocking socket
-        with a timeout raised before; its timeout made CPython poll() before every send and recv)."""
-        conn = self.conn
-        try:
-            sent = conn.send(buf)
-        except BlockingIOError:
-            sent = 0
-        if sent == len(buf):
-            return
-        view = memoryview(buf)[sent:]
-        deadline = time.monotonic() + SEND_TIMEOUT
-        while view:
-            left = deadline - time.monotonic()
-            if left <= 0 or not select.select([], [conn], [], left)[1]:
-                raise TimeoutError("timed out")
-            try:
-                view = view[conn.send(view) :]
-            except BlockingIOError:
-                pass
+        self.link.send(buf)
 
     def _advance(self) -> None:
         self.vehicle.advance(self.thrusts, self.period)
@@ -228,72 +190,10 @@ class SimServer:
         if self.args.duration is not None and self._now_us() >= round(self.args.duration * 1e6):
             self.request_stop(f"--duration {self.args.duration:g} s simulated")
 
-    def _refuse_second_client(self) -> None:
-        extra, addr = self.listener.accept()
-        extra.close()
-        _say(f"refused a second client from {addr[0]}:{addr[1]} (one at a time)")
-
-    def _spin_recv(self, spin: float) -> bytes | None:
-        """Up to ``spin`` [s] of non-blocking reads: the bytes, or None when nothing came (then wait in select).
-
-        Used right after a step went out: the answer usually comes within tens of microseconds, far less than
-        what sleeping in select() and being woken costs here (for both sides: a sleeping peer makes the
-        autopilot's send() pay for the wakeup); the listener is still checked every 0.1 s.
-        """
-        conn = self.conn
-        recv = conn.recv
-        clock = time.perf_counter
-        end = clock() + spin
-        while True:
-            try:
-                data = recv(65536)
-                break
-            except BlockingIOError:
-                if clock() > end:
-                    return None
-        now = time.monotonic()
-        if now >= self._next_listener_check:
-            self._next_listener_check = now + 0.1
-            if select.select([self.listener], [], [], 0.0)[0]:
-                self._refuse_second_client()
-        return data
-
-    def _receive(self, timeout: float, spin: float = 0.0) -> list[object] | None:
-        """Messages that arrived within timeout [s]; None when the client closed the link."""
-        data = self._spin_recv(spin) if spin > 0.0 else None
-        if data is None:
-            ready, _, _ = select.select([self.conn, self.listener], [], [], timeout)
-            if self.listener in ready:
-                self._refuse_second_client()
-            if self.conn not in ready:
-                return []
-            try:
-                data = self.conn.recv(65536)
-            except BlockingIOError:
-                return []
-        if not data:
-            _say("client disconnected")
-            return None
-        msgs: list[object] = []
-        if not self.dec.buf_len():  # the fast path, unless pymavlink holds an unfinished packet
-            fast, used = wire.split_actuator_frames(data)
-            msgs += fast
-            if used == len(data):
-                return msgs
-            data = data[used:]
-        try:
-            msgs.extend(self.dec.parse_buffer(data) or [])
-            return msgs
-        except Exception as exc:  # pymavlink can raise on pathological input even in robust mode
-            self.issues.add("garbage", f"parser error {exc!r}")
-            self.dec = mavlink.MAVLink(None)
-            self.dec.robust_parsing = True
-            return msgs  # the valid frames the fast path took before the garbage
-
     def _run_lockstep(self) -> None:
         while True:
             self._check_stop()
-            msgs = self._receive(0.1, LOCKSTEP_SPIN)
+            msgs = self.link.receive(0.1, LOCKSTEP_SPIN)
             if msgs is None:
                 return
             for m in msgs:
@@ -317,7 +217,7 @@ class SimServer:
             wait = max(0.0, min(0.05, next_due - time.monotonic()))
             # just sent a step: the answer usually comes within ~100 us; poll for it rather than sleep, so the
             # autopilot's send does not have to wake this process (the largest part of its send() time)
-            msgs = self._receive(wait, min(REALTIME_SPIN, wait) if caught else 0.0)
+            msgs = self.link.receive(wait, min(REALTIME_SPIN, wait) if caught else 0.0)
             if msgs is None:
                 return
             for m in msgs:
@@ -384,7 +284,7 @@ class SimServer:
         else:
             result = mavlink.MAV_RESULT_UNSUPPORTED
         self.enc.send(mavlink.MAVLink_command_ack_message(cmd, result))
-        self._send(self.out.buf)
+        self.link.send(self.out.buf)
         self.out.buf.clear()
 
 

@@ -13,7 +13,7 @@ import binascii
 
 from sitl.mav import mavlink
 
-__all__ = ["ActuatorMessage", "FrameEncoder", "mcrf4xx", "split_actuator_frames"]
+__all__ = ["ActuatorMessage", "FrameEncoder", "Outbox", "mcrf4xx", "split_actuator_frames"]
 
 _REFLECT8 = bytes(int(f"{i:08b}"[::-1], 2) for i in range(256))
 
@@ -28,6 +28,17 @@ def mcrf4xx(data: bytes, crc: int = 0xFFFF) -> int:
     init = (r[crc & 0xFF] << 8) | r[crc >> 8]
     out = binascii.crc_hqx(data.translate(r), init)
     return (r[out & 0xFF] << 8) | r[out >> 8]
+
+
+class Outbox:
+    """File-like sink for pymavlink's ``MAVLink.send`` (which also advances the sequence number): the bytes
+    collect in ``buf`` until the caller sends them."""
+
+    def __init__(self) -> None:
+        self.buf = bytearray()
+
+    def write(self, data: bytes) -> None:
+        self.buf += data
 
 
 class FrameEncoder:

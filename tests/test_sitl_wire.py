@@ -12,7 +12,6 @@ from sitl import hil, wire
 from sitl.config import load_vehicle
 from sitl.dynamics import State, Vehicle
 from sitl.mav import mavlink
-from sitl.sim import _SENSOR_FRAME, _STATE_FRAME, _Outbox
 
 HB = load_vehicle("configs/hummingbird.toml")
 
@@ -37,7 +36,7 @@ def _random_vehicle(rng: random.Random, seed: int) -> tuple[Vehicle, Vehicle]:
 
 def test_frames_equal_pymavlink_send() -> None:
     rng = random.Random(1)
-    out = _Outbox()
+    out = wire.Outbox()
     enc = mavlink.MAVLink(out, srcSystem=hil.SIM_SYSTEM_ID, srcComponent=hil.SIM_COMPONENT_ID)
     for k in range(500):
         a, b = _random_vehicle(rng, k)
@@ -45,8 +44,8 @@ def test_frames_equal_pymavlink_send() -> None:
         seq = enc.seq
         enc.send(hil.hil_sensor_msg(a, t_us))
         enc.send(hil.hil_state_msg(a, t_us))
-        mine = _SENSOR_FRAME.frame(hil.hil_sensor_values(b, t_us), seq, 1, 200)
-        mine += _STATE_FRAME.frame(hil.hil_state_values(b, t_us), (seq + 1) & 0xFF, 1, 200)
+        mine = hil.SENSOR_FRAME.frame(hil.hil_sensor_values(b, t_us), seq, 1, 200)
+        mine += hil.STATE_FRAME.frame(hil.hil_state_values(b, t_us), (seq + 1) & 0xFF, 1, 200)
         assert mine == bytes(out.buf), k
         out.buf.clear()
 
@@ -58,7 +57,7 @@ def test_crc_equals_pymavlink() -> None:
         assert wire.mcrf4xx(data) == mavlink.x25crc(data).crc
 
 
-def _actuator_frame(rng: random.Random, out: _Outbox, enc: mavlink.MAVLink) -> bytes:
+def _actuator_frame(rng: random.Random, out: wire.Outbox, enc: mavlink.MAVLink) -> bytes:
     c = [rng.choice([0.0, rng.uniform(-2, 2), math.nan, math.inf, -math.inf]) for _ in range(16)]
     m = mavlink.MAVLink_hil_actuator_controls_message(rng.randint(0, 2**50), c, rng.choice([0, 1, 129]), 1)
     enc.send(m)
@@ -69,7 +68,7 @@ def _actuator_frame(rng: random.Random, out: _Outbox, enc: mavlink.MAVLink) -> b
 
 def test_actuator_frames_parse_like_pymavlink() -> None:
     rng = random.Random(3)
-    out = _Outbox()
+    out = wire.Outbox()
     enc = mavlink.MAVLink(out, srcSystem=255, srcComponent=190)
     for _ in range(300):
         frame = _actuator_frame(rng, out, enc)
@@ -84,7 +83,7 @@ def test_actuator_frames_parse_like_pymavlink() -> None:
 @pytest.mark.parametrize("cut", ["corrupt", "partial", "other"])
 def test_actuator_fast_path_leaves_the_rest_to_pymavlink(cut: str) -> None:
     rng = random.Random(4)
-    out = _Outbox()
+    out = wire.Outbox()
     enc = mavlink.MAVLink(out, srcSystem=255, srcComponent=190)
     good = _actuator_frame(rng, out, enc)
     tail = _actuator_frame(rng, out, enc)
