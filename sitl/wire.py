@@ -9,25 +9,14 @@ so bad-input handling is unchanged.
 
 from __future__ import annotations
 
-import binascii
+# MAVLink's X.25 checksum (CRC-16/MCRF4XX) in C, ``mcrf4xx(data, initial=0xFFFF) -> int``: the function pymavlink
+# itself uses when fastcrc is importable (a declared dependency), so the SITL's framing and pymavlink's agree
+# by construction; equal to pymavlink's pure-Python x25crc (tested).
+from fastcrc.crc16 import mcrf4xx
 
 from sitl.mav import mavlink
 
-__all__ = ["ActuatorMessage", "FrameEncoder", "Outbox", "mcrf4xx", "split_actuator_frames"]
-
-_REFLECT8 = bytes(int(f"{i:08b}"[::-1], 2) for i in range(256))
-
-
-def mcrf4xx(data: bytes, crc: int = 0xFFFF) -> int:
-    """CRC-16/MCRF4XX (MAVLink's X.25 checksum) of ``data`` continuing from ``crc``, at C speed.
-
-    The bit-reflected form of CRC-CCITT: reflecting every input byte and the register turns it into
-    ``binascii.crc_hqx``. Replaces pymavlink's ``x25crc`` (the same value, tested) on the hot path.
-    """
-    r = _REFLECT8
-    init = (r[crc & 0xFF] << 8) | r[crc >> 8]
-    out = binascii.crc_hqx(data.translate(r), init)
-    return (r[out & 0xFF] << 8) | r[out >> 8]
+__all__ = ["ActuatorMessage", "FrameEncoder", "Outbox", "split_actuator_frames"]
 
 
 class Outbox:

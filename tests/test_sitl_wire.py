@@ -5,8 +5,10 @@ from __future__ import annotations
 import math
 import random
 
+import fastcrc
 import numpy as np
 import pytest
+from pymavlink.generator.mavcrc import x25crc_slow
 
 from sitl import hil, wire
 from sitl.config import load_vehicle
@@ -51,10 +53,20 @@ def test_frames_equal_pymavlink_send() -> None:
 
 
 def test_crc_equals_pymavlink() -> None:
+    """sitl.wire's checksum is fastcrc's CRC-16/MCRF4XX, the one pymavlink itself uses, and equals pymavlink's
+    pure-Python x25crc bit for bit from any starting register."""
+    assert wire.mcrf4xx is fastcrc.crc16.mcrf4xx
+    assert mavlink.mcrf4xx is fastcrc.crc16.mcrf4xx  # pymavlink found fastcrc: one CRC code everywhere
     rng = random.Random(2)
     for _ in range(500):
         data = bytes(rng.randrange(256) for _ in range(rng.randint(0, 100)))
         assert wire.mcrf4xx(data) == mavlink.x25crc(data).crc
+        assert wire.mcrf4xx(data) == x25crc_slow(data).crc
+        init = rng.randrange(0x10000)
+        slow = x25crc_slow()
+        slow.crc = init
+        slow.accumulate(data)
+        assert wire.mcrf4xx(data, init) == slow.crc
 
 
 def _actuator_frame(rng: random.Random, out: wire.Outbox, enc: mavlink.MAVLink) -> bytes:

@@ -10,36 +10,16 @@ import os
 
 os.environ["MAVLINK20"] = "1"  # must be set before pymavlink.mavutil is first imported
 
-import binascii
 from typing import Any
 
+# MAVLink's X.25 checksum (CRC-16/MCRF4XX) in C, ``mcrf4xx(data, initial=0xFFFF) -> int``: the same function
+# pymavlink itself uses whenever fastcrc is importable (a declared dependency), so packing, parsing and
+# pymavlink all run one CRC code in every environment. Equal to pymavlink's pure-Python x25crc (tested).
+from fastcrc.crc16 import mcrf4xx
 from pymavlink import mavutil
 
 mavutil.set_dialect("common")
 mavlink = mavutil.mavlink
-
-_REFLECT8 = bytes(int(f"{i:08b}"[::-1], 2) for i in range(256))
-
-
-def mcrf4xx(data: bytes, crc: int = 0xFFFF) -> int:
-    """CRC-16/MCRF4XX (MAVLink's X.25 checksum) of ``data`` continuing from ``crc``, at C speed.
-
-    MCRF4XX is the bit-reflected form of CRC-CCITT (poly 0x1021, no final xor), so reflecting every input byte,
-    the initial and the final register turns it into ``binascii.crc_hqx``. Equal to pymavlink's pure-Python
-    ``x25crc`` bit for bit (tested), about 15x faster.
-    """
-    r = _REFLECT8
-    init = (r[crc & 0xFF] << 8) | r[crc >> 8]
-    out = binascii.crc_hqx(bytes(data).translate(r), init)
-    return (r[out & 0xFF] << 8) | r[out >> 8]
-
-
-# pymavlink uses the optional ``fastcrc`` package when installed and a per-byte Python loop otherwise
-# (~25 us per 70-byte frame here, the largest cost of parsing and packing). Give it the same checksum at C speed:
-# the one other process-global pymavlink choice tiltlink makes, made here.
-if getattr(mavlink, "mcrf4xx", None) is None and hasattr(mavlink, "_x25crc_fast"):
-    mavlink.mcrf4xx = mcrf4xx
-    mavlink.x25crc = mavlink._x25crc_fast
 
 #: PX4 custom_mode value of OFFBOARD (main mode 6 in bits 16-23, sub mode 0).
 PX4_CUSTOM_MODE_OFFBOARD = 6 << 16
