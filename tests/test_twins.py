@@ -1,0 +1,171 @@
+"""The two sides that were written twice agree: the vehicle-file parsers of the SITL (sitl.config) and the bridge
+(tiltlink.control.config), and PX4's sequential desaturation as tiltlink's baseline allocator
+(tiltlink.control.allocation.SequentialDesaturation) and as the SITL's v1.13 mixer (sitl.px4.mixer.Px4Mixer).
+
+The SITL imports nothing from tiltlink and tiltlink's control core imports nothing from the SITL, so only a
+test can hold the twins to each other.
+"""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sitl.config import VehicleParams, load_vehicle
+from sitl.dynamics import mixer_matrix
+from sitl.px4.mixer import Px4Mixer
+from tiltlink.control.allocation import SequentialDesaturation
+from tiltlink.control.config import VehicleConfig, load_config
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIGS = sorted((ROOT / "configs").glob("*.toml"))
+
+
+def _both(path: Path) -> tuple[VehicleParams, VehicleConfig]:
+    return load_vehicle(path), load_config(path)
+
+
+# -- the config parsers -------------------------------------------------------------------------------------
+def test_there_are_configs_of_both_layouts() -> None:
+    assert {load_vehicle(p).layout for p in CONFIGS} >= {"plus", "x"}
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
+def test_both_parsers_read_the_same_vehicle(path: Path) -> None:
+    """Every field both parsers have, parsed from the same text: exactly equal (no tolerance)."""
+    sim, cfg = _both(path)
+    g = cfg.geometry
+    assert sim.name == cfg.name
+    assert sim.mass == cfg.mass
+    assert sim.inertia == cfg.inertia
+    assert sim.gravity == cfg.gravity
+    assert sim.layout == g.layout
+    assert sim.arm_length == g.arm_length
+    assert sim.positions == g.positions
+    assert sim.spin == g.spin  # +1 cw seen from above in both
+    assert sim.n_rotors == g.n_rotors
+    assert (sim.u_min, sim.u_max) == (g.u_min, g.u_max)
+    assert sim.kappa == g.kappa  # thrust-to-torque ratio [N m/N]
+    assert sim.time_constant == g.time_constant
+    assert sim.thrust_model_factor == g.thrust_model_factor
+    # and the mixer B of eq. (8) that follows from them, in the paper's frame
+    np.testing.assert_array_equal(mixer_matrix(sim), np.array(g.B))
+
+
+def test_both_parsers_read_the_same_custom_layout(tmp_path: Path) -> None:
+    """``layout = "custom"``: positions and spins as given (arm_length differs by design: the SITL has no use
+    for it and keeps 0, the bridge takes the largest centre-to-rotor distance)."""
+    text = (ROOT / "configs" / "hummingbird.toml").read_text()
+    start, end = text.index("layout = "), text.index("u_min = ")
+    custom = (
+        'layout = "custom"\npositions = [[0.21, -0.06], [-0.12, 0.18], [0.15, 0.22], [-0.17, -0.14]]\n'
+        'spin = ["ccw", "ccw", "cw", "cw"]\n'
+    )
+    path = tmp_path / "asym.toml"
+    path.write_text(text[:start] + custom + text[end:])
+    sim, cfg = _both(path)
+    g = cfg.geometry
+    assert sim.positions == g.positions == ((0.21, -0.06), (-0.12, 0.18), (0.15, 0.22), (-0.17, -0.14))
+    assert sim.spin == g.spin == (-1, -1, 1, 1)
+    assert (sim.u_min, sim.u_max, sim.kappa) == (g.u_min, g.u_max, g.kappa)
+    assert (sim.layout, g.layout) == ("custom", "custom")
+    np.testing.assert_array_equal(mixer_matrix(sim), np.array(g.B))
+
+
+# -- PX4's sequential desaturation, twice ----------------------------------------------------------------------
+# Units. Px4Mixer takes PX4's normalized group-0 controls c = (roll, pitch, yaw in -1..1, throttle in 0..1) and
+# gives relative rotor thrusts r in [0, 1] (FRD); SequentialDesaturation takes the physical demand (f [N],
+# tau [N m]) in the paper's frame (FLU) and gives rotor thrusts u in [u_min, u_max] [N]. The mixer's range [0, 1]
+# is PX4's output range, idle to full, so it maps to [u_min, u_max]: r = (u - u_min) / (u_max - u_min), and the
+# mixer is built with T_max = u_max - u_min. Its wrench_from_controls(c) is then the FRD demand above idle,
+# (tau_x, tau_y, tau_z, f - n u_min), which is (tau_x, -tau_y, -tau_z) in FLU. (With u_min = 0, as for SIH quad-x,
+# this is exactly how sitl.autopilot applies the mixer's output: T_i = r_i u_max.) Inside that range both mix
+# with the same pseudo-inverse directions and shift along the same columns, so the results must agree to
+# rounding for every demand, saturating or not.
+
+_EDGES = (-1.0, -0.5, 0.0, 0.5, 1.0)
+_THROTTLES = (0.0, 0.25, 0.5, 0.75, 1.0)
+
+
+def _demands(seed: int, n: int = 2000) -> np.ndarray:
+    """Normalized controls: a grid of corners and edges of PX4's control box, then seeded random ones."""
+    grid = [(r, p, y, t) for r, p, y, t in itertools.product(_EDGES, _EDGES, _EDGES, _THROTTLES)]
+    rng = np.random.default_rng(seed)
+    rand = np.column_stack([rng.uniform(-1.0, 1.0, (n, 3)), rng.uniform(0.0, 1.0, n)])
+    return np.vstack([np.array(grid), rand])
+
+
+def _twins(path: Path, airmode: int) -> tuple[Px4Mixer, SequentialDesaturation, float, float]:
+    sim, cfg = _both(path)
+    g = cfg.geometry
+    mixer = Px4Mixer(sim.positions, sim.spin, sim.kappa, g.u_max - g.u_min)
+    return mixer, SequentialDesaturation(g, airmode), g.u_min, g.u_max
+
+
+def _compare(path: Path, airmode: int, controls: np.ndarray) -> tuple[float, np.ndarray | None, int]:
+    """(largest rotor-thrust difference [N], the first demand that differs, number of saturating demands)."""
+    mixer, px4, u_min, u_max = _twins(path, airmode)
+    span = u_max - u_min
+    n = mixer.n
+    worst, first, saturating = 0.0, None, 0
+    for c in controls:
+        tx, ty, tz, f_above_idle = mixer.wrench_from_controls(c)
+        ours = px4(f_above_idle + n * u_min, tx, -ty, -tz)
+        theirs = u_min + span * mixer.mix(c, airmode)
+        raw = mixer.matrix @ (c if airmode == 2 else np.array([c[0], c[1], 0.0, c[3]]))
+        saturating += bool(np.any(raw < -1e-9) or np.any(raw > 1.0 + 1e-9))
+        err = float(np.max(np.abs(np.array(ours.u) - theirs)))
+        if err > worst:
+            worst = err
+            if err > 1e-9 and first is None:
+                first = c
+    return worst, first, saturating
+
+
+_DEVIATION = (
+    "tiltlink's SequentialDesaturation deviates from PX4: with reduce_only (thrust may only go down) PX4 refuses "
+    "only the first gain and always applies the second, half gain (MultirotorMixer::minimize_saturation, "
+    "ControlAllocationSequentialDesaturation::desaturateActuators); tiltlink also zeroes a positive second gain. "
+    "Airmode 2 has no reduce-only step and agrees. Reproducer: test_px4_baseline_follows_px4_where_the_twins_part."
+)
+
+
+@pytest.mark.parametrize(
+    "airmode",
+    [
+        pytest.param(0, marks=pytest.mark.xfail(strict=True, reason=_DEVIATION)),
+        pytest.param(1, marks=pytest.mark.xfail(strict=True, reason=_DEVIATION)),
+        2,
+    ],
+)
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
+def test_px4_baseline_agrees_with_the_sitl_mixer(path: Path, airmode: int) -> None:
+    controls = _demands(seed=airmode)
+    worst, first, saturating = _compare(path, airmode, controls)
+    assert saturating > len(controls) // 4  # the comparison covers desaturation, not only the easy interior
+    assert worst <= 1e-9, f"rotor thrusts differ by {worst:.3g} N, first at normalized controls {first}"
+
+
+# MC_AIRMODE 0 on SIH quad-x, roll 0.75 and throttle 0.75 (f = 15 N, tau_x = 1.5 N m), by hand with PX4's
+# minimize_saturation: mixed (0.22, 1.28, 1.28, 0.22); reduce-only thrust gain -0.28 -> (-0.06, 1, 1, -0.06);
+# the half gain +0.03 is applied -> (-0.03, 1.03, 1.03, -0.03); the roll gain -0.043 -> (0, 1, 1, 0): 10 N of
+# thrust and 1.41 N m of roll. Skipping the half gain gives (0, 0.939, 0.939, 0): 9.39 N and 1.33 N m.
+_SIH = ROOT / "configs" / "sih_quadx.toml"
+_BY_HAND = np.array([0.0, 1.0, 1.0, 0.0])
+
+
+def test_sitl_mixer_follows_px4_where_the_twins_part() -> None:
+    mixer, _, _, _ = _twins(_SIH, 0)
+    c = np.array([0.75, 0.0, 0.0, 0.75])
+    tx, ty, tz, f = mixer.wrench_from_controls(c)
+    assert (f, tx, ty, tz) == pytest.approx((15.0, 1.5, 0.0, 0.0))
+    np.testing.assert_allclose(mixer.mix(c, 0), _BY_HAND, atol=1e-12)
+
+
+@pytest.mark.xfail(strict=True, reason=_DEVIATION)
+def test_px4_baseline_follows_px4_where_the_twins_part() -> None:
+    _, px4, _, u_max = _twins(_SIH, 0)
+    np.testing.assert_allclose(px4(15.0, 1.5, 0.0, 0.0).u, _BY_HAND * u_max, atol=1e-9)
