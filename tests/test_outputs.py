@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from sitl.config import load_vehicle
 from sitl.dynamics import thrust_from_command
 from sitl.hil import decode_controls
-from sitl.px4_mixer import Px4Mixer
+from sitl.px4.mixer import Px4Mixer
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller, VehicleState, output_is_finite
 from tiltlink.control.quat import from_axis_angle

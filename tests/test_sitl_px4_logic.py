@@ -12,11 +12,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sitl import px4_modes as pm
 from sitl.autopilot import AutopilotConfig, AutopilotCore, load_vehicle_with_autopilot, parse_autopilot_table
 from sitl.config import ConfigError, load_vehicle
 from sitl.mav import mavlink
-from sitl.px4_control import (
+from sitl.px4 import modes as pm
+from sitl.px4.control import (
     AttitudeControl,
     AttitudeGains,
     PositionHold,
@@ -27,7 +27,7 @@ from sitl.px4_control import (
     quat_mul,
     scaled_rate_gains,
 )
-from sitl.px4_mixer import Px4Mixer, command_from_relative_thrust
+from sitl.px4.mixer import Px4Mixer, command_from_relative_thrust
 
 ROOT = Path(__file__).resolve().parents[1]
 SIH = ROOT / "configs" / "sih_quadx.toml"
@@ -181,7 +181,8 @@ def test_documented_normalization_reproduces_the_wrench(tx: float, ty: float, tz
     mx, v = _mixer(SIH)
     L, tmax, k = v.arm_length, v.u_max, v.kappa
     controls = np.array([tx / (2 * L * tmax), ty / (2 * L * tmax), tz / (4 * k * tmax), f / (4 * tmax)])
-    np.testing.assert_allclose(mx.controls_from_wrench([tx, ty, tz, f]), controls, atol=1e-12)
+    # atol: hypothesis finds subnormal torques (5e-324), where one rounding is a 50 % relative difference
+    np.testing.assert_allclose(mx.controls_from_wrench([tx, ty, tz, f]), controls, atol=1e-15)
     u = mx.mix(controls, airmode=2)
     if np.all(u > 1e-9) and np.all(u < 1 - 1e-9):
         np.testing.assert_allclose(mx.effectiveness @ (u * tmax), [tx, ty, tz, f], atol=1e-9)
