@@ -9,6 +9,7 @@ test can hold the twins to each other.
 from __future__ import annotations
 
 import itertools
+import math
 from pathlib import Path
 
 import numpy as np
@@ -125,19 +126,11 @@ def _compare(path: Path, airmode: int, controls: np.ndarray) -> tuple[float, np.
     return worst, first, saturating
 
 
-_DEVIATION = (
-    "tiltlink's SequentialDesaturation deviates from PX4: with reduce_only (thrust may only go down) PX4 refuses "
-    "only the first gain and always applies the second, half gain (MultirotorMixer::minimize_saturation, "
-    "ControlAllocationSequentialDesaturation::desaturateActuators); tiltlink also zeroes a positive second gain. "
-    "Airmode 2 has no reduce-only step and agrees. Reproducer: test_px4_baseline_follows_px4_where_the_twins_part."
-)
-
-
 @pytest.mark.parametrize(
     "airmode",
     [
-        pytest.param(0, marks=pytest.mark.xfail(strict=True, reason=_DEVIATION)),
-        pytest.param(1, marks=pytest.mark.xfail(strict=True, reason=_DEVIATION)),
+        0,
+        1,
         2,
     ],
 )
@@ -149,23 +142,23 @@ def test_px4_baseline_agrees_with_the_sitl_mixer(path: Path, airmode: int) -> No
     assert worst <= 1e-9, f"rotor thrusts differ by {worst:.3g} N, first at normalized controls {first}"
 
 
-# MC_AIRMODE 0 on SIH quad-x, roll 0.75 and throttle 0.75 (f = 15 N, tau_x = 1.5 N m), by hand with PX4's
-# minimize_saturation: mixed (0.22, 1.28, 1.28, 0.22); reduce-only thrust gain -0.28 -> (-0.06, 1, 1, -0.06);
+# MC_AIRMODE 0 on SIH quad-x, roll 0.75 and throttle 0.75 (f = 15 N, tau_x = 0.75 * 2.828 = 2.12 N m), by hand with
+# PX4's minimize_saturation: mixed (0.22, 1.28, 1.28, 0.22); reduce-only thrust gain -0.28 -> (-0.06, 1, 1, -0.06);
 # the half gain +0.03 is applied -> (-0.03, 1.03, 1.03, -0.03); the roll gain -0.043 -> (0, 1, 1, 0): 10 N of
-# thrust and 1.41 N m of roll. Skipping the half gain gives (0, 0.939, 0.939, 0): 9.39 N and 1.33 N m.
+# thrust and 2 N m of roll. Skipping the half gain gives (0, 0.939, 0.939, 0): 9.39 N and 1.88 N m.
 _SIH = ROOT / "configs" / "sih_quadx.toml"
 _BY_HAND = np.array([0.0, 1.0, 1.0, 0.0])
+_TAU_X = 0.75 * 2 * math.sqrt(2) * 0.2 * 5.0  # one unit of roll = 2 L T_max, L = 0.283 m centre to rotor
 
 
 def test_sitl_mixer_follows_px4_where_the_twins_part() -> None:
     mixer, _, _, _ = _twins(_SIH, 0)
     c = np.array([0.75, 0.0, 0.0, 0.75])
     tx, ty, tz, f = mixer.wrench_from_controls(c)
-    assert (f, tx, ty, tz) == pytest.approx((15.0, 1.5, 0.0, 0.0))
+    assert (f, tx, ty, tz) == pytest.approx((15.0, _TAU_X, 0.0, 0.0))
     np.testing.assert_allclose(mixer.mix(c, 0), _BY_HAND, atol=1e-12)
 
 
-@pytest.mark.xfail(strict=True, reason=_DEVIATION)
 def test_px4_baseline_follows_px4_where_the_twins_part() -> None:
     _, px4, _, u_max = _twins(_SIH, 0)
-    np.testing.assert_allclose(px4(15.0, 1.5, 0.0, 0.0).u, _BY_HAND * u_max, atol=1e-9)
+    np.testing.assert_allclose(px4(15.0, _TAU_X, 0.0, 0.0).u, _BY_HAND * u_max, atol=1e-9)

@@ -30,7 +30,8 @@ __all__ = [
 ]
 
 _REF_INERTIA = np.array([0.025, 0.025, 0.03])
-_REF_AUTHORITY = np.array([2 * 0.2 * 5.0, 2 * 0.2 * 5.0, 4 * 0.02 * 5.0])  # N m per unit control (SIH quad-x)
+#: N m per unit of normalized control on the SIH quad-x, as PX4 scales it (px4-observed.md): 2 sqrt(2) 0.2 m 5 N
+_REF_AUTHORITY = np.array([2.0 * math.sqrt(2.0) * 0.2 * 5.0, 2.0 * math.sqrt(2.0) * 0.2 * 5.0, 4 * 0.02 * 5.0])
 
 
 # -- quaternions (Hamilton, w x y z) ---------------------------------------------------------------------

@@ -276,13 +276,18 @@ class SequentialDesaturation:
         return k_min + k_max
 
     def _desaturate(self, sp: list[float], vec: tuple[float, ...], hi: float, reduce_only: bool = False) -> None:
+        """Shift ``sp`` along ``vec`` by the desaturation gain, then by half the gain that is left, as PX4's
+        desaturateActuators. ``reduce_only`` (thrust, airmode 0): skip when the first gain would raise thrust;
+        the second, half gain is applied whatever its sign (as PX4 does)."""
         lo = self.geometry.u_min
-        for scale in (1.0, 0.5):
-            k = scale * self._gain(sp, vec, lo, hi)
-            if reduce_only and k > 0.0:
-                k = 0.0
-            for i in range(4):
-                sp[i] += k * vec[i]
+        k = self._gain(sp, vec, lo, hi)
+        if reduce_only and k > 0.0:
+            return
+        for i in range(4):
+            sp[i] += k * vec[i]
+        k = 0.5 * self._gain(sp, vec, lo, hi)
+        for i in range(4):
+            sp[i] += k * vec[i]
 
     def __call__(self, f: float, tx: float, ty: float, tz: float) -> Allocation:
         g = self.geometry
