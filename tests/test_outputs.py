@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from tiltlink.link.mavlink import outputs
 
 from sitl.config import load_vehicle
 from sitl.dynamics import thrust_from_command
@@ -21,6 +20,7 @@ from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller, VehicleState
 from tiltlink.control.quat import from_axis_angle
 from tiltlink.control.reference import Reference
+from tiltlink.link.mavlink import outputs
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = [ROOT / "configs" / "hummingbird.toml", ROOT / "configs" / "sih_quadx.toml"]
