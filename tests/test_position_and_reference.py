@@ -3,13 +3,20 @@
 from __future__ import annotations
 
 import math
+import pickle
 
 import numpy as np
 import pytest
 
 from tiltlink.control import quat
 from tiltlink.control.config import load_config
-from tiltlink.control.controller import Controller, ControllerOptions, VehicleState, is_valid_state
+from tiltlink.control.controller import (
+    Controller,
+    ControllerOptions,
+    ControlOutput,
+    VehicleState,
+    is_valid_state,
+)
 from tiltlink.control.position import collective_thrust, commanded_acceleration, desired_attitude
 from tiltlink.control.reference import FIG4_ERROR, Flip, Mission, Reference, make_scenario
 
@@ -105,12 +112,66 @@ def test_mission_phases_start_and_end_on_the_ground():
     assert m.reference(m.duration).p[2] == pytest.approx(-0.05)
 
 
-def test_controller_step_is_pure_and_hovers():
+# Two states/references far from equilibrium: every error term of the cascade is non-zero.
+STATE_A = VehicleState(
+    3.25,
+    (0.4, -0.3, 1.2),
+    (0.5, 0.2, -0.3),
+    quat.normalize((0.93, 0.2, -0.25, 0.18)),
+    (0.7, -0.4, 1.1),
+)
+REF_A = Reference((1.0, 0.5, 1.5), v=(0.2, 0.0, 0.1), a=(0.3, -0.1, 0.0), yaw=0.8, yaw_rate=0.3)
+STATE_B = VehicleState(
+    7.5,
+    (-1.0, 2.0, 0.6),
+    (-0.4, 0.9, 0.5),
+    quat.normalize((0.5, -0.6, 0.3, 0.55)),
+    (-2.0, 1.5, -0.6),
+)
+REF_B = Reference((0.0, 0.0, 1.0), q_d=FIG4_ERROR, w_d=(0.5, -0.2, 0.4), dw_d=(1.0, 2.0, -0.5))
+
+
+def _snapshot(ctl: Controller) -> tuple[dict[str, int], bytes]:
+    """Identity of every attribute and the pickled bytes of the whole object graph (config, gains, allocator)."""
+    return {name: id(getattr(ctl, name)) for name in Controller.__slots__}, pickle.dumps(ctl)
+
+
+@pytest.mark.parametrize("config", ["configs/hummingbird.toml", "configs/sih_quadx.toml"])
+@pytest.mark.parametrize(
+    "options",
+    [
+        ControllerOptions(),
+        ControllerOptions(law="conventional"),
+        ControllerOptions(allocation="clip"),
+        ControllerOptions(allocation="px4", airmode=1),
+        ControllerOptions(exact_decoupling=True),
+        ControllerOptions(saturation=False),
+    ],
+    ids=["tilt", "conventional", "clip", "px4", "exact", "unsaturated"],
+)
+def test_controller_step_is_pure(config: str, options: ControllerOptions) -> None:
+    """A, then B, then A again: A's two outputs are identical bit for bit and step changes nothing in ctl."""
+    ctl = Controller(load_config(config), options)
+    before = _snapshot(ctl)
+    a1 = ctl.step(STATE_A, REF_A)
+    b = ctl.step(STATE_B, REF_B)
+    a2 = ctl.step(STATE_A, REF_A)
+    assert _snapshot(ctl) == before  # no attribute rebound, nothing inside mutated
+    # the states are really away from equilibrium (otherwise a stateful controller could still pass)
+    assert a1.red_err > 0.1 and a1.yaw_err > 0.1 and max(abs(t) for t in a1.tau_des) > 0.01
+    assert all(abs(x) > 1e-6 for x in a1.rates_sp)
+    assert b.red_err != a1.red_err and b.tau_des != a1.tau_des and b.q_d != a1.q_d
+    for name in ControlOutput._fields:
+        x, y = getattr(a1, name), getattr(a2, name)
+        assert type(x) is type(y) and x == y, name  # exact equality, field by field
+    # and equal to a fresh controller's first step: nothing carried over from earlier calls
+    assert Controller(load_config(config), options).step(STATE_A, REF_A) == a1
+
+
+def test_controller_hovers_at_the_fixed_point():
     ctl = Controller(CFG)
     state = VehicleState(0.0, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0), quat.IDENTITY, (0.0, 0.0, 0.0))
-    ref = Reference((0.0, 0.0, 1.0))
-    a, b = ctl.step(state, ref), ctl.step(state, ref)
-    assert a == b
+    a = ctl.step(state, Reference((0.0, 0.0, 1.0)))
     assert a.f == pytest.approx(CFG.hover_thrust) and a.tau == (0.0, 0.0, 0.0)
     np.testing.assert_allclose(a.u, [CFG.hover_thrust / 4] * 4)
     assert a.red_err == 0.0 and a.yaw_err == 0.0
