@@ -7,6 +7,10 @@ the 2 m / 135 deg step converges.
 
 from __future__ import annotations
 
+import os
+import socket
+import subprocess
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -27,26 +31,70 @@ RATE = 250.0
 
 @pytest.fixture
 def sitl() -> Iterator[Any]:
-    procs: list[SitlProcess] = []
+    """``start(output, config) -> url``; at teardown every SITL is checked to be really gone (see
+    :func:`_check_gone`) and its ports free."""
+    procs: list[tuple[SitlProcess, str, list[int]]] = []
 
     def start(output: str, config: Path, profile: str | None = None) -> str:
         if output == "motors":
             p = SitlProcess(["sim", "--config", str(config), "--port", "0", "--rate", f"{RATE:g}", "--max-wall", "60"])
-            procs.append(p)
-            return f"tcp:127.0.0.1:{p.wait_ready()}"
-        port = free_udp_port()
+            port = p.wait_ready()
+            procs.append((p, "sim", [port]))
+            return f"tcp:127.0.0.1:{port}"
+        peer = free_udp_port()
         profile = profile or ("px4-1.13" if output == "torque-thrust" else "px4-1.14")
         argv = ["autopilot", "--config", str(config), "--profile", profile, "--port", "0"]
-        argv += ["--peer", f"127.0.0.1:{port}", "--rate", f"{RATE:g}", "--lockstep"]
+        argv += ["--peer", f"127.0.0.1:{peer}", "--rate", f"{RATE:g}", "--lockstep"]
         p = SitlProcess(argv)
-        procs.append(p)
-        p.wait_ready()
-        return f"udpin:127.0.0.1:{port}"
+        procs.append((p, "autopilot", [p.wait_ready(), peer]))  # its own port and the bridge's udpin port
+        return f"udpin:127.0.0.1:{peer}"
 
     yield start
-    for p in procs:
+    for p, role, ports in procs:
+        if role == "sim":
+            _sim_ends_when_its_client_leaves(p)
+        else:
+            _autopilot_stops_on_our_sigterm(p)
+        _check_gone(p, role, ports)
+
+
+def _sim_ends_when_its_client_leaves(p: SitlProcess) -> None:
+    """``sitl sim`` serves one client and exits 0 when it disconnects (sitl/sim.py: "0 normal end (client
+    gone ...)"): the bridge closing its link ends it without any signal from us."""
+    try:
+        rc = p.proc.wait(5.0)
+    except subprocess.TimeoutExpired:
         p.stop()
-        assert p.proc.returncode is not None
+        pytest.fail(f"sitl sim still running 5 s after the bridge finished (link not closed?):\n{p.lines[-5:]}")
+    assert rc == 0, p.lines[-5:]
+    assert any("session end" in line for line in p.lines), p.lines[-5:]
+
+
+def _autopilot_stops_on_our_sigterm(p: SitlProcess) -> None:
+    """``sitl autopilot`` runs until stopped (no --max-wall / --max-sim-time here), catches SIGTERM and exits 0
+    (sitl/autopilot.py): still running before our SIGTERM, and 0 after it, means our signal stopped it. The
+    default action would give -SIGTERM, and SitlProcess.stop's SIGKILL fallback (after 3 s) -SIGKILL."""
+    assert p.proc.poll() is None, f"the autopilot exited before teardown: rc {p.proc.returncode}, {p.lines[-5:]}"
+    t0 = time.monotonic()
+    rc = p.stop()
+    assert rc == 0, (rc, p.lines[-5:])
+    assert time.monotonic() - t0 < 2.0  # handled promptly, not left for the SIGKILL fallback
+
+
+def _check_gone(p: SitlProcess, role: str, ports: list[int]) -> None:
+    pid = p.proc.pid
+    with pytest.raises(ProcessLookupError):
+        os.kill(pid, 0)  # reaped: no such process
+    with pytest.raises(ProcessLookupError):
+        os.killpg(pid, 0)  # and nothing left in its process group (it runs in its own session)
+    assert not Path(f"/proc/{pid}").exists()
+    if role == "sim":
+        with pytest.raises(ConnectionRefusedError), socket.create_connection(("127.0.0.1", ports[0]), timeout=1.0):
+            pass  # nobody listening on the TCP port any more
+    else:
+        for port in ports:  # both UDP ports can be bound again: nobody (SITL or bridge) holds them
+            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+                s.bind(("127.0.0.1", port))
 
 
 def _fly(
