@@ -38,7 +38,7 @@ def test_demo_flies_records_and_summarizes(tmp_path: Path) -> None:
     assert summary["exit_code"] == 0 and summary["log"] == str(log)
     assert summary["max_yaw_err_deg"] > 120 and summary["final_pos_err_m"] < 0.05
     assert summary["control_cycles"] > 10_000  # 1 kHz lockstep over the whole mission
-    assert summary["latency_us_p50"] is not None
+    assert 0 < summary["latency_us_p50"] <= summary["latency_us_p99"]  # measured, and percentiles ordered
     with open(log, "rb") as f:
         reader = make_reader(f)
         topics = {ch.topic for ch in reader.get_summary().channels.values()}

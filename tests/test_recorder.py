@@ -396,7 +396,9 @@ def test_killed_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_path: Path
             tail = (tmp_path / "bridge.err").read_text()[-800:]
             pytest.fail(f"bridge recorded only {n} control cycles (rc={bridge.poll()}):\n{tail}")
         os.kill(bridge.pid, sig)
-        bridge.wait(timeout=10)
+        rc = bridge.wait(timeout=10)
+        # SIGKILL cannot be caught; SIGTERM lands, disarms and exits 130 like Ctrl-C (see test_bridge_cli)
+        assert rc == (-signal.SIGKILL if sig == signal.SIGKILL else 130), (tmp_path / "bridge.err").read_text()[-800:]
     finally:
         for proc in (bridge, sim):
             if proc is not None and proc.poll() is None:

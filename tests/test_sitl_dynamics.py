@@ -10,11 +10,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
 
 from sitl import frames, hil
 from sitl.batch import BatchState, VehicleBatch
 from sitl.config import ConfigError, SimParams, VehicleParams, load_vehicle
 from sitl.dynamics import State, Vehicle, thrust_from_command
+from tiltlink.link import frames as tiltlink_frames
 
 ROOT = Path(__file__).resolve().parent.parent
 HUMMINGBIRD = ROOT / "configs" / "hummingbird.toml"
@@ -401,8 +403,13 @@ unit = st.floats(-1.0, 1.0, allow_nan=False)
 @settings(max_examples=60, deadline=None)
 def test_ned_frd_round_trip_and_consistency(q: tuple[float, ...], v: tuple[float, ...]) -> None:
     qn = np.array(q) / np.linalg.norm(q)
-    assert frames.flip(frames.flip(v)) == pytest.approx(v)
-    assert frames.flip_quat(frames.flip_quat(qn)) == pytest.approx(tuple(qn))
+    # against the change of basis built independently (180 deg about x), not the involution restated
+    c = Rotation.from_rotvec([math.pi, 0.0, 0.0]).as_matrix()
+    np.testing.assert_allclose(frames.flip(v), c @ np.array(v), atol=1e-12)
+    np.testing.assert_allclose(rot(np.array(frames.flip_quat(qn))), c @ rot(qn) @ c.T, atol=1e-12)
+    # the SITL's conversion is the bridge's (they are written separately: sitl imports nothing from tiltlink)
+    assert frames.flip(v) == tiltlink_frames.vec_ned_to_nwu(v) == tiltlink_frames.body_frd_to_flu(v)
+    assert frames.flip_quat(qn) == tiltlink_frames.quat_ned_frd_to_nwu_flu(tuple(float(x) for x in qn))
     # rotating a body vector into the world commutes with the frame change
     lhs = frames.flip(rot(qn) @ np.array(v))
     rhs = rot(np.array(frames.flip_quat(qn))) @ np.array(frames.flip(v))
