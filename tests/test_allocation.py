@@ -26,14 +26,19 @@ virtual = st.tuples(
 )
 
 
+TIGHT = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}  # HiGHS default: 1e-7
+
+
 def lp_range(g: Geometry, row: int, fixed: dict[int, float]) -> tuple[float, float]:
-    """[min, max] of (B u)[row] over u in the box with (B u)[k] = fixed[k]."""
+    """[min, max] of (B u)[row] over u in the box with (B u)[k] = fixed[k] (to within 1e-9: a value fixed by an
+    earlier stage on the boundary of its range is otherwise infeasible by the solver's tolerance)."""
     B = np.array(g.B)
-    a_eq = np.array([B[k] for k in fixed]) if fixed else None
-    b_eq = np.array(list(fixed.values())) if fixed else None
+    eps = 1e-9
+    a_ub = np.array([s * B[k] for k in fixed for s in (1.0, -1.0)]) if fixed else None
+    b_ub = np.array([s * x + eps for x in fixed.values() for s in (1.0, -1.0)]) if fixed else None
     bounds = [(g.u_min, g.u_max)] * 4
-    lo = linprog(B[row], A_eq=a_eq, b_eq=b_eq, bounds=bounds, method="highs")
-    hi = linprog(-B[row], A_eq=a_eq, b_eq=b_eq, bounds=bounds, method="highs")
+    lo = linprog(B[row], A_ub=a_ub, b_ub=b_ub, bounds=bounds, method="highs", options=TIGHT)
+    hi = linprog(-B[row], A_ub=a_ub, b_ub=b_ub, bounds=bounds, method="highs", options=TIGHT)
     assert lo.status == 0 and hi.status == 0
     return lo.fun, -hi.fun
 
@@ -50,7 +55,7 @@ def lexicographic(g: Geometry, v, keep_direction: bool):
         a_eq = np.zeros((2, 5))
         a_eq[0, :4], a_eq[0, 4] = B[1], -tx
         a_eq[1, :4], a_eq[1, 4] = B[2], -ty
-        res = linprog(c, A_eq=a_eq, b_eq=[0.0, 0.0], bounds=[*bounds, (0.0, 1.0)], method="highs")
+        res = linprog(c, A_eq=a_eq, b_eq=[0.0, 0.0], bounds=[*bounds, (0.0, 1.0)], method="highs", options=TIGHT)
         assert res.status == 0
         htx, hty = res.x[4] * tx, res.x[4] * ty
     else:  # the printed (42)-(43): componentwise onto the (τx, τy) box

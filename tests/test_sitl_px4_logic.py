@@ -181,7 +181,7 @@ def test_documented_normalization_reproduces_the_wrench(tx: float, ty: float, tz
     mx, v = _mixer(SIH)
     L, tmax, k = v.arm_length, v.u_max, v.kappa
     controls = np.array([tx / (2 * L * tmax), ty / (2 * L * tmax), tz / (4 * k * tmax), f / (4 * tmax)])
-    np.testing.assert_allclose(mx.controls_from_wrench([tx, ty, tz, f]), controls)
+    np.testing.assert_allclose(mx.controls_from_wrench([tx, ty, tz, f]), controls, rtol=1e-12, atol=1e-15)
     u = mx.mix(controls, airmode=2)
     if np.all(u > 1e-9) and np.all(u < 1 - 1e-9):
         np.testing.assert_allclose(mx.effectiveness @ (u * tmax), [tx, ty, tz, f], atol=1e-9)
