@@ -15,6 +15,8 @@ from mcap.reader import make_reader
 
 from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
 
+pytestmark = pytest.mark.e2e  # every test runs `tiltlink` (and the SITL) as processes
+
 ROOT = Path(__file__).resolve().parent.parent
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
 

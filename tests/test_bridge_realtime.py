@@ -15,6 +15,8 @@ from tiltlink.control.controller import Controller, VehicleState
 from tiltlink.control.reference import Mission, Reference, make_scenario
 from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
 
+pytestmark = pytest.mark.e2e  # SITL subprocesses, real-time flights
+
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "hummingbird.toml"
 

@@ -31,6 +31,8 @@ from tiltlink.control.controller import Controller, VehicleState
 from tiltlink.control.reference import Mission, Reference, make_scenario
 from tiltlink.link.mavlink.framing import mavlink, new_parser
 
+pytestmark = pytest.mark.e2e  # the real bridge loop, in real time, against a fake PX4 over UDP (about 1 s each)
+
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = load_config(ROOT / "configs" / "hummingbird.toml")
 

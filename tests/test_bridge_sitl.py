@@ -23,6 +23,8 @@ from tiltlink.control.controller import Controller, VehicleState
 from tiltlink.control.reference import Mission, Reference, make_scenario
 from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
 
+pytestmark = pytest.mark.e2e  # SITL subprocesses and closed-loop flights through the bridge
+
 ROOT = Path(__file__).resolve().parent.parent
 HUMMINGBIRD = ROOT / "configs" / "hummingbird.toml"
 SIH = ROOT / "configs" / "sih_quadx.toml"

@@ -40,6 +40,7 @@ def results() -> dict[str, Result]:
     return {name: run_experiment(name, quick=True, progress=False) for name in METRICS}
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize("name", list(METRICS))
 def test_quick_form_has_the_metric_keys_and_every_claim_passes(results: dict[str, Result], name: str) -> None:
     r = results[name]
@@ -51,6 +52,7 @@ def test_quick_form_has_the_metric_keys_and_every_claim_passes(results: dict[str
     json.dumps(r.as_json(), allow_nan=False)  # JSON-safe (inf -> null)
 
 
+@pytest.mark.e2e
 def test_reorient_numbers_tell_the_papers_story(results: dict[str, Result]) -> None:
     c = results["reorient"].cases
     assert c["proposed"]["t_red_below_5deg_s"] < c["conventional"]["t_red_below_5deg_s"]
@@ -62,6 +64,7 @@ def test_reorient_numbers_tell_the_papers_story(results: dict[str, Result]) -> N
     assert c["proposed"]["final_yaw_err_deg"] < 1.0
 
 
+@pytest.mark.e2e
 def test_recovery_leaves_the_xz_plane_only_with_the_conventional_law(results: dict[str, Result]) -> None:
     c = results["recovery"].cases
     assert c["a"]["max_abs_y_m"] < 0.02 < 0.1 < c["c"]["max_abs_y_m"]
@@ -107,6 +110,7 @@ def test_sweep_initial_conditions_are_seeded_and_in_range() -> None:
     assert not np.array_equal(q, initial_conditions(500, 4, 10.0)[0])
 
 
+@pytest.mark.e2e
 def test_cli_json_records_mcap_and_exit_codes(tmp_path, capsys) -> None:
     rc = main(["recovery", "--quick", "--json", "--record", str(tmp_path)])
     out = json.loads(capsys.readouterr().out)
@@ -143,6 +147,7 @@ def test_trace_from_log_keeps_the_scenario_phase_only() -> None:
     assert tr.red_err[0] == pytest.approx(math.pi / 2) and tr.flags[:, 2].tolist() == [False, True]
 
 
+@pytest.mark.e2e
 def test_through_mavlink_matches_in_process() -> None:
     """One short case through the bridge and the SITL sim (lockstep, 250 Hz) against the in-process loop."""
     from tiltlink.control.controller import ControllerOptions

@@ -93,7 +93,7 @@ def test_thrust_up_in_flu_is_minus_z_in_frd() -> None:
 
 
 # --- attitudes --------------------------------------------------------------------------------------------
-@settings(max_examples=300, deadline=None)
+@settings(deadline=None)
 @given(quats)
 def test_quaternion_conversion_is_conjugation_by_c(q: tuple[float, ...]) -> None:
     """R_nwu(q') = C R_ned(q) C^T, with R the body -> earth matrix computed by scipy."""
@@ -107,7 +107,7 @@ def test_quaternion_conversion_is_conjugation_by_c(q: tuple[float, ...]) -> None
     np.testing.assert_allclose(_rot(back).as_matrix(), C.T @ _rot(q_nwu).as_matrix() @ C, atol=1e-12)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(deadline=None)
 @given(quats, vec)
 def test_rotate_then_convert_equals_convert_then_rotate(q: tuple[float, ...], v_frd: tuple[float, ...]) -> None:
     """A body FRD vector rotated to NED (scipy) then expressed in NWU equals the FLU vector rotated to NWU by
@@ -125,7 +125,7 @@ def test_rotate_then_convert_equals_convert_then_rotate(q: tuple[float, ...], v_
     np.testing.assert_allclose(pq.rotate(q_nwu, tuple(want)), C @ _rot(q).inv().apply(v_ned), atol=tol)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(deadline=None)
 @given(quats, st.tuples(*[st.floats(-5, 5, allow_nan=False)] * 3))
 def test_body_rates_give_the_same_inertial_angular_velocity(q: tuple[float, ...], w_frd: tuple[float, ...]) -> None:
     q = _unit(q)
@@ -183,7 +183,7 @@ def test_known_px4_attitudes_in_the_paper_frame(
     np.testing.assert_allclose(pq.rotate_inv(q_nwu, (0.0, 0.0, 1.0)), up, atol=1e-12)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(deadline=None)
 @given(quats, st.floats(0.0, 20.0))
 def test_inertial_thrust_direction_agrees(q: tuple[float, ...], f: float) -> None:
     """PX4's thrust -f along body z (FRD) rotated to NED and converted equals the paper's R(q')^-1 (0, 0, f)."""

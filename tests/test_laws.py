@@ -128,6 +128,7 @@ def test_small_error_response_is_the_second_order_design():
     np.testing.assert_allclose(run[:, 1], expected, atol=2e-3 * phi0)
 
 
+@pytest.mark.e2e
 def test_fig4_reduced_attitude_converges_faster_with_the_tilt_law():
     tilt = simulate_attitude(tilt_prioritized, FIG4_ERROR, T=1.5)
     conv = simulate_attitude(conventional, FIG4_ERROR, T=1.5)
@@ -141,6 +142,7 @@ def test_fig4_reduced_attitude_converges_faster_with_the_tilt_law():
     assert settle(tilt[:, 2], 5.0) > settle(conv[:, 2], 5.0)  # ... at the cost of a slower yaw
 
 
+@pytest.mark.e2e
 def test_exact_option_decouples_the_reduced_attitude_from_the_yaw_torque():
     """Fig. 5 / erratum 5: with τz = 0 the printed law moves φ_red slightly; the exact option not at all."""
     ref = simulate_attitude(tilt_prioritized, FIG4_ERROR, T=0.6)

@@ -262,6 +262,7 @@ def _stop(proc: subprocess.Popen[str]) -> None:
     proc.wait(timeout=10)
 
 
+@pytest.mark.e2e
 def test_kill_9_mid_flight_leaves_a_readable_file(tmp_path: Path) -> None:
     path = tmp_path / "killed.mcap"
     proc = _spawn(path, "flying")
@@ -281,6 +282,7 @@ def test_kill_9_mid_flight_leaves_a_readable_file(tmp_path: Path) -> None:
     assert review_main([str(path), "--json"]) == 0
 
 
+@pytest.mark.e2e
 def test_idle_writer_reaches_the_disk_without_close(tmp_path: Path) -> None:
     """Messages logged before the loop goes quiet reach the file (the background keeper flushes them)."""
     path = tmp_path / "idle.mcap"
@@ -303,6 +305,7 @@ def test_idle_writer_reaches_the_disk_without_close(tmp_path: Path) -> None:
     assert log.counts()["/tiltlink/timing"] == 500 and not log.complete
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_sigterm_and_ctrl_c_finish_the_file(tmp_path: Path, sig: signal.Signals) -> None:
     path = tmp_path / f"sig{int(sig)}.mcap"
@@ -319,6 +322,7 @@ def test_sigterm_and_ctrl_c_finish_the_file(tmp_path: Path, sig: signal.Signals)
     assert log.counts()["/tiltlink/timing"] >= 300
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
 def test_killed_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_path: Path, sig: signal.Signals) -> None:
     """End to end: `tiltlink run` against the built-in SITL, killed mid-flight (SIGKILL: the log is read up to

@@ -33,6 +33,7 @@ def reorient_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
     )
 
 
+@pytest.mark.e2e
 def test_recorded_flight_reproduces_bit_for_bit(step_log: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main([str(step_log), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -41,6 +42,7 @@ def test_recorded_flight_reproduces_bit_for_bit(step_log: Path, capsys: pytest.C
     assert out["telemetry_checked"] == CYCLES and out["telemetry_mismatch"] is None  # states follow from frames
 
 
+@pytest.mark.e2e
 def test_inferred_attitude_reference_reproduces(reorient_log: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main([str(reorient_log), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -49,6 +51,7 @@ def test_inferred_attitude_reference_reproduces(reorient_log: Path, capsys: pyte
     assert out["telemetry_checked"] == CYCLES  # frames logged after their cycle, as the bridge does
 
 
+@pytest.mark.e2e
 def test_altered_gain_is_detected_at_the_first_differing_cycle(
     step_log: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -68,6 +71,7 @@ def test_altered_gain_is_detected_at_the_first_differing_cycle(
     assert "first difference" in capsys.readouterr().out
 
 
+@pytest.mark.e2e
 def test_truncated_log_replays_what_was_recovered(
     step_log: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -89,6 +93,7 @@ def test_log_without_config_cannot_be_replayed(tmp_path: Path, capsys: pytest.Ca
     assert "config" in capsys.readouterr().err
 
 
+@pytest.mark.e2e
 def test_state_not_following_from_the_frames_is_detected(step_log: Path) -> None:
     from tiltlink.log.read import read_log
     from tiltlink.review.replay import check_telemetry

@@ -24,6 +24,8 @@ import pytest
 
 from sitl.mav import mavlink
 
+pytestmark = pytest.mark.e2e  # every test starts `python -m sitl autopilot`
+
 ROOT = Path(__file__).resolve().parents[1]
 SIH = ROOT / "configs" / "sih_quadx.toml"
 PERIOD = 0.004  # default --rate 250 Hz

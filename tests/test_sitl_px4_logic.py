@@ -358,6 +358,7 @@ def _fly_out_and_lose(failsafe: str) -> AutopilotCore:
     return core
 
 
+@pytest.mark.e2e
 def test_hold_failsafe_brakes_and_holds_altitude() -> None:
     core = _fly_out_and_lose("hold")
     core.advance(4.0)
@@ -369,6 +370,7 @@ def test_hold_failsafe_brakes_and_holds_altitude() -> None:
     assert st.p[2] > 2.0
 
 
+@pytest.mark.e2e
 def test_rtl_failsafe_returns_lands_and_disarms() -> None:
     core = _fly_out_and_lose("rtl")
     core.advance(1.1)

@@ -17,6 +17,8 @@ import pytest
 
 from sitl.mav import mavlink, mavutil
 
+pytestmark = pytest.mark.e2e  # every test starts `python -m sitl sim`
+
 ROOT = Path(__file__).resolve().parent.parent
 HB = ROOT / "configs" / "hummingbird.toml"
 SIH = ROOT / "configs" / "sih_quadx.toml"
