@@ -1,6 +1,7 @@
 """End to end: the bridge against both built-in SITL roles, all three output modes, in lockstep.
 
-Each test starts its SITL as a subprocess on a free loopback port and stops it by PID in the fixture teardown.
+Each test starts its SITL as a subprocess on a free loopback port; the fixture teardown checks it is really gone
+(the sim exits by itself when the bridge disconnects, the autopilot is stopped by our SIGTERM) and its ports free.
 Missions are shortened (and run at 250 Hz) to keep the file fast; the tolerances are the behaviour: hover holds,
 the 2 m / 135 deg step converges.
 """
