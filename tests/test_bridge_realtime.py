@@ -16,6 +16,8 @@ from tiltlink.control.reference import Mission, make_scenario
 from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
 from tiltlink.link.factory import make_link
 
+pytestmark = pytest.mark.e2e  # SITL subprocesses, real-time flights
+
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "hummingbird.toml"
 

@@ -338,6 +338,7 @@ def _stop(proc: subprocess.Popen[str]) -> None:
     proc.wait(timeout=10)
 
 
+@pytest.mark.e2e
 def test_kill_9_mid_flight_leaves_a_readable_file(tmp_path: Path) -> None:
     path = tmp_path / "killed.mcap"
     proc = _spawn(path, "flying")
@@ -357,6 +358,7 @@ def test_kill_9_mid_flight_leaves_a_readable_file(tmp_path: Path) -> None:
     assert review_main([str(path), "--json"]) == 0
 
 
+@pytest.mark.e2e
 def test_idle_writer_reaches_the_disk_without_close(tmp_path: Path) -> None:
     """Messages logged before the loop goes quiet reach the file (the background keeper flushes them)."""
     path = tmp_path / "idle.mcap"
@@ -379,6 +381,7 @@ def test_idle_writer_reaches_the_disk_without_close(tmp_path: Path) -> None:
     assert log.counts()["/tiltlink/timing"] == 500 and not log.complete
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_sigterm_and_ctrl_c_finish_the_file(tmp_path: Path, sig: signal.Signals) -> None:
     path = tmp_path / f"sig{int(sig)}.mcap"
@@ -395,6 +398,7 @@ def test_sigterm_and_ctrl_c_finish_the_file(tmp_path: Path, sig: signal.Signals)
     assert log.counts()["/tiltlink/timing"] >= 300
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
 def test_killed_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_path: Path, sig: signal.Signals) -> None:
     """End to end: `tiltlink run` against the built-in SITL, killed mid-flight (SIGKILL: the log is read up to
@@ -472,7 +476,9 @@ def test_killed_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_path: Path
             tail = (tmp_path / "bridge.err").read_text()[-800:]
             pytest.fail(f"bridge recorded only {n} control cycles (rc={bridge.poll()}):\n{tail}")
         os.kill(bridge.pid, sig)
-        bridge.wait(timeout=10)
+        rc = bridge.wait(timeout=10)
+        # SIGKILL cannot be caught; SIGTERM lands, disarms and exits 130 like Ctrl-C (see test_bridge_cli)
+        assert rc == (-signal.SIGKILL if sig == signal.SIGKILL else 130), (tmp_path / "bridge.err").read_text()[-800:]
     finally:
         for proc in (bridge, sim):
             if proc is not None and proc.poll() is None:
