@@ -18,8 +18,6 @@ quats = (
     st.tuples(finite, finite, finite, finite)
     .filter(lambda q: quat.norm(q) > 1e-3)
     .map(quat.normalize)
-    # hypot(q0, q3) subnormal (within ~1e-308 of the split singularity) is a known bug: see the xfail below
-    .filter(lambda q: not 0.0 < math.hypot(q[0], q[3]) < 1e-300)
 )
 vecs = st.tuples(*(st.floats(-10.0, 10.0, allow_nan=False),) * 3)
 
@@ -98,17 +96,10 @@ def test_rate_error_uses_desired_rate_in_body(q_e, w, w_d):
     np.testing.assert_allclose(w_e, w_bar - np.array(w), atol=1e-9)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="split() (and batch.split) divide q0, q3 by s = hypot(q0, q3); when s is subnormal it has only a few "
-    "significant bits, so (q0/s, q3/s) is not unit: split((5e-324, 0, 1, 5e-324)) gives q_yaw = (1, 0, 0, 1) and "
-    "q_red = (5e-324, -1, 1, 0), both of norm sqrt(2), and q_yaw ⊗ q_red = (.., 2, ..) != q_e (19). Found by "
-    "hypothesis in test_split_identity_19_and_shape.",
-)
 @pytest.mark.parametrize("impl", ["scalar", "batch"])
 @pytest.mark.parametrize("q_e", [(5e-324, 0.0, 1.0, 5e-324), (1e-323, 0.0, 1.0, 5e-324), (3e-320, 0.0, 1.0, 2e-320)])
 def test_split_stays_unit_when_q0_q3_are_subnormal(impl, q_e):
+    """Found by hypothesis: with a subnormal hypot(q0, q3), q0/s and q3/s were not unit (norm sqrt(2))."""
     if impl == "scalar":
         red, yaw = split(q_e)
     else:

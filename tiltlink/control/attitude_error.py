@@ -48,13 +48,24 @@ def rate_error(q_e: Quat, w: Vec3, w_d: Vec3) -> Vec3:
     return (bx - w[0], by - w[1], bz - w[2])
 
 
+_TINY = 2.0**-500  # [-] below this, hypot(q0, q3) is rescaled before dividing by it
+_SCALE = 2.0**600
+
+
 def split(q_e: Quat) -> ErrorSplit:
     """Eqs. (18) and (20): ``q_e = q_yaw ⊗ q_red`` (19), with ``q_red`` tilting about a body-xy axis only."""
     q0, q1, q2, q3 = q_e
     s = math.hypot(q0, q3)  # sqrt(q0² + q3²)
-    if s == 0.0:  # thrust axis exactly reversed: see the module docstring
-        return ErrorSplit((0.0, q1, q2, 0.0), (1.0, 0.0, 0.0, 0.0))
-    c0, c3 = q0 / s, q3 / s  # both within [-1, 1]: no overflow even for a subnormal s
+    if s < _TINY:
+        if s == 0.0:  # thrust axis exactly reversed: see the module docstring
+            return ErrorSplit((0.0, q1, q2, 0.0), (1.0, 0.0, 0.0, 0.0))
+        # within ~1e-150 of the singularity: a subnormal s has too few significant bits for q0/s, q3/s to be
+        # unit, so scale q0, q3 by an exact power of two first (c0, c3 do not depend on the scale)
+        a0, a3 = q0 * _SCALE, q3 * _SCALE
+        h = math.hypot(a0, a3)
+        c0, c3 = a0 / h, a3 / h
+    else:
+        c0, c3 = q0 / s, q3 / s  # both within [-1, 1]
     return ErrorSplit(
         (s, c0 * q1 - q2 * c3, c0 * q2 + q1 * c3, 0.0),  # (18)
         (c0, 0.0, 0.0, c3),  # (20)

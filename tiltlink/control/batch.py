@@ -75,8 +75,11 @@ def split(q_e: Array) -> tuple[Array, Array]:
     q0, q1, q2, q3 = q_e[:, 0], q_e[:, 1], q_e[:, 2], q_e[:, 3]
     s = np.hypot(q0, q3)
     sing = s == 0.0
-    d = np.where(sing, 1.0, s)
-    c0, c3 = q0 / d, q3 / d  # within [-1, 1]: no overflow for a subnormal s (as the scalar core)
+    tiny = s < 2.0**-500  # as the scalar core: rescale by an exact power of two before dividing
+    scale = np.where(tiny, 2.0**600, 1.0)
+    a0, a3 = q0 * scale, q3 * scale
+    d = np.where(sing, 1.0, np.hypot(a0, a3))
+    c0, c3 = a0 / d, a3 / d
     red = np.stack((s, c0 * q1 - q2 * c3, c0 * q2 + q1 * c3, np.zeros_like(s)), axis=1)  # (18)
     yaw = np.stack((c0, np.zeros_like(s), np.zeros_like(s), c3), axis=1)  # (20)
     if sing.any():
