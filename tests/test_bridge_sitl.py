@@ -140,8 +140,10 @@ def test_hover_holds(sitl: Any, output: str) -> None:
 @pytest.mark.parametrize("output", ["motors", "rates", "torque-thrust"])
 def test_step_converges(sitl: Any, output: str) -> None:
     url = sitl(output, HUMMINGBIRD)
-    _, stats = _fly(url, output, HUMMINGBIRD, "step", duration=4.0)
-    # rates: the autopilot's own rate PID (not a pure K_d loop) and allocation settle the tilt more slowly
+    # rates: the autopilot's own rate PID (PX4's SIH gains scaled to this vehicle, about 6x weaker than the law's
+    # K_d: issue 13) and allocation settle the tilt and the yaw more slowly (measured: yaw 26 deg off at 4 s,
+    # 3.5 deg at 7 s, 1.8 deg at 8 s)
+    _, stats = _fly(url, output, HUMMINGBIRD, "step", duration=8.0 if output == "rates" else 4.0)
     _assert_step_converges(stats, tilt_tol_deg=8.0 if output == "rates" else 3.0)
 
 

@@ -129,7 +129,7 @@ def test_cli_json_records_mcap_and_exit_codes(tmp_path, capsys) -> None:
 
 
 def test_trace_from_log_keeps_the_scenario_phase_only() -> None:
-    from tiltlink.experiments.through_mavlink import MemoryRecorder, trace_from_log
+    from tiltlink.experiments.through_link import MemoryRecorder, trace_from_log
 
     rec = MemoryRecorder()
     for i, phase in enumerate(("settle", "scenario", "scenario", "return")):
@@ -155,11 +155,11 @@ def test_through_mavlink_matches_in_process() -> None:
     from tiltlink.control.reference import Step
     from tiltlink.experiments.common import DEFAULT_CONFIG, load
     from tiltlink.experiments.runner import run_vehicle
-    from tiltlink.experiments.through_mavlink import run_vehicle_mavlink
+    from tiltlink.experiments.through_link import run_vehicle_through
 
     cfg, params = load()
     sc = Step(dx=1.0, yaw_deg=90.0, duration=1.5)
-    mav = run_vehicle_mavlink("a", cfg, ControllerOptions(), sc, DEFAULT_CONFIG, rate=250.0)
+    mav = run_vehicle_through("mavlink", "a", cfg, ControllerOptions(), sc, DEFAULT_CONFIG, rate=250.0)
     proc = run_vehicle("a", cfg, params, ControllerOptions(), sc.reference, sc.duration, sc.start, dt=1 / 250)
     n = min(len(mav.t), len(proc.t))
     assert n > 300 and abs(mav.t[0] - proc.t[0]) < 0.01

@@ -220,7 +220,7 @@ def test_recorders_implement_the_flight_recorder_protocol(tmp_path: Path) -> Non
     """Recorder, NullRecorder and the experiments' MemoryRecorder: every FlightRecorder member, same parameters."""
     import inspect
 
-    from tiltlink.experiments.through_mavlink import MemoryRecorder
+    from tiltlink.experiments.through_link import MemoryRecorder
 
     members = ("event", "cycle", "log_wire", "flush", "close", "__enter__", "__exit__")
     with Recorder(tmp_path / "p.mcap", {}) as rec:

@@ -4,7 +4,9 @@ summary. Lockstep by default (``--realtime``: paced by the wall clock).
 
 ``--output motors`` (default) talks HIL to ``python -m sitl sim``; ``torque-thrust`` and ``rates`` start
 ``python -m sitl autopilot`` with the px4-1.13 / px4-1.14 profile and fly through the offboard handshake.
-The subprocess is always stopped by its PID.
+``--link zenoh`` starts the autopilot role with its Zenoh bridge instead (PX4 main) and flies any of the three
+outputs to it as PX4 takes them over Zenoh (actuator_motors, thrust + torque, rates) through a Zenoh router that
+this process runs. The subprocess is always stopped by its PID.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from tiltlink.bridge.options import BridgeOptions
 from tiltlink.control.config import ConfigError, load_config
 from tiltlink.control.controller import Controller, ControllerOptions
 from tiltlink.control.reference import Mission, make_scenario
-from tiltlink.experiments.sitl_process import ROOT, SitlProcess, free_udp_port
+from tiltlink.experiments.sitl_process import ROOT, SitlProcess, free_tcp_port, free_udp_port
 
 DEFAULT_CONFIG = ROOT / "configs" / "hummingbird.toml"
 
@@ -34,8 +36,19 @@ def run_demo(args: argparse.Namespace, argv: Sequence[str]) -> int:
         err(f"config: {exc}")
         return 2
     output = args.output or "motors"
-    rate = args.rate or (1000.0 if output == "motors" else 250.0)
-    if output == "motors":
+    zenoh = args.link == "zenoh"
+    rate = args.rate or (1000.0 if output == "motors" and not zenoh else 250.0)
+    lockstep = not args.realtime
+    if zenoh:
+        # the SITL plays PX4 with its Zenoh bridge, a client of the router that this process embeds (as tiltlink
+        # does when nothing answers at the locator); it retries every 0.2 s until the router is up
+        router_port = free_tcp_port()
+        sitl_argv = ["autopilot", "--link", "zenoh", "--config", config_path, "--connect",
+                     f"tcp/127.0.0.1:{router_port}", "--retry", "0.2", "--rate", f"{rate:g}"]  # fmt: skip
+        if lockstep:
+            sitl_argv.append("--lockstep")
+        connect = f"zenoh:tcp/127.0.0.1:{router_port}"
+    elif output == "motors":
         sitl_argv = ["sim", "--config", config_path, "--port", "0", "--rate", f"{rate:g}", "--max-wall", "120"]
         if args.realtime:
             sitl_argv.append("--realtime")
@@ -56,7 +69,7 @@ def run_demo(args: argparse.Namespace, argv: Sequence[str]) -> int:
             "--rate",
             f"{rate:g}",
         ]
-        if not args.realtime:
+        if lockstep:
             sitl_argv.append("--lockstep")
         connect = f"udpin:127.0.0.1:{bridge_port}"
     scenario = make_scenario("step")
@@ -65,18 +78,19 @@ def run_demo(args: argparse.Namespace, argv: Sequence[str]) -> int:
     t0 = time.monotonic()
     sitl = SitlProcess(sitl_argv)
     try:
-        try:
-            port = sitl.wait_ready()
-        except RuntimeError as exc:
-            err(str(exc))
-            return 3
-        if output == "motors":
-            connect = f"tcp:127.0.0.1:{port}"
+        if not zenoh:  # over Zenoh the SITL reports ready only once our router runs: the bridge waits for it
+            try:
+                port = sitl.wait_ready()
+            except RuntimeError as exc:
+                err(str(exc))
+                return 3
+            if output == "motors":
+                connect = f"tcp:127.0.0.1:{port}"
         opts = BridgeOptions(
             output=output,
             connect=connect,
             rate=rate,
-            lockstep=not args.realtime,
+            lockstep=lockstep,
             law=args.law,
             allocation=args.allocation,
             max_age=args.max_age,

@@ -17,7 +17,7 @@ from tiltlink.control.controller import ControllerOptions
 from tiltlink.control.reference import Flip
 from tiltlink.experiments.common import Result, config_path, load
 from tiltlink.experiments.runner import claim, plant_params, run_vehicle
-from tiltlink.experiments.through_mavlink import run_vehicle_mavlink
+from tiltlink.experiments.through_link import run_vehicle_through
 
 FAST = {"t_rot": 0.45, "f_rot": 4.5, "yaw_t0": None}
 CASES = {  # name: (law, allocation, yaw [deg], flip options)
@@ -35,8 +35,8 @@ def run(
     quick: bool = False, config: str | None = None, realistic: bool = False, through: str = "process", **_: object
 ) -> Result:
     cfg, params = load(config)
-    if realistic and through == "mavlink":
-        raise ValueError("flip --realistic changes the plant in-process only; run it without --through mavlink")
+    if realistic and through != "process":
+        raise ValueError(f"flip --realistic changes the plant in-process only; run it without --through {through}")
     if realistic:
         params = plant_params(params, rotor_lag=ROTOR_LAG, inertia_scale=INERTIA_SCALE)
     traces = {}
@@ -44,8 +44,8 @@ def run(
     for name, (law, alloc, yaw, extra) in CASES.items():
         sc = Flip(yaw_deg=yaw, duration=2.5 if quick else 3.0, **extra)  # type: ignore[arg-type]
         opts = ControllerOptions(law=law, allocation=alloc)
-        if through == "mavlink":
-            tr = run_vehicle_mavlink(name, cfg, opts, sc, config_path(config))
+        if through != "process":
+            tr = run_vehicle_through(through, name, cfg, opts, sc, config_path(config))
         else:
             tr = run_vehicle(name, cfg, params, opts, sc.reference, sc.duration, sc.start)
         nom = np.array([sc.nominal(max(t, 0.0))[0] for t in tr.t])

@@ -13,7 +13,7 @@ from tiltlink.control.controller import ControllerOptions
 from tiltlink.control.reference import Step
 from tiltlink.experiments.common import Result, config_path, load
 from tiltlink.experiments.runner import active_time, claim, run_vehicle, time_below
-from tiltlink.experiments.through_mavlink import run_vehicle_mavlink
+from tiltlink.experiments.through_link import run_vehicle_through
 
 CASES = {  # name: (law, yaw step [deg], allocation)
     "a": ("tilt", 135.0, "prioritized"),
@@ -30,9 +30,9 @@ def run(quick: bool = False, config: str | None = None, through: str = "process"
     for name, (law, yaw, alloc) in CASES.items():
         sc = Step(yaw_deg=yaw)
         opts = ControllerOptions(law=law, allocation=alloc)
-        if through == "mavlink":
-            traces[name] = run_vehicle_mavlink(
-                name, cfg, opts, Step(yaw_deg=yaw, duration=duration), config_path(config)
+        if through != "process":
+            traces[name] = run_vehicle_through(
+                through, name, cfg, opts, Step(yaw_deg=yaw, duration=duration), config_path(config)
             )
         else:
             traces[name] = run_vehicle(name, cfg, params, opts, sc.reference, duration, sc.start)

@@ -30,9 +30,9 @@ TWINS = {"proposed": "proposed_tz0", "conventional": "conventional_tz0", "propos
 
 
 def run(quick: bool = False, config: str | None = None, through: str = "process", **_: object) -> Result:
-    if through == "mavlink":
+    if through != "process":
         raise ValueError(
-            "reorient --through mavlink: Fig. 4/5 turn saturation off (demanded roll/pitch torque ~1.6 N m needs "
+            f"reorient --through {through}: Fig. 4/5 turn saturation off (demanded roll/pitch torque ~1.6 N m needs "
             "negative rotor thrusts), which no rotor model over MAVLink can fly; run it in-process"
         )
     cfg, _params = load(config)

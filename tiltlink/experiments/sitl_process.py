@@ -19,6 +19,13 @@ ROOT = Path(__file__).resolve().parents[2]
 _PORT_RE = re.compile(r"(?:listening on|bound to|port)[^0-9]*(?:[\d.]+:)?(\d{2,5})")
 
 
+def free_tcp_port() -> int:
+    """A TCP port on 127.0.0.1 that is free right now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
 def free_udp_port() -> int:
     """A UDP port on 127.0.0.1 that is free right now."""
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:

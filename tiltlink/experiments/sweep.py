@@ -106,8 +106,8 @@ def run(
     through: str = "process",
     **_: object,
 ) -> Result:
-    if through == "mavlink":
-        raise ValueError("sweep --through mavlink: the sweep is vectorized in-process by design (N = 10 000 runs)")
+    if through != "process":
+        raise ValueError(f"sweep --through {through}: the sweep is vectorized in-process by design (N = 10 000 runs)")
     cfg, _params = load(config)
     n = n or (200 if quick else 10_000)
     horizon = horizon or (4.0 if quick else 10.0)

@@ -2,7 +2,7 @@
 `NullRecorder` that records nothing.
 
 Implementations: `tiltlink.log.recorder.Recorder` (an MCAP file), `NullRecorder` (``--no-record``) and
-`tiltlink.experiments.through_mavlink.MemoryRecorder` (lists in memory). A caller checks ``rec.enabled``
+`tiltlink.experiments.through_link.MemoryRecorder` (lists in memory). A caller checks ``rec.enabled``
 before building what only a log needs.
 
 `WireRecord` is one raw link frame, link-neutral: the log package knows no MAVLink library. A caller holding

@@ -1,15 +1,21 @@
-"""``--through mavlink``: the same closed loop, but through the bridge against the SITL in lockstep.
+"""``--through mavlink|zenoh``: the same closed loop, but through the bridge against the SITL in lockstep.
 
-Each case starts the built-in simulator role (``python -m sitl sim``, PX4's HIL protocol on TCP, one physics
-step per HIL_ACTUATOR_CONTROLS) as a child process on a free port, flies a :class:`tiltlink.control.reference.Mission`
-around the case's scenario with :class:`tiltlink.bridge.loop.Bridge` in ``motors`` output mode at 1 kHz, and keeps
-what the bridge logs (the recorder topics) in memory. The scenario phase of that log becomes a
-:class:`~tiltlink.experiments.runner.Trace` with t = 0 at the scenario start, so the metrics and claims are
-computed by exactly the same code as in-process.
+Each case starts a built-in SITL role as a child process on a free port and flies a
+:class:`tiltlink.control.reference.Mission` around the case's scenario with :class:`tiltlink.bridge.flight.Bridge`
+in ``motors`` output mode at 1 kHz, keeping what the bridge logs (the recorder topics) in memory:
 
-What differs from in-process: the state comes back over MAVLink (HIL_STATE_QUATERNION: float32 attitude and
-rates, position as lat/lon in 1e-7 deg, i.e. about 1 cm, velocity in cm/s), the vehicle takes off from the
-ground first, and the plant is the simulator's vehicle file (no "realistic" variant here).
+- ``mavlink``: the simulator role (``python -m sitl sim``, PX4's HIL protocol on TCP, one physics step per
+  HIL_ACTUATOR_CONTROLS);
+- ``zenoh``: the autopilot role with PX4's Zenoh bridge (``python -m sitl autopilot --link zenoh --lockstep``,
+  actuator_motors in OFFBOARD, one physics step per set point), a client of the router the bridge embeds.
+
+The scenario phase of that log becomes a :class:`~tiltlink.experiments.runner.Trace` with t = 0 at the
+scenario start, so the metrics and claims are computed by exactly the same code as in-process.
+
+What differs from in-process: the state comes back over the link (MAVLink HIL_STATE_QUATERNION: float32
+attitude and rates, position as lat/lon in 1e-7 deg, i.e. about 1 cm, velocity in cm/s; Zenoh
+vehicle_odometry: float32 throughout), the vehicle takes off from the ground first, and the plant is the
+SITL's vehicle file (no "realistic" variant here).
 """
 
 from __future__ import annotations
@@ -105,7 +111,8 @@ def trace_from_log(name: str, rec: MemoryRecorder, t_scenario: float, meta: dict
     return log.trace(name, meta)
 
 
-def run_vehicle_mavlink(
+def run_vehicle_through(
+    link: str,
     name: str,
     config: VehicleConfig,
     options: ControllerOptions,
@@ -113,22 +120,33 @@ def run_vehicle_mavlink(
     config_path: str | Path,
     rate: float = RATE,
 ) -> Trace:
-    """Fly ``scenario`` (inside a Mission) through the bridge against ``python -m sitl sim`` in lockstep."""
+    """Fly ``scenario`` (inside a Mission) through the bridge over ``link`` ("mavlink" or "zenoh") in lockstep."""
     from tiltlink.bridge.flight import Bridge
     from tiltlink.bridge.options import BridgeOptions
-    from tiltlink.experiments.sitl_process import SitlProcess
+    from tiltlink.experiments.sitl_process import SitlProcess, free_tcp_port
     from tiltlink.link.factory import make_link
 
+    if link not in ("mavlink", "zenoh"):
+        raise ValueError(f"--through {link!r}: choose process, mavlink or zenoh")
     mission = Mission(scenario, takeoff=1.5, settle=1.0, land=1.5)
     rec = MemoryRecorder()
-    argv = ["sim", "--config", str(config_path), "--port", "0", "--rate", f"{rate:g}", "--max-wall", "300"]
+    if link == "mavlink":
+        argv = ["sim", "--config", str(config_path), "--port", "0", "--rate", f"{rate:g}", "--max-wall", "300"]
+    else:
+        port = free_tcp_port()
+        argv = ["autopilot", "--link", "zenoh", "--config", str(config_path), "--connect", f"tcp/127.0.0.1:{port}",
+                "--retry", "0.2", "--rate", f"{rate:g}", "--lockstep"]  # fmt: skip
     with SitlProcess(argv) as sitl:
-        url = f"tcp:127.0.0.1:{sitl.wait_ready()}"
-        opts = BridgeOptions(output="motors", connect=url, rate=rate, lockstep=True, heartbeat_timeout=10.0)
+        url = f"tcp:127.0.0.1:{sitl.wait_ready()}" if link == "mavlink" else f"zenoh:tcp/127.0.0.1:{port}"
+        opts = BridgeOptions(output="motors", connect=url, rate=rate, lockstep=True, heartbeat_timeout=20.0)
         bridge = Bridge(opts, lambda: make_link(opts, config.geometry), Controller(config, options), mission,
                         recorder=rec, say=lambda s: None)  # fmt: skip
         bridge.run()
-    meta = {"plant": "python -m sitl sim (HIL over TCP, lockstep)", "through": "mavlink", "rate_hz": rate}
+    plant = {
+        "mavlink": "python -m sitl sim (HIL over TCP, lockstep)",
+        "zenoh": "python -m sitl autopilot --link zenoh (PX4's Zenoh bridge, actuator_motors, lockstep)",
+    }[link]
+    meta = {"plant": plant, "through": link, "rate_hz": rate}
     # recorded times are on the flight clock, the mission's on the clock since arming
     tr = trace_from_log(name, rec, mission.t_scenario + (bridge.t_arm or 0.0), meta)
     return _resample(tr, 1.0 / rate)
