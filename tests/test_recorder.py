@@ -353,7 +353,7 @@ def test_kill_9_mid_flight_leaves_a_readable_file(tmp_path: Path) -> None:
     assert not log.complete and log.warning is not None
     ts = [m["t"] for m in log.messages("/tiltlink/timing")]
     assert len(ts) >= 300 and ts == [k * 1e-3 for k in range(len(ts))]  # nothing lost before the tail
-    from tiltlink.review.summary import main as review_main
+    from tiltlink.review.report import main as review_main
 
     assert review_main([str(path), "--json"]) == 0
 
@@ -493,7 +493,7 @@ def test_killed_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_path: Path
         assert log.complete and log.warning is None
     assert log.counts()["/tiltlink/control"] >= n
     from tiltlink.review.replay import main as replay_main
-    from tiltlink.review.summary import main as review_main
+    from tiltlink.review.report import main as review_main
 
     assert review_main([str(path), "--json"]) == 0
     assert replay_main([str(path)]) == 0

@@ -15,7 +15,8 @@ from bench.recorder import wire_record
 from tiltlink.link.mavlink.framing import mavlink
 from tiltlink.log.read import read_log
 from tiltlink.log.recorder import Recorder
-from tiltlink.review.summary import main, summarize
+from tiltlink.review.report import main
+from tiltlink.review.summary import summarize
 
 N = 4000  # 4 s at 1 kHz
 EPOCH_NS = 1_700_000_000_000_000_000  # log times are wall-clock-like; flight time t starts at 0

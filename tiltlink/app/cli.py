@@ -17,7 +17,7 @@ from tiltlink.app.console import err
 from tiltlink.app.signals import exit_on_sigterm
 
 LAZY = {
-    "review": "tiltlink.review.summary",
+    "review": "tiltlink.review.report",
     "replay": "tiltlink.review.replay",
     "experiment": "tiltlink.app.experiment",
 }

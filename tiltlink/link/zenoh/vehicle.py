@@ -26,7 +26,7 @@ import zenoh
 
 from tiltlink.control.controller import ControlOutput
 from tiltlink.control.geometry import Geometry
-from tiltlink.link.errors import CommandTimeout, HeartbeatTimeout, LinkError, OffboardError, PeerLost
+from tiltlink.link.errors import HeartbeatTimeout, LinkError, PeerLost
 from tiltlink.link.px4_units import allocator_units, torque_thrust_setpoint
 from tiltlink.link.rates import RateMeter
 from tiltlink.link.setpoints import motor_command, rates_thrust
@@ -34,6 +34,7 @@ from tiltlink.link.vehicle import Commands, Tick, WireItem
 from tiltlink.link.zenoh import messages as msg
 from tiltlink.link.zenoh.cdr import CdrError, MessageType
 from tiltlink.link.zenoh.discovery import Endpoint, parse_token, token_key
+from tiltlink.link.zenoh.handshake import Handshake
 from tiltlink.link.zenoh.session import open_session, parse_locator
 from tiltlink.link.zenoh.telemetry import NAV_STATE_NAMES, ZenohTelemetry
 
@@ -330,88 +331,24 @@ class ZenohLink:
     def keepalive(self) -> None:
         """Nothing to send: PX4 sees us through the set-point stream (offboard_control_mode)."""
 
-    # -- handshake -----------------------------------------------------------------------------------------
-    def command(self, command: int, params: Sequence[float], tick: Tick, timeout: float = 1.0, retries: int = 3) -> int:
-        """Send ``vehicle_command`` and return ``vehicle_command_ack.result`` (MAV_RESULT numbering)."""
+    # -- handshake (tiltlink.link.zenoh.handshake) ---------------------------------------------------------
+    def start_offboard(self, tick: Tick) -> None:
+        Handshake(self, tick).start_offboard()
+
+    def arm(self, tick: Tick) -> None:
+        Handshake(self, tick).arm()
+
+    def disarm(self, tick: Tick) -> None:
+        Handshake(self, tick).disarm()
+
+    def send_command(self, command: int, params: Sequence[float]) -> None:
+        """Publish one ``vehicle_command`` to the vehicle (acks arrive in ``telemetry.acks``)."""
         p = [float(x) for x in params] + [0.0] * 7
-        acks = self.telemetry.acks
-        for _ in range(retries):
-            acks.pop(command, None)
-            payload = msg.VEHICLE_COMMAND.codec.pack(
-                0, p[0], p[1], p[2], p[3], p[4], p[5], p[6], command, self.target_system, 1,
-                SOURCE_SYSTEM, SOURCE_COMPONENT, 0, True,
-            )  # fmt: skip
-            self._put("/fmu/in/vehicle_command", payload, 0)
-            deadline = time.monotonic() + timeout
-            while time.monotonic() < deadline:
-                tick(0.002)
-                result = acks.pop(command, None)
-                if result is not None and result != 5:  # 5: IN_PROGRESS
-                    return result
-        raise CommandTimeout(
-            f"vehicle_command {command} got no vehicle_command_ack from system {self.target_system} on {self.url} "
-            f"after {retries} tries of {timeout:g} s"
-        )
-
-    def _run_until(self, done: Callable[[], bool], tick: Tick, timeout: float) -> bool:
-        deadline = time.monotonic() + timeout
-        while not done():
-            if time.monotonic() >= deadline:
-                return done()
-            tick(0.001)
-        return True
-
-    def _checked(self, what: str, command: int, params: Sequence[float], tick: Tick) -> None:
-        try:
-            result = self.command(command, params, tick)
-        except CommandTimeout as exc:
-            raise OffboardError("TIMEOUT", f"{what}: {exc}. Is the target system id right?") from None
-        if result != 0:
-            raise OffboardError(
-                "COMMAND_DENIED",
-                f"PX4 refused {what} ({msg.RESULT_NAMES.get(result, result)}; now {self.mode}"
-                f"{', pre-flight checks failing' if not self.telemetry.status.pre_flight_checks_pass else ''}).",
-            )
-
-    def start_offboard(self, tick: Tick, timeout: float = 3.0) -> None:
-        self._checked("OFFBOARD", msg.CMD_DO_SET_MODE, (1.0, 6.0), tick)
-        if not self._run_until(lambda: self.offboard, tick, timeout):
-            raise OffboardError(
-                "MODE_NOT_ENTERED",
-                f"OFFBOARD was accepted but vehicle_status still shows {self.mode} after {timeout:g} s",
-            )
-
-    def arm(self, tick: Tick, timeout: float = 3.0) -> None:
-        if not self.telemetry.status.pre_flight_checks_pass:
-            self._run_until(lambda: self.telemetry.status.pre_flight_checks_pass, tick, timeout)
-        self._checked("to arm", msg.CMD_COMPONENT_ARM_DISARM, (1.0,), tick)
-        if not self._run_until(lambda: self.armed, tick, timeout):
-            raise OffboardError(
-                "NOT_ARMED", f"arming was accepted but vehicle_status shows disarmed after {timeout:g} s"
-            )
-
-    def disarm(self, tick: Tick, timeout: float = 3.0, landed_timeout: float = 5.0) -> None:
-        """Wait for the land detector, then disarm, retried while PX4 answers TEMPORARILY_REJECTED."""
-        self._run_until(lambda: self.telemetry.landed is True, tick, landed_timeout)
-        deadline = time.monotonic() + landed_timeout
-        while True:
-            try:
-                result = self.command(msg.CMD_COMPONENT_ARM_DISARM, (0.0,), tick)
-            except CommandTimeout as exc:
-                raise OffboardError("TIMEOUT", f"disarm: {exc}") from None
-            if result != 1 or time.monotonic() >= deadline:
-                break
-            self._run_until(lambda: False, tick, 0.3)
-        if result != 0:
-            raise OffboardError(
-                "COMMAND_DENIED",
-                f"PX4 refused to disarm ({msg.RESULT_NAMES.get(result, result)}): its land detector does not see "
-                "the vehicle on the ground. It will auto-disarm after landing detection (COM_DISARM_LAND).",
-            )
-        if not self._run_until(lambda: not self.armed, tick, timeout):
-            raise OffboardError(
-                "STILL_ARMED", f"disarm was accepted but vehicle_status shows armed after {timeout:g} s"
-            )
+        payload = msg.VEHICLE_COMMAND.codec.pack(
+            0, p[0], p[1], p[2], p[3], p[4], p[5], p[6], command, self.target_system, 1,
+            SOURCE_SYSTEM, SOURCE_COMPONENT, 0, True,
+        )  # fmt: skip
+        self._put("/fmu/in/vehicle_command", payload, 0)
 
     # -- reporting -----------------------------------------------------------------------------------------
     def rates(self, min_count: int = 5) -> dict[str, float]:

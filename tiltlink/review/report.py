@@ -1,0 +1,182 @@
+"""`tiltlink review LOG [--plot PNG] [--compare LOG2] [--csv DIR] [--json]`: the summary of
+``tiltlink.review.summary`` as a table (or JSON), side by side with a second log, plus CSV export and plots.
+
+``--repair OUT`` writes what was recovered from a damaged or unfinished log as a complete, indexed MCAP file.
+``--plot`` draws the paper's Fig. 6-8 / 10-12 style figure (needs matplotlib: ``pip install tiltlink[plot]``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from tiltlink.log.export import repair, write_csv
+from tiltlink.log.read import LogError, LogFile, read_log
+from tiltlink.review.plot import PlotUnavailable, plot
+from tiltlink.review.summary import Summary, summarize
+
+
+def _fmt(x: Any, scale: float = 1.0, digits: int = 3, unit: str = "") -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, bool):
+        return "yes" if x else "NO"
+    if isinstance(x, int | float):
+        v = x * scale
+        return f"{v:.{digits}f}{unit}"
+    return str(x)
+
+
+def _rows(s: Summary) -> list[tuple[str, str]]:
+    """(label, value) rows of the summary table."""
+    loop, err, st, alloc, ob = s["loop"], s["errors"], s["settle"], s["allocation"], s["offboard"]
+    rows: list[tuple[str, str]] = [
+        (
+            "run",
+            " ".join(
+                f"{v}"
+                for v in (
+                    s["run"].get("scenario"),
+                    s["run"].get("law"),
+                    s["run"].get("allocation"),
+                    s["run"].get("output"),
+                )
+                if v
+            ),
+        ),
+        ("duration [s]", _fmt(s["duration_s"], digits=2)),
+        ("file complete", _fmt(s["complete"])),
+        ("setpoints sent / max gap [ms]", f"{ob['setpoints']} / {_fmt(ob['max_gap_s'], 1e3, 1)}"),
+        ("offboard 2 Hz rule kept", _fmt(ob["ok"]) if ob["setpoints"] else "-"),
+        (
+            "loop period mean / jitter [ms]",
+            f"{_fmt(loop['period_mean_s'], 1e3)} / {_fmt(loop['period_jitter_s'], 1e3)}",
+        ),
+        ("loop period p99 / max [ms]", f"{_fmt(loop['period_p99_s'], 1e3)} / {_fmt(loop['period_max_s'], 1e3)}"),
+        ("late cycles", f"{loop['late_cycles']} of {loop['cycles']} ({_fmt(loop['late_fraction'], 100, 2)} %)"),
+        (
+            "compute mean / p99 / max [ms]",
+            " / ".join(_fmt(loop[k], 1e3) for k in ("compute_mean_s", "compute_p99_s", "compute_max_s")),
+        ),
+        (
+            "telemetry age mean / max [ms]",
+            f"{_fmt(loop['telemetry_age_mean_s'], 1e3)} / {_fmt(loop['telemetry_age_max_s'], 1e3)}",
+        ),
+        (
+            f"error window ({err['window']}) [s]",
+            f"{_fmt(err['window_s'][0], digits=2)} .. {_fmt(err['window_s'][1], digits=2)}",
+        ),
+        ("reduced-attitude error RMS / max [deg]", f"{_fmt(err['red_rms_deg'])} / {_fmt(err['red_max_deg'])}"),
+        ("yaw error RMS / max [deg]", f"{_fmt(err['yaw_rms_deg'])} / {_fmt(err['yaw_max_deg'])}"),
+        ("position error RMS / max [m]", f"{_fmt(err['pos_rms_m'])} / {_fmt(err['pos_max_m'])}"),
+        (f"settle: position ({st['pos_band_m']} m) [s]", _fmt(st["pos_s"])),
+        (f"settle: reduced att. ({st['att_band_deg']} deg) [s]", _fmt(st["red_s"])),
+        (f"settle: yaw ({st['att_band_deg']} deg) [s]", _fmt(st["yaw_s"])),
+        (
+            "tilt / thrust / yaw limited [% cycles]",
+            " / ".join(_fmt(alloc[f"{k}_limited_fraction"], 100, 1) for k in ("tilt", "thrust", "yaw")),
+        ),
+    ]
+    for m in s["saturation"]["motors"]:
+        rows.append((f"motor {m['motor']} at u_min / u_max [s]", f"{_fmt(m['at_min_s'])} / {_fmt(m['at_max_s'])}"))
+    return rows
+
+
+def _rate_cells(r: dict[str, Any]) -> str:
+    rate, gap, at = _fmt(r["rate_hz"], digits=1), _fmt(r["max_gap_s"], 1e3, 1), _fmt(r["max_gap_at_s"], digits=2)
+    return f" {r['count']:8d} {rate:>9s} {gap:>10s} @ {at}"
+
+
+def format_summary(runs: Sequence[Summary]) -> str:
+    """The summary table, one value column per run, then rates and events."""
+    lines: list[str] = []
+    for s in runs:
+        if s["warning"]:
+            lines.append(f"WARNING: {s['warning']}")
+    tables = [_rows(s) for s in runs]
+    labels = [label for label, _ in tables[0]]
+    width = max(len(label) for label in labels) + 2
+    header = "".ljust(width) + "".join(Path(s["file"]).name[:30].ljust(32) for s in runs)
+    lines.append(header.rstrip())
+    for i, label in enumerate(labels):
+        values = [t[i][1] if i < len(t) and t[i][0] == label else "-" for t in tables]
+        lines.append((label.ljust(width) + "".join(v.ljust(32) for v in values)).rstrip())
+    for s in runs:
+        lines.append("")
+        lines.append(f"message rates ({Path(s['file']).name}): topic  count  rate [Hz]  largest gap [ms] at [s]")
+        for topic, r in sorted(s["rates"].items()):
+            if r["count"]:
+                lines.append(f"  {topic:38s}" + _rate_cells(r))
+        for direction, table in s["mavlink"].items():
+            for name, r in table.items():
+                lines.append(f"  mavlink {direction:3s} {name:26s}" + _rate_cells(r))
+        if s["events"]:
+            lines.append(f"events ({len(s['events'])}):")
+            shown = s["events"] if len(s["events"]) <= 60 else [*s["events"][:30], None, *s["events"][-29:]]
+            for e in shown:
+                lines.append("  ..." if e is None else f"  {e['t']:9.3f} s  {e['level']:5s} {e['message']}")
+    return "\n".join(lines)
+
+
+# --- command line ------------------------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="tiltlink review", description="Summarize (and plot) a tiltlink flight log.")
+    p.add_argument("log", help="MCAP log written by tiltlink run")
+    p.add_argument("--plot", metavar="PNG", help="write a figure (needs matplotlib: pip install tiltlink[plot])")
+    p.add_argument("--compare", metavar="LOG2", help="a second log shown side by side")
+    p.add_argument("--csv", metavar="DIR", help="export every topic as CSV into DIR")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.add_argument(
+        "--repair", metavar="OUT", help="write what was recovered as a complete MCAP file (after kill -9 / power loss)"
+    )
+    p.add_argument("--settle-pos", type=float, default=0.05, metavar="M", help="position settling band [m]")
+    p.add_argument("--settle-deg", type=float, default=2.0, metavar="DEG", help="attitude settling band [deg]")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``tiltlink review``; returns the exit code (0 ok, 1 unreadable log, 2 usage)."""
+    args = build_parser().parse_args(argv)
+    logs: list[LogFile] = []
+    for path in [args.log] + ([args.compare] if args.compare else []):
+        try:
+            log = read_log(path)
+        except LogError as exc:
+            print(f"tiltlink review: {exc}", file=sys.stderr)
+            return 1
+        if log.warning and args.json:
+            print(f"warning: {log.warning}", file=sys.stderr)
+        logs.append(log)
+    runs = [summarize(log, args.settle_pos, args.settle_deg) for log in logs]
+    if args.json:
+        print(json.dumps(runs[0] if len(runs) == 1 else {"runs": runs}, indent=1, allow_nan=False))
+    else:
+        print(format_summary(runs))
+    if args.csv:
+        for i, log in enumerate(logs):
+            directory = Path(args.csv) if i == 0 else Path(args.csv) / "compare"
+            paths = write_csv(log, directory)
+            print(f"wrote {len(paths)} CSV files to {directory}", file=sys.stderr)
+    if args.repair:
+        try:
+            out = repair(logs[0], args.repair)
+        except (OSError, ValueError) as exc:
+            print(f"tiltlink review: --repair: {exc}", file=sys.stderr)
+            return 1
+        print(f"wrote {out} ({logs[0].message_count} messages)", file=sys.stderr)
+    if args.plot:
+        try:
+            png = plot(logs, args.plot)
+        except PlotUnavailable as exc:
+            print(f"tiltlink review: {exc}", file=sys.stderr)
+            return 1
+        print(f"wrote {png}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
