@@ -31,6 +31,7 @@ class FakeLink:
     url = "fake:0"
     simulator = False
     ignored = 0
+    sent = 0
     telemetry_needed = "the fake sends attitude and position"
 
     def __init__(self, nan_from_step: int | None = None, silent_from_step: int | None = None) -> None:

@@ -193,10 +193,12 @@ def write_hand_log(path: Path, red_scale: float = 1.0) -> None:
             )
             if k % 2 == 0:
                 m = mavlink.MAVLink_attitude_quaternion_message(k, 1, 0, 0, 0, 0, 0, 0, [0, 0, 0, 0])
-                rec.log_mavlink("in", t_ns, m.pack(mav), m)
+                m.pack(mav)
+                rec.log_wire("in", t_ns, wire_record(m))
             if k not in HAND_SETPOINT_GAP:
                 m = mavlink.MAVLink_set_attitude_target_message(k, 1, 1, 128, [1, 0, 0, 0], 0, 0, 0, 0.5)
-                rec.log_mavlink("out", t_ns, m.pack(mav), m)
+                m.pack(mav)
+                rec.log_wire("out", t_ns, wire_record(m))
 
 
 @pytest.fixture(scope="module")

@@ -46,6 +46,8 @@ class VehicleLink(Protocol):
     telemetry: TelemetryState
     #: messages from other systems, counted and dropped
     ignored: int
+    #: messages sent so far (set points, commands, keep-alives)
+    sent: int
     #: what telemetry the link needs from the vehicle, said when none arrives
     telemetry_needed: str
     #: set by the bridge to record frames: ``on_wire(direction "in"/"out", item)``; call ``wire_item(item)`` later

@@ -95,6 +95,10 @@ class MavlinkLink:
         return self.conn.ignored
 
     @property
+    def sent(self) -> int:
+        return self.conn.sent
+
+    @property
     def ignored_from(self) -> dict[tuple[int, int], int]:
         return self.conn.ignored_from
 

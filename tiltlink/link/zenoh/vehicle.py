@@ -100,7 +100,7 @@ class ZenohLink:
         self._subs: list[Any] = []
         self._pubs: dict[str, Any] = {}
         self._token_sub: Any = None
-        self._seq = 0
+        self.sent = 0  # samples put (also the attachment's sequence number)
         self._sent = 0
         self._last_alive = 0.0
         self._texts: list[tuple[str, str]] = []
@@ -282,8 +282,8 @@ class ZenohLink:
 
     # -- sending -------------------------------------------------------------------------------------------
     def _put(self, topic: str, payload: bytes, time_usec: int) -> None:
-        self._seq += 1
-        att = _ATTACHMENT.pack(self._seq, time_usec, 16, self._gid_out)
+        self.sent += 1
+        att = _ATTACHMENT.pack(self.sent, time_usec, 16, self._gid_out)
         try:
             self._pubs[topic].put(payload, attachment=att)
         except zenoh.ZError as exc:
