@@ -40,7 +40,6 @@ def _config(mode: str, locator: str) -> zenoh.Config:
     if mode == "router":
         c.insert_json5("connect/endpoints", "[]")
     c.insert_json5("scouting/multicast/enabled", "false")
-    c.insert_json5("connect/timeout_ms", "1000")
     return c
 
 
