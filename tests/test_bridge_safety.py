@@ -240,13 +240,49 @@ def test_stale_telemetry_holds_then_stops_streaming(fake: Any) -> None:
 
 def test_peer_loss_is_reported(fake: Any) -> None:
     px4, port = fake()
-    bridge = _bridge(port, peer_timeout=0.5)
+    bridge = _bridge(port, peer_timeout=0.5, grace=2.0)  # silence, not stale telemetry, is what ends it here
 
     def go_silent(p: FakePx4) -> None:
         p.heartbeat_on = False
+        p.telemetry_on = False
 
     err = _fly_then(px4, bridge, go_silent, after=0.1)
     assert err.code == EXIT_PEER_LOST and "no heartbeat" in str(err) and f"127.0.0.1:{port}" in str(err)
+
+
+def test_lost_heartbeats_are_harmless_while_the_vehicle_streams_telemetry(fake: Any) -> None:
+    """Every valid frame of the locked vehicle is proof of life (heartbeats come at 1 Hz, the timeout is 1.5 s)."""
+    px4, port = fake()
+    bridge = _bridge(port, peer_timeout=0.3)
+    threading.Thread(target=lambda: (_wait_flying(bridge), setattr(px4, "heartbeat_on", False)), daemon=True).start()
+    stats = bridge.run()  # the whole mission without a single heartbeat after arming
+    assert stats.control_cycles > 50 and not px4.armed
+
+
+def test_a_spoofed_disarmed_heartbeat_from_another_port_does_not_end_the_flight(fake: Any) -> None:
+    """Another process sending system-1 heartbeats to the bridge's port (as a second autopilot on the machine did
+    against a real PX4) is a system id conflict: warned, counted, never the peer."""
+    _px4, port = fake()
+    said: list[str] = []
+    bridge = _bridge(port)
+    bridge._say = said.append
+    spoof = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    enc = new_parser(1, 1)
+
+    def spoofing() -> None:
+        _wait_flying(bridge)
+        for _ in range(20):
+            buf = mavlink.MAVLink_heartbeat_message(2, 12, 1, 0x03040000, 3, 3).pack(enc)
+            spoof.sendto(buf, ("127.0.0.1", port))
+            time.sleep(0.01)
+
+    threading.Thread(target=spoofing, daemon=True).start()
+    try:
+        stats = bridge.run()
+    finally:
+        spoof.close()
+    assert stats.control_cycles > 50 and any("system id conflict" in s for s in said)
+    assert any("landed and disarmed" in s for s in said)
 
 
 def test_other_systems_are_ignored_and_counted(fake: Any) -> None:

@@ -72,8 +72,13 @@ class FrameParser:
             self._types[msg_id] = t
         return t
 
-    def feed(self, data: bytes) -> list[tuple[bytes, int, int, int]]:
+    def feed(self, data: bytes, keep_tail: bool = True) -> list[tuple[bytes, int, int, int]]:
         """Split ``data`` (after what an earlier call left unfinished) into checked frames.
+
+        ``keep_tail`` (a byte stream: TCP, serial): an unfinished frame at the end waits for the next call.
+        Without it (one UDP datagram, parsed on its own): a frame start whose frame does not fit in the rest of the
+        datagram is a stray byte (skipped and counted in ``bad``, the search goes on after it), and nothing is
+        carried into the next datagram.
 
         Works on one immutable ``bytes`` (the usual case: nothing left over, ``data`` itself) and keeps only the
         unfinished tail in ``self.buf``; it appended to and trimmed a bytearray and copied each frame's header
@@ -99,6 +104,10 @@ class FrameParser:
                 continue
             if b == _V2:
                 if n - i < 10:
+                    if not keep_tail:
+                        self.bad += 1
+                        i += 1
+                        continue
                     break
                 plen, hdr = buf[i + 1], 10
                 total = hdr + plen + 2 + (13 if buf[i + 2] & 1 else 0)
@@ -106,11 +115,19 @@ class FrameParser:
                 sysid, compid = buf[i + 5], buf[i + 6]
             else:
                 if n - i < 6:
+                    if not keep_tail:
+                        self.bad += 1
+                        i += 1
+                        continue
                     break
                 plen, hdr = buf[i + 1], 6
                 total = hdr + plen + 2
                 msg_id, sysid, compid = buf[i + 5], buf[i + 3], buf[i + 4]
             if n - i < total:
+                if not keep_tail:
+                    self.bad += 1
+                    i += 1
+                    continue
                 break
             # like pymavlink and the C library, a frame that fails is consumed whole
             t = types.get(msg_id) or self._type(msg_id)

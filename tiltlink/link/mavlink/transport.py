@@ -7,7 +7,11 @@ pymavlink parser (``parse_buffer`` on raw bytes) rather than ``mavutil`` connect
 no per-message bookkeeping beyond what is listed here.
 
 Only messages from the configured target system (and component, unless it is 0 = any) are returned; the rest
-are counted in ``ignored`` and dropped.
+are counted in ``ignored`` and dropped. Over UDP the link locks onto the address of the vehicle's first heartbeat:
+from then on, frames claiming the target system from any other address are a system id conflict (counted in
+``conflicts``, dropped, never the peer), set points go only to the locked address, and every valid frame from it
+is proof of life. A datagram is parsed on its own (a partial frame is not carried into the next one; only TCP
+carries bytes over), and one poll reads at most ``MAX_READS`` datagrams so a flood cannot starve the loop.
 """
 
 from __future__ import annotations
@@ -25,6 +29,8 @@ from tiltlink.link.mavlink.framing import FramePacker, FrameParser, RawMessage, 
 from tiltlink.link.rates import RateMeter
 
 HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
+#: datagrams / stream reads handled per poll at most; the rest waits in the socket buffer for the next poll
+MAX_READS = 64
 COMMAND_ACK_ID = mavlink.MAVLINK_MSG_ID_COMMAND_ACK
 
 #: HEARTBEAT.type values of components that are not the vehicle (their heartbeats are not tracked)
@@ -76,7 +82,9 @@ class Link:
         self.skip_ids = frozenset(skip_ids)  # counted, not returned (unless recording)
         self.sock: socket.socket | None = None
         self._listen: socket.socket | None = None
-        self.peer: tuple[str, int] | None = None
+        self.peer: tuple[str, int] | None = None  # where we send
+        self.locked: tuple[str, int] | None = None  # UDP: the vehicle's address, from its first heartbeat
+        self.conflicts: dict[tuple[str, int], int] = {}  # other addresses claiming the target system -> frames
         self.ignored = 0
         self.ignored_from: dict[tuple[int, int], int] = {}
         self.meter = RateMeter()
@@ -102,8 +110,7 @@ class Link:
         try:
             if ep.kind == "udpin":
                 s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-                s.bind((ep.host, ep.port))
+                s.bind((ep.host, ep.port))  # exclusively (no SO_REUSEADDR): a second bridge gets "address in use"
                 self.sock = s
             elif ep.kind == "udpout":
                 s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -171,20 +178,17 @@ class Link:
         self.close()
 
     # -- receiving ---------------------------------------------------------------------------------------
-    def _read(self) -> bytes | None:
-        """One datagram or chunk of stream bytes, or None when nothing is pending."""
+    def _read(self) -> tuple[bytes, tuple[str, int] | None] | None:
+        """One datagram (with its source) or chunk of stream bytes, or None when nothing is pending."""
         sock = self.sock
         assert sock is not None
         try:
-            if self.endpoint.kind in ("udpin", "udpout"):
-                data, addr = sock.recvfrom(65535)
-                if self.endpoint.kind == "udpin" and self.peer != addr:
-                    self.peer = addr
-                return data
-            data = sock.recv(65536)
-            if not data:
-                raise PeerLost(f"{self.url}: the peer closed the TCP connection")
-            return data
+            if self.stream:
+                data = sock.recv(65536)
+                if not data:
+                    raise PeerLost(f"{self.url}: the peer closed the TCP connection")
+                return data, None
+            return sock.recvfrom(65535)
         except (BlockingIOError, InterruptedError):
             return None
         except ConnectionRefusedError:
@@ -192,29 +196,40 @@ class Link:
         except ConnectionResetError:
             raise PeerLost(f"{self.url}: the peer reset the connection") from None
 
+    @property
+    def stream(self) -> bool:
+        return self.endpoint.kind in ("tcp", "tcpin")
+
     def poll(self, timeout: float = 0.0) -> list[Any]:
-        """All accepted messages now pending, after waiting up to ``timeout`` [s] for the first data."""
+        """The accepted messages now pending (at most ``MAX_READS`` reads), after waiting up to ``timeout`` [s]
+        for the first data."""
         if timeout > 0.0:
             r, _, _ = select.select([self.sock], [], [], timeout)
             if not r:
                 return []
-        data = self._read()
-        if data is None:
+        got = self._read()
+        if got is None:
             return []
         out: list[Any] = []
-        stream = self.endpoint.kind in ("tcp", "tcpin")
-        while data is not None:
-            self._parse(data, out)
-            if stream and len(data) < 65536:
-                break  # a short read drained the socket; what arrives later is the next poll's
-            data = self._read()
+        stream = self.stream
+        reads = 1
+        while True:
+            data, addr = got
+            self._parse(data, out, addr)
+            if (stream and len(data) < 65536) or reads >= MAX_READS:
+                break  # drained (a short stream read), or enough for this poll: the rest is the next poll's
+            got = self._read()
+            if got is None:
+                break
+            reads += 1
         return out
 
-    def _parse(self, data: bytes, out: list[Any]) -> None:
-        frames = self.frames.feed(data)
+    def _parse(self, data: bytes, out: list[Any], addr: tuple[str, int] | None = None) -> None:
+        frames = self.frames.feed(data, keep_tail=self.stream)
         if not frames:
             return
         now = time.monotonic()
+        locked = self.locked
         ts, tc = self.target_system, self.target_component
         raw_ids, skip_ids, on_raw = self.raw_ids, self.skip_ids, self.on_raw
         fp = self.frames
@@ -224,8 +239,13 @@ class Link:
                 key = (sysid, compid)
                 self.ignored_from[key] = self.ignored_from.get(key, 0) + 1
                 continue
-            if self.any_message_is_alive:
-                self.last_heartbeat = now
+            if locked is not None and addr != locked:
+                self.conflicts[addr] = self.conflicts.get(addr, 0) + 1  # type: ignore[index]
+                continue
+            if locked is not None or self.any_message_is_alive:
+                self.last_heartbeat = now  # every valid frame of the vehicle is proof of life
+            elif addr is not None and self.endpoint.kind == "udpin":
+                self.peer = addr  # before the lock: answer whoever speaks as the target system (not garbage)
             if msg_id in raw_ids:
                 m: Any = RawMessage(fp, frame, msg_id, sysid, compid)
                 name = m.name
@@ -246,6 +266,8 @@ class Link:
                     self.heartbeat_component = compid
                     self.last_heartbeat = now
                     self.heartbeat = m
+                    if locked is None and addr is not None:
+                        self.locked = locked = self.peer = addr  # the vehicle: lock onto it
                 elif name == "EXTENDED_SYS_STATE":
                     self.landed_state = int(m.landed_state)
                 elif msg_id == COMMAND_ACK_ID:

@@ -80,6 +80,7 @@ class MavlinkLink:
             "HIL_STATE_QUATERNION from a simulator."
         )
         self._texts_seen = 0
+        self._conflicts_said: set[tuple[str, int]] = set()
 
     # -- connection ----------------------------------------------------------------------------------------
     @property
@@ -173,13 +174,20 @@ class MavlinkLink:
         return "no heartbeat" if hb is None else f"custom_mode 0x{hb.custom_mode:08x}"
 
     def status_texts(self) -> Sequence[tuple[str, str]]:
-        texts = self.conn.statustexts
-        if len(texts) <= self._texts_seen:
+        conn = self.conn
+        texts = conn.statustexts
+        if len(texts) <= self._texts_seen and len(conn.conflicts) <= len(self._conflicts_said):
             return ()
         new = texts[self._texts_seen :]
         self._texts_seen = len(texts)
         warn = mavlink.MAV_SEVERITY_WARNING
-        return [("WARN" if sev <= warn else "INFO", text) for sev, text in new]
+        out = [("WARN" if sev <= warn else "INFO", text) for sev, text in new]
+        for addr in conn.conflicts:
+            if addr not in self._conflicts_said:
+                self._conflicts_said.add(addr)
+                out.append(("WARN", f"system id conflict: {addr[0]}:{addr[1]} also claims system "
+                            f"{self.target_system}; ignored (the vehicle is {conn.locked[0]}:{conn.locked[1]})"))  # type: ignore[index]  # fmt: skip
+        return out
 
     # -- sending -------------------------------------------------------------------------------------------
     def commands(self, out: ControlOutput) -> Commands:
