@@ -51,6 +51,7 @@ class FakePx4:
     heartbeat_on: bool = True
     intruder: bool = False  # a second system (sysid 42) sends a wildly different attitude
     camera: bool = False  # a camera component (1/100) of the same system sends its own heartbeat
+    future_once: bool = False  # the next telemetry sample carries a timestamp an hour ahead
     received: list[tuple[float, str, Any]] = field(default_factory=list)
     armed: bool = False
     offboard: bool = False
@@ -84,6 +85,9 @@ class FakePx4:
 
     def _telemetry(self, now: float) -> None:
         ms = int((now - self.t0) * 1000)
+        if self.future_once:  # one sample stamped an hour ahead
+            self.future_once = False
+            ms += 3_600_000
         self._send(mavlink.MAVLink_attitude_quaternion_message(ms, *self.q, 0.0, 0.0, 0.0, (0.0,) * 4))
         self._send(mavlink.MAVLink_local_position_ned_message(ms, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
         if self.intruder:
@@ -376,3 +380,17 @@ def test_wrong_target_system_is_named_in_the_error(fake: Any) -> None:
         _bridge(port, heartbeat_timeout=0.6).run()
     msg = str(info.value)
     assert info.value.code == EXIT_NO_PEER and "system/component 5/1" in msg and "--target-system" in msg
+
+
+def test_a_far_future_timestamp_neither_ends_the_mission_nor_drops_the_vehicle(fake: Any) -> None:
+    """In real time the mission runs on this process's clock: one sample stamped an hour ahead is stale data
+    (held over), the flight goes on and lands normally (it used to end the mission in the air, at idle thrust)."""
+    px4, port = fake()
+    said: list[str] = []
+    bridge = _bridge(port)
+    bridge._say = said.append
+    threading.Thread(target=lambda: (_wait_flying(bridge), setattr(px4, "future_once", True)), daemon=True).start()
+    stats = bridge.run()
+    assert any("timestamp jumped" in s for s in said) and any("landed and disarmed" in s for s in said)
+    assert stats.flight_time > 1.2  # the whole mission (takeoff 0.3 + settle 0.1 + 0.5 + 0.1 + land 0.3 s) was flown
+

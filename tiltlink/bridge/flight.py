@@ -64,7 +64,7 @@ class Bridge(ControlLoop):
 
     def _start_flying(self) -> None:
         tel = self.tel
-        self.t_arm = tel.t_now
+        self.t_arm = self.clock()
         self.origin = (tel.p[0], tel.p[1], tel.p[2])
         self.stage = Stage.FLYING
         self.say(f"armed; flying {self.mission_name()} from ({tel.p[0]:.2f}, {tel.p[1]:.2f}, {tel.p[2]:.2f}) m")
@@ -75,7 +75,7 @@ class Bridge(ControlLoop):
     def _flight_done(self) -> bool:
         if self.stage is not Stage.FLYING or self.auto_disarmed:
             return True
-        t = self.tel.t_now - (self.t_arm or 0.0)
+        t = self.clock() - (self.t_arm or 0.0)
         if self.landing is not None:
             z_ground = self.landing.ground
             return self.tel.p[2] < z_ground + 0.05 and abs(self.tel.v[2]) < 0.2 and t - self.landing.t0 > 0.5
@@ -88,7 +88,7 @@ class Bridge(ControlLoop):
         if self.interrupts >= 2 or self.stage is not Stage.FLYING:
             raise KeyboardInterrupt
         tel = self.tel
-        t = tel.t_now - (self.t_arm or 0.0)
+        t = self.clock() - (self.t_arm or 0.0)
         yaw = 2.0 * math.atan2(tel.q[3], tel.q[0])
         self.landing = Landing(tel.p, yaw, t, self.opts.land_speed, self.origin[2])
         self._say(f"{what}: landing where we are, then disarming (again to stop streaming at once)")
@@ -151,10 +151,10 @@ class Bridge(ControlLoop):
             self.say("arming")
             link.arm(self.tick)
         self._start_flying()
-        t_wall_arm, t_arm = time.monotonic(), self.tel.t_now
+        t_wall_arm, t_arm = time.monotonic(), self.clock()
         self.run_until(self._flight_done)
         self.stats.flight_wall_time += time.monotonic() - t_wall_arm
-        self.stats.flight_time += self.tel.t_now - t_arm
+        self.stats.flight_time += self.clock() - t_arm
         self.stage = Stage.LANDED
         if self.simulator:
             self.armed_local = False

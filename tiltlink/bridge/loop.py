@@ -122,11 +122,18 @@ class ControlLoop:
         self._say(text)
         self.rec.event(self.t_ns(), level, text)
 
+    def clock(self) -> float:
+        """The flight clock [s]. Lockstep: the peer's clock (the simulation's time; 0 before its first sample).
+        Real time: this process's monotonic clock since the start, so a telemetry timestamp is data, never the
+        clock (a far-future timestamp cannot end the mission, a stale flood cannot hold it)."""
+        if self.lockstep:
+            tel = self.tel
+            return tel.t_now if tel.have_attitude else 0.0
+        return time.monotonic() - self.t_wall0
+
     def t_ns(self) -> int:
-        """The flight clock now [ns] (the peer's clock; 0 before the first attitude sample)."""
-        tel = self.tel
-        t = tel.t_now if tel.have_attitude else 0.0
-        return max(0, int(t * 1e9))
+        """The flight clock now [ns]."""
+        return max(0, int(self.clock() * 1e9))
 
     # -- the per-poll pump -------------------------------------------------------------------------------
     def tick(self, timeout: float) -> None:
@@ -157,7 +164,7 @@ class ControlLoop:
         elif self.ticks.due(now):
             self.cycle(now, now)
         if self.stage is Stage.FLYING and not self.simulator and not self.auto_disarmed:
-            landing = self.landing is not None or self.mission.phase(tel.t_now - (self.t_arm or 0.0)) in (
+            landing = self.landing is not None or self.mission.phase(self.clock() - (self.t_arm or 0.0)) in (
                 "land",
                 "done",
             )
@@ -201,7 +208,7 @@ class ControlLoop:
         link = self.link
         stats = self.stats
         stats.cycles += 1
-        t_flight = tel.t_now
+        t_flight = self.clock()
         self._last_cycle_clock = tel.t_clock
         self._time_usec = int(t_flight * 1e6) if math.isfinite(t_flight) else 0
         armed = self._armed()

@@ -46,6 +46,9 @@ class BridgeOptions:
     law: str = "tilt"
     allocation: str = "prioritized"
     max_age: float = 0.05
+    max_position: float = 1.0e4  # telemetry plausibility: |x|, |y|, |z| [m]
+    max_speed: float = 100.0  # [m/s] per axis
+    max_body_rate: float = 35.0  # [rad/s] per axis
     grace: float = 0.2
     peer_timeout: float = 1.5
     heartbeat_timeout: float = 10.0

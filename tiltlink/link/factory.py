@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import Protocol
 
 from tiltlink.control.geometry import Geometry
+from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.vehicle import VehicleLink
 
 
@@ -22,6 +23,9 @@ class LinkSettings(Protocol):
     max_rate: float
     lockstep: bool
     max_age: float
+    max_position: float
+    max_speed: float
+    max_body_rate: float
     zenoh_domain: int
     embed_router: bool
 
@@ -32,6 +36,7 @@ class LinkSettings(Protocol):
 def make_link(settings: LinkSettings, geometry: Geometry) -> VehicleLink:
     """A new, unopened link to the vehicle at ``settings.connect``."""
     s = settings
+    limits = TelemetryLimits(s.max_position, s.max_speed, s.max_body_rate)
     if s.connect is not None and s.connect.startswith("zenoh:"):
         from tiltlink.link.zenoh.vehicle import ZenohLink
 
@@ -43,6 +48,7 @@ def make_link(settings: LinkSettings, geometry: Geometry) -> VehicleLink:
             domain=s.zenoh_domain,
             max_rate=s.max_rate,
             max_age=s.max_age,
+            limits=limits,
             embed_router=s.embed_router,
             control_rate=s.control_rate,
         )
@@ -57,6 +63,7 @@ def make_link(settings: LinkSettings, geometry: Geometry) -> VehicleLink:
         max_rate=s.max_rate,
         lockstep=s.lockstep,
         max_age=s.max_age,
+        limits=limits,
     )
 
 

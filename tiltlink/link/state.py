@@ -6,14 +6,28 @@ message's own time [s] (the peer's clock; the flight clock in lockstep) and its 
 monotonic clock].
 
 ``problem(now)`` says why the newest data must not be used for control (None when it may): missing, too old,
-not finite, or a quaternion that is not unit length.
+not finite, beyond the plausibility limits (``TelemetryLimits``), a quaternion that is not unit length, or a
+message time that jumped (backwards, or further ahead than the time since the previous sample plus
+``JUMP_S``); a jumped time is not kept, so it cannot become anyone's clock.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 from tiltlink.link.frames import Quat, Vec3, body_frd_to_flu, quat_ned_frd_to_nwu_flu, vec_ned_to_nwu
+
+#: [s] a message time may run ahead of the arrival clock by this much between two samples (PX4's clock vs ours)
+JUMP_S = 1.0
+
+
+class TelemetryLimits(NamedTuple):
+    """Plausibility bounds; telemetry beyond them is rejected like non-finite telemetry."""
+
+    position: float = 1.0e4  # [m] |x|, |y|, |z| from the origin of PX4's local frame
+    speed: float = 100.0  # [m/s] per axis
+    body_rate: float = 35.0  # [rad/s] per axis (2000 deg/s, a typical gyro's range)
 
 
 def finite(xs: tuple[float, ...]) -> bool:
@@ -27,9 +41,10 @@ class TelemetryState:
     ``max_age`` [s]: older data is stale. ``unit_tol`` [-]: allowed | |q| - 1 |.
     """
 
-    def __init__(self, max_age: float = 0.05, unit_tol: float = 1e-3) -> None:
+    def __init__(self, max_age: float = 0.05, unit_tol: float = 1e-3, limits: TelemetryLimits | None = None) -> None:
         self.max_age = float(max_age)
         self.unit_tol = float(unit_tol)
+        self.limits = limits or TelemetryLimits()
         self.q: Quat = (1.0, 0.0, 0.0, 0.0)
         self.w: Vec3 = (0.0, 0.0, 0.0)
         self.p: Vec3 = (0.0, 0.0, 0.0)
@@ -62,9 +77,13 @@ class TelemetryState:
         """Take an attitude quaternion (w, x, y, z; body FRD -> NED) and body rates FRD [rad/s]."""
         q = quat_ned_frd_to_nwu_flu(q_ned)
         w = body_frd_to_flu(w_frd)
+        lim = self.limits.body_rate
         if not (finite(q) and finite(w)):
             self._bad = "attitude or rates not finite"
             self.q, self.w = (math.nan,) * 4, (math.nan,) * 3
+        elif not (-lim <= w[0] <= lim and -lim <= w[1] <= lim and -lim <= w[2] <= lim):
+            self._bad = f"body rates beyond {lim:g} rad/s"
+            self.q, self.w = q, w
         else:
             self.q, self.w = q, w
             n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
@@ -74,19 +93,44 @@ class TelemetryState:
     def rates(self, w_frd: Vec3) -> None:
         """Take body rates FRD [rad/s] from a separate, faster source (not an attitude sample: no new cycle)."""
         w = body_frd_to_flu(w_frd)
+        lim = self.limits.body_rate
         if not finite(w):
             self._bad = "attitude or rates not finite"
             self.w = (math.nan,) * 3
+        elif not (-lim <= w[0] <= lim and -lim <= w[1] <= lim and -lim <= w[2] <= lim):
+            self._bad = f"body rates beyond {lim:g} rad/s"
+            self.w = w
         else:
             self.w = w
 
     def position(self, p_ned: Vec3, v_ned: Vec3) -> None:
         """Take a position [m] and velocity [m/s], both NED."""
         p, v = vec_ned_to_nwu(p_ned), vec_ned_to_nwu(v_ned)
+        lp, lv = self.limits.position, self.limits.speed
         if not (finite(p) and finite(v)):
             self._bad = "position or velocity not finite"
+        elif not (-lp <= p[0] <= lp and -lp <= p[1] <= lp and -lp <= p[2] <= lp):
+            self._bad = f"position beyond {lp:g} m"
+        elif not (-lv <= v[0] <= lv and -lv <= v[1] <= lv and -lv <= v[2] <= lv):
+            self._bad = f"velocity beyond {lv:g} m/s"
         self.p, self.v = p, v
         self.n_pos += 1
+
+    def stamp_attitude(self, t: float, now: float) -> None:
+        """The attitude sample just taken has message time ``t`` [s] and arrived at ``now`` [s]."""
+        prev = self.t_att
+        if prev != -math.inf and not (prev - 1e-6 <= t <= prev + (now - self.arr_att) + JUMP_S):
+            self._bad = f"attitude timestamp jumped by {t - prev:+.3g} s"
+            return
+        self.t_att, self.arr_att = t, now
+
+    def stamp_position(self, t: float, now: float) -> None:
+        """The position sample just taken has message time ``t`` [s] and arrived at ``now`` [s]."""
+        prev = self.t_pos
+        if prev != -math.inf and not (prev - 1e-6 <= t <= prev + (now - self.arr_pos) + JUMP_S):
+            self._bad = f"position timestamp jumped by {t - prev:+.3g} s"
+            return
+        self.t_pos, self.arr_pos = t, now
 
     def note_first_samples(self) -> None:
         """Remember the message time of the first attitude and position sample (for ``flight_rates``)."""
@@ -136,4 +180,4 @@ class TelemetryState:
         return now - min(self.arr_att, self.arr_pos)
 
 
-__all__ = ["TelemetryState", "finite"]
+__all__ = ["JUMP_S", "TelemetryLimits", "TelemetryState", "finite"]

@@ -14,7 +14,7 @@ import math
 from typing import Any
 
 from tiltlink.link.mavlink.framing import RawMessage, mavlink
-from tiltlink.link.state import TelemetryState
+from tiltlink.link.state import TelemetryLimits, TelemetryState
 
 EARTH_RADIUS = 6371000.0  # [m] mean radius, as PX4 map projection, for lat/lon -> north/east
 _DEG7 = math.pi / 180.0 * 1e-7
@@ -46,8 +46,8 @@ class Telemetry(TelemetryState):
     ``max_age`` [s]: older data is stale. ``unit_tol`` [-]: allowed | |q| - 1 |.
     """
 
-    def __init__(self, max_age: float = 0.05, unit_tol: float = 1e-3) -> None:
-        super().__init__(max_age, unit_tol)
+    def __init__(self, max_age: float = 0.05, unit_tol: float = 1e-3, limits: TelemetryLimits | None = None) -> None:
+        super().__init__(max_age, unit_tol, limits)
         self.origin: tuple[float, float, float] | None = None  # lat [rad], lon [rad], alt [m] of first fix
         self._lpn_seen = False  # LOCAL_POSITION_NED arrives: ODOMETRY is then ignored
 
@@ -72,28 +72,25 @@ class Telemetry(TelemetryState):
             vel = (m.vx * 1e-2, m.vy * 1e-2, m.vz * 1e-2)
             self.position(ned, vel)
             t = m.time_usec * 1e-6
-            self.t_att = self.t_pos = t
-            self.arr_att = self.arr_pos = now
+            self.stamp_attitude(t, now)
+            self.stamp_position(t, now)
             return True
         if name == "ATTITUDE_QUATERNION":
             self.attitude((m.q1, m.q2, m.q3, m.q4), (m.rollspeed, m.pitchspeed, m.yawspeed))
-            self.t_att = m.time_boot_ms * 1e-3
-            self.arr_att = now
+            self.stamp_attitude(m.time_boot_ms * 1e-3, now)
             return True
         if name == "LOCAL_POSITION_NED":
             if not self._lpn_seen:  # switching from the ODOMETRY fallback: rates count from here
-                self._lpn_seen, self.n_pos, self.t_pos_first = True, 0, math.nan
+                self._lpn_seen, self.n_pos, self.t_pos_first, self.t_pos = True, 0, math.nan, -math.inf
             self.position((m.x, m.y, m.z), (m.vx, m.vy, m.vz))
-            self.t_pos = m.time_boot_ms * 1e-3
-            self.arr_pos = now
+            self.stamp_position(m.time_boot_ms * 1e-3, now)
             return False
         if name == "ODOMETRY" and not self._lpn_seen:  # fallback only: never mix two position sources
             vel = (m.vx, m.vy, m.vz)
             if m.child_frame_id == _MAV_FRAME_BODY_FRD:
                 vel = _rotate_frd_to_ned(tuple(m.q), vel)
             self.position((m.x, m.y, m.z), vel)
-            self.t_pos = m.time_usec * 1e-6
-            self.arr_pos = now
+            self.stamp_position(m.time_usec * 1e-6, now)
             return False
         return False
 
@@ -112,22 +109,21 @@ class Telemetry(TelemetryState):
             lat0, lon0, alt0 = self.origin
             ned = ((lat - lat0) * EARTH_RADIUS, (lon - lon0) * EARTH_RADIUS * math.cos(lat0), alt0 - alt)
             self.position(ned, (t[11] * 1e-2, t[12] * 1e-2, t[13] * 1e-2))
-            self.t_att = self.t_pos = t[0] * 1e-6
+            ts = t[0] * 1e-6
+            self.stamp_attitude(ts, now)
+            self.stamp_position(ts, now)
             if self.t_att > self.t_clock:
                 self.t_clock = self.t_att
-            self.arr_att = self.arr_pos = now
             return True
         if msg_id == _ATTITUDE_QUATERNION:  # <I ffff fff 4f
             self.attitude((t[1], t[2], t[3], t[4]), (t[5], t[6], t[7]))
-            self.t_att = t[0] * 1e-3
-            self.arr_att = now
+            self.stamp_attitude(t[0] * 1e-3, now)
             return True
         if msg_id == _LOCAL_POSITION_NED:  # <I fff fff
             if not self._lpn_seen:  # switching from the ODOMETRY fallback: rates count from here
-                self._lpn_seen, self.n_pos, self.t_pos_first = True, 0, math.nan
+                self._lpn_seen, self.n_pos, self.t_pos_first, self.t_pos = True, 0, math.nan, -math.inf
             self.position((t[1], t[2], t[3]), (t[4], t[5], t[6]))
-            self.t_pos = t[0] * 1e-3
-            self.arr_pos = now
+            self.stamp_position(t[0] * 1e-3, now)
             return False
         return False
 

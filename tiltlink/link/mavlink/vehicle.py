@@ -19,6 +19,7 @@ from tiltlink.link.mavlink.offboard import Offboard, is_armed, is_offboard
 from tiltlink.link.mavlink.outputs import OutputEncoder
 from tiltlink.link.mavlink.telemetry import RAW_IDS, Telemetry
 from tiltlink.link.mavlink.transport import Link, LinkError, result_name
+from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.vehicle import Commands, Tick, WireItem
 
 #: where the vehicle usually is, per output mode
@@ -60,6 +61,7 @@ class MavlinkLink:
         max_rate: float = 30.0,
         lockstep: bool = True,
         max_age: float = 0.05,
+        limits: TelemetryLimits | None = None,
     ) -> None:
         self.output = output
         self.simulator = output == "motors"
@@ -74,7 +76,7 @@ class MavlinkLink:
         )
         self.url = self.conn.url
         self.target_system = int(target_system)
-        self.telemetry = Telemetry(max_age=max_age)
+        self.telemetry = Telemetry(max_age=max_age, limits=limits)
         self.telemetry_needed = (
             "The bridge needs ATTITUDE_QUATERNION + LOCAL_POSITION_NED (or ODOMETRY) from an autopilot, "
             "HIL_STATE_QUATERNION from a simulator."

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 
-from tiltlink.link.state import TelemetryState
+from tiltlink.link.state import TelemetryLimits, TelemetryState
 from tiltlink.link.zenoh import messages as msg
 
 _POSE_NED = 1
@@ -48,8 +48,8 @@ class VehicleStatus:
 class ZenohTelemetry(TelemetryState):
     """A ``TelemetryState`` fed by PX4's uORB messages (flat CDR values, see ``cdr.Codec.unpack``)."""
 
-    def __init__(self, max_age: float = 0.05, unit_tol: float = 1e-3) -> None:
-        super().__init__(max_age, unit_tol)
+    def __init__(self, max_age: float = 0.05, unit_tol: float = 1e-3, limits: TelemetryLimits | None = None) -> None:
+        super().__init__(max_age, unit_tol, limits)
         self.status = VehicleStatus()
         self.landed: bool | None = None
         self.acks: dict[int, int] = {}  # command -> newest result
@@ -70,13 +70,13 @@ class ZenohTelemetry(TelemetryState):
             self._bad = f"vehicle_odometry velocity_frame {v[10]} is neither NED (1) nor body FRD (3)"
             return False
         self.position((v[3], v[4], v[5]), vel)
-        self.t_pos, self.arr_pos = t, now
+        self.stamp_position(t, now)
         trig = False
         if t > self._t_rates:  # no newer rates from vehicle_angular_velocity
             self._w_frd, self._t_rates = (v[14], v[15], v[16]), t
         if t > self.t_att:
             self.attitude(q, self._w_frd)
-            self.t_att, self.arr_att = t, now
+            self.stamp_attitude(t, now)
             trig = True
         if t > self.t_clock:
             self.t_clock = t
@@ -89,7 +89,7 @@ class ZenohTelemetry(TelemetryState):
         if not t > self.t_att:
             return False
         self.attitude((v[2], v[3], v[4], v[5]), self._w_frd)
-        self.t_att, self.arr_att = t, now
+        self.stamp_attitude(t, now)
         if t > self.t_clock:
             self.t_clock = t
         self.note_first_samples()

@@ -30,6 +30,7 @@ from tiltlink.link.errors import HeartbeatTimeout, LinkError, PeerLost
 from tiltlink.link.px4_units import allocator_units, torque_thrust_setpoint
 from tiltlink.link.rates import RateMeter
 from tiltlink.link.setpoints import motor_command, rates_thrust
+from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.vehicle import Commands, Tick, WireItem
 from tiltlink.link.zenoh import messages as msg
 from tiltlink.link.zenoh.cdr import CdrError, MessageType
@@ -69,6 +70,7 @@ class ZenohLink:
         domain: int = 0,
         max_rate: float = 30.0,
         max_age: float = 0.05,
+        limits: TelemetryLimits | None = None,
         embed_router: bool = True,
         control_rate: float = 250.0,
     ) -> None:
@@ -85,7 +87,7 @@ class ZenohLink:
         self.fac = float(geometry.thrust_model_factor)
         self.units = allocator_units(geometry)
         self.max_rate = float(max_rate)
-        self.telemetry = ZenohTelemetry(max_age=max_age)
+        self.telemetry = ZenohTelemetry(max_age=max_age, limits=limits)
         self.meter = RateMeter()
         self.ignored = 0
         self.bad = 0  # payloads that did not decode
