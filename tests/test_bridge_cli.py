@@ -37,7 +37,7 @@ def test_demo_flies_records_and_summarizes(tmp_path: Path) -> None:
     r = _tiltlink("demo", "--record", str(log), "-q")
     assert r.returncode == 0, r.stderr
     summary = json.loads(r.stdout.strip().splitlines()[-1])
-    assert summary["exit_code"] == 0 and summary["log"] == str(log)
+    assert summary["exit_code"] == 0 and summary["log"] == str(log) and summary["recording_error"] is None
     assert summary["max_yaw_err_deg"] > 120 and summary["final_pos_err_m"] < 0.05
     assert summary["control_cycles"] > 10_000  # 1 kHz lockstep over the whole mission
     assert 0 < summary["latency_us_p50"] <= summary["latency_us_p99"]  # measured, and percentiles ordered
@@ -47,6 +47,16 @@ def test_demo_flies_records_and_summarizes(tmp_path: Path) -> None:
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
     assert {"/tiltlink/state", "/tiltlink/control", "/mavlink/in", "/mavlink/out", "/events"} <= topics
     assert meta["tiltlink"]["output"] == "motors" and meta["tiltlink"]["law"] == "tilt"
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full")
+def test_a_flight_whose_recording_failed_says_so() -> None:
+    """Disk full: the flight goes on (exit 0) and the summary, human and JSON, says the recording failed."""
+    r = _tiltlink("demo", "--record", "/dev/full")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout.strip().splitlines()[-1])
+    assert summary["exit_code"] == 0 and "No space left" in (summary["recording_error"] or "")
+    assert "RECORDING FAILED" in r.stdout
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
@@ -133,3 +143,7 @@ def test_bad_config_and_bad_url_are_usage_errors(tmp_path: Path) -> None:
     assert r.returncode == 2 and "connection" in r.stderr and "Traceback" not in r.stderr
     r = _tiltlink("run", "--scenario", "loop-the-loop", "--no-record")
     assert r.returncode == 2 and "scenario" in r.stderr
+    r = _tiltlink("run", "--connect", "", "--no-record")  # used to fall back to udpin:127.0.0.1:14540 silently
+    assert r.returncode == 2 and "empty connection string" in r.stderr
+    r = _tiltlink("run", "--connect", "udpin:no-such-host.invalid:14540", "--no-record", "--heartbeat-timeout", "0.2")
+    assert r.returncode == 2 and "unknown host 'no-such-host.invalid'" in r.stderr, r.stderr

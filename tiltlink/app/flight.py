@@ -53,6 +53,9 @@ def make_recorder(args: argparse.Namespace, scenario: str, meta: dict[str, str])
 def run_command(args: argparse.Namespace, argv: Sequence[str]) -> int:
     """``tiltlink run``: one mission through the bridge against PX4 or a simulator."""
     zenoh = bool(args.connect) and args.connect.startswith("zenoh:")
+    if args.connect is not None and not args.connect.strip():
+        err("--connect: empty connection string (give one, or leave the option out for the default)")
+        return 2
     if args.lockstep and args.realtime:
         err("--lockstep and --realtime exclude each other")
         return 2
@@ -143,6 +146,8 @@ def fly(
         return 2
     summary = stats.summary()
     summary["exit_code"] = code
+    rec_error = getattr(rec, "error", None)  # a Recorder that stopped after a write error (disk full)
+    summary["recording_error"] = str(rec_error) if rec_error is not None else None
     summary["ignored_messages"] = bridge.link.ignored
     summary["telemetry_hz"] = bridge.link.rates()
     summary["telemetry_hz_peer_clock"] = bridge.tel.flight_rates()
@@ -180,6 +185,8 @@ def human_summary(s: dict[str, Any], scenario: str, opts: BridgeOptions) -> str:
     ]
     if s.get("log"):
         lines.append(f"  log: {s['log']}")
+    if s.get("recording_error"):
+        lines.append(f"  RECORDING FAILED: {s['recording_error']} (the log ends there)")
     return "\n".join(lines)
 
 

@@ -11,13 +11,14 @@ from tiltlink.bridge.options import (
     EXIT_HANDSHAKE,
     EXIT_NO_PEER,
     EXIT_PEER_LOST,
+    EXIT_USAGE,
     BridgeError,
     Interrupted,
     TelemetryLost,
 )
 from tiltlink.bridge.stats import FlightStats
 from tiltlink.control.reference import Landing
-from tiltlink.link.errors import HeartbeatTimeout, LinkError, OffboardError, PeerLost
+from tiltlink.link.errors import BadAddress, HeartbeatTimeout, LinkError, OffboardError, PeerLost
 
 
 class Bridge(ControlLoop):
@@ -104,6 +105,8 @@ class Bridge(ControlLoop):
             raise BridgeError(f"peer lost: {exc}; stopped", EXIT_PEER_LOST) from None
         except OffboardError as exc:
             raise BridgeError(f"handshake failed ({exc.result}): {exc}", EXIT_HANDSHAKE) from None
+        except BadAddress as exc:
+            raise BridgeError(str(exc), EXIT_USAGE) from None
         except LinkError as exc:
             raise BridgeError(str(exc), EXIT_NO_PEER) from None
         except KeyboardInterrupt:

@@ -10,6 +10,10 @@ class LinkError(RuntimeError):
     """A connection problem with a message that says what happened and what to do."""
 
 
+class BadAddress(LinkError):
+    """The connection string names an address that cannot be used (unknown host, ...): a usage error."""
+
+
 class HeartbeatTimeout(LinkError):
     """No sign of the vehicle (heartbeat, or any message from a simulator) within the timeout."""
 
@@ -30,4 +34,4 @@ class OffboardError(RuntimeError):
         self.result = result
 
 
-__all__ = ["CommandTimeout", "HeartbeatTimeout", "LinkError", "OffboardError", "PeerLost"]
+__all__ = ["BadAddress", "CommandTimeout", "HeartbeatTimeout", "LinkError", "OffboardError", "PeerLost"]

@@ -23,7 +23,7 @@ import time
 from collections.abc import Callable, Iterable
 from typing import Any
 
-from tiltlink.link.errors import CommandTimeout, HeartbeatTimeout, LinkError, PeerLost
+from tiltlink.link.errors import BadAddress, CommandTimeout, HeartbeatTimeout, LinkError, PeerLost
 from tiltlink.link.mavlink.endpoint import Endpoint, parse_url
 from tiltlink.link.mavlink.framing import FramePacker, FrameParser, RawMessage, mavlink, new_parser
 from tiltlink.link.rates import RateMeter
@@ -151,6 +151,8 @@ class Link:
                 self._listen = ls
                 self.sock = s
                 self.peer = addr
+        except socket.gaierror as exc:
+            raise BadAddress(f"cannot use {ep.url}: unknown host {ep.host!r} ({exc.strerror or exc})") from None
         except OSError as exc:
             if exc.errno == errno.EADDRINUSE:
                 raise LinkError(
