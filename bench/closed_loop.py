@@ -99,8 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     rt, rt_stats, rt_argv = fly(
         args.rate, args.realtime_duration, realtime=True, record=args.record, busy_poll=args.busy_poll
     )
-    period = 1.0 / args.rate
-    late = sum(1 for x in rt_stats.latency if x > period)
+    late = rt_stats.late
     samples = rt_stats.control_cycles + rt_stats.skipped
     out = {
         "lockstep_realtime_factor": ls["realtime_factor"],

@@ -79,3 +79,25 @@ def test_timer_ticks_once_per_period_and_resynchronizes_when_behind():
     assert t.due(100.05) and t.late  # 30 ms behind: flagged, and the schedule restarts from now
     assert t.next_tick == pytest.approx(100.06)
     assert t.wait(99.0) == 0.002  # capped
+
+
+def test_flight_statistics_keep_bounded_memory_and_percentiles_within_one_percent():
+    import random
+
+    from tiltlink.bridge.stats import Quantiles
+    from tiltlink.log.stats import percentile
+
+    rng = random.Random(1)
+    xs = [rng.lognormvariate(math.log(50e-6), 0.6) for _ in range(20000)]
+    q = Quantiles()
+    size = len(q.counts)
+    for x in xs:
+        q.add(x)
+    assert len(q.counts) == size and len(q) == 20000  # fixed memory however many samples
+    for p in (1, 50, 90, 99, 99.9, 100):
+        exact = percentile(xs, p)
+        assert abs(q.percentile(p) / exact - 1.0) <= 0.01, p
+    assert Quantiles().percentile(50) is None
+    q.add(1e-9)
+    q.add(1e6)  # out of range: counted in the edge bins
+    assert len(q) == 20002 and q.percentile(100) == 1e6

@@ -230,7 +230,8 @@ class ControlLoop:
                 else:
                     prob = "controller output not finite"
                     out = None
-                stats.compute.append(time.perf_counter() - t0)
+                stats.last_compute = dt = time.perf_counter() - t0
+                stats.compute.add(dt)
             gate = self.gate
             sent = gate.judge(t_flight if self.lockstep else now, cmds_new, prob)
             if gate.note is not None:
@@ -244,15 +245,15 @@ class ControlLoop:
         link.send_setpoint(cmds, self._time_usec, armed if self.simulator else True)
         self.streamed += 1
         if out is not None:
-            stats.to_send.append(t_send - t_in)
+            stats.to_send.add(t_send - t_in)
             lat = time.monotonic() - t_in
-            stats.latency.append(lat)
+            stats.latency.add(lat)
             late = (self.ticks.late and not self.event_driven) or lat > self.period
             stats.late += late
             p, rp = state.p, ref.p
             stats.account(out, (rp[0] - p[0], rp[1] - p[1], rp[2] - p[2]), phase == "scenario")
             if self.rec.enabled:
-                self.log.cycle(state, ref, out, phase, cmds, late, t_send, stats.compute[-1], tel.arr_att)
+                self.log.cycle(state, ref, out, phase, cmds, late, t_send, stats.last_compute, tel.arr_att)
         if self.log.queue:
             self.log.flush(link.wire_item)
 

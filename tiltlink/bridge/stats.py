@@ -8,7 +8,6 @@ from typing import Any
 
 from tiltlink.control.controller import ControlOutput
 from tiltlink.control.quat import Vec3
-from tiltlink.log.stats import percentile
 
 
 def _us(x: float | None) -> float | None:
@@ -18,6 +17,53 @@ def _us(x: float | None) -> float | None:
 
 def _num(x: float, digits: int) -> float | None:
     return round(x, digits) if math.isfinite(x) else None
+
+
+class Quantiles:
+    """Bounded-memory percentiles of positive durations [s]: a histogram with bins growing by ``RATIO`` from
+    ``LOW``, so a reported percentile is within ``RATIO - 1`` (1 %) of the exact nearest-rank value; values
+    below ``LOW`` count in the first bin, above ``HIGH`` in the last. Memory is fixed (about 2300 counters) however
+    long the flight."""
+
+    LOW, HIGH, RATIO = 1e-7, 100.0, 1.01
+    __slots__ = ("_k", "count", "counts", "max")
+
+    def __init__(self) -> None:
+        self._k = 1.0 / math.log(self.RATIO)
+        self.counts = [0] * (int(math.log(self.HIGH / self.LOW) * self._k) + 2)
+        self.count = 0
+        self.max = 0.0
+
+    def add(self, x: float) -> None:
+        if x > self.LOW:
+            i = int(math.log(x / self.LOW) * self._k) + 1
+            if i >= len(self.counts):
+                i = len(self.counts) - 1
+        else:
+            i = 0
+        self.counts[i] += 1
+        self.count += 1
+        if x > self.max:
+            self.max = x
+
+    def percentile(self, p: float) -> float | None:
+        """Nearest-rank ``p``-th percentile [s] (the geometric centre of its bin), None without samples."""
+        if not self.count:
+            return None
+        rank = max(1, math.ceil(p / 100.0 * self.count))
+        seen = 0
+        for i, c in enumerate(self.counts):
+            seen += c
+            if seen >= rank:
+                if i == 0:
+                    return self.LOW
+                if i == len(self.counts) - 1:  # the overflow bin
+                    return self.max
+                return min(self.max, self.LOW * self.RATIO ** (i - 0.5))
+        return self.max
+
+    def __len__(self) -> int:
+        return self.count
 
 
 @dataclass
@@ -40,9 +86,10 @@ class FlightStats:
     flight_time: float = 0.0  # [s] of the flight clock from arming to the end of the mission
     flight_wall_time: float = 0.0  # [s] of wall clock over the same span
     wall_time: float = 0.0  # [s] of wall clock of the whole run (connect, handshake, flight, disarm)
-    compute: list[float] = field(default_factory=list)
-    latency: list[float] = field(default_factory=list)  # [s] telemetry batch in -> send() returned
-    to_send: list[float] = field(default_factory=list)  # [s] telemetry batch in -> send() called
+    compute: Quantiles = field(default_factory=Quantiles)  # [s] Controller.step
+    latency: Quantiles = field(default_factory=Quantiles)  # [s] telemetry batch in -> send() returned
+    to_send: Quantiles = field(default_factory=Quantiles)  # [s] telemetry batch in -> send() called
+    last_compute: float = 0.0  # [s] of the newest cycle
 
     def account(self, out: ControlOutput, p_err: Vec3, scenario: bool) -> None:
         """Count one control cycle: saturation flags; errors while the scenario runs (``p_err`` [m])."""
@@ -80,12 +127,12 @@ class FlightStats:
             "tilt_limited_fraction": round(self.tilt_limited / n, 4),
             "thrust_limited_fraction": round(self.thrust_limited / n, 4),
             "yaw_limited_fraction": round(self.yaw_limited / n, 4),
-            "compute_us_p50": _us(percentile(c, 50)),
-            "compute_us_p99": _us(percentile(c, 99)),
-            "latency_us_p50": _us(percentile(lat, 50)),
-            "latency_us_p99": _us(percentile(lat, 99)),
-            "to_send_us_p50": _us(percentile(pre, 50)),
-            "to_send_us_p99": _us(percentile(pre, 99)),
+            "compute_us_p50": _us(c.percentile(50)),
+            "compute_us_p99": _us(c.percentile(99)),
+            "latency_us_p50": _us(lat.percentile(50)),
+            "latency_us_p99": _us(lat.percentile(99)),
+            "to_send_us_p50": _us(pre.percentile(50)),
+            "to_send_us_p99": _us(pre.percentile(99)),
             "late_fraction": round(self.late / max(1, self.control_cycles), 5),
             "skipped_telemetry": self.skipped,
         }
