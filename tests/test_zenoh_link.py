@@ -62,7 +62,7 @@ class FakePx4:
                 time.sleep(0.05)
         self.sysid, self.refuse_arm = sysid, refuse_arm
         self.gid = bytes((0xAA, 0xBB, 0xCC, gid_byte)) + bytes(12)
-        self.arming, self.nav = 1, 4
+        self.arming, self.nav, self.failsafe = 1, 4, False
         self.received: list[tuple[str, bytes]] = []
         self.tokens = []
         self.pubs: dict[str, Any] = {}
@@ -118,7 +118,7 @@ class FakePx4:
     def _status(self) -> None:
         self.put("/fmu/out/vehicle_status", m.VEHICLE_STATUS.codec.encode(
             {"arming_state": self.arming, "nav_state": self.nav, "system_id": self.sysid, "component_id": 1,
-             "pre_flight_checks_pass": True}))  # fmt: skip
+             "pre_flight_checks_pass": True, "failsafe": self.failsafe}))  # fmt: skip
 
     def _run(self) -> None:
         k = 0
@@ -263,3 +263,49 @@ def test_no_router_and_no_embedding_is_a_clear_error() -> None:
     link = ZenohLink("rates", SIH.geometry, f"zenoh:tcp/127.0.0.1:{port}", embed_router=False)
     with pytest.raises(LinkError, match=r"no Zenoh router answers.*--no-router"):
         link.open(0.5)
+
+
+def _bridge_over(link: ZenohLink, **kw: Any) -> Any:
+    from tiltlink.bridge import Bridge, BridgeOptions
+    from tiltlink.control.reference import Mission, make_scenario
+
+    opts = BridgeOptions(output=link.output, connect=link.url, rate=100.0, lockstep=False, prestream=0.2, **kw)
+    mission = Mission(make_scenario("hover", duration=1.0), takeoff=0.3, settle=0.1, land=0.3)
+    said: list[str] = []
+    bridge = Bridge(opts, lambda: link, Controller(SIH), mission, say=said.append)
+    return bridge, said
+
+
+def test_px4_leaving_offboard_for_a_failsafe_ends_the_flight_with_its_reason(px4: Any) -> None:
+    from tiltlink.bridge import EXIT_HANDSHAKE, BridgeError
+
+    link, fake = px4("motors")
+    link.close()  # the bridge opens it again (the fixture's open only proved the stand-in is up)
+    bridge, said = _bridge_over(link)
+
+    def failsafe() -> None:
+        while bridge.stage != "flying":
+            time.sleep(0.01)
+        time.sleep(0.3)
+        fake.nav = m.NAV_STATE_AUTO_RTL  # PX4's offboard-loss fallback, announced in vehicle_status
+        fake.failsafe = True
+        fake._status()
+
+    threading.Thread(target=failsafe, daemon=True).start()
+    with pytest.raises(BridgeError) as info:
+        bridge.run()
+    assert info.value.code == EXIT_HANDSHAKE
+    assert "left OFFBOARD (nav_state 5 AUTO.RTL, failsafe)" in str(info.value), str(info.value)
+    assert any("PX4 reports a failsafe" in s for s in said)
+
+
+def test_a_refused_arm_ends_the_flight_as_a_handshake_error(px4: Any) -> None:
+    from tiltlink.bridge import EXIT_HANDSHAKE, BridgeError
+
+    link, _ = px4(refuse_arm=True)
+    link.close()
+    bridge, _ = _bridge_over(link)
+    with pytest.raises(BridgeError) as info:
+        bridge.run()
+    assert info.value.code == EXIT_HANDSHAKE and "COMMAND_DENIED" in str(info.value)
+    assert "TEMPORARILY_REJECTED" in str(info.value)

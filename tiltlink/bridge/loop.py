@@ -163,6 +163,8 @@ class ControlLoop:
                 self._kick()
         elif self.ticks.due(now):
             self.cycle(now, now)
+        for level, text in link.status_texts():  # first: what the autopilot said explains what follows
+            self.say(f"autopilot: {text}", level)
         if self.stage is Stage.FLYING and not self.simulator and not self.auto_disarmed:
             landing = self.landing is not None or self.mission.phase(self.clock() - (self.t_arm or 0.0)) in (
                 "land",
@@ -182,8 +184,6 @@ class ControlLoop:
         if now >= self.next_hello:
             self.next_hello = now + 1.0
             link.keepalive()
-        for level, text in link.status_texts():
-            self.say(f"autopilot: {text}", level)
         if self.log.queue:
             self.log.flush(link.wire_item)
         link.check_alive(now, self.opts.peer_timeout)
