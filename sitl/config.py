@@ -1,10 +1,34 @@
 """Vehicle files (``configs/*.toml``) as the SITL reads them.
 
 Tables ``[vehicle]`` and ``[rotors]`` are shared with tiltlink, ``[sim]`` belongs to the SITL, and
-``[attitude]`` / ``[position]`` (tiltlink's controller gains) and ``[sim.autopilot]`` (the autopilot role's
-tunables, read by :mod:`sitl.autopilot`) are accepted and ignored here. Any other table,
-or an unknown key in ``[vehicle]``, ``[rotors]`` or ``[sim]``, raises :class:`ConfigError` naming the file
-and the key.
+``[attitude]`` / ``[position]`` (tiltlink's controller gains) are checked (known keys, the limits below) but not
+used, and ``[sim.autopilot]`` (the autopilot role's tunables) is read by :mod:`sitl.autopilot`. Any other table,
+an unknown key, or a value beyond its limit raises :class:`ConfigError` naming the file and the key in one line
+(``FILE: table.key: why``), as tiltlink's parser does.
+
+Physical sanity limits, one rule per key (``LIMITS``; a deliberate twin of tiltlink's table in
+``tiltlink/control/config.py``, which ``tests/test_twins.py`` holds equal to this one):
+
+================================  ==================  =========================================
+key                               limit               unit
+================================  ==================  =========================================
+vehicle.mass                      (0, 1e4]            kg
+vehicle.inertia (each)            (0, 1e6]            kg m²
+vehicle.gravity                   (0, 100]            m/s²
+rotors.arm_length                 [1e-3, 100]         m
+rotors.positions (each x, y)      [-100, 100]         m (and each rotor >= 1 mm from the centre)
+rotors.u_min                      [0, 1e5]            N (and below u_max)
+rotors.u_max                      (0, 1e5]            N
+rotors.kappa                      (0, 10]             N m / N
+rotors.time_constant              [0, 10]             s
+rotors.thrust_model_factor        [0, 1]              -
+attitude.kp_xy, kp_z              (0, 1e4]            N m / rad
+attitude.kd_xy, kd_z              (0, 1e4]            N m / (rad/s)
+attitude/position.sigma_*         (0, 10]             s
+attitude/position.zeta_*          (0, 10]             -
+================================  ==================  =========================================
+
+Unlike tiltlink, the SITL flies any number of rotors (``layout = "custom"``) and needs no lift margin.
 
 Frames (the paper's): body x forward, y left, z up; inertial x north, y west, z up.
 """
@@ -15,9 +39,9 @@ import math
 import os
 import tomllib
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
-__all__ = ["ConfigError", "SimParams", "VehicleParams", "load_vehicle", "rotor_geometry"]
+__all__ = ["LIMITS", "ConfigError", "Limit", "SimParams", "VehicleParams", "load_vehicle", "rotor_geometry"]
 
 CW = 1
 """Spin of a rotor turning clockwise seen from above: yaw reaction torque +kappa*u (paper eq. (9))."""
@@ -32,6 +56,49 @@ PX4_HOME_ALT_M = 488.0
 
 class ConfigError(ValueError):
     """A vehicle file that cannot be used; the message names the file and the offending key."""
+
+
+class Limit(NamedTuple):
+    """An allowed range: ``lo <= x <= hi``, or ``lo < x`` when ``lo_open``."""
+
+    lo: float
+    hi: float
+    lo_open: bool
+    unit: str
+
+    def admits(self, x: float) -> bool:
+        return (self.lo < x if self.lo_open else self.lo <= x) and x <= self.hi  # False for NaN
+
+    def text(self) -> str:
+        unit = "" if self.unit == "-" else f" {self.unit}"
+        return f"{'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}]{unit}"
+
+
+_GAIN = Limit(0.0, 1e4, True, "N m/rad")
+_DAMP = Limit(0.0, 1e4, True, "N m s/rad")
+_SIGMA = Limit(0.0, 10.0, True, "s")
+_ZETA = Limit(0.0, 10.0, True, "-")
+LIMITS: dict[str, Limit] = {
+    "vehicle.mass": Limit(0.0, 1e4, True, "kg"),
+    "vehicle.inertia": Limit(0.0, 1e6, True, "kg m^2"),
+    "vehicle.gravity": Limit(0.0, 100.0, True, "m/s^2"),
+    "rotors.arm_length": Limit(1e-3, 100.0, False, "m"),
+    "rotors.positions": Limit(-100.0, 100.0, False, "m"),
+    "rotors.u_min": Limit(0.0, 1e5, False, "N"),
+    "rotors.u_max": Limit(0.0, 1e5, True, "N"),
+    "rotors.kappa": Limit(0.0, 10.0, True, "N m/N"),
+    "rotors.time_constant": Limit(0.0, 10.0, False, "s"),
+    "rotors.thrust_model_factor": Limit(0.0, 1.0, False, "-"),
+    "attitude.kp_xy": _GAIN,
+    "attitude.kd_xy": _DAMP,
+    "attitude.kp_z": _GAIN,
+    "attitude.kd_z": _DAMP,
+    **{f"{t}.sigma_{a}": _SIGMA for t in ("attitude", "position") for a in ("xy", "z")},
+    **{f"{t}.zeta_{a}": _ZETA for t in ("attitude", "position") for a in ("xy", "z")},
+}
+"""The physical sanity limit of every number of ``[vehicle]``, ``[rotors]``, ``[attitude]``, ``[position]``."""
+MIN_ARM = 1e-3
+"""[m] the smallest distance of a rotor from the centre."""
 
 
 @dataclass(frozen=True)
@@ -128,7 +195,10 @@ _VEHICLE_KEYS = {"name", "mass", "inertia", "gravity"}
 _ROTOR_KEYS = {"layout", "arm_length", "u_min", "u_max", "kappa", "time_constant", "thrust_model_factor"}
 _ROTOR_KEYS |= {"positions", "spin"}
 _SIM_KEYS = set(SimParams.__dataclass_fields__)
-_IGNORED_TABLES = {"attitude", "position"}
+_GAIN_TABLES = {  # tiltlink's controller gains: checked, not used
+    "attitude": {"kp_xy", "kd_xy", "kp_z", "kd_z", "sigma_xy", "zeta_xy", "sigma_z", "zeta_z"},
+    "position": {"sigma_xy", "zeta_xy", "sigma_z", "zeta_z"},
+}
 
 
 class _Reader:
@@ -141,7 +211,7 @@ class _Reader:
                 self.fail(key, f"unknown key (allowed: {', '.join(sorted(allowed))})")
 
     def fail(self, key: str, why: str) -> None:
-        raise ConfigError(f"{self.path}: [{self.table}] {key}: {why}")
+        raise ConfigError(f"{self.path}: {self.table}.{key}: {why}")
 
     def has(self, key: str) -> bool:
         return key in self.data
@@ -160,6 +230,9 @@ class _Reader:
                 self.fail(key, "missing (required)")
             return float(default)  # type: ignore[arg-type]
         value = self.data[key]
+        limit = LIMITS.get(f"{self.table}.{key}")
+        if limit is not None:
+            return self.checked(key, value, limit, "the value")
         if isinstance(value, bool) or not isinstance(value, int | float):
             self.fail(key, f"expected a number, got {value!r}")
         x = float(value)
@@ -169,6 +242,18 @@ class _Reader:
             self.fail(key, f"must be {'>' if lo_open else '>='} {lo}, got {value!r}")
         if hi is not None and x > hi:
             self.fail(key, f"must be <= {hi}, got {value!r}")
+        return x
+
+    def checked(self, key: str, value: object, limit: Limit, what: str) -> float:
+        """``value`` of ``key`` as a float within ``limit`` (``what``: "the value", "each entry", ...)."""
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            self.fail(key, f"{what} must be a number, got {type(value).__name__} {value!r}")
+        try:
+            x = float(value)
+        except OverflowError:
+            x = math.inf
+        if not limit.admits(x):
+            self.fail(key, f"{what} must be within {limit.text()}, got {value!r}")
         return x
 
     def integer(self, key: str, default: int) -> int:
@@ -185,6 +270,12 @@ class _Reader:
                 self.fail(key, "missing (required)")
             return default  # type: ignore[return-value]
         value = self.data[key]
+        limit = LIMITS.get(f"{self.table}.{key}")
+        if limit is not None:
+            if not (isinstance(value, list) and len(value) == 3):
+                self.fail(key, f"expected [x, y, z] numbers, got {value!r}")
+            x, y, z = (self.checked(key, v, limit, "each entry") for v in value)
+            return x, y, z
         ok = isinstance(value, list) and len(value) == 3
         ok = ok and all(isinstance(x, int | float) and not isinstance(x, bool) for x in value)
         if not ok or not all(math.isfinite(float(x)) for x in value):
@@ -214,11 +305,12 @@ def _custom_geometry(r: _Reader) -> tuple[tuple[tuple[float, float], ...], tuple
     if not isinstance(raw_pos, list) or not raw_pos:
         r.fail("positions", f"expected [[x, y], ...], got {raw_pos!r}")
     for item in raw_pos:
-        ok = isinstance(item, list) and len(item) == 2
-        ok = ok and all(isinstance(x, int | float) and not isinstance(x, bool) for x in item)
-        if not ok or not all(math.isfinite(float(x)) for x in item):
-            r.fail("positions", f"expected [[x, y], ...] of finite numbers, got {raw_pos!r}")
-        positions.append((float(item[0]), float(item[1])))
+        if not (isinstance(item, list) and len(item) == 2):
+            r.fail("positions", f"expected [[x, y], ...], got {raw_pos!r}")
+        x, y = (r.checked("positions", c, LIMITS["rotors.positions"], "each coordinate") for c in item)
+        if math.hypot(x, y) < MIN_ARM:
+            r.fail("positions", f"each rotor must be >= {MIN_ARM:g} m from the centre, got {item!r}")
+        positions.append((x, y))
     if not isinstance(raw_spin, list) or len(raw_spin) != len(positions):
         r.fail("spin", f"expected {len(positions)} entries 'cw'/'ccw' (one per position), got {raw_spin!r}")
     spin: list[int] = []
@@ -265,10 +357,12 @@ def load_vehicle(path: str | os.PathLike[str]) -> VehicleParams:
             doc = tomllib.load(fh)
     except OSError as exc:
         raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{p}: not a TOML text file (not UTF-8 at byte {exc.start}; a binary file?)") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML: {exc}") from exc
+        raise ConfigError(f"{p}: not valid TOML: {exc}") from None
     for table, value in doc.items():
-        if table in ("vehicle", "rotors", "sim") or table in _IGNORED_TABLES:
+        if table in ("vehicle", "rotors", "sim") or table in _GAIN_TABLES:
             if not isinstance(value, dict):
                 raise ConfigError(f"{p}: {table}: expected a table [{table}]")
             continue
@@ -283,6 +377,10 @@ def load_vehicle(path: str | os.PathLike[str]) -> VehicleParams:
     if autopilot is not None and not isinstance(autopilot, dict):
         raise ConfigError(f"{p}: [sim] autopilot: expected a table [sim.autopilot]")
     sim = _Reader(p, "sim", sim_table, _SIM_KEYS)
+    for table, keys in _GAIN_TABLES.items():
+        gains = _Reader(p, table, doc.get(table, {}), keys)
+        for key in gains.data:
+            gains.number(key)
 
     stem = os.path.splitext(os.path.basename(p))[0]
     layout = rot.string("layout")
@@ -290,7 +388,7 @@ def load_vehicle(path: str | os.PathLike[str]) -> VehicleParams:
         for key in ("positions", "spin"):
             if rot.has(key):
                 rot.fail(key, f'only allowed with layout = "custom" (layout is {layout!r})')
-        arm_length = rot.number("arm_length", lo=0.0, lo_open=True)
+        arm_length = rot.number("arm_length")
         positions, spin = rotor_geometry(layout, arm_length)
     elif layout == "custom":
         if rot.has("arm_length"):
@@ -300,22 +398,22 @@ def load_vehicle(path: str | os.PathLike[str]) -> VehicleParams:
     else:
         rot.fail("layout", f"expected 'plus', 'x' or 'custom', got {layout!r}")
         raise AssertionError  # unreachable
-    u_min = rot.number("u_min", lo=0.0)
-    u_max = rot.number("u_max", lo=0.0, lo_open=True)
-    if u_max <= u_min:
-        rot.fail("u_max", f"must be > u_min ({u_min}), got {u_max}")
+    u_min = rot.number("u_min")
+    u_max = rot.number("u_max")
+    if u_min >= u_max:
+        rot.fail("u_min", f"must be below rotors.u_max ({u_max}), got {u_min}")
     return VehicleParams(
         name=veh.string("name", stem),
-        mass=veh.number("mass", lo=0.0, lo_open=True),
-        inertia=veh.vector3("inertia", positive=True),
-        gravity=veh.number("gravity", 9.81, lo=0.0),
+        mass=veh.number("mass"),
+        inertia=veh.vector3("inertia"),
+        gravity=veh.number("gravity", 9.81),
         positions=positions,
         spin=spin,
         u_min=u_min,
         u_max=u_max,
-        kappa=rot.number("kappa", lo=0.0),
-        time_constant=rot.number("time_constant", 0.0, lo=0.0),
-        thrust_model_factor=rot.number("thrust_model_factor", 0.0, lo=0.0, hi=1.0),
+        kappa=rot.number("kappa"),
+        time_constant=rot.number("time_constant", 0.0),
+        thrust_model_factor=rot.number("thrust_model_factor", 0.0),
         sim=_sim_params(sim),
         layout=layout,
         arm_length=arm_length,

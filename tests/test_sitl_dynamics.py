@@ -102,9 +102,9 @@ u_min = 0.0
 u_max = 5.0
 kappa = 0.02
 [attitude]
-anything = 1
+kp_xy = 3.0
 [position]
-whatever = "x"
+sigma_xy = 0.5
 """
 
 
@@ -120,12 +120,17 @@ def test_unknown_key_fails_naming_file_and_key(tmp_path: Path, table: str, line:
     key = line.split(" =")[0]
     assert str(path) in str(err.value)
     assert key in str(err.value)
-    assert f"[{table}]" in str(err.value)
+    assert f"{table}.{key}" in str(err.value)
 
 
-def test_base_loads_and_ignores_tiltlink_tables(tmp_path: Path) -> None:
+def test_base_loads_and_checks_but_does_not_use_tiltlink_tables(tmp_path: Path) -> None:
     p = load_vehicle(write(tmp_path, BASE))
     assert p.name == "v" and p.n_rotors == 4 and p.gravity == 9.81
+    for bad, key in (("kp_xy = 3.0", "attitude.kp_xy"), ("sigma_xy = 0.5", "position.sigma_xy")):
+        with pytest.raises(ConfigError, match=key):
+            load_vehicle(write(tmp_path, BASE.replace(bad, bad.split(" =")[0] + " = 0.0")))
+    with pytest.raises(ConfigError, match=r"attitude\.anything"):
+        load_vehicle(write(tmp_path, BASE.replace("kp_xy = 3.0", "anything = 1")))
 
 
 def test_sim_autopilot_table_is_left_to_the_autopilot_role(tmp_path: Path) -> None:
