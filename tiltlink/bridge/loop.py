@@ -41,6 +41,7 @@ from tiltlink.bridge.safety import SafetyGate
 from tiltlink.bridge.scheduler import TimerTicks
 from tiltlink.bridge.stats import FlightStats
 from tiltlink.control.controller import Controller, ControlOutput, VehicleState, output_is_finite
+from tiltlink.control.reentry import Reentry
 from tiltlink.control.reference import Landing, Mission, Reference
 from tiltlink.link.errors import PeerLost
 from tiltlink.link.state import TelemetryState
@@ -54,8 +55,14 @@ LOCKSTEP_SPIN = 0.001
 class Stage(enum.StrEnum):
     PRESTREAM = "prestream"  # set points streamed, not yet flying
     FLYING = "flying"
+    LOST = "lost"  # --reconnect: control lost mid-flight; nothing is sent until the vehicle's telemetry is back
+    RESUME = "resume"  # --reconnect: holding where the vehicle is until OFFBOARD is back, then FLYING again
     LANDED = "landed"
     DONE = "done"
+
+
+#: the stages whose cycles compute control (others send the idle set point, LOST sends nothing)
+CONTROLLED = (Stage.FLYING, Stage.RESUME)
 
 
 class ControlLoop:
@@ -96,6 +103,7 @@ class ControlLoop:
         self.t_arm: float | None = None
         self.origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.landing: Landing | None = None
+        self.reentry: Reentry | None = None  # the way back onto the mission after a loss (--reconnect)
         self.interrupts = 0
         self.reconnects = 0
         self._last_cycle_clock = -math.inf
@@ -186,24 +194,42 @@ class ControlLoop:
             self.say(f"autopilot: {text}", level)
         if self.log.queue:
             self.log.flush(link.wire_item)
-        link.check_alive(now, self.opts.peer_timeout)
+        if self.stage is not Stage.LOST:  # lost: waiting for the vehicle, for as long as it takes
+            link.check_alive(now, self.opts.peer_timeout)
 
     def _armed(self) -> bool:
         return self.armed_local if self.simulator else self.link.armed
 
     def reference(self, t: float) -> tuple[Reference, str]:
-        """Reference at flight time t (since arming), shifted to where the vehicle was at arming."""
+        """Reference at flight time t (since arming), shifted to where the vehicle was at arming; while resuming,
+        where the vehicle is; after a resume, blended from there into the mission (``Reentry``)."""
+        if self.stage is Stage.RESUME:
+            tel = self.tel
+            return Reference(tel.p, yaw=2.0 * math.atan2(tel.q[3], tel.q[0])), "resume"
         if self.landing is not None:
-            return self.landing.reference(t), "land"
+            ref, phase = self.landing.reference(t), "land"
+        else:
+            ref, phase = self.mission_reference(t), self.mission.phase(t)
+        if self.reentry is not None:
+            if self.reentry.done(t):
+                self.reentry = None
+            else:
+                return self.reentry.blend(t, ref), "reentry"
+        return ref, phase
+
+    def mission_reference(self, t: float) -> Reference:
+        """The mission's reference at flight time t, shifted to where the vehicle was at arming."""
         ref = self.mission.reference(t)
         ox, oy, oz = self.origin
         if ox or oy or oz:
             p = ref.p
             ref = ref._replace(p=(p[0] + ox, p[1] + oy, p[2] + oz))
-        return ref, self.mission.phase(t)
+        return ref
 
     def cycle(self, now: float, t_in: float) -> None:
         """One control cycle: compute (or hold) and send one set point."""
+        if self.stage is Stage.LOST:
+            return  # no telemetry to compute from, and the autopilot's failsafe has the vehicle: send nothing
         tel = self.tel
         link = self.link
         stats = self.stats
@@ -213,7 +239,7 @@ class ControlLoop:
         self._time_usec = int(t_flight * 1e6) if math.isfinite(t_flight) else 0
         armed = self._armed()
         out: ControlOutput | None = None
-        if not (self.stage is Stage.FLYING and armed):
+        if not (self.stage in CONTROLLED and armed):
             cmds = link.idle()
         else:
             clock = max(tel.t_att, tel.t_pos, tel.t_clock) if self.lockstep else now
@@ -312,4 +338,4 @@ class ControlLoop:
             self.cycle(now, now)
 
 
-__all__ = ["LOCKSTEP_SPIN", "ControlLoop", "Stage"]
+__all__ = ["CONTROLLED", "LOCKSTEP_SPIN", "ControlLoop", "Stage"]

@@ -77,6 +77,7 @@ class FlightStats:
     thrust_limited: int = 0
     yaw_limited: int = 0
     late: int = 0  # control cycles more than one period late (timer behind, or latency > period)
+    reconnects: int = 0  # --reconnect: losses of control survived (or waited out)
     skipped: int = 0  # attitude samples that got no cycle of their own (a newer one came in the same batch)
     max_red_deg: float = 0.0
     max_yaw_deg: float = 0.0
@@ -135,6 +136,7 @@ class FlightStats:
             "to_send_us_p99": _us(pre.percentile(99)),
             "late_fraction": round(self.late / max(1, self.control_cycles), 5),
             "skipped_telemetry": self.skipped,
+            "reconnects": self.reconnects,
         }
 
 

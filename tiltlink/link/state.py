@@ -5,10 +5,12 @@ Link-neutral: a link's decoder (MAVLink: ``tiltlink.link.mavlink.telemetry``) fe
 message's own time [s] (the peer's clock; the flight clock in lockstep) and its arrival time [s, the link's
 monotonic clock].
 
-``problem(now)`` says why the newest data must not be used for control (None when it may): missing, too old,
-not finite, beyond the plausibility limits (``TelemetryLimits``), a quaternion that is not unit length, or a
-message time that jumped (backwards, or further ahead than the time since the previous sample plus
-``JUMP_S``); a jumped time is not kept, so it cannot become anyone's clock.
+``problem(now)`` says why the newest data must not be used for control (None when it may): missing, too old
+(in real time by its arrival time and, once the autopilot's clock offset is known (``clock``, a
+``tiltlink.link.clock.ClockOffset`` the link feeds, MAVLink: TIMESYNC), by its sample time mapped onto our clock,
+so a delayed link is flagged too), not finite, beyond the plausibility limits (``TelemetryLimits``), a
+quaternion that is not unit length, or a message time that jumped (backwards, or further ahead than the time since
+the previous sample plus ``JUMP_S``); a jumped time is not kept, so it cannot become anyone's clock.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from tiltlink.link.clock import ClockOffset
 from tiltlink.link.frames import Quat, Vec3, body_frd_to_flu, quat_ned_frd_to_nwu_flu, vec_ned_to_nwu
 
 #: [s] a message time may run ahead of the arrival clock by this much between two samples (PX4's clock vs ours)
@@ -59,6 +62,7 @@ class TelemetryState:
         self.t_att_first = math.nan  # message time of the first sample [s]
         self.t_pos_first = math.nan
         self._bad = ""  # why the last sample was rejected ("" = fine)
+        self.clock = ClockOffset()  # the peer's clock against ours (real time; fed by the link)
 
     @property
     def t_now(self) -> float:
@@ -173,7 +177,22 @@ class TelemetryState:
         if not age <= self.max_age:
             which = "attitude" if older_att else "position"
             return f"{which} telemetry stale ({age * 1e3:.0f} ms old, limit {self.max_age * 1e3:.0f} ms)"
+        offset = self.clock.offset
+        if offset is not None and not lockstep:
+            age = now - (min(self.t_att, self.t_pos) + offset)
+            if not age <= self.max_age:
+                which = "attitude" if self.t_att <= self.t_pos else "position"
+                hint = " (is the autopilot's TIMESYNC clock its telemetry clock?)" if age > 10.0 else ""
+                return (
+                    f"{which} telemetry stale by its sample time ({age * 1e3:.0f} ms old on the autopilot's clock, "
+                    f"limit {self.max_age * 1e3:.0f} ms: a delayed link){hint}"
+                )
         return None
+
+    def sample_age(self, now: float) -> float:
+        """Age [s] of the older group at ``now`` by its sample time on our clock (NaN before a clock offset)."""
+        offset = self.clock.offset
+        return math.nan if offset is None else now - (min(self.t_att, self.t_pos) + offset)
 
     def age(self, now: float) -> float:
         """Age [s] of the older of the two groups at ``now`` (link's clock)."""

@@ -97,6 +97,17 @@ class VehicleLink(Protocol):
     def offboard(self) -> bool: ...
 
     @property
+    def status_count(self) -> int:
+        """How many reports of the vehicle's state (armed, mode) arrived so far (MAVLink: its heartbeats)."""
+        ...
+
+    @property
+    def airborne(self) -> bool | None:
+        """The autopilot's land detector: True in the air (taking off, flying, landing), False on the ground,
+        None when the link does not say."""
+        ...
+
+    @property
     def mode(self) -> str:
         """The vehicle's mode for messages, e.g. ``custom_mode 0x00030000``."""
         ...

@@ -85,6 +85,10 @@ class Telemetry(TelemetryState):
             self.position((m.x, m.y, m.z), (m.vx, m.vy, m.vz))
             self.stamp_position(m.time_boot_ms * 1e-3, now)
             return False
+        if name == "TIMESYNC":
+            if m.tc1 != 0:  # an answer to one of our requests (tc1 = 0 is the autopilot's own request)
+                self.clock.answer(int(m.ts1), int(m.tc1), now)
+            return False
         if name == "ODOMETRY" and not self._lpn_seen:  # fallback only: never mix two position sources
             vel = (m.vx, m.vy, m.vz)
             if m.child_frame_id == _MAV_FRAME_BODY_FRD:

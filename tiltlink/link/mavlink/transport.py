@@ -90,6 +90,7 @@ class Link:
         self.meter = RateMeter()
         self.last_heartbeat = 0.0
         self.heartbeat: Any = None
+        self.heartbeats = 0  # of the tracked component
         self.landed_state: int | None = None  # EXTENDED_SYS_STATE.landed_state
         self.heartbeat_component: int | None = int(target_component) or None
         self.statustexts: list[tuple[int, str]] = []  # (MAV_SEVERITY, text) as received
@@ -268,6 +269,7 @@ class Link:
                     self.heartbeat_component = compid
                     self.last_heartbeat = now
                     self.heartbeat = m
+                    self.heartbeats += 1
                     if locked is None and addr is not None:
                         self.locked = locked = self.peer = addr  # the vehicle: lock onto it
                 elif name == "EXTENDED_SYS_STATE":

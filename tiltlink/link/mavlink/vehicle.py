@@ -65,6 +65,7 @@ class MavlinkLink:
     ) -> None:
         self.output = output
         self.simulator = output == "motors"
+        self.timesync = not (self.simulator or lockstep)  # real time against an autopilot: its clock offset
         self.enc = OutputEncoder(output, geometry, target_system, target_component or 1, max_rate, lockstep)
         self.conn = Link(
             url or DEFAULT_CONNECT[output],
@@ -171,6 +172,15 @@ class MavlinkLink:
         return is_offboard(self.conn.heartbeat)
 
     @property
+    def status_count(self) -> int:
+        return self.conn.heartbeats
+
+    @property
+    def airborne(self) -> bool | None:
+        state = self.conn.landed_state  # EXTENDED_SYS_STATE: 0 undefined, 1 on ground, 2 in air, 3 takeoff, 4 landing
+        return None if state is None or state == 0 else state != mavlink.MAV_LANDED_STATE_ON_GROUND
+
+    @property
     def mode(self) -> str:
         hb = self.conn.heartbeat
         return "no heartbeat" if hb is None else f"custom_mode 0x{hb.custom_mode:08x}"
@@ -204,6 +214,10 @@ class MavlinkLink:
 
     def keepalive(self) -> None:
         self.conn.send_heartbeat()
+        if self.timesync:  # about once a second: the autopilot's clock offset (TelemetryState.clock)
+            t_ns = time.monotonic_ns()
+            self.telemetry.clock.request(t_ns)
+            self.conn.send(mavlink.MAVLink_timesync_message(0, t_ns))
 
     # -- handshake -----------------------------------------------------------------------------------------
     def start_offboard(self, tick: Tick) -> None:
@@ -224,9 +238,14 @@ class MavlinkLink:
         wall = self.conn.meter.rates(min_count=2)
         got = ", ".join(f"{n} {wall.get(n, 0.0):g} Hz" for n in used)
         fr = self.telemetry.flight_rates()
+        clock = self.telemetry.clock
+        sync = ""
+        if self.timesync:
+            sync = (f"; TIMESYNC round trip {clock.rtt * 1e3:.1f} ms ({clock.answers} answers)" if clock.answers
+                    else "; no TIMESYNC answer: staleness by arrival time only")  # fmt: skip
         return (
             f"telemetry (requested {requested_hz:g} Hz): {got} wall clock; attitude {fr['attitude']:g} Hz, "
-            f"position {fr['position']:g} Hz of the peer's clock"
+            f"position {fr['position']:g} Hz of the peer's clock{sync}"
         )
 
     def wire_item(self, item: object) -> WireItem:

@@ -51,6 +51,7 @@ class ZenohTelemetry(TelemetryState):
     def __init__(self, max_age: float = 0.05, unit_tol: float = 1e-3, limits: TelemetryLimits | None = None) -> None:
         super().__init__(max_age, unit_tol, limits)
         self.status = VehicleStatus()
+        self.n_status = 0  # vehicle_status messages received
         self.landed: bool | None = None
         self.acks: dict[int, int] = {}  # command -> newest result
         self._w_frd: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -104,6 +105,7 @@ class ZenohTelemetry(TelemetryState):
 
     def vehicle_status(self, d: dict) -> None:
         s = self.status
+        self.n_status += 1
         s.t = d["timestamp"] * 1e-6
         s.arming_state = int(d["arming_state"])
         s.nav_state = int(d["nav_state"])

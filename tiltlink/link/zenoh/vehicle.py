@@ -271,6 +271,15 @@ class ZenohLink:
         return self.telemetry.status.nav_state == msg.NAV_STATE_OFFBOARD
 
     @property
+    def status_count(self) -> int:
+        return self.telemetry.n_status
+
+    @property
+    def airborne(self) -> bool | None:
+        landed = self.telemetry.landed  # vehicle_land_detected
+        return None if landed is None else not landed
+
+    @property
     def mode(self) -> str:
         st = self.telemetry.status
         name = NAV_STATE_NAMES.get(st.nav_state, "?")
