@@ -77,3 +77,15 @@ def test_nan_still_wins_over_a_bound() -> None:
     tel = _fresh()
     tel.update(_pos(1010, p=(math.nan, 0.0, 0.0)), 10.01)
     assert "not finite" in (tel.problem(10.01) or "")
+
+
+def test_a_reordered_sample_is_dropped_not_a_problem() -> None:
+    """A datagram overtaken on the way (4 ms older than the newest) neither poisons the state nor flags it."""
+    tel = _fresh()
+    tel.update(_att(1010), 10.01)
+    tel.update(_pos(1010, p=(1.0, 0.0, -1.0)), 10.01)
+    tel.update(_att(1006, w=(0.0, 1.0, 0.0)), 10.011)
+    tel.update(_pos(1006, p=(9.0, 0.0, -1.0)), 10.011)
+    assert tel.problem(10.011) is None
+    assert tel.t_att == pytest.approx(1.01) and tel.w == (0.0, 0.0, 0.0) and tel.p[0] == 1.0
+    assert tel.out_of_order == 2 and tel.n_att == 2 and tel.n_pos == 2

@@ -22,6 +22,7 @@ import socket
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 __all__ = ["FaultProxy", "Faults", "main"]
@@ -89,6 +90,9 @@ class FaultProxy:
         self._stop = threading.Event()
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
+        #: called with (direction, datagram) for every datagram received (on the proxy's thread), e.g. to check
+        #: what the bridge sends
+        self.tap: Callable[[str, bytes], None] | None = None
 
     # -- control -----------------------------------------------------------------------------------------
     def start(self) -> FaultProxy:
@@ -119,6 +123,8 @@ class FaultProxy:
     def _take(self, direction: str, data: bytes, now: float) -> None:
         c = self.counts[direction]
         c.received += 1
+        if self.tap is not None:
+            self.tap(direction, data)
         with self._lock:
             f = self.faults[direction]
             dark = now < self._dark_until

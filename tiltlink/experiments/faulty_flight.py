@@ -16,7 +16,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -58,8 +58,13 @@ def faulty_flight(
     bridge_args: Sequence[str] = (),
     sitl_args: Sequence[str] = (),
     timeout: float = 60.0,
+    tap: Callable[[str, bytes], None] | None = None,
+    during: Callable[[int, int], None] | None = None,
 ) -> FlightResult:
-    """Fly one hover (``takeoff`` s up, 1 s settle, ``hover`` s, 1 s settle, 2 s land) through the proxy."""
+    """Fly one hover (``takeoff`` s up, 1 s settle, ``hover`` s, 1 s settle, 2 s land) through the proxy.
+
+    ``tap(direction, datagram)``: sees every datagram the proxy gets; ``during(bridge_port, sitl_port)`` runs on a
+    thread once the bridge says it is flying (a fuzzer, say)."""
     bridge_port = free_udp_port()
     proxy = FaultProxy(("127.0.0.1", 0), bridge_port, 0, down, up, seed)
     sitl = SitlProcess(["autopilot", "--config", str(CONFIG), "--port", "0", "--peer",
@@ -67,7 +72,9 @@ def faulty_flight(
     bridge: subprocess.Popen[str] | None = None
     lines: list[str] = []
     try:
-        proxy.autopilot = ("127.0.0.1", sitl.wait_ready())
+        sitl_port = sitl.wait_ready()
+        proxy.autopilot = ("127.0.0.1", sitl_port)
+        proxy.tap = tap
         proxy.start()
         env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
         argv = [sys.executable, "-m", "tiltlink.app.cli", "run", "--output", "rates", "--realtime", "--no-record",
@@ -95,6 +102,13 @@ def faulty_flight(
                     proxy.blackout(duration)
 
             threading.Thread(target=dark, daemon=True).start()
+        if during is not None:
+
+            def run_during() -> None:
+                if flying.wait(timeout) and bridge is not None and bridge.poll() is None:
+                    during(bridge_port, sitl_port)
+
+            threading.Thread(target=run_during, daemon=True).start()
         out_lines: list[str] = []
         out_reader = threading.Thread(target=lambda: out_lines.extend(bridge.stdout or ()), daemon=True)
         out_reader.start()

@@ -10,7 +10,8 @@ monotonic clock].
 ``tiltlink.link.clock.ClockOffset`` the link feeds, MAVLink: TIMESYNC), by its sample time mapped onto our clock,
 so a delayed link is flagged too), not finite, beyond the plausibility limits (``TelemetryLimits``), a
 quaternion that is not unit length, or a message time that jumped (backwards, or further ahead than the time since
-the previous sample plus ``JUMP_S``); a jumped time is not kept, so it cannot become anyone's clock.
+the previous sample plus ``JUMP_S``; a sample up to ``REORDER_S`` older than the newest one was merely
+reordered on the way and is dropped without a problem); a jumped time is not kept, so it cannot become anyone's clock.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ from typing import NamedTuple
 from tiltlink.link.clock import ClockOffset
 from tiltlink.link.frames import Quat, Vec3, body_frd_to_flu, quat_ned_frd_to_nwu_flu, vec_ned_to_nwu
 
+#: [s] a sample at most this much older than the newest was reordered on the way: dropped, not a problem
+REORDER_S = 0.1
 #: [s] a message time may run ahead of the arrival clock by this much between two samples (PX4's clock vs ours)
 JUMP_S = 1.0
 
@@ -62,7 +65,10 @@ class TelemetryState:
         self.t_att_first = math.nan  # message time of the first sample [s]
         self.t_pos_first = math.nan
         self._bad = ""  # why the last sample was rejected ("" = fine)
-        self.clock = ClockOffset()  # the peer's clock against ours (real time; fed by the link)
+        self.clock = ClockOffset()
+        self.out_of_order = 0  # samples older than the newest (reordered on the way): dropped, not a problem
+        self._undo_att: tuple = (self.q, self.w, "")
+        self._undo_pos: tuple = (self.p, self.v, "")  # the peer's clock against ours (real time; fed by the link)
 
     @property
     def t_now(self) -> float:
@@ -81,6 +87,7 @@ class TelemetryState:
         """Take an attitude quaternion (w, x, y, z; body FRD -> NED) and body rates FRD [rad/s]."""
         q = quat_ned_frd_to_nwu_flu(q_ned)
         w = body_frd_to_flu(w_frd)
+        self._undo_att = (self.q, self.w, self._bad)
         lim = self.limits.body_rate
         if not (finite(q) and finite(w)):
             self._bad = "attitude or rates not finite"
@@ -110,6 +117,7 @@ class TelemetryState:
     def position(self, p_ned: Vec3, v_ned: Vec3) -> None:
         """Take a position [m] and velocity [m/s], both NED."""
         p, v = vec_ned_to_nwu(p_ned), vec_ned_to_nwu(v_ned)
+        self._undo_pos = (self.p, self.v, self._bad)
         lp, lv = self.limits.position, self.limits.speed
         if not (finite(p) and finite(v)):
             self._bad = "position or velocity not finite"
@@ -123,6 +131,11 @@ class TelemetryState:
     def stamp_attitude(self, t: float, now: float) -> None:
         """The attitude sample just taken has message time ``t`` [s] and arrived at ``now`` [s]."""
         prev = self.t_att
+        if prev - REORDER_S <= t < prev - 1e-6:  # a little older than the newest: reordered on the way, dropped
+            self.q, self.w, self._bad = self._undo_att
+            self.n_att -= 1
+            self.out_of_order += 1
+            return
         if prev != -math.inf and not (prev - 1e-6 <= t <= prev + (now - self.arr_att) + JUMP_S):
             self._bad = f"attitude timestamp jumped by {t - prev:+.3g} s"
             return
@@ -131,6 +144,11 @@ class TelemetryState:
     def stamp_position(self, t: float, now: float) -> None:
         """The position sample just taken has message time ``t`` [s] and arrived at ``now`` [s]."""
         prev = self.t_pos
+        if prev - REORDER_S <= t < prev - 1e-6:  # a little older than the newest: reordered on the way, dropped
+            self.p, self.v, self._bad = self._undo_pos
+            self.n_pos -= 1
+            self.out_of_order += 1
+            return
         if prev != -math.inf and not (prev - 1e-6 <= t <= prev + (now - self.arr_pos) + JUMP_S):
             self._bad = f"position timestamp jumped by {t - prev:+.3g} s"
             return
@@ -199,4 +217,4 @@ class TelemetryState:
         return now - min(self.arr_att, self.arr_pos)
 
 
-__all__ = ["JUMP_S", "TelemetryLimits", "TelemetryState", "finite"]
+__all__ = ["JUMP_S", "REORDER_S", "TelemetryLimits", "TelemetryState", "finite"]

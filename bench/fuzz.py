@@ -1,0 +1,197 @@
+"""``python -m bench.fuzz``: a bounded fuzz run at the bridge's port and the SITL autopilot's port mid-flight.
+
+A real-time hover of ``tiltlink run --output rates`` against ``python -m sitl autopilot`` through the (fault-free)
+UDP proxy, which checks every set point the bridge sends (SET_ATTITUDE_TARGET: finite, thrust in [0, 1], body
+rates within --max-rate). Once it flies, a fuzzer sends ``--frames`` frames (several per datagram) from its own
+address to each of the two ports, paced over ``--seconds``: random bytes, truncated and oversized frames, bad CRCs,
+unknown message ids, MAVLink 1, foreign system ids, and frames claiming the vehicle's system id (spoofed source)
+with NaN and 1e30 fields. To the SITL, frames addressed to system 1 carry only NaN (it obeys any sender: issue 14
+item 8). Prints one JSON object: frames sent, both processes' exits (a crash is a non-zero exit or a traceback),
+set points checked and bad, the bridge's final error and ignored-message count, the SITL's own counters.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import random
+import socket
+import struct
+import sys
+import threading
+import time
+from typing import Any
+
+from pymavlink.generator.mavcrc import x25crc
+
+from tiltlink.experiments.faulty_flight import faulty_flight
+from tiltlink.link.mavlink.framing import mavlink, new_parser
+
+MAX_RATE = 30.0  # [rad/s] tiltlink run's default --max-rate
+SAT_ID = mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET
+
+
+def _v2(mav: Any, msg: Any) -> bytes:
+    buf = bytes(msg.pack(mav))
+    mav.seq = (mav.seq + 1) & 0xFF
+    return buf
+
+
+def _v1(sysid: int, msg_id: int, payload: bytes, extra: int) -> bytes:
+    hdr = bytes((0xFE, len(payload), 0, sysid, 1, msg_id))
+    crc = x25crc(hdr[1:] + payload)
+    crc.accumulate(bytes((extra,)))
+    return hdr + payload + struct.pack("<H", crc.crc)
+
+
+def _weird(rng: random.Random) -> float:
+    return rng.choice((math.nan, 1e30, -1e30, math.inf, 0.0, 1.0))
+
+
+def make_pool(rng: random.Random, to_sitl: bool, n: int = 4000) -> list[list[bytes]]:
+    """``n`` datagrams' worth of fuzzed frames (lists of frames), for the bridge's port or the SITL's."""
+    foreign = [new_parser(s, 1) for s in (2, 42, 200, 255)]
+    vehicle = new_parser(1, 1)  # claims the vehicle's system id (the bridge's lock must keep it out)
+    pool: list[list[bytes]] = []
+    kinds = ("random", "truncated", "oversized", "bad_crc", "unknown_id", "mavlink1", "foreign", "spoofed")
+    for _ in range(n):
+        frames = []
+        for _ in range(rng.randint(1, 10)):
+            kind = rng.choice(kinds)
+            w = lambda: _weird(rng)  # noqa: E731
+            tgt = rng.randint(2, 255) if to_sitl else 1
+            if kind == "random":
+                frames.append(rng.randbytes(rng.randint(1, 300)))
+                continue
+            src = vehicle if kind == "spoofed" else rng.choice(foreign)
+            msgs = [
+                mavlink.MAVLink_attitude_quaternion_message(rng.getrandbits(32), w(), w(), w(), w(), w(), w(), w()),
+                mavlink.MAVLink_local_position_ned_message(rng.getrandbits(32), w(), w(), w(), w(), w(), w()),
+                mavlink.MAVLink_heartbeat_message(2, 12, rng.choice((1, 129)), rng.getrandbits(32), 3, 3),
+                mavlink.MAVLink_command_long_message(tgt, 1, rng.choice((400, 176, 511, 21, 20)), 0, w(), w(), w(),
+                                                     w(), w(), w(), w()),
+                mavlink.MAVLink_set_attitude_target_message(rng.getrandbits(32), tgt, 1, 0, [w()] * 4, w(), w(), w(),
+                                                            w()),
+                mavlink.MAVLink_timesync_message(rng.getrandbits(63), rng.getrandbits(63)),
+            ]
+            if to_sitl and kind == "spoofed":  # system 1 addressed: NaN only (the SITL obeys any sender)
+                msgs = [mavlink.MAVLink_set_attitude_target_message(0, 1, 1, 0, [math.nan] * 4, math.nan, math.nan,
+                                                                    math.nan, math.nan)]  # fmt: skip
+            frame = _v2(src, rng.choice(msgs))
+            if kind == "truncated":
+                frame = frame[: rng.randint(1, len(frame) - 1)]
+            elif kind == "oversized":
+                frame = bytes((0xFD, 255)) + frame[2:] + rng.randbytes(rng.randint(50, 400))
+            elif kind == "bad_crc":
+                frame = frame[:-2] + bytes((frame[-2] ^ 0x5A, frame[-1]))
+            elif kind == "unknown_id":
+                frame = frame[:7] + struct.pack("<I", rng.randint(20000, 0xFFFFFF))[:3] + frame[10:]
+            elif kind == "mavlink1":
+                payload = struct.pack("<IBBBBB", rng.getrandbits(32), 2, 12, rng.choice((1, 129)), 3, 3)
+                frame = _v1(rng.choice((1, 42)), 0, payload, 50)  # a HEARTBEAT, v1
+            frames.append(frame)
+        pool.append(frames)
+    return pool
+
+
+class Fuzzer:
+    """Sends ``frames`` fuzzed frames to each port over ``seconds``; ``stop`` ends it early."""
+
+    def __init__(self, frames: int, seconds: float, seed: int) -> None:
+        self.frames, self.seconds, self.seed = frames, seconds, seed
+        self.sent = {"bridge": 0, "sitl": 0}
+        self.datagrams = 0
+        self.stop = threading.Event()
+
+    def __call__(self, bridge_port: int, sitl_port: int) -> None:
+        rng = random.Random(self.seed)
+        pools = {"bridge": make_pool(rng, False), "sitl": make_pool(rng, True)}
+        ports = {"bridge": bridge_port, "sitl": sitl_port}
+        per = sum(len(d) for d in pools["bridge"]) / len(pools["bridge"])
+        batches = int(self.frames / per / 100) + 1  # 100 datagrams per port per batch
+        period = self.seconds / batches
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.bind(("127.0.0.1", 0))
+            t0 = time.monotonic()
+            for b in range(batches):
+                for name in ("bridge", "sitl"):
+                    if self.sent[name] >= self.frames:
+                        continue
+                    for _ in range(100):
+                        frames = rng.choice(pools[name])
+                        try:
+                            s.sendto(b"".join(frames), ("127.0.0.1", ports[name]))
+                        except OSError:
+                            pass
+                        self.sent[name] += len(frames)
+                        self.datagrams += 1
+                if self.stop.is_set() or all(v >= self.frames for v in self.sent.values()):
+                    return
+                delay = t0 + (b + 1) * period - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+
+
+class SetpointCheck:
+    """Checks every SET_ATTITUDE_TARGET the bridge sends (the proxy's "up" datagrams)."""
+
+    def __init__(self) -> None:
+        self.parser = new_parser(0, 0)
+        self.checked = 0
+        self.bad = 0
+        self.first_bad: str | None = None
+
+    def __call__(self, direction: str, data: bytes) -> None:
+        if direction != "up":
+            return
+        try:
+            msgs = self.parser.parse_buffer(data) or []
+        except Exception:
+            msgs = []
+        for m in msgs:
+            if m.get_msgId() != SAT_ID:
+                continue
+            self.checked += 1
+            nums = [*m.q, m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate, m.thrust]
+            rates = (m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate)
+            ok = all(math.isfinite(x) for x in nums) and 0.0 <= m.thrust <= 1.0
+            ok = ok and all(abs(r) <= MAX_RATE + 1e-3 for r in rates)
+            if not ok:
+                self.bad += 1
+                self.first_bad = self.first_bad or str(m)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m bench.fuzz", description=__doc__.split("\n")[0])
+    ap.add_argument("--frames", type=int, default=1_000_000, help="frames to each port")
+    ap.add_argument("--seconds", type=float, default=25.0, help="spread over this long (paced)")
+    ap.add_argument("--seed", type=int, default=7)
+    args = ap.parse_args(argv)
+    fuzz, check = Fuzzer(args.frames, args.seconds, args.seed), SetpointCheck()
+    t0 = time.monotonic()
+    r = faulty_flight(hover=args.seconds + 5.0, tap=check, during=fuzz, timeout=args.seconds + 90.0)
+    fuzz.stop.set()
+    crashed = [name for name, lines in (("bridge", r.stderr), ("sitl", r.sitl)) if any("Traceback" in x for x in lines)]
+    counted = next((x for x in reversed(r.sitl) if x.startswith("sitl autopilot: counted")), "")
+    out = {
+        "frames_sent": fuzz.sent,
+        "datagrams_sent": fuzz.datagrams,
+        "bridge_exit": r.code,
+        "crashes": len(crashed) + (r.code not in (0, 4, 5, 6)),
+        "setpoints_checked": check.checked,
+        "setpoints_bad": check.bad,
+        "first_bad_setpoint": check.first_bad,
+        "bridge_final_err_m": r.summary.get("final_pos_err_m"),
+        "bridge_ignored_messages": r.summary.get("ignored_messages"),
+        "bridge_late_fraction": r.summary.get("late_fraction"),
+        "bridge_held_cycles": r.summary.get("held_cycles"),
+        "sitl_counted": counted.removeprefix("sitl autopilot: counted "),
+        "wall_s": round(time.monotonic() - t0, 1),
+    }
+    print(json.dumps(out))
+    return 0 if out["crashes"] == 0 and check.bad == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

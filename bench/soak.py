@@ -1,0 +1,118 @@
+"""``python -m bench.soak --minutes 30``: a long real-time hover, sampling the memory of both processes.
+
+``tiltlink run --output rates --realtime`` against ``python -m sitl autopilot`` on loopback (free ports, both
+stopped by PID), hovering for ``--minutes``. Every ``--every`` seconds the resident set size (VmRSS) of both
+processes is read from /proc. Prints one JSON object: the samples, each process's RSS slope after a one-minute
+warm-up (least squares, MB per hour), the bridge's summary (late fraction = deadline misses, final error), and,
+with ``--record DIR``, the log's bytes per second.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIG = ROOT / "configs" / "hummingbird.toml"
+
+
+def rss_mb(pid: int) -> float | None:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        return None
+    return None
+
+
+def slope_mb_per_hour(ts: list[float], ys: list[float]) -> float | None:
+    """Least-squares slope [MB/h] of ``ys`` [MB] over ``ts`` [s]."""
+    n = len(ts)
+    if n < 3:
+        return None
+    mt, my = sum(ts) / n, sum(ys) / n
+    den = sum((t - mt) ** 2 for t in ts)
+    return None if den == 0 else sum((t - mt) * (y - my) for t, y in zip(ts, ys, strict=True)) / den * 3600.0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m bench.soak", description=__doc__.split("\n")[0])
+    ap.add_argument("--minutes", type=float, default=30.0)
+    ap.add_argument("--every", type=float, default=10.0, help="sampling period [s]")
+    ap.add_argument("--warmup", type=float, default=60.0, help="samples before this [s] are left out of the slope")
+    ap.add_argument("--record", metavar="DIR", help="record the flight's log into DIR (default: no log)")
+    args = ap.parse_args(argv)
+    port = free_udp_port()
+    sitl = SitlProcess(["autopilot", "--config", str(CONFIG), "--port", "0", "--peer", f"127.0.0.1:{port}",
+                        "--rate", "250"])  # fmt: skip
+    bridge: subprocess.Popen[str] | None = None
+    samples: list[dict[str, Any]] = []
+    log_path = None
+    try:
+        sitl.wait_ready()
+        env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        rec = ["--no-record"]
+        if args.record:
+            log_path = Path(args.record) / "soak.mcap"
+            rec = ["--record", str(log_path)]
+        argv2 = [sys.executable, "-m", "tiltlink.app.cli", "run", "--output", "rates", "--realtime", "--quiet",
+                 "--config", str(CONFIG), "--connect", f"udpin:127.0.0.1:{port}", "--scenario", "hover",
+                 "--scenario-option", f"duration={args.minutes * 60.0}", "--takeoff", "1", *rec]  # fmt: skip
+        bridge = subprocess.Popen(argv2, cwd=ROOT, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                  stderr=subprocess.DEVNULL, text=True)  # fmt: skip
+        t0 = time.monotonic()
+        while bridge.poll() is None:
+            t = time.monotonic() - t0
+            b, s = rss_mb(bridge.pid), rss_mb(sitl.proc.pid)
+            if b is not None and s is not None:
+                samples.append({"t_s": round(t, 1), "bridge_mb": round(b, 2), "sitl_mb": round(s, 2)})
+            deadline = t0 + len(samples) * args.every
+            while bridge.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.2)
+        out_text = bridge.stdout.read() if bridge.stdout else ""
+    finally:
+        if bridge is not None and bridge.poll() is None:
+            bridge.kill()
+            bridge.wait(3.0)
+        sitl.stop()
+    summary: dict[str, Any] = {}
+    for line in reversed(out_text.splitlines()):
+        if line.startswith("{"):
+            summary = json.loads(line)
+            break
+    warm = [x for x in samples if x["t_s"] >= args.warmup]
+    ts = [x["t_s"] for x in warm]
+    out: dict[str, Any] = {
+        "minutes": args.minutes,
+        "bridge_exit": bridge.returncode if bridge is not None else None,
+        "rss_slope_mb_per_h": {
+            "bridge": slope_mb_per_hour(ts, [x["bridge_mb"] for x in warm]),
+            "sitl": slope_mb_per_hour(ts, [x["sitl_mb"] for x in warm]),
+        },
+        "rss_after_warmup_mb": {
+            k: [min(x[f"{k}_mb"] for x in warm), max(x[f"{k}_mb"] for x in warm)] if warm else None
+            for k in ("bridge", "sitl")
+        },
+        "late_fraction": summary.get("late_fraction"),
+        "held_cycles": summary.get("held_cycles"),
+        "control_cycles": summary.get("control_cycles"),
+        "final_pos_err_m": summary.get("final_pos_err_m"),
+        "samples": samples,
+    }
+    if log_path is not None and log_path.exists() and summary.get("wall_time_s"):
+        out["log_bytes_per_s"] = round(log_path.stat().st_size / summary["wall_time_s"])
+    print(json.dumps(out))
+    return 0 if out["bridge_exit"] == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
