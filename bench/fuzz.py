@@ -15,11 +15,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import multiprocessing
 import random
 import socket
 import struct
 import sys
-import threading
 import time
 from typing import Any
 
@@ -96,25 +96,43 @@ def make_pool(rng: random.Random, to_sitl: bool, n: int = 4000) -> list[list[byt
 
 
 class Fuzzer:
-    """Sends ``frames`` fuzzed frames to each port over ``seconds``; ``stop`` ends it early."""
+    """Sends ``frames`` fuzzed frames to each port over ``seconds`` from a child process of its own (so that it
+    does not take the proxy's time in this one), started by ``__call__``; ``stop()`` ends it by its PID."""
 
     def __init__(self, frames: int, seconds: float, seed: int) -> None:
         self.frames, self.seconds, self.seed = frames, seconds, seed
+        rng = random.Random(seed)
+        self.pools = {"bridge": make_pool(rng, False), "sitl": make_pool(rng, True)}  # made before the flight
+        self.result: Any = multiprocessing.get_context("fork").Queue()
+        self.proc: multiprocessing.process.BaseProcess | None = None
         self.sent = {"bridge": 0, "sitl": 0}
         self.datagrams = 0
-        self.stop = threading.Event()
 
     def __call__(self, bridge_port: int, sitl_port: int) -> None:
-        rng = random.Random(self.seed)
-        pools = {"bridge": make_pool(rng, False), "sitl": make_pool(rng, True)}
+        self.proc = multiprocessing.get_context("fork").Process(target=self._send, args=(bridge_port, sitl_port))
+        self.proc.start()
+
+    def stop(self) -> None:
+        if self.proc is not None:
+            self.proc.join(self.seconds + 30.0)
+            if self.proc.is_alive():
+                self.proc.kill()
+                self.proc.join(3.0)
+            elif not self.result.empty():
+                self.sent, self.datagrams = self.result.get()
+
+    def _send(self, bridge_port: int, sitl_port: int) -> None:
+        rng = random.Random(self.seed + 1)
+        pools = self.pools
         ports = {"bridge": bridge_port, "sitl": sitl_port}
         per = sum(len(d) for d in pools["bridge"]) / len(pools["bridge"])
-        batches = int(self.frames / per / 100) + 1  # 100 datagrams per port per batch
+        batches = int(self.frames / per / 100) + 1  # 100 datagrams per port per batch (paced by these)
         period = self.seconds / batches
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             s.bind(("127.0.0.1", 0))
             t0 = time.monotonic()
-            for b in range(batches):
+            b = 0
+            while True:
                 for name in ("bridge", "sitl"):
                     if self.sent[name] >= self.frames:
                         continue
@@ -126,11 +144,13 @@ class Fuzzer:
                             pass
                         self.sent[name] += len(frames)
                         self.datagrams += 1
-                if self.stop.is_set() or all(v >= self.frames for v in self.sent.values()):
-                    return
-                delay = t0 + (b + 1) * period - time.monotonic()
+                if all(v >= self.frames for v in self.sent.values()):
+                    break
+                b += 1
+                delay = t0 + min(b, batches) * period - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)
+        self.result.put((self.sent, self.datagrams))
 
 
 class SetpointCheck:
@@ -165,13 +185,13 @@ class SetpointCheck:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.fuzz", description=__doc__.split("\n")[0])
     ap.add_argument("--frames", type=int, default=1_000_000, help="frames to each port")
-    ap.add_argument("--seconds", type=float, default=25.0, help="spread over this long (paced)")
+    ap.add_argument("--seconds", type=float, default=90.0, help="spread over this long (paced)")
     ap.add_argument("--seed", type=int, default=7)
     args = ap.parse_args(argv)
     fuzz, check = Fuzzer(args.frames, args.seconds, args.seed), SetpointCheck()
     t0 = time.monotonic()
     r = faulty_flight(hover=args.seconds + 5.0, tap=check, during=fuzz, timeout=args.seconds + 90.0)
-    fuzz.stop.set()
+    fuzz.stop()
     crashed = [name for name, lines in (("bridge", r.stderr), ("sitl", r.sitl)) if any("Traceback" in x for x in lines)]
     counted = next((x for x in reversed(r.sitl) if x.startswith("sitl autopilot: counted")), "")
     out = {
@@ -182,6 +202,7 @@ def main(argv: list[str] | None = None) -> int:
         "setpoints_checked": check.checked,
         "setpoints_bad": check.bad,
         "first_bad_setpoint": check.first_bad,
+        "bridge_error": next((x for x in reversed(r.stderr) if "error:" in x), None),
         "bridge_final_err_m": r.summary.get("final_pos_err_m"),
         "bridge_ignored_messages": r.summary.get("ignored_messages"),
         "bridge_late_fraction": r.summary.get("late_fraction"),
