@@ -52,6 +52,7 @@ class FakePx4:
     intruder: bool = False  # a second system (sysid 42) sends a wildly different attitude
     camera: bool = False  # a camera component (1/100) of the same system sends its own heartbeat
     future_once: bool = False  # the next telemetry sample carries a timestamp an hour ahead
+    landed_state: int = 1  # EXTENDED_SYS_STATE: 1 on ground, 2 in air
     received: list[tuple[float, str, Any]] = field(default_factory=list)
     armed: bool = False
     offboard: bool = False
@@ -79,7 +80,7 @@ class FakePx4:
         base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (128 if self.armed else 0)
         custom = (6 << 16) if self.offboard else 0x03040000
         self._send(mavlink.MAVLink_heartbeat_message(2, 12, base, custom, 4 if self.armed else 3, 3))
-        self._send(mavlink.MAVLink_extended_sys_state_message(0, 1))  # on ground
+        self._send(mavlink.MAVLink_extended_sys_state_message(0, self.landed_state))
         if self.camera:
             self._send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_CAMERA, 8, 0, 0, 4, 3), self.cam)
 
@@ -327,6 +328,7 @@ def test_reconnect_waits_for_the_peer_and_resumes(fake: Any) -> None:
     bridge._say = said.append
 
     def blackout(p: FakePx4) -> None:
+        p.landed_state = 2  # in the air (the fake does not fly: its land detector says so)
         p.heartbeat_on = False
         p.telemetry_on = False
         time.sleep(0.8)
@@ -338,8 +340,9 @@ def test_reconnect_waits_for_the_peer_and_resumes(fake: Any) -> None:
         daemon=True,
     ).start()
     stats = bridge.run()
-    assert any("waiting to reconnect" in s for s in said)
-    assert sum("armed; flying" in s for s in said) == 2  # flew, lost the peer, flew again after it came back
+    assert any("lost control mid-flight" in s for s in said)
+    assert sum("armed; flying" in s for s in said) == 1  # flew, lost the peer, went on after it came back:
+    assert any("resumed: mission time" in s for s in said)  # the same flight, not a second takeoff
     assert any("landed and disarmed" in s for s in said) and not px4.armed
     assert stats.control_cycles > 50
 
