@@ -5,10 +5,13 @@ Link-neutral: a link's decoder (MAVLink: ``tiltlink.link.mavlink.telemetry``) fe
 message's own time [s] (the peer's clock; the flight clock in lockstep) and its arrival time [s, the link's
 monotonic clock].
 
-``problem(now)`` says why the newest data must not be used for control (None when it may): missing, too old,
-not finite, beyond the plausibility limits (``TelemetryLimits``), a quaternion that is not unit length, or a
-message time that jumped (backwards, or further ahead than the time since the previous sample plus
-``JUMP_S``); a jumped time is not kept, so it cannot become anyone's clock.
+``problem(now)`` says why the newest data must not be used for control (None when it may): missing, too old
+(in real time by its arrival time and, once the autopilot's clock offset is known (``clock``, a
+``tiltlink.link.clock.ClockOffset`` the link feeds, MAVLink: TIMESYNC), by its sample time mapped onto our clock,
+so a delayed link is flagged too), not finite, beyond the plausibility limits (``TelemetryLimits``), a
+quaternion that is not unit length, or a message time that jumped (backwards, or further ahead than the time since
+the previous sample plus ``JUMP_S``; a sample up to ``REORDER_S`` older than the newest one was merely
+reordered on the way and is dropped without a problem); a jumped time is not kept, so it cannot become anyone's clock.
 """
 
 from __future__ import annotations
@@ -16,8 +19,11 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from tiltlink.link.clock import ClockOffset
 from tiltlink.link.frames import Quat, Vec3, body_frd_to_flu, quat_ned_frd_to_nwu_flu, vec_ned_to_nwu
 
+#: [s] a sample at most this much older than the newest was reordered on the way: dropped, not a problem
+REORDER_S = 0.1
 #: [s] a message time may run ahead of the arrival clock by this much between two samples (PX4's clock vs ours)
 JUMP_S = 1.0
 
@@ -59,6 +65,10 @@ class TelemetryState:
         self.t_att_first = math.nan  # message time of the first sample [s]
         self.t_pos_first = math.nan
         self._bad = ""  # why the last sample was rejected ("" = fine)
+        self.clock = ClockOffset()
+        self.out_of_order = 0  # samples older than the newest (reordered on the way): dropped, not a problem
+        self._undo_att: tuple = (self.q, self.w, "")
+        self._undo_pos: tuple = (self.p, self.v, "")  # the peer's clock against ours (real time; fed by the link)
 
     @property
     def t_now(self) -> float:
@@ -77,6 +87,7 @@ class TelemetryState:
         """Take an attitude quaternion (w, x, y, z; body FRD -> NED) and body rates FRD [rad/s]."""
         q = quat_ned_frd_to_nwu_flu(q_ned)
         w = body_frd_to_flu(w_frd)
+        self._undo_att = (self.q, self.w, self._bad)
         lim = self.limits.body_rate
         if not (finite(q) and finite(w)):
             self._bad = "attitude or rates not finite"
@@ -106,6 +117,7 @@ class TelemetryState:
     def position(self, p_ned: Vec3, v_ned: Vec3) -> None:
         """Take a position [m] and velocity [m/s], both NED."""
         p, v = vec_ned_to_nwu(p_ned), vec_ned_to_nwu(v_ned)
+        self._undo_pos = (self.p, self.v, self._bad)
         lp, lv = self.limits.position, self.limits.speed
         if not (finite(p) and finite(v)):
             self._bad = "position or velocity not finite"
@@ -119,6 +131,11 @@ class TelemetryState:
     def stamp_attitude(self, t: float, now: float) -> None:
         """The attitude sample just taken has message time ``t`` [s] and arrived at ``now`` [s]."""
         prev = self.t_att
+        if prev - REORDER_S <= t < prev - 1e-6:  # a little older than the newest: reordered on the way, dropped
+            self.q, self.w, self._bad = self._undo_att
+            self.n_att -= 1
+            self.out_of_order += 1
+            return
         if prev != -math.inf and not (prev - 1e-6 <= t <= prev + (now - self.arr_att) + JUMP_S):
             self._bad = f"attitude timestamp jumped by {t - prev:+.3g} s"
             return
@@ -127,6 +144,11 @@ class TelemetryState:
     def stamp_position(self, t: float, now: float) -> None:
         """The position sample just taken has message time ``t`` [s] and arrived at ``now`` [s]."""
         prev = self.t_pos
+        if prev - REORDER_S <= t < prev - 1e-6:  # a little older than the newest: reordered on the way, dropped
+            self.p, self.v, self._bad = self._undo_pos
+            self.n_pos -= 1
+            self.out_of_order += 1
+            return
         if prev != -math.inf and not (prev - 1e-6 <= t <= prev + (now - self.arr_pos) + JUMP_S):
             self._bad = f"position timestamp jumped by {t - prev:+.3g} s"
             return
@@ -173,11 +195,26 @@ class TelemetryState:
         if not age <= self.max_age:
             which = "attitude" if older_att else "position"
             return f"{which} telemetry stale ({age * 1e3:.0f} ms old, limit {self.max_age * 1e3:.0f} ms)"
+        offset = self.clock.offset
+        if offset is not None and not lockstep:
+            age = now - (min(self.t_att, self.t_pos) + offset)
+            if not age <= self.max_age:
+                which = "attitude" if self.t_att <= self.t_pos else "position"
+                hint = " (is the autopilot's TIMESYNC clock its telemetry clock?)" if age > 10.0 else ""
+                return (
+                    f"{which} telemetry stale by its sample time ({age * 1e3:.0f} ms old on the autopilot's clock, "
+                    f"limit {self.max_age * 1e3:.0f} ms: a delayed link){hint}"
+                )
         return None
+
+    def sample_age(self, now: float) -> float:
+        """Age [s] of the older group at ``now`` by its sample time on our clock (NaN before a clock offset)."""
+        offset = self.clock.offset
+        return math.nan if offset is None else now - (min(self.t_att, self.t_pos) + offset)
 
     def age(self, now: float) -> float:
         """Age [s] of the older of the two groups at ``now`` (link's clock)."""
         return now - min(self.arr_att, self.arr_pos)
 
 
-__all__ = ["JUMP_S", "TelemetryLimits", "TelemetryState", "finite"]
+__all__ = ["JUMP_S", "REORDER_S", "TelemetryLimits", "TelemetryState", "finite"]
