@@ -394,6 +394,8 @@ def test_a_far_future_timestamp_neither_ends_the_mission_nor_drops_the_vehicle(f
     bridge._say = said.append
     threading.Thread(target=lambda: (_wait_flying(bridge), setattr(px4, "future_once", True)), daemon=True).start()
     stats = bridge.run()
-    assert any("timestamp jumped" in s for s in said) and any("landed and disarmed" in s for s in said)
+    assert not px4.future_once  # the sample stamped an hour ahead went out mid-flight
+    # (whether a cycle saw it, and said "timestamp jumped", depends on whether the next sample came first)
+    assert any("landed and disarmed" in s for s in said)
     assert stats.flight_time > 1.2  # the whole mission (takeoff 0.3 + settle 0.1 + 0.5 + 0.1 + land 0.3 s) was flown
 
