@@ -49,7 +49,10 @@ class AutopilotCore:
         config: AutopilotConfig | None = None,
         control_rate_hz: float = 250.0,
         report: Callable[[str], None] | None = None,
+        normalization: str = "mixer",
     ) -> None:
+        """``normalization``: how normalized torque and thrust map to rotors (sitl.px4.mixer): "mixer" (PX4
+        v1.13's mixer files, the MAVLink role) or "allocator" (v1.14+'s control allocator)."""
         if profile not in PROFILES:
             raise ValueError(f"unknown profile {profile!r} (expected one of {', '.join(PROFILES)})")
         self.params = params
@@ -62,7 +65,7 @@ class AutopilotCore:
         self.substeps = max(1, round(self.control_period / self.dt))
         self.t = 0.0
         self.commander = pm.Commander(self.config.commander)
-        self.mixer = Px4Mixer(params.positions, params.spin, params.kappa, params.u_max)
+        self.mixer = Px4Mixer(params.positions, params.spin, params.kappa, params.u_max, normalization)
         self.att = AttitudeControl(self.config.attitude)
         rg = self.config.rate
         if self.config.scale_rate_gains:
@@ -242,16 +245,24 @@ class AutopilotCore:
             self.u_rel = np.zeros(veh.n_rotors)
             self.rate_ctrl.reset()
         else:
-            controls = self._controls(p, v, q, w, veh.landed)
-            self.u_rel = self.mixer.mix(controls, self.config.airmode)
-            f = self.params.thrust_model_factor
-            # armed: a rotor never stops (PX4 idles at its minimum output)
-            thrusts = np.array(
-                [thrust_from_command(max(command_from_relative_thrust(u, f), 1e-6), self.params) for u in self.u_rel]
-            )
+            thrusts = self.armed_thrusts(p, v, q, w, veh.landed)
         self.rotor_thrust = thrusts
         veh.advance(thrusts, self.dt)
         self.t += self.dt
+        self.publish_due()
+
+    def armed_thrusts(self, p: np.ndarray, v: np.ndarray, q: np.ndarray, w: np.ndarray, landed: bool) -> np.ndarray:
+        """Rotor thrusts [N] while armed, from the state (NED/FRD): controls, mixer, thrust curve; sets u_rel."""
+        controls = self._controls(p, v, q, w, landed)
+        self.u_rel = self.mixer.mix(controls, self.config.airmode)
+        f = self.params.thrust_model_factor
+        # armed: a rotor never stops (PX4 idles at its minimum output)
+        return np.array(
+            [thrust_from_command(max(command_from_relative_thrust(u, f), 1e-6), self.params) for u in self.u_rel]
+        )
+
+    def publish_due(self) -> None:
+        """After a physics step: the commander's STATUSTEXTs, then the telemetry that is due."""
         self._flush_texts()
         self.telemetry.update()
 

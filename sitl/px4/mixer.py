@@ -22,6 +22,16 @@ so the controls that produce a physical FRD wrench (tau_x, tau_y, tau_z, f) exac
 
     roll = s_rp tau_x / T_max,  pitch = s_rp tau_y / T_max,  yaw = s_y tau_z / T_max,  throttle = s_t f / T_max.
 
+PX4 v1.14+ (the control allocator, ControlAllocationPseudoInverse, ``normalization="allocator"``) counts only
+the rotors with a non-zero entry (|M[i, j]| > 1e-3) and takes the yaw column's largest entry:
+
+    s_rp = max over j in (roll, pitch) of sqrt(||M[:,j]||^2 / (n_j / 2)),  s_y = max_i M[i,2],
+    s_t  = mean of |M[i,3]| over the non-zero entries.
+
+For the X quad both give the same numbers (SIH quad-x: 1 unit of roll or pitch = 2.828 N m, yaw 0.400 N m,
+thrust 20 N; ../shared/notes/px4-observed.md); for the plus quad the allocator's roll/pitch unit is sqrt(2)
+times smaller (two rotors per axis instead of four).
+
 For the plus and X quads s_rp = 1 / (2 L), s_y = 1 / (4 kappa), s_t = 1 / 4 (L = centre-to-rotor distance):
 roll = tau_x / (2 L T_max), pitch = tau_y / (2 L T_max), yaw = tau_z / (4 kappa T_max), throttle = f / (4 T_max),
 and P is PX4's quad_x table {-.7071, +.7071, +1, 1}, ... (quad_plus {-1, 0, +1, 1}, ...) in output order.
@@ -89,21 +99,20 @@ class Px4Mixer:
         spin: tuple[int, ...] | list[int],
         kappa: float,
         u_max: float,
+        normalization: str = "mixer",
     ) -> None:
-        """positions [m] (x forward, y left), spin +1 CW / -1 CCW, kappa [N m/N], u_max = T_max [N]."""
+        """positions [m] (x forward, y left), spin +1 CW / -1 CCW, kappa [N m/N], u_max = T_max [N];
+        ``normalization`` "mixer" (PX4 v1.13's mixer files) or "allocator" (v1.14+'s control allocator)."""
         n = len(positions)
         if n < 4 or len(spin) != n:
             raise ValueError("need at least 4 rotors with one spin each")
+        if normalization not in ("mixer", "allocator"):
+            raise ValueError(f"normalization must be 'mixer' or 'allocator', got {normalization!r}")
         a = np.empty((4, n))
         for i, ((x, y), s) in enumerate(zip(positions, spin, strict=True)):
             a[:, i] = (float(y), float(x), -float(s) * float(kappa), 1.0)
         m = np.linalg.pinv(a)
-        col = np.linalg.norm(m, axis=0)
-        s_rp = max(col[0], col[1]) / math.sqrt(n / 2.0)
-        s_y = float(np.max(np.abs(m[:, 2])))
-        nz = m[:, 3][np.abs(m[:, 3]) > 1e-9]
-        s_t = float(np.mean(nz))
-        scales = np.array([s_rp, s_rp, s_y, s_t])
+        scales = _allocator_scales(m) if normalization == "allocator" else _mixer_scales(m)
         scales[np.abs(scales) < 1e-9] = 1.0
         self.n = n
         self.u_max = float(u_max)
@@ -159,6 +168,31 @@ class Px4Mixer:
         u = [x + yaw * d for x, d in zip(u, yc, strict=True)]
         u = desaturate(u, yc, 0.0, 1.15)
         return desaturate(u, tc, reduce_only=True)
+
+
+def _mixer_scales(m: np.ndarray) -> np.ndarray:
+    """PX4 v1.13 px_generate_mixers: (s_rp, s_rp, s_y, s_t) of the pseudo-inverse ``m`` (n x 4)."""
+    n = m.shape[0]
+    col = np.linalg.norm(m, axis=0)
+    s_rp = max(col[0], col[1]) / math.sqrt(n / 2.0)
+    s_y = float(np.max(np.abs(m[:, 2])))
+    nz = m[:, 3][np.abs(m[:, 3]) > 1e-9]
+    s_t = float(np.mean(nz))
+    return np.array([s_rp, s_rp, s_y, s_t])
+
+
+def _allocator_scales(m: np.ndarray) -> np.ndarray:
+    """PX4 v1.14+ control allocator (normalizeControlAllocationMatrix): (s_rp, s_rp, s_y, s_t) of ``m``."""
+    rp = []
+    for j in (0, 1):
+        k = int(np.count_nonzero(np.abs(m[:, j]) > 1e-3))
+        rp.append(math.sqrt(float(np.sum(m[:, j] ** 2)) / (k / 2.0)) if k else 1.0)
+    s_rp = max(rp)
+    s_y = float(np.max(m[:, 2]))
+    t = np.abs(m[:, 3])
+    nz = t[t > np.finfo(np.float32).eps]
+    s_t = float(np.mean(nz)) if nz.size else 1.0
+    return np.array([s_rp, s_rp, s_y, s_t])
 
 
 def command_from_relative_thrust(rel: float, thrust_model_factor: float) -> float:

@@ -164,6 +164,8 @@ class Commander:
         self.armed = False
         self.failsafe_active = False
         self.texts: list[tuple[int, str]] = []
+        self.disarm_reason = ""
+        """Why the last disarm happened: "external command", "auto preflight disarming", "landing", "failsafe"."""
         self._last_setpoint = -math.inf
         self._armed_at = 0.0
         self._took_off = False
@@ -240,6 +242,7 @@ class Commander:
 
     def _disarm(self, reason: str) -> None:
         self.armed = False
+        self.disarm_reason = reason
         if self.failsafe_active:
             self.mode = AUTO_LOITER  # back at rest, as after boot
         self.failsafe_active = False
