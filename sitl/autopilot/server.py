@@ -92,7 +92,31 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ap.add_argument("--max-sim-time", type=float, default=0.0, help="exit after this much simulated time [s]")
     ap.add_argument("--max-wall", type=float, default=0.0, help="exit after this many wall seconds (0: never)")
+    z = ap.add_argument_group("Zenoh (--link zenoh: PX4's zenoh module, a client of a Zenoh router)")
+    z.add_argument("--link", choices=("mavlink", "zenoh"), default="mavlink", help="offboard link (default mavlink)")
+    z.add_argument("--connect", default="tcp/127.0.0.1:7447", metavar="LOCATOR", help="the router (PX4's default)")
+    z.add_argument("--domain", type=int, default=0, help="ZENOH_DOMAIN_ID: the first key segment (default 0)")
+    z.add_argument("--sysid", type=int, default=1, help="MAV_SYS_ID for vehicle_command / vehicle_status (1..255)")
+    z.add_argument("--retry", type=float, default=5.0, metavar="S", help="seconds between router attempts (PX4: 5)")
+    z.add_argument(
+        "--angular-velocity", action="store_true", help="also publish vehicle_angular_velocity (not in PX4's list)"
+    )
     return ap
+
+
+def _zenoh_args_error(args: argparse.Namespace) -> str | None:
+    """Why the Zenoh options do not fit together (None if they do)."""
+    if args.link != "zenoh":
+        return "--sysid other than 1 needs --link zenoh" if args.sysid != 1 else None
+    if args.profile != "px4-1.14":
+        return "--link zenoh imitates PX4 v1.14 and later (no --profile px4-1.13)"
+    if not 1 <= args.sysid <= 255:
+        return "--sysid must be 1..255"
+    if args.domain < 0:
+        return "--domain must be >= 0"
+    if not (args.retry > 0 and math.isfinite(args.retry)):
+        return "--retry must be > 0"
+    return None
 
 
 def _recv_all(
@@ -149,6 +173,14 @@ def main(argv: list[str]) -> int:
     if not (args.rate > 0 and math.isfinite(args.rate)):
         print("sitl autopilot: --rate must be > 0", file=sys.stderr)
         return 2
+    problem = _zenoh_args_error(args)
+    if problem:
+        print(f"sitl autopilot: {problem}", file=sys.stderr)
+        return 2
+    if args.link == "zenoh":
+        from sitl.zenoh.bridge import run as run_zenoh  # only this link needs the zenoh package
+
+        return run_zenoh(args, params, config)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         sock.bind((args.host, args.port))

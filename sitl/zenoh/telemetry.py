@@ -1,0 +1,263 @@
+"""What the SITL publishes over Zenoh, when, and with which values, as PX4 SITL with SIH does
+(../shared/notes/px4-zenoh.md): vehicle_odometry 122 Hz, vehicle_attitude 244 Hz, vehicle_status 1.9 Hz
+disarmed / 2.6 Hz armed and at once on every change, vehicle_land_detected 1 Hz and on change, and, only when
+asked (not in PX4's default topic list), vehicle_angular_velocity 244 Hz.
+
+Streams run on the simulated clock; stamps (``timestamp`` = ``timestamp_sample``) are simulated time [us], as
+SIH's PX4 stamps them with the simulator's clock. In lockstep (``per_step``) vehicle_odometry and
+vehicle_angular_velocity go out once per control period instead, so a lockstep client gets one new sample per
+set point. Frames are PX4's: earth NED (origin at the start point), body FRD.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any, Protocol
+
+import numpy as np
+
+from sitl.autopilot.common import quat_ned, vec_ned
+from sitl.dynamics import Vehicle
+from sitl.px4 import modes as pm
+from sitl.zenoh.messages import ARMING_STATE_ARMED, ARMING_STATE_DISARMED, NAV_STATE, TOPICS, Topic
+
+__all__ = ["RATES_HZ", "Publish", "StatusSource", "ZenohTelemetry", "nav_state_of"]
+
+Publish = Callable[[Topic, dict[str, Any]], None]
+"""(topic, field values) -> None: the bridge encodes and puts it."""
+
+RATES_HZ = {
+    "/fmu/out/vehicle_odometry": 122.0,
+    "/fmu/out/vehicle_attitude": 244.0,
+    "/fmu/out/vehicle_angular_velocity": 244.0,
+    "/fmu/out/vehicle_land_detected": 1.0,
+}
+"""PX4's rates [Hz] (SIH, observed) of the periodic streams; vehicle_status has two (see STATUS_HZ)."""
+STATUS_HZ = (1.9, 2.6)
+"""vehicle_status [Hz] disarmed, armed."""
+SETTLE_S = 0.2
+"""[s] of simulated time after start before the vehicle counts as settled (pre_flight_checks_pass)."""
+_MASK = sum(1 << n for n in NAV_STATE.values())
+_ARM_REASON_EXTERNAL = 4
+_DISARM_REASONS = {"external command": 4, "landing": 7, "auto preflight disarming": 8, "failsafe": 3}
+# the land detector's thresholds (LNDMC_Z_VEL_MAX, LNDMC_XY_VEL_MAX [m/s], LNDMC_ROT_MAX [rad/s])
+_Z_VEL_MAX, _XY_VEL_MAX, _ROT_MAX = 0.5, 1.5, math.radians(20.0)
+
+
+def nav_state_of(mode: pm.Mode) -> int:
+    """vehicle_status.nav_state of a PX4 mode (main, sub) this SITL flies."""
+    return NAV_STATE.get(pm.mode_name(mode), NAV_STATE["AUTO.LOITER"])
+
+
+class StatusSource(Protocol):
+    """What the telemetry reads from the autopilot (``ZenohAutopilot``)."""
+
+    t: float
+    """Simulated time [s]."""
+    vehicle: Vehicle
+    commander: pm.Commander
+    sysid: int
+
+
+class ZenohTelemetry:
+    """The streams of one autopilot, handed to ``publish`` as field dicts."""
+
+    def __init__(self, source: StatusSource, publish: Publish, angular_velocity: bool = False) -> None:
+        self.source = source
+        self.publish = publish
+        self.per_step = False
+        """Lockstep: odometry (and angular velocity) once per control period, not on their schedules."""
+        self.periodic = [TOPICS[name] for name in RATES_HZ if angular_velocity or "angular" not in name]
+        self._next: dict[str, float] = {t.name: 0.0 for t in self.periodic}
+        self._status_topic = TOPICS["/fmu/out/vehicle_status"]
+        self._next_status = 0.0
+        self._last_status: tuple[Any, ...] | None = None
+        self._last_landed: bool | None = None
+        self._armed_seen = False
+        self._landed_seen = True
+        self._armed_time = 0
+        self._takeoff_time = 0
+        self._nav_state_seen: int | None = None
+        self._nav_state_time = 0
+        self._user_intention = NAV_STATE["AUTO.LOITER"]
+        self._last_w: tuple[float, np.ndarray] | None = None
+
+    # -- schedule -------------------------------------------------------------------------------------------
+    def update(self) -> None:
+        """Publish what is due at the source's simulated time and vehicle_status / land_detected on change."""
+        t = self.source.t
+        for topic in self.periodic:
+            if self.per_step and topic.name in _PER_STEP:
+                continue
+            due = self._next[topic.name]
+            if t + 1e-9 >= due:
+                interval = 1.0 / RATES_HZ[topic.name]
+                self._next[topic.name] = due + interval if due + interval > t else t + interval
+                self.emit(topic)
+        self.update_status()
+
+    def update_status(self) -> None:
+        """vehicle_status when due or changed; vehicle_land_detected when landed changed."""
+        src = self.source
+        t, cm = src.t, src.commander
+        self._track()
+        key = (cm.armed, cm.mode, cm.failsafe_active, self._preflight_ok())
+        if key != self._last_status or t + 1e-9 >= self._next_status:
+            self._next_status = t + 1.0 / STATUS_HZ[cm.armed]
+            self._last_status = key
+            self.publish(self._status_topic, self.status_fields())
+        if self.source.vehicle.landed != self._last_landed:
+            self.emit(TOPICS["/fmu/out/vehicle_land_detected"])
+
+    def emit_status(self) -> None:
+        """Publish vehicle_status now (the lockstep keep-alive while the clock stands still)."""
+        self.publish(self._status_topic, self.status_fields())
+
+    def emit_step(self) -> None:
+        """Lockstep: the per-step streams, once for the control period just simulated."""
+        for topic in self.periodic:
+            if topic.name in _PER_STEP:
+                self.emit(topic)
+
+    def emit(self, topic: Topic) -> None:
+        """Publish one message of ``topic`` now."""
+        build = {
+            "/fmu/out/vehicle_odometry": self.odometry_fields,
+            "/fmu/out/vehicle_attitude": self.attitude_fields,
+            "/fmu/out/vehicle_angular_velocity": self.angular_velocity_fields,
+            "/fmu/out/vehicle_land_detected": self.land_detected_fields,
+            "/fmu/out/vehicle_status": self.status_fields,
+        }[topic.name]
+        self.publish(topic, build())
+
+    # -- the messages ---------------------------------------------------------------------------------------
+    def _stamp(self) -> int:
+        return round(self.source.t * 1e6)
+
+    def odometry_fields(self) -> dict[str, Any]:
+        st = self.source.vehicle.state
+        t_us = self._stamp()
+        return {
+            "timestamp": t_us,
+            "timestamp_sample": t_us,
+            "pose_frame": 1,
+            "position": tuple(vec_ned(st.p)),
+            "q": tuple(quat_ned(st.q)),
+            "velocity_frame": 1,
+            "velocity": tuple(vec_ned(st.v)),
+            "angular_velocity": tuple(vec_ned(st.w)),
+            "position_variance": (1e-4, 1e-4, 1e-4),
+            "orientation_variance": (1e-6, 1e-6, 1e-6),
+            "velocity_variance": (1e-4, 1e-4, 1e-4),
+            "reset_counter": 0,
+            "quality": 0,
+        }
+
+    def attitude_fields(self) -> dict[str, Any]:
+        t_us = self._stamp()
+        q = quat_ned(self.source.vehicle.state.q)
+        return {"timestamp": t_us, "timestamp_sample": t_us, "q": tuple(q), "delta_q_reset": (0.0,) * 4,
+                "quat_reset_counter": 0}  # fmt: skip
+
+    def angular_velocity_fields(self) -> dict[str, Any]:
+        t = self.source.t
+        w = vec_ned(self.source.vehicle.state.w)
+        last = self._last_w
+        deriv = (w - last[1]) / (t - last[0]) if last is not None and t > last[0] else np.zeros(3)
+        self._last_w = (t, w)
+        t_us = self._stamp()
+        return {"timestamp": t_us, "timestamp_sample": t_us, "xyz": tuple(w), "xyz_derivative": tuple(deriv)}
+
+    def land_detected_fields(self) -> dict[str, Any]:
+        veh = self.source.vehicle
+        landed = veh.landed
+        self._last_landed = landed
+        st = veh.state
+        v = vec_ned(st.v)
+        w = st.w
+        vertical = abs(float(v[2])) > _Z_VEL_MAX
+        horizontal = math.hypot(float(v[0]), float(v[1])) > _XY_VEL_MAX
+        rotational = math.hypot(float(w[0]), float(w[1])) > _ROT_MAX
+        return {
+            "timestamp": self._stamp(),
+            "freefall": False,
+            "ground_contact": landed,
+            "maybe_landed": landed,
+            "landed": landed,
+            "in_ground_effect": False,
+            "in_descend": float(v[2]) > 1.1 * _Z_VEL_MAX,
+            "has_low_throttle": landed,
+            "vertical_movement": vertical,
+            "horizontal_movement": horizontal,
+            "rotational_movement": rotational,
+            "close_to_ground_or_skipped_check": True,  # no distance sensor: the check is skipped
+            "at_rest": landed and not (vertical or horizontal or rotational),
+        }
+
+    def _preflight_ok(self) -> bool:
+        src = self.source
+        return src.t >= SETTLE_S and src.commander.ready_to_arm(src.t)
+
+    def _track(self) -> None:
+        """Note the times of arming, take-off and the last nav_state change, and the user's mode."""
+        src = self.source
+        cm = src.commander
+        t_us = self._stamp()
+        nav_state = nav_state_of(cm.mode)
+        if nav_state != self._nav_state_seen:
+            self._nav_state_seen, self._nav_state_time = nav_state, t_us if self._nav_state_seen is not None else 0
+        if not cm.failsafe_active:
+            self._user_intention = nav_state
+        if cm.armed and not self._armed_seen:
+            self._armed_time, self._takeoff_time = t_us, 0
+        self._armed_seen = cm.armed
+        landed = src.vehicle.landed
+        if cm.armed and not landed and self._landed_seen:
+            self._takeoff_time = t_us
+        self._landed_seen = landed
+
+    def status_fields(self) -> dict[str, Any]:
+        src = self.source
+        cm = src.commander
+        self._track()
+        t_us = self._stamp()
+        nav_state = nav_state_of(cm.mode)
+        return {
+            "timestamp": t_us,
+            "armed_time": self._armed_time if cm.armed else 0,
+            "takeoff_time": self._takeoff_time if cm.armed else 0,
+            "arming_state": ARMING_STATE_ARMED if cm.armed else ARMING_STATE_DISARMED,
+            "latest_arming_reason": _ARM_REASON_EXTERNAL if self._armed_time else 0,
+            "latest_disarming_reason": _DISARM_REASONS.get(cm.disarm_reason, 0),
+            "nav_state_timestamp": self._nav_state_time,
+            "nav_state_user_intention": self._user_intention,
+            "nav_state": nav_state,
+            "executor_in_charge": 0,
+            "nav_state_display": nav_state,
+            "valid_nav_states_mask": _MASK,
+            "can_set_nav_states_mask": _MASK,
+            "failure_detector_status": 0,
+            "hil_state": 0,
+            "vehicle_type": 1,  # rotary wing
+            "failsafe": cm.failsafe_active,
+            "failsafe_and_user_took_over": False,
+            "failsafe_defer_state": 0,
+            "gcs_connection_lost": True,  # no MAVLink ground station on this link, as PX4 SITL reports it
+            "gcs_connection_lost_counter": 0,
+            "high_latency_data_link_lost": False,
+            "is_vtol": False,
+            "is_vtol_tailsitter": False,
+            "in_transition_mode": False,
+            "in_transition_to_fw": False,
+            "system_type": 2,  # MAV_TYPE_QUADROTOR
+            "system_id": src.sysid,
+            "component_id": 1,
+            "safety_button_available": True,
+            "safety_off": True,
+            "power_input_valid": True,
+            "pre_flight_checks_pass": self._preflight_ok(),
+        }
+
+
+_PER_STEP = {"/fmu/out/vehicle_odometry", "/fmu/out/vehicle_angular_velocity"}
