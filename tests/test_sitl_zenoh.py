@@ -1,0 +1,356 @@
+"""The SITL's Zenoh role without a network: its CDR codec against PX4's layouts (../shared/notes/px4-zenoh.md),
+PX4's names (keys, liveliness tokens, GID, attachment), PX4's allocator units, and the autopilot driven sample by
+sample in process (OFFBOARD rules, the three set-point paths, commands, hostile input fuzzed with hypothesis).
+The same role over a real router is in tests/test_sitl_zenoh_e2e.py."""
+
+from __future__ import annotations
+
+import math
+import struct
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from sitl.config import load_vehicle, rotor_geometry
+from sitl.px4.mixer import Px4Mixer
+from sitl.zenoh.autopilot import ZenohAutopilot
+from sitl.zenoh.cdr import CdrError, Layout, parse_fields
+from sitl.zenoh.messages import INPUTS, LAYOUTS, TOPICS
+from sitl.zenoh.session import locator_port, trailing_bytes
+from sitl.zenoh.tokens import (
+    decode_attachment,
+    encode_attachment,
+    entity_token,
+    gid_for,
+    key_expr,
+    node_token,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+SIH = load_vehicle(ROOT / "configs" / "sih_quadx.toml")
+HOVER = 1.0 * 9.81 / (4 * 5.0)  # SIH: m g / (n T_max), linear thrust curve
+NAN = math.nan
+
+# -- the codec against the notes ----------------------------------------------------------------------------
+SIZES = {
+    "OffboardControlMode": 15, "ActuatorMotors": 68, "VehicleThrustSetpoint": 28, "VehicleTorqueSetpoint": 28,
+    "VehicleCommand": 56, "VehicleCommandAck": 25, "VehicleOdometry": 114, "VehicleAttitude": 49,
+    "VehicleAngularVelocity": 40, "VehicleStatus": 81, "VehicleLandDetected": 20, "ModeCompleted": 10,
+    "VehicleRatesSetpoint": 33,
+}  # fmt: skip
+OFFSETS = {
+    "OffboardControlMode": {"timestamp": 0, "position": 8, "body_rate": 12, "thrust_and_torque": 13,
+                            "direct_actuator": 14},
+    "ActuatorMotors": {"timestamp_sample": 8, "reversible_flags": 16, "control": 20},
+    "VehicleThrustSetpoint": {"timestamp_sample": 8, "xyz": 16},
+    "VehicleCommand": {"param1": 8, "param4": 20, "param5": 24, "param6": 32, "param7": 40, "command": 44,
+                       "target_system": 48, "target_component": 49, "source_system": 50, "source_component": 52,
+                       "confirmation": 54, "from_external": 55},
+    "VehicleCommandAck": {"command": 8, "result": 12, "result_param1": 13, "result_param2": 16,
+                          "target_system": 20, "target_component": 22, "from_external": 24},
+    "VehicleOdometry": {"pose_frame": 16, "position": 20, "q": 32, "velocity_frame": 48, "velocity": 52,
+                        "angular_velocity": 64, "position_variance": 76, "orientation_variance": 88,
+                        "velocity_variance": 100, "reset_counter": 112, "quality": 113},
+    "VehicleAttitude": {"q": 16, "delta_q_reset": 32, "quat_reset_counter": 48},
+    "VehicleAngularVelocity": {"xyz": 16, "xyz_derivative": 28},
+    "VehicleStatus": {"arming_state": 24, "latest_disarming_reason": 26, "nav_state_timestamp": 32,
+                      "nav_state_user_intention": 40, "nav_state": 41, "executor_in_charge": 42,
+                      "nav_state_display": 43, "valid_nav_states_mask": 44, "can_set_nav_states_mask": 48,
+                      "failure_detector_status": 52, "hil_state": 54, "vehicle_type": 55, "failsafe": 56,
+                      "failsafe_defer_state": 58, "gcs_connection_lost_counter": 60, "in_transition_to_fw": 65,
+                      "system_type": 66, "system_id": 67, "component_id": 68, "safety_button_available": 69,
+                      "calibration_enabled": 79, "pre_flight_checks_pass": 80},
+    "VehicleLandDetected": {"freefall": 8, "ground_contact": 9, "maybe_landed": 10, "landed": 11},
+    "ModeCompleted": {"result": 8, "nav_state": 9},
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("name", sorted(SIZES))
+def test_body_sizes_and_offsets_are_px4s(name: str) -> None:
+    layout = LAYOUTS[name]
+    assert layout.size == SIZES[name]
+    for field, offset in OFFSETS.get(name, {}).items():
+        assert layout.offsets[field] == offset, field
+
+
+def test_every_layout_is_covered_and_every_topic_has_a_layout() -> None:
+    assert set(LAYOUTS) == set(SIZES)
+    assert {t.type_name for t in TOPICS.values()} <= set(LAYOUTS)
+
+
+def test_vehicle_command_bytes_at_the_notes_offsets() -> None:
+    """A VehicleCommand packed by hand at the offsets of the notes decodes to its values (and back)."""
+    body = bytearray(56)
+    struct.pack_into("<Q", body, 0, 123456789)
+    struct.pack_into("<4f", body, 8, 1.0, 21196.0, -3.5, 0.25)
+    struct.pack_into("<2d", body, 24, 47.397742, 8.545594)
+    struct.pack_into("<fI", body, 40, 488.0, 400)
+    body[48:51] = bytes([1, 1, 255])
+    struct.pack_into("<H", body, 52, 190)
+    body[54], body[55] = 0, 1
+    payload = b"\x00\x01\x00\x00" + bytes(body) + b"\xde\xad" * 13
+    m = LAYOUTS["VehicleCommand"].decode(payload)
+    assert m["timestamp"] == 123456789 and m["command"] == 400
+    assert (m["param1"], m["param2"], m["param3"], m["param4"]) == (1.0, 21196.0, -3.5, 0.25)
+    assert (m["param5"], m["param6"], m["param7"]) == (47.397742, 8.545594, 488.0)
+    assert (m["target_system"], m["target_component"], m["source_system"], m["source_component"]) == (1, 1, 255, 190)
+    assert m["confirmation"] == 0 and m["from_external"] is True
+    assert LAYOUTS["VehicleCommand"].encode(m) == payload[:60]
+
+
+def test_decoding_ignores_trailing_bytes_and_refuses_short_or_foreign_payloads() -> None:
+    layout = LAYOUTS["VehicleOdometry"]
+    values = {**layout.defaults(), "timestamp": 7, "q": (1.0, 0.0, 0.0, 0.0), "quality": -3, "pose_frame": 1}
+    wire = layout.encode(values, trailing=b"\xff" * 26)
+    assert len(wire) == 4 + 114 + 26
+    assert layout.decode(wire) == values
+    assert layout.decode(wire[:118]) == values
+    for short in (b"", b"\x00\x01\x00\x00", wire[:117]):
+        with pytest.raises(CdrError):
+            layout.decode(short)
+    with pytest.raises(CdrError):
+        layout.decode(b"\x00\x00\x00\x00" + wire[4:])  # big-endian CDR: not what PX4 sends
+    with pytest.raises(CdrError):
+        layout.encode({"pose_frame": 256})
+    with pytest.raises(CdrError):
+        layout.encode({"position": (1.0, 2.0, 3.0, 4.0)})
+
+
+def test_msg_text_parsing_skips_constants_and_comments() -> None:
+    fields = parse_fields("""
+        uint32 MESSAGE_VERSION = 0
+        uint64 timestamp # [us]
+        uint8 ARMING_STATE_ARMED = 2
+        float32[3] xyz
+        bool flag
+    """)
+    assert [(f.type, f.name, f.count) for f in fields] == [("uint64", "timestamp", 0), ("float32", "xyz", 3),
+                                                          ("bool", "flag", 0)]  # fmt: skip
+    assert Layout("X", fields).size == 8 + 12 + 1
+    with pytest.raises(ValueError):
+        parse_fields("string name")
+    with pytest.raises(ValueError):
+        parse_fields("float32[] xs")
+
+
+def test_trailing_bytes_like_px4() -> None:
+    import random
+
+    rng = random.Random(0)
+    for size in (15, 25, 49, 81, 114):
+        n = len(trailing_bytes(size, rng))
+        assert 24 <= n <= 31 and (4 + size + n) % 8 == 0
+
+
+# -- names ----------------------------------------------------------------------------------------------------
+def test_keys_tokens_gid_and_attachment_as_px4_writes_them() -> None:
+    motors = TOPICS["/fmu/in/actuator_motors"]
+    assert key_expr(0, motors) == (
+        "0/fmu/in/actuator_motors/px4_msgs::msg::dds_::ActuatorMotors_/"
+        "RIHS01_78573ab1d26b08f3f494a16476cc896af5f8dceb64f6f723b4a2533ff2fbd321"
+    )
+    gid = gid_for(1)
+    assert gid.hex() == "aabbcc00000000000000000000000000"
+    zid = "0123456789abcdef0123456789abcdef"
+    assert node_token(0, zid, gid) == f"@ros2_lv/0/{zid}/0/0/NN/%/%/px4_aabbcc00000000000000000000000000"
+    assert entity_token(0, zid, gid, motors, "MS") == (
+        f"@ros2_lv/0/{zid}/0/11/MS/%/%/px4_aabbcc00000000000000000000000000/%fmu%in%actuator_motors/"
+        "px4_msgs::msg::dds_::ActuatorMotors_/RIHS01_78573ab1d26b08f3f494a16476cc896af5f8dceb64f6f723b4a2533ff2fbd321"
+        "/::,7:,:,:,,"
+    )
+    assert gid_for(2) != gid and gid_for(2)[:3] == gid[:3] and gid_for(2)[3] == 1
+    att = encode_attachment(42, 1_234_567, gid)
+    assert len(att) == 33 and att[16] == 16 and att[17:] == gid
+    assert decode_attachment(att) == (42, 1_234_567, gid)
+    with pytest.raises(ValueError):
+        decode_attachment(att[:-1])
+    assert locator_port("tcp/127.0.0.1:7447") == 7447 and locator_port("tcp/[::1]:17447#iface=lo") == 17447
+
+
+# -- PX4's control-allocator units ------------------------------------------------------------------------------
+def test_allocator_units_for_sih_quad_x_and_plus() -> None:
+    m = Px4Mixer(SIH.positions, SIH.spin, SIH.kappa, SIH.u_max, normalization="allocator")
+    assert m.torque_authority() == pytest.approx([2.828427, 2.828427, 0.4], abs=1e-5)
+    assert m.u_max / m.scales[3] == pytest.approx(20.0)
+    pos, spin = rotor_geometry("plus", 0.2)
+    plus = Px4Mixer(pos, spin, 0.02, 5.0, normalization="allocator")
+    assert plus.torque_authority() == pytest.approx([math.sqrt(2.0), math.sqrt(2.0), 0.4], abs=1e-6)
+    assert Px4Mixer(pos, spin, 0.02, 5.0).torque_authority()[0] == pytest.approx(2.0)  # v1.13 mixer: differs
+
+
+# -- the autopilot in process ----------------------------------------------------------------------------------
+class InProcess:
+    """A ZenohAutopilot fed encoded samples; what it publishes is kept as (topic name, fields)."""
+
+    def __init__(self, sysid: int = 1) -> None:
+        self.out: list[tuple[str, dict[str, Any]]] = []
+        self.reports: list[str] = []
+        self.ap = ZenohAutopilot(SIH, lambda t, f: self.out.append((t.name, f)), sysid=sysid,
+                                 report=self.reports.append)  # fmt: skip
+        self.ap.zenoh_telemetry.per_step = True
+        self.last_ocm_t = -1.0
+
+    def send(self, name: str, **fields: Any) -> bool:
+        topic = TOPICS[name]
+        return self.ap.receive(key_expr(0, topic), topic.layout.encode(fields))
+
+    def command(self, cmd: int, *params: float, target: int = 1) -> int | None:
+        n = len(self.acks())
+        values = {f"param{i + 1}": p for i, p in enumerate(params)}
+        self.send("/fmu/in/vehicle_command", command=cmd, target_system=target, target_component=1,
+                  source_system=255, source_component=190, from_external=True, **values)  # fmt: skip
+        self.ap.process_commands()
+        acks = self.acks()
+        assert len(acks) <= n + 1
+        if len(acks) == n:
+            return None
+        assert acks[-1]["command"] == cmd and acks[-1]["target_system"] == 255
+        assert acks[-1]["target_component"] == 190
+        return int(acks[-1]["result"])
+
+    def acks(self) -> list[dict[str, Any]]:
+        return [f for n, f in self.out if n == "/fmu/out/vehicle_command_ack"]
+
+    def status(self) -> dict[str, Any]:
+        return [f for n, f in self.out if n == "/fmu/out/vehicle_status"][-1]
+
+    def fly(self, seconds: float, mode: str, *values: Any, ocm: bool = True) -> None:
+        """One set point per control period (ticks the clock), offboard_control_mode every 12th (about 20 Hz)."""
+        flag = {"motors": "direct_actuator", "torque": "thrust_and_torque", "rates": "body_rate"}[mode]
+        for k in range(round(seconds / self.ap.control_period)):
+            if ocm and k % 12 == 0:
+                self.send("/fmu/in/offboard_control_mode", **{flag: True})
+                self.last_ocm_t = self.ap.t
+            if mode == "motors":
+                tick = self.send("/fmu/in/actuator_motors", control=[*values[0], *[NAN] * 8])
+            elif mode == "torque":
+                self.send("/fmu/in/vehicle_thrust_setpoint", xyz=(0.0, 0.0, -values[0]))
+                tick = self.send("/fmu/in/vehicle_torque_setpoint", xyz=values[1])
+            else:
+                tick = self.send("/fmu/in/vehicle_rates_setpoint", roll=values[1][0], pitch=values[1][1],
+                                 yaw=values[1][2], thrust_body=(0.0, 0.0, -values[0]))  # fmt: skip
+            assert tick
+            self.ap.tick()
+
+    @property
+    def z(self) -> float:
+        return float(self.ap.vehicle.state.p[2])  # up
+
+
+def test_offboard_needs_a_stream_to_arm_then_hovers_on_actuator_motors() -> None:
+    sim = InProcess()
+    assert sim.command(176, 1, 6) == 0  # OFFBOARD while disarmed without a stream: accepted (PX4)
+    assert sim.status()["nav_state"] == 14
+    assert sim.command(400, 1) == 1  # arming refused: TEMPORARILY_REJECTED
+    sim.fly(0.5, "motors", [0.0] * 4)
+    assert sim.status()["pre_flight_checks_pass"] is True
+    assert sim.command(400, 1) == 0
+    st_ = sim.status()
+    assert (st_["arming_state"], st_["nav_state"], st_["failsafe"], st_["latest_arming_reason"]) == (2, 14, False, 4)
+    sim.fly(0.7, "motors", [0.6] * 4)
+    assert sim.z > 0.2
+    sim.fly(3.0, "motors", [HOVER] * 4)  # linear drag (1 N per m/s, 1 kg) brakes the climb in about 1 s
+    z0 = sim.z
+    sim.fly(2.0, "motors", [HOVER] * 4)
+    assert abs(sim.z - z0) < 0.1 and z0 > 0.4
+    odo = [f for n, f in sim.out if n == "/fmu/out/vehicle_odometry"]
+    assert odo[-1]["position"][2] == pytest.approx(-sim.z, abs=1e-5)  # NED
+    assert odo[-1]["pose_frame"] == 1 and odo[-1]["velocity_frame"] == 1
+
+
+def test_motor_i_is_rotor_i_in_px4s_order() -> None:
+    """SIH quad-x order: 0 front-right (CCW), 1 rear-left (CCW), 2 front-left (CW), 3 rear-right (CW). More
+    thrust on the left pair rolls right, on the front pair pitches up, on the CCW pair yaws clockwise (FRD +)."""
+    for motors, axis in (([0.45, 0.55, 0.55, 0.45], 0), ([0.55, 0.45, 0.55, 0.45], 1), ([0.6, 0.6, 0.4, 0.4], 2)):
+        sim = InProcess()
+        sim.fly(0.3, "motors", [0.0] * 4)
+        assert sim.command(176, 1, 6) == 0 and sim.command(400, 1) == 0
+        sim.fly(0.6, "motors", [0.7] * 4)
+        sim.fly(0.15, "motors", motors)
+        w_frd = sim.ap.vehicle.state.w * np.array([1.0, -1.0, -1.0])
+        assert w_frd[axis] > 0.05, (motors, w_frd)
+        assert max(abs(w_frd[j]) for j in range(3) if j != axis) < 0.01 * abs(w_frd[axis]), (motors, w_frd)
+
+
+def test_thrust_torque_and_rates_lift_off_and_turn_the_right_way() -> None:
+    sim = InProcess()
+    sim.fly(0.3, "torque", 0.0, (0.0, 0.0, 0.0))
+    assert sim.command(176, 1, 6) == 0 and sim.command(400, 1) == 0
+    sim.fly(1.0, "torque", 0.6, (0.0, 0.0, 0.0))
+    assert sim.z > 0.4
+    sim.fly(0.2, "torque", HOVER, (0.0, 0.0, 0.05))  # FRD +yaw: clockwise from above
+    assert sim.ap.vehicle.state.w[2] < -0.05  # FLU z negative
+    sim = InProcess()
+    sim.fly(0.3, "rates", 0.0, (0.0, 0.0, 0.0))
+    assert sim.command(176, 1, 6) == 0 and sim.command(400, 1) == 0
+    sim.fly(1.0, "rates", 0.6, (0.0, 0.0, 0.0))
+    assert sim.z > 0.4
+    sim.fly(1.0, "rates", HOVER, (0.0, 0.0, 0.5))
+    assert -sim.ap.vehicle.state.w[2] == pytest.approx(0.5, abs=0.1)
+
+
+def test_offboard_loss_fails_safe_to_rtl_after_com_of_loss_t() -> None:
+    sim = InProcess()
+    sim.fly(0.3, "motors", [0.0] * 4)
+    assert sim.command(176, 1, 6) == 0 and sim.command(400, 1) == 0
+    sim.fly(1.0, "motors", [0.6] * 4)
+    t_last = sim.last_ocm_t
+    sim.fly(0.9, "motors", [HOVER] * 4, ocm=False)  # set points still come, offboard_control_mode stopped
+    assert sim.status()["nav_state"] == 14 and not sim.status()["failsafe"]
+    sim.fly(0.2, "motors", [HOVER] * 4, ocm=False)
+    st_ = sim.status()
+    assert (st_["nav_state"], st_["failsafe"], st_["arming_state"], st_["nav_state_user_intention"]) == (5, True, 2, 14)
+    assert (st_["nav_state_timestamp"] / 1e6 - t_last) == pytest.approx(1.0, abs=0.01)
+    assert any("Failsafe" in r for r in sim.reports)
+
+
+def test_commands_addressed_elsewhere_are_dropped_and_unknown_ones_unsupported() -> None:
+    sim = InProcess(sysid=3)
+    assert sim.command(400, 1, target=1) is None
+    assert sim.command(400, 1, target=77) is None
+    assert sim.command(31999, target=3) == 3
+    assert sim.command(176, 1, 4, 3, target=0) == 0  # broadcast, AUTO.LOITER
+    assert sim.command(176, 1, 9, 0, target=3) == 1  # a mode the SITL does not fly
+    assert sim.command(400, NAN, target=3) == 2
+    assert sim.status()["system_id"] == 3
+    assert sim.ap.counters["vehicle_command for another system or component (dropped, no ack)"] == 2
+
+
+def test_bad_input_is_counted_and_reported_once() -> None:
+    sim = InProcess()
+    motors = TOPICS["/fmu/in/actuator_motors"]
+    for _ in range(3):
+        assert not sim.ap.receive(key_expr(0, motors), b"\x00\x01\x00\x00" + bytes(10))
+        assert not sim.ap.receive("0/fmu/in/actuator_motors/px4_msgs::msg::dds_::ActuatorMotors_/RIHS01_00", b"")
+    assert sim.send("/fmu/in/actuator_motors", control=[math.inf] * 4)  # a set point all the same: a tick
+    assert not sim.send("/fmu/in/vehicle_thrust_setpoint", xyz=(0.0, NAN, 0.0))
+    assert not sim.send("/fmu/in/offboard_control_mode", position=True)
+    c = sim.ap.counters
+    assert c["payload that could not be decoded on /fmu/in/actuator_motors"] == 3
+    assert c["sample on a key this autopilot does not subscribe to"] == 3
+    assert c["non-finite setpoint rejected"] == 2
+    assert sum("could not be decoded" in r for r in sim.reports) == 1
+    assert not sim.ap.commander.offboard_alive(sim.ap.t)  # none of it was proof of life
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(which=st.sampled_from([t.name for t in INPUTS]), payload=st.binary(max_size=120),
+       header=st.booleans())  # fmt: skip
+def test_fuzzed_payloads_never_crash_and_are_counted(which: str, payload: bytes, header: bool) -> None:
+    sim = _FUZZ_SIM
+    data = (b"\x00\x01\x00\x00" + payload) if header else payload
+    before = sum(sim.ap.counters.values())
+    sim.ap.receive(key_expr(0, TOPICS[which]), data)
+    sim.ap.process_commands()
+    sim.ap.tick()
+    if len(data) < 4 + TOPICS[which].layout.size or data[:2] != b"\x00\x01":
+        assert sum(sim.ap.counters.values()) == before + 1
+    assert all(math.isfinite(x) for x in sim.ap.rotor_thrust)
+    assert all(math.isfinite(x) for x in sim.ap.vehicle.state.p)
+
+
+_FUZZ_SIM = InProcess()
