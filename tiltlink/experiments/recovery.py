@@ -52,7 +52,9 @@ def run(quick: bool = False, config: str | None = None, through: str = "process"
             "yaw_limited_when_tilt_limited": float(np.mean(tr.flags[both, 2])) if both.any() else 1.0,
         }
         if name == "b":
-            m["max_abs_dx_vs_a_m"] = float(np.abs(tr.p[:, 0] - traces["a"].p[:, 0]).max())
+            # on a's time grid: through a link the scenario can start a step earlier or later in one case
+            ta = traces["a"]
+            m["max_abs_dx_vs_a_m"] = float(np.abs(np.interp(ta.t, tr.t, tr.p[:, 0]) - ta.p[:, 0]).max())
         cases[name] = m
     a, b, c = cases["a"], cases["b"], cases["c"]
     ratio = c["max_abs_y_m"] / max(a["max_abs_y_m"], 1e-9)
