@@ -34,7 +34,7 @@ from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller, ControllerOptions, VehicleState
 from tiltlink.control.reference import Mission, make_scenario
 from tiltlink.link.frames import body_flu_to_frd, quat_nwu_flu_to_ned_frd, vec_nwu_to_ned
-from tiltlink.link.mavlink.framing import mavlink
+from tiltlink.link.mavlink.framing import field_types, mavlink
 from tiltlink.link.mavlink.outputs import OutputEncoder
 from tiltlink.link.mavlink.telemetry import Telemetry
 from tiltlink.log import CycleTiming, FlightRecorder, NullRecorder, WireRecord
@@ -57,6 +57,7 @@ def wire_record(msg: Any) -> WireRecord:
         msg.get_srcComponent(),
         bytes(msg.get_msgbuf()),
         fields,
+        field_types(msg),
     )
 
 

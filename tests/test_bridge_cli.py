@@ -45,7 +45,8 @@ def test_demo_flies_records_and_summarizes(tmp_path: Path) -> None:
         reader = make_reader(f)
         topics = {ch.topic for ch in reader.get_summary().channels.values()}
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
-    assert {"/tiltlink/state", "/tiltlink/control", "/mavlink/in", "/mavlink/out", "/events"} <= topics
+    assert {"/tiltlink/state", "/tiltlink/control", "/events"} <= topics
+    assert any(t.startswith("/mavlink/in/") for t in topics) and any(t.startswith("/mavlink/out/") for t in topics)
     assert meta["tiltlink"]["output"] == "motors" and meta["tiltlink"]["law"] == "tilt"
 
 

@@ -27,8 +27,8 @@ from tiltlink.link.mavlink.framing import mavlink
 from tiltlink.log import FlightRecorder, NullRecorder, WireRecord
 from tiltlink.log.metadata import default_log_path
 from tiltlink.log.read import LogError, read_log
-from tiltlink.log.recorder import Recorder
-from tiltlink.log.schemas import FRAME_TRANSFORM, LOG, POSE_IN_FRAME, TOPICS, WIRE_SCHEMAS
+from tiltlink.log.recorder import TRAIL_PUBLISH_NS, Recorder
+from tiltlink.log.schemas import FRAME_TRANSFORM, LOG, POSE_IN_FRAME, TOPICS
 
 ROOT = Path(__file__).resolve().parent.parent
 CYCLES = 600
@@ -53,13 +53,12 @@ def test_demo_reads_back_with_expected_channels_and_counts(demo_log: tuple[Path,
     path, info = demo_log
     log = read_log(path)
     assert log.complete and log.warning is None
-    assert set(log.channels) == set(TOPICS)
+    frames = {"/mavlink/in/ATTITUDE_QUATERNION", "/mavlink/in/LOCAL_POSITION_NED", "/mavlink/out/HIL_ACTUATOR_CONTROLS"}
+    assert set(log.channels) == set(TOPICS) | frames  # one channel per message type that went over the wire
     counts = log.counts()
-    for topic in TOPICS:
-        expected = {"/events": info["events"], "/mavlink/in": 2 * CYCLES, "/zenoh/in": 0, "/zenoh/out": 0}.get(
-            topic, CYCLES
-        )  # a MAVLink flight: its Zenoh channels exist and stay empty
-        assert counts[topic] == expected, topic
+    trail = -(-CYCLES * 1_000_000 // TRAIL_PUBLISH_NS)  # /reference/path: every TRAIL_PUBLISH_NS of log time
+    for topic in log.channels:
+        assert counts[topic] == {"/events": info["events"], "/reference/path": trail}.get(topic, CYCLES), topic
     state = log.messages("/tiltlink/state")
     assert [m["t"] for m in state[:3]] == [0.0, 0.001, 0.002]
     meta = log.tiltlink_metadata
@@ -67,7 +66,7 @@ def test_demo_reads_back_with_expected_channels_and_counts(demo_log: tuple[Path,
     assert "[attitude]" in meta["config_toml"] and json.loads(meta["gains"])["attitude"]["kp_xy"] == 3.286
     assert float(meta["u_max"]) == 3.4 and meta["n_rotors"] == "4"
     # the decoded MAVLink frame carries the exact bytes
-    frame = log.messages("/mavlink/out")[5]
+    frame = log.messages("/mavlink/out/HIL_ACTUATOR_CONTROLS")[5]
     assert frame["name"] == "HIL_ACTUATOR_CONTROLS" and frame["msgid"] == 93
     import base64
 
@@ -90,6 +89,22 @@ def test_schemas_validate_every_recorded_message(demo_log: tuple[Path, dict]) ->
             assert not errors, (topic, errors[:3])
             checked += 1
     assert checked == log.message_count > 10 * CYCLES
+    schema = log.channels["/mavlink/in/ATTITUDE_QUATERNION"].schema
+    assert schema is not None and schema["title"] == "mavlink.ATTITUDE_QUATERNION"
+    fields = schema["properties"]["fields"]["properties"]  # pymavlink's field list, with the declared types
+    assert list(fields) == [
+        "time_boot_ms",
+        "q1",
+        "q2",
+        "q3",
+        "q4",
+        "rollspeed",
+        "pitchspeed",
+        "yawspeed",
+        "repr_offset_q",
+    ]
+    assert fields["time_boot_ms"] == {"type": "integer"} and fields["q1"] == {"type": "number"}
+    assert fields["repr_offset_q"] == {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4}
     assert log.channels["/tf"].schema_name == "foxglove.FrameTransform"
     assert log.channels["/setpoint"].schema_name == "foxglove.PoseInFrame"
     assert log.channels["/events"].schema_name == "foxglove.Log"
@@ -99,8 +114,6 @@ def test_schemas_are_valid_json_schemas() -> None:
     for topic, schema in TOPICS.items():
         assert schema["$schema"] == "https://json-schema.org/draft/2020-12/schema", topic
         jsonschema.Draft202012Validator.check_schema(schema)
-    for protocol in WIRE_SCHEMAS:  # every link protocol has its in and out channel
-        assert {f"/{protocol}/in", f"/{protocol}/out"} <= set(TOPICS)
 
 
 def test_validator_rejects_what_the_schemas_forbid() -> None:
@@ -131,7 +144,8 @@ def test_file_is_standard_mcap_with_zstd_chunks_and_summary(demo_log: tuple[Path
         reader = make_reader(f)
         summary = reader.get_summary()
         assert summary is not None and summary.statistics is not None
-        assert summary.statistics.message_count == 10 * CYCLES + info["events"]
+        trail = -(-CYCLES * 1_000_000 // TRAIL_PUBLISH_NS)
+        assert summary.statistics.message_count == 10 * CYCLES + info["events"] + trail
         assert summary.chunk_indexes and all(c.compression == "zstd" for c in summary.chunk_indexes)
         by_topic = {c.topic: c.id for c in summary.channels.values()}
         assert summary.statistics.channel_message_counts[by_topic["/tf"]] == CYCLES
@@ -247,9 +261,11 @@ def test_log_wire_writes_a_mavlink_frame_as_the_schema_says(tmp_path: Path) -> N
         for k, m in enumerate(msgs):
             rec.log_wire(("in", "out")[k % 2], 5000 + k, wire_record(m))
     log = read_log(path)
-    for topic in ("/mavlink/in", "/mavlink/out"):
-        assert len(log.raw[topic]) == 1
-    (frame,) = log.messages("/mavlink/in")
+    assert [t for t in log.channels if t.startswith("/mavlink/")] == [
+        "/mavlink/in/ATTITUDE_QUATERNION",
+        "/mavlink/out/HEARTBEAT",
+    ]
+    (frame,) = log.messages("/mavlink/in/ATTITUDE_QUATERNION")
     assert frame["t"] == 4000 * 1e-9 and frame["name"] == "ATTITUDE_QUATERNION" and frame["msgid"] == 31
     assert base64.b64decode(frame["raw"]) == raws[0]
     assert (frame["sysid"], frame["compid"]) == (1, 1) and "mavpackettype" not in frame["fields"]

@@ -224,6 +224,6 @@ def record(traces: list[Trace], directory: Path, experiment: str, config: Vehicl
                     "t": t, "v_des": tr.v_des[i].tolist(), "v_applied": tr.v_app[i].tolist(),
                     "u": tr.u[i].tolist(), "commands": tr.u[i].tolist(), "tilt_limited": bool(fl[0]),
                     "thrust_limited": bool(fl[1]), "yaw_limited": bool(fl[2])})  # fmt: skip
-                rec.pose(t_ns, p, q, tr.q_d[i].tolist())
+                rec.pose(t_ns, p, q, tr.q_d[i].tolist(), tr.p_ref[i].tolist())
         paths.append(path)
     return paths

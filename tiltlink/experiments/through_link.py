@@ -34,7 +34,7 @@ from tiltlink.control.reference import Mission, Reference, Scenario
 from tiltlink.experiments.runner import Trace, TraceLog
 from tiltlink.log import CycleTiming, WireRecord
 from tiltlink.log.cycle import record_cycle
-from tiltlink.log.schemas import wire_topic
+from tiltlink.log.wire_schema import wire_prefix
 
 RATE = 1000.0  # [Hz]
 
@@ -53,13 +53,20 @@ class MemoryRecorder:
         if topic in self.topics:
             self.topics[topic].append(msg)
 
-    def log_wire(self, direction: str, t_ns: int, record: WireRecord) -> None:
-        wire_topic(record.protocol, direction)  # refuse what a Recorder refuses; frames are not kept
+    def log_wire(self, direction: str, t_ns: int, record: WireRecord, t_flight_ns: int | None = None) -> None:
+        wire_prefix(record.protocol, direction)  # refuse what a Recorder refuses; frames are not kept
 
     def event(self, t_ns: int, level: str, text: str) -> None:
         self.events.append(f"{level}: {text}")
 
-    def pose(self, t_ns: int, p: Sequence[float], q: Sequence[float], q_d: Sequence[float]) -> None:
+    def pose(
+        self,
+        t_ns: int,
+        p: Sequence[float],
+        q: Sequence[float],
+        q_d: Sequence[float],
+        p_ref: Sequence[float] | None = None,
+    ) -> None:
         pass
 
     def cycle(
@@ -72,8 +79,9 @@ class MemoryRecorder:
         cmds: Sequence[float],
         timing: CycleTiming,
         exact_reference: bool = True,
+        t_flight_ns: int | None = None,
     ) -> None:
-        record_cycle(self, t_ns, state, ref, out, phase, cmds, timing, exact_reference)
+        record_cycle(self, t_ns, state, ref, out, phase, cmds, timing, exact_reference, t_flight_ns)
 
     def flush(self) -> None:
         pass

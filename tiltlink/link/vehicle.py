@@ -12,7 +12,7 @@ needs proof of life all the time.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, NamedTuple, Protocol
 
 from tiltlink.control.controller import ControlOutput
@@ -34,6 +34,8 @@ class WireItem(NamedTuple):
     compid: int
     raw: bytes
     fields: dict[str, Any]
+    #: declared field types ("float", "uint8_t[4]", "char[50]") for the log's schema, or None (typed from values)
+    field_types: Mapping[str, str] | None = None
 
 
 class VehicleLink(Protocol):

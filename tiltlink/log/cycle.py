@@ -16,7 +16,14 @@ class TopicSink(Protocol):
 
     def log(self, topic: str, t_ns: int, msg: dict[str, Any]) -> None: ...
 
-    def pose(self, t_ns: int, p: Sequence[float], q: Sequence[float], q_d: Sequence[float]) -> None: ...
+    def pose(
+        self,
+        t_ns: int,
+        p: Sequence[float],
+        q: Sequence[float],
+        q_d: Sequence[float],
+        p_ref: Sequence[float] | None = None,
+    ) -> None: ...
 
 
 def record_cycle(
@@ -29,15 +36,17 @@ def record_cycle(
     cmds: Sequence[float],
     timing: CycleTiming,
     exact_reference: bool = True,
+    t_flight_ns: int | None = None,
 ) -> None:
-    """Record one control cycle on ``rec``: /tiltlink/state, reference, errors, control, timing, and the pose
-    (/tf, /setpoint).
+    """Record one control cycle on ``rec`` at log time ``t_ns`` [ns]: /tiltlink/state, reference, errors,
+    control, timing, and the pose (/tf, /setpoint at the reference position, /reference/path).
 
-    ``cmds`` the commands as sent, ``timing`` the /tiltlink/timing fields other than ``t``. The reference
-    carries ``yaw_rate``, ``override`` and ``f`` as well, so that ``tiltlink replay`` rebuilds it exactly
+    ``t`` in every message is the flight clock ``t_flight_ns`` [ns] (default ``t_ns``). ``cmds`` the commands
+    as sent, ``timing`` the /tiltlink/timing fields other than ``t``. The reference carries ``yaw_rate``,
+    ``override``, ``f`` and ``has_f`` as well, so that ``tiltlink replay`` rebuilds it exactly
     (``exact_reference=False`` leaves them out, as a producer that fills only the contract's fields would).
     """
-    t = t_ns * 1e-9
+    t = (t_ns if t_flight_ns is None else t_flight_ns) * 1e-9
     p = state.p
     rp = ref.p
     e = (rp[0] - p[0], rp[1] - p[1], rp[2] - p[2])
@@ -55,7 +64,10 @@ def record_cycle(
         "dw_d": out.dw_d,
     }
     if exact_reference:
-        reference.update(yaw_rate=ref.yaw_rate, override=ref.q_d is not None, f=ref.f)
+        f = ref.f
+        reference.update(
+            yaw_rate=ref.yaw_rate, override=ref.q_d is not None, f=0.0 if f is None else f, has_f=f is not None
+        )
     log("/tiltlink/reference", t_ns, reference)
     log(
         "/tiltlink/errors",
@@ -84,4 +96,4 @@ def record_cycle(
         },
     )
     log("/tiltlink/timing", t_ns, {"t": t, **timing})
-    rec.pose(t_ns, p, state.q, out.q_d)
+    rec.pose(t_ns, p, state.q, out.q_d, rp)

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from tiltlink.log.read import LogFile
+from tiltlink.log.wire_schema import split_wire_topic
 
 
 def _flatten(prefix: str, value: Any, row: dict[str, Any]) -> None:
@@ -22,15 +23,18 @@ def _flatten(prefix: str, value: Any, row: dict[str, Any]) -> None:
 
 
 def write_csv(log: LogFile, directory: str | Path) -> list[Path]:
-    """One CSV per topic (MAVLink: one per direction and message name), flattened columns; return paths."""
+    """One CSV per topic (link frames: one per link, direction and message name), flattened columns; return
+    paths."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     groups: dict[str, list[dict[str, Any]]] = {}
     for topic, raw in log.raw.items():
         for (t_ns, _, _), m in zip(raw, log.messages(topic), strict=True):
             row: dict[str, Any] = {"log_time_ns": t_ns}
-            if topic.startswith("/mavlink/"):
-                name = f"{topic.strip('/').replace('/', '_')}_{m.get('name')}"
+            wire = split_wire_topic(topic)
+            if wire is not None:  # one CSV per link, direction and message, whichever channel layout
+                protocol, direction = wire
+                name = f"{protocol}_{direction}_{str(m.get('name')).strip('/').replace('/', '_')}"
                 _flatten("", {k: v for k, v in m.items() if k != "fields"}, row)
                 _flatten("", m.get("fields", {}), row)
             else:

@@ -11,16 +11,21 @@ a pymavlink message ``msg`` builds it as::
     fields = msg.to_dict()
     fields.pop("mavpackettype", None)
     WireRecord("mavlink", msg.get_msgId(), msg.get_type(), msg.get_srcSystem(), msg.get_srcComponent(),
-               bytes(msg.get_msgbuf()), fields)
+               bytes(msg.get_msgbuf()), fields, field_types)
 
-It is recorded on ``/<protocol>/<direction>`` (``/mavlink/in``, ``/mavlink/out``); the protocols a log can
-hold are the keys of `tiltlink.log.schemas.WIRE_SCHEMAS`.
+with ``field_types`` the message's declared field types (``tiltlink.link.mavlink.framing.field_types``), or
+None to type the fields from their values. It is recorded on ``/<protocol>/<direction>/<name>``
+(``/mavlink/in/ATTITUDE_QUATERNION``); see `tiltlink.log.wire_schema`.
+
+Times: ``t_ns`` is a message's log time [ns] (MCAP log_time and the Foxglove timestamps): Unix wall-clock
+time in a real-time flight, the flight clock in lockstep. ``t_flight_ns`` is the flight clock [ns] that the
+messages' ``t`` field holds (what replay and review go by); None means the same as ``t_ns``.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from types import TracebackType
 from typing import TYPE_CHECKING, Any, NamedTuple, Protocol, Self, TypedDict, runtime_checkable
 
@@ -31,13 +36,15 @@ if TYPE_CHECKING:
 class WireRecord(NamedTuple):
     """One frame as it went over a link (``raw``) and as the link library decoded it (``fields``)."""
 
-    protocol: str  # "mavlink"; a key of tiltlink.log.schemas.WIRE_SCHEMAS
+    protocol: str  # "mavlink", "zenoh": a key of tiltlink.log.wire_schema.WIRE_PROTOCOLS
     msgid: int  # message id
     name: str  # message name, e.g. "HIL_ACTUATOR_CONTROLS"
     sysid: int  # sender's system id
     compid: int  # sender's component id
     raw: bytes  # the exact frame bytes
     fields: dict[str, Any]  # decoded fields (JSON values)
+    #: declared type of each field ("float", "uint8_t[4]", "char[50]"), or None: typed from the values
+    field_types: Mapping[str, str] | None = None
 
 
 class CycleTiming(TypedDict):
@@ -51,7 +58,7 @@ class CycleTiming(TypedDict):
 
 @runtime_checkable
 class FlightRecorder(Protocol):
-    """Where a flight is recorded. Times ``t_ns`` are log times [ns] (the flight clock)."""
+    """Where a flight is recorded. ``t_ns``: log time [ns]; ``t_flight_ns``: flight clock [ns] (module doc)."""
 
     #: False: nothing is recorded, so callers need not build log data (`NullRecorder`)
     enabled: bool
@@ -71,11 +78,12 @@ class FlightRecorder(Protocol):
         cmds: Sequence[float],
         timing: CycleTiming,
         exact_reference: bool = True,
+        t_flight_ns: int | None = None,
     ) -> None:
         """One control cycle (see `tiltlink.log.cycle.record_cycle`): ``cmds`` the commands as sent."""
         ...
 
-    def log_wire(self, direction: str, t_ns: int, record: WireRecord) -> None:
+    def log_wire(self, direction: str, t_ns: int, record: WireRecord, t_flight_ns: int | None = None) -> None:
         """One raw link frame; ``direction`` "in" (received) or "out" (sent). ValueError for an unknown
         direction or protocol."""
         ...
@@ -108,7 +116,7 @@ class NullRecorder:
     def log(self, topic: str, t_ns: int, msg: dict[str, Any]) -> None:
         """Do nothing."""
 
-    def log_wire(self, direction: str, t_ns: int, record: WireRecord) -> None:
+    def log_wire(self, direction: str, t_ns: int, record: WireRecord, t_flight_ns: int | None = None) -> None:
         """Do nothing."""
 
     def event(self, t_ns: int, level: str, text: str) -> None:
@@ -124,10 +132,18 @@ class NullRecorder:
         cmds: Sequence[float],
         timing: CycleTiming,
         exact_reference: bool = True,
+        t_flight_ns: int | None = None,
     ) -> None:
         """Do nothing."""
 
-    def pose(self, t_ns: int, p: Sequence[float], q: Sequence[float], q_d: Sequence[float]) -> None:
+    def pose(
+        self,
+        t_ns: int,
+        p: Sequence[float],
+        q: Sequence[float],
+        q_d: Sequence[float],
+        p_ref: Sequence[float] | None = None,
+    ) -> None:
         """Do nothing."""
 
     def flush(self) -> None:

@@ -14,7 +14,7 @@ import zlib
 from dataclasses import dataclass, field
 from io import BytesIO
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import zstandard
 from mcap.data_stream import ReadDataStream
@@ -29,6 +29,14 @@ except ImportError:  # pragma: no cover - depends on the environment
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD_HEAD = struct.Struct("<BQ")
 _MESSAGE_HEAD = struct.Struct("<HIQQ")
+
+
+class Frame(NamedTuple):
+    """One recorded link frame: its position in the file (0, 1, ...), log time [ns] and decoded message."""
+
+    order: int
+    t_ns: int
+    msg: dict[str, Any]
 
 
 class LogError(Exception):
@@ -69,6 +77,7 @@ class LogFile:
     chunks: int = 0
     chunk_messages: int = 0  # messages seen so far (file order counter)
     _decoded: dict[str, list[dict[str, Any]]] = field(default_factory=dict, repr=False)
+    _frames: dict[str, list[Frame]] = field(default_factory=dict, repr=False)
 
     @property
     def message_count(self) -> int:
@@ -89,6 +98,26 @@ class LogFile:
             loads = _loads
             self._decoded[topic] = [loads(data) for _, data, _ in self.raw.get(topic, ())]
         return self._decoded[topic]
+
+    def wire_topics(self, protocol: str, direction: str) -> list[str]:
+        """The topics that hold one link's frames in one direction: ``/<protocol>/<direction>/<name>``, one per
+        message type, and ``/<protocol>/<direction>`` itself in logs written before that layout."""
+        prefix = f"/{protocol}/{direction}"
+        return [t for t in self.channels if t == prefix or t.startswith(prefix + "/")]
+
+    def frames(self, protocol: str, direction: str) -> list[Frame]:
+        """Every recorded frame of one link (``mavlink``, ``zenoh``) and direction (``in``, ``out``), over all
+        its topics (either layout), in file order; cached."""
+        key = f"{protocol}/{direction}"
+        if key not in self._frames:
+            merged = [
+                Frame(order, raw[0], msg)
+                for topic in self.wire_topics(protocol, direction)
+                for order, raw, msg in zip(self.order[topic], self.raw[topic], self.messages(topic), strict=True)
+            ]
+            merged.sort(key=lambda f: f.order)
+            self._frames[key] = merged
+        return self._frames[key]
 
     @property
     def time_range_ns(self) -> tuple[int, int] | None:

@@ -27,17 +27,19 @@ import os
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Sequence
 from pathlib import Path
 from types import TracebackType
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 from tiltlink import __version__
 from tiltlink.log.cycle import record_cycle
 from tiltlink.log.encode import encode_slow, make_encoder, metadata_strings, stamp
 from tiltlink.log.metadata import METADATA_NAME
 from tiltlink.log.protocol import CycleTiming, WireRecord
-from tiltlink.log.schemas import LOG_LEVELS, TOPICS, WIRE_DIRECTIONS, WIRE_TOPICS, schema_bytes, wire_topic
+from tiltlink.log.schemas import LOG_LEVELS, TOPICS, Schema, schema_bytes
+from tiltlink.log.wire_schema import WIRE_DIRECTIONS, WIRE_PROTOCOLS, frame_schema, wire_channel
 from tiltlink.log.writer import ChunkedWriter
 
 if TYPE_CHECKING:
@@ -47,12 +49,22 @@ if TYPE_CHECKING:
 
 PROFILE = ""  # no ROS profile: plain JSON channels
 LIBRARY = f"tiltlink {__version__}"
-#: direction -> protocol -> topic (two dict lookups: cheaper per frame than a tuple key)
-_WIRE_TOPIC: dict[str, dict[str, str]] = {
-    d: {protocol: topic for (protocol, d_), topic in WIRE_TOPICS.items() if d_ == d} for d in WIRE_DIRECTIONS
-}
+#: /reference/path: one reference pose every TRAIL_SAMPLE_NS of log time, the newest TRAIL_POSES of them,
+#: published every TRAIL_PUBLISH_NS (a 60 s trail, 2 messages per second: a few us per second of flight)
+TRAIL_SAMPLE_NS = 100_000_000
+TRAIL_PUBLISH_NS = 500_000_000
+TRAIL_POSES = 600
 
 Vec = Sequence[float]
+
+
+class MessageMirror(Protocol):
+    """Where a Recorder also hands every channel and encoded message (the live view,
+    `tiltlink.log.live.LiveServer`); called on the control thread, so it must only queue."""
+
+    def add_channel(self, channel_id: int, topic: str, schema_name: str, schema: bytes) -> None: ...
+
+    def add_message(self, channel_id: int, log_time_ns: int, data: bytes) -> None: ...
 
 
 class _Keeper(threading.Thread):
@@ -99,6 +111,7 @@ class Recorder:
         encoder: "auto" (orjson when installed, else json), "json" or "orjson".
         writer: "lean" (`tiltlink.log.writer.ChunkedWriter`, chunks compressed off the control thread) or
             "mcap" (``mcap.writer.Writer``, about 2-3 us more per message, compression inline).
+        mirror: also hand every channel and encoded message to this (the live view); None: file only.
     """
 
     enabled = True
@@ -114,6 +127,7 @@ class Recorder:
         clock_origin_ns: int = 0,
         encoder: str = "auto",
         writer: str = "lean",
+        mirror: MessageMirror | None = None,
     ) -> None:
         if writer not in ("lean", "mcap"):
             raise ValueError(f"writer must be 'lean' or 'mcap', got {writer!r}")
@@ -130,16 +144,21 @@ class Recorder:
 
             self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._writer.start(profile=PROFILE, library=LIBRARY)
+        self._lock = threading.Lock()
+        self._mirror = mirror
         self._channels: dict[str, int] = {}
         self._seq: dict[int, int] = {}
-        schema_ids: dict[str, int] = {}
+        self._schema_ids: dict[tuple[str, bytes], int] = {}
+        #: direction -> protocol -> message name -> channel id; channels are registered at a type's first frame
+        self._wire: dict[str, dict[str, dict[str, int]]] = {d: {p: {} for p in WIRE_PROTOCOLS} for d in WIRE_DIRECTIONS}
         for topic, schema in TOPICS.items():
-            name = str(schema["title"])
-            if name not in schema_ids:
-                schema_ids[name] = self._writer.register_schema(name, "jsonschema", schema_bytes(schema))
-            cid = self._writer.register_channel(topic, "json", schema_ids[name])
-            self._channels[topic] = cid
-            self._seq[cid] = 0
+            self._register(topic, schema)
+        self._cid_tf = self._channels["/tf"]
+        self._cid_setpoint = self._channels["/setpoint"]
+        self._cid_path = self._channels["/reference/path"]
+        self._trail: deque[dict[str, Any]] = deque(maxlen=TRAIL_POSES)
+        self._trail_sample_ns = -(2**62)  # log time of the last trail sample [ns]
+        self._trail_publish_ns = -(2**62)
         meta = metadata_strings(metadata)
         meta.setdefault("version", __version__)
         self._writer.add_metadata(METADATA_NAME, meta)
@@ -152,19 +171,47 @@ class Recorder:
         self._closed = False  # True: messages are no longer accepted
         self._finished = False  # close() ran
         self._fd = self._file.fileno()
-        self._lock = threading.Lock()
         self._keeper = _Keeper(self, flush_interval_s, fsync_interval_s)
         self._keeper.start()
 
+    # --- channels ------------------------------------------------------------------------------------------
+    def _register(self, topic: str, schema: Schema) -> int:
+        """Register ``topic`` with ``schema`` (a schema record is shared by channels with the same one)."""
+        name, data = str(schema["title"]), schema_bytes(schema)
+        with self._lock:
+            sid = self._schema_ids.get((name, data))
+            if sid is None:
+                sid = self._schema_ids[(name, data)] = self._writer.register_schema(name, "jsonschema", data)
+            cid = self._writer.register_channel(topic, "json", sid)
+        self._channels[topic] = cid
+        self._seq[cid] = 0
+        if self._mirror is not None:
+            self._mirror.add_channel(cid, topic, name, data)
+        return cid
+
+    def _wire_channel(self, direction: str, record: WireRecord) -> int:
+        """The channel of a message type seen for the first time (ValueError: unknown direction/protocol)."""
+        topic = wire_channel(record.protocol, direction, record.name)
+        cid = self._channels.get(topic)  # two names that map to one topic share it
+        if cid is None:
+            schema = frame_schema(record.protocol, record.name, record.fields, record.field_types)
+            cid = self._register(topic, schema)
+        self._wire[direction][record.protocol][record.name] = cid
+        return cid
+
     # --- writing -------------------------------------------------------------------------------------------
     def _write(self, topic: str, t_ns: int, msg: dict[str, Any]) -> None:
+        self._write_cid(self._channels[topic], t_ns, msg)
+
+    def _write_cid(self, cid: int, t_ns: int, msg: dict[str, Any]) -> None:
         try:
             data = self._encode(msg)
         except (ValueError, TypeError):  # NaN / Infinity (stored as null), bytes, numpy scalars, ...
             data = encode_slow(msg)
-        cid = self._channels[topic]
         seq = self._seq[cid] + 1
         self._seq[cid] = seq
+        if self._mirror is not None:
+            self._mirror.add_message(cid, t_ns, data)
         with self._lock:
             try:
                 self._writer.add_message(cid, t_ns, data, t_ns, seq)
@@ -186,25 +233,27 @@ class Recorder:
         """Record ``msg`` on ``topic`` (one of `tiltlink.log.schemas.TOPICS`) at log time ``t_ns`` [ns]."""
         if self._closed:
             return
-        if topic not in self._channels:
-            raise ValueError(f"unknown topic {topic!r}; expected one of {sorted(self._channels)}")
-        self._write(topic, t_ns, msg)
+        cid = self._channels.get(topic)
+        if cid is None or topic not in TOPICS:
+            raise ValueError(f"unknown topic {topic!r}; expected one of {sorted(TOPICS)}")
+        self._write_cid(cid, t_ns, msg)
 
-    def log_wire(self, direction: str, t_ns: int, record: WireRecord) -> None:
-        """Record one raw link frame on ``/<protocol>/<direction>`` [t_ns in ns]; ``direction`` is ``"in"``
+    def log_wire(self, direction: str, t_ns: int, record: WireRecord, t_flight_ns: int | None = None) -> None:
+        """Record one raw link frame on ``/<protocol>/<direction>/<name>`` at log time ``t_ns`` [ns]; its ``t``
+        is ``t_flight_ns`` [ns] when given, else ``t_ns - clock_origin_ns``. ``direction`` is ``"in"``
         (received) or ``"out"`` (sent). ValueError for an unknown direction or protocol."""
         if self._closed:
             return
-        protocol, msgid, name, sysid, compid, raw, fields = record
+        protocol, msgid, name, sysid, compid, raw, fields, _ = record
         try:
-            topic = _WIRE_TOPIC[direction][protocol]
+            cid = self._wire[direction][protocol][name]
         except KeyError:
-            topic = wire_topic(protocol, direction)  # raises the ValueError that says what is wrong
-        self._write(
-            topic,
+            cid = self._wire_channel(direction, record)
+        self._write_cid(
+            cid,
             t_ns,
             {
-                "t": (t_ns - self.clock_origin_ns) * 1e-9,
+                "t": (t_ns - self.clock_origin_ns if t_flight_ns is None else t_flight_ns) * 1e-9,
                 "msgid": msgid,
                 "name": name,
                 "sysid": sysid,
@@ -225,8 +274,8 @@ class Recorder:
             lvl = LOG_LEVELS[level.upper()]
         except KeyError:
             raise ValueError(f"unknown log level {level!r}; expected one of {sorted(LOG_LEVELS)}") from None
-        self._write(
-            "/events",
+        self._write_cid(
+            self._channels["/events"],
             t_ns,
             {"timestamp": stamp(t_ns), "level": lvl, "message": str(text), "name": "tiltlink", "file": "", "line": 0},
         )
@@ -243,40 +292,51 @@ class Recorder:
         cmds: Sequence[float],
         timing: CycleTiming,
         exact_reference: bool = True,
+        t_flight_ns: int | None = None,
     ) -> None:
         """Record one control cycle (see `tiltlink.log.cycle.record_cycle`)."""
         if not self._closed:
-            record_cycle(self, t_ns, state, ref, out, phase, cmds, timing, exact_reference)
+            record_cycle(self, t_ns, state, ref, out, phase, cmds, timing, exact_reference, t_flight_ns)
 
-    def pose(self, t_ns: int, p: Vec, q: Vec, q_d: Vec) -> None:
-        """Record the vehicle pose as /tf (world -> base_link) and the desired attitude as /setpoint.
+    def pose(self, t_ns: int, p: Vec, q: Vec, q_d: Vec, p_ref: Vec | None = None) -> None:
+        """Record the vehicle pose as /tf (world -> base_link), where it should be as /setpoint (the reference
+        position ``p_ref``, else ``p``, with the desired attitude), and every TRAIL_SAMPLE_NS the trail of
+        those set points as /reference/path.
 
-        ``p`` position [m] (NWU), ``q`` and ``q_d`` quaternions (w, x, y, z) body -> world.
+        ``p``, ``p_ref`` positions [m] (NWU), ``q`` and ``q_d`` quaternions (w, x, y, z) body -> world.
         """
         if self._closed:
             return
         ts = stamp(t_ns)
-        position = {"x": p[0], "y": p[1], "z": p[2]}
-        self._write(
-            "/tf",
+        self._write_cid(
+            self._cid_tf,
             t_ns,
             {
                 "timestamp": ts,
                 "parent_frame_id": "world",
                 "child_frame_id": "base_link",
-                "translation": position,
+                "translation": {"x": p[0], "y": p[1], "z": p[2]},
                 "rotation": {"x": q[1], "y": q[2], "z": q[3], "w": q[0]},
             },
         )
-        self._write(
-            "/setpoint",
-            t_ns,
-            {
-                "timestamp": ts,
-                "frame_id": "world",
-                "pose": {"position": position, "orientation": {"x": q_d[1], "y": q_d[2], "z": q_d[3], "w": q_d[0]}},
-            },
-        )
+        r = p if p_ref is None else p_ref
+        pose = {
+            "position": {"x": r[0], "y": r[1], "z": r[2]},
+            "orientation": {"x": q_d[1], "y": q_d[2], "z": q_d[3], "w": q_d[0]},
+        }
+        self._write_cid(self._cid_setpoint, t_ns, {"timestamp": ts, "frame_id": "world", "pose": pose})
+        since = t_ns - self._trail_sample_ns
+        if since >= TRAIL_SAMPLE_NS or since < 0:  # (a log clock that went back, e.g. a reconnect, restarts it)
+            if since < 0:
+                self._trail.clear()
+                self._trail_publish_ns = -(2**62)
+            self._trail_sample_ns = t_ns
+            self._trail.append(pose)
+            if t_ns - self._trail_publish_ns >= TRAIL_PUBLISH_NS:
+                self._trail_publish_ns = t_ns
+                self._write_cid(
+                    self._cid_path, t_ns, {"timestamp": ts, "frame_id": "world", "poses": list(self._trail)}
+                )
 
     # --- durability ----------------------------------------------------------------------------------------
     def _flush_locked(self) -> None:

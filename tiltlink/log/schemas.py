@@ -1,10 +1,17 @@
-"""JSON schemas of every channel in a tiltlink MCAP recording.
+"""JSON schemas of every fixed channel in a tiltlink MCAP recording (raw link frames: `tiltlink.log.wire_schema`).
 
 Every channel is JSON-encoded (MCAP message encoding ``json``) and carries a JSON Schema (draft 2020-12, MCAP
-schema encoding ``jsonschema``). Three channels use Foxglove's well-known schemas so that Foxglove Studio's 3D
-panel shows the vehicle and its set point without setup: ``foxglove.FrameTransform`` (``/tf``),
-``foxglove.PoseInFrame`` (``/setpoint``) and ``foxglove.Log`` (``/events``). Their definitions follow the
-structure published in the foxglove-sdk repository (``schemas/jsonschema``), without the optional lineage fields.
+schema encoding ``jsonschema``). Four channels use Foxglove's well-known schemas so that Foxglove's 3D panel
+shows the vehicle, where it should be and the path it should follow without setup: ``foxglove.FrameTransform``
+(``/tf``: world -> base_link), ``foxglove.PoseInFrame`` (``/setpoint``: the reference position with the desired
+attitude), ``foxglove.PosesInFrame`` (``/reference/path``: a decimated trail of the reference) and
+``foxglove.Log`` (``/events``). Their definitions follow the structure published in the foxglove-sdk repository
+(``schemas/jsonschema``), without the optional lineage fields.
+
+Foxglove and Lichtblick turn a channel's JSON Schema into a message definition, and some shapes make the whole
+channel fail to load; every schema here keeps to the rules `tiltlink.log.schema_rules` checks: one ``type`` per
+field (an absent value is said by a boolean beside it, e.g. ``has_f``), every object has ``properties``, every
+array ``items`` of one type, no ``oneOf``/``anyOf``/``patternProperties`` outside the ``foxglove.*`` schemas.
 
 Units: time ``t`` in seconds of the flight clock [s]; positions [m]; velocities [m/s]; accelerations [m/s²];
 angles [deg] where the field name says so, otherwise [rad]; rates [rad/s]; thrusts [N]; torques [N m].
@@ -78,7 +85,8 @@ REFERENCE = _obj(
     {
         "yaw_rate": _num("reference yaw rate [rad/s]"),
         "override": {"type": "boolean", "description": "attitude-level reference (q_d, w_d, dw_d given)"},
-        "f": {"type": ["number", "null"], "description": "collective thrust of an attitude-level reference [N]"},
+        "f": _num("collective thrust of an attitude-level reference [N]; 0 when has_f is false"),
+        "has_f": {"type": "boolean", "description": "the attitude-level reference gives its thrust f"},
     },
 )
 
@@ -122,34 +130,6 @@ TIMING = _obj(
     },
 )
 
-MAVLINK = _obj(
-    "tiltlink.MavlinkFrame",
-    "One MAVLink frame as received or sent: the exact bytes and the decoded fields.",
-    {
-        "t": _T,
-        "msgid": {"type": "integer", "minimum": 0},
-        "name": {"type": "string"},
-        "sysid": {"type": "integer", "minimum": 0, "maximum": 255},
-        "compid": {"type": "integer", "minimum": 0, "maximum": 255},
-        "raw": {"type": "string", "contentEncoding": "base64", "description": "the exact frame bytes"},
-        "fields": {"type": "object", "description": "decoded fields (pymavlink to_dict)"},
-    },
-)
-
-ZENOH = _obj(
-    "tiltlink.ZenohSample",
-    "One Zenoh sample as received from PX4 or sent to it: the CDR payload and its decoded uORB fields.",
-    {
-        "t": _T,
-        "msgid": {"type": "integer", "minimum": 0, "description": "0 (uORB topics have no id on the wire)"},
-        "name": {"type": "string", "description": "the uORB topic, e.g. /fmu/out/vehicle_odometry"},
-        "sysid": {"type": "integer", "minimum": 0, "maximum": 255, "description": "the vehicle's system id"},
-        "compid": {"type": "integer", "minimum": 0, "maximum": 255},
-        "raw": {"type": "string", "contentEncoding": "base64", "description": "the exact payload bytes"},
-        "fields": {"type": "object", "description": "decoded fields (CDR, in .msg order)"},
-    },
-)
-
 
 def _time_schema(description: str) -> Schema:
     return {
@@ -190,6 +170,20 @@ FRAME_TRANSFORM = {
     "required": ["timestamp", "parent_frame_id", "child_frame_id", "translation", "rotation"],
 }
 
+
+def _pose(description: str) -> Schema:
+    return {
+        "title": "foxglove.Pose",
+        "description": description,
+        "type": "object",
+        "properties": {
+            "position": _xyz("foxglove.Vector3", "Point denoting position in 3D space"),
+            "orientation": _xyz("foxglove.Quaternion", "Quaternion denoting orientation", True),
+        },
+        "required": ["position", "orientation"],
+    }
+
+
 POSE_IN_FRAME = {
     "$schema": JSON_SCHEMA_DIALECT,
     "title": "foxglove.PoseInFrame",
@@ -198,18 +192,22 @@ POSE_IN_FRAME = {
     "properties": {
         "timestamp": _time_schema("Timestamp of pose"),
         "frame_id": {"type": "string", "description": "Frame of reference for pose position and orientation"},
-        "pose": {
-            "title": "foxglove.Pose",
-            "description": "Pose in 3D space",
-            "type": "object",
-            "properties": {
-                "position": _xyz("foxglove.Vector3", "Point denoting position in 3D space"),
-                "orientation": _xyz("foxglove.Quaternion", "Quaternion denoting orientation", True),
-            },
-            "required": ["position", "orientation"],
-        },
+        "pose": _pose("Pose in 3D space"),
     },
     "required": ["timestamp", "frame_id", "pose"],
+}
+
+POSES_IN_FRAME = {
+    "$schema": JSON_SCHEMA_DIALECT,
+    "title": "foxglove.PosesInFrame",
+    "description": "An array of timestamped poses for an object or reference frame in 3D space",
+    "type": "object",
+    "properties": {
+        "timestamp": _time_schema("Timestamp of pose"),
+        "frame_id": {"type": "string", "description": "Frame of reference for pose position and orientation"},
+        "poses": {"type": "array", "items": _pose("Pose in 3D space"), "description": "Poses in 3D space"},
+    },
+    "required": ["timestamp", "frame_id", "poses"],
 }
 
 LOG_LEVELS: dict[str, int] = {"UNKNOWN": 0, "DEBUG": 1, "INFO": 2, "WARN": 3, "WARNING": 3, "ERROR": 4, "FATAL": 5}
@@ -238,28 +236,6 @@ LOG = {
     "required": ["timestamp", "level", "message", "name", "file", "line"],
 }
 
-#: link protocol -> schema of its raw frames (`tiltlink.log.protocol.WireRecord`), recorded on
-#: ``/<protocol>/in`` and ``/<protocol>/out``. A new link's frames are one entry here.
-WIRE_SCHEMAS: dict[str, Schema] = {
-    "mavlink": MAVLINK,
-    "zenoh": ZENOH,
-}
-WIRE_DIRECTIONS = ("in", "out")
-#: (protocol, direction) -> topic
-WIRE_TOPICS: dict[tuple[str, str], str] = {(p, d): f"/{p}/{d}" for p in WIRE_SCHEMAS for d in WIRE_DIRECTIONS}
-
-
-def wire_topic(protocol: str, direction: str) -> str:
-    """The topic of a link's raw frames, ``/<protocol>/<direction>``; ValueError for an unknown protocol
-    (not in `WIRE_SCHEMAS`) or direction (not "in" or "out")."""
-    topic = WIRE_TOPICS.get((protocol, direction))
-    if topic is not None:
-        return topic
-    if direction not in WIRE_DIRECTIONS:
-        raise ValueError(f"direction must be 'in' or 'out', got {direction!r}")
-    raise ValueError(f"unknown wire protocol {protocol!r}; expected one of {sorted(WIRE_SCHEMAS)}")
-
-
 #: topic -> schema; the schema's title is the MCAP schema name. The order is the channel order in the file.
 TOPICS: dict[str, Schema] = {
     "/tiltlink/state": STATE,
@@ -267,9 +243,9 @@ TOPICS: dict[str, Schema] = {
     "/tiltlink/errors": ERRORS,
     "/tiltlink/control": CONTROL,
     "/tiltlink/timing": TIMING,
-    **{topic: WIRE_SCHEMAS[protocol] for (protocol, _), topic in WIRE_TOPICS.items()},
     "/tf": FRAME_TRANSFORM,
     "/setpoint": POSE_IN_FRAME,
+    "/reference/path": POSES_IN_FRAME,
     "/events": LOG,
 }
 

@@ -12,10 +12,11 @@ Reference reconstruction: the recorded reference holds p, v, a, yaw and the atti
 exactly; otherwise the position-level reference (yaw rate = w_d_z) is tried first, then the attitude-level
 one (q_d, w_d, dw_d; thrust from the altitude loop, then the recorded desired thrust).
 
-Telemetry: the recorded MAVLink frames received (``/mavlink/in``, the exact bytes) are decoded again and fed,
-in file order, through `tiltlink.link.mavlink.telemetry.Telemetry`; before each cycle its position, velocity,
-attitude and rates must equal the recorded state bit for bit, so a change in the decoding or frame conversion is caught
-too (``--no-telemetry-check`` skips this, e.g. for a log whose link reconnected mid-flight).
+Telemetry: the recorded MAVLink frames received (``/mavlink/in/<NAME>``, or ``/mavlink/in`` in older logs: the
+exact bytes) are decoded again and fed, in file order, through `tiltlink.link.mavlink.telemetry.Telemetry`;
+before each cycle its position, velocity, attitude and rates must equal the recorded state bit for bit, so a
+change in the decoding or frame conversion is caught too (``--no-telemetry-check`` skips this, e.g. for a log
+whose link reconnected mid-flight).
 
 Exit codes: 0 every cycle reproduced; 1 a cycle differs (the first one is reported); 2 the log cannot be
 replayed (unreadable, no config, no control cycles).
@@ -115,7 +116,7 @@ def _candidates(ref: dict[str, Any], ctl: dict[str, Any]) -> list[tuple[str, Ref
     if "override" in ref:
         yaw_rate = float(ref.get("yaw_rate", w_d[2]))
         if ref["override"]:
-            f = ref.get("f")
+            f = ref.get("f") if ref.get("has_f", True) else None  # logs before has_f wrote f = null
             return [("exact", Reference(p, v, a, yaw, yaw_rate, q_d, w_d, dw_d, None if f is None else float(f)))]
         return [("exact", Reference(p, v, a, yaw, yaw_rate))]
     return [
@@ -210,11 +211,7 @@ def _frame_limits(log: LogFile, deferred: bool) -> list[int]:
     state_order = log.order.get("/tiltlink/state", [])
     if not deferred:
         return list(state_order)
-    out_order = [
-        o
-        for o, m in zip(log.order.get("/mavlink/out", []), log.messages("/mavlink/out"), strict=True)
-        if m.get("name") in _SETPOINT_NAMES
-    ]
+    out_order = [f.order for f in log.frames("mavlink", "out") if f.msg.get("name") in _SETPOINT_NAMES]
     limits = []
     k = 0
     for i, so in enumerate(state_order):
@@ -232,8 +229,9 @@ def _check_telemetry(log: LogFile, deferred: bool) -> tuple[int, Mismatch | None
     from tiltlink.link.mavlink.framing import mavlink
     from tiltlink.link.mavlink.telemetry import Telemetry
 
-    frames = log.messages("/mavlink/in")
-    frame_order = log.order.get("/mavlink/in", [])
+    received = log.frames("mavlink", "in")
+    frames = [f.msg for f in received]
+    frame_order = [f.order for f in received]
     states = log.messages("/tiltlink/state")
     limits = _frame_limits(log, deferred)
     parser = mavlink.MAVLink(None)
@@ -288,7 +286,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if overrides:
             options = dataclasses.replace(options, **overrides)
         result = replay(log, config, options)
-        if not args.no_telemetry_check and log.raw.get("/mavlink/in"):
+        if not args.no_telemetry_check and log.frames("mavlink", "in"):
             result.telemetry_checked, result.telemetry_mismatch = check_telemetry(log)
     except (LogError, ReplayError, ConfigError, ValueError) as exc:
         print(f"tiltlink replay: {exc}", file=sys.stderr)

@@ -16,6 +16,7 @@ from typing import Any
 
 from tiltlink.log.export import repair, write_csv
 from tiltlink.log.read import LogError, LogFile, read_log
+from tiltlink.log.wire_schema import WIRE_PROTOCOLS, split_wire_topic
 from tiltlink.review.plot import PlotUnavailable, plot
 from tiltlink.review.summary import Summary, summarize
 
@@ -109,11 +110,12 @@ def format_summary(runs: Sequence[Summary]) -> str:
         lines.append("")
         lines.append(f"message rates ({Path(s['file']).name}): topic  count  rate [Hz]  largest gap [ms] at [s]")
         for topic, r in sorted(s["rates"].items()):
-            if r["count"]:
+            if r["count"] and split_wire_topic(topic) is None:  # frames: by link message below
                 lines.append(f"  {topic:38s}" + _rate_cells(r))
-        for direction, table in s["mavlink"].items():
-            for name, r in table.items():
-                lines.append(f"  mavlink {direction:3s} {name:26s}" + _rate_cells(r))
+        for protocol in WIRE_PROTOCOLS:
+            for direction, table in s.get(protocol, {}).items():
+                for name, r in table.items():
+                    lines.append(f"  {protocol:7s} {direction:3s} {name:26s}" + _rate_cells(r))
         if s["events"]:
             lines.append(f"events ({len(s['events'])}):")
             shown = s["events"] if len(s["events"]) <= 60 else [*s["events"][:30], None, *s["events"][-29:]]

@@ -3,8 +3,9 @@ line are in ``tiltlink.review.report``).
 
 The summary reads only what the log says (channels, schemas, metadata; `tiltlink.log.read`):
 
-- duration; message rates and the largest gap per topic and per MAVLink message, and the largest gap of the
-  offboard set-point stream against PX4's rule (more than 2 Hz, i.e. no gap over 0.5 s);
+- duration; message rates and the largest gap per topic and per link message (``mavlink`` / ``zenoh``: by
+  direction and message name, from either channel layout), and the largest gap of the offboard set-point stream
+  against PX4's rule (more than 2 Hz, i.e. no gap over 0.5 s);
 - loop timing: period mean, jitter (standard deviation), max and 99th percentile, late cycles, compute time,
   telemetry age;
 - RMS and max of the reduced-attitude error, the yaw error and the position error [deg], [m], over the
@@ -28,10 +29,17 @@ from typing import Any
 from tiltlink.log.read import LogFile
 from tiltlink.log.schemas import LEVEL_NAMES
 from tiltlink.log.stats import percentile
+from tiltlink.log.wire_schema import WIRE_DIRECTIONS, WIRE_PROTOCOLS
 
 #: MAVLink messages that keep PX4's offboard mode alive (proof of life) or drive the simulator.
 SETPOINT_MESSAGES = frozenset(
-    {"SET_ATTITUDE_TARGET", "SET_ACTUATOR_CONTROL_TARGET", "SET_POSITION_TARGET_LOCAL_NED", "HIL_ACTUATOR_CONTROLS"}
+    {
+        "SET_ATTITUDE_TARGET",
+        "SET_ACTUATOR_CONTROL_TARGET",
+        "SET_POSITION_TARGET_LOCAL_NED",
+        "HIL_ACTUATOR_CONTROLS",
+        "/fmu/in/offboard_control_mode",  # over Zenoh (uXRCE-DDS rules): PX4's offboard proof of life
+    }
 )
 #: PX4 asks for offboard set points faster than 2 Hz: a gap above this loses offboard [s].
 OFFBOARD_MAX_GAP_S = 0.5
@@ -142,22 +150,22 @@ def summarize(log: LogFile, settle_pos_m: float = 0.05, settle_deg: float = 2.0)
             "max_gap_at_s": at,
         }
     out["rates"] = rates
-    mav: dict[str, dict[str, Any]] = {}
     setpoint_ts: list[float] = []
-    for direction in ("in", "out"):
-        topic = "/mavlink/" + direction
-        by_name: dict[str, list[float]] = {}
-        for (t_ns, _, _), m in zip(log.raw.get(topic, ()), log.messages(topic), strict=True):
-            by_name.setdefault(str(m.get("name")), []).append(t_ns * 1e-9 - offset)
-        table = {}
-        for name, ts in sorted(by_name.items()):
-            gap, at = _largest_gap(ts)
-            rate = (len(ts) - 1) / (ts[-1] - ts[0]) if len(ts) > 1 and ts[-1] > ts[0] else None
-            table[name] = {"count": len(ts), "rate_hz": rate, "max_gap_s": gap, "max_gap_at_s": at}
-            if direction == "out" and name in SETPOINT_MESSAGES:
-                setpoint_ts.extend(ts)
-        mav[direction] = table
-    out["mavlink"] = mav
+    for protocol in WIRE_PROTOCOLS:  # per message type, whichever channel layout the log has
+        tables: dict[str, dict[str, Any]] = {}
+        for direction in WIRE_DIRECTIONS:
+            by_name: dict[str, list[float]] = {}
+            for frame in log.frames(protocol, direction):
+                by_name.setdefault(str(frame.msg.get("name")), []).append(frame.t_ns * 1e-9 - offset)
+            table = {}
+            for name, ts in sorted(by_name.items()):
+                gap, at = _largest_gap(ts)
+                rate = (len(ts) - 1) / (ts[-1] - ts[0]) if len(ts) > 1 and ts[-1] > ts[0] else None
+                table[name] = {"count": len(ts), "rate_hz": rate, "max_gap_s": gap, "max_gap_at_s": at}
+                if direction == "out" and name in SETPOINT_MESSAGES:
+                    setpoint_ts.extend(ts)
+            tables[direction] = table
+        out[protocol] = tables
     setpoint_ts.sort()
     gap, at = _largest_gap(setpoint_ts)
     out["offboard"] = {

@@ -39,6 +39,25 @@ def new_parser(src_system: int = 255, src_component: int = 190) -> mavlink.MAVLi
     return mav
 
 
+_FIELD_TYPES: dict[type, dict[str, str]] = {}
+
+
+def field_types(msg: Any) -> dict[str, str]:
+    """A pymavlink message's declared field types by name, as the MAVLink XML writes them (``"float"``,
+    ``"uint8_t[4]"``, ``"char[50]"``), from its class's field list; one dict per message class (cached)."""
+    cls = type(msg)
+    types = _FIELD_TYPES.get(cls)
+    if types is None:
+        # fieldtypes follow fieldnames (the XML order), array_lengths the wire order (ordered_fieldnames)
+        lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))
+        types = {
+            name: f"{t}[{lengths[name]}]" if lengths.get(name) else t
+            for name, t in zip(cls.fieldnames, cls.fieldtypes, strict=True)
+        }
+        _FIELD_TYPES[cls] = types
+    return types
+
+
 _V1, _V2 = 0xFE, 0xFD
 
 

@@ -14,7 +14,7 @@ from collections.abc import Callable, Sequence
 from tiltlink.control.controller import ControlOutput
 from tiltlink.control.geometry import Geometry
 from tiltlink.link.errors import PeerLost
-from tiltlink.link.mavlink.framing import RawMessage, mavlink
+from tiltlink.link.mavlink.framing import RawMessage, field_types, mavlink
 from tiltlink.link.mavlink.offboard import Offboard, is_armed, is_offboard
 from tiltlink.link.mavlink.outputs import OutputEncoder
 from tiltlink.link.mavlink.telemetry import RAW_IDS, Telemetry
@@ -231,6 +231,7 @@ class MavlinkLink:
             m.get_srcComponent(),  # type: ignore[attr-defined]
             bytes(m.get_msgbuf()),  # type: ignore[attr-defined]
             fields,
+            field_types(m),
         )
 
 
