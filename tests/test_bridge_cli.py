@@ -48,6 +48,7 @@ def test_demo_flies_records_and_summarizes(tmp_path: Path) -> None:
     assert {"/tiltlink/state", "/tiltlink/control", "/events"} <= topics
     assert any(t.startswith("/mavlink/in/") for t in topics) and any(t.startswith("/mavlink/out/") for t in topics)
     assert meta["tiltlink"]["output"] == "motors" and meta["tiltlink"]["law"] == "tilt"
+    assert meta["tiltlink"]["log_time"] == "flight_clock"  # lockstep: log times are the simulated clock
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])

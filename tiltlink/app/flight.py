@@ -15,6 +15,7 @@ from tiltlink.app.console import err
 from tiltlink.app.signals import landing_on_signals
 from tiltlink.bridge.flight import Bridge
 from tiltlink.bridge.options import BridgeError, BridgeOptions
+from tiltlink.bridge.recording import LOG_TIME
 from tiltlink.control.config import ConfigError, VehicleConfig, load_config
 from tiltlink.control.controller import Controller, ControllerOptions
 from tiltlink.control.reference import Mission, make_scenario
@@ -115,6 +116,7 @@ def fly(
             command_line=["tiltlink", *argv],
             max_rate=opts.max_rate,
             control_rate=opts.control_rate,
+            log_time=LOG_TIME[opts.lockstep],
         )
         rec, path = make_recorder(args, log_name or name, meta)
     except (OSError, ValueError) as exc:

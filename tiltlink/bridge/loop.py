@@ -83,7 +83,7 @@ class ControlLoop:
         self._say = say or (lambda s: print(f"tiltlink: {s}", file=sys.stderr, flush=True))
         self.lockstep = opts.lockstep
         self.period = 1.0 / opts.control_rate
-        self.log = FlightLog(self.rec, self.t_ns, opts.lockstep, self.period)
+        self.log = FlightLog(self.rec, self.flight_ns, opts.lockstep, self.period)
         self.link = self._new_link()
         self.simulator = self.link.simulator  # we are the autopilot: arm locally, one set point per step
         self.event_driven = self.simulator or opts.lockstep
@@ -123,6 +123,10 @@ class ControlLoop:
         self.rec.event(self.t_ns(), level, text)
 
     def t_ns(self) -> int:
+        """The log time now [ns]: Unix time in real time, the flight clock in lockstep (``FlightLog``)."""
+        return self.log.log_ns()
+
+    def flight_ns(self) -> int:
         """The flight clock now [ns] (the peer's clock; 0 before the first attitude sample)."""
         tel = self.tel
         t = tel.t_now if tel.have_attitude else 0.0

@@ -1,5 +1,10 @@
 """What the bridge writes to its flight log, kept off the set point's way: frames are queued while a cycle runs
-and written after the set point is out; each control cycle is recorded with its measured period."""
+and written after the set point is out; each control cycle is recorded with its measured period.
+
+Log time (the MCAP log_time of every message, ``log_ns``): in a real-time flight the Unix wall clock [ns], so
+Foxglove shows the real date and the log lines up with PX4's own ULog; in lockstep the flight clock (the peer's
+simulated time: there is no wall-clock meaning to it). The messages' ``t`` is the flight clock either way (what
+``tiltlink replay`` and ``review`` go by). `LOG_TIME` names both for the log's metadata (``log_time``)."""
 
 from __future__ import annotations
 
@@ -11,31 +16,38 @@ from tiltlink.control.reference import Reference
 from tiltlink.link.vehicle import Commands, WireItem
 from tiltlink.log import CycleTiming, FlightRecorder, WireRecord
 
+#: the metadata value ``log_time``: what the log times are, by lockstep
+LOG_TIME = {False: "unix", True: "flight_clock"}
+
 
 class FlightLog:
-    """The bridge's side of a ``FlightRecorder``. ``clock_ns()``: the flight clock now [ns]."""
+    """The bridge's side of a ``FlightRecorder``. ``clock_ns()``: the flight clock now [ns]; ``log_ns()``: the
+    log time now [ns] (module doc)."""
 
-    __slots__ = ("_prev", "clock_ns", "lockstep", "period", "queue", "rec")
+    __slots__ = ("_prev", "clock_ns", "lockstep", "log_ns", "log_time", "period", "queue", "rec")
 
     def __init__(self, rec: FlightRecorder, clock_ns: Callable[[], int], lockstep: bool, period: float) -> None:
         self.rec = rec
         self.clock_ns = clock_ns
         self.lockstep = lockstep
+        self.log_ns: Callable[[], int] = clock_ns if lockstep else time.time_ns
+        self.log_time = LOG_TIME[lockstep]
         self.period = period
-        self.queue: list[tuple[str, int, object]] = []
+        self.queue: list[tuple[str, int, int, object]] = []  # (direction, log time, flight clock, frame)
         self._prev: tuple[int | None, float] = (None, 0.0)  # (flight clock [ns], wall send time [s]) of the last cycle
 
     def frame(self, direction: str, item: object) -> None:
         """Queue a frame (``VehicleLink.on_wire``); written by ``flush`` after the set point is out."""
-        self.queue.append((direction, self.clock_ns(), item))
+        t_flight = self.clock_ns()
+        self.queue.append((direction, t_flight if self.lockstep else time.time_ns(), t_flight, item))
 
     def flush(self, item_of: Callable[[object], WireItem]) -> None:
         q = self.queue
         if not q:
             return
         log = self.rec.log_wire
-        for direction, t_ns, item in q:
-            log(direction, t_ns, WireRecord(*item_of(item)))
+        for direction, t_log, t_flight, item in q:
+            log(direction, t_log, WireRecord(*item_of(item)), t_flight)
         q.clear()
 
     def cycle(
@@ -65,7 +77,7 @@ class FlightLog:
             "telemetry_age_s": max(0.0, time.monotonic() - arrival),
             "late": bool(late),
         }
-        self.rec.cycle(t_ns, state, ref, out, phase, cmds, timing)
+        self.rec.cycle(t_ns if self.lockstep else time.time_ns(), state, ref, out, phase, cmds, timing, True, t_ns)
 
 
-__all__ = ["FlightLog"]
+__all__ = ["LOG_TIME", "FlightLog"]

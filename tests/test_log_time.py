@@ -1,0 +1,89 @@
+"""Log time: Unix wall-clock time in real-time flights (Foxglove shows the date; PX4's ULog lines up), the
+flight clock in lockstep; the messages' ``t`` is the flight clock in both, so replay still matches cycles."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from tiltlink.bridge import Bridge, BridgeOptions
+from tiltlink.bridge.recording import LOG_TIME, FlightLog
+from tiltlink.control.config import load_config
+from tiltlink.control.controller import Controller
+from tiltlink.control.reference import Mission, make_scenario
+from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
+from tiltlink.link.factory import make_link
+from tiltlink.link.vehicle import WireItem
+from tiltlink.log.read import read_log
+from tiltlink.log.recorder import Recorder
+from tiltlink.review.replay import check_telemetry, replay
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIG = ROOT / "configs" / "hummingbird.toml"
+
+
+class Capture:
+    """Keeps the times a FlightRecorder is called with."""
+
+    enabled = True
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[str, int, int | None]] = []
+
+    def log_wire(self, direction: str, t_ns: int, record: Any, t_flight_ns: int | None = None) -> None:
+        self.calls.append(("wire", t_ns, t_flight_ns))
+
+    def cycle(self, t_ns: int, *args: Any) -> None:
+        self.calls.append(("cycle", t_ns, args[-1]))
+
+
+@pytest.mark.parametrize("lockstep", [False, True])
+def test_flight_log_stamps_log_time_and_flight_clock(lockstep: bool) -> None:
+    rec = Capture()
+    log = FlightLog(rec, lambda: 7_000_000_000, lockstep, 0.004)  # type: ignore[arg-type]
+    before = time.time_ns()
+    log.frame("in", object())
+    log.flush(lambda item: WireItem("mavlink", 0, "X", 1, 1, b"", {}))
+    log.cycle(None, None, None, "hover", (), False, time.monotonic(), 1e-4, time.monotonic())  # type: ignore[arg-type]
+    after = time.time_ns()
+    assert [c[0] for c in rec.calls] == ["wire", "cycle"]
+    for _, t_log, t_flight in rec.calls:
+        assert t_flight == 7_000_000_000  # the messages' t: the flight clock
+        assert (t_log == t_flight) if lockstep else (before <= t_log <= after)  # MCAP log time
+    assert log.log_time == LOG_TIME[lockstep] == ("flight_clock" if lockstep else "unix")
+
+
+@pytest.mark.e2e
+def test_realtime_flight_is_logged_on_unix_time_and_still_replays(tmp_path: Path) -> None:
+    port = free_udp_port()
+    argv = ["autopilot", "--config", str(CONFIG), "--profile", "px4-1.14", "--port", "0"]
+    argv += ["--peer", f"127.0.0.1:{port}", "--rate", "250"]
+    sitl = SitlProcess(argv)
+    path = tmp_path / "rt.mcap"
+    t0 = time.time_ns()
+    try:
+        sitl.wait_ready()
+        cfg = load_config(CONFIG)
+        opts = BridgeOptions(output="rates", connect=f"udpin:127.0.0.1:{port}", rate=250.0, lockstep=False)
+        mission = Mission(make_scenario("hover", duration=0.5), takeoff=0.5, settle=0.2, land=0.5)
+        meta = {"config_toml": cfg.text, "output": "rates", "log_time": LOG_TIME[False]}
+        with Recorder(path, meta) as rec:
+            Bridge(opts, lambda: make_link(opts, cfg.geometry), Controller(cfg), mission, rec, lambda s: None).run()
+    finally:
+        sitl.stop()
+    t1 = time.time_ns()
+    log = read_log(path)
+    assert log.tiltlink_metadata["log_time"] == "unix"
+    times = [t for topic in log.channels for t in log.times(topic)]
+    assert times and all(t0 <= t <= t1 for t in times)  # every message on the wall clock
+    states = log.messages("/tiltlink/state")
+    flight = [m["t"] for m in states]
+    assert flight[-1] - flight[0] < 10.0 and flight[0] < 1e6  # t: the autopilot's clock, not Unix time
+    offsets = [t * 1e-9 - m["t"] for t, m in zip(log.times("/tiltlink/state"), states, strict=True)]
+    assert max(offsets) - min(offsets) < 0.05  # the two clocks run together (real time)
+    assert replay(log).ok
+    checked, mismatch = check_telemetry(log)
+    assert mismatch is None and checked > 0
