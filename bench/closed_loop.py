@@ -1,6 +1,6 @@
 """Closed-loop speed of the bridge with the built-in SITL ``sim`` role (``motors`` output, 1 kHz control).
 
-    python -m bench.closed_loop [--rate 1000] [--lockstep-duration 5] [--realtime-duration 3] [--record]
+    python -m bench.closed_loop [--rate 1000] [--lockstep-duration 5] [--realtime-duration 3] [--record] [--live]
 
 Prints one JSON object:
 
@@ -13,7 +13,10 @@ Prints one JSON object:
   ``send()``; the difference is the send syscall itself, which on loopback TCP includes waking the SITL process;
 
 plus the details (compute time of ``Controller.step``, cycle counts, the SITL command lines). Recording is off
-unless ``--record``, so the numbers are the loop's own.
+unless ``--record``, so the numbers are the loop's own. ``--live`` records and serves the live view as
+``tiltlink run --live`` does (`tiltlink.log.live.LiveServer` on a free port), with a Foxglove-protocol client
+(``bench.foxglove_client``, its own process, as Foxglove would be) subscribed to every channel; compare it with
+``--record`` alone for what the live view costs the loop (``live.client_messages``: what the client received).
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -38,17 +42,28 @@ CONFIG = ROOT / "configs" / "hummingbird.toml"
 
 
 def fly(
-    rate: float, duration: float, realtime: bool, record: bool, busy_poll: bool = False
+    rate: float, duration: float, realtime: bool, record: bool, busy_poll: bool = False, live: bool = False
 ) -> tuple[dict[str, Any], Any, list[str]]:
     argv = ["sim", "--config", str(CONFIG), "--port", "0", "--rate", f"{rate:g}", "--max-wall", "120"]
     if realtime:
         argv.append("--realtime")
     cfg = load_config(CONFIG)
     rec = None
-    if record:
+    client: subprocess.Popen[str] | None = None
+    if record or live:
         from tiltlink.log.recorder import Recorder
 
-        rec = Recorder(ROOT / "logs" / f"bench-{'rt' if realtime else 'ls'}.mcap", {"bench": "closed_loop"})
+        mirror = None
+        if live:
+            from tiltlink.log.live import LiveServer
+
+            mirror = LiveServer(port=0)
+            client_argv = [sys.executable, "-m", "bench.foxglove_client", mirror.url, "--seconds", "600"]
+            env = {**os.environ, "PYTHONPATH": str(ROOT)}
+            client = subprocess.Popen(client_argv, cwd=ROOT, env=env, stdout=subprocess.PIPE, text=True)
+            time.sleep(1.0)  # connected and subscribed before the flight
+        path = ROOT / "logs" / f"bench-{'rt' if realtime else 'ls'}.mcap"
+        rec = Recorder(path, {"bench": "closed_loop"}, mirror=mirror)
     sim = SitlProcess(argv)
     cpu0 = time.process_time()
     try:
@@ -70,8 +85,13 @@ def fly(
     finally:
         sim.stop()
         if rec is not None:
-            rec.close()
+            rec.close()  # stops the live server too: the client then ends
     summary = stats.summary()
+    if client is not None:
+        out, _ = client.communicate(timeout=30)
+        received = json.loads(out.strip().splitlines()[-1]) if out.strip() else {}
+        summary["live_client_messages"] = sum(received.get("messages", {}).values())
+        summary["live_client_channels"] = received.get("channels", 0)
     cycles = max(1, stats.cycles)
     summary["bridge_cpu_us_per_cycle"] = round((time.process_time() - cpu0) / cycles * 1e6, 1)
     summary["sitl_cpu_us_per_cycle"] = round(sitl_cpu / cycles * 1e6, 1)
@@ -93,11 +113,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--lockstep-duration", type=float, default=5.0, help="step scenario length, lockstep run [s]")
     ap.add_argument("--realtime-duration", type=float, default=3.0, help="step scenario length, real-time run [s]")
     ap.add_argument("--record", action="store_true", help="record MCAP logs while measuring")
+    ap.add_argument("--live", action="store_true", help="record and serve the live view, a client subscribed")
     ap.add_argument("--busy-poll", action="store_true", help="bridge spins on non-blocking reads (real-time run)")
     args = ap.parse_args(argv)
-    ls, _, ls_argv = fly(args.rate, args.lockstep_duration, realtime=False, record=args.record)
+    ls, _, ls_argv = fly(args.rate, args.lockstep_duration, realtime=False, record=args.record, live=args.live)
     rt, rt_stats, rt_argv = fly(
-        args.rate, args.realtime_duration, realtime=True, record=args.record, busy_poll=args.busy_poll
+        args.rate, args.realtime_duration, realtime=True, record=args.record, busy_poll=args.busy_poll, live=args.live
     )
     period = 1.0 / args.rate
     late = sum(1 for x in rt_stats.latency if x > period)
@@ -110,7 +131,13 @@ def main(argv: list[str] | None = None) -> int:
         "latency_to_send_call_us_p50": rt["to_send_us_p50"],
         "latency_to_send_call_us_p99": rt["to_send_us_p99"],
         "rate_hz": args.rate,
-        "recording": args.record,
+        "recording": args.record or args.live,
+        "live": {
+            "on": args.live,
+            "client_messages_lockstep": ls.get("live_client_messages"),
+            "client_messages_realtime": rt.get("live_client_messages"),
+            "client_channels": rt.get("live_client_channels"),
+        },
         "busy_poll": args.busy_poll,
         "lockstep": {
             k: ls[k]

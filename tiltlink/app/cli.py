@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from tiltlink import __version__
 from tiltlink.app.console import err
 from tiltlink.app.signals import exit_on_sigterm
+from tiltlink.log.live import DEFAULT_PORT
 
 LAZY = {
     "review": "tiltlink.review.report",
@@ -41,6 +42,16 @@ def add_flight_arguments(ap: argparse.ArgumentParser, output_default: str | None
     ap.add_argument("--no-record", action="store_true", help="do not record a log")
     ap.add_argument("--max-age", type=float, default=0.05, help="telemetry older than this is stale [s]")
     ap.add_argument("--grace", type=float, default=0.2, help="hold the last command this long on bad telemetry [s]")
+    ap.add_argument(
+        "--live",
+        nargs="?",
+        type=int,
+        const=DEFAULT_PORT,
+        default=None,
+        metavar="PORT",
+        help=f"serve the recorded channels live to Foxglove on ws://127.0.0.1:PORT (default {DEFAULT_PORT}) "
+        "while flying (needs foxglove-sdk)",
+    )
     ap.add_argument("-q", "--quiet", action="store_true", help="only errors and the summary")
 
 

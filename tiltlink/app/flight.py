@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 from collections.abc import Sequence
 from typing import Any
 
@@ -22,6 +23,7 @@ from tiltlink.control.reference import Mission, make_scenario
 from tiltlink.link.errors import LinkError
 from tiltlink.link.factory import make_link
 from tiltlink.log import FlightRecorder, NullRecorder
+from tiltlink.log.live import LiveServer, LiveUnavailable
 from tiltlink.log.metadata import default_log_path, flight_metadata
 from tiltlink.log.recorder import Recorder
 
@@ -41,14 +43,22 @@ def scenario_options(items: Sequence[str]) -> dict[str, Any]:
 
 
 def make_recorder(args: argparse.Namespace, scenario: str, meta: dict[str, str]) -> tuple[FlightRecorder, str | None]:
-    """The Recorder for --record/--no-record, and its path (None when not recording).
+    """The Recorder for --record/--no-record (and --live: a `LiveServer` it tees to), and its path (None when
+    not recording).
 
     Default path: ``logs/<scenario>-<UTC time YYYYmmdd-HHMMSS>.mcap``."""
+    live_port = getattr(args, "live", None)
     if args.no_record:
+        if live_port is not None:
+            raise ValueError("--live serves the recording's channels: it needs recording (drop --no-record)")
         return NullRecorder(), None
     path = args.record or str(default_log_path(scenario))
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    return Recorder(path, meta), path
+    live = None
+    if live_port is not None:
+        live = LiveServer(port=live_port)  # LiveUnavailable: no foxglove-sdk, port in use
+        print(f"tiltlink: live view on {live.url} (Foxglove: Open connection > Foxglove WebSocket)", file=sys.stderr)
+    return Recorder(path, meta, mirror=live), path
 
 
 def run_command(args: argparse.Namespace, argv: Sequence[str]) -> int:
@@ -119,7 +129,7 @@ def fly(
             log_time=LOG_TIME[opts.lockstep],
         )
         rec, path = make_recorder(args, log_name or name, meta)
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, LiveUnavailable) as exc:
         err(f"cannot record: {exc}")
         return 2
     say = (lambda s: None) if args.quiet else None

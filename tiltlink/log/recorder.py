@@ -66,6 +66,10 @@ class MessageMirror(Protocol):
 
     def add_message(self, channel_id: int, log_time_ns: int, data: bytes) -> None: ...
 
+    def close(self) -> None:
+        """Called by `Recorder.close` after the file is finished."""
+        ...
+
 
 class _Keeper(threading.Thread):
     """Background durability: every ``flush_interval_s`` [s] flush the recorder if the control loop has not
@@ -111,7 +115,8 @@ class Recorder:
         encoder: "auto" (orjson when installed, else json), "json" or "orjson".
         writer: "lean" (`tiltlink.log.writer.ChunkedWriter`, chunks compressed off the control thread) or
             "mcap" (``mcap.writer.Writer``, about 2-3 us more per message, compression inline).
-        mirror: also hand every channel and encoded message to this (the live view); None: file only.
+        mirror: also hand every channel and encoded message to this (the live view), closed with the
+            recorder; None: file only.
     """
 
     enabled = True
@@ -383,6 +388,8 @@ class Recorder:
                 self._file.close()
             except OSError as exc:
                 self._fail(exc)
+            if self._mirror is not None:
+                self._mirror.close()
 
     def __enter__(self) -> Recorder:
         return self

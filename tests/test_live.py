@@ -1,0 +1,68 @@
+"""The live view (``--live``): a real WebSocket client speaking the Foxglove protocol connects to the
+`LiveServer` a Recorder tees to, subscribes, receives the flight's messages and decodes them against the
+advertised schemas; the live channels are the MCAP's channels, with the same log times."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import threading
+import time
+from pathlib import Path
+
+import jsonschema
+import pytest
+
+from bench.foxglove_client import Received, collect
+from bench.recorder import demo_flight, demo_metadata
+from tiltlink.log.live import LiveServer, LiveUnavailable
+from tiltlink.log.read import read_log
+from tiltlink.log.recorder import Recorder
+
+WANTED = {"/tiltlink/errors": 50, "/tf": 50, "/mavlink/in/ATTITUDE_QUATERNION": 50, "/events": 2}
+
+
+def test_a_websocket_client_receives_the_recorded_channels(tmp_path: Path) -> None:
+    live = LiveServer(port=0)
+    got: list[Received] = []
+    client = threading.Thread(
+        target=lambda: got.append(asyncio.run(collect(live.url, 20.0, set(WANTED), until=WANTED))), daemon=True
+    )
+    path = tmp_path / "live.mcap"
+    with Recorder(path, demo_metadata(), mirror=live) as rec:
+        client.start()
+        time.sleep(1.0)  # connected and subscribed to the channels advertised so far
+        rec.event(0, "INFO", "connected")
+        for _ in range(3):  # paced a little, as a flight is: about 10 messages per 1 ms cycle
+            demo_flight(rec, cycles=200, events=False)
+            time.sleep(0.2)
+        rec.event(1, "INFO", "landed")
+        client.join(timeout=20.0)
+    assert got, "the client did not finish"
+    received = got[0]
+    assert received.server_info["op"] == "serverInfo"
+    log = read_log(path)
+    assert set(received.channels) == set(log.channels)  # the same channels as the file, lazily added ones too
+    for topic, ch in received.channels.items():
+        assert ch["encoding"] == "json" and ch["schemaEncoding"] == "jsonschema"
+        assert ch["schemaName"] == log.channels[topic].schema_name
+    for topic, n in WANTED.items():
+        messages = received.messages.get(topic, [])
+        assert len(messages) >= n, (topic, len(messages))
+        validator = jsonschema.Draft202012Validator(json.loads(received.channels[topic]["schema"]))
+        file_times = set(log.times(topic))
+        for log_time, payload in messages:
+            msg = json.loads(payload)
+            assert not list(validator.iter_errors(msg)), topic
+            assert log_time in file_times  # the MCAP's log time
+    assert live.sent >= sum(WANTED.values())
+    live.close()  # idempotent (the recorder closed it)
+
+
+def test_a_port_in_use_is_one_clear_error() -> None:
+    first = LiveServer(port=0)
+    try:
+        with pytest.raises(LiveUnavailable, match="cannot serve the live view"):
+            LiveServer(port=first.port)
+    finally:
+        first.close()
