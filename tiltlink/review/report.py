@@ -1,6 +1,7 @@
 """`tiltlink review LOG [--plot PNG] [--compare LOG2] [--csv DIR] [--json]`: the summary of
 ``tiltlink.review.summary`` as a table (or JSON), side by side with a second log, plus CSV export and plots.
 
+``--ulog PX4.ulg`` puts PX4's own log of the flight beside it (`tiltlink.review.px4log`).
 ``--repair OUT`` writes what was recovered from a damaged or unfinished log as a complete, indexed MCAP file.
 ``--plot`` draws the paper's Fig. 6-8 / 10-12 style figure (needs matplotlib: ``pip install tiltlink[plot]``).
 """
@@ -18,6 +19,8 @@ from tiltlink.log.export import repair, write_csv
 from tiltlink.log.read import LogError, LogFile, read_log
 from tiltlink.log.wire_schema import WIRE_PROTOCOLS, split_wire_topic
 from tiltlink.review.plot import PlotUnavailable, plot
+from tiltlink.review.px4log import UlogError, compare, read_ulog
+from tiltlink.review.px4plot import plot_px4
 from tiltlink.review.summary import Summary, summarize
 
 
@@ -84,6 +87,50 @@ def _rows(s: Summary) -> list[tuple[str, str]]:
     ]
     for m in s["saturation"]["motors"]:
         rows.append((f"motor {m['motor']} at u_min / u_max [s]", f"{_fmt(m['at_min_s'])} / {_fmt(m['at_max_s'])}"))
+    if s.get("px4"):
+        rows += _px4_rows(s["px4"])
+    return rows
+
+
+def _triple(xs: Sequence[Any] | None, scale: float = 1.0, digits: int = 3) -> str:
+    return " / ".join(_fmt(x, scale, digits) for x in xs) if xs else "-"
+
+
+def _px4_rows(px: dict[str, Any]) -> list[tuple[str, str]]:
+    """The PX4 ULog rows (``--ulog``): what tiltlink commanded against what PX4 did."""
+    al = px["alignment"]
+    w0, w1 = px["window_s"]
+    rows = [
+        ("PX4 log (ULog)", f"{Path(px['file']).name}, {al['method']} offset {_fmt(al['offset_s'], digits=3)} s"),
+        ("PX4 compared over [s] (whole log)", f"{w0:.2f} .. {w1:.2f}"),
+    ]
+    rates, motors = px.get("rates", {}), px.get("motors", {})
+    att, pos, sat, fs = px.get("attitude", {}), px.get("position", {}), px.get("saturation", {}), px["failsafe"]
+    rows += [
+        ("PX4 rate sp - commanded RMS x/y/z [rad/s]", _triple(rates.get("diff_rms_rad_s"))),
+        ("PX4 motors mean", _triple(motors.get("mean"))),
+        ("PX4 motors at max [% samples]", _triple(motors.get("at_max_fraction"), 100, 1)),
+        ("PX4 motors - commanded RMS", _triple(motors.get("vs_commanded_rms"))),
+        (
+            "PX4-estimated red. error RMS/max [deg]",
+            f"{_fmt(att.get('red_rms_deg'))} / {_fmt(att.get('red_max_deg'))}",
+        ),
+        (
+            "PX4-estimated yaw error RMS/max [deg]",
+            f"{_fmt(att.get('yaw_rms_deg'))} / {_fmt(att.get('yaw_max_deg'))}",
+        ),
+        ("PX4-estimated pos. error RMS/max [m]", f"{_fmt(pos.get('err_rms_m'))} / {_fmt(pos.get('err_max_m'))}"),
+        (
+            "PX4 failsafe",
+            "-" if fs["failsafe"] is None else (f"YES at {fs['first_failsafe_s']:.2f} s" if fs["failsafe"] else "no"),
+        ),
+        ("PX4 failsafe flags set", ", ".join(fs["flags_set"]) or "none"),
+        (
+            "PX4 torque / thrust not achieved [%]",
+            f"{_fmt(sat.get('torque_not_achieved_fraction'), 100, 1)} / "
+            f"{_fmt(sat.get('thrust_not_achieved_fraction'), 100, 1)}",
+        ),
+    ]
     return rows
 
 
@@ -135,6 +182,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--repair", metavar="OUT", help="write what was recovered as a complete MCAP file (after kill -9 / power loss)"
     )
+    p.add_argument(
+        "--ulog",
+        metavar="ULG",
+        help="PX4's own log of the flight: aligned on wall-clock time and compared (summary, --json, --plot)",
+    )
     p.add_argument("--settle-pos", type=float, default=0.05, metavar="M", help="position settling band [m]")
     p.add_argument("--settle-deg", type=float, default=2.0, metavar="DEG", help="attitude settling band [deg]")
     return p
@@ -154,6 +206,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"warning: {log.warning}", file=sys.stderr)
         logs.append(log)
     runs = [summarize(log, args.settle_pos, args.settle_deg) for log in logs]
+    px4 = None
+    if args.ulog:
+        try:
+            px4 = compare(logs[0], read_ulog(args.ulog), args.ulog)
+        except UlogError as exc:
+            print(f"tiltlink review: --ulog: {exc}", file=sys.stderr)
+            return 2
+        runs[0]["px4"] = px4.summary
     if args.json:
         print(json.dumps(runs[0] if len(runs) == 1 else {"runs": runs}, indent=1, allow_nan=False))
     else:
@@ -177,6 +237,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"tiltlink review: {exc}", file=sys.stderr)
             return 1
         print(f"wrote {png}", file=sys.stderr)
+        if px4 is not None:
+            print(f"wrote {plot_px4(px4, logs[0], args.plot)}", file=sys.stderr)
     return 0
 
 
