@@ -80,8 +80,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.foxglove_client", description=__doc__.split("\n")[0])
     ap.add_argument("url")
     ap.add_argument("--seconds", type=float, default=5.0)
+    ap.add_argument("--topic", action="append", help="subscribe to this topic only (repeatable; default: all)")
     args = ap.parse_args(argv)
-    got = asyncio.run(collect(args.url, args.seconds))
+    got = asyncio.run(collect(args.url, args.seconds, set(args.topic) if args.topic else None))
     print(json.dumps({"channels": len(got.channels), "messages": {t: len(m) for t, m in got.messages.items()}}))
     return 0
 

@@ -5,6 +5,7 @@ advertised schemas; the live channels are the MCAP's channels, with the same log
 from __future__ import annotations
 
 import asyncio
+import itertools
 import json
 import threading
 import time
@@ -19,7 +20,9 @@ from tiltlink.log.live import LiveServer, LiveUnavailable
 from tiltlink.log.read import read_log
 from tiltlink.log.recorder import Recorder
 
-WANTED = {"/tiltlink/errors": 50, "/tf": 50, "/mavlink/in/ATTITUDE_QUATERNION": 50, "/events": 2}
+CYCLES = 1500  # 1.5 s of log time at 1 kHz: 75 messages per channel at the live view's 50 Hz
+# a frame channel is advertised at its first frame: the client subscribes a moment later (the flight runs unpaced)
+WANTED = {"/tiltlink/errors": 70, "/tf": 70, "/mavlink/in/ATTITUDE_QUATERNION": 30, "/events": 2}
 
 
 def test_a_websocket_client_receives_the_recorded_channels(tmp_path: Path) -> None:
@@ -33,10 +36,8 @@ def test_a_websocket_client_receives_the_recorded_channels(tmp_path: Path) -> No
         client.start()
         time.sleep(1.0)  # connected and subscribed to the channels advertised so far
         rec.event(0, "INFO", "connected")
-        for _ in range(3):  # paced a little, as a flight is: about 10 messages per 1 ms cycle
-            demo_flight(rec, cycles=200, events=False)
-            time.sleep(0.2)
-        rec.event(1, "INFO", "landed")
+        rec.event(1, "INFO", "armed")  # 1 ns apart: /events is never thinned
+        demo_flight(rec, cycles=CYCLES, events=False)
         client.join(timeout=20.0)
     assert got, "the client did not finish"
     received = got[0]
@@ -48,7 +49,9 @@ def test_a_websocket_client_receives_the_recorded_channels(tmp_path: Path) -> No
         assert ch["schemaName"] == log.channels[topic].schema_name
     for topic, n in WANTED.items():
         messages = received.messages.get(topic, [])
-        assert len(messages) >= n, (topic, len(messages))
+        assert n <= len(messages) <= max(n, CYCLES // 20 + 1), (topic, len(messages))  # thinned to 50 Hz
+        gaps = [b[0] - a[0] for a, b in itertools.pairwise(messages)]
+        assert topic == "/events" or min(gaps) >= 20_000_000, topic
         validator = jsonschema.Draft202012Validator(json.loads(received.channels[topic]["schema"]))
         file_times = set(log.times(topic))
         for log_time, payload in messages:
