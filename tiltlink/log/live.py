@@ -1,16 +1,16 @@
 """The live view: the recorder's channels served while flying with the Foxglove WebSocket protocol
 (``foxglove-sdk``), so Foxglove connects to ``ws://127.0.0.1:8765`` during the flight.
 
-`LiveServer` is a `tiltlink.log.recorder.MessageMirror`: the Recorder hands it each channel as it is registered
+`LiveServer` is a `tiltlink.log.protocol.MessageMirror`: the Recorder hands it each channel as it is registered
 and each message already JSON-encoded for the MCAP file. The WebSocket server runs in its own process
-(``python -m tiltlink.log.live``, at a lower CPU priority, started and stopped by its PID): a subscribed
-viewer makes the SDK serialize and send thousands of frames a second, and in the bridge's process that work
-(its threads, and the interpreter lock a Python thread handing messages to the SDK holds) took the CPU the
-control loop needed; ``bench.closed_loop --live`` measured the set-point latency p99 doubling on 2 cores. So
-the control thread only writes each message to a pipe (one non-blocking ``os.write``; when the server falls
-behind and the pipe is full, messages are dropped and counted, never waited for) and the server process does
-the rest. Each channel is served at up to ``max_hz`` (default `LIVE_HZ`, 50 Hz: a screen shows no more;
-``/events`` is never thinned); the MCAP file has every message.
+(``python -m tiltlink.log.live``, at nice `SERVER_NICE`, started and ended by its PID): in the bridge's process
+a subscribed viewer's traffic (the SDK's threads, and the interpreter lock a Python thread handing messages to
+the SDK holds) competes with the control thread. The control thread only thins, appends each message to a
+buffer and writes the buffer to a pipe every `BATCH_NS` of log time (one non-blocking ``os.write``, so the
+server and the viewer wake 50 times a second rather than once per message); when the server falls behind,
+what the pipe does not take waits in order up to a second's worth and later messages are dropped and counted,
+never waited for. Each channel is served at up to ``max_hz`` (default `LIVE_HZ`, 50 Hz: a screen shows no
+more; ``/events`` is never thinned); the MCAP file has every message.
 
 Pipe records: ``<B kind><I channel id><Q log time [ns]><I length>`` then the payload; kind 1 registers a
 channel (payload: topic, schema name and schema, NUL-separated), kind 2 is a message.
@@ -35,9 +35,12 @@ LIVE_HZ = 50.0
 UNTHINNED = frozenset({"/events"})
 #: the server process's nice increment: it yields the CPU to the control loop and the simulator
 SERVER_NICE = 10
+#: [ns of log time] the control thread hands the buffered messages to the pipe this often
+BATCH_NS = 20_000_000
 _HEAD = struct.Struct("<BIQI")
 _CHANNEL, _MESSAGE = 1, 2
 _F_SETPIPE_SZ = 1031  # Linux fcntl: a 1 MiB pipe holds about a second of the thinned stream
+_BACKLOG = 1 << 20  # [bytes] kept for a server that fell behind, beyond what the pipe holds
 
 
 class LiveUnavailable(RuntimeError):
@@ -71,7 +74,9 @@ class LiveServer:
 
             fcntl.fcntl(self._fd, _F_SETPIPE_SZ, 1 << 20)
         os.set_blocking(self._fd, False)
-        self._pending = b""  # the rest of a record the pipe took only part of
+        self._pending = b""  # what the pipe has not taken yet, in order
+        self._batch: list[bytes] = []  # records since the last write
+        self._batch_ns = -(2**62)  # log time of the last write [ns]
         self.sent = 0  # messages written to the server
         self.dropped = 0
         self._interval_ns = int(1e9 / max_hz) if max_hz > 0 else 0
@@ -86,7 +91,8 @@ class LiveServer:
     def add_channel(self, channel_id: int, topic: str, schema_name: str, schema: bytes) -> None:
         self._slots[channel_id] = [-(2**62), 0 if topic in UNTHINNED else self._interval_ns]
         payload = b"\0".join((topic.encode(), schema_name.encode(), schema))
-        self._send(_HEAD.pack(_CHANNEL, channel_id, 0, len(payload)) + payload, must=True)
+        self._batch.append(_HEAD.pack(_CHANNEL, channel_id, 0, len(payload)) + payload)
+        self._write()  # advertised at once (rare): a viewer subscribes before the channel's first message
 
     def add_message(self, channel_id: int, log_time_ns: int, data: bytes) -> None:
         slot = self._slots[channel_id]
@@ -94,45 +100,42 @@ class LiveServer:
         if 0 <= since < slot[1]:  # thinned to max_hz (a clock that went back restarts it)
             return
         slot[0] = log_time_ns
-        if self._send(_HEAD.pack(_MESSAGE, channel_id, log_time_ns, len(data)) + data, must=not slot[1]):
-            self.sent += 1
-        else:
-            self.dropped += 1
+        self._batch.append(_HEAD.pack(_MESSAGE, channel_id, log_time_ns, len(data)) + data)
+        if not 0 <= log_time_ns - self._batch_ns < BATCH_NS:
+            self._batch_ns = log_time_ns
+            self._write()
 
-    def _send(self, record: bytes, must: bool) -> bool:
-        """Write one record without waiting; False (dropped) when the pipe is full, unless ``must`` (a channel,
-        an event: kept in order behind what is pending)."""
-        if self._closed:
-            return False
+    def _write(self) -> None:
+        """Hand the batch to the pipe without waiting. What the pipe does not take waits, in order, while it is
+        under `_BACKLOG` bytes; past that new messages are dropped (the server fell behind; channel records are
+        always kept)."""
+        if self._closed or not (self._batch or self._pending):
+            return
+        batch, self._batch = self._batch, []
+        if len(self._pending) > _BACKLOG:
+            kept = [r for r in batch if r[0] == _CHANNEL]
+            self.dropped += len(batch) - len(kept)
+            batch = kept
+        self.sent += sum(1 for r in batch if r[0] == _MESSAGE)
+        data = self._pending + b"".join(batch)
         try:
-            if self._pending:
-                n = os.write(self._fd, self._pending)
-                self._pending = self._pending[n:]
-            if self._pending:
-                if not must:
-                    return False
-                self._pending += record
-                return True
-            n = os.write(self._fd, record)
-            self._pending = record[n:]
-            return True
+            n = os.write(self._fd, data)
         except BlockingIOError:
-            if must:
-                self._pending += record
-                return True
-            return False
+            n = 0
         except OSError:  # the server process is gone: the flight goes on without the live view
             self._closed = True
-            return False
+            return
+        self._pending = data[n:]
 
     def close(self) -> None:
         """Write what is pending, end the pipe and wait for the server process (by its PID). Idempotent."""
         if self._proc.poll() is None and not self._closed:
+            data = self._pending + b"".join(self._batch)
             self._closed = True
             with contextlib.suppress(OSError):
                 os.set_blocking(self._fd, True)
-                if self._pending:
-                    os.write(self._fd, self._pending)
+                while data:
+                    data = data[os.write(self._fd, data) :]
         self._closed = True
         with contextlib.suppress(OSError):
             assert self._proc.stdin is not None

@@ -103,6 +103,19 @@ class FlightRecorder(Protocol):
     ) -> None: ...
 
 
+class MessageMirror(Protocol):
+    """Where a Recorder also hands every channel and encoded message (the live view,
+    `tiltlink.log.live.LiveServer`); called on the control thread, so it must never wait."""
+
+    def add_channel(self, channel_id: int, topic: str, schema_name: str, schema: bytes) -> None: ...
+
+    def add_message(self, channel_id: int, log_time_ns: int, data: bytes) -> None: ...
+
+    def close(self) -> None:
+        """Called by `Recorder.close` after the file is finished."""
+        ...
+
+
 class NullRecorder:
     """Records nothing (``--no-record``); ``enabled`` is False. Also accepts `Recorder`'s ``log`` and ``pose``."""
 

@@ -31,13 +31,13 @@ from collections import deque
 from collections.abc import Sequence
 from pathlib import Path
 from types import TracebackType
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any
 
 from tiltlink import __version__
 from tiltlink.log.cycle import record_cycle
 from tiltlink.log.encode import encode_slow, make_encoder, metadata_strings, stamp
 from tiltlink.log.metadata import METADATA_NAME
-from tiltlink.log.protocol import CycleTiming, WireRecord
+from tiltlink.log.protocol import CycleTiming, MessageMirror, WireRecord
 from tiltlink.log.schemas import LOG_LEVELS, TOPICS, Schema, schema_bytes
 from tiltlink.log.wire_schema import WIRE_DIRECTIONS, WIRE_PROTOCOLS, frame_schema, wire_channel
 from tiltlink.log.writer import ChunkedWriter
@@ -56,19 +56,6 @@ TRAIL_PUBLISH_NS = 500_000_000
 TRAIL_POSES = 600
 
 Vec = Sequence[float]
-
-
-class MessageMirror(Protocol):
-    """Where a Recorder also hands every channel and encoded message (the live view,
-    `tiltlink.log.live.LiveServer`); called on the control thread, so it must only queue."""
-
-    def add_channel(self, channel_id: int, topic: str, schema_name: str, schema: bytes) -> None: ...
-
-    def add_message(self, channel_id: int, log_time_ns: int, data: bytes) -> None: ...
-
-    def close(self) -> None:
-        """Called by `Recorder.close` after the file is finished."""
-        ...
 
 
 class _Keeper(threading.Thread):
@@ -205,9 +192,6 @@ class Recorder:
         return cid
 
     # --- writing -------------------------------------------------------------------------------------------
-    def _write(self, topic: str, t_ns: int, msg: dict[str, Any]) -> None:
-        self._write_cid(self._channels[topic], t_ns, msg)
-
     def _write_cid(self, cid: int, t_ns: int, msg: dict[str, Any]) -> None:
         try:
             data = self._encode(msg)
