@@ -7,6 +7,10 @@ from __future__ import annotations
 import asyncio
 import itertools
 import json
+import os
+import re
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -20,6 +24,7 @@ from tiltlink.log.live import LiveServer, LiveUnavailable
 from tiltlink.log.read import read_log
 from tiltlink.log.recorder import Recorder
 
+ROOT = Path(__file__).resolve().parent.parent
 CYCLES = 1500  # 1.5 s of log time at 1 kHz: 75 messages per channel at the live view's 50 Hz
 # a frame channel is advertised at its first frame: the client subscribes a moment later (the flight runs unpaced)
 WANTED = {"/tiltlink/errors": 70, "/tf": 70, "/mavlink/in/ATTITUDE_QUATERNION": 30, "/events": 2}
@@ -69,3 +74,20 @@ def test_a_port_in_use_is_one_clear_error() -> None:
             LiveServer(port=first.port)
     finally:
         first.close()
+
+
+def _tiltlink(*args: str) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    cmd = [sys.executable, "-m", "tiltlink.app.cli", *args]
+    return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.e2e
+def test_demo_live_serves_while_flying_and_records(tmp_path: Path) -> None:
+    log = tmp_path / "demo.mcap"
+    r = _tiltlink("demo", "--live", "0", "--record", str(log), "-q")
+    assert r.returncode == 0, r.stderr
+    assert re.search(r"live view on ws://127\.0\.0\.1:\d+", r.stderr), r.stderr
+    assert read_log(log).complete
+    r = _tiltlink("demo", "--live", "--no-record")
+    assert r.returncode == 2 and "--live serves the recording's channels" in r.stderr
