@@ -135,8 +135,7 @@ def summarize(log: LogFile, settle_pos_m: float = 0.05, settle_deg: float = 2.0)
         "warning": log.warning,
         "recovered_messages": log.message_count,
         "run": {
-            k: meta.get(k)
-            for k in ("scenario", "law", "allocation", "output", "version", "start_time", "log_time")
+            k: meta.get(k) for k in ("scenario", "law", "allocation", "output", "version", "start_time", "log_time")
         },
         "duration_s": duration,
     }
