@@ -149,8 +149,10 @@ def test_trace_from_log_keeps_the_scenario_phase_only() -> None:
 
 
 @pytest.mark.e2e
-def test_through_mavlink_matches_in_process() -> None:
-    """One short case through the bridge and the SITL sim (lockstep, 250 Hz) against the in-process loop."""
+@pytest.mark.parametrize("link", ["mavlink", "zenoh"])
+def test_through_a_link_matches_in_process(link: str) -> None:
+    """One short case through the bridge and the SITL (lockstep, 250 Hz) against the in-process loop: over MAVLink
+    the simulator role, over Zenoh the autopilot role with PX4's Zenoh bridge (actuator_motors)."""
     from tiltlink.control.controller import ControllerOptions
     from tiltlink.control.reference import Step
     from tiltlink.experiments.common import DEFAULT_CONFIG, load
@@ -159,10 +161,13 @@ def test_through_mavlink_matches_in_process() -> None:
 
     cfg, params = load()
     sc = Step(dx=1.0, yaw_deg=90.0, duration=1.5)
-    mav = run_vehicle_through("mavlink", "a", cfg, ControllerOptions(), sc, DEFAULT_CONFIG, rate=250.0)
+    mav = run_vehicle_through(link, "a", cfg, ControllerOptions(), sc, DEFAULT_CONFIG, rate=250.0)
     proc = run_vehicle("a", cfg, params, ControllerOptions(), sc.reference, sc.duration, sc.start, dt=1 / 250)
-    n = min(len(mav.t), len(proc.t))
-    assert n > 300 and abs(mav.t[0] - proc.t[0]) < 0.01
-    assert np.abs(mav.p[:n] - proc.p[:n]).max() < 0.03  # 1.1 cm telemetry resolution, takeoff leftovers
-    assert np.degrees(np.abs(mav.yaw_err[:n] - proc.yaw_err[:n])).max() < 2.0
-    assert 0.8 < mav.p[n - 1, 0] == pytest.approx(proc.p[n - 1, 0], abs=0.03)  # the step is flown
+    assert len(mav.t) > 300 and abs(mav.t[0] - proc.t[0]) < 0.01
+    t = proc.t[(proc.t >= mav.t[0]) & (proc.t <= mav.t[-1])]  # one time grid: a link's run can start a step apart
+    for axis in range(3):
+        got = np.interp(t, mav.t, mav.p[:, axis])
+        want = np.interp(t, proc.t, proc.p[:, axis])
+        assert np.abs(got - want).max() < 0.03, axis  # 1.1 cm MAVLink telemetry resolution, takeoff leftovers
+    assert np.degrees(np.abs(np.interp(t, mav.t, mav.yaw_err) - np.interp(t, proc.t, proc.yaw_err))).max() < 2.0
+    assert 0.8 < mav.p[-1, 0] == pytest.approx(proc.p[-1, 0], abs=0.03)  # the step is flown

@@ -90,7 +90,7 @@ class ControlLoop:
         self._say = say or (lambda s: print(f"tiltlink: {s}", file=sys.stderr, flush=True))
         self.lockstep = opts.lockstep
         self.period = 1.0 / opts.control_rate
-        self.log = FlightLog(self.rec, self.t_ns, opts.lockstep, self.period)
+        self.log = FlightLog(self.rec, self.flight_ns, opts.lockstep, self.period)
         self.link = self._new_link()
         self.simulator = self.link.simulator  # we are the autopilot: arm locally, one set point per step
         self.event_driven = self.simulator or opts.lockstep
@@ -140,7 +140,11 @@ class ControlLoop:
         return time.monotonic() - self.t_wall0
 
     def t_ns(self) -> int:
-        """The flight clock now [ns]."""
+        """The log time now [ns]: Unix time in real time, the flight clock in lockstep (``FlightLog``)."""
+        return self.log.log_ns()
+
+    def flight_ns(self) -> int:
+        """The flight clock now [ns] (``clock``)."""
         return max(0, int(self.clock() * 1e9))
 
     # -- the per-poll pump -------------------------------------------------------------------------------

@@ -1,0 +1,93 @@
+"""The live view (``--live``): a real WebSocket client speaking the Foxglove protocol connects to the
+`LiveServer` a Recorder tees to, subscribes, receives the flight's messages and decodes them against the
+advertised schemas; the live channels are the MCAP's channels, with the same log times."""
+
+from __future__ import annotations
+
+import asyncio
+import itertools
+import json
+import os
+import re
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import jsonschema
+import pytest
+
+from bench.foxglove_client import Received, collect
+from bench.recorder import demo_flight, demo_metadata
+from tiltlink.log.live import LiveServer, LiveUnavailable
+from tiltlink.log.read import read_log
+from tiltlink.log.recorder import Recorder
+
+ROOT = Path(__file__).resolve().parent.parent
+CYCLES = 1500  # 1.5 s of log time at 1 kHz: 75 messages per channel at the live view's 50 Hz
+# a frame channel is advertised at its first frame: the client subscribes a moment later (the flight runs unpaced)
+WANTED = {"/tiltlink/errors": 70, "/tf": 70, "/mavlink/in/ATTITUDE_QUATERNION": 30, "/events": 2}
+
+
+def test_a_websocket_client_receives_the_recorded_channels(tmp_path: Path) -> None:
+    live = LiveServer(port=0)
+    got: list[Received] = []
+    client = threading.Thread(
+        target=lambda: got.append(asyncio.run(collect(live.url, 20.0, set(WANTED), until=WANTED))), daemon=True
+    )
+    path = tmp_path / "live.mcap"
+    with Recorder(path, demo_metadata(), mirror=live) as rec:
+        client.start()
+        time.sleep(1.0)  # connected and subscribed to the channels advertised so far
+        rec.event(0, "INFO", "connected")
+        rec.event(1, "INFO", "armed")  # 1 ns apart: /events is never thinned
+        demo_flight(rec, cycles=CYCLES, events=False)
+        client.join(timeout=20.0)
+    assert got, "the client did not finish"
+    received = got[0]
+    assert received.server_info["op"] == "serverInfo"
+    log = read_log(path)
+    assert set(received.channels) == set(log.channels)  # the same channels as the file, lazily added ones too
+    for topic, ch in received.channels.items():
+        assert ch["encoding"] == "json" and ch["schemaEncoding"] == "jsonschema"
+        assert ch["schemaName"] == log.channels[topic].schema_name
+    for topic, n in WANTED.items():
+        messages = received.messages.get(topic, [])
+        assert n <= len(messages) <= max(n, CYCLES // 20 + 1), (topic, len(messages))  # thinned to 50 Hz
+        gaps = [b[0] - a[0] for a, b in itertools.pairwise(messages)]
+        assert topic == "/events" or min(gaps) >= 20_000_000, topic
+        validator = jsonschema.Draft202012Validator(json.loads(received.channels[topic]["schema"]))
+        file_times = set(log.times(topic))
+        for log_time, payload in messages:
+            msg = json.loads(payload)
+            assert not list(validator.iter_errors(msg)), topic
+            assert log_time in file_times  # the MCAP's log time
+    assert live.sent >= sum(WANTED.values())
+    live.close()  # idempotent (the recorder closed it)
+
+
+def test_a_port_in_use_is_one_clear_error() -> None:
+    first = LiveServer(port=0)
+    try:
+        with pytest.raises(LiveUnavailable, match="cannot serve the live view"):
+            LiveServer(port=first.port)
+    finally:
+        first.close()
+
+
+def _tiltlink(*args: str) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    cmd = [sys.executable, "-m", "tiltlink.app.cli", *args]
+    return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.e2e
+def test_demo_live_serves_while_flying_and_records(tmp_path: Path) -> None:
+    log = tmp_path / "demo.mcap"
+    r = _tiltlink("demo", "--live", "0", "--record", str(log), "-q")
+    assert r.returncode == 0, r.stderr
+    assert re.search(r"live view on ws://127\.0\.0\.1:\d+", r.stderr), r.stderr
+    assert read_log(log).complete
+    r = _tiltlink("demo", "--live", "--no-record")
+    assert r.returncode == 2 and "--live serves the recording's channels" in r.stderr

@@ -1,0 +1,127 @@
+"""End to end over Zenoh: the bridge against the SITL's PX4 Zenoh role (``python -m sitl autopilot --link zenoh``),
+the three outputs, a second vehicle on the domain, and the router going away mid-flight.
+
+The SITL is a Zenoh client (as PX4 is) of the router the bridge embeds, or of a router process the test starts;
+every process is started here on free ports and stopped by its PID.
+"""
+
+from __future__ import annotations
+
+import signal
+import socket
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from tiltlink.bridge import EXIT_PEER_LOST, Bridge, BridgeError, BridgeOptions
+from tiltlink.control.config import load_config
+from tiltlink.control.controller import Controller
+from tiltlink.control.reference import Mission, make_scenario
+from tiltlink.experiments.sitl_process import SitlProcess
+from tiltlink.link.factory import make_link
+
+pytestmark = pytest.mark.e2e
+
+ROOT = Path(__file__).resolve().parents[1]
+SIH = ROOT / "configs" / "sih_quadx.toml"
+RATE = 250.0
+ROUTER = """
+import json, sys, time, zenoh
+c = zenoh.Config()
+c.insert_json5("mode", '"router"')
+c.insert_json5("listen/endpoints", json.dumps([sys.argv[1]]))
+c.insert_json5("scouting/multicast/enabled", "false")
+s = zenoh.open(c)
+print("router up", flush=True)
+while True:
+    time.sleep(1)
+"""
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture
+def procs() -> Iterator[Callable[..., SitlProcess]]:
+    made: list[SitlProcess] = []
+
+    def sitl(port: int, *extra: str, lockstep: bool = True) -> SitlProcess:
+        argv = ["autopilot", "--link", "zenoh", "--config", str(SIH), "--connect", f"tcp/127.0.0.1:{port}",
+                "--retry", "0.2", "--rate", f"{RATE:g}", *extra]  # fmt: skip
+        if lockstep:
+            argv.append("--lockstep")
+        p = SitlProcess(argv)
+        made.append(p)
+        return p
+
+    yield sitl
+    for p in made:
+        p.stop()
+
+
+def _bridge(port: int, output: str, scenario: str = "hover", lockstep: bool = True, **kw: Any) -> Bridge:
+    cfg = load_config(SIH)
+    opts = BridgeOptions(output=output, connect=f"zenoh:tcp/127.0.0.1:{port}", rate=RATE, lockstep=lockstep,
+                         heartbeat_timeout=20.0, **kw)  # fmt: skip
+    duration = {"hover": 1.0, "step": 4.0}[scenario]
+    mission = Mission(make_scenario(scenario, duration=duration), takeoff=1.0, settle=0.5, land=1.0)
+    return Bridge(opts, lambda: make_link(opts, cfg.geometry), Controller(cfg), mission, say=lambda s: None)
+
+
+@pytest.mark.parametrize("output", ["motors", "torque-thrust", "rates"])
+def test_the_step_converges_over_zenoh(procs: Any, output: str) -> None:
+    port = _free_port()
+    procs(port)
+    stats = _bridge(port, output, "step").run()
+    s = stats.summary()
+    assert stats.max_yaw_deg > 120.0 and stats.max_red_deg > 10.0, s  # flew the 2 m / 135 deg step
+    assert stats.final_pos_err < 0.1 and abs(stats.final_yaw_deg) < 5.0, s
+
+
+def test_a_second_vehicle_on_the_domain_is_ignored(procs: Any) -> None:
+    port = _free_port()
+    procs(port)
+    procs(port, "--sysid", "2", lockstep=False)  # another PX4 on the same router and domain
+    bridge = _bridge(port, "motors")
+    stats = bridge.run()
+    assert stats.control_cycles > 0.9 * RATE * 3.5 and stats.final_pos_err < 0.05
+    assert bridge.link.ignored > 50 and bridge.link.telemetry.status.system_id == 1
+
+
+def test_the_router_going_away_mid_flight_is_a_lost_peer(procs: Any) -> None:
+    port = _free_port()
+    router = SitlProcess.__new__(SitlProcess)  # a plain child process: the router, stopped by PID below
+    import subprocess
+
+    proc = subprocess.Popen([sys.executable, "-c", ROUTER, f"tcp/127.0.0.1:{port}"], stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, text=True, start_new_session=True)  # fmt: skip
+    try:
+        assert proc.stdout is not None and "router up" in proc.stdout.readline()
+        procs(port, lockstep=False)
+        bridge = _bridge(port, "rates", lockstep=False, peer_timeout=0.5, grace=2.0)
+        assert router is not None
+
+        def kill_router() -> None:
+            while bridge.stage != "flying":
+                time.sleep(0.01)
+            time.sleep(0.5)
+            proc.send_signal(signal.SIGKILL)
+
+        threading.Thread(target=kill_router, daemon=True).start()
+        t0 = time.monotonic()
+        with pytest.raises(BridgeError) as info:
+            bridge.run()
+        assert info.value.code == EXIT_PEER_LOST and "PX4 or the router went away" in str(info.value)
+        assert not bridge.link.router and time.monotonic() - t0 < 30.0  # the bridge was a client of it
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait(5.0)
