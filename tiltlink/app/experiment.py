@@ -34,6 +34,19 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--realistic", action="store_true", help="flip: plant with 15 ms rotor lag and +10 %% inertia")
     p.add_argument("-n", type=int, help="sweep: number of initial conditions (default 10000; 200 with --quick)")
     p.add_argument("--seed", type=int, default=0, help="sweep: random seed")
+    p.add_argument("--horizon", type=float, metavar="S", help="sweep: simulated time per run (default 10 s)")
+    p.add_argument("--scheduler", metavar="ADDR", help="sweep: run on the Dask cluster whose scheduler is at ADDR "
+                   "(tcp://HOST:8786); its workers need tiltlink installed")
+    p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
+                   help="sweep --scheduler: give up reaching the scheduler after S seconds (default 10)")
+    p.add_argument("--workers", type=int, metavar="N", help="sweep: start a local Dask cluster of N processes")
+    p.add_argument("--chunk", type=int, default=1000, metavar="N",
+                   help="sweep: runs per task (default 1000; the result does not depend on it)")
+    p.add_argument("--vary", action="append", metavar="KEY=LO:HI:N",
+                   help="sweep: a robustness map over plant parameters (repeatable; keys: inertia, inertia_xy, "
+                   "inertia_z, rotor_lag [s], arm_length, kappa; factors except rotor_lag)")
+    p.add_argument("--cases", metavar="LIST", help="sweep --vary: comma-separated cases (default: proposed, "
+                   "conventional, proposed_sat, conventional_sat)")
     return p  # fmt: skip
 
 
@@ -75,7 +88,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.name == "flip":
         options["realistic"] = args.realistic
     if args.name == "sweep":
-        options.update(n=args.n, seed=args.seed)
+        if args.scheduler and args.workers is not None:
+            print("tiltlink experiment: give --scheduler or --workers, not both", file=sys.stderr)
+            return 2
+        cases = [c.strip() for c in args.cases.split(",") if c.strip()] if args.cases else None
+        options.update(n=args.n, seed=args.seed, horizon=args.horizon, scheduler=args.scheduler,
+                       workers=args.workers, chunk=args.chunk, vary=args.vary, cases=cases,
+                       timeout=args.connect_timeout)  # fmt: skip
     try:
         result = run_experiment(args.name, quick=args.quick, **options)
     except (ValueError, OSError, RuntimeError) as exc:
@@ -87,19 +106,40 @@ def main(argv: list[str] | None = None) -> int:
         cfg, _ = load(args.config)
         paths = record(result.traces, Path(args.record), args.name, cfg)
         result.notes.append(f"recorded {len(paths)} MCAP file(s) in {args.record}")
+    is_map = result.name == "sweep-map"
     if args.plot:
         try:
-            from tiltlink.experiments.plots import plot
+            if is_map:
+                from tiltlink.experiments.robustness import plot_map as plot
+            else:
+                from tiltlink.experiments.plots import plot
+            plot(result, args.plot)
         except ImportError as exc:
             print(f"tiltlink experiment: --plot needs matplotlib ({exc}); pip install matplotlib", file=sys.stderr)
             return 2
-        plot(result, args.plot)
+        except ValueError as exc:
+            print(f"tiltlink experiment: {exc}", file=sys.stderr)
+            return 2
         result.notes.append(f"figure written to {args.plot}")
     if args.markdown:
         cmd = "tiltlink experiment " + " ".join(a for a in (argv if argv is not None else sys.argv[1:]))
-        Path(args.markdown).write_text(format_markdown(result, cmd), encoding="utf-8")
+        if is_map:
+            from tiltlink.experiments.robustness import markdown
+        else:
+            markdown = format_markdown
+        Path(args.markdown).write_text(markdown(result, cmd), encoding="utf-8")
     if args.json:
-        print(json.dumps(result.as_json(), indent=2))
+        if is_map:
+            from tiltlink.experiments.robustness import map_json
+
+            print(json.dumps(map_json(result), indent=2))
+        else:
+            print(json.dumps(result.as_json(), indent=2))
+    elif is_map:
+        from tiltlink.experiments.robustness import tables
+
+        print(format_table(result))
+        print(tables(result))
     else:
         print(format_table(result))
         print(format_cases(result))

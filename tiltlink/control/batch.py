@@ -9,7 +9,11 @@ Every function takes arrays with a leading batch axis — quaternions ``(N, 4)``
 * :func:`tilt_prioritized` — eq. (21) with (22), (23), :func:`tiltlink.control.laws.tilt_prioritized` (and ``exact``);
 * :func:`conventional` — eq. (35), :func:`tiltlink.control.laws.conventional`;
 * :func:`allocate_plus` — eqs. (41)-(47), :class:`tiltlink.control.allocation.PlusPrioritized`;
-* :func:`rk4_attitude` — one RK4 step of the attitude dynamics (11)-(12) with the torque held.
+* :func:`rk4_attitude` — one RK4 step of the attitude dynamics (11)-(12) with the torque held
+  (:func:`rk4_attitude_staged`: the torque given per RK4 stage).
+
+The compiled twin of the sweep's whole closed loop (law, allocation, RK4, 1° tests) is
+:mod:`tiltlink.control.kernel`; it reproduces these functions bit for bit.
 
 The laws here take the set-point case the sweep needs: constant ``q_d`` with ω_d = ω̇_d = 0 is allowed, and so
 is any ω_d, ω̇_d given per vehicle.
@@ -32,6 +36,7 @@ __all__ = [
     "quat_mul",
     "reduced_angle",
     "rk4_attitude",
+    "rk4_attitude_staged",
     "split",
     "tilt_prioritized",
     "yaw_angle",
@@ -186,14 +191,33 @@ def _deriv(q: Array, w: Array, tau: Array, J: Array) -> tuple[Array, Array]:
     return np.concatenate((dq0, dv), axis=1), dw
 
 
-def rk4_attitude(q: Array, w: Array, tau: Array, inertia: tuple[float, float, float], dt: float) -> tuple[Array, Array]:
-    """One classic RK4 step of (11)-(12) over ``dt`` [s] with the body torque ``tau`` [N m] held; q renormalized."""
+def rk4_attitude(
+    q: Array, w: Array, tau: Array, inertia: tuple[float, float, float] | Array, dt: float
+) -> tuple[Array, Array]:
+    """One classic RK4 step of (11)-(12) over ``dt`` [s] with the body torque ``tau`` [N m] held; q renormalized.
+
+    ``inertia`` is (3,) or one row per vehicle (N, 3) [kg m²].
+    """
+    return rk4_attitude_staged(q, w, tau, tau, tau, inertia, dt)
+
+
+def rk4_attitude_staged(
+    q: Array,
+    w: Array,
+    tau_1: Array,
+    tau_23: Array,
+    tau_4: Array,
+    inertia: tuple[float, float, float] | Array,
+    dt: float,
+) -> tuple[Array, Array]:
+    """:func:`rk4_attitude` with the torque given per stage: ``tau_1`` at the start, ``tau_23`` at the half step
+    (stages 2 and 3), ``tau_4`` at the end (a torque moving along a known solution, e.g. a rotor lag)."""
     J = np.asarray(inertia, dtype=float)
     h = 0.5 * dt
-    a_q, a_w = _deriv(q, w, tau, J)
-    b_q, b_w = _deriv(q + h * a_q, w + h * a_w, tau, J)
-    c_q, c_w = _deriv(q + h * b_q, w + h * b_w, tau, J)
-    d_q, d_w = _deriv(q + dt * c_q, w + dt * c_w, tau, J)
+    a_q, a_w = _deriv(q, w, tau_1, J)
+    b_q, b_w = _deriv(q + h * a_q, w + h * a_w, tau_23, J)
+    c_q, c_w = _deriv(q + h * b_q, w + h * b_w, tau_23, J)
+    d_q, d_w = _deriv(q + dt * c_q, w + dt * c_w, tau_4, J)
     q1 = q + dt / 6.0 * (a_q + 2.0 * (b_q + c_q) + d_q)
     w1 = w + dt / 6.0 * (a_w + 2.0 * (b_w + c_w) + d_w)
     return q1 / np.linalg.norm(q1, axis=1, keepdims=True), w1

@@ -1,10 +1,13 @@
 """Beyond the paper: the almost-global convergence claim (Sec. IV-B (ii), (iv)) on N random initial conditions.
 
 Initial attitude errors uniform on S³, initial body rates uniform in a ball of radius ``w_max`` [rad/s]
-(seeded), set point q_d = identity, ω_d = 0. The attitude equations (11)-(12) are integrated for all N vehicles
-at once (:mod:`tiltlink.control.batch`, RK4 at 1 kHz, torque held over each step). Cases: both laws, without
+(seeded), set point q_d = identity, ω_d = 0. The attitude equations (11)-(12) are integrated by RK4 at 1 kHz,
+torque held over each step, by the compiled kernel (:mod:`tiltlink.control.kernel`, through
+:mod:`tiltlink.experiments.montecarlo`: in-process over all cores, or on a Dask cluster); :func:`simulate_numpy`
+is the NumPy batch path (:mod:`tiltlink.control.batch`) it reproduces bit for bit. Cases: both laws, without
 saturation (torque applied as demanded) and with it (the prioritized allocation (41)-(47) at hover thrust for
-both laws, so only the law differs).
+both laws, so only the law differs). ``vary`` turns the sweep into a robustness map
+(:mod:`tiltlink.experiments.robustness`).
 
 A run counts as converged when, at the end of the horizon, φ_red < 1°, φ_yaw < 1° and |ω| < 0.05 rad/s; its
 time-to-converge is the time after which φ_red and φ_yaw both stay below 1° (``t_converge_*``), or φ_red alone
@@ -20,6 +23,7 @@ import numpy as np
 
 from tiltlink.control import batch as vz
 from tiltlink.experiments.common import Result, load
+from tiltlink.experiments.montecarlo import DEFAULT_CHUNK, Case, Plant, Raw, make_model, run_cases, run_chunk
 from tiltlink.experiments.runner import claim
 
 CASES = {  # name: (law, saturation)
@@ -43,7 +47,7 @@ def initial_conditions(n: int, seed: int, w_max: float) -> tuple[np.ndarray, np.
     return q, w
 
 
-def simulate(
+def simulate_numpy(
     law: str,
     saturation: bool,
     q0: np.ndarray,
@@ -52,10 +56,14 @@ def simulate(
     horizon: float,
     dt: float = 1e-3,
     progress: str | None = None,
+    plant: Plant | None = None,
 ) -> dict[str, np.ndarray]:
-    """Integrate all runs; returns final states and per-run time-to-converge [s] (inf if never)."""
+    """The NumPy batch path (:mod:`tiltlink.control.batch`, all runs one array step at a time): the reference the
+    compiled kernel is held to, bit for bit. Returns :func:`summarize`'s per-run arrays."""
     g = cfg.geometry
     batch = vz.tilt_prioritized if law == "tilt" else vz.conventional
+    row = (plant or Plant()).row(cfg.inertia, dt)
+    j_plant, scale, (a_half, a_one) = row[0:3], row[3:6], row[6:8]
     q, w = q0.copy(), w0.copy()
     n = len(q)
     q_d = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
@@ -63,12 +71,19 @@ def simulate(
     tol = np.radians(TOL_DEG)
     last_out = np.zeros(n)  # last time the run was outside the tolerance
     last_red = np.zeros(n)  # ... the reduced attitude alone
+    tau_plant = np.zeros((n, 3))  # the lagged plant torque (rotors at hover at t = 0)
     steps = round(horizon / dt)
     for k in range(steps):
         tau = batch(q, w, q_d, cfg.attitude, cfg.inertia)
         if saturation:
             _, tau, _ = vz.allocate_plus(f, tau, g.arm_length, g.kappa, g.u_min, g.u_max)
-        q, w = vz.rk4_attitude(q, w, tau, cfg.inertia, dt)
+        c = scale * tau  # the plant's l and κ (9)
+        if a_one != 0.0:  # first-order rotor lag, exact along the step (as sitl.dynamics)
+            d = tau_plant - c
+            t1, tau_plant = tau_plant, c + a_one * d
+            q, w = vz.rk4_attitude_staged(q, w, t1, c + a_half * d, tau_plant, j_plant, dt)
+        else:
+            q, w = vz.rk4_attitude(q, w, c, j_plant, dt)
         q_e = vz.attitude_error(q, q_d)
         red_out = vz.reduced_angle(q_e) >= tol
         out = red_out | (vz.yaw_angle(q_e) >= tol)
@@ -80,18 +95,57 @@ def simulate(
             print(f"\r{progress:<18} [{bar:<30}] {100 * done:5.1f}%", end="", file=sys.stderr, flush=True)
     if progress:
         print(file=sys.stderr)
+    return summarize(Raw(q, w, last_out, last_red))
+
+
+def simulate(
+    law: str,
+    saturation: bool,
+    q0: np.ndarray,
+    w0: np.ndarray,
+    cfg: Any,
+    horizon: float,
+    dt: float = 1e-3,
+    plant: Plant | None = None,
+) -> dict[str, np.ndarray]:
+    """The same as :func:`simulate_numpy` with the compiled kernel over all cores (the sweep's path)."""
+    model = make_model(cfg, horizon, dt, TOL_DEG)
+    raw = run_chunk(model, Case(law, saturation, plant or Plant()), q0, w0, parallel=True)
+    return summarize(raw)
+
+
+def summarize(raw: Raw) -> dict[str, np.ndarray]:
+    """Per-run verdicts from the final states: converged (φ_red, φ_yaw < 1° and |ω| < 0.05 rad/s at the end),
+    time to converge [s] (inf if not), final angles [deg] and rates."""
+    q, w = raw.q, raw.w
+    q_d = np.tile([1.0, 0.0, 0.0, 0.0], (len(q), 1))
     q_e = vz.attitude_error(q, q_d)
     red, yaw = np.degrees(vz.reduced_angle(q_e)), np.degrees(vz.yaw_angle(q_e))
     converged = (red < TOL_DEG) & (yaw < TOL_DEG) & (np.linalg.norm(w, axis=1) < W_TOL)
-    t_conv = np.where(converged, last_out, np.inf)
-    t_red = np.where(converged, last_red, np.inf)
     return {
         "converged": converged,
-        "t_converge": t_conv,
-        "t_red_converge": t_red,
+        "t_converge": np.where(converged, raw.t_out, np.inf),
+        "t_red_converge": np.where(converged, raw.t_red, np.inf),
         "red_deg": red,
         "yaw_deg": yaw,
         "w": w,
+    }
+
+
+def metrics(r: dict[str, np.ndarray]) -> dict[str, float]:
+    """A case's numbers from :func:`summarize`'s arrays."""
+    ok = r["converged"]
+    t = r["t_converge"][ok]
+    tr = r["t_red_converge"][ok]
+    inf = float("inf")
+    return {
+        "converged_fraction": float(ok.mean()),
+        "t_converge_p50_s": float(np.percentile(t, 50)) if len(t) else inf,
+        "t_converge_p95_s": float(np.percentile(t, 95)) if len(t) else inf,
+        "t_converge_max_s": float(t.max()) if len(t) else inf,
+        "t_red_converge_p50_s": float(np.percentile(tr, 50)) if len(t) else inf,
+        "t_red_converge_p95_s": float(np.percentile(tr, 95)) if len(t) else inf,
+        "n_not_converged": float((~ok).sum()),
     }
 
 
@@ -104,36 +158,47 @@ def run(
     horizon: float | None = None,
     progress: bool = True,
     through: str = "process",
+    scheduler: str | None = None,
+    workers: int | None = None,
+    chunk: int = DEFAULT_CHUNK,
+    vary: list[str] | None = None,
+    cases: list[str] | None = None,
+    timeout: float = 10.0,
     **_: object,
 ) -> Result:
+    """The sweep (or, with ``vary``, a robustness map: :mod:`tiltlink.experiments.robustness`); ``scheduler`` /
+    ``workers``: on a Dask cluster (:mod:`tiltlink.experiments.montecarlo`)."""
     if through != "process":
         raise ValueError(f"sweep --through {through}: the sweep is vectorized in-process by design (N = 10 000 runs)")
+    if n is not None and n < 1:
+        raise ValueError(f"sweep -n must be >= 1, got {n}")
+    cluster = {"scheduler": scheduler, "workers": workers, "chunk": chunk, "timeout": timeout}
+    show = progress and sys.stderr.isatty()
+    if vary:
+        from tiltlink.experiments import robustness
+
+        return robustness.run_map(vary, cases, quick=quick, config=config, n=n, seed=seed, w_max=w_max,
+                                  horizon=horizon, progress=show, **cluster)  # fmt: skip
+    if cases:
+        raise ValueError("sweep --cases goes with --vary (the plain sweep's claims need all four cases)")
     cfg, _params = load(config)
     n = n or (200 if quick else 10_000)
     horizon = horizon or (4.0 if quick else 10.0)
     q0, w0 = initial_conditions(n, seed, w_max)
-    cases: dict[str, dict[str, float]] = {}
+    model = make_model(cfg, horizon, 1e-3, TOL_DEG)
+    raw = run_cases(model, {k: Case(law, sat) for k, (law, sat) in CASES.items()}, q0, w0, progress=show, **cluster)
+    cases_out: dict[str, dict[str, float]] = {}
     extra: dict[str, Any] = {}
     notes = [f"N = {n}, seed {seed}, |w0| <= {w_max} rad/s, horizon {horizon} s at 1 kHz"]
-    for name, (law, sat) in CASES.items():
-        r = simulate(law, sat, q0, w0, cfg, horizon, progress=name if progress and sys.stderr.isatty() else None)
-        ok = r["converged"]
+    for name in CASES:
+        r = summarize(raw[name])
+        cases_out[name] = metrics(r)
         extra[name] = r["t_converge"]
-        t = r["t_converge"][ok]
-        cases[name] = {
-            "converged_fraction": float(ok.mean()),
-            "t_converge_p50_s": float(np.percentile(t, 50)) if len(t) else float("inf"),
-            "t_converge_p95_s": float(np.percentile(t, 95)) if len(t) else float("inf"),
-            "t_converge_max_s": float(t.max()) if len(t) else float("inf"),
-            "t_red_converge_p50_s": float(np.percentile(r["t_red_converge"][ok], 50)) if len(t) else float("inf"),
-            "t_red_converge_p95_s": float(np.percentile(r["t_red_converge"][ok], 95)) if len(t) else float("inf"),
-            "n_not_converged": float((~ok).sum()),
-        }
-        for i in np.nonzero(~ok)[0][:10]:
+        for i in np.nonzero(~r["converged"])[0][:10]:
             notes.append(f"{name}: run {i} did not converge: q0 = {np.round(q0[i], 4).tolist()}, "
                          f"w0 = {np.round(w0[i], 3).tolist()} rad/s; final red {r['red_deg'][i]:.2f} deg, "
                          f"yaw {r['yaw_deg'][i]:.2f} deg")  # fmt: skip
-    p, c, ps, cs = (cases[k] for k in CASES)
+    p, c, ps, cs = (cases_out[k] for k in CASES)
     claims = [
         claim("Sec. IV-B (ii)/(iv): the proposed law converges from almost all initial conditions, no saturation "
               "(value: converged fraction)", p["converged_fraction"], p["converged_fraction"] == 1.0),
@@ -151,4 +216,4 @@ def run(
               "(value: median time to both < 1 deg, proposed - conventional [s])",
               p["t_converge_p50_s"] - c["t_converge_p50_s"], p["t_converge_p50_s"] > c["t_converge_p50_s"]),
     ]  # fmt: skip
-    return Result("sweep", cases, claims, [], notes, extra)
+    return Result("sweep", cases_out, claims, [], notes, extra)

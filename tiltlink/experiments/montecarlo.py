@@ -1,0 +1,261 @@
+"""The sweep's Monte Carlo engine: cases × chunks of initial conditions, in-process or on a Dask cluster.
+
+A *case* is a law, saturation on/off and a plant (:class:`Plant`: how the simulated vehicle differs from the
+controller's model; the controller always keeps the config's). The initial conditions are drawn once, from the
+seed, by the caller; the work is cut into chunks of consecutive runs and every chunk is integrated by the compiled
+kernel (:mod:`tiltlink.control.kernel`). Each run depends only on its own initial condition and case, so the
+result is the same, bit for bit, for any chunk size, any number of workers and in-process (tested).
+
+* In-process (:func:`run_cases` without a cluster): chunk after chunk, each spread over the cores
+  (``kernel.run_parallel``).
+* On Dask (``scheduler="tcp://HOST:8786"``, or ``workers=N`` for a local cluster of N one-thread processes): one
+  task per chunk (``kernel.run_serial``: Dask does the spreading). A chunk's initial conditions travel inside
+  its task, so a task lost with a killed worker is simply run again elsewhere (Dask's own fault handling) and
+  gives the same numbers. Workers need tiltlink importable (``pip install tiltlink``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import sys
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from tiltlink.control import kernel
+from tiltlink.control.config import VehicleConfig
+
+__all__ = [
+    "DEFAULT_CHUNK",
+    "Case",
+    "ClusterError",
+    "Model",
+    "Plant",
+    "Raw",
+    "collect",
+    "connect",
+    "make_model",
+    "run_cases",
+    "run_chunk",
+    "submit",
+]
+
+DEFAULT_CHUNK = 1000
+"""Runs per chunk: about a second of one core at the full horizon, small enough to balance, large to amortize."""
+
+
+class ClusterError(RuntimeError):
+    """The Dask cluster cannot be used (unreachable scheduler, dask.distributed missing); one line."""
+
+
+@dataclass(frozen=True)
+class Plant:
+    """The simulated vehicle's deviation from the controller's model (all 1 / 0: the paper's ideal plant).
+
+    ``inertia``: factors on (J_xx, J_yy, J_zz); ``arm_length``, ``kappa``: factors on the roll/pitch and yaw
+    torque per unit rotor thrust difference (eq. (9) with the plant's l and κ; the allocation keeps the
+    config's); ``rotor_lag``: first-order rotor time constant T [s] (0: instantaneous rotors, as the paper).
+    """
+
+    inertia: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    arm_length: float = 1.0
+    kappa: float = 1.0
+    rotor_lag: float = 0.0
+
+    def row(self, inertia: tuple[float, float, float], dt: float) -> np.ndarray:
+        """The kernel's plant row (:data:`tiltlink.control.kernel.PLANT_COLUMNS`) for the nominal inertia."""
+        T = self.rotor_lag
+        lag = (math.exp(-0.5 * dt / T), math.exp(-dt / T)) if T > 0.0 else (0.0, 0.0)  # as sitl.dynamics
+        j = [inertia[i] * self.inertia[i] for i in range(3)]
+        return np.array([*j, self.arm_length, self.arm_length, self.kappa, *lag], dtype=float)
+
+
+@dataclass(frozen=True)
+class Case:
+    law: str  # "tilt" (21) or "conventional" (35)
+    saturation: bool  # the prioritized allocation (41)-(47) at hover thrust, or the torque as demanded
+    plant: Plant = Plant()
+
+
+@dataclass(frozen=True)
+class Model:
+    """The controller's numbers and the loop's, taken from a config once (small, picklable: sent with tasks)."""
+
+    ctl: tuple[float, ...]  # kp_xy, kd_xy, kp_z, kd_z, J_xx, J_yy, J_zz
+    alloc: tuple[float, ...]  # l, κ, τ_max,xy (41), 4 u_min, 4 u_max, -4 u_max, -4 u_min
+    inertia: tuple[float, float, float]
+    thrust: float  # [N] collective thrust asked of the allocation (hover)
+    dt: float
+    steps: int
+    tol: float  # [rad] the 1° tolerance
+    lim2: float  # tan²(tol / 2)
+
+
+class Raw(NamedTuple):
+    """Per-run outputs of a case: final q (n, 4), ω (n, 3), last time outside the tolerance (n,) [s] for both
+    angles and for φ_red alone."""
+
+    q: np.ndarray
+    w: np.ndarray
+    t_out: np.ndarray
+    t_red: np.ndarray
+
+
+def make_model(cfg: VehicleConfig, horizon: float, dt: float, tol_deg: float) -> Model:
+    g, a = cfg.geometry, cfg.attitude
+    tol = float(np.radians(tol_deg))
+    return Model(
+        ctl=(a.kp_xy, a.kd_xy, a.kp_z, a.kd_z, *cfg.inertia),
+        alloc=(
+            g.arm_length,
+            g.kappa,
+            (g.u_max - g.u_min) * g.arm_length,
+            4.0 * g.u_min,
+            4.0 * g.u_max,
+            -4.0 * g.u_max,
+            -4.0 * g.u_min,
+        ),
+        inertia=cfg.inertia,
+        thrust=cfg.hover_thrust,
+        dt=dt,
+        steps=round(horizon / dt),
+        tol=tol,
+        lim2=math.tan(0.5 * tol) ** 2,
+    )
+
+
+def run_chunk(model: Model, case: Case, q0: np.ndarray, w0: np.ndarray, parallel: bool = False) -> Raw:
+    """Integrate the runs (q0, w0) of one case over the horizon with the compiled kernel; set point q_d = I."""
+    n = len(q0)
+    q_d = np.zeros((n, 4))
+    q_d[:, 0] = 1.0
+    plant = np.tile(case.plant.row(model.inertia, model.dt), (n, 1))
+    out = kernel.empty_outputs(n)
+    run = kernel.run_parallel if parallel else kernel.run_serial
+    law = kernel.LAW_TILT if case.law == "tilt" else kernel.LAW_CONVENTIONAL
+    run(np.ascontiguousarray(q0, dtype=float), np.ascontiguousarray(w0, dtype=float), q_d, law, case.saturation,
+        np.array(model.ctl), np.array(model.alloc), plant, model.thrust, model.dt, model.steps, model.tol,
+        model.lim2, *out)  # fmt: skip
+    return Raw(*out)
+
+
+def _chunks(n: int, chunk: int) -> list[tuple[int, int]]:
+    if chunk < 1:
+        raise ValueError(f"chunk must be >= 1, got {chunk}")
+    return [(lo, min(n, lo + chunk)) for lo in range(0, n, chunk)]
+
+
+def _join(parts: list[Raw]) -> Raw:
+    return Raw(*(np.concatenate([getattr(p, f) for p in parts]) for f in Raw._fields))
+
+
+def run_cases(
+    model: Model,
+    cases: Mapping[str, Case],
+    q0: np.ndarray,
+    w0: np.ndarray,
+    chunk: int = DEFAULT_CHUNK,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    progress: bool = False,
+    timeout: float = 10.0,
+) -> dict[str, Raw]:
+    """Every case on every initial condition: in-process, on the Dask scheduler at ``scheduler``, or on a local
+    cluster of ``workers`` processes. ``progress`` draws a bar on stderr (Dask's for a cluster)."""
+    if scheduler is None and workers is None:
+        return _in_process(model, cases, q0, w0, chunk, progress)
+    with connect(scheduler, workers, timeout) as client:
+        pending = submit(client, model, cases, q0, w0, chunk)
+        if progress:
+            from distributed import progress as dask_progress
+
+            with contextlib.redirect_stdout(sys.stderr):  # Dask draws on stdout; keep stdout for --json
+                dask_progress(pending.futures)
+        return collect(client, pending)
+
+
+def _in_process(
+    model: Model, cases: Mapping[str, Case], q0: np.ndarray, w0: np.ndarray, chunk: int, progress: bool
+) -> dict[str, Raw]:
+    spans = _chunks(len(q0), chunk)
+    out: dict[str, Raw] = {}
+    for name, case in cases.items():
+        parts = []
+        for k, (lo, hi) in enumerate(spans):
+            parts.append(run_chunk(model, case, q0[lo:hi], w0[lo:hi], parallel=True))
+            if progress:
+                done = (k + 1) / len(spans)
+                bar = "#" * int(30 * done)
+                print(f"\r{name:<24.24} [{bar:<30}] {100 * done:5.1f}%", end="", file=sys.stderr, flush=True)
+        if progress:
+            print(file=sys.stderr)
+        out[name] = _join(parts)
+    return out
+
+
+# -- Dask ----------------------------------------------------------------------------------------------------
+
+
+@contextlib.contextmanager
+def connect(scheduler: str | None, workers: int | None, timeout: float = 10.0) -> Iterator[Any]:
+    """A ``distributed.Client`` on the scheduler at ``scheduler`` or on a fresh local cluster of ``workers``
+    one-thread processes (closed on exit). Raises :class:`ClusterError` (one line) if it cannot be had."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError as exc:  # pragma: no cover - a declared dependency
+        raise ClusterError(f"--scheduler / --workers need dask.distributed ({exc}); pip install distributed") from None
+    cluster = None
+    if scheduler is not None:
+        quiet = logging.getLogger("distributed")
+        level = quiet.level
+        quiet.setLevel(logging.CRITICAL)  # the retries' warnings: the one error below says it
+        try:
+            client = Client(scheduler, timeout=timeout)
+        except (OSError, TimeoutError, ValueError):
+            raise ClusterError(f"cannot reach the Dask scheduler at {scheduler} within {timeout:g} s") from None
+        finally:
+            quiet.setLevel(level)
+    else:
+        if workers is None or workers < 1:
+            raise ValueError(f"--workers must be >= 1, got {workers}")
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR)  # fmt: skip
+        client = Client(cluster)
+    try:
+        yield client
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+class Pending(NamedTuple):
+    futures: list[Any]
+    layout: list[tuple[str, int]]  # (case name, chunk count) in submission order
+
+
+def submit(
+    client: Any, model: Model, cases: Mapping[str, Case], q0: np.ndarray, w0: np.ndarray, chunk: int = DEFAULT_CHUNK
+) -> Pending:
+    """One task per (case, chunk); the task holds its initial conditions (so Dask can rerun it anywhere)."""
+    spans = _chunks(len(q0), chunk)
+    futures, layout = [], []
+    for name, case in cases.items():
+        for lo, hi in spans:
+            futures.append(client.submit(run_chunk, model, case, q0[lo:hi].copy(), w0[lo:hi].copy(), pure=True))
+        layout.append((name, len(spans)))
+    return Pending(futures, layout)
+
+
+def collect(client: Any, pending: Pending) -> dict[str, Raw]:
+    """Wait for every task (reruns of lost ones included) and join the chunks in run order."""
+    results = client.gather(pending.futures)
+    out, k = {}, 0
+    for name, count in pending.layout:
+        out[name] = _join(results[k : k + count])
+        k += count
+    return out
