@@ -1,8 +1,8 @@
 """The convergence sweep's closed loop fused per vehicle and compiled with numba: law, allocation, RK4, check.
 
 One call integrates N vehicles over a whole horizon; each vehicle runs its own loop over the steps with its state
-in registers (:func:`run_serial` on one core, :func:`run_parallel` over the cores with ``prange``). It is the
-same arithmetic as the NumPy batch path (:mod:`tiltlink.control.batch` as driven by
+in registers, four vehicles interleaved (:func:`run_serial` on one core, :func:`run_parallel` over the cores
+with ``prange``). It is the same arithmetic as the NumPy batch path (:mod:`tiltlink.control.batch` as driven by
 :func:`tiltlink.experiments.sweep.simulate_numpy`), written out in the same operation order, so the two agree
 bit for bit (``tests/test_kernel.py``); the one libm call that may differ is ``atan2`` in the 1° test
 (NumPy uses its own SIMD arctan2, at most 1 ulp away), reached only within 1e-9 of the tolerance.
@@ -67,33 +67,18 @@ def _error(d0, d1, d2, d3, q0, q1, q2, q3):  # type: ignore[no-untyped-def]
     return e0, e1, e2, e3
 
 
-@njit(**_OPTS)
-def _outside(x1, x2, y1, y2, lim2, tol):  # type: ignore[no-untyped-def]
-    """2 atan2(hypot(x1, x2), hypot(y1, y2)) >= tol, as batch.reduced_angle / yaw_angle (hypot(x, 0) = |x|).
-
-    The exact form only within 1e-9 of the bound: elsewhere |x|² vs tan²(tol/2) |y|² (``lim2``) decides.
-    """
-    a2 = x1 * x1 + x2 * x2
-    b2 = y1 * y1 + y2 * y2
-    if a2 > b2 * lim2 * (1.0 + 1e-9):
-        return True
-    if a2 < b2 * lim2 * (1.0 - 1e-9):
-        return False
-    return 2.0 * math.atan2(math.hypot(x1, x2), math.hypot(y1, y2)) >= tol  # NaN (diverged): False, as NumPy
-
-
 @njit(inline="always", **_OPTS)
-def _step(k, st, pl, law, sat, ctl, alloc, f, dt, tol, lim2):  # type: ignore[no-untyped-def]
-    """One control + physics step of one vehicle: ``st`` = (q (4), ω (3), plant torque (3), t_out, t_red),
-    ``pl`` = (q_d (4), plant row (8)); returns the new ``st``."""
-    q0, q1, q2, q3, wx, wy, wz, px, py, pz, last_out, last_red = st
+def _step(k, st, pl, s, law, sat, ctl, alloc, f, dt, tol, lim2):  # type: ignore[no-untyped-def]
+    """One control + physics step of one vehicle: ``st`` = (q (4), ω (3), plant torque (3), t_out, t_red, q_e (4)
+    of q), ``pl`` = (q_d (4), plant row (8)), ``s`` = hypot(q_e0, q_e3) for the tilt law; returns the new ``st``."""
+    q0, q1, q2, q3, wx, wy, wz, px, py, pz, last_out, last_red, e0, e1, e2, e3 = st
     d0, d1, d2, d3, jx, jy, jz, gx, gy, gz, a_half, a_one = pl
+    lim_hi, lim_lo = lim2 * (1.0 + 1e-9), lim2 * (1.0 - 1e-9)
     kp_xy, kd_xy, kp_z, kd_z, cjx, cjy, cjz = ctl[0], ctl[1], ctl[2], ctl[3], ctl[4], ctl[5], ctl[6]
     l, kappa, tmax, f_lo, f_hi, z_lo, z_hi = alloc[0], alloc[1], alloc[2], alloc[3], alloc[4], alloc[5], alloc[6]
     h = 0.5 * dt
     h6 = dt / 6.0
-    # ---- controller: (13), (14)
-    e0, e1, e2, e3 = _error(d0, d1, d2, d3, q0, q1, q2, q3)
+    # ---- controller: (13) q_e (carried from the previous step's check: the same q, the same numbers), (14)
     ex, ey, ez = 0.0 - wx, 0.0 - wy, 0.0 - wz
     # τ_ff of (23) with ω̇_d = 0: J·0 − Jω × ω
     hx, hy, hz = cjx * wx, cjy * wy, cjz * wz
@@ -103,7 +88,6 @@ def _step(k, st, pl, law, sat, ctl, alloc, f, dt, tol, lim2):  # type: ignore[no
     sgn = 1.0 if e0 >= 0.0 else -1.0  # (22)
     if law == 0:
         # (18), (20): the split, with the core's singularity rule and exact rescaling of tiny q0, q3
-        s = math.hypot(e0, e3)
         if s == 0.0:
             r1, r2, y3 = e1, e2, 0.0
         else:
@@ -166,12 +150,21 @@ def _step(k, st, pl, law, sat, ctl, alloc, f, dt, tol, lim2):  # type: ignore[no
     q0, q1, q2, q3 = n0 / nn, n1 / nn, n2 / nn, n3 / nn
     # ---- the 1° tests on the new attitude error (13)
     e0, e1, e2, e3 = _error(d0, d1, d2, d3, q0, q1, q2, q3)
-    if _outside(e1, e2, e0, e3, lim2, tol):
-        last_red = (k + 1) * dt
-        last_out = last_red
-    elif _outside(e3, 0.0, e0, 0.0, lim2, tol):
-        last_out = (k + 1) * dt
-    return (q0, q1, q2, q3, wx, wy, wz, px, py, pz, last_out, last_red)
+    # the 1° tests of batch.reduced_angle / yaw_angle: 2 atan2(hypot(q1, q2), hypot(q0, q3)) and
+    # 2 atan2(|q3|, |q0|) >= tol; away from the bound (by 1e-9 relative) the squares vs tan²(tol/2) decide
+    t = (k + 1) * dt
+    r2, s2 = e1 * e1 + e2 * e2, e0 * e0 + e3 * e3
+    y2, x2 = e3 * e3, e0 * e0
+    red_hi, red_lo = r2 > s2 * lim_hi, r2 < s2 * lim_lo
+    yaw_hi, yaw_lo = y2 > x2 * lim_hi, y2 < x2 * lim_lo
+    if (red_hi or red_lo) and (yaw_hi or yaw_lo):  # clear of both bounds: no atan2 (the common case)
+        red_out, out = red_hi, red_hi or yaw_hi
+    else:
+        red_out = 2.0 * math.atan2(math.hypot(e1, e2), math.hypot(e0, e3)) >= tol
+        out = red_out or 2.0 * math.atan2(abs(e3), abs(e0)) >= tol
+    last_red = t if red_out else last_red
+    last_out = t if out else last_out
+    return (q0, q1, q2, q3, wx, wy, wz, px, py, pz, last_out, last_red, e0, e1, e2, e3)
 
 
 @njit(**_OPTS)
@@ -180,7 +173,8 @@ def _load(i, q_init, w_init, q_d, plant):  # type: ignore[no-untyped-def]
           0.0, 0.0, 0.0, 0.0, 0.0)  # plant torque 0: rotors at hover at t = 0  # fmt: skip
     pl = (q_d[i, 0], q_d[i, 1], q_d[i, 2], q_d[i, 3], plant[i, 0], plant[i, 1], plant[i, 2], plant[i, 3],
           plant[i, 4], plant[i, 5], plant[i, 6], plant[i, 7])  # fmt: skip
-    return st, pl
+    e = _error(pl[0], pl[1], pl[2], pl[3], st[0], st[1], st[2], st[3])
+    return (*st, *e), pl
 
 
 @njit(**_OPTS)
@@ -192,37 +186,52 @@ def _store(i, st, q_out, w_out, t_out, t_red):  # type: ignore[no-untyped-def]
 
 
 @njit(**_OPTS)
-def _run_pair(j, q_init, w_init, q_d, law, sat, ctl, alloc, plant, f, dt, steps, tol, lim2, q_out, w_out, t_out, t_red):  # type: ignore[no-untyped-def]
-    """Vehicles 2j and 2j + 1 (or 2j alone at the end) over ``steps`` steps, interleaved: the two independent
-    dependency chains keep the core busy where one alone waits on its divisions."""
+def _run_quad(j, q_init, w_init, q_d, law, sat, ctl, alloc, plant, f, dt, steps, tol, lim2, q_out, w_out, t_out, t_red):  # type: ignore[no-untyped-def]
+    """Vehicles 4j .. 4j + 3 over ``steps`` steps, interleaved (the rest one by one at the end): four independent
+    dependency chains keep the core busy. (18)'s hypot(q0, q3) of the four is called back to back before the
+    four steps, so the register spills of a libm call happen once per iteration, not once per vehicle."""
     n = q_init.shape[0]
-    i = 2 * j
-    sa, pa = _load(i, q_init, w_init, q_d, plant)
-    if i + 1 < n:
+    i = 4 * j
+    if i + 3 < n:
+        sa, pa = _load(i, q_init, w_init, q_d, plant)
         sb, pb = _load(i + 1, q_init, w_init, q_d, plant)
+        sc, pc = _load(i + 2, q_init, w_init, q_d, plant)
+        sd, pd = _load(i + 3, q_init, w_init, q_d, plant)
         for k in range(steps):
-            sa = _step(k, sa, pa, law, sat, ctl, alloc, f, dt, tol, lim2)
-            sb = _step(k, sb, pb, law, sat, ctl, alloc, f, dt, tol, lim2)
+            ha = math.hypot(sa[12], sa[15]) if law == 0 else 0.0
+            hb = math.hypot(sb[12], sb[15]) if law == 0 else 0.0
+            hc = math.hypot(sc[12], sc[15]) if law == 0 else 0.0
+            hd = math.hypot(sd[12], sd[15]) if law == 0 else 0.0
+            sa = _step(k, sa, pa, ha, law, sat, ctl, alloc, f, dt, tol, lim2)
+            sb = _step(k, sb, pb, hb, law, sat, ctl, alloc, f, dt, tol, lim2)
+            sc = _step(k, sc, pc, hc, law, sat, ctl, alloc, f, dt, tol, lim2)
+            sd = _step(k, sd, pd, hd, law, sat, ctl, alloc, f, dt, tol, lim2)
+        _store(i, sa, q_out, w_out, t_out, t_red)
         _store(i + 1, sb, q_out, w_out, t_out, t_red)
+        _store(i + 2, sc, q_out, w_out, t_out, t_red)
+        _store(i + 3, sd, q_out, w_out, t_out, t_red)
     else:
-        for k in range(steps):
-            sa = _step(k, sa, pa, law, sat, ctl, alloc, f, dt, tol, lim2)
-    _store(i, sa, q_out, w_out, t_out, t_red)
+        for m in range(i, n):
+            sa, pa = _load(m, q_init, w_init, q_d, plant)
+            for k in range(steps):
+                ha = math.hypot(sa[12], sa[15]) if law == 0 else 0.0
+                sa = _step(k, sa, pa, ha, law, sat, ctl, alloc, f, dt, tol, lim2)
+            _store(m, sa, q_out, w_out, t_out, t_red)
 
 
 @njit(**_OPTS)
 def run_serial(q_init, w_init, q_d, law, sat, ctl, alloc, plant, f, dt, steps, tol, lim2, q_out, w_out, t_out, t_red):  # type: ignore[no-untyped-def]
     """All vehicles on the calling thread (a Dask task, or one core)."""
-    for j in range((q_init.shape[0] + 1) // 2):
-        _run_pair(j, q_init, w_init, q_d, law, sat, ctl, alloc, plant, f, dt, steps, tol, lim2, q_out, w_out, t_out,
+    for j in range((q_init.shape[0] + 3) // 4):
+        _run_quad(j, q_init, w_init, q_d, law, sat, ctl, alloc, plant, f, dt, steps, tol, lim2, q_out, w_out, t_out,
                   t_red)  # fmt: skip
 
 
 @njit(parallel=True, **_OPTS)
 def run_parallel(q_init, w_init, q_d, law, sat, ctl, alloc, plant, f, dt, steps, tol, lim2, q_out, w_out, t_out, t_red):  # type: ignore[no-untyped-def]
     """All vehicles over numba's threads (``prange``; each vehicle is independent, so the result is the same)."""
-    for j in prange((q_init.shape[0] + 1) // 2):
-        _run_pair(j, q_init, w_init, q_d, law, sat, ctl, alloc, plant, f, dt, steps, tol, lim2, q_out, w_out, t_out,
+    for j in prange((q_init.shape[0] + 3) // 4):
+        _run_quad(j, q_init, w_init, q_d, law, sat, ctl, alloc, plant, f, dt, steps, tol, lim2, q_out, w_out, t_out,
                   t_red)  # fmt: skip
 
 

@@ -24,6 +24,7 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
+import numba
 import numpy as np
 
 from tiltlink.control import kernel
@@ -135,12 +136,22 @@ def run_chunk(model: Model, case: Case, q0: np.ndarray, w0: np.ndarray, parallel
     q_d[:, 0] = 1.0
     plant = np.tile(case.plant.row(model.inertia, model.dt), (n, 1))
     out = kernel.empty_outputs(n)
-    run = kernel.run_parallel if parallel else kernel.run_serial
     law = kernel.LAW_TILT if case.law == "tilt" else kernel.LAW_CONVENTIONAL
-    run(np.ascontiguousarray(q0, dtype=float), np.ascontiguousarray(w0, dtype=float), q_d, law, case.saturation,
-        np.array(model.ctl), np.array(model.alloc), plant, model.thrust, model.dt, model.steps, model.tol,
-        model.lim2, *out)  # fmt: skip
+    if parallel:
+        # threads take 16 vehicle pairs at a time instead of one fixed half each: on a shared machine a thread
+        # whose core is busy elsewhere does less, rather than holding up the call
+        with numba.parallel_chunksize(16):
+            kernel.run_parallel(*_args(model, case, q0, w0, q_d, law, plant, out))
+    else:
+        kernel.run_serial(*_args(model, case, q0, w0, q_d, law, plant, out))
     return Raw(*out)
+
+
+def _args(model: Model, case: Case, q0: np.ndarray, w0: np.ndarray, q_d: np.ndarray, law: int, plant: np.ndarray,
+          out: tuple[np.ndarray, ...]) -> tuple[Any, ...]:  # fmt: skip
+    return (np.ascontiguousarray(q0, dtype=float), np.ascontiguousarray(w0, dtype=float), q_d, law, case.saturation,
+            np.array(model.ctl), np.array(model.alloc), plant, model.thrust, model.dt, model.steps, model.tol,
+            model.lim2, *out)  # fmt: skip
 
 
 def _chunks(n: int, chunk: int) -> list[tuple[int, int]]:
