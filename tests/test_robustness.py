@@ -38,7 +38,7 @@ def test_map_cli_json_markdown_and_figure(tmp_path, capsys) -> None:
     assert grid["axes"] == {"inertia": [1.0, 1.2], "rotor_lag": [0.0, 0.02]} and grid["n"] == 12
     assert len(grid["cells"]) == 8 and {c["case"] for c in grid["cells"]} == {"proposed_sat", "conventional_sat"}
     assert all({"converged_fraction", "t_converge_p50_s", "t_converge_p95_s"} <= set(c) for c in grid["cells"])
-    assert [c["pass"] for c in out["claims"]] == [True, True]  # the ideal-plant cell, both laws
+    assert len(out["claims"]) == 4 and all(c["pass"] for c in out["claims"])  # the ideal cell x 2, Sec. IV-C x 2
     # the ideal cell is the plain sweep's numbers for the same runs
     q0, w0 = sweep.initial_conditions(12, 0, 10.0)
     ideal = next(c for c in grid["cells"] if c["case"] == "proposed_sat" and c["inertia"] == 1 and c["rotor_lag"] == 0)

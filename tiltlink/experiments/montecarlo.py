@@ -193,18 +193,19 @@ def _in_process(
     model: Model, cases: Mapping[str, Case], q0: np.ndarray, w0: np.ndarray, chunk: int, progress: bool
 ) -> dict[str, Raw]:
     spans = _chunks(len(q0), chunk)
+    total, done = len(cases) * len(spans), 0
     out: dict[str, Raw] = {}
     for name, case in cases.items():
         parts = []
-        for k, (lo, hi) in enumerate(spans):
+        for lo, hi in spans:
             parts.append(run_chunk(model, case, q0[lo:hi], w0[lo:hi], parallel=True))
-            if progress:
-                done = (k + 1) / len(spans)
-                bar = "#" * int(30 * done)
-                print(f"\r{name:<24.24} [{bar:<30}] {100 * done:5.1f}%", end="", file=sys.stderr, flush=True)
-        if progress:
-            print(file=sys.stderr)
+            done += 1
+            if progress:  # one bar for the whole sweep, naming the case at work
+                bar = "#" * int(30 * done / total)
+                print(f"\r[{bar:<30}] {100 * done / total:5.1f}%  {name:<48.48}", end="", file=sys.stderr, flush=True)
         out[name] = _join(parts)
+    if progress:
+        print(file=sys.stderr)
     return out
 
 

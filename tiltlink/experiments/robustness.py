@@ -181,12 +181,31 @@ def run_map(
 
 
 def _claims(rows: list[dict[str, Any]], keys: list[str]) -> list[dict[str, Any]]:
-    """What a map can check without knowing its answer: the ideal plant, if it is a cell, converges everywhere."""
+    """The ideal-plant cell, if in the grid, converges everywhere (as the sweep); and Sec. IV-C over the grid, for
+    each law pair mapped: the proposed law's reduced attitude converges faster (p95) and it converges from at
+    least as many runs as the conventional law, in every cell."""
     ideal = [r for r in rows if all(r[k] == (0.0 if k == "rotor_lag" else 1.0) for k in keys)]
     out = []
     for r in ideal:
         text = f"the ideal-plant cell converges from every initial condition, {r['case']} (value: converged fraction)"
         out.append(claim(text, r["converged_fraction"], r["converged_fraction"] == 1.0))
+    cells: dict[tuple[float, ...], dict[str, dict[str, Any]]] = {}
+    for r in rows:
+        cells.setdefault(tuple(r[k] for k in keys), {})[r["case"]] = r
+    for p, c in (("proposed", "conventional"), ("proposed_sat", "conventional_sat")):
+        pairs = [(v[p], v[c]) for v in cells.values() if p in v and c in v]
+        if not pairs:
+            continue
+        gaps = [b["t_red_converge_p95_s"] - a["t_red_converge_p95_s"] for a, b in pairs]
+        margin = min((g for g in gaps if not math.isnan(g)), default=math.nan)  # nan: neither converged there
+        text = (
+            f"Sec. IV-C over the grid: {p}'s reduced attitude converges faster than {c}'s in every cell (value: "
+            "smallest margin of the p95 time to red. err < 1 deg [s])"
+        )
+        out.append(claim(text, margin, margin > 0.0))
+        lead = min(a["converged_fraction"] - b["converged_fraction"] for a, b in pairs)
+        out.append(claim(f"... and {p} converges from at least as many runs as {c} in every cell (value: smallest "
+                         "converged-fraction difference)", lead, lead >= 0.0))  # fmt: skip
     return out
 
 
@@ -202,17 +221,22 @@ def map_json(result: Result) -> dict[str, Any]:
 
 def _fmt_cell(r: dict[str, Any]) -> str:
     frac = 100.0 * r["converged_fraction"]
-    head = f"{frac:.0f} %" if frac in (0.0, 100.0) else f"{frac:.1f} %"
+    head = f"{frac:.0f} %" if frac in (0.0, 100.0) else f"{frac:.2f} %"
     if not math.isfinite(r["t_converge_p50_s"]):
         return head
-    return f"{head} · {r['t_converge_p50_s']:.2f} / {r['t_converge_p95_s']:.2f}"
+    return (f"{head} · {r['t_converge_p50_s']:.2f} / {r['t_converge_p95_s']:.2f} · "
+            f"{r['t_red_converge_p50_s']:.2f} / {r['t_red_converge_p95_s']:.2f}")  # fmt: skip
 
 
 def markdown(result: Result, command: str) -> str:
     """The map as Markdown: the command, notes and claims, then :func:`tables`."""
     lines = [f"### {result.name}", "", f"`{command}`", ""]
     lines += [f"- {n}" for n in result.notes]
-    lines += ["- each entry: converged fraction · time to converge (reduced and yaw error < 1°) p50 / p95 [s]", ""]
+    lines += [
+        "- each entry: converged fraction · time to converge (reduced and yaw error < 1°) p50 / p95 [s] · "
+        "time to converge of the reduced attitude alone (the tilt) p50 / p95 [s]",
+        "",
+    ]
     if result.claims:
         lines += ["| | value | claim |", "|---|---:|---|"]
         for c in result.claims:
@@ -223,7 +247,7 @@ def markdown(result: Result, command: str) -> str:
 
 def tables(result: Result) -> str:
     """Per case a grid (two keys: rows the first, columns the second) or one list of cells (any other count);
-    each entry is the converged fraction · t_converge p50 / p95 [s]."""
+    each entry is the converged fraction · t_converge p50 / p95 · t_red_converge p50 / p95 [s]."""
     grid = result.extra["map"]
     axes: dict[str, list[float]] = grid["axes"]
     keys = list(axes)
@@ -256,7 +280,8 @@ def tables(result: Result) -> str:
 
 
 def plot_map(result: Result, path: str) -> None:
-    """Heat maps (two keys) or curves (one key): converged fraction, t_converge p50 and p95 per case (PNG)."""
+    """Heat maps (two keys) or curves (one key): converged fraction, t_converge p50 and p95, t_red_converge p95 per
+    case (PNG)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -269,7 +294,8 @@ def plot_map(result: Result, path: str) -> None:
         raise ValueError(f"--plot draws a map of one or two --vary keys, not {len(keys)} (the JSON has them all)")
     cases: list[str] = grid["cases"]
     metrics = [("converged_fraction", "converged fraction"), ("t_converge_p50_s", "t_converge p50 [s]"),
-               ("t_converge_p95_s", "t_converge p95 [s]")]  # fmt: skip
+               ("t_converge_p95_s", "t_converge p95 [s]"),
+               ("t_red_converge_p95_s", "reduced attitude: t p95 [s]")]  # fmt: skip
     rows = grid["cells"]
 
     def values(case: str, metric: str) -> np.ndarray:
@@ -281,7 +307,7 @@ def plot_map(result: Result, path: str) -> None:
     title = (f"{grid['config']}: N = {grid['n']} per cell, |w0| <= {grid['w_max']} rad/s, horizon "
              f"{grid['horizon_s']} s (controller: nominal model; plant varied)")  # fmt: skip
     if len(keys) == 1:
-        fig, axs = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
+        fig, axs = plt.subplots(1, len(metrics), figsize=(17, 4), constrained_layout=True)
         x = axes[keys[0]]
         for ax, (metric, label) in zip(axs, metrics, strict=True):
             for case in cases:
@@ -291,12 +317,15 @@ def plot_map(result: Result, path: str) -> None:
         axs[0].legend()
     else:
         k0, k1 = keys
-        fig, axs = plt.subplots(len(cases), 3, figsize=(15, 3.6 * len(cases) + 0.6), constrained_layout=True,
-                                squeeze=False)  # fmt: skip
+        fig, axs = plt.subplots(len(cases), len(metrics), figsize=(20, 3.6 * len(cases) + 0.6),
+                                constrained_layout=True, squeeze=False)  # fmt: skip
         for j, (metric, label) in enumerate(metrics):
             stack = np.stack([values(c, metric) for c in cases])
             finite = stack[np.isfinite(stack)]
-            lo, hi = (0.0, 1.0) if j == 0 else ((finite.min(), finite.max()) if finite.size else (0.0, 1.0))
+            if j == 0:  # converged fraction: from 0.99 (or lower, if the data go lower) to 1, so 99.9 % shows
+                lo, hi = (min(0.99, float(finite.min())) if finite.size else 0.0), 1.0
+            else:
+                lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
             cmap = plt.get_cmap("viridis" if j == 0 else "magma_r").with_extremes(bad="0.75")
             for i, case in enumerate(cases):
                 ax = axs[i, j]
@@ -308,7 +337,12 @@ def plot_map(result: Result, path: str) -> None:
                 ax.set_ylabel(f"{k0} ({KEYS[k0]})")
                 ax.set_title(f"{case}: {label}")
                 for (a, b), x in np.ndenumerate(v):
-                    text = "-" if not np.isfinite(x) else (f"{100 * x:.0f}%" if j == 0 else f"{x:.2f}")
+                    if not np.isfinite(x):
+                        text = "-"
+                    elif j == 0:
+                        text = "100%" if x == 1.0 else f"{100 * x:.2f}%"
+                    else:
+                        text = f"{x:.2f}"
                     shade = 0.0 if not np.isfinite(x) else (x - lo) / (hi - lo or 1.0)
                     dark = shade < 0.5 if j == 0 else shade > 0.5
                     ax.text(b, a, text, ha="center", va="center", fontsize=7, color="w" if dark else "k")
