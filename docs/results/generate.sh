@@ -1,6 +1,7 @@
 #!/bin/sh
 # Regenerate docs/results: figures (PNG), claims/metrics tables (Markdown) and raw JSON, full forms.
-# Run from the repository root: sh docs/results/generate.sh   (the 10 000-run sweep takes several minutes)
+# Run from the repository root: sh docs/results/generate.sh   (the 10 000-run sweep takes about 30 s, the
+# robustness map, 42 cells x 2 laws x 2000 runs, about 2 minutes on 2 cores)
 set -u
 out=docs/results
 exp() { python -m tiltlink.app.cli experiment "$@"; echo "exit $? : tiltlink experiment $*" >&2; }
@@ -11,5 +12,7 @@ exp flip --plot $out/flip.png --markdown $out/flip.md --record logs/experiments 
 exp flip --realistic --plot $out/flip-realistic.png --markdown $out/flip-realistic.md --no-record > $out/flip-realistic.txt
 exp flip --through mavlink --markdown $out/flip-mavlink.md --no-record > $out/flip-mavlink.txt
 exp sweep --plot $out/sweep.png --markdown $out/sweep.md > $out/sweep.txt
+exp sweep --vary inertia=0.7:1.3:7 --vary rotor_lag=0:0.05:6 --cases proposed_sat,conventional_sat -n 2000 \
+    --plot $out/sweep-map.png --markdown $out/sweep-map.md --json > $out/sweep-map.json
 cat $out/reorient.md $out/recovery.md $out/recovery-mavlink.md $out/flip.md $out/flip-realistic.md \
-    $out/flip-mavlink.md $out/sweep.md > $out/claims.md
+    $out/flip-mavlink.md $out/sweep.md $out/sweep-map.md > $out/claims.md
