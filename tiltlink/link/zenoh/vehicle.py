@@ -211,9 +211,13 @@ class ZenohLink:
         while q:
             topic, payload, att = q.popleft()
             gid = att[17:33] if len(att) >= 33 else None
-            if self.gid is not None and gid is not None and gid != self.gid:
-                self.ignored += 1
-                continue
+            if gid is not None:
+                if self.gid is None:
+                    if topic != "/fmu/out/vehicle_status":
+                        continue  # not locked yet: only vehicle_status says which PX4 is ours
+                elif gid != self.gid:
+                    self.ignored += 1  # another PX4 on the domain
+                    continue
             try:
                 if topic == "/fmu/out/vehicle_odometry":
                     tel.odometry(self._codecs[topic].unpack(payload), now)
