@@ -51,6 +51,19 @@ def test_demo_flies_records_and_summarizes(tmp_path: Path) -> None:
     assert meta["tiltlink"]["log_time"] == "flight_clock"  # lockstep: log times are the simulated clock
 
 
+def test_demo_over_zenoh_flies_the_full_controller(tmp_path: Path) -> None:
+    """tiltlink demo --link zenoh: the SITL's PX4 Zenoh role, the router in the bridge, actuator_motors."""
+    log = tmp_path / "demo-zenoh.mcap"
+    r = _tiltlink("demo", "--link", "zenoh", "--record", str(log), "-q", timeout=120.0)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout.strip().splitlines()[-1])
+    assert summary["exit_code"] == 0 and summary["max_yaw_err_deg"] > 120 and summary["final_pos_err_m"] < 0.05
+    assert "--link zenoh" in summary["sitl"] and summary["ignored_messages"] == 0
+    with open(log, "rb") as f:
+        topics = {ch.topic for ch in make_reader(f).get_summary().channels.values()}
+    assert "/zenoh/out/fmu/in/actuator_motors" in topics and "/zenoh/in/fmu/out/vehicle_odometry" in topics
+
+
 @pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full")
 def test_a_flight_whose_recording_failed_says_so() -> None:
     """Disk full: the flight goes on (exit 0) and the summary, human and JSON, says the recording failed."""
