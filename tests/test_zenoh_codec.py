@@ -160,3 +160,33 @@ def test_torque_thrust_setpoint_is_frd_normalized_and_clamped() -> None:
     roll, pitch, yaw, thr = torque_thrust_setpoint(10.0, (0.2828427, 0.2828427, 0.04), u)  # FLU torque
     assert (roll, pitch, yaw, thr) == pytest.approx((0.1, -0.1, -0.1, 0.5), rel=1e-6)
     assert torque_thrust_setpoint(100.0, (100.0, -100.0, math.nan), u) == (1.0, 1.0, -1.0, 1.0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.sampled_from(sorted(m.OUT_TOPICS)),
+            st.one_of(
+                st.binary(max_size=160),
+                st.builds(lambda b: b"\x00\x01\x00\x00" + b, st.binary(min_size=0, max_size=160)),
+            ),
+            st.one_of(st.just(b""), st.binary(min_size=33, max_size=33)),
+        ),
+        max_size=20,
+    )
+)
+def test_the_zenoh_link_survives_any_payload_on_any_topic(samples: list[tuple[str, bytes, bytes]]) -> None:
+    """Hostile input at the bridge's Zenoh subscribers: garbage, short bodies, NaN/inf fields (random floats),
+    foreign GIDs. No exception; what does not decode is counted; the state stays finite or is flagged."""
+    from tiltlink.link.zenoh.vehicle import ZenohLink
+
+    link = ZenohLink("motors", load_config(ROOT / "configs" / "sih_quadx.toml").geometry, "zenoh:tcp/127.0.0.1:1")
+    link.gid = bytes(16)  # locked onto a vehicle; most random attachments are another one's
+    for topic, payload, att in samples:
+        link.feed(topic, payload, att)
+    accepted = link.poll(0.0)
+    assert accepted + link.bad + link.ignored <= len(samples)
+    tel = link.telemetry
+    if tel.n_att and tel.n_pos and tel.problem(max(tel.arr_att, tel.arr_pos)) is None:  # usable: finite, plausible
+        assert all(math.isfinite(x) for x in (*tel.q, *tel.w, *tel.p, *tel.v))

@@ -197,6 +197,11 @@ class ZenohLink:
 
         return on_sample
 
+    def feed(self, topic: str, payload: bytes, attachment: bytes = b"") -> None:
+        """Queue one sample as if it had arrived on ``topic`` (what the subscribers do; for tests and tools)."""
+        self._queue.append((topic, payload, attachment))
+        self._event.set()
+
     def poll(self, timeout: float) -> int:
         q = self._queue
         if not q:
