@@ -65,6 +65,7 @@ def main(argv: list[str] | None = None) -> int:
             log_path = Path(args.record) / "soak.mcap"
             rec = ["--record", str(log_path)]
         argv2 = [sys.executable, "-m", "tiltlink.app.cli", "run", "--output", "rates", "--realtime", "--quiet",
+                 "--json",
                  "--config", str(CONFIG), "--connect", f"udpin:127.0.0.1:{port}", "--scenario", "hover",
                  "--scenario-option", f"duration={args.minutes * 60.0}", "--takeoff", "1", *rec]  # fmt: skip
         bridge = subprocess.Popen(argv2, cwd=ROOT, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,

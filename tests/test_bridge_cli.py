@@ -34,7 +34,7 @@ def _tiltlink(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess[
 
 def test_demo_flies_records_and_summarizes(tmp_path: Path) -> None:
     log = tmp_path / "demo.mcap"
-    r = _tiltlink("demo", "--record", str(log), "-q")
+    r = _tiltlink("demo", "--record", str(log), "-q", "--json")
     assert r.returncode == 0, r.stderr
     summary = json.loads(r.stdout.strip().splitlines()[-1])
     assert summary["exit_code"] == 0 and summary["log"] == str(log) and summary["recording_error"] is None
@@ -54,7 +54,7 @@ def test_demo_flies_records_and_summarizes(tmp_path: Path) -> None:
 def test_demo_over_zenoh_flies_the_full_controller(tmp_path: Path) -> None:
     """tiltlink demo --link zenoh: the SITL's PX4 Zenoh role, the router in the bridge, actuator_motors."""
     log = tmp_path / "demo-zenoh.mcap"
-    r = _tiltlink("demo", "--link", "zenoh", "--record", str(log), "-q", timeout=120.0)
+    r = _tiltlink("demo", "--link", "zenoh", "--record", str(log), "-q", "--json", timeout=120.0)
     assert r.returncode == 0, r.stderr
     summary = json.loads(r.stdout.strip().splitlines()[-1])
     assert summary["exit_code"] == 0 and summary["max_yaw_err_deg"] > 120 and summary["final_pos_err_m"] < 0.05
@@ -67,7 +67,7 @@ def test_demo_over_zenoh_flies_the_full_controller(tmp_path: Path) -> None:
 @pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full")
 def test_a_flight_whose_recording_failed_says_so() -> None:
     """Disk full: the flight goes on (exit 0) and the summary, human and JSON, says the recording failed."""
-    r = _tiltlink("demo", "--record", "/dev/full")
+    r = _tiltlink("demo", "--record", "/dev/full", "--json")
     assert r.returncode == 0, r.stderr
     summary = json.loads(r.stdout.strip().splitlines()[-1])
     assert summary["exit_code"] == 0 and "No space left" in (summary["recording_error"] or "")
@@ -109,6 +109,7 @@ def test_ctrl_c_lands_and_disarms(tmp_path: Path, sig: int) -> None:
                 "duration=120",
                 "--no-record",
                 "--lockstep",
+                "--json",
             ],
             cwd=ROOT,
             env=ENV,
@@ -143,10 +144,13 @@ def test_ctrl_c_lands_and_disarms(tmp_path: Path, sig: int) -> None:
 
 def test_no_heartbeat_is_one_clear_error() -> None:
     port = free_udp_port()
-    r = _tiltlink("run", "--connect", f"udpin:127.0.0.1:{port}", "--heartbeat-timeout", "0.5", "--no-record", "-q")
+    r = _tiltlink("run", "--connect", f"udpin:127.0.0.1:{port}", "--heartbeat-timeout", "0.5", "--no-record")
     assert r.returncode == 3
     errors = [ln for ln in r.stderr.splitlines() if ln.startswith("tiltlink: error:")]
     assert len(errors) == 1 and f"udpin:127.0.0.1:{port}" in errors[0] and "Traceback" not in r.stderr
+    # what it waited for was said at once, and no meaningless summary or JSON follows the error
+    assert f"waiting for a heartbeat from system 1 on udpin:127.0.0.1:{port} (up to 0.5 s)" in r.stderr
+    assert r.stdout.strip() == ""
 
 
 def test_bad_config_and_bad_url_are_usage_errors(tmp_path: Path) -> None:

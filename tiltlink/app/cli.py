@@ -53,6 +53,7 @@ def add_flight_arguments(ap: argparse.ArgumentParser, output_default: str | None
         "while flying (needs foxglove-sdk)",
     )
     ap.add_argument("-q", "--quiet", action="store_true", help="only errors and the summary")
+    ap.add_argument("--json", action="store_true", help="also print the summary as one JSON line (last on stdout)")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -118,7 +118,8 @@ def fly(
     summary_extra: dict[str, Any] | None = None,
     log_name: str | None = None,
 ) -> int:
-    """Run one Bridge flight with recording; print the summary JSON on stdout; return the exit code."""
+    """Run one Bridge flight with recording; print the summary for people (JSON too with ``--json``) on stdout;
+    return the exit code."""
     name = getattr(mission.scenario, "name", "flight")
     try:
         meta = flight_metadata(
@@ -143,6 +144,8 @@ def fly(
         err(str(exc))
         return 2
     code = 0
+    stats = bridge.stats
+    finish_error: OSError | None = None
     try:
         with rec:
             try:
@@ -152,13 +155,11 @@ def fly(
                 rec.event(bridge.t_ns(), "ERROR", str(exc))
                 err(str(exc))
                 code = exc.code
-                stats = bridge.stats
-    except OSError as exc:
-        err(f"recording failed: {exc}")
-        return 2
+    except OSError as exc:  # the log could not be finished (disk full): the flight's outcome stands
+        finish_error = exc
     summary = stats.summary()
     summary["exit_code"] = code
-    rec_error = getattr(rec, "error", None)  # a Recorder that stopped after a write error (disk full)
+    rec_error = getattr(rec, "error", None) or finish_error  # recording stopped after a write error
     summary["recording_error"] = str(rec_error) if rec_error is not None else None
     summary["ignored_messages"] = bridge.link.ignored
     summary["telemetry_hz"] = bridge.link.rates()
@@ -168,9 +169,10 @@ def fly(
         summary["log"] = path
     if summary_extra:
         summary.update(summary_extra)
-    if not args.quiet:
+    if code == 0 or stats.control_cycles:  # a failure before flying is its error line only
         print(human_summary(summary, name, opts), flush=True)
-    print(json.dumps(summary), flush=True)
+    if args.json:
+        print(json.dumps(summary), flush=True)
     return code
 
 

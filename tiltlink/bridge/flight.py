@@ -44,6 +44,8 @@ class Bridge(ControlLoop):
     def _connect(self) -> None:
         # after a loss with --reconnect: wait until the peer is back (or Ctrl-C)
         timeout = self.opts.heartbeat_timeout if not self.reconnects else 365 * 86400.0
+        how_long = f"up to {timeout:g} s" if not self.reconnects else "until it is back"
+        self.say(f"waiting for {self.link.waiting_for} on {self.link.url} ({how_long})")
         self.say(self.link.open(timeout))
         now = time.monotonic()
         self.link.mark_alive(now)

@@ -78,6 +78,7 @@ def faulty_flight(
         proxy.start()
         env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
         argv = [sys.executable, "-m", "tiltlink.app.cli", "run", "--output", "rates", "--realtime", "--no-record",
+                "--json",
                 "--config", str(CONFIG), "--connect", f"udpin:127.0.0.1:{bridge_port}", "--scenario", "hover",
                 "--scenario-option", f"duration={hover}", "--takeoff", str(takeoff), *bridge_args]  # fmt: skip
         bridge = subprocess.Popen(argv, cwd=ROOT, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,

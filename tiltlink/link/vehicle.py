@@ -52,6 +52,8 @@ class VehicleLink(Protocol):
     sent: int
     #: what telemetry the link needs from the vehicle, said when none arrives
     telemetry_needed: str
+    #: what ``open`` waits for, said while it waits ("a heartbeat from system 1")
+    waiting_for: str
     #: set by the bridge to record frames: ``on_wire(direction "in"/"out", item)``; call ``wire_item(item)`` later
     on_wire: Callable[[str, object], None] | None
 

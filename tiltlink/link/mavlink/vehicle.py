@@ -78,6 +78,9 @@ class MavlinkLink:
         self.url = self.conn.url
         self.target_system = int(target_system)
         self.telemetry = Telemetry(max_age=max_age, limits=limits)
+        self.waiting_for = (
+            "the simulator's first message" if self.simulator else f"a heartbeat from system {target_system}"
+        )
         self.telemetry_needed = (
             "The bridge needs ATTITUDE_QUATERNION + LOCAL_POSITION_NED (or ODOMETRY) from an autopilot, "
             "HIL_STATE_QUATERNION from a simulator."

@@ -87,6 +87,7 @@ class ZenohLink:
         self.fac = float(geometry.thrust_model_factor)
         self.units = allocator_units(geometry)
         self.max_rate = float(max_rate)
+        self.waiting_for = f"PX4's topics and a vehicle_status from system {target_system}"
         self.telemetry = ZenohTelemetry(max_age=max_age, limits=limits)
         self.meter = RateMeter()
         self.ignored = 0
