@@ -34,6 +34,7 @@ class FakeLink:
     sent = 0
     telemetry_needed = "the fake sends attitude and position"
     waiting_for = "the fake"
+    lockstep_clock = False
 
     def __init__(self, nan_from_step: int | None = None, silent_from_step: int | None = None) -> None:
         self.telemetry = TelemetryState(max_age=0.05)

@@ -94,6 +94,7 @@ class ControlLoop:
         self.link = self._new_link()
         self.simulator = self.link.simulator  # we are the autopilot: arm locally, one set point per step
         self.event_driven = self.simulator or opts.lockstep
+        self.steps_by_clock = self.simulator or (opts.lockstep and self.link.lockstep_clock)
         self.ticks = TimerTicks(self.period)
         self.gate = SafetyGate(opts.grace, self.link.idle())
         self.stats = FlightStats()
@@ -163,9 +164,10 @@ class ControlLoop:
             self._n_att_seen = tel.n_att
             if new_att > 1:
                 self.stats.skipped += new_att - 1  # older attitude samples superseded within this batch
-        if self.simulator:
-            # one cycle per simulator step: HIL_SENSOR is PX4's lockstep tick, and HIL_STATE_QUATERNION of the same
-            # step arriving in a later read must not trigger a second setpoint (the simulator would step twice)
+        if self.steps_by_clock:
+            # one cycle per simulator step: the newest step time of any sample is the tick (MAVLink HIL: HIL_SENSOR,
+            # as for PX4; Zenoh: vehicle_odometry or vehicle_attitude), and a second message of the same step
+            # arriving in a later read must not trigger a second set point (the simulator would step twice)
             trig = tel.t_clock > self._last_cycle_clock
         if self.event_driven:
             if trig:

@@ -54,6 +54,8 @@ class VehicleLink(Protocol):
     telemetry_needed: str
     #: what ``open`` waits for, said while it waits ("a heartbeat from system 1")
     waiting_for: str
+    #: every sample carries the peer's step time in ``telemetry.t_clock``: in lockstep one cycle per new step time
+    lockstep_clock: bool
     #: set by the bridge to record frames: ``on_wire(direction "in"/"out", item)``; call ``wire_item(item)`` later
     on_wire: Callable[[str, object], None] | None
 

@@ -65,6 +65,7 @@ class MavlinkLink:
     ) -> None:
         self.output = output
         self.simulator = output == "motors"
+        self.lockstep_clock = self.simulator  # HIL_SENSOR / HIL_STATE_QUATERNION carry the step time
         self.timesync = not (self.simulator or lockstep)  # real time against an autopilot: its clock offset
         self.enc = OutputEncoder(output, geometry, target_system, target_component or 1, max_rate, lockstep)
         self.conn = Link(

@@ -56,6 +56,7 @@ class ZenohLink:
     run the router in this process when nothing answers at the locator."""
 
     simulator = False
+    lockstep_clock = True  # every telemetry sample's timestamp_sample is the step time in a lockstep SITL
     telemetry_needed = (
         "The bridge needs /fmu/out/vehicle_odometry from PX4's Zenoh bridge (is PX4's zenoh module running with "
         "ZENOH_ENABLE=1 and connected to this router?)."
@@ -339,11 +340,13 @@ class ZenohLink:
             control = (*commands, *(math.nan,) * (12 - len(commands)))
             self._put("/fmu/in/actuator_motors", msg.ACTUATOR_MOTORS.codec.pack(ts, ts, 0, *control), ts)
         elif self.output == "torque-thrust":
+            # thrust first: PX4's control allocator runs when vehicle_torque_setpoint updates, with the newest
+            # thrust (a lockstep SITL steps on it too)
             roll, pitch, yaw, thrust = commands
-            self._put("/fmu/in/vehicle_torque_setpoint",
-                      msg.VEHICLE_TORQUE_SETPOINT.codec.pack(ts, ts, roll, pitch, yaw), ts)  # fmt: skip
             self._put("/fmu/in/vehicle_thrust_setpoint",
                       msg.VEHICLE_THRUST_SETPOINT.codec.pack(ts, ts, 0.0, 0.0, -thrust), ts)  # fmt: skip
+            self._put("/fmu/in/vehicle_torque_setpoint",
+                      msg.VEHICLE_TORQUE_SETPOINT.codec.pack(ts, ts, roll, pitch, yaw), ts)  # fmt: skip
         else:
             p, q, r, thrust = commands
             self._put("/fmu/in/vehicle_rates_setpoint",
