@@ -337,6 +337,17 @@ def test_bad_input_is_counted_and_reported_once() -> None:
     assert not sim.ap.commander.offboard_alive(sim.ap.t)  # none of it was proof of life
 
 
+def test_another_domain_is_the_first_key_segment() -> None:
+    ap = ZenohAutopilot(SIH, lambda t, f: None, domain=5)
+    topic = TOPICS["/fmu/in/offboard_control_mode"]
+    payload = topic.layout.encode({"direct_actuator": True})
+    assert not ap.receive(key_expr(0, topic), payload)
+    assert ap.counters["sample on a key this autopilot does not subscribe to"] == 1
+    ap.receive(key_expr(5, topic), payload)
+    assert ap.commander.offboard_alive(ap.t) and ap.sp_kind == "motors"
+    assert key_expr(5, topic).startswith("5/fmu/in/offboard_control_mode/")
+
+
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(which=st.sampled_from([t.name for t in INPUTS]), payload=st.binary(max_size=120),
        header=st.booleans())  # fmt: skip

@@ -288,6 +288,15 @@ def test_other_system_ids_and_command_latency(spawn: Callable[..., Proc], router
         assert v.command(176, 1, 4, 3, target=0 if k % 2 else 2) == 0  # AUTO.LOITER, broadcast or ours
         latencies.append(time.monotonic() - t0)
     assert statistics.median(latencies) < 0.025 and max(latencies) < 0.2, latencies
+    # armed in AUTO.LOITER (landed), OFFBOARD without a set-point stream: refused, as PX4 does
+    assert v.command(400, 1) == 0
+    assert v.command(176, 1, 6) == 1
+    v.status(lambda s: s["arming_state"] == 2 and s["nav_state"] == 4)
+    for _ in range(10):
+        v.r.put("/fmu/in/offboard_control_mode", body_rate=True)
+        time.sleep(0.02)
+    assert v.command(176, 1, 6) == 0  # with the stream: accepted
+    assert v.command(400, 0) == 0
     s = v.status(lambda s: True)
     assert s["system_id"] == 2
     rx = router.wait_for(lambda rx: rx.topic == "/fmu/out/vehicle_odometry", 2.0, start=len(router.inbox) - 50)

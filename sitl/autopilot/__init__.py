@@ -16,6 +16,9 @@ Telemetry follows simulated time; while the clock stands still a HEARTBEAT still
 ``--lockstep-idle S`` lets the clock run in real time after S wall seconds without a setpoint (until the next
 one), so a client that simply stops meets the offboard-loss failsafe as it would on PX4.
 
+``--link zenoh`` plays PX4's zenoh module instead (uORB topics over a Zenoh router; sitl.zenoh), with the
+same core, commander and timing.
+
 Modules: ``config`` (profiles, the ``[sim.autopilot]`` tunables), ``core`` (:class:`AutopilotCore`: vehicle,
 commander, controllers, setpoints; no sockets), ``commands`` (COMMAND_LONG/INT, a table of handlers),
 ``streams`` (telemetry and its rates), ``server`` (the UDP socket, the run loops, the command line) and

@@ -192,6 +192,7 @@ def run(args: argparse.Namespace, params: VehicleParams, config: AutopilotConfig
              f"system {args.sysid}, vehicle {params.name}, {'lockstep' if args.lockstep else 'realtime'}")  # fmt: skip
         if args.lockstep:
             role.core.zenoh_telemetry.update()  # the state at t = 0 for a client that waits before streaming
+            role.core.zenoh_telemetry.emit_step()
             role.run_lockstep()
         else:
             role.run_realtime()
