@@ -51,6 +51,7 @@ def make_link(settings: LinkSettings, geometry: Geometry) -> VehicleLink:
             limits=limits,
             embed_router=s.embed_router,
             control_rate=s.control_rate,
+            lockstep=s.lockstep,
         )
     from tiltlink.link.mavlink.vehicle import MavlinkLink
 

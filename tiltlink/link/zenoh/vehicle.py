@@ -74,6 +74,7 @@ class ZenohLink:
         limits: TelemetryLimits | None = None,
         embed_router: bool = True,
         control_rate: float = 250.0,
+        lockstep: bool = False,
     ) -> None:
         if output not in SETPOINT_TOPICS:
             raise ValueError(f"unknown output mode {output!r}; choose one of {', '.join(SETPOINT_TOPICS)}")
@@ -83,6 +84,9 @@ class ZenohLink:
         self.domain = int(domain)
         self.target_system = int(target_system)
         self.embed_router = embed_router
+        # lockstep: a dropped set point is a step the SITL never simulates, so set points block instead (real time:
+        # Zenoh's default, drop, so that a congested link never stalls the control loop)
+        self.congestion = zenoh.CongestionControl.BLOCK if lockstep else zenoh.CongestionControl.DROP
         self.n = int(geometry.n_rotors)
         self.u_max = float(geometry.u_max)
         self.fac = float(geometry.thrust_model_factor)
@@ -148,7 +152,7 @@ class ZenohLink:
                 others = f" (vehicle_status came from system {st.system_id}: check --target-system)" if st.t > 0 else ""
                 raise HeartbeatTimeout(f"no vehicle_status from system {self.target_system} on {where}{others}")
         for topic in ("/fmu/in/offboard_control_mode", "/fmu/in/vehicle_command", *SETPOINT_TOPICS[self.output]):
-            self._pubs[topic] = s.declare_publisher(self.endpoints[topic].key)
+            self._pubs[topic] = s.declare_publisher(self.endpoints[topic].key, congestion_control=self.congestion)
         zid = self.endpoints["/fmu/out/vehicle_status"].zid
         return f"vehicle_status from system {self.target_system} (PX4 zid {zid}) on {where}"
 
