@@ -269,6 +269,9 @@ def _bridge_over(link: ZenohLink, **kw: Any) -> Any:
     from tiltlink.bridge import Bridge, BridgeOptions
     from tiltlink.control.reference import Mission, make_scenario
 
+    # the stand-in publishes from a thread of this process: under load its samples can come 0.2 s apart, and
+    # these tests are about the handshake and the vehicle watch, not about staleness
+    link.telemetry.max_age = 1.0
     opts = BridgeOptions(output=link.output, connect=link.url, rate=100.0, lockstep=False, prestream=0.2, **kw)
     mission = Mission(make_scenario("hover", duration=1.0), takeoff=0.3, settle=0.1, land=0.3)
     said: list[str] = []

@@ -38,6 +38,19 @@ def body_flu_to_frd(v: Vec3) -> Vec3:
     return (v[0], -v[1], -v[2])
 
 
+def rotate_frd_to_ned(q: Quat, v: Vec3) -> Vec3:
+    """Body FRD vector -> NED with the Hamilton body->earth quaternion q = (w, x, y, z) (both PX4's frames)."""
+    w, x, y, z = q
+    vx, vy, vz = v
+    # v' = v + 2 w (u x v) + 2 u x (u x v), u = (x, y, z)
+    cx, cy, cz = y * vz - z * vy, z * vx - x * vz, x * vy - y * vx
+    return (
+        vx + 2.0 * (w * cx + y * cz - z * cy),
+        vy + 2.0 * (w * cy + z * cx - x * cz),
+        vz + 2.0 * (w * cz + x * cy - y * cx),
+    )
+
+
 def quat_ned_frd_to_nwu_flu(q: Quat) -> Quat:
     """Attitude quaternion (w, x, y, z), body FRD -> earth NED, to body FLU -> earth NWU."""
     return (q[0], q[1], -q[2], -q[3])
@@ -53,6 +66,7 @@ __all__ = [
     "body_frd_to_flu",
     "quat_ned_frd_to_nwu_flu",
     "quat_nwu_flu_to_ned_frd",
+    "rotate_frd_to_ned",
     "vec_ned_to_nwu",
     "vec_nwu_to_ned",
 ]

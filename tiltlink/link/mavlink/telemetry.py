@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from tiltlink.link.frames import rotate_frd_to_ned
 from tiltlink.link.mavlink.framing import RawMessage, mavlink
 from tiltlink.link.state import TelemetryLimits, TelemetryState
 
@@ -25,19 +26,6 @@ _LOCAL_POSITION_NED = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 _HIL_SENSOR = mavlink.MAVLINK_MSG_ID_HIL_SENSOR
 #: messages the telemetry reads straight from the unpacked payload (Link(raw_ids=RAW_IDS))
 RAW_IDS = frozenset((_HIL_STATE_QUATERNION, _ATTITUDE_QUATERNION, _LOCAL_POSITION_NED, _HIL_SENSOR))
-
-
-def _rotate_frd_to_ned(q: tuple[float, float, float, float], v: tuple[float, float, float]) -> tuple:
-    """Body FRD vector -> NED with the Hamilton body->earth quaternion q = (w, x, y, z)."""
-    w, x, y, z = q
-    vx, vy, vz = v
-    # v' = v + 2 w (u x v) + 2 u x (u x v), u = (x, y, z)
-    cx, cy, cz = y * vz - z * vy, z * vx - x * vz, x * vy - y * vx
-    return (
-        vx + 2.0 * (w * cx + y * cz - z * cy),
-        vy + 2.0 * (w * cy + z * cx - x * cz),
-        vz + 2.0 * (w * cz + x * cy - y * cx),
-    )
 
 
 class Telemetry(TelemetryState):
@@ -92,7 +80,7 @@ class Telemetry(TelemetryState):
         if name == "ODOMETRY" and not self._lpn_seen:  # fallback only: never mix two position sources
             vel = (m.vx, m.vy, m.vz)
             if m.child_frame_id == _MAV_FRAME_BODY_FRD:
-                vel = _rotate_frd_to_ned(tuple(m.q), vel)
+                vel = rotate_frd_to_ned(tuple(m.q), vel)
             self.position((m.x, m.y, m.z), vel)
             self.stamp_position(m.time_usec * 1e-6, now)
             return False

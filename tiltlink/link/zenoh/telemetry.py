@@ -11,24 +11,13 @@ from __future__ import annotations
 
 import math
 
+from tiltlink.link.frames import rotate_frd_to_ned
 from tiltlink.link.state import TelemetryLimits, TelemetryState
 from tiltlink.link.zenoh import messages as msg
 
 _POSE_NED = 1
 _VEL_NED = 1
 _VEL_BODY_FRD = 3
-
-
-def _rotate_frd_to_ned(q: tuple[float, float, float, float], v: tuple[float, float, float]) -> tuple:
-    """Body FRD vector -> NED with the Hamilton body->earth quaternion q = (w, x, y, z)."""
-    w, x, y, z = q
-    vx, vy, vz = v
-    cx, cy, cz = y * vz - z * vy, z * vx - x * vz, x * vy - y * vx
-    return (
-        vx + 2.0 * (w * cx + y * cz - z * cy),
-        vy + 2.0 * (w * cy + z * cx - x * cz),
-        vz + 2.0 * (w * cz + x * cy - y * cx),
-    )
 
 
 class VehicleStatus:
@@ -66,7 +55,7 @@ class ZenohTelemetry(TelemetryState):
             self._bad = f"vehicle_odometry pose_frame {v[2]} is not NED (1)"
             return False
         if v[10] == _VEL_BODY_FRD:
-            vel = _rotate_frd_to_ned(q, vel)
+            vel = rotate_frd_to_ned(q, vel)
         elif v[10] != _VEL_NED:
             self._bad = f"vehicle_odometry velocity_frame {v[10]} is neither NED (1) nor body FRD (3)"
             return False
