@@ -166,3 +166,22 @@ def test_bad_config_and_bad_url_are_usage_errors(tmp_path: Path) -> None:
     assert r.returncode == 2 and "empty connection string" in r.stderr
     r = _tiltlink("run", "--connect", "udpin:no-such-host.invalid:14540", "--no-record", "--heartbeat-timeout", "0.2")
     assert r.returncode == 2 and "unknown host 'no-such-host.invalid'" in r.stderr, r.stderr
+
+
+def test_bad_numbers_and_scenario_options_are_one_line_usage_errors() -> None:
+    for args, why in [
+        (("--rate", "-5"), "--rate: must be a positive number"),
+        (("--max-age", "nan"), "--max-age: must be a positive number"),
+        (("--grace", "x"), "--grace: must be a number"),
+        (("--target-system", "0"), "--target-system: must be within 1..255"),
+        (("--scenario", "step", "--scenario-option", "dxx=2"), "unknown option dxx (known: duration, dx, yaw_deg)"),
+    ]:
+        r = _tiltlink("run", "--no-record", *args)
+        assert r.returncode == 2 and why in r.stderr and "Traceback" not in r.stderr, (args, r.stderr)
+
+
+def test_help_names_every_command_and_shows_defaults() -> None:
+    top = " ".join(_tiltlink("--help").stdout.split())  # argparse wraps lines
+    assert "see tiltlink" not in top and "bit for bit" in top and "claims as numbers" in top
+    run = " ".join(_tiltlink("run", "--help").stdout.split())
+    assert "(default: 0.2)" in run and "(default: configs/hummingbird.toml)" in run

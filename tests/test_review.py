@@ -434,8 +434,8 @@ def test_truncated_log_is_reviewed_with_a_warning(
     assert s["complete"] is False and 0 < s["loop"]["cycles"] < N
 
 
-def test_unreadable_log_exits_1(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main([str(tmp_path / "nope.mcap")]) == 1
+def test_unreadable_log_is_bad_input_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([str(tmp_path / "nope.mcap")]) == 2
     assert "cannot read" in capsys.readouterr().err
 
 
@@ -450,8 +450,9 @@ def test_plot_without_matplotlib_says_how_to_install(
     logs: tuple[Path, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     monkeypatch.setitem(sys.modules, "matplotlib", None)  # import matplotlib -> ImportError
-    assert main([str(logs[0]), "--plot", str(tmp_path / "x.png")]) == 1
-    err = capsys.readouterr().err
+    assert main([str(logs[0]), "--plot", str(tmp_path / "x.png")]) == 2
+    out, err = capsys.readouterr()
+    assert out == "", "checked before the review is printed"
     assert "matplotlib" in err and "pip install" in err and "tiltlink[plot]" in err
     assert not (tmp_path / "x.png").exists()
 
@@ -472,7 +473,7 @@ def test_repair_writes_a_complete_copy_of_what_was_recovered(logs: tuple[Path, P
         summary = make_reader(f).get_summary()
     assert summary is not None and summary.statistics is not None
     assert summary.statistics.message_count == a.message_count
-    assert main([str(cut), "--repair", str(cut)]) == 1  # never overwrites the original
+    assert main([str(cut), "--repair", str(cut)]) == 2  # never overwrites the original
 
 
 def test_percentile_is_nearest_rank_and_none_without_data() -> None:

@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from tiltlink import __version__
 from tiltlink.app.console import err
@@ -22,6 +23,37 @@ LAZY = {
     "replay": "tiltlink.review.replay",
     "experiment": "tiltlink.app.experiment",
 }
+LAZY_HELP = {
+    "review": "summarize, compare, plot or export a flight log (errors, timing, saturation, events)",
+    "replay": "re-run the controller on a log and check it reproduces every cycle bit for bit",
+    "experiment": "the paper's experiments (Fig. 4-12) and the convergence sweep, with claims as numbers",
+}
+
+
+def positive(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not (math.isfinite(x) and x > 0.0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+    return x
+
+
+def int_in(lo: int, hi: int) -> Callable[[str], int]:
+    """argparse type: an integer within [lo, hi]."""
+
+    def parse(text: str) -> int:
+        try:
+            x = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+        if not lo <= x <= hi:
+            raise argparse.ArgumentTypeError(f"must be within {lo}..{hi}, got {x}")
+        return x
+
+    return parse
 
 
 def add_flight_arguments(ap: argparse.ArgumentParser, output_default: str | None) -> None:
@@ -37,11 +69,11 @@ def add_flight_arguments(ap: argparse.ArgumentParser, output_default: str | None
     ap.add_argument(
         "--allocation", choices=("prioritized", "clip", "px4"), default="prioritized", help="rotor allocation"
     )
-    ap.add_argument("--rate", type=float, default=None, help="control rate [Hz] (default 1000 motors, 250 else)")
+    ap.add_argument("--rate", type=positive, default=None, help="control rate [Hz] (default 1000 motors, 250 else)")
     ap.add_argument("--record", metavar="PATH", default=None, help="MCAP log path (default logs/<scenario>-<UTC>.mcap)")
     ap.add_argument("--no-record", action="store_true", help="do not record a log")
-    ap.add_argument("--max-age", type=float, default=0.05, help="telemetry older than this is stale [s]")
-    ap.add_argument("--grace", type=float, default=0.2, help="hold the last command this long on bad telemetry [s]")
+    ap.add_argument("--max-age", type=positive, default=0.05, help="telemetry older than this is stale [s]")
+    ap.add_argument("--grace", type=positive, default=0.2, help="hold the last command this long on bad telemetry [s]")
     ap.add_argument(
         "--live",
         nargs="?",
@@ -60,7 +92,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="tiltlink", description="PX4/MAVLink offboard bridge, tilt-prioritized control")
     ap.add_argument("--version", action="version", version=f"tiltlink {__version__}")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND")
-    run = sub.add_parser("run", help="fly one mission through the bridge against PX4 or a simulator")
+    fmt = argparse.ArgumentDefaultsHelpFormatter
+    run = sub.add_parser(
+        "run", help="fly one mission through the bridge against PX4 or a simulator", formatter_class=fmt
+    )
     add_flight_arguments(run, "rates")
     run.add_argument(
         "--connect",
@@ -70,7 +105,9 @@ def build_parser() -> argparse.ArgumentParser:
         "tcp:127.0.0.1:4560 for --output motors), or zenoh:LOCATOR for PX4's Zenoh bridge "
         "(e.g. zenoh:tcp/127.0.0.1:7447)",
     )
-    run.add_argument("--zenoh-domain", type=int, default=0, metavar="N", help="Zenoh: PX4's ZENOH_DOMAIN_ID (0)")
+    run.add_argument(
+        "--zenoh-domain", type=int_in(0, 232), default=0, metavar="N", help="Zenoh: PX4's ZENOH_DOMAIN_ID (0)"
+    )
     run.add_argument(
         "--no-router",
         action="store_true",
@@ -85,7 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="scenario parameter, e.g. dx=2 yaw_deg=135 duration=6 (repeatable)",
     )
-    run.add_argument("--takeoff", type=float, default=2.0, help="takeoff duration [s]")
+    run.add_argument("--takeoff", type=positive, default=2.0, help="takeoff duration [s]")
     run.add_argument(
         "--lockstep",
         action="store_true",
@@ -99,14 +136,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="real time: timer-driven at --rate, staleness on the wall clock (default for rates and torque-thrust, "
         "as against a real PX4)",
     )
-    run.add_argument("--target-system", type=int, default=1, help="MAVLink system id to listen to (default 1)")
-    run.add_argument("--target-component", type=int, default=0, help="component id to listen to (0 = any)")
-    run.add_argument("--heartbeat-timeout", type=float, default=10.0, help="wait this long for a heartbeat [s]")
-    run.add_argument("--peer-timeout", type=float, default=1.5, help="peer lost after this long without heartbeat [s]")
+    run.add_argument(
+        "--target-system", type=int_in(1, 255), default=1, help="MAVLink system id to listen to (default 1)"
+    )
+    run.add_argument("--target-component", type=int_in(0, 255), default=0, help="component id to listen to (0 = any)")
+    run.add_argument("--heartbeat-timeout", type=positive, default=10.0, help="wait this long for a heartbeat [s]")
+    run.add_argument(
+        "--peer-timeout", type=positive, default=1.5, help="peer lost after this long without heartbeat [s]"
+    )
     run.add_argument("--reconnect", action="store_true", help="after peer loss wait for it and resume")
-    run.add_argument("--telemetry-rate", type=float, default=None, help="telemetry rate to request [Hz]")
-    run.add_argument("--max-rate", type=float, default=30.0, help="rates mode: body-rate clamp [rad/s]")
-    demo = sub.add_parser("demo", help="built-in SITL + error-recovery manoeuvre in lockstep; prints a summary")
+    run.add_argument("--telemetry-rate", type=positive, default=None, help="telemetry rate to request [Hz]")
+    run.add_argument("--max-rate", type=positive, default=30.0, help="rates mode: body-rate clamp [rad/s]")
+    demo = sub.add_parser(
+        "demo", help="built-in SITL + error-recovery manoeuvre in lockstep; prints a summary", formatter_class=fmt
+    )
     add_flight_arguments(demo, "motors")
     demo.add_argument("--realtime", action="store_true", help="pace by the wall clock instead of lockstep")
     demo.add_argument(
@@ -118,7 +161,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     demo.add_argument("--config", metavar="FILE", default=None, help="vehicle (default configs/hummingbird.toml)")
     for name in LAZY:
-        sub.add_parser(name, help=f"see tiltlink {name} --help", add_help=False)
+        sub.add_parser(name, help=f"{LAZY_HELP[name]} (tiltlink {name} --help)", add_help=False)
     return ap
 
 

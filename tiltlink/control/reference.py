@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import bisect
 import csv
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -298,6 +299,17 @@ def make_scenario(name: str, **options: float) -> Scenario:
     """The scenario ``name`` (one of :data:`SCENARIOS`, or a path to a ``.csv`` trajectory) with options."""
     kinds: dict[str, type[Scenario]] = {"hover": Hover, "step": Step, "flip": Flip, "reorient": Reorient}
     if name in kinds:
+        known = sorted(  # the numeric parameters (what --scenario-option can set)
+            f.name
+            for f in dataclasses.fields(kinds[name])  # type: ignore[arg-type]
+            if isinstance(f.default, int | float) and not isinstance(f.default, bool)
+        )
+        unknown = sorted(set(options) - set(known))
+        if unknown:
+            raise ValueError(
+                f"scenario {name}: unknown option{'s' if len(unknown) > 1 else ''} {', '.join(unknown)} "
+                f"(known: {', '.join(known) or 'none'})"
+            )
         try:
             return kinds[name](**options)  # type: ignore[call-arg]
         except TypeError as exc:

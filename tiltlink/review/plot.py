@@ -20,6 +20,16 @@ class PlotUnavailable(RuntimeError):
     """matplotlib is not installed."""
 
 
+def require_matplotlib() -> None:
+    """Raise PlotUnavailable (with how to install it) unless matplotlib can be imported."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError as exc:
+        raise PlotUnavailable(
+            f"--plot needs matplotlib ({exc}): pip install 'tiltlink[plot]' (or pip install matplotlib)"
+        ) from None
+
+
 def _series(log: LogFile, topic: str, key: str, index: int | None = None) -> tuple[list[float], list[float]]:
     ms = log.messages(topic)
     if index is None:

@@ -18,7 +18,7 @@ from typing import Any
 from tiltlink.log.export import repair, write_csv
 from tiltlink.log.read import LogError, LogFile, read_log
 from tiltlink.log.wire_schema import WIRE_PROTOCOLS, split_wire_topic
-from tiltlink.review.plot import PlotUnavailable, plot
+from tiltlink.review.plot import PlotUnavailable, plot, require_matplotlib
 from tiltlink.review.px4log import UlogError, compare, read_ulog
 from tiltlink.review.px4plot import plot_px4
 from tiltlink.review.summary import Summary, summarize
@@ -193,15 +193,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``tiltlink review``; returns the exit code (0 ok, 1 unreadable log, 2 usage)."""
+    """Entry point of ``tiltlink review``; returns the exit code (0 ok, 2 bad input: an unreadable or non-MCAP
+    log, a missing optional package, a failed repair)."""
     args = build_parser().parse_args(argv)
+    if args.plot:  # before any output: a missing matplotlib must not come after the whole review
+        try:
+            require_matplotlib()
+        except PlotUnavailable as exc:
+            print(f"tiltlink review: {exc}", file=sys.stderr)
+            return 2
     logs: list[LogFile] = []
     for path in [args.log] + ([args.compare] if args.compare else []):
         try:
             log = read_log(path)
         except LogError as exc:
             print(f"tiltlink review: {exc}", file=sys.stderr)
-            return 1
+            return 2
         if log.warning and args.json:
             print(f"warning: {log.warning}", file=sys.stderr)
         logs.append(log)
@@ -228,14 +235,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             out = repair(logs[0], args.repair)
         except (OSError, ValueError) as exc:
             print(f"tiltlink review: --repair: {exc}", file=sys.stderr)
-            return 1
+            return 2
         print(f"wrote {out} ({logs[0].message_count} messages)", file=sys.stderr)
     if args.plot:
         try:
             png = plot(logs, args.plot)
         except PlotUnavailable as exc:
             print(f"tiltlink review: {exc}", file=sys.stderr)
-            return 1
+            return 2
         print(f"wrote {png}", file=sys.stderr)
         if px4 is not None:
             print(f"wrote {plot_px4(px4, logs[0], args.plot)}", file=sys.stderr)
