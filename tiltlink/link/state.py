@@ -28,6 +28,20 @@ REORDER_S = 0.1
 JUMP_S = 1.0
 
 
+_OK, _REORDERED, _JUMPED = "ok", "reordered", "jumped"
+
+
+def _time_verdict(t: float, prev: float, arr_prev: float, now: float) -> str:
+    """A sample's message time ``t`` against the newest one kept (``prev``, arrived at ``arr_prev``): a little
+    older (within REORDER_S) is a reordered sample, further back or ahead by more than the arrival gap + JUMP_S a
+    jump; else fine."""
+    if prev - REORDER_S <= t < prev - 1e-6:
+        return _REORDERED
+    if prev != -math.inf and not (prev - 1e-6 <= t <= prev + (now - arr_prev) + JUMP_S):
+        return _JUMPED
+    return _OK
+
+
 class TelemetryLimits(NamedTuple):
     """Plausibility bounds; telemetry beyond them is rejected like non-finite telemetry."""
 
@@ -130,29 +144,27 @@ class TelemetryState:
 
     def stamp_attitude(self, t: float, now: float) -> None:
         """The attitude sample just taken has message time ``t`` [s] and arrived at ``now`` [s]."""
-        prev = self.t_att
-        if prev - REORDER_S <= t < prev - 1e-6:  # a little older than the newest: reordered on the way, dropped
+        verdict = _time_verdict(t, self.t_att, self.arr_att, now)
+        if verdict is _REORDERED:  # a little older than the newest: reordered on the way, dropped
             self.q, self.w, self._bad = self._undo_att
             self.n_att -= 1
             self.out_of_order += 1
-            return
-        if prev != -math.inf and not (prev - 1e-6 <= t <= prev + (now - self.arr_att) + JUMP_S):
-            self._bad = f"attitude timestamp jumped by {t - prev:+.3g} s"
-            return
-        self.t_att, self.arr_att = t, now
+        elif verdict is _JUMPED:
+            self._bad = f"attitude timestamp jumped by {t - self.t_att:+.3g} s"
+        else:
+            self.t_att, self.arr_att = t, now
 
     def stamp_position(self, t: float, now: float) -> None:
         """The position sample just taken has message time ``t`` [s] and arrived at ``now`` [s]."""
-        prev = self.t_pos
-        if prev - REORDER_S <= t < prev - 1e-6:  # a little older than the newest: reordered on the way, dropped
+        verdict = _time_verdict(t, self.t_pos, self.arr_pos, now)
+        if verdict is _REORDERED:
             self.p, self.v, self._bad = self._undo_pos
             self.n_pos -= 1
             self.out_of_order += 1
-            return
-        if prev != -math.inf and not (prev - 1e-6 <= t <= prev + (now - self.arr_pos) + JUMP_S):
-            self._bad = f"position timestamp jumped by {t - prev:+.3g} s"
-            return
-        self.t_pos, self.arr_pos = t, now
+        elif verdict is _JUMPED:
+            self._bad = f"position timestamp jumped by {t - self.t_pos:+.3g} s"
+        else:
+            self.t_pos, self.arr_pos = t, now
 
     def note_first_samples(self) -> None:
         """Remember the message time of the first attitude and position sample (for ``flight_rates``)."""
