@@ -219,7 +219,7 @@ def test_full_offboard_handshake_loss_failsafe_disarm(ap: Autopilot) -> None:
     assert _last(msgs, "EXTENDED_SYS_STATE").landed_state == 2
     # setpoint loss: keep the lockstep clock going with setpoints that are no proof of life (NaN)
     ap.inbox.clear()
-    msgs = ap.fly(1.3, ap.nan_setpoint)
+    msgs = ap.fly(2.3, ap.nan_setpoint)  # PX4 switches ~2 s after the last setpoint (COM_OF_LOSS_T 1 s + 1 s)
     assert any(m.get_type() == "STATUSTEXT" and "Failsafe" in m.text for m in msgs + ap.inbox)
     hb = ap.heartbeat_now()
     assert (hb.base_mode, hb.custom_mode, hb.system_status) == (157, 0x05040000, 5)
@@ -437,7 +437,7 @@ def test_failsafe_choice_from_the_command_line() -> None:
     try:
         _arm_offboard(ap, ap.rates)
         ap.fly(1.0, lambda: ap.rates(thrust=HOVER * 1.3))
-        msgs = ap.fly(0.7, ap.nan_setpoint)
+        msgs = ap.fly(1.7, ap.nan_setpoint)  # COM_OF_LOSS_T 0.5 s + the 1 s switch delay
         hb = [m for m in msgs if m.get_type() == "HEARTBEAT"] or [ap.heartbeat_now()]
         assert (hb[-1].base_mode, hb[-1].custom_mode, hb[-1].system_status) == (157, 0x06040000, 5)
     finally:

@@ -81,13 +81,13 @@ def test_commander_offboard_handshake_as_observed() -> None:
     assert c.heartbeat(2.2) == (1, 0x00060000, 3)
     assert c.arm(2.2, landed=True) == pm.ACCEPTED
     assert c.heartbeat(2.2) == (129, 0x00060000, 4)
-    # fly; then setpoints stop at 3.0: at 3.0 + COM_OF_LOSS_T nothing yet, just after: RTL, critical
+    # fly; then setpoints stop at 3.0: at 3.0 + COM_OF_LOSS_T + 1 s nothing yet, just after: RTL, critical
     c.setpoint(3.0)
     c.update(3.0, landed=False)
-    c.update(4.0, landed=False)
+    c.update(5.0, landed=False)
     assert c.mode == pm.OFFBOARD
-    c.update(4.01, landed=False)
-    assert c.heartbeat(4.01) == (157, 0x05040000, 5)
+    c.update(5.01, landed=False)
+    assert c.heartbeat(5.01) == (157, 0x05040000, 5)
     assert any("Failsafe" in text for _, text in c.texts)
     # the RTL lands: 2 s after touchdown the commander disarms, back to rest
     c.update(10.0, landed=True)
@@ -147,13 +147,58 @@ def test_failsafe_actions_and_custom_timeout(action: pm.FailsafeAction, mode: pm
     c.set_mode(pm.OFFBOARD, 0.0)
     c.arm(0.0, landed=True)
     c.update(0.1, landed=False)
-    c.update(0.29, landed=False)
+    c.update(0.31, landed=False)  # past COM_OF_LOSS_T: no longer available, but no switch yet (as PX4)
+    assert c.mode == pm.OFFBOARD and not c.offboard_alive(0.31) and not c.failsafe_active
+    c.update(1.29, landed=False)
     assert c.mode == pm.OFFBOARD
-    c.update(0.31, landed=False)
+    c.update(1.31, landed=False)  # COM_OF_LOSS_T + the observed 1 s switch delay
     assert c.mode == mode
     assert c.armed is armed
     if armed:
-        assert c.heartbeat(0.31)[2] == pm.STATE_CRITICAL
+        assert c.heartbeat(1.31)[2] == pm.STATE_CRITICAL
+
+
+def _armed_offboard(now: float = 0.0) -> pm.Commander:
+    c = pm.Commander()  # COM_OF_LOSS_T 1.0, as in px4-observed.md
+    c.setpoint(now)
+    c.set_mode(pm.OFFBOARD, now)
+    c.arm(now, landed=True)
+    c.update(now + 0.01, landed=False)
+    c.texts.clear()
+    return c
+
+
+@pytest.mark.parametrize("gap", [1.5, 1.9])
+def test_a_setpoint_gap_under_2_s_leaves_no_trace(gap: float) -> None:
+    """PX4 tolerated gaps of 1.5 s and 1.9 s: no heartbeat change, no failsafe, no STATUSTEXT, nothing latched."""
+    c = _armed_offboard()
+    before = c.heartbeat(0.0)
+    t = 0.0
+    while t < gap:
+        t = round(t + 0.004, 6)
+        c.update(t, landed=False)
+        assert c.heartbeat(t) == before
+    c.setpoint(gap)
+    for k in range(1, 1000):  # then setpoints again at 250 Hz for 4 s
+        t = gap + k * 0.004
+        c.setpoint(t)
+        c.update(t, landed=False)
+    assert c.mode == pm.OFFBOARD and c.armed and not c.failsafe_active
+    assert c.heartbeat(t) == before == (129, 0x00060000, pm.STATE_ACTIVE)
+    assert c.texts == []
+
+
+def test_a_stop_switches_once_2_s_after_the_last_setpoint() -> None:
+    c = _armed_offboard()
+    switched = []
+    for k in range(1, 1000):
+        t = k * 0.004
+        c.update(t, landed=False)
+        if c.mode != pm.OFFBOARD and not switched:
+            switched.append(t)
+    assert switched and switched[0] == pytest.approx(2.0, abs=0.005)
+    assert c.heartbeat(4.0) == (157, 0x05040000, pm.STATE_CRITICAL)
+    assert sum("Failsafe" in text for _, text in c.texts) == 1
 
 
 # -- mixer --------------------------------------------------------------------------------------------------
@@ -374,7 +419,7 @@ def test_hold_failsafe_brakes_and_holds_altitude() -> None:
 @pytest.mark.e2e
 def test_rtl_failsafe_returns_lands_and_disarms() -> None:
     core = _fly_out_and_lose("rtl")
-    core.advance(1.1)
+    core.advance(2.1)  # the switch comes 2 s after the last setpoint (COM_OF_LOSS_T 1 s + 1 s, as PX4)
     assert core.commander.mode == pm.AUTO_RTL
     assert core.commander.heartbeat(core.t) == (157, 0x05040000, 5)
     for _ in range(30):

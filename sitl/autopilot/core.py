@@ -276,7 +276,7 @@ class AutopilotCore:
 
     def _controls(self, p: np.ndarray, v: np.ndarray, q: np.ndarray, w: np.ndarray, landed: bool) -> np.ndarray:
         cm = self.commander
-        if cm.mode == pm.OFFBOARD and cm.offboard_alive(self.t) and self.sp_kind is not None:
+        if cm.mode == pm.OFFBOARD and not cm.offboard_lost(self.t) and self.sp_kind is not None:
             if self.sp_kind == "actuator":
                 return self.sp_controls
             if self.sp_kind == "rates":

@@ -141,7 +141,18 @@ class CommanderParams:
     """The commander's tunables, PX4 parameter names in brackets."""
 
     offboard_loss_timeout: float = 1.0
-    """[s] (COM_OF_LOSS_T) setpoint age after which OFFBOARD counts as lost."""
+    """[s] (COM_OF_LOSS_T) setpoint age after which offboard control is no longer *available* (arming into
+    OFFBOARD and switching to it are refused); the flight itself goes on (see ``offboard_loss_switch_delay``)."""
+    offboard_loss_switch_delay: float = 1.0
+    """[s] how much longer a setpoint gap must last before the failsafe switches (not a PX4 parameter).
+
+    Observed on PX4 main with COM_OF_LOSS_T 1.0 (../shared/notes/px4-observed.md): the heartbeat changed once,
+    1.7-2.03 s after the last setpoint; gaps of 1.5 s and 1.9 s left no trace. PX4's source has no latch here:
+    OffboardChecks sets ``offboard_control_signal_lost`` from the setpoint age (COM_OF_LOSS_T) on every
+    check, and the failsafe framework applies the mode fallback (COM_OBL_RC_ACT) while the flag is set, with
+    UserTakeoverAllowed::Always, so COM_FAIL_ACT_T's hold delay is not involved and a flag that clears removes
+    the action (ClearCondition::WhenConditionClears). The extra ~1 s between the flag and the switch was not
+    found in the source read for this model; it is taken from the measurement."""
     failsafe: FailsafeAction = FailsafeAction.RTL
     """Action on offboard loss while armed."""
     disarm_preflight: float = 10.0
@@ -177,8 +188,14 @@ class Commander:
         self._last_setpoint = now
 
     def offboard_alive(self, now: float) -> bool:
-        """True while the last accepted setpoint is younger than COM_OF_LOSS_T."""
+        """True while the last accepted setpoint is younger than COM_OF_LOSS_T (offboard *available*)."""
         return now - self._last_setpoint <= self.params.offboard_loss_timeout
+
+    def offboard_lost(self, now: float) -> bool:
+        """True once the setpoint gap is long enough for the failsafe to switch (COM_OF_LOSS_T + the
+        observed switch delay). Nothing is latched before: a setpoint in time leaves no trace."""
+        p = self.params
+        return now - self._last_setpoint > p.offboard_loss_timeout + p.offboard_loss_switch_delay
 
     # -- what the heartbeat shows ---------------------------------------------------------------------------
     def ready_to_arm(self, now: float) -> bool:
@@ -253,7 +270,7 @@ class Commander:
         """Advance the state machine to ``now`` [s]: offboard-loss failsafe and auto-disarm."""
         if not self.armed:
             return
-        if self.mode == OFFBOARD and not self.offboard_alive(now):
+        if self.mode == OFFBOARD and self.offboard_lost(now):
             self._failsafe(now, landed)
             if not self.armed:
                 return

@@ -229,7 +229,7 @@ class ZenohAutopilot(AutopilotCore):
     # -- time -----------------------------------------------------------------------------------------------
     def armed_thrusts(self, p: np.ndarray, v: np.ndarray, q: np.ndarray, w: np.ndarray, landed: bool) -> np.ndarray:
         cm = self.commander
-        if self.sp_kind == "motors" and cm.mode == pm.OFFBOARD and cm.offboard_alive(self.t):
+        if self.sp_kind == "motors" and cm.mode == pm.OFFBOARD and not cm.offboard_lost(self.t):
             thrusts = np.array([thrust_from_command(c, self.params) for c in self.sp_motors])
             self.u_rel = thrusts / self.params.u_max
             return thrusts
