@@ -52,6 +52,10 @@ class CommandTarget(Protocol):
         """COMMAND_ACK to the sender of ``msg``."""
         ...
 
+    def count(self, kind: str, detail: str = "") -> None:
+        """Count a refused input; the first of each kind is reported (stderr and STATUSTEXT)."""
+        ...
+
 
 Handler: TypeAlias = Callable[[CommandTarget, CommandMessage, int, list[float]], None]
 """(autopilot, message, command id, [param1..param4]) -> None; sends the ACK itself."""
@@ -62,8 +66,8 @@ def handle_command(ap: CommandTarget, msg: CommandMessage) -> None:
     cmd = int(msg.command)
     handler = HANDLERS.get(cmd)
     if handler is None:
-        ap.counters["unsupported command"] = ap.counters.get("unsupported command", 0) + 1
         ap.ack(msg, cmd, pm.UNSUPPORTED)
+        ap.count("unsupported command (acknowledged UNSUPPORTED)", f"MAV_CMD {cmd}")
         return
     handler(ap, msg, cmd, [msg.param1, msg.param2, msg.param3, msg.param4])
 

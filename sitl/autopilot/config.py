@@ -40,6 +40,13 @@ class AutopilotConfig:
     """MC_AIRMODE: 0 disabled, 1 roll/pitch, 2 roll/pitch/yaw."""
     commander: pm.CommanderParams = field(default_factory=pm.CommanderParams)
     rates_hz: dict[int, float] = field(default_factory=lambda: dict(DEFAULT_RATES_HZ))
+    yaw_torque_cutoff_hz: float = 0.0
+    """MC_YAW_TQ_CUTOFF [Hz]: first-order low-pass on the rate loop's yaw torque (0: off)."""
+    ca_km: float | None = None
+    """|CA_ROTORn_KM| [N m/N] reported (None: the vehicle's kappa); the normalized allocation of a symmetric
+    quad does not depend on it (PX4's SIH airframe says 0.05 while its motors give 0.1 N m / 5 N = 0.02)."""
+    ca_ct: float | None = None
+    """CA_ROTORn_CT reported (None: u_max, the thrust at full output [N]; PX4's SIH airframe says 6.5)."""
 
 
 def _triple(d: dict[str, Any], key: str, default: tuple[float, float, float]) -> tuple[float, float, float]:
@@ -61,6 +68,7 @@ def _num(d: dict[str, Any], key: str, default: float, lo: float = 0.0) -> float:
 _AP_KEYS = {
     "att_p", "yaw_weight", "rate_max_deg", "rate_p", "rate_i", "rate_d", "rate_ff", "rate_int_lim",
     "scale_rate_gains", "airmode", "com_of_loss_t", "failsafe", "disarm_preflight", "disarm_land", "rates",
+    "yaw_tq_cutoff", "ca_km", "ca_ct",
 }  # fmt: skip
 
 
@@ -108,7 +116,10 @@ def parse_autopilot_table(d: dict[str, Any]) -> AutopilotConfig:
     scale = d.get("scale_rate_gains", True)
     if not isinstance(scale, bool):
         raise ConfigError("[sim.autopilot] scale_rate_gains: expected true or false")
-    return AutopilotConfig(att, rate, scale, int(airmode), commander, rates)
+    cutoff = _num(d, "yaw_tq_cutoff", 0.0)
+    ca_km = _num(d, "ca_km", 0.0) if "ca_km" in d else None
+    ca_ct = _num(d, "ca_ct", 0.0) if "ca_ct" in d else None
+    return AutopilotConfig(att, rate, scale, int(airmode), commander, rates, cutoff, ca_km, ca_ct)
 
 
 def load_autopilot_config(path: str | os.PathLike[str]) -> AutopilotConfig:

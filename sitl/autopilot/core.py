@@ -17,7 +17,11 @@ import numpy as np
 from sitl.autopilot.commands import CommandMessage, handle_command
 from sitl.autopilot.common import CMD_DO_SET_MODE, SYSID, finite, for_us, quat_ned, vec_ned
 from sitl.autopilot.config import PROFILES, AutopilotConfig
+from sitl.autopilot.ground import MISSION_MESSAGES, StatusText, answer_ftp, answer_mission
+from sitl.autopilot.param_defaults import build_params
+from sitl.autopilot.param_protocol import PARAM_MESSAGES, handle_param_message
 from sitl.autopilot.streams import Telemetry
+from sitl.autopilot.tuning import apply_params
 from sitl.config import VehicleParams
 from sitl.dynamics import Vehicle, thrust_from_command
 from sitl.mav import mavlink
@@ -27,8 +31,6 @@ from sitl.px4.mixer import Px4Mixer, command_from_relative_thrust
 
 __all__ = ["AutopilotCore"]
 
-LAND_SPEED = 0.7  # MPC_LAND_SPEED [m/s]
-BRAKE_ACCEL = 3.0  # MPC_ACC_HOR [m/s^2], used to place the hold point on entering a built-in mode
 _OTHER_SETPOINTS = {
     "SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT", "SET_ACTUATOR_CONTROL_TARGET_V2",
     "HIL_ACTUATOR_CONTROLS", "ACTUATOR_OUTPUT_STATUS", "MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE",
@@ -74,6 +76,19 @@ class AutopilotCore:
         n = params.n_rotors
         self.hover_thrust = params.mass * params.gravity / (n * params.u_max)
         self.pos_ctrl = PositionHold(params.mass, params.gravity, n * params.u_max)
+        self.airmode = self.config.airmode
+        self.land_speed = 0.7  # MPC_LAND_SPEED [m/s]
+        self.brake_accel = 3.0  # MPC_ACC_HOR [m/s^2]: places the hold point on entering a built-in mode
+        self.thr_mdl_fac = params.thrust_model_factor
+        cfg = self.config
+        self.param_table = build_params(
+            params, cfg.attitude, rg, cfg.commander, airmode=cfg.airmode,
+            yaw_torque_cutoff_hz=cfg.yaw_torque_cutoff_hz, ca_km=cfg.ca_km, ca_ct=cfg.ca_ct,
+        )  # fmt: skip
+        """PX4's parameters (sitl.autopilot.param_defaults); a PARAM_SET changes the behaviour at once."""
+        apply_params(self.param_table, self)
+        self.param_table.listen(lambda _name, _value: apply_params(self.param_table, self))
+        self.statustext = StatusText(mav)
         self.counters: dict[str, int] = {}
         self._reported: set[str] = set()
         self._report = report or (lambda s: print(s, file=sys.stderr, flush=True))
@@ -95,12 +110,14 @@ class AutopilotCore:
 
     # -- helpers ------------------------------------------------------------------------------------------
     def count(self, kind: str, detail: str = "") -> None:
-        """Count a kind of bad/ignored input; report the first of each kind on stderr."""
+        """Count a kind of bad/ignored input; report the first of each kind on stderr and to the peer
+        (a STATUSTEXT, WARNING, chunked when long)."""
         self.counters[kind] = self.counters.get(kind, 0) + 1
         if kind not in self._reported:
             self._reported.add(kind)
             extra = f" ({detail})" if detail else ""
             self._report(f"sitl autopilot: {kind}{extra}; further ones are counted silently")
+            self.statustext.send(pm.SEVERITY_WARNING, f"SITL: {kind}{extra}")
 
     def ack(self, msg: CommandMessage | mavlink.MAVLink_set_mode_message, command: int, result: int) -> None:
         """COMMAND_ACK to the sender of ``msg``."""
@@ -108,7 +125,7 @@ class AutopilotCore:
 
     def _flush_texts(self) -> None:
         for severity, text in self.commander.texts:
-            self.mav.statustext_send(severity, text.encode()[:50])
+            self.statustext.send(severity, text)
         self.commander.texts.clear()
 
     # -- input ----------------------------------------------------------------------------------------------
@@ -136,7 +153,10 @@ class AutopilotCore:
             "SET_ACTUATOR_CONTROL_TARGET": (self._on_actuator_target, True),
             "COMMAND_LONG": (self._on_command, False),
             "COMMAND_INT": (self._on_command, False),
+            "FILE_TRANSFER_PROTOCOL": (self._on_ftp, False),
         }.get(mtype)
+        if addressed is None and (mtype in PARAM_MESSAGES or mtype in MISSION_MESSAGES):
+            addressed = (self._on_ground_request, False)
         if addressed is not None:
             if not for_us(msg.target_system, msg.target_component):
                 what = f"{mtype} {msg.command}" if mtype.startswith("COMMAND") else mtype
@@ -166,6 +186,17 @@ class AutopilotCore:
 
     def _on_command(self, msg: CommandMessage) -> None:
         handle_command(self, msg)
+
+    def _on_ground_request(self, msg: mavlink.MAVLink_message) -> None:
+        """PARAM_* (sitl.autopilot.param_protocol) and MISSION_* (sitl.autopilot.ground)."""
+        if msg.get_type() in PARAM_MESSAGES:
+            handle_param_message(self.mav, self.param_table, msg)
+        elif answer_mission(self.mav, msg, self.statustext) == "upload refused":
+            self.counters["mission upload refused"] = self.counters.get("mission upload refused", 0) + 1
+
+    def _on_ftp(self, msg: mavlink.MAVLink_file_transfer_protocol_message) -> None:
+        answer_ftp(self.mav, msg)
+        self.count("MAVLink FTP request refused (no file system: use PARAM_REQUEST_LIST)", f"opcode {msg.payload[3]}")
 
     def _on_attitude_target(self, msg: mavlink.MAVLink_set_attitude_target_message) -> None:
         mask = int(msg.type_mask)
@@ -254,8 +285,8 @@ class AutopilotCore:
     def armed_thrusts(self, p: np.ndarray, v: np.ndarray, q: np.ndarray, w: np.ndarray, landed: bool) -> np.ndarray:
         """Rotor thrusts [N] while armed, from the state (NED/FRD): controls, mixer, thrust curve; sets u_rel."""
         controls = self._controls(p, v, q, w, landed)
-        self.u_rel = self.mixer.mix(controls, self.config.airmode)
-        f = self.params.thrust_model_factor
+        self.u_rel = self.mixer.mix(controls, self.airmode)
+        f = self.thr_mdl_fac
         # armed: a rotor never stops (PX4 idles at its minimum output)
         return np.array(
             [thrust_from_command(max(command_from_relative_thrust(u, f), 1e-6), self.params) for u in self.u_rel]
@@ -269,7 +300,7 @@ class AutopilotCore:
     def _enter_mode(self, mode: pm.Mode, p: np.ndarray, v: np.ndarray, q: np.ndarray) -> None:
         self._mode_seen = mode
         # hold where the vehicle comes to rest after braking (MPC_ACC_HOR 3, MPC_ACC_DOWN/UP ~3 m/s^2)
-        self._hold_p = p + v * np.abs(v) / (2.0 * BRAKE_ACCEL)
+        self._hold_p = p + v * np.abs(v) / (2.0 * self.brake_accel)
         self._hold_yaw = yaw_of(q)
         self._rtl_landing = False
         self.pos_ctrl.reset()
@@ -293,9 +324,9 @@ class AutopilotCore:
             if not self._rtl_landing and float(np.linalg.norm(p[:2])) < 0.5 and float(np.linalg.norm(v)) < 0.5:
                 self._rtl_landing = True
             if self._rtl_landing:
-                vz_sp = LAND_SPEED
+                vz_sp = self.land_speed
         elif cm.mode == pm.AUTO_LAND:
-            vz_sp = LAND_SPEED
+            vz_sp = self.land_speed
         if landed and (vz_sp is not None or target[2] > -0.1):
             self.rate_ctrl.reset()
             return np.zeros(4)  # on the ground: idle

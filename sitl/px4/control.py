@@ -184,10 +184,14 @@ class RateControl:
     gains: RateGains = field(default_factory=RateGains)
     integral: np.ndarray = field(default_factory=lambda: np.zeros(3))
     _last_rate: np.ndarray | None = None
+    yaw_cutoff_hz: float = 0.0
+    """MC_YAW_TQ_CUTOFF [Hz]: first-order low-pass on the yaw torque output, as mc_rate_control (0: off)."""
+    _yaw_lp: float = 0.0
 
     def reset(self) -> None:
         self.integral = np.zeros(3)
         self._last_rate = None
+        self._yaw_lp = 0.0
 
     def update(self, rate: np.ndarray, rate_sp: np.ndarray, dt: float, landed: bool) -> np.ndarray:
         """Normalized torque (roll, pitch, yaw) from body rate and setpoint [rad/s] FRD over dt [s]."""
@@ -205,7 +209,14 @@ class RateControl:
             self.integral = np.clip(new, -lim, lim)
         elif landed:
             self.integral = np.zeros(3)
-        return np.clip(torque, -1.0, 1.0)
+        torque = np.clip(torque, -1.0, 1.0)
+        if self.yaw_cutoff_hz > 0.0 and dt > 0.0:
+            # y += a (x - y), a = dt / (dt + 1 / (2 pi fc)): PX4's AlphaFilter on the yaw torque
+            y = self._yaw_lp  # from 0 after a reset (arming)
+            y += dt / (dt + 1.0 / (2.0 * math.pi * self.yaw_cutoff_hz)) * (float(torque[2]) - y)
+            self._yaw_lp = y
+            torque[2] = y
+        return torque
 
 
 # -- position hold for the built-in modes ----------------------------------------------------------------

@@ -59,6 +59,7 @@ STATE_CRITICAL = 5
 
 # MAV_SEVERITY
 SEVERITY_CRITICAL = 2
+SEVERITY_WARNING = 4
 SEVERITY_INFO = 6
 
 # PX4 main modes (px4_custom_mode.h)
@@ -156,9 +157,9 @@ class CommanderParams:
     failsafe: FailsafeAction = FailsafeAction.RTL
     """Action on offboard loss while armed."""
     disarm_preflight: float = 10.0
-    """[s] (COM_DISARM_PRFLT) auto-disarm when still landed this long after arming."""
+    """[s] (COM_DISARM_PRFLT) auto-disarm when still landed this long after arming (negative: never)."""
     disarm_land: float = 2.0
-    """[s] (COM_DISARM_LAND) auto-disarm after touching down from flight."""
+    """[s] (COM_DISARM_LAND) auto-disarm after touching down from flight (negative: never)."""
 
 
 class Commander:
@@ -279,12 +280,12 @@ class Commander:
             self._touchdown_at = None
             return
         if not self._took_off:
-            if now - self._armed_at >= self.params.disarm_preflight:
+            if 0.0 <= self.params.disarm_preflight <= now - self._armed_at:  # negative: off (PX4)
                 self._disarm("auto preflight disarming")
             return
         if self._touchdown_at is None:
             self._touchdown_at = now
-        elif now - self._touchdown_at >= self.params.disarm_land:
+        elif 0.0 <= self.params.disarm_land <= now - self._touchdown_at:  # negative: off (PX4)
             self._disarm("landing")
 
     def _failsafe(self, now: float, landed: bool) -> None:
