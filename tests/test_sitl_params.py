@@ -110,7 +110,8 @@ def test_sih_airframe_values_are_px4s() -> None:
 def test_reported_rate_gains_are_the_ones_the_rate_loop_uses() -> None:
     core = Client(HB).core  # hummingbird: PX4's defaults scaled to the vehicle
     t, g = core.param_table, core.rate_ctrl.gains
-    assert t["MC_ROLLRATE_P"] == pytest.approx(g.p[0], rel=1e-6) and t["MC_YAWRATE_I"] == pytest.approx(g.i[2], rel=1e-6)
+    assert t["MC_ROLLRATE_P"] == pytest.approx(g.p[0], rel=1e-6)
+    assert t["MC_YAWRATE_I"] == pytest.approx(g.i[2], rel=1e-6)
     assert t["MC_ROLLRATE_P"] != pytest.approx(0.15)
 
 

@@ -23,7 +23,9 @@ from sitl.px4.control import AttitudeGains, RateGains
 
 __all__ = ["COM_OBL_RC_ACT", "MPC_DEFAULTS", "build_params", "failsafe_from_obl_rc_act"]
 
-COM_OBL_RC_ACT = {0: "position", 1: "altitude", 2: "manual", 3: "return", 4: "land", 5: "hold", 6: "terminate", 7: "disarm"}  # fmt: skip
+COM_OBL_RC_ACT = {
+    0: "position", 1: "altitude", 2: "manual", 3: "return", 4: "land", 5: "hold", 6: "terminate", 7: "disarm",
+}  # fmt: skip
 """PX4's COM_OBL_RC_ACT values (offboard loss action while RC is available; without RC, as here, PX4 falls
 back further: observed with 0 (position), it returned)."""
 
