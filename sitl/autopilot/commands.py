@@ -11,12 +11,14 @@ from sitl.autopilot.common import (
     AUTOPILOT_VERSION,
     CMD_ARM_DISARM,
     CMD_DO_SET_MODE,
+    CMD_GET_HOME_POSITION,
     CMD_GET_MESSAGE_INTERVAL,
     CMD_NAV_LAND,
     CMD_NAV_RETURN_TO_LAUNCH,
     CMD_REQUEST_AUTOPILOT_CAPABILITIES,
     CMD_REQUEST_MESSAGE,
     CMD_SET_MESSAGE_INTERVAL,
+    HOME_POSITION,
     MESSAGE_INTERVAL,
     finite,
     msg_id,
@@ -132,6 +134,11 @@ def _request_message(ap: CommandTarget, msg: CommandMessage, cmd: int, p: list[f
         ap.ack(msg, cmd, pm.FAILED)
 
 
+def _get_home_position(ap: CommandTarget, msg: CommandMessage, cmd: int, p: list[float]) -> None:
+    ap.ack(msg, cmd, pm.ACCEPTED)
+    ap.telemetry.emit(HOME_POSITION)
+
+
 def _request_autopilot_capabilities(ap: CommandTarget, msg: CommandMessage, cmd: int, p: list[float]) -> None:
     ap.ack(msg, cmd, pm.ACCEPTED)
     send_autopilot_version(ap.telemetry.mav, ap.profile)
@@ -146,18 +153,23 @@ HANDLERS: dict[int, Handler] = {
     CMD_GET_MESSAGE_INTERVAL: _get_message_interval,
     CMD_REQUEST_MESSAGE: _request_message,
     CMD_REQUEST_AUTOPILOT_CAPABILITIES: _request_autopilot_capabilities,
+    CMD_GET_HOME_POSITION: _get_home_position,
 }
 """MAV_CMD -> handler, for every command this autopilot supports."""
 
 
+PX4_CAPABILITIES = 0xE8FF
+"""AUTOPILOT_VERSION.capabilities of PX4 (59647, observed): MISSION_FLOAT, PARAM_FLOAT, MISSION_INT,
+COMMAND_INT, PARAM_ENCODE_BYTEWISE, FTP, SET_ATTITUDE_TARGET, SET_POSITION_TARGET_LOCAL_NED,
+FLIGHT_TERMINATION, MAVLINK2, MISSION_FENCE, MISSION_RALLY. All are claimed as PX4 does: the mission
+protocol is answered (no mission; uploads refused with MAV_MISSION_UNSUPPORTED and the reason) and FTP
+requests get a NAK at once (sitl.autopilot.ground), so clients fall back or fail fast instead of waiting."""
+
+
 def send_autopilot_version(mav: mavlink.MAVLink, profile: str) -> None:
-    """AUTOPILOT_VERSION for a profile: PX4 1.14.0 or 1.13.0, with the capabilities that version has."""
-    caps = (
-        mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-        | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-        | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
-        | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-    )
+    """AUTOPILOT_VERSION for a profile: PX4 1.14.0 or 1.13.0, with PX4's capabilities (:data:`PX4_CAPABILITIES`;
+    1.13 also SET_ACTUATOR_TARGET)."""
+    caps = PX4_CAPABILITIES
     if profile == "px4-1.13":
         caps |= CAP_SET_ACTUATOR_TARGET
     version = (1 << 24) | ((14 if profile == "px4-1.14" else 13) << 16) | 0xFF  # 1.x.0 release

@@ -8,39 +8,53 @@ import time
 from dataclasses import dataclass
 from typing import Protocol
 
+import numpy as np
+
+from sitl.autopilot.battery import Battery
 from sitl.autopilot.common import (
     ATTITUDE,
     ATTITUDE_QUATERNION,
+    BATTERY_STATUS,
     EXTENDED_SYS_STATE,
+    GLOBAL_POSITION_INT,
+    GPS_RAW_INT,
     HEARTBEAT,
     HIGHRES_IMU,
+    HOME_POSITION,
     LOCAL_POSITION_NED,
     ODOMETRY,
     SYS_STATUS,
+    VFR_HUD,
     finite,
     quat_ned,
     vec_ned,
 )
 from sitl.config import VehicleParams
 from sitl.dynamics import Vehicle
-from sitl.frames import MAG_FIELD_NED_GAUSS, baro_from_altitude, rotate_to_body
+from sitl.frames import MAG_FIELD_NED_GAUSS, baro_from_altitude, geodetic_from_local_ned, rotate_to_body
 from sitl.mav import mavlink
 from sitl.px4 import modes as pm
-from sitl.px4.control import euler_of
+from sitl.px4.control import euler_of, yaw_of
 
 __all__ = ["DEFAULT_RATES_HZ", "STREAM_NAMES", "Stream", "Telemetry", "TelemetrySource"]
 
 DEFAULT_RATES_HZ: dict[int, float] = {
     HEARTBEAT: 1.0,
-    SYS_STATUS: 1.0,
+    SYS_STATUS: 5.0,
     ATTITUDE: 100.0,
     ATTITUDE_QUATERNION: 50.0,
     HIGHRES_IMU: 50.0,
     LOCAL_POSITION_NED: 30.0,
     ODOMETRY: 30.0,
     EXTENDED_SYS_STATE: 5.0,
+    GLOBAL_POSITION_INT: 50.0,
+    GPS_RAW_INT: 8.0,
+    VFR_HUD: 10.0,
+    HOME_POSITION: 0.5,
+    BATTERY_STATUS: 0.5,
 }
-"""PX4's onboard-link defaults [Hz] for the streams this SITL emits."""
+"""PX4's onboard-link defaults [Hz] for the streams this SITL emits (observed on PX4 main: ATTITUDE 98,
+GLOBAL_POSITION_INT 49, GPS_RAW_INT 7.8, VFR_HUD 10, SYS_STATUS 5, HOME_POSITION and BATTERY_STATUS 0.4)."""
 STREAM_NAMES = {
     "heartbeat": HEARTBEAT,
     "sys_status": SYS_STATUS,
@@ -50,8 +64,20 @@ STREAM_NAMES = {
     "local_position_ned": LOCAL_POSITION_NED,
     "odometry": ODOMETRY,
     "extended_sys_state": EXTENDED_SYS_STATE,
+    "global_position_int": GLOBAL_POSITION_INT,
+    "gps_raw_int": GPS_RAW_INT,
+    "vfr_hud": VFR_HUD,
+    "home_position": HOME_POSITION,
+    "battery_status": BATTERY_STATUS,
 }
 """The stream names of ``[sim.autopilot.rates]``."""
+
+SENSORS_PRESENT = 50348079
+"""SYS_STATUS onboard_control_sensors_present as PX4's SIH reported it (gyro, accel, mag, baro, GPS, motors,
+AHRS, ...); enabled 50413615; health 320915519 with bit 28 (PREARM_CHECK) set when arming would be accepted."""
+SENSORS_ENABLED = 50413615
+SENSORS_HEALTH = 320915519
+PREARM_CHECK = 1 << 28
 
 
 class TelemetrySource(Protocol):
@@ -62,6 +88,8 @@ class TelemetrySource(Protocol):
     params: VehicleParams
     vehicle: Vehicle
     commander: pm.Commander
+    u_rel: np.ndarray
+    """Relative rotor thrusts [0..1] of the last step (the throttle, the battery load)."""
 
     def landed_state(self) -> int:
         """MAV_LANDED_STATE."""
@@ -86,6 +114,12 @@ class Telemetry:
         self.source = source
         self.dt = dt
         self.streams = {mid: Stream(self._interval(hz), self._interval(hz)) for mid, hz in rates_hz.items()}
+        self._next_due = 0.0
+        """The earliest next_t over the streams [s]: ``update`` does nothing before it (the per-step cost)."""
+        self.battery = Battery()
+        sp = source.params.sim
+        self.home = (sp.home_lat_deg, sp.home_lon_deg, sp.home_alt_m)
+        """HOME_POSITION (lat [deg], lon [deg], alt [m] AMSL): the start point, the local origin (RTL's target)."""
         self.last_heartbeat_wall = -math.inf
         """time.monotonic() of the last HEARTBEAT sent [s] (the server keeps one going every wall second)."""
 
@@ -101,10 +135,17 @@ class Telemetry:
     def update(self) -> None:
         """Send every stream that is due at the source's simulated time."""
         t = self.source.t
+        if t + 1e-9 < self._next_due:
+            return
+        due = math.inf
         for mid, s in self.streams.items():
-            if s.interval > 0.0 and t + 1e-9 >= s.next_t:
+            if s.interval <= 0.0:
+                continue
+            if t + 1e-9 >= s.next_t:
                 s.next_t = s.next_t + s.interval if s.next_t + s.interval > t else t + s.interval
                 self.emit(mid)
+            due = min(due, s.next_t)
+        self._next_due = due
 
     def set_interval(self, mid_f: float, interval_us: float) -> int:
         """MAV_CMD_SET_MESSAGE_INTERVAL (param1 message id, param2 interval [us]: -1 off, 0 default): MAV_RESULT."""
@@ -118,6 +159,7 @@ class Telemetry:
         else:
             s.interval = max(interval_us * 1e-6, self.dt)  # at most the physics rate
         s.next_t = self.source.t
+        self._next_due = min(self._next_due, s.next_t)
         return pm.ACCEPTED
 
     def send_interval(self, mid: int) -> None:
@@ -168,8 +210,56 @@ class Telemetry:
             mav.highres_imu_send(
                 t_us, a[0], a[1], a[2], g[0], g[1], g[2], mag[0], mag[1], mag[2], pressure, 0.0, alt, temperature, 63, 0
             )
-        elif mid == SYS_STATUS:
-            sensors = 0x1 | 0x2 | 0x4 | 0x8 | 0x8000 | 0x200000  # gyro accel mag baro motors ahrs
-            mav.sys_status_send(sensors, sensors, sensors, 250, 16200, -1, -1, 0, 0, 0, 0, 0, 0)
         elif mid == EXTENDED_SYS_STATE:
             mav.extended_sys_state_send(0, src.landed_state())
+        else:
+            self._emit_ground(mid, t_ms, t_us)
+
+    def _battery_now(self) -> Battery:
+        src = self.source
+        load = float(np.mean(src.u_rel)) if src.commander.armed and len(src.u_rel) else 0.0
+        self.battery.update(src.t, load)
+        return self.battery
+
+    def _emit_ground(self, mid: int, t_ms: int, t_us: int) -> None:
+        """The streams a ground station reads (GLOBAL_POSITION_INT, GPS_RAW_INT, VFR_HUD, HOME_POSITION,
+        BATTERY_STATUS, SYS_STATUS): positions from the home point + the local NED offset."""
+        mav, src = self.mav, self.source
+        if mid == SYS_STATUS:
+            b = self._battery_now()
+            health = SENSORS_HEALTH if src.commander.ready_to_arm(src.t) else SENSORS_HEALTH & ~PREARM_CHECK
+            mav.sys_status_send(SENSORS_PRESENT, SENSORS_ENABLED, health, 140, b.voltage_mv, -1, b.remaining_pct,
+                                0, 0, 0, 0, 0, 0)  # fmt: skip
+            return
+        if mid == BATTERY_STATUS:
+            b = self._battery_now()
+            cells = [b.voltage_mv] + [65535] * 9
+            # id 0, all flight systems, LiPo, temperature unknown, current -1 (not measured)
+            mav.battery_status_send(0, 1, 1, 32767, cells, -1, -1, -1, b.remaining_pct, 0, 1, [0] * 4, 0, 0)
+            return
+        lat0, lon0, alt0 = self.home
+        if mid == HOME_POSITION:
+            mav.home_position_send(round(lat0 * 1e7), round(lon0 * 1e7), round(alt0 * 1000.0), 0.0, 0.0, 0.0,
+                                   [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, t_us)  # fmt: skip
+            return
+        st = src.vehicle.state
+        p, v = vec_ned(st.p), vec_ned(st.v)
+        lat, lon, alt = geodetic_from_local_ned(float(p[0]), float(p[1]), float(p[2]), lat0, lon0, alt0)
+        ground = math.hypot(float(v[0]), float(v[1]))
+        heading = math.degrees(yaw_of(quat_ned(st.q))) % 360.0
+        if mid == GLOBAL_POSITION_INT:
+            mav.global_position_int_send(t_ms, round(lat * 1e7), round(lon * 1e7), round(alt * 1000.0),
+                                         round(-float(p[2]) * 1000.0), _i16(v[0] * 100.0), _i16(v[1] * 100.0),
+                                         _i16(v[2] * 100.0), round(heading * 100.0) % 36000)  # fmt: skip
+        elif mid == GPS_RAW_INT:
+            cog = round(math.degrees(math.atan2(float(v[1]), float(v[0]))) % 360.0 * 100.0) % 36000
+            mav.gps_raw_int_send(t_us, 3, round(lat * 1e7), round(lon * 1e7), round(alt * 1000.0), 70, 100,
+                                 min(round(ground * 100.0), 65534), cog if ground > 0.2 else 65535, 10,
+                                 round(alt * 1000.0), 300, 400, 100, 0, 0)  # fmt: skip
+        elif mid == VFR_HUD:
+            throttle = round(100.0 * float(np.mean(src.u_rel))) if src.commander.armed else 0
+            mav.vfr_hud_send(ground, ground, round(heading) % 360, throttle, alt, -float(v[2]))
+
+
+def _i16(x: float) -> int:
+    return max(-32768, min(32767, round(float(x))))

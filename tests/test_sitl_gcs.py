@@ -1,6 +1,12 @@
-"""The SITL autopilot's PX4 parameters: the table, the MAVLink protocol as PX4 answers it (bytewise INT32,
-``_HASH_CHECK`` first, PARAM_ERROR), the SIH airframe's values, and a PARAM_SET changing the behaviour at once.
-In process: an AutopilotCore without sockets, fed encoded messages and read back through pymavlink."""
+"""What a ground station gets from the SITL autopilot (issue 12), in process: an AutopilotCore without sockets,
+fed encoded messages and read back through pymavlink.
+
+- PX4's parameters: the table, the protocol as PX4 answers it (bytewise INT32, ``_HASH_CHECK`` first,
+  PARAM_ERROR), the SIH airframe's values, a PARAM_SET changing the behaviour at once.
+- The onboard link's ground-station streams (GLOBAL_POSITION_INT, GPS_RAW_INT, HOME_POSITION, BATTERY_STATUS,
+  SYS_STATUS bits, VFR_HUD), AUTOPILOT_VERSION, and failing fast: FTP NAK, the mission protocol, long and
+  refusal STATUSTEXTs.
+"""
 
 from __future__ import annotations
 
@@ -206,3 +212,157 @@ def test_yaw_torque_low_pass_as_mc_rate_control() -> None:
     assert ys[-1][2] == pytest.approx(0.2, rel=1e-3)
     off = RateControl(gains).update(np.zeros(3), err, dt, landed=True)
     assert off[2] == pytest.approx(0.2)
+
+
+# -- the ground-station streams ---------------------------------------------------------------------------
+def _armed_climbing(c: Client, seconds: float) -> list[Any]:
+    sp = mavlink.MAVLink_set_attitude_target_message(0, 1, 1, 128, [1, 0, 0, 0], 0, 0, 0, c.core.hover_thrust * 1.3)
+    c.send(sp)
+    assert [m.result for m in c.send(mavlink.MAVLink_command_long_message(1, 1, 176, 0, 1, 6, 0, 0, 0, 0, 0))
+            if m.get_type() == "COMMAND_ACK"] == [0]  # fmt: skip
+    c.send(mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
+    got: list[Any] = []
+    for _ in range(round(seconds / 0.004)):
+        got += c.send(sp)
+        c.out.clear()
+        c.core.tick()
+        for b in c.out:
+            got += c.rx.parse_buffer(b) or []
+    return got
+
+
+def _stream(c: Client, seconds: float) -> list[Any]:
+    c.out.clear()
+    c.core.telemetry.start()
+    c.core.advance(seconds)
+    got: list[Any] = []
+    for b in c.out:
+        got += c.rx.parse_buffer(b) or []
+    return got
+
+
+def test_at_rest_a_ground_station_finds_px4s_streams_and_values() -> None:
+    c = Client()
+    got = _stream(c, 4.0)
+    kinds = ("GLOBAL_POSITION_INT", "GPS_RAW_INT", "VFR_HUD", "SYS_STATUS", "HOME_POSITION", "BATTERY_STATUS")
+    count = {t: sum(m.get_type() == t for m in got) for t in kinds}
+    # 4 s at 50 / 8 / 10 / 5 / 0.5 / 0.5 Hz, the first of each at t = 0
+    assert count == {
+        "GLOBAL_POSITION_INT": 201, "GPS_RAW_INT": 33, "VFR_HUD": 41, "SYS_STATUS": 21,
+        "HOME_POSITION": 3, "BATTERY_STATUS": 3,
+    }  # fmt: skip
+    last = {m.get_type(): m for m in got}
+    gps, gpi, home = last["GPS_RAW_INT"], last["GLOBAL_POSITION_INT"], last["HOME_POSITION"]
+    assert (gps.fix_type, gps.satellites_visible, gps.lat, gps.lon, gps.alt) == (3, 10, 473977420, 85455940, 488000)
+    assert (gpi.lat, gpi.lon, gpi.alt, gpi.relative_alt) == (473977420, 85455940, 488000, 0)
+    assert (home.latitude, home.longitude, home.altitude) == (473977420, 85455940, 488000)
+    bat = last["BATTERY_STATUS"]
+    assert list(bat.voltages) == [16200] + [65535] * 9 and bat.current_battery == -1 and bat.battery_remaining == 100
+    ss = last["SYS_STATUS"]
+    assert (ss.onboard_control_sensors_present, ss.onboard_control_sensors_enabled) == (50348079, 50413615)
+    assert ss.onboard_control_sensors_health == 320915519 and ss.voltage_battery == 16200 and ss.load == 140
+
+
+def test_prearm_bit_clears_when_arming_would_be_refused() -> None:
+    c = Client()
+    c.send(mavlink.MAVLink_command_long_message(1, 1, 176, 0, 1, 6, 0, 0, 0, 0, 0))  # OFFBOARD, no setpoints
+    ss = [m for m in _stream(c, 0.5) if m.get_type() == "SYS_STATUS"][-1]
+    assert ss.onboard_control_sensors_health == 320915519 & ~(1 << 28)
+
+
+def test_position_velocity_heading_and_battery_follow_the_flight() -> None:
+    c = Client()
+    c.core.telemetry.start()
+    got = _armed_climbing(c, 3.0)
+    gpi = [m for m in got if m.get_type() == "GLOBAL_POSITION_INT"][-1]
+    st = c.core.vehicle.state
+    assert gpi.relative_alt == pytest.approx(st.p[2] * 1000.0, abs=30) and gpi.relative_alt > 500
+    assert gpi.alt == pytest.approx(488000 + gpi.relative_alt, abs=2) and gpi.vz < -50  # climbing: NED vz < 0
+    hud = [m for m in got if m.get_type() == "VFR_HUD"][-1]
+    assert hud.climb > 0.5 and 40 <= hud.throttle <= 80
+    bat = c.core.telemetry.battery
+    assert 0.99 < bat.charge < 1.0  # drains slowly with thrust
+
+
+def test_home_position_on_request_and_autopilot_version() -> None:
+    c = Client()
+    got = c.send(mavlink.MAVLink_command_long_message(1, 1, 512, 0, 242, 0, 0, 0, 0, 0, 0))
+    assert [m.get_type() for m in got] == ["COMMAND_ACK", "HOME_POSITION"] and got[0].result == 0
+    got = c.send(mavlink.MAVLink_command_long_message(1, 1, 512, 0, 148, 0, 0, 0, 0, 0, 0))
+    av = got[-1]
+    assert av.get_type() == "AUTOPILOT_VERSION" and av.capabilities == 0xE8FF
+    assert av.flight_sw_version >> 16 == 0x010E  # 1.14
+
+
+# -- failing fast -------------------------------------------------------------------------------------------
+def test_ftp_is_refused_with_a_nak_at_once() -> None:
+    c = Client()
+    req = bytearray(251)
+    req[0:2], req[3] = (7).to_bytes(2, "little"), 4  # seq 7, OpenFileRO "@PARAM/param.pck"
+    req[12:28] = b"@PARAM/param.pck"
+    got = c.send(mavlink.MAVLink_file_transfer_protocol_message(0, 1, 1, list(req)))
+    (nak,) = [m for m in got if m.get_type() == "FILE_TRANSFER_PROTOCOL"]
+    payload = bytes(nak.payload)
+    assert int.from_bytes(payload[0:2], "little") == 8 and payload[3] == 129 and payload[5] == 4
+    assert payload[4] == 1 and payload[12] == 1  # one data byte: MAV_FTP_ERR_FAIL
+    assert (nak.target_system, nak.target_component) == (255, 190)
+    assert any(m.get_type() == "STATUSTEXT" and "FTP" in m.text for m in got)
+    req[3] = 2  # ResetSessions: ACK
+    (ack,) = [m for m in c.send(mavlink.MAVLink_file_transfer_protocol_message(0, 1, 1, list(req)))
+              if m.get_type() == "FILE_TRANSFER_PROTOCOL"]  # fmt: skip
+    assert bytes(ack.payload)[3] == 128
+
+
+def test_mission_protocol_answers_at_once() -> None:
+    c = Client()
+    (count,) = c.send(mavlink.MAVLink_mission_request_list_message(1, 1, 2))
+    assert (count.get_type(), count.count, count.mission_type) == ("MISSION_COUNT", 0, 2)
+    got = c.send(mavlink.MAVLink_mission_count_message(1, 1, 3, 0))
+    ack = next(m for m in got if m.get_type() == "MISSION_ACK")
+    assert ack.type == 3 and ack.mission_type == 0  # MAV_MISSION_UNSUPPORTED
+    assert any(m.get_type() == "STATUSTEXT" and "Mission upload refused" in m.text for m in got)
+    (ack,) = c.send(mavlink.MAVLink_mission_clear_all_message(1, 1, 0))
+    assert ack.get_type() == "MISSION_ACK" and ack.type == 0
+
+
+def _reassemble(msgs: list[Any]) -> list[str]:
+    texts: list[str] = []
+    parts: dict[int, list[str]] = {}
+    for m in msgs:
+        if m.get_type() != "STATUSTEXT":
+            continue
+        if m.id == 0:
+            texts.append(m.text)
+            continue
+        parts.setdefault(m.id, []).append(m.text)
+        if len(m.text) < 50:
+            texts.append("".join(parts.pop(m.id)))
+    return texts
+
+
+@pytest.mark.parametrize("length", [50, 51, 100, 137])
+def test_long_statustext_goes_out_in_chunks(length: int) -> None:
+    c = Client()
+    text = ("Failsafe: " + "x" * 200)[:length]
+    c.out.clear()
+    c.core.statustext.send(4, text)
+    got: list[Any] = []
+    for b in c.out:
+        got += c.rx.parse_buffer(b) or []
+    assert _reassemble(got) == [text]
+    if length > 50:
+        assert all(m.id != 0 for m in got) and [m.chunk_seq for m in got] == list(range(len(got)))
+        assert len(got) == length // 50 + 1  # a multiple of 50 ends with an empty chunk
+    else:
+        assert len(got) == 1 and got[0].id == 0
+
+
+def test_refusals_reach_the_client_once_per_kind() -> None:
+    c = Client()
+    pos = mavlink.MAVLink_set_position_target_global_int_message(0, 1, 1, 6, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+    first, second = c.send(pos), c.send(pos)
+    (text,) = _reassemble(first)
+    assert "not supported" in text and "SET_POSITION_TARGET_GLOBAL_INT" in text and second == []
+    got = c.send(mavlink.MAVLink_command_long_message(1, 1, 31999, 0, 0, 0, 0, 0, 0, 0, 0))
+    assert got[0].get_type() == "COMMAND_ACK" and got[0].result == 3
+    assert "unsupported command" in _reassemble(got[1:])[0] and "31999" in _reassemble(got[1:])[0]
