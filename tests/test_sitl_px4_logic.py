@@ -348,14 +348,14 @@ def test_autopilot_table_parsing_and_errors(tmp_path: Path) -> None:
 
 
 def test_vehicle_file_with_autopilot_table(tmp_path: Path) -> None:
-    text = (
-        SIH.read_text()
+    text = (  # the hummingbird file has no [sim.autopilot] table of its own (the SIH file has)
+        HB.read_text()
         + '\n[sim.autopilot]\ncom_of_loss_t = 0.4\nfailsafe = "hold"\n\n[sim.autopilot.rates]\nodometry = 10\n'
     )
     path = tmp_path / "v.toml"
     path.write_text(text)
     params, ap = load_vehicle_with_autopilot(path)
-    assert params.mass == 1.0 and params.n_rotors == 4
+    assert params.mass == load_vehicle_with_autopilot(HB)[0].mass and params.n_rotors == 4
     assert ap.commander.offboard_loss_timeout == 0.4
     assert ap.commander.failsafe is pm.FailsafeAction.HOLD
     assert ap.rates_hz[331] == 10
