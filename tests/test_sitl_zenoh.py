@@ -293,18 +293,19 @@ def test_thrust_torque_and_rates_lift_off_and_turn_the_right_way() -> None:
     assert -sim.ap.vehicle.state.w[2] == pytest.approx(0.5, abs=0.1)
 
 
-def test_offboard_loss_fails_safe_to_rtl_after_com_of_loss_t() -> None:
+def test_offboard_loss_fails_safe_to_rtl_2_s_after_the_last_proof_of_life() -> None:
     sim = InProcess()
     sim.fly(0.3, "motors", [0.0] * 4)
     assert sim.command(176, 1, 6) == 0 and sim.command(400, 1) == 0
     sim.fly(1.0, "motors", [0.6] * 4)
     t_last = sim.last_ocm_t
-    sim.fly(0.9, "motors", [HOVER] * 4, ocm=False)  # set points still come, offboard_control_mode stopped
-    assert sim.status()["nav_state"] == 14 and not sim.status()["failsafe"]
+    sim.fly(1.9, "motors", [HOVER] * 4, ocm=False)  # set points still come, offboard_control_mode stopped
+    assert sim.status()["nav_state"] == 14 and not sim.status()["failsafe"]  # past COM_OF_LOSS_T: no trace yet
     sim.fly(0.2, "motors", [HOVER] * 4, ocm=False)
     st_ = sim.status()
     assert (st_["nav_state"], st_["failsafe"], st_["arming_state"], st_["nav_state_user_intention"]) == (5, True, 2, 14)
-    assert (st_["nav_state_timestamp"] / 1e6 - t_last) == pytest.approx(1.0, abs=0.01)
+    # the switch comes 2 s after the last proof of life (COM_OF_LOSS_T 1 s + 1 s, as observed on PX4)
+    assert (st_["nav_state_timestamp"] / 1e6 - t_last) == pytest.approx(2.0, abs=0.01)
     assert any("Failsafe" in r for r in sim.reports)
 
 
