@@ -182,6 +182,10 @@ def test_mavproxy_param_fetch_mode_arm_and_wp_list(tmp_path: Path) -> None:
         assert fetch_s < 3.0  # the FTP request is refused at once, not after MAVProxy's retries
         cmd("param show MC_ROLLRATE_P")
         expect(r"MC_ROLLRATE_P\s+0\.15")
+        cmd("param set MC_ROLLRATE_P 0.16")
+        time.sleep(0.5)  # MAVProxy's cache takes the autopilot's PARAM_VALUE answer in its own loop
+        cmd("param show MC_ROLLRATE_P")
+        expect(r"MC_ROLLRATE_P\s+0\.(16|15999)")  # float32 0.16 prints as 0.1599999964
         cmd("wp list")
         expect(r"Requesting 0 waypoints")
         cmd("arm throttle")

@@ -19,10 +19,18 @@ one), so a client that simply stops meets the offboard-loss failsafe as it would
 ``--link zenoh`` plays PX4's zenoh module instead (uORB topics over a Zenoh router; sitl.zenoh), with the
 same core, commander and timing.
 
+Ground stations (issue 12): PX4's parameter protocol over 95 PX4 parameters that act at once, the streams a
+ground station reads (GLOBAL_POSITION_INT, GPS_RAW_INT, HOME_POSITION, BATTERY_STATUS, SYS_STATUS, VFR_HUD),
+AUTOPILOT_VERSION with PX4's capabilities; FTP and mission requests answered at once (NAK, count 0, upload
+refused with the reason); STATUSTEXT chunked past 50 bytes; every first refusal of a kind also a STATUSTEXT.
+
 Modules: ``config`` (profiles, the ``[sim.autopilot]`` tunables), ``core`` (:class:`AutopilotCore`: vehicle,
 commander, controllers, setpoints; no sockets), ``commands`` (COMMAND_LONG/INT, a table of handlers),
-``streams`` (telemetry and its rates), ``server`` (the UDP socket, the run loops, the command line) and
-``common`` (ids and checks they share). The commander's state machine and the controllers are in sitl.px4.
+``streams`` (telemetry and its rates), ``battery`` (the simulated pack), ``params`` (the parameter table and
+its encoding), ``param_defaults`` (the table from the vehicle file), ``param_protocol`` (PARAM_*), ``tuning``
+(what a parameter does to the running autopilot), ``ground`` (FTP, missions, chunked STATUSTEXT), ``server``
+(the UDP socket, the run loops, the command line) and ``common`` (ids and checks they share). The commander's
+state machine and the controllers are in sitl.px4.
 """
 
 from sitl.autopilot.config import (
