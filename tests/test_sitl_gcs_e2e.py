@@ -3,6 +3,7 @@
 - Offboard-loss timing as observed on PX4: a 1.5 s setpoint gap leaves no trace; a stop switches to the
   failsafe 2.0 +- 0.3 s after the last setpoint (both profiles). Real time, as on PX4, since the gap is wall
   time; heartbeats are asked for at 50 Hz so the switch time is measured to 20 ms.
+- MAVSDK 4 (health, telemetry, parameters, a mission upload refused at once; the flight examples are elsewhere).
 - MAVProxy (a real ground station, headless, driven through its stdin): ``param fetch`` gets every parameter
   (its FTP attempt is refused at once), DO_SET_MODE OFFBOARD, arm/disarm, ``wp list`` answers 0.
 
@@ -198,4 +199,53 @@ def test_mavproxy_param_fetch_mode_arm_and_wp_list(tmp_path: Path) -> None:
         expect(r"Mode OFFBOARD")
     finally:
         _stop(mp, grace=0.5)  # type: ignore[arg-type]  (MAVProxy's shutdown takes seconds: not waited for)
+        _stop(sitl)
+
+
+def test_mavsdk_health_parameters_and_mission_fail_fast() -> None:
+    """MAVSDK 4 (native binding, its asyncio wrapper): health all ok (SYS_STATUS bits incl. PREARM_CHECK, GPS,
+    HOME_POSITION), position/home/GPS from the home point, get/set parameters (bytewise INT32), get_all_params
+    with the SITL's count, and a mission upload refused at once with UNSUPPORTED."""
+    mavsdk_asyncio = pytest.importorskip("mavsdk.asyncio")
+    import asyncio
+
+    from mavsdk.asyncio.plugins.mission.mission import MissionAsync
+    from mavsdk.asyncio.plugins.param.param import ParamAsync
+    from mavsdk.asyncio.plugins.telemetry.telemetry import TelemetryAsync
+    from mavsdk.plugins.mission import MissionError, MissionItem, MissionPlan
+
+    port = _udp_port()
+    sitl, _ = _start_sitl(port)
+
+    async def run() -> None:
+        config = mavsdk_asyncio.Configuration.create_with_component_type(mavsdk_asyncio.ComponentType.GROUND_STATION)
+        async with mavsdk_asyncio.Mavsdk(config) as m:
+            await m.add_any_connection(f"udpin://127.0.0.1:{port}")
+            system = await m.first_autopilot(timeout_s=10.0)
+            assert system is not None
+            tel, par = TelemetryAsync(system), ParamAsync(system)
+            for _ in range(40):
+                h = await tel.health()
+                if h.is_global_position_ok and h.is_home_position_ok and h.is_armable:
+                    break
+                await asyncio.sleep(0.1)
+            assert h.is_global_position_ok and h.is_home_position_ok and h.is_armable and h.is_local_position_ok
+            home, gps = await tel.home(), await tel.gps_info()
+            assert home.latitude_deg == pytest.approx(47.397742) and home.absolute_altitude_m == pytest.approx(488.0)
+            assert (gps.num_satellites, int(gps.fix_type.value)) == (10, 3)
+            assert await par.get_param_float("MC_ROLLRATE_P") == pytest.approx(0.15)
+            await par.set_param_float("MC_ROLLRATE_P", 0.16)
+            assert await par.get_param_float("MC_ROLLRATE_P") == pytest.approx(0.16)
+            assert await par.get_param_int("COM_OBL_RC_ACT") == 0
+            everything = await par.get_all_params()
+            assert len(everything.int_params) + len(everything.float_params) == _param_count()
+            t0 = time.monotonic()
+            with pytest.raises(MissionError) as refused:
+                await MissionAsync(system).upload_mission(MissionPlan([MissionItem(47.3978, 8.5456, 5.0, 5.0, True)]))
+            assert refused.value.args[0].name == "UNSUPPORTED"  # MissionResult.UNSUPPORTED
+            assert time.monotonic() - t0 < 1.0
+
+    try:
+        asyncio.run(asyncio.wait_for(run(), 30.0))
+    finally:
         _stop(sitl)
