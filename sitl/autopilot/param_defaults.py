@@ -39,7 +39,7 @@ _OBL_FROM_ACTION = {pm.FailsafeAction.RTL: 0, pm.FailsafeAction.LAND: 4, pm.Fail
 
 MPC_DEFAULTS: dict[str, tuple[float, float, float, str]] = {
     "MPC_XY_P": (0.95, 0.0, 2.0, "1/s"),
-    "MPC_Z_P": (1.0, 0.0, 1.5, "1/s"),
+    "MPC_Z_P": (1.0, 0.1, 1.5, "1/s"),
     "MPC_XY_VEL_P_ACC": (1.8, 1.2, 5.0, "1/s"),
     "MPC_XY_VEL_I_ACC": (0.4, 0.0, 60.0, "1/s^2"),
     "MPC_XY_VEL_D_ACC": (0.2, 0.1, 2.0, "-"),
@@ -47,6 +47,9 @@ MPC_DEFAULTS: dict[str, tuple[float, float, float, str]] = {
     "MPC_Z_VEL_I_ACC": (2.0, 0.2, 3.0, "1/s^2"),
     "MPC_Z_VEL_D_ACC": (0.0, 0.0, 2.0, "-"),
     "MPC_TILTMAX_AIR": (45.0, 20.0, 89.0, "deg"),
+    "MPC_TILTMAX_LND": (12.0, 5.0, 89.0, "deg"),
+    "MPC_THR_MIN": (0.12, 0.05, 0.5, "-"),
+    "MPC_THR_MAX": (1.0, 0.0, 1.0, "-"),
     "MPC_XY_VEL_MAX": (12.0, 0.0, 20.0, "m/s"),
     "MPC_Z_VEL_MAX_UP": (3.0, 0.5, 8.0, "m/s"),
     "MPC_Z_VEL_MAX_DN": (1.5, 0.5, 4.0, "m/s"),
@@ -54,7 +57,9 @@ MPC_DEFAULTS: dict[str, tuple[float, float, float, str]] = {
     "MPC_LAND_SPEED": (0.7, 0.6, 10.0, "m/s"),
     "MPC_ACC_HOR": (3.0, 2.0, 15.0, "m/s^2"),
 }
-"""PX4's multicopter position-controller defaults (mc_pos_control_params.c, v1.14-main): value, min, max, unit."""
+"""PX4's multicopter position-controller defaults, min and max as in PX4 main's
+src/modules/mc_pos_control/multicopter_position_control_{gain,limits}_params.yaml (value, min, max, unit).
+Read by the built-in modes' hold controller (sitl.autopilot.tuning) and by the position controller."""
 
 
 def failsafe_from_obl_rc_act(value: int) -> pm.FailsafeAction:
