@@ -134,6 +134,12 @@ class FakeLink:
     def wire_item(self, item: object) -> WireItem:
         raise AssertionError("not recording")
 
+    def parameters(self, tick: Tick | None) -> None:
+        return None  # no parameter service: the vehicle check is skipped (said)
+
+    def use_allocator_units(self, units: object) -> None:
+        raise AssertionError("no parameters, no PX4 units")
+
 
 def _bridge(link: VehicleLink, **kw: object) -> Bridge:
     opts = BridgeOptions(output="rates", rate=1.0 / DT, lockstep=True, prestream=0.2, **kw)  # type: ignore[arg-type]

@@ -147,6 +147,18 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--reconnect", action="store_true", help="after peer loss wait for it and resume")
     run.add_argument("--telemetry-rate", type=positive, default=None, help="telemetry rate to request [Hz]")
     run.add_argument("--max-rate", type=positive, default=30.0, help="rates mode: body-rate clamp [rad/s]")
+    run.add_argument(
+        "--px4-rate-gains",
+        choices=("keep", "match"),
+        default="keep",
+        help="keep: PX4's rate loop as it is (says how far from the law's K_d); match: set MC_*RATE_P to K_d "
+        "(I, D, FF 0, K 1, MC_YAW_TQ_CUTOFF 0) before arming and restore PX4's values on every exit",
+    )
+    run.add_argument(
+        "--skip-vehicle-check",
+        action="store_true",
+        help="do not read PX4's CA_ROTOR* / rate-loop parameters at connect (autopilots that do not expose them)",
+    )
     demo = sub.add_parser(
         "demo", help="built-in SITL + error-recovery manoeuvre in lockstep; prints a summary", formatter_class=fmt
     )
@@ -162,6 +174,17 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--config", metavar="FILE", default=None, help="vehicle (default configs/hummingbird.toml)")
     for name in LAZY:
         sub.add_parser(name, help=f"{LAZY_HELP[name]} (tiltlink {name} --help)", add_help=False)
+    px4p = sub.add_parser("px4-params", help="put PX4's parameters back from a <run>-px4-params.json file",
+                          formatter_class=fmt)  # fmt: skip
+    px4p_sub = px4p.add_subparsers(dest="px4_params_command", metavar="ACTION", required=True)
+    restore = px4p_sub.add_parser(
+        "restore", help="set every parameter of FILE on the autopilot (after a kill -9 of a match run)",
+        formatter_class=fmt,
+    )  # fmt: skip
+    restore.add_argument("file", metavar="FILE", help="logs/<run>-px4-params.json written by --px4-rate-gains match")
+    restore.add_argument("--connect", metavar="URL", default="udpin:127.0.0.1:14540", help="as for tiltlink run")
+    restore.add_argument("--target-system", type=int_in(1, 255), default=1, help="MAVLink system id of the autopilot")
+    restore.add_argument("--heartbeat-timeout", type=positive, default=10.0, help="wait this long for a heartbeat [s]")
     return ap
 
 
@@ -189,6 +212,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from tiltlink.app.demo import run_demo
 
             return run_demo(args, args_list)
+        if args.command == "px4-params":
+            from tiltlink.app.px4_params import restore_command
+
+            return restore_command(args)
     except KeyboardInterrupt:
         err("interrupted")
         return 130

@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -61,6 +62,12 @@ def make_recorder(args: argparse.Namespace, scenario: str, meta: dict[str, str])
     return Recorder(path, meta, mirror=live), path
 
 
+def params_file_for(log_path: str) -> str:
+    """Where ``--px4-rate-gains match`` keeps PX4's original values: ``<log without .mcap>-px4-params.json``."""
+    stem = log_path[: -len(".mcap")] if log_path.endswith(".mcap") else log_path
+    return f"{stem}-px4-params.json"
+
+
 def run_command(args: argparse.Namespace, argv: Sequence[str]) -> int:
     """``tiltlink run``: one mission through the bridge against PX4 or a simulator."""
     zenoh = bool(args.connect) and args.connect.startswith("zenoh:")
@@ -98,6 +105,8 @@ def run_command(args: argparse.Namespace, argv: Sequence[str]) -> int:
         telemetry_rate=args.telemetry_rate,
         zenoh_domain=args.zenoh_domain,
         embed_router=not args.no_router,
+        vehicle_check=not args.skip_vehicle_check,
+        px4_rate_gains=args.px4_rate_gains,
     )
     try:
         controller = Controller(config, ControllerOptions(law=args.law, allocation=args.allocation))
@@ -136,6 +145,8 @@ def fly(
     except (OSError, ValueError, LiveUnavailable) as exc:
         err(f"cannot record: {exc}")
         return 2
+    if opts.px4_rate_gains == "match" and opts.params_file is None:
+        opts = dataclasses.replace(opts, params_file=params_file_for(path or str(default_log_path(log_name or name))))
     say = (lambda s: None) if args.quiet else None
     try:
         bridge = Bridge(opts, lambda: make_link(opts, config.geometry), controller, mission, recorder=rec, say=say)
@@ -204,4 +215,4 @@ def human_summary(s: dict[str, Any], scenario: str, opts: BridgeOptions) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["fly", "human_summary", "make_recorder", "run_command", "scenario_options"]
+__all__ = ["fly", "human_summary", "make_recorder", "params_file_for", "run_command", "scenario_options"]

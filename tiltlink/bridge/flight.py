@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Any
 
 from tiltlink.bridge.loop import ControlLoop, Stage
 from tiltlink.bridge.options import (
@@ -30,6 +31,7 @@ from tiltlink.bridge.options import (
     TelemetryLost,
 )
 from tiltlink.bridge.stats import FlightStats
+from tiltlink.bridge.vehicle_params import VehicleParams
 from tiltlink.control.reentry import Reentry
 from tiltlink.control.reference import Landing
 from tiltlink.link.errors import BadAddress, HeartbeatTimeout, LinkError, OffboardError, PeerLost
@@ -40,6 +42,12 @@ class Bridge(ControlLoop):
 
     Arguments as ``ControlLoop``: ``Bridge(opts, connect, controller, mission, recorder=None, say=None)``.
     """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        ctl = self.controller
+        #: the vehicle check and PX4's rate loop (keep / match), restored on every exit path (run's finally)
+        self.params = VehicleParams(self.opts, ctl.config.geometry, ctl.gains, self.say, self.rec)
 
     def _connect(self) -> None:
         # after a loss with --reconnect: wait until the peer is back (or Ctrl-C)
@@ -139,6 +147,11 @@ class Bridge(ControlLoop):
                 "interrupted: stopped streaming setpoints at once (the autopilot's failsafe takes over)"
             ) from None
         finally:
+            try:
+                self.params.restore()
+            except (Exception, KeyboardInterrupt) as exc:  # never mask the flight's own outcome
+                hint = f" (tiltlink px4-params restore {self.opts.params_file})" if self.opts.params_file else ""
+                self.say(f"restoring PX4's parameters failed: {type(exc).__name__}: {exc}{hint}", "ERROR")
             self.log.flush(self.link.wire_item)
             self.stats.wall_time = time.monotonic() - self.t_wall0
             self.link.close()
@@ -155,6 +168,7 @@ class Bridge(ControlLoop):
                     self._resume()
                 else:
                     self._connect()
+                    self.params.connect(self.link, self.tick)
                     self._request_streams()
                     self._wait_telemetry(self.opts.heartbeat_timeout)
                     self._handshake()

@@ -62,6 +62,9 @@ class BridgeOptions:
     busy_poll: bool = False  # spin on non-blocking reads instead of sleeping in select (lower latency, 1 core)
     zenoh_domain: int = 0  # Zenoh links: PX4's ZENOH_DOMAIN_ID (the first key segment)
     embed_router: bool = True  # Zenoh links: run the router in this process when none answers (--no-router: off)
+    vehicle_check: bool = True  # read PX4's parameters at connect time; refuse a config PX4's CA_ROTOR* contradict
+    px4_rate_gains: str = "keep"  # keep | match (PX4's rate loop set to the law's K_d, restored at the end)
+    params_file: str | None = None  # where the originals go before any PARAM_SET (logs/<run>-px4-params.json)
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property

@@ -26,6 +26,14 @@ class CommandTimeout(LinkError):
     """A command got no acknowledgement."""
 
 
+class ParamError(LinkError):
+    """A parameter could not be read or set (no answer, unknown name, echo not the value sent)."""
+
+
+class ParamMissing(ParamError):
+    """The autopilot answered that it has no parameter of that name (PARAM_ERROR, or no such name)."""
+
+
 class OffboardError(RuntimeError):
     """A handshake step failed; ``result`` names it (NO_SETPOINT_SET, COMMAND_DENIED, TIMEOUT, ...), MAVSDK style."""
 
@@ -34,4 +42,13 @@ class OffboardError(RuntimeError):
         self.result = result
 
 
-__all__ = ["BadAddress", "CommandTimeout", "HeartbeatTimeout", "LinkError", "OffboardError", "PeerLost"]
+__all__ = [
+    "BadAddress",
+    "CommandTimeout",
+    "HeartbeatTimeout",
+    "LinkError",
+    "OffboardError",
+    "ParamError",
+    "ParamMissing",
+    "PeerLost",
+]

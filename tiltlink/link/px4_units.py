@@ -15,6 +15,7 @@ Here the rotors are the config's (positions, spins, kappa, u_max; a linear thrus
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -33,10 +34,41 @@ class AllocatorUnits(NamedTuple):
     thrust: float  # [N]
 
 
-def allocator_units(geometry: Geometry) -> AllocatorUnits:
-    """The physical value of one normalized unit of roll, pitch, yaw torque and thrust, as PX4 scales them."""
+class Px4Rotor(NamedTuple):
+    """One rotor as PX4's control allocator sees it (CA_ROTORn_*): position [m] body FRD, KM [N m / N]
+    (> 0: counter-clockwise seen from above), CT (thrust coefficient [N] per actuator unit); axis straight up."""
+
+    px: float
+    py: float
+    km: float
+    ct: float = 1.0
+
+
+def rotors_of(geometry: Geometry) -> tuple[Px4Rotor, ...]:
+    """The config's rotors as PX4 parameters would describe them (FRD positions, KM = -spin kappa, CT = u_max)."""
+    out = []
+    for (x, y), s in zip(geometry.positions, geometry.spin, strict=True):
+        fx, fy, _ = body_flu_to_frd((x, y, 0.0))
+        out.append(Px4Rotor(fx, fy, -s * geometry.kappa, geometry.u_max))
+    return tuple(out)
+
+
+def allocator_units(geometry: Geometry, px4_rotors: Sequence[Px4Rotor] | None = None) -> AllocatorUnits:
+    """The physical value of one normalized unit of roll, pitch, yaw torque and thrust, as PX4 scales them.
+
+    PX4 derives its allocation from its own CA_ROTOR* (``px4_rotors``; default: the config's geometry as PX4
+    would describe it); the physical torque of a unit is what that allocation makes the config's real rotors
+    (positions, u_max, kappa) produce. Rotor i of PX4 is rotor i of the config (the vehicle check holds them
+    equal in order, signs and ratios).
+    """
+    rotors = rotors_of(geometry) if px4_rotors is None else tuple(px4_rotors)
+    if len(rotors) != geometry.n_rotors:
+        raise ValueError(f"PX4 has {len(rotors)} rotors, the config {geometry.n_rotors}")
+    # PX4's effectiveness per actuator unit (FRD, axis a = (0, 0, -1)): moment ct (p x a) - ct km a, force ct a
+    e_px4 = np.array([[-r.ct * r.py for r in rotors], [r.ct * r.px for r in rotors],
+                      [r.ct * r.km for r in rotors], [-r.ct for r in rotors]])  # fmt: skip
     u_max, kappa = geometry.u_max, geometry.kappa
-    # rows: roll, pitch, yaw moment [N m], z force [N], per actuator unit (c_i = 1: T_i = u_max)
+    # the real rotors' wrench per actuator unit (c_i = 1: T_i = u_max): roll, pitch, yaw [N m], z force [N] FRD
     e = np.array(
         [
             [y * u_max for (x, y), s in zip(geometry.positions, geometry.spin, strict=True)],
@@ -45,7 +77,7 @@ def allocator_units(geometry: Geometry) -> AllocatorUnits:
             [-u_max for _ in geometry.spin],
         ]
     )
-    m = np.linalg.pinv(e)  # n x 4
+    m = np.linalg.pinv(e_px4)  # n x 4
     nz = np.abs(m) > 1e-3 * np.abs(m).max()
 
     def norm(col: int) -> float:
@@ -56,10 +88,8 @@ def allocator_units(geometry: Geometry) -> AllocatorUnits:
     s_yaw = float(np.abs(m[:, 2]).max())
     s_thr = float(np.abs(m[nz[:, 3], 3]).mean())
     scaled = m / np.array([s_rp, s_rp, s_yaw, s_thr])
-    wrench = e @ scaled  # column k: the wrench of one normalized unit of control k
-    return AllocatorUnits(
-        float(wrench[0, 0]), float(wrench[1, 1]), float(wrench[2, 2]), float(wrench[3, 3])
-    )
+    wrench = e @ scaled  # column k: the wrench of one normalized unit of control k on the real rotors
+    return AllocatorUnits(float(wrench[0, 0]), float(wrench[1, 1]), float(wrench[2, 2]), float(wrench[3, 3]))
 
 
 def torque_thrust_setpoint(f: float, tau_flu: Vec3, units: AllocatorUnits) -> tuple[float, float, float, float]:
@@ -74,4 +104,4 @@ def torque_thrust_setpoint(f: float, tau_flu: Vec3, units: AllocatorUnits) -> tu
     )
 
 
-__all__ = ["AllocatorUnits", "allocator_units", "torque_thrust_setpoint"]
+__all__ = ["AllocatorUnits", "Px4Rotor", "allocator_units", "rotors_of", "torque_thrust_setpoint"]

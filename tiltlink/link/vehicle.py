@@ -16,6 +16,7 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any, NamedTuple, Protocol
 
 from tiltlink.control.controller import ControlOutput
+from tiltlink.link.px4_units import AllocatorUnits
 from tiltlink.link.state import TelemetryState
 
 #: the numbers one set point carries, in the output mode's own units (normalized, FRD where applicable)
@@ -36,6 +37,17 @@ class WireItem(NamedTuple):
     fields: dict[str, Any]
     #: declared field types ("float", "uint8_t[4]", "char[50]") for the log's schema, or None (typed from values)
     field_types: Mapping[str, str] | None = None
+
+
+class ParameterService(Protocol):
+    """The autopilot's parameters by name: int for integer parameters, float else. Raises
+    ``tiltlink.link.errors.ParamMissing`` (no such parameter) or ``ParamError`` (no answer, bad echo)."""
+
+    def get(self, name: str) -> float | int: ...
+
+    def set(self, name: str, value: float | int) -> float | int:
+        """Set and return the value the autopilot echoed (checked equal, same type)."""
+        ...
 
 
 class VehicleLink(Protocol):
@@ -140,5 +152,14 @@ class VehicleLink(Protocol):
         """The log record of something ``on_wire`` was given."""
         ...
 
+    def parameters(self, tick: Tick | None) -> ParameterService | None:
+        """The autopilot's parameters (waiting through ``tick``), or None when this link has no parameter
+        service (Zenoh, a simulator)."""
+        ...
 
-__all__ = ["Commands", "Tick", "VehicleLink", "WireItem"]
+    def use_allocator_units(self, units: AllocatorUnits) -> None:
+        """Normalize thrust (and torque-thrust's torques) with PX4's units from its own CA_ROTOR*."""
+        ...
+
+
+__all__ = ["Commands", "ParameterService", "Tick", "VehicleLink", "WireItem"]

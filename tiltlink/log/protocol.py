@@ -92,6 +92,10 @@ class FlightRecorder(Protocol):
         """Hand everything recorded so far to the OS."""
         ...
 
+    def metadata(self, name: str, data: dict[str, Any]) -> None:
+        """A further metadata record (after the ``tiltlink`` one written at the start)."""
+        ...
+
     def close(self) -> None:
         """Finish the recording. Idempotent."""
         ...
@@ -160,6 +164,9 @@ class NullRecorder:
         """Do nothing."""
 
     def flush(self) -> None:
+        """Do nothing."""
+
+    def metadata(self, name: str, data: dict[str, Any]) -> None:
         """Do nothing."""
 
     def close(self) -> None:

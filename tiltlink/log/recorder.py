@@ -342,6 +342,16 @@ class Recorder:
             ):
                 self._flush_locked()
 
+    def metadata(self, name: str, data: dict[str, Any]) -> None:
+        """A further metadata record ``name`` (values converted as for the ``tiltlink`` record), e.g. what the
+        autopilot's parameters were (``tiltlink.px4``)."""
+        with self._lock:
+            if not self._closed:
+                try:
+                    self._writer.add_metadata(name, metadata_strings(data))
+                except OSError as exc:
+                    self._fail(exc)
+
     def flush(self) -> None:
         """Finish the chunk in progress and hand everything to the OS (not fsync)."""
         with self._lock:

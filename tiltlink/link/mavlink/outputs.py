@@ -16,14 +16,16 @@ pseudo-inverse M of the FRD effectiveness, s_rp = max(|M_roll|, |M_pitch|) / sqr
 s_t = mean of M_thrust). For the plus and X quads this is roll = tau_x / (2 L T_max), pitch = tau_y / (2 L T_max),
 yaw = tau_z / (4 kappa T_max), throttle = f / (4 T_max) (L arm length [m], kappa [N m / N]). Roll, pitch, yaw
 are clamped to [-1, 1], throttle to [0, 1]. The applied (allocated) f and tau are sent, so PX4's mixer
-reproduces the rotor thrusts exactly.
+reproduces the rotor thrusts exactly. Once PX4's CA_ROTOR* are read (``use_units``), each axis is divided by the
+physical size of PX4's own normalized unit instead (``tiltlink.link.px4_units``; the same numbers when PX4's
+geometry is the config's).
 
 ``rates`` (SET_ATTITUDE_TARGET, PX4 v1.14+, body FRD): body rates
 omega_sp = omega_d + K_d^-1 (P terms of (21)) [rad/s], computed by the controller
-(``ControlOutput.rates_sp``) and clamped to +-``max_rate``; thrust = f_des / (n u_max) in [0, 1]; type_mask
-128 (ignore attitude). With an autopilot whose rate loop is proportional with gain K_d,
-tau = K_d (omega_sp - omega) = k_p q~ + K_d (omega_d - omega): law (21) is reproduced. Lost: the prioritized
-allocation (it runs on the vehicle, with PX4's own desaturation), rotor-lag compensation and the
+(``ControlOutput.rates_sp``) and clamped to +-``max_rate``; thrust = f_des / (n u_max) in [0, 1] (f_des over
+PX4's own thrust unit once its CA_ROTOR* are read); type_mask 128 (ignore attitude). With an autopilot whose
+rate loop is proportional with gain K_d, tau = K_d (omega_sp - omega) = k_p q~ + K_d (omega_d - omega): law (21)
+is reproduced (``--px4-rate-gains match`` makes PX4's so). Lost: the prioritized allocation (it runs on the vehicle, with PX4's own desaturation), rotor-lag compensation and the
 controller's feed-forward terms J omega_d_dot and omega x J omega.
 """
 
@@ -39,6 +41,7 @@ from tiltlink.control.controller import ControlOutput
 from tiltlink.control.geometry import Geometry
 from tiltlink.link.frames import body_flu_to_frd
 from tiltlink.link.mavlink.framing import FramePacker, mavlink
+from tiltlink.link.px4_units import AllocatorUnits, torque_thrust_setpoint
 from tiltlink.link.setpoints import clamp, motor_command, motor_thrust, rates_thrust
 
 MODES = ("motors", "torque-thrust", "rates")
@@ -122,6 +125,8 @@ class OutputEncoder:
         self.u_max = float(geometry.u_max)
         self.fac = float(geometry.thrust_model_factor)
         self.tt_scales = px4_v113_scales(geometry)  # torque-thrust normalization
+        self.tt_units: AllocatorUnits | None = None  # PX4's own units (use_units), replacing tt_scales
+        self.thrust_unit = self.n * self.u_max  # rates: [N] per unit of normalized thrust
         self.max_rate = float(max_rate)
         self.target_system = int(target_system)
         self.target_component = int(target_component)
@@ -135,14 +140,23 @@ class OutputEncoder:
         }[mode]
         self.packer = FramePacker(msg_id)
 
+    def use_units(self, units: AllocatorUnits) -> None:
+        """Normalize with PX4's units as PX4 derives them from its CA_ROTOR* (``px4_units.allocator_units``):
+        ``rates`` thrust = f / units.thrust, ``torque-thrust`` every axis. Called at connect time, before flying."""
+        self.thrust_unit = float(units.thrust)
+        if self.mode == "torque-thrust":
+            self.tt_units = units
+
     def commands(self, out: ControlOutput) -> tuple[float, ...]:
         """The commands of this mode for ControlOutput ``out`` (finite, in range)."""
         if self.mode == "motors":
             u_max, fac = self.u_max, self.fac
             return tuple(motor_command(u, u_max, fac) for u in out.u)
         if self.mode == "torque-thrust":
+            if self.tt_units is not None:
+                return torque_thrust_setpoint(out.f, out.tau, self.tt_units)
             return torque_thrust_controls(out.f, out.tau, self.tt_scales, self.u_max)
-        return rates_thrust(out.rates_sp, out.f_des, self.n, self.u_max, self.max_rate)
+        return rates_thrust(out.rates_sp, out.f_des, 1, self.thrust_unit, self.max_rate)
 
     def idle(self) -> tuple[float, ...]:
         """Commands on the ground / disarmed: motors stopped, zero torque and thrust, zero rates."""

@@ -32,6 +32,8 @@ HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 #: datagrams / stream reads handled per poll at most; the rest waits in the socket buffer for the next poll
 MAX_READS = 64
 COMMAND_ACK_ID = mavlink.MAVLINK_MSG_ID_COMMAND_ACK
+PARAM_VALUE_ID = mavlink.MAVLINK_MSG_ID_PARAM_VALUE
+PARAM_ERROR_ID = mavlink.MAVLINK_MSG_ID_PARAM_ERROR
 
 #: HEARTBEAT.type values of components that are not the vehicle (their heartbeats are not tracked)
 _NOT_A_VEHICLE = frozenset(
@@ -43,7 +45,6 @@ _NOT_A_VEHICLE = frozenset(
         mavlink.MAV_TYPE_ADSB,
     )
 )
-
 
 
 def result_name(result: int) -> str:
@@ -95,6 +96,9 @@ class Link:
         self.heartbeat_component: int | None = int(target_component) or None
         self.statustexts: list[tuple[int, str]] = []  # (MAV_SEVERITY, text) as received
         self.acks: dict[int, int] = {}  # command id -> MAV_RESULT of its newest COMMAND_ACK
+        # parameter answers (params.ParamClient): name -> newest PARAM_VALUE message / PARAM_ERROR error code
+        self.param_values: dict[str, Any] = {}
+        self.param_errors: dict[str, int] = {}
         # simulators need not send HEARTBEAT (PX4's HIL protocol starts with HIL_SENSOR): their stream is the pulse
         self.any_message_is_alive = any_message_is_alive
         self.on_raw: Callable[[str, Any], None] | None = None
@@ -276,6 +280,10 @@ class Link:
                     self.landed_state = int(m.landed_state)
                 elif msg_id == COMMAND_ACK_ID:
                     self.acks[int(m.command)] = int(m.result)
+                elif msg_id == PARAM_VALUE_ID:
+                    self.param_values[str(m.param_id)] = m
+                elif msg_id == PARAM_ERROR_ID:
+                    self.param_errors[str(m.param_id)] = int(m.error)
                 elif name == "STATUSTEXT":
                     text = m.text.decode("utf-8", "replace") if isinstance(m.text, bytes) else str(m.text)
                     self.statustexts.append((int(m.severity), text.rstrip("\x00")))

@@ -17,8 +17,10 @@ from tiltlink.link.errors import PeerLost
 from tiltlink.link.mavlink.framing import RawMessage, field_types, mavlink
 from tiltlink.link.mavlink.offboard import Offboard, is_armed, is_offboard
 from tiltlink.link.mavlink.outputs import OutputEncoder
+from tiltlink.link.mavlink.params import ParamClient
 from tiltlink.link.mavlink.telemetry import RAW_IDS, Telemetry
 from tiltlink.link.mavlink.transport import Link, LinkError, result_name
+from tiltlink.link.px4_units import AllocatorUnits
 from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.vehicle import Commands, Tick, WireItem
 
@@ -232,6 +234,14 @@ class MavlinkLink:
 
     def disarm(self, tick: Tick) -> None:
         Offboard(self.conn, tick).disarm()
+
+    # -- the autopilot's parameters -----------------------------------------------------------------------
+    def parameters(self, tick: Tick | None) -> ParamClient | None:
+        """PX4's parameters over PARAM_REQUEST_READ / PARAM_SET (None against a simulator: we are its autopilot)."""
+        return None if self.simulator else ParamClient(self.conn, tick)
+
+    def use_allocator_units(self, units: AllocatorUnits) -> None:
+        self.enc.use_units(units)
 
     # -- reporting -----------------------------------------------------------------------------------------
     def rates(self, min_count: int = 5) -> dict[str, float]:

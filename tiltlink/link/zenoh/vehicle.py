@@ -27,7 +27,7 @@ import zenoh
 from tiltlink.control.controller import ControlOutput
 from tiltlink.control.geometry import Geometry
 from tiltlink.link.errors import HeartbeatTimeout, LinkError, PeerLost
-from tiltlink.link.px4_units import allocator_units, torque_thrust_setpoint
+from tiltlink.link.px4_units import AllocatorUnits, allocator_units, torque_thrust_setpoint
 from tiltlink.link.rates import RateMeter
 from tiltlink.link.setpoints import motor_command, rates_thrust
 from tiltlink.link.state import TelemetryLimits
@@ -377,6 +377,13 @@ class ZenohLink:
             SOURCE_SYSTEM, SOURCE_COMPONENT, 0, True,
         )  # fmt: skip
         self._put("/fmu/in/vehicle_command", payload, 0)
+
+    # -- parameters: PX4's Zenoh bridge has no parameter service ------------------------------------------
+    def parameters(self, tick: Tick | None) -> None:
+        return None
+
+    def use_allocator_units(self, units: AllocatorUnits) -> None:
+        self.units = units
 
     # -- reporting -----------------------------------------------------------------------------------------
     def rates(self, min_count: int = 5) -> dict[str, float]:

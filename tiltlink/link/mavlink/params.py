@@ -1,0 +1,170 @@
+"""PX4's parameter protocol over MAVLink, as a client: PARAM_REQUEST_READ by name and PARAM_SET with its echo.
+
+What PX4 does (../shared/notes/px4-observed.md): PARAM_REQUEST_READ by name is answered with one PARAM_VALUE
+(with the index); an unknown name with PARAM_ERROR (error 1, MAV_PARAM_ERROR_DOES_NOT_EXIST); PARAM_SET with a
+PARAM_VALUE carrying the new value at once. Integer parameters (param_type INT8..INT32) travel **bytewise**: the
+integer's four bytes sit in the float field (PX4 advertises MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE:
+NAV_RCL_ACT = 2 arrives as the float 2.8e-45), so they are decoded with ``struct``, never by ``int(float)``.
+
+The answers are routed by the connection (``transport.Link``: ``param_values`` / ``param_errors`` by name), so
+waiting for one never drops telemetry: the client waits through ``tick(timeout)``, the bridge's poll-and-stream
+callback (or the link's own ``poll`` when nothing streams).
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import time
+from collections.abc import Callable, Iterable
+from typing import NamedTuple
+
+from tiltlink.link.errors import ParamError, ParamMissing
+from tiltlink.link.mavlink.framing import mavlink
+from tiltlink.link.mavlink.transport import Link
+
+REAL32 = mavlink.MAV_PARAM_TYPE_REAL32  # 9
+INT32 = mavlink.MAV_PARAM_TYPE_INT32  # 6
+#: integer types PX4 may send bytewise (PX4 itself uses INT32 only)
+_INT_FORMATS = {
+    mavlink.MAV_PARAM_TYPE_UINT8: "<B",
+    mavlink.MAV_PARAM_TYPE_INT8: "<b",
+    mavlink.MAV_PARAM_TYPE_UINT16: "<H",
+    mavlink.MAV_PARAM_TYPE_INT16: "<h",
+    mavlink.MAV_PARAM_TYPE_UINT32: "<I",
+    INT32: "<i",
+}
+TRIES = 3
+TRY_TIMEOUT = 0.5  # [s] per try
+
+
+class ParamValue(NamedTuple):
+    """One parameter as the autopilot reported it: decoded value (int for integer types), MAV_PARAM_TYPE, index."""
+
+    name: str
+    value: float | int
+    param_type: int
+    index: int
+
+
+def decode_value(wire: float, param_type: int) -> float | int:
+    """The parameter's value from PARAM_VALUE.param_value: integers bytewise (their bytes in the float field)."""
+    fmt = _INT_FORMATS.get(param_type)
+    if fmt is None:
+        return float(wire)
+    raw = struct.pack("<f", wire)
+    return int(struct.unpack(fmt, raw[: struct.calcsize(fmt)])[0])
+
+
+def encode_value(value: float | int, param_type: int) -> float:
+    """The float field carrying ``value`` for PARAM_SET: integers bytewise, REAL32 as itself."""
+    fmt = _INT_FORMATS.get(param_type)
+    if fmt is None:
+        return float(value)
+    if value != int(value):
+        raise ValueError(f"an integer parameter cannot be set to {value!r}")
+    raw = struct.pack(fmt, int(value)).ljust(4, b"\x00")
+    return float(struct.unpack("<f", raw)[0])
+
+
+def _same(a: float | int, b: float | int, param_type: int) -> bool:
+    if param_type in _INT_FORMATS:
+        return int(a) == int(b)
+    return struct.pack("<f", float(a)) == struct.pack("<f", float(b))  # equal as the float32 PX4 stores
+
+
+class ParamClient:
+    """Reads and sets parameters of ``conn``'s target system by name; ``tick(timeout)`` is polled while waiting.
+
+    ``tries`` x ``timeout`` [s] per request. Types seen in answers are remembered, so ``write`` sends an integer
+    parameter bytewise.
+    """
+
+    def __init__(
+        self,
+        conn: Link,
+        tick: Callable[[float], None] | None = None,
+        tries: int = TRIES,
+        timeout: float = TRY_TIMEOUT,
+    ) -> None:
+        self.conn = conn
+        self.tick = tick
+        self.tries = int(tries)
+        self.timeout = float(timeout)
+        self.types: dict[str, int] = {}
+
+    def _wait(self, dt: float) -> None:
+        (self.tick or self.conn.poll)(dt)
+
+    def _target(self) -> tuple[int, int]:
+        conn = self.conn
+        return conn.target_system, conn.target_component or conn.heartbeat_component or 1
+
+    def _await(self, name: str, send: Callable[[], None], what: str) -> ParamValue:
+        conn = self.conn
+        for _ in range(self.tries):
+            conn.param_values.pop(name, None)
+            conn.param_errors.pop(name, None)
+            send()
+            deadline = time.monotonic() + self.timeout
+            while time.monotonic() < deadline:
+                self._wait(0.002)
+                m = conn.param_values.pop(name, None)
+                if m is not None:
+                    ptype = int(m.param_type)
+                    self.types[name] = ptype
+                    return ParamValue(name, decode_value(float(m.param_value), ptype), ptype, int(m.param_index))
+                error = conn.param_errors.pop(name, None)
+                if error is not None:
+                    entry = mavlink.enums["MAV_PARAM_ERROR"].get(error)
+                    why = entry.name.removeprefix("MAV_PARAM_ERROR_") if entry is not None else str(error)
+                    raise ParamMissing(f"PX4 answered {what} {name} with PARAM_ERROR {why} ({error})")
+        total = self.tries * self.timeout
+        raise ParamError(
+            f"PX4 did not answer {what} {name} after {self.tries} tries ({total:g} s) "
+            f"from system {conn.target_system} on {conn.url}"
+        )
+
+    def read(self, name: str) -> ParamValue:
+        """PARAM_REQUEST_READ by name. Raises ParamMissing (PARAM_ERROR) or ParamError (no answer)."""
+        ts, tc = self._target()
+        msg = mavlink.MAVLink_param_request_read_message(ts, tc, name.encode("ascii"), -1)
+        return self._await(name, lambda: self.conn.send(msg), "PARAM_REQUEST_READ")
+
+    def read_all(self, names: Iterable[str], optional: Iterable[str] = ()) -> dict[str, ParamValue]:
+        """Every name in ``names`` (raises on the first missing one) and those of ``optional`` PX4 has."""
+        out = {name: self.read(name) for name in names}
+        for name in optional:
+            try:
+                out[name] = self.read(name)
+            except ParamMissing:
+                pass
+        return out
+
+    def get(self, name: str) -> float | int:
+        """The value of ``name`` (``ParameterService``)."""
+        return self.read(name).value
+
+    def set(self, name: str, value: float | int) -> float | int:
+        """Set ``name`` and return the echoed value (``ParameterService``)."""
+        return self.write(name, value).value
+
+    def write(self, name: str, value: float | int, param_type: int | None = None) -> ParamValue:
+        """PARAM_SET ``name`` = ``value`` (type: as PX4 reported it, else REAL32); the echo must carry the same
+        value and type, else ParamError."""
+        ptype = param_type if param_type is not None else self.types.get(name)
+        if ptype is None:
+            ptype = self.read(name).param_type
+        if ptype == REAL32 and not math.isfinite(float(value)):
+            raise ValueError(f"{name}: refusing to set a non-finite value {value!r}")
+        ts, tc = self._target()
+        msg = mavlink.MAVLink_param_set_message(ts, tc, name.encode("ascii"), encode_value(value, ptype), ptype)
+        echo = self._await(name, lambda: self.conn.send(msg), "PARAM_SET")
+        if echo.param_type != ptype or not _same(echo.value, value, ptype):
+            raise ParamError(
+                f"PARAM_SET {name} = {value:g}: PX4 echoed {echo.value:g} (type {echo.param_type}, sent type {ptype})"
+            )
+        return echo
+
+
+__all__ = ["INT32", "REAL32", "ParamClient", "ParamValue", "decode_value", "encode_value"]
