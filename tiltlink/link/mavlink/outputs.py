@@ -25,8 +25,9 @@ omega_sp = omega_d + K_d^-1 (P terms of (21)) [rad/s], computed by the controlle
 (``ControlOutput.rates_sp``) and clamped to +-``max_rate``; thrust = f_des / (n u_max) in [0, 1] (f_des over
 PX4's own thrust unit once its CA_ROTOR* are read); type_mask 128 (ignore attitude). With an autopilot whose
 rate loop is proportional with gain K_d, tau = K_d (omega_sp - omega) = k_p q~ + K_d (omega_d - omega): law (21)
-is reproduced (``--px4-rate-gains match`` makes PX4's so). Lost: the prioritized allocation (it runs on the vehicle, with PX4's own desaturation), rotor-lag compensation and the
-controller's feed-forward terms J omega_d_dot and omega x J omega.
+is reproduced (``--px4-rate-gains match`` makes PX4's so). Lost: the prioritized allocation (it runs on the
+vehicle, with PX4's own desaturation), rotor-lag compensation and the controller's feed-forward terms
+J omega_d_dot and omega x J omega.
 """
 
 from __future__ import annotations
