@@ -229,3 +229,85 @@ def test_interrupt_while_flying_lands_where_the_vehicle_is():
         bridge.run()
     assert info.value.code == 130 and "landed and disarmed" in str(info.value)
     assert "disarm" in link.events and bridge.landing is not None
+
+
+# -- issue 13: PX4's rate loop matched before arming and restored on every exit path -----------------------------
+class _Params:
+    """An in-memory parameter service with PX4's names, for CONFIG's rotors (closed over by the fake link)."""
+
+    def __init__(self) -> None:
+        from tiltlink.link.px4_units import rotors_of
+
+        self.values: dict[str, float | int] = {"CA_ROTOR_COUNT": 4}
+        for i, r in enumerate(rotors_of(CONFIG.geometry)):
+            self.values.update({f"CA_ROTOR{i}_PX": r.px, f"CA_ROTOR{i}_PY": r.py, f"CA_ROTOR{i}_KM": r.km,
+                                f"CA_ROTOR{i}_CT": r.ct})  # fmt: skip
+        for a in ("ROLL", "PITCH", "YAW"):
+            self.values.update({f"MC_{a}RATE_{t}": v for t, v in zip("P I D K FF".split(), (0.15, 0.2, 0.003, 1, 0))})
+        self.values.update({"MC_YAW_TQ_CUTOFF": 2.0, "MPC_THR_HOVER": 0.5, "THR_MDL_FAC": 0.0, "COM_OF_LOSS_T": 1.0})
+        self.original = dict(self.values)
+
+    def get(self, name: str) -> float | int:
+        return self.values[name]
+
+    def set(self, name: str, value: float | int) -> float | int:
+        self.values[name] = value
+        return value
+
+
+def _with_params(base: type[FakeLink]) -> type[FakeLink]:
+    class WithParams(base):  # type: ignore[valid-type,misc]
+        svc = _Params()
+        units: object = None
+        at_arm: dict[str, float | int] = {}
+
+        def parameters(self, tick: Tick | None) -> _Params:
+            return self.svc
+
+        def use_allocator_units(self, units: object) -> None:
+            self.units = units
+
+        def arm(self, tick: Tick) -> None:
+            type(self).at_arm = dict(self.svc.values)
+            super().arm(tick)
+
+    WithParams.svc = _Params()
+    return WithParams
+
+
+@pytest.mark.parametrize("ending", ["landing", "peer lost", "refused arm", "interrupt"])
+def test_match_is_set_before_arming_and_restored_on_every_exit_path(ending: str, tmp_path: Path) -> None:
+    class Ending(FakeLink):
+        def check_alive(self, now: float, timeout: float) -> None:
+            if ending == "peer lost" and self.steps >= 200:
+                raise PeerLost("fake: silent")
+
+        def arm(self, tick: Tick) -> None:
+            if ending == "refused arm":
+                raise OffboardError("COMMAND_DENIED", "the autopilot refused to arm (TEMPORARILY_REJECTED)")
+            super().arm(tick)
+
+    cls = _with_params(Ending)
+    link = cls()
+    bridge = _bridge(link, px4_rate_gains="match", params_file=str(tmp_path / "p.json"))
+    if ending == "interrupt":
+        orig_pump = bridge.pump
+
+        def pump(received: int) -> None:
+            orig_pump(received)
+            if bridge.stage.value == "flying" and bridge.interrupts == 0 and link.steps > 150:
+                bridge.interrupt("SIGTERM")
+
+        bridge.pump = pump  # type: ignore[method-assign]
+    if ending == "landing":
+        bridge.run()
+    else:
+        with pytest.raises(BridgeError):
+            bridge.run()
+    svc = cls.svc
+    assert svc.values == svc.original, ending  # every original back
+    assert (tmp_path / "p.json").exists() and link.units is not None
+    if ending != "refused arm":
+        assert cls.at_arm["MC_YAWRATE_P"] != svc.original["MC_YAWRATE_P"]  # matched before arming
+        assert cls.at_arm["MC_YAWRATE_I"] == 0.0 and cls.at_arm["MC_YAW_TQ_CUTOFF"] == 0.0
+    assert any("restored (16 values)" in s for s in bridge.said)  # type: ignore[attr-defined]
