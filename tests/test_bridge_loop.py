@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import ClassVar
 
 import pytest
 
@@ -259,7 +260,7 @@ def _with_params(base: type[FakeLink]) -> type[FakeLink]:
     class WithParams(base):  # type: ignore[valid-type,misc]
         svc = _Params()
         units: object = None
-        at_arm: dict[str, float | int] = {}
+        at_arm: ClassVar[dict[str, float | int]] = {}
 
         def parameters(self, tick: Tick | None) -> _Params:
             return self.svc
