@@ -10,6 +10,7 @@ at once.
 
 from __future__ import annotations
 
+import json
 import signal
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -26,6 +27,7 @@ from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
 from tiltlink.link.mavlink.params import ParamClient
 from tiltlink.link.mavlink.transport import Link
 from tiltlink.link.px4_vehicle import LOOP_PARAMS
+from tiltlink.log.read import read_log
 
 pytestmark = pytest.mark.e2e
 
@@ -111,6 +113,9 @@ def test_a_signal_mid_flight_lands_and_restores(
     assert p.wait(30.0) == 130, p.stderr
     assert "PX4's rate-loop parameters restored (16 values)" in p.stderr
     _assert_px4s_own(_read_params(peer))
+    meta = read_log(tmp_path / "run.mcap").metadata["tiltlink.px4"]  # the log has them too, with the units
+    _assert_px4s_own(json.loads(meta["originals"]))
+    assert json.loads(meta["units"])["yaw"] == pytest.approx(0.4)
 
 
 def test_a_refused_arm_restores(autopilot: Any, spawn: Callable[..., Proc], tmp_path: Path) -> None:
