@@ -236,7 +236,7 @@ def test_recorders_implement_the_flight_recorder_protocol(tmp_path: Path) -> Non
 
     from tiltlink.experiments.through_link import MemoryRecorder
 
-    members = ("event", "cycle", "log_wire", "flush", "close", "__enter__", "__exit__")
+    members = ("event", "cycle", "log_wire", "flush", "metadata", "close", "__enter__", "__exit__")
     with Recorder(tmp_path / "p.mcap", {}) as rec:
         for impl in (rec, NullRecorder(), MemoryRecorder()):
             assert isinstance(impl, FlightRecorder) and isinstance(impl.enabled, bool), type(impl)

@@ -86,6 +86,9 @@ class MemoryRecorder:
     def flush(self) -> None:
         pass
 
+    def metadata(self, name: str, data: dict[str, Any]) -> None:
+        pass
+
     def close(self) -> None:
         pass
 
