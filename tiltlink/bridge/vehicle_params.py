@@ -26,7 +26,7 @@ from typing import Any
 from tiltlink.bridge.options import EXIT_USAGE, BridgeError, BridgeOptions
 from tiltlink.control.geometry import Geometry
 from tiltlink.control.laws import AttitudeGains
-from tiltlink.link.errors import ParamError, ParamMissing
+from tiltlink.link.errors import ParamError
 from tiltlink.link.px4_units import AllocatorUnits, allocator_units
 from tiltlink.link.px4_vehicle import (
     LOOP_PARAMS,
@@ -104,9 +104,7 @@ class VehicleParams:
         for name in names:
             try:
                 out[name] = svc.get(name)
-            except ParamMissing as exc:
-                raise BridgeError(f"vehicle check: {exc}; {SKIP_HINT}", EXIT_USAGE) from None
-            except ParamError as exc:
+            except ParamError as exc:  # ParamMissing (PARAM_ERROR) or no answer
                 raise BridgeError(f"vehicle check: {exc}; {SKIP_HINT}", EXIT_USAGE) from None
         return out
 
