@@ -4,6 +4,7 @@ the command asks for (MESSAGE_INTERVAL, AUTOPILOT_VERSION, a stream's message), 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Protocol, TypeAlias
 
@@ -14,18 +15,22 @@ from sitl.autopilot.common import (
     CMD_GET_MESSAGE_INTERVAL,
     CMD_NAV_LAND,
     CMD_NAV_RETURN_TO_LAUNCH,
+    CMD_NAV_TAKEOFF,
     CMD_REQUEST_AUTOPILOT_CAPABILITIES,
     CMD_REQUEST_MESSAGE,
     CMD_SET_MESSAGE_INTERVAL,
     MESSAGE_INTERVAL,
     finite,
     msg_id,
+    quat_ned,
+    vec_ned,
 )
 from sitl.autopilot.streams import Telemetry
 from sitl.dynamics import Vehicle
 from sitl.mav import mavlink
 from sitl.px4 import modes as pm
-from sitl.px4.control import RateControl
+from sitl.px4.control import RateControl, yaw_of
+from sitl.px4.navigator import Navigator
 
 __all__ = ["HANDLERS", "CommandMessage", "CommandTarget", "handle_command", "send_autopilot_version"]
 
@@ -45,6 +50,7 @@ class CommandTarget(Protocol):
     commander: pm.Commander
     vehicle: Vehicle
     rate_ctrl: RateControl
+    navigator: Navigator
     telemetry: Telemetry
     counters: dict[str, int]
 
@@ -90,6 +96,21 @@ def _do_set_mode(ap: CommandTarget, msg: CommandMessage, cmd: int, p: list[float
 
 def _nav_land(ap: CommandTarget, msg: CommandMessage, cmd: int, p: list[float]) -> None:
     ap.ack(msg, cmd, ap.commander.set_mode(pm.AUTO_LAND, ap.t))
+
+
+def _nav_takeoff(ap: CommandTarget, msg: CommandMessage, cmd: int, p: list[float]) -> None:
+    """MAV_CMD_NAV_TAKEOFF: param4 yaw [deg], param7 altitude [m AMSL] (COMMAND_INT: z), NaN for defaults.
+
+    As PX4: a switch to AUTO.TAKEOFF, accepted armed or not; arming in it takes off."""
+    alt = float(msg.z if isinstance(msg, mavlink.MAVLink_command_int_message) else msg.param7)
+    yaw = math.radians(p[3]) if finite(p[3]) else math.nan
+    ap.navigator.request_takeoff(alt if math.isfinite(alt) else math.nan, yaw)
+    again = ap.commander.mode == pm.AUTO_TAKEOFF
+    result = ap.commander.set_mode(pm.AUTO_TAKEOFF, ap.t)
+    ap.ack(msg, cmd, result)
+    if again and result == pm.ACCEPTED:  # a new takeoff while taking off: plan it from here
+        st = ap.vehicle.state
+        ap.navigator.enter(pm.AUTO_TAKEOFF, vec_ned(st.p), vec_ned(st.v), yaw_of(quat_ned(st.q)))
 
 
 def _nav_return_to_launch(ap: CommandTarget, msg: CommandMessage, cmd: int, p: list[float]) -> None:
@@ -138,6 +159,7 @@ HANDLERS: dict[int, Handler] = {
     CMD_DO_SET_MODE: _do_set_mode,
     CMD_NAV_LAND: _nav_land,
     CMD_NAV_RETURN_TO_LAUNCH: _nav_return_to_launch,
+    CMD_NAV_TAKEOFF: _nav_takeoff,
     CMD_SET_MESSAGE_INTERVAL: _set_message_interval,
     CMD_GET_MESSAGE_INTERVAL: _get_message_interval,
     CMD_REQUEST_MESSAGE: _request_message,

@@ -17,20 +17,21 @@ import numpy as np
 from sitl.autopilot.commands import CommandMessage, handle_command
 from sitl.autopilot.common import CMD_DO_SET_MODE, SYSID, finite, for_us, quat_ned, vec_ned
 from sitl.autopilot.config import PROFILES, AutopilotConfig
+from sitl.autopilot.offboard_position import decode_local_ned
 from sitl.autopilot.streams import Telemetry
 from sitl.config import VehicleParams
 from sitl.dynamics import Vehicle, thrust_from_command
 from sitl.mav import mavlink
 from sitl.px4 import modes as pm
-from sitl.px4.control import AttitudeControl, PositionHold, RateControl, scaled_rate_gains, yaw_of
+from sitl.px4.control import AttitudeControl, RateControl, scaled_rate_gains, yaw_of
 from sitl.px4.mixer import Px4Mixer, command_from_relative_thrust
+from sitl.px4.navigator import Navigator
+from sitl.px4.position import MPCParams, PositionControl, TrajectorySetpoint
 
 __all__ = ["AutopilotCore"]
 
-LAND_SPEED = 0.7  # MPC_LAND_SPEED [m/s]
-BRAKE_ACCEL = 3.0  # MPC_ACC_HOR [m/s^2], used to place the hold point on entering a built-in mode
 _OTHER_SETPOINTS = {
-    "SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT", "SET_ACTUATOR_CONTROL_TARGET_V2",
+    "SET_ACTUATOR_CONTROL_TARGET_V2",
     "HIL_ACTUATOR_CONTROLS", "ACTUATOR_OUTPUT_STATUS", "MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE",
 }  # fmt: skip
 
@@ -73,23 +74,24 @@ class AutopilotCore:
         self.rate_ctrl = RateControl(rg)
         n = params.n_rotors
         self.hover_thrust = params.mass * params.gravity / (n * params.u_max)
-        self.pos_ctrl = PositionHold(params.mass, params.gravity, n * params.u_max)
+        self.mpc = MPCParams()
+        """MPC_*, MIS_TAKEOFF_ALT ... (PX4 defaults); position controller and navigator read it every step."""
+        self.pos_ctrl = PositionControl(self.mpc, self.hover_thrust)
+        self.navigator = Navigator(self.mpc, params.sim.home_alt_m)
         self.counters: dict[str, int] = {}
         self._reported: set[str] = set()
         self._report = report or (lambda s: print(s, file=sys.stderr, flush=True))
         self.telemetry = Telemetry(mav, self, self.config.rates_hz, self.dt)
-        # offboard setpoint: kind in {"rates", "attitude", "actuator"}
+        # offboard setpoint: kind in {"rates", "attitude", "actuator", "trajectory"}
+        self.sp_trajectory = TrajectorySetpoint()
         self.sp_kind: str | None = None
         self.sp_rates = np.zeros(3)
         self.sp_q = np.array([1.0, 0.0, 0.0, 0.0])
         self.sp_yaw_ff = 0.0
         self.sp_thrust = 0.0
         self.sp_controls = np.zeros(4)
-        # built-in modes
         self._mode_seen: pm.Mode | None = None
-        self._hold_p = np.zeros(3)
-        self._hold_yaw = 0.0
-        self._rtl_landing = False
+        self._refused_at: dict[str, float] = {}
         self.rotor_thrust = np.zeros(n)
         self.u_rel = np.zeros(n)
 
@@ -106,7 +108,18 @@ class AutopilotCore:
         """COMMAND_ACK to the sender of ``msg``."""
         self.mav.command_ack_send(command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
 
+    def refuse(self, text: str) -> None:
+        """A message refused as PX4 refuses it: counted, on stderr once, and to the client as a STATUSTEXT
+        (critical, at most once a simulated second per text)."""
+        self.count(text)
+        last = self._refused_at.get(text)
+        if last is None or self.t - last >= 1.0:
+            self._refused_at[text] = self.t
+            self.commander.texts.append((pm.SEVERITY_CRITICAL, text))
+
     def _flush_texts(self) -> None:
+        self.commander.texts.extend(self.navigator.texts)
+        self.navigator.texts.clear()
         for severity, text in self.commander.texts:
             self.mav.statustext_send(severity, text.encode()[:50])
         self.commander.texts.clear()
@@ -134,6 +147,7 @@ class AutopilotCore:
         addressed = {
             "SET_ATTITUDE_TARGET": (self._on_attitude_target, True),
             "SET_ACTUATOR_CONTROL_TARGET": (self._on_actuator_target, True),
+            "SET_POSITION_TARGET_LOCAL_NED": (self._on_position_target, True),
             "COMMAND_LONG": (self._on_command, False),
             "COMMAND_INT": (self._on_command, False),
         }.get(mtype)
@@ -154,6 +168,9 @@ class AutopilotCore:
                 return False
             result = self.commander.set_mode(pm.mode_from_custom(int(msg.custom_mode)), self.t)
             self.ack(msg, CMD_DO_SET_MODE, result)
+            return False
+        if mtype == "SET_POSITION_TARGET_GLOBAL_INT":
+            self.refuse("SET_POSITION_TARGET_GLOBAL_INT is not supported by this SITL (use LOCAL_NED)")
             return False
         if mtype in _OTHER_SETPOINTS:
             self.count("setpoint message not supported by this SITL (ignored, no proof of life)", mtype)
@@ -197,6 +214,14 @@ class AutopilotCore:
             self.sp_kind, self.sp_rates = "rates", r
         if thrust is not None:
             self.sp_thrust = min(max(thrust, 0.0), 1.0)
+        self.commander.setpoint(self.t)
+
+    def _on_position_target(self, msg: mavlink.MAVLink_set_position_target_local_ned_message) -> None:
+        sp = decode_local_ned(msg, quat_ned(self.vehicle.state.q))
+        if isinstance(sp, str):
+            self.refuse(sp)
+            return
+        self.sp_kind, self.sp_trajectory = "trajectory", sp
         self.commander.setpoint(self.t)
 
     def _on_actuator_target(self, msg: mavlink.MAVLink_set_actuator_control_target_message) -> None:
@@ -268,10 +293,7 @@ class AutopilotCore:
 
     def _enter_mode(self, mode: pm.Mode, p: np.ndarray, v: np.ndarray, q: np.ndarray) -> None:
         self._mode_seen = mode
-        # hold where the vehicle comes to rest after braking (MPC_ACC_HOR 3, MPC_ACC_DOWN/UP ~3 m/s^2)
-        self._hold_p = p + v * np.abs(v) / (2.0 * BRAKE_ACCEL)
-        self._hold_yaw = yaw_of(q)
-        self._rtl_landing = False
+        self.navigator.enter(mode, p, v, yaw_of(q))
         self.pos_ctrl.reset()
 
     def _controls(self, p: np.ndarray, v: np.ndarray, q: np.ndarray, w: np.ndarray, landed: bool) -> np.ndarray:
@@ -279,37 +301,39 @@ class AutopilotCore:
         if cm.mode == pm.OFFBOARD and cm.offboard_alive(self.t) and self.sp_kind is not None:
             if self.sp_kind == "actuator":
                 return self.sp_controls
+            if self.sp_kind == "trajectory":
+                qd, thrust, yaw_ff = self.pos_ctrl.update(self.sp_trajectory, p, v, yaw_of(q), self.dt, landed=landed)
+                rate_sp = self.att.update(q, qd, yaw_ff)
+                return np.array([*self.rate_ctrl.update(w, rate_sp, self.dt, landed), thrust])
             if self.sp_kind == "rates":
                 rate_sp = self.sp_rates
             else:
                 rate_sp = self.att.update(q, self.sp_q, self.sp_yaw_ff)
             torque = self.rate_ctrl.update(w, rate_sp, self.dt, landed)
             return np.array([*torque, self.sp_thrust])
-        # built-in behaviours: hold / position / return / land
-        target = self._hold_p.copy()
-        vz_sp: float | None = None
-        if cm.mode == pm.AUTO_RTL:
-            target[:2] = 0.0
-            if not self._rtl_landing and float(np.linalg.norm(p[:2])) < 0.5 and float(np.linalg.norm(v)) < 0.5:
-                self._rtl_landing = True
-            if self._rtl_landing:
-                vz_sp = LAND_SPEED
-        elif cm.mode == pm.AUTO_LAND:
-            vz_sp = LAND_SPEED
-        if landed and (vz_sp is not None or target[2] > -0.1):
+        # built-in behaviours (sitl.px4.navigator): takeoff / hold / land / return
+        nav = self.navigator.update(cm.mode, p, v, self.t, landed)
+        if nav.completed:
+            cm.set_mode(pm.AUTO_LOITER, self.t)  # takeoff done: PX4's commander moves on to Hold
+        if nav.idle:
             self.rate_ctrl.reset()
+            self.pos_ctrl.reset()
             return np.zeros(4)  # on the ground: idle
-        qd, thrust = self.pos_ctrl.update(p, v, target, self._hold_yaw, self.dt, vz_sp)
-        rate_sp = self.att.update(q, qd)
+        qd, thrust, yaw_ff = self.pos_ctrl.update(
+            nav.setpoint, p, v, yaw_of(q), self.dt, nav.speed_up, nav.speed_xy, landed=landed
+        )
+        rate_sp = self.att.update(q, qd, yaw_ff)
         torque = self.rate_ctrl.update(w, rate_sp, self.dt, landed)
         return np.array([*torque, thrust])
 
     # -- what the telemetry reports -------------------------------------------------------------------------
     def landed_state(self) -> int:
-        """MAV_LANDED_STATE: 1 on ground, 2 in air, 4 landing."""
+        """MAV_LANDED_STATE: 1 on ground, 2 in air, 3 taking off, 4 landing."""
         if self.vehicle.landed:
             return 1
         cm = self.commander
-        if cm.mode == pm.AUTO_LAND or (cm.mode == pm.AUTO_RTL and self._rtl_landing):
+        if cm.mode == pm.AUTO_TAKEOFF and cm.armed:
+            return 3
+        if cm.mode == pm.AUTO_LAND or (cm.mode == pm.AUTO_RTL and self.navigator.rtl_landing):
             return 4
         return 2

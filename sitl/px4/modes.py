@@ -24,6 +24,7 @@ __all__ = [
     "AUTO_LAND",
     "AUTO_LOITER",
     "AUTO_RTL",
+    "AUTO_TAKEOFF",
     "OFFBOARD",
     "POSCTL",
     "Commander",
@@ -79,8 +80,9 @@ POSCTL = Mode(MAIN_POSCTL)
 AUTO_LOITER = Mode(MAIN_AUTO, SUB_LOITER)
 AUTO_RTL = Mode(MAIN_AUTO, SUB_RTL)
 AUTO_LAND = Mode(MAIN_AUTO, SUB_LAND)
-SUPPORTED_MODES = (OFFBOARD, POSCTL, AUTO_LOITER, AUTO_RTL, AUTO_LAND)
-"""Modes this SITL can run: OFFBOARD plus simple built-in behaviours used as failsafes."""
+AUTO_TAKEOFF = Mode(MAIN_AUTO, SUB_TAKEOFF)
+SUPPORTED_MODES = (OFFBOARD, POSCTL, AUTO_LOITER, AUTO_RTL, AUTO_LAND, AUTO_TAKEOFF)
+"""Modes this SITL can run: OFFBOARD plus the built-in behaviours of sitl.px4.navigator."""
 
 _NAMES = {
     MAIN_MANUAL: "MANUAL",
