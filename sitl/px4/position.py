@@ -276,7 +276,8 @@ class PositionControl:
         # horizontal tracking anti-windup (the integrator unwinds what the saturation took away)
         acc_xy_produced = thr_sp[:2] * (GRAVITY / self.hover_thrust)
         acc_xy = acc_sp[:2]
-        acc_lim = acc_xy_produced if float(np.dot(acc_xy, acc_xy)) > float(np.dot(acc_xy_produced, acc_xy_produced)) else acc_xy
+        saturated = float(np.dot(acc_xy, acc_xy)) > float(np.dot(acc_xy_produced, acc_xy_produced))
+        acc_lim = acc_xy_produced if saturated else acc_xy
         arw = 2.0 / prm.xy_vel_p if prm.xy_vel_p > 0.0 else 0.0
         vel_err[:2] = vel_err[:2] - arw * (acc_xy - acc_lim)
         vel_err = np.where(np.isfinite(vel_err), vel_err, 0.0)
