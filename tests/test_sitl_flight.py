@@ -165,7 +165,7 @@ def test_hover_at_target_is_level_at_hover_thrust() -> None:
 
 def test_limits_tilt_velocity_and_climb() -> None:
     c = _ctrl()
-    q, thrust, _ = c.update(TrajectorySetpoint(np.array([100.0, 0, -2])), np.array([0, 0, -2.0]), np.zeros(3), 0, 0.004)
+    q, _, _ = c.update(TrajectorySetpoint(np.array([100.0, 0, -2])), np.array([0, 0, -2.0]), np.zeros(3), 0, 0.004)
     assert math.degrees(math.acos(dcm_z(q)[2])) == pytest.approx(45.0, abs=0.01)  # MPC_TILTMAX_AIR
     assert np.linalg.norm(c.vel_sp[:2]) == pytest.approx(12.0)  # MPC_XY_VEL_MAX
     c.update(TrajectorySetpoint(np.array([0, 0, -100.0])), np.zeros(3), np.zeros(3), 0, 0.004)
