@@ -287,3 +287,23 @@ def test_refused_position_targets_are_no_proof_of_life_and_say_why() -> None:
     assert sum(frame7.startswith(t) for t in texts) == 1  # once, not once per message
     assert any(t.startswith("SET_POSITION_TARGET_GLOBAL_INT is not supported"[:40]) for t in texts)
     assert veh.core.counters["SET_POSITION_TARGET_LOCAL_NED coordinate frame 7 unsupported"] == 5
+
+
+def test_param_set_of_a_position_gain_changes_the_flight_at_once() -> None:
+    veh = Vehicle()
+    table = veh.core.param_table
+    assert all(name in table for name in ("MPC_XY_P", "MPC_TKO_SPEED", "MIS_TAKEOFF_ALT", "NAV_MC_ALT_RAD"))
+    veh.send(mavlink.MAVLink_param_set_message(1, 1, b"MIS_TAKEOFF_ALT", 4.0, 9))
+    veh.send(mavlink.MAVLink_param_set_message(1, 1, b"MPC_TKO_SPEED", 1.0, 9))
+    assert veh.core.mpc.takeoff_alt == 4.0 and veh.core.mpc.tko_speed == 1.0
+    veh.command(22)
+    veh.command(400, 1)
+    vz = []
+    for _ in range(200):
+        veh.fly(0.05)
+        vz.append(veh.v[2])
+    assert -min(vz) <= 1.0 + 0.1 and -veh.p[2] == pytest.approx(4.0, abs=0.15)
+    veh.send(mavlink.MAVLink_param_set_message(1, 1, b"MPC_XY_P", 2.0, 9))
+    c = veh.core.pos_ctrl
+    c.update(TrajectorySetpoint(np.array([1.0, 0, 0])), np.zeros(3), np.zeros(3), 0.0, 0.004)
+    assert c.vel_sp[0] == pytest.approx(2.0)

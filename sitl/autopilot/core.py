@@ -17,8 +17,12 @@ import numpy as np
 from sitl.autopilot.commands import CommandMessage, handle_command
 from sitl.autopilot.common import CMD_DO_SET_MODE, SYSID, finite, for_us, quat_ned, vec_ned
 from sitl.autopilot.config import PROFILES, AutopilotConfig
+from sitl.autopilot.ground import MISSION_MESSAGES, StatusText, answer_ftp, answer_mission
 from sitl.autopilot.offboard_position import decode_local_ned
+from sitl.autopilot.param_defaults import build_params
+from sitl.autopilot.param_protocol import PARAM_MESSAGES, handle_param_message
 from sitl.autopilot.streams import Telemetry
+from sitl.autopilot.tuning import apply_params
 from sitl.config import VehicleParams
 from sitl.dynamics import Vehicle, thrust_from_command
 from sitl.mav import mavlink
@@ -78,6 +82,17 @@ class AutopilotCore:
         """MPC_*, MIS_TAKEOFF_ALT ... (PX4 defaults); position controller and navigator read it every step."""
         self.pos_ctrl = PositionControl(self.mpc, self.hover_thrust)
         self.navigator = Navigator(self.mpc, params.sim.home_alt_m)
+        self.airmode = self.config.airmode
+        self.thr_mdl_fac = params.thrust_model_factor
+        cfg = self.config
+        self.param_table = build_params(
+            params, cfg.attitude, rg, cfg.commander, airmode=cfg.airmode,
+            yaw_torque_cutoff_hz=cfg.yaw_torque_cutoff_hz, ca_km=cfg.ca_km, ca_ct=cfg.ca_ct,
+        )  # fmt: skip
+        """PX4's parameters (sitl.autopilot.param_defaults); a PARAM_SET changes the behaviour at once."""
+        apply_params(self.param_table, self)
+        self.param_table.listen(lambda _name, _value: apply_params(self.param_table, self))
+        self.statustext = StatusText(mav)
         self.counters: dict[str, int] = {}
         self._reported: set[str] = set()
         self._report = report or (lambda s: print(s, file=sys.stderr, flush=True))
@@ -97,12 +112,14 @@ class AutopilotCore:
 
     # -- helpers ------------------------------------------------------------------------------------------
     def count(self, kind: str, detail: str = "") -> None:
-        """Count a kind of bad/ignored input; report the first of each kind on stderr."""
+        """Count a kind of bad/ignored input; report the first of each kind on stderr and to the peer
+        (a STATUSTEXT, WARNING, chunked when long)."""
         self.counters[kind] = self.counters.get(kind, 0) + 1
         if kind not in self._reported:
             self._reported.add(kind)
             extra = f" ({detail})" if detail else ""
             self._report(f"sitl autopilot: {kind}{extra}; further ones are counted silently")
+            self.statustext.send(pm.SEVERITY_WARNING, f"SITL: {kind}{extra}")
 
     def ack(self, msg: CommandMessage | mavlink.MAVLink_set_mode_message, command: int, result: int) -> None:
         """COMMAND_ACK to the sender of ``msg``."""
@@ -110,8 +127,11 @@ class AutopilotCore:
 
     def refuse(self, text: str) -> None:
         """A message refused as PX4 refuses it: counted, on stderr once, and to the client as a STATUSTEXT
-        (critical, at most once a simulated second per text)."""
-        self.count(text)
+        (critical, in PX4's words, at most once a simulated second per text)."""
+        self.counters[text] = self.counters.get(text, 0) + 1
+        if text not in self._reported:
+            self._reported.add(text)
+            self._report(f"sitl autopilot: {text}; further ones are counted silently")
         last = self._refused_at.get(text)
         if last is None or self.t - last >= 1.0:
             self._refused_at[text] = self.t
@@ -121,7 +141,7 @@ class AutopilotCore:
         self.commander.texts.extend(self.navigator.texts)
         self.navigator.texts.clear()
         for severity, text in self.commander.texts:
-            self.mav.statustext_send(severity, text.encode()[:50])
+            self.statustext.send(severity, text)
         self.commander.texts.clear()
 
     # -- input ----------------------------------------------------------------------------------------------
@@ -150,7 +170,10 @@ class AutopilotCore:
             "SET_POSITION_TARGET_LOCAL_NED": (self._on_position_target, True),
             "COMMAND_LONG": (self._on_command, False),
             "COMMAND_INT": (self._on_command, False),
+            "FILE_TRANSFER_PROTOCOL": (self._on_ftp, False),
         }.get(mtype)
+        if addressed is None and (mtype in PARAM_MESSAGES or mtype in MISSION_MESSAGES):
+            addressed = (self._on_ground_request, False)
         if addressed is not None:
             if not for_us(msg.target_system, msg.target_component):
                 what = f"{mtype} {msg.command}" if mtype.startswith("COMMAND") else mtype
@@ -183,6 +206,17 @@ class AutopilotCore:
 
     def _on_command(self, msg: CommandMessage) -> None:
         handle_command(self, msg)
+
+    def _on_ground_request(self, msg: mavlink.MAVLink_message) -> None:
+        """PARAM_* (sitl.autopilot.param_protocol) and MISSION_* (sitl.autopilot.ground)."""
+        if msg.get_type() in PARAM_MESSAGES:
+            handle_param_message(self.mav, self.param_table, msg)
+        elif answer_mission(self.mav, msg, self.statustext) == "upload refused":
+            self.counters["mission upload refused"] = self.counters.get("mission upload refused", 0) + 1
+
+    def _on_ftp(self, msg: mavlink.MAVLink_file_transfer_protocol_message) -> None:
+        answer_ftp(self.mav, msg)
+        self.count("MAVLink FTP request refused (no file system: use PARAM_REQUEST_LIST)", f"opcode {msg.payload[3]}")
 
     def _on_attitude_target(self, msg: mavlink.MAVLink_set_attitude_target_message) -> None:
         mask = int(msg.type_mask)
@@ -279,8 +313,8 @@ class AutopilotCore:
     def armed_thrusts(self, p: np.ndarray, v: np.ndarray, q: np.ndarray, w: np.ndarray, landed: bool) -> np.ndarray:
         """Rotor thrusts [N] while armed, from the state (NED/FRD): controls, mixer, thrust curve; sets u_rel."""
         controls = self._controls(p, v, q, w, landed)
-        self.u_rel = self.mixer.mix(controls, self.config.airmode)
-        f = self.params.thrust_model_factor
+        self.u_rel = self.mixer.mix(controls, self.airmode)
+        f = self.thr_mdl_fac
         # armed: a rotor never stops (PX4 idles at its minimum output)
         return np.array(
             [thrust_from_command(max(command_from_relative_thrust(u, f), 1e-6), self.params) for u in self.u_rel]
@@ -298,7 +332,7 @@ class AutopilotCore:
 
     def _controls(self, p: np.ndarray, v: np.ndarray, q: np.ndarray, w: np.ndarray, landed: bool) -> np.ndarray:
         cm = self.commander
-        if cm.mode == pm.OFFBOARD and cm.offboard_alive(self.t) and self.sp_kind is not None:
+        if cm.mode == pm.OFFBOARD and not cm.offboard_lost(self.t) and self.sp_kind is not None:
             if self.sp_kind == "actuator":
                 return self.sp_controls
             if self.sp_kind == "trajectory":
