@@ -382,7 +382,7 @@ def test_hostile_input_is_survived_and_reported_once(ap: Autopilot) -> None:
     ap.fly(0.1, lambda: ap.rates(target=42), ticks=False)
     inf_sp = lambda: ap.enc.set_attitude_target_send(0, 1, 1, 128, [1, 0, 0, 0], 0, 0, 0, math.inf)  # noqa: E731
     ap.fly(0.1, inf_sp)
-    ap.enc.set_position_target_local_ned_send(0, 1, 1, 1, 0xFF8, 0, 0, -2, 0, 0, 0, 0, 0, 0, 0, 0)
+    ap.enc.set_position_target_local_ned_send(0, 1, 1, 7, 0xFF8, 0, 0, -2, 0, 0, 0, 0, 0, 0, 0, 0)  # frame 7: refused
     hb = ap.heartbeat_now()
     assert hb.system_status == 3
     assert ap.command(400, 1) == 0
@@ -393,7 +393,7 @@ def test_hostile_input_is_survived_and_reported_once(ap: Autopilot) -> None:
     assert err.count("non-finite setpoint rejected (") == 1
     assert err.count("message for another system or component (") == 1
     assert "bad data" in err
-    assert "SET_POSITION_TARGET_LOCAL_NED" in err
+    assert "SET_POSITION_TARGET_LOCAL_NED coordinate frame 7 unsupported" in err
     m = re.search(r"non-finite setpoint rejected: (\d+)", err)
     assert m and int(m.group(1)) == 75 + 25
     assert ap.proc.returncode == 0
