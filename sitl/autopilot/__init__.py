@@ -4,7 +4,9 @@ Binds UDP 14580 and sends to 127.0.0.1:14540 like PX4 SITL (``--port``, ``--peer
 MAVLink message it answers wherever that came from. Identity sys 1 / comp 1. The vehicle is sitl.dynamics;
 wire frames are PX4's (earth NED with the origin at the start point, body FRD).
 
-Setpoints (OFFBOARD): SET_ATTITUDE_TARGET (82) in both branches (profiles px4-1.14 and px4-1.13), and with
+Setpoints (OFFBOARD): SET_ATTITUDE_TARGET (82) with body rates or an attitude, SET_POSITION_TARGET_LOCAL_NED (84)
+through PX4's position controller (sitl.autopilot.offboard_position, sitl.px4.position), in both branches
+(profiles px4-1.14 and px4-1.13), and with
 ``--profile px4-1.13`` also SET_ACTUATOR_CONTROL_TARGET (139) group 0, mixed as sitl.px4.mixer documents.
 Each accepted setpoint is proof of life; non-finite ones are rejected (counted, no proof of life).
 
@@ -18,6 +20,9 @@ one), so a client that simply stops meets the offboard-loss failsafe as it would
 
 ``--link zenoh`` plays PX4's zenoh module instead (uORB topics over a Zenoh router; sitl.zenoh), with the
 same core, commander and timing.
+
+Built-in modes (sitl.px4.navigator): NAV_TAKEOFF -> AUTO.TAKEOFF (accepted disarmed; arming climbs to
+MIS_TAKEOFF_ALT, then AUTO.LOITER), NAV_LAND, NAV_RETURN_TO_LAUNCH, and the offboard-loss failsafes.
 
 Modules: ``config`` (profiles, the ``[sim.autopilot]`` tunables), ``core`` (:class:`AutopilotCore`: vehicle,
 commander, controllers, setpoints; no sockets), ``commands`` (COMMAND_LONG/INT, a table of handlers),
