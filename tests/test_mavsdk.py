@@ -163,7 +163,7 @@ def test_telemetry_example_prints_every_stream(rig: Rig, capsys: pytest.CaptureF
 
     _run(go())
     out = capsys.readouterr().out
-    got = {k: k in out for k in ("Battery:", "GPS info:", "In air:", "Position [")}
+    got = {k: k in out for k in ("Battery:", "GPS info:", "In air:", "Position: [latitude_deg")}
     assert got["In air:"], out[-2000:]
     if not all(got.values()):
         pytest.xfail(f"streams missing: {[k for k, v in got.items() if not v]} (the ground-station part of issue 12)")
