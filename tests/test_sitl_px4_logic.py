@@ -407,7 +407,7 @@ def _fly_out_and_lose(failsafe: str) -> AutopilotCore:
 @pytest.mark.e2e
 def test_hold_failsafe_brakes_and_holds_altitude() -> None:
     core = _fly_out_and_lose("hold")
-    core.advance(4.0)
+    core.advance(6.0)  # the switch at 2.0 s, then PX4's MPC gains settle in about 4 s
     assert core.commander.mode == pm.AUTO_LOITER and core.commander.armed
     p0 = core.vehicle.state.p
     core.advance(2.0)

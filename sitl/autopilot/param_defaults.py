@@ -56,6 +56,12 @@ MPC_DEFAULTS: dict[str, tuple[float, float, float, str]] = {
     "MPC_XY_CRUISE": (5.0, 3.0, 20.0, "m/s"),
     "MPC_LAND_SPEED": (0.7, 0.6, 10.0, "m/s"),
     "MPC_ACC_HOR": (3.0, 2.0, 15.0, "m/s^2"),
+    "MPC_THR_MIN": (0.12, 0.05, 0.5, "norm"),
+    "MPC_THR_MAX": (1.0, 0.0, 1.0, "norm"),
+    "MPC_THR_XY_MARG": (0.3, 0.0, 0.5, "norm"),
+    "MPC_TKO_SPEED": (1.5, 1.0, 5.0, "m/s"),
+    "MPC_TKO_RAMP_T": (3.0, 0.0, 5.0, "s"),
+    "NAV_MC_ALT_RAD": (0.8, 0.05, 200.0, "m"),
 }
 """PX4's multicopter position-controller defaults, min and max as in PX4 main's
 src/modules/mc_pos_control/multicopter_position_control_{gain,limits}_params.yaml (value, min, max, unit).

@@ -1,5 +1,5 @@
 """What the parameters do to the running autopilot: the table's values pushed into the commander, the
-attitude and rate controllers, the mixer mode and the built-in modes' position hold, at once.
+attitude and rate controllers, the mixer mode and the position controller (sitl.px4.position.MPCParams), at once.
 
 :func:`apply_params` is called once at start and after every accepted PARAM_SET (so a rate gain set
 mid-flight changes the next control step). The rate loop's integrator and filter state are kept. Parameters
@@ -15,7 +15,8 @@ from typing import Protocol
 from sitl.autopilot.param_defaults import failsafe_from_obl_rc_act
 from sitl.autopilot.params import ParamTable
 from sitl.px4 import modes as pm
-from sitl.px4.control import AttitudeControl, AttitudeGains, PositionHold, RateControl, RateGains
+from sitl.px4.control import AttitudeControl, AttitudeGains, RateControl, RateGains
+from sitl.px4.position import MPC_PARAM_NAMES, MPCParams
 
 __all__ = ["Tunable", "apply_params"]
 
@@ -26,13 +27,10 @@ class Tunable(Protocol):
     commander: pm.Commander
     att: AttitudeControl
     rate_ctrl: RateControl
-    pos_ctrl: PositionHold
+    mpc: MPCParams
+    """MPC_*, MIS_TAKEOFF_ALT, NAV_MC_ALT_RAD: the position controller's and navigator's (read every step)."""
     airmode: int
     """MC_AIRMODE."""
-    land_speed: float
-    """MPC_LAND_SPEED [m/s]."""
-    brake_accel: float
-    """MPC_ACC_HOR [m/s^2]."""
     thr_mdl_fac: float
     """THR_MDL_FAC the mixer inverts (the rotors keep the vehicle's curve)."""
 
@@ -68,14 +66,7 @@ def apply_params(t: ParamTable, ap: Tunable) -> None:
         disarm_land=t["COM_DISARM_LAND"],
         disarm_preflight=t["COM_DISARM_PRFLT"],
     )
-    pc = ap.pos_ctrl
-    pc.kp_pos = (t["MPC_XY_P"], t["MPC_Z_P"])
-    pc.kp_vel = (t["MPC_XY_VEL_P_ACC"], t["MPC_Z_VEL_P_ACC"])
-    pc.ki_vel_z = t["MPC_Z_VEL_I_ACC"]
-    pc.vel_max_xy = min(t["MPC_XY_CRUISE"], t["MPC_XY_VEL_MAX"])
-    pc.vel_max_up = t["MPC_Z_VEL_MAX_UP"]
-    pc.vel_max_down = t["MPC_Z_VEL_MAX_DN"]
-    pc.tilt_max = math.radians(t["MPC_TILTMAX_AIR"])
-    ap.land_speed = t["MPC_LAND_SPEED"]
-    ap.brake_accel = t["MPC_ACC_HOR"]
+    for name in MPC_PARAM_NAMES:
+        if name in t:
+            ap.mpc.set(name, t[name])
     ap.thr_mdl_fac = t["THR_MDL_FAC"]
