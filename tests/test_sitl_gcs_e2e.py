@@ -206,9 +206,9 @@ def test_mavsdk_health_parameters_and_mission_fail_fast() -> None:
     """MAVSDK 4 (native binding, its asyncio wrapper): health all ok (SYS_STATUS bits incl. PREARM_CHECK, GPS,
     HOME_POSITION), position/home/GPS from the home point, get/set parameters (bytewise INT32), get_all_params
     with the SITL's count, and a mission upload refused at once with UNSUPPORTED."""
-    mavsdk_asyncio = pytest.importorskip("mavsdk.asyncio")
     import asyncio
 
+    import mavsdk.asyncio as mavsdk_asyncio  # the dev extra declares mavsdk (the native 4.x binding)
     from mavsdk.asyncio.plugins.mission.mission import MissionAsync
     from mavsdk.asyncio.plugins.param.param import ParamAsync
     from mavsdk.asyncio.plugins.telemetry.telemetry import TelemetryAsync
