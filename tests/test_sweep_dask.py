@@ -37,12 +37,15 @@ def _reference(model: montecarlo.Model, q0: np.ndarray, w0: np.ndarray) -> dict[
     return montecarlo.run_cases(model, CASES, q0, w0)
 
 
-def test_one_worker_two_workers_and_in_process_give_the_same_numbers() -> None:
+def test_one_worker_two_workers_and_in_process_give_the_same_numbers(capsys: pytest.CaptureFixture[str]) -> None:
     q0, w0 = sweep.initial_conditions(90, 3, 10.0)
     model = montecarlo.make_model(CFG, 1.5, 1e-3, sweep.TOL_DEG)
     ref = _reference(model, q0, w0)
     _same(montecarlo.run_cases(model, CASES, q0, w0, chunk=7, workers=1), ref)
-    _same(montecarlo.run_cases(model, CASES, q0, w0, chunk=20, workers=2), ref)
+    assert "sweep (Dask)" not in capsys.readouterr().err  # stderr is not a terminal: no bar
+    _same(montecarlo.run_cases(model, CASES, q0, w0, chunk=20, workers=2, progress=True), ref)
+    out, err = capsys.readouterr()
+    assert "sweep (Dask)" in err and "15/15" in err and "sweep (Dask)" not in out  # 3 cases x 5 chunks, on stderr
 
 
 def test_the_cli_on_a_local_cluster_prints_the_in_process_json(capsys) -> None:

@@ -25,7 +25,13 @@ def _parser() -> argparse.ArgumentParser:
         "the SITL over that link (recovery and flip)",
     )
     p.add_argument("--plot", metavar="PNG", help="draw the paper-style figure (needs matplotlib)")
-    p.add_argument("--json", action="store_true", help="print the results as JSON")
+    p.add_argument("--json", action="store_true", help="print the results as JSON (no progress bar)")
+    p.add_argument(
+        "-q",
+        "--quiet",
+        action="store_true",
+        help="no progress bar (it is drawn on stderr, and only when stderr is a terminal)",
+    )
     p.add_argument("--markdown", metavar="MD", help="also write the claims and metrics as a Markdown table")
     p.add_argument("--quick", action="store_true", help="the reduced form used by the tests")
     p.add_argument("--config", metavar="TOML", help="vehicle file (default configs/hummingbird.toml)")
@@ -35,19 +41,40 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("-n", type=int, help="sweep: number of initial conditions (default 10000; 200 with --quick)")
     p.add_argument("--seed", type=int, default=0, help="sweep: random seed")
     p.add_argument("--horizon", type=float, metavar="S", help="sweep: simulated time per run (default 10 s)")
-    p.add_argument("--scheduler", metavar="ADDR", help="sweep: run on the Dask cluster whose scheduler is at ADDR "
-                   "(tcp://HOST:8786); its workers need tiltlink installed")
-    p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
-                   help="sweep --scheduler: give up reaching the scheduler after S seconds (default 10)")
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDR",
+        help="sweep: run on the Dask cluster whose scheduler is at ADDR "
+        "(tcp://HOST:8786); its workers need tiltlink installed",
+    )
+    p.add_argument(
+        "--connect-timeout",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="sweep --scheduler: give up reaching the scheduler after S seconds (default 10)",
+    )
     p.add_argument("--workers", type=int, metavar="N", help="sweep: start a local Dask cluster of N processes")
-    p.add_argument("--chunk", type=int, default=1000, metavar="N",
-                   help="sweep: runs per task (default 1000; the result does not depend on it)")
-    p.add_argument("--vary", action="append", metavar="KEY=LO:HI:N",
-                   help="sweep: a robustness map over plant parameters (repeatable; keys: inertia, inertia_xy, "
-                   "inertia_z, rotor_lag [s], arm_length, kappa; factors except rotor_lag)")
-    p.add_argument("--cases", metavar="LIST", help="sweep --vary: comma-separated cases (default: proposed, "
-                   "conventional, proposed_sat, conventional_sat)")
-    return p  # fmt: skip
+    p.add_argument(
+        "--chunk",
+        type=int,
+        default=1000,
+        metavar="N",
+        help="sweep: runs per task (default 1000; the result does not depend on it)",
+    )
+    p.add_argument(
+        "--vary",
+        action="append",
+        metavar="KEY=LO:HI:N",
+        help="sweep: a robustness map over plant parameters (repeatable; keys: inertia, inertia_xy, "
+        "inertia_z, rotor_lag [s], arm_length, kappa; factors except rotor_lag)",
+    )
+    p.add_argument(
+        "--cases",
+        metavar="LIST",
+        help="sweep --vary: comma-separated cases (default: proposed, conventional, proposed_sat, conventional_sat)",
+    )
+    return p
 
 
 def format_table(result: Result) -> str:
@@ -84,7 +111,9 @@ def format_cases(result: Result) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    options: dict[str, Any] = {"config": args.config, "through": args.through}
+    # progress: None = a bar on stderr when it is a terminal (tiltlink.progress); never with -q or --json
+    progress = False if args.quiet or args.json else None
+    options: dict[str, Any] = {"config": args.config, "through": args.through, "progress": progress}
     if args.name == "flip":
         options["realistic"] = args.realistic
     if args.name == "sweep":

@@ -18,6 +18,7 @@ from tiltlink.control.reference import Flip
 from tiltlink.experiments.common import Result, config_path, load
 from tiltlink.experiments.runner import claim, plant_params, run_vehicle
 from tiltlink.experiments.through_link import run_vehicle_through
+from tiltlink.progress import bar
 
 FAST = {"t_rot": 0.45, "f_rot": 4.5, "yaw_t0": None}
 CASES = {  # name: (law, allocation, yaw [deg], flip options)
@@ -32,7 +33,12 @@ INERTIA_SCALE = 1.1  # plant J = 1.1 × the controller's J
 
 
 def run(
-    quick: bool = False, config: str | None = None, realistic: bool = False, through: str = "process", **_: object
+    quick: bool = False,
+    config: str | None = None,
+    realistic: bool = False,
+    through: str = "process",
+    progress: bool | None = None,
+    **_: object,
 ) -> Result:
     cfg, params = load(config)
     if realistic and through != "process":
@@ -41,27 +47,30 @@ def run(
         params = plant_params(params, rotor_lag=ROTOR_LAG, inertia_scale=INERTIA_SCALE)
     traces = {}
     cases: dict[str, dict[str, float]] = {}
-    for name, (law, alloc, yaw, extra) in CASES.items():
-        sc = Flip(yaw_deg=yaw, duration=2.5 if quick else 3.0, **extra)  # type: ignore[arg-type]
-        opts = ControllerOptions(law=law, allocation=alloc)
-        if through != "process":
-            tr = run_vehicle_through(through, name, cfg, opts, sc, config_path(config))
-        else:
-            tr = run_vehicle(name, cfg, params, opts, sc.reference, sc.duration, sc.start)
-        nom = np.array([sc.nominal(max(t, 0.0))[0] for t in tr.t])
-        tr.p_ref[:] = nom
-        err = np.linalg.norm(nom - tr.p, axis=1)
-        traces[name] = tr
-        cases[name] = {
-            "max_pos_err_m": float(err.max()),
-            "rms_pos_err_m": float(np.sqrt(np.mean(err**2))),
-            "max_red_err_deg": float(np.degrees(tr.red_err).max()),
-            "max_yaw_err_deg": float(np.degrees(tr.yaw_err).max()),
-            "final_yaw_err_deg": float(np.degrees(tr.yaw_err[-1])),
-            "max_abs_y_err_m": float(np.abs(nom[:, 1] - tr.p[:, 1]).max()),
-            "yaw_limited_s": float(np.count_nonzero(tr.flags[:, 2]) * tr.dt),
-            "tilt_limited_s": float(np.count_nonzero(tr.flags[:, 0]) * tr.dt),
-        }
+    with bar(len(CASES), f"flip ({through})", progress, unit="case") as shown:
+        for name, (law, alloc, yaw, extra) in CASES.items():
+            shown.set_postfix_str(name)
+            sc = Flip(yaw_deg=yaw, duration=2.5 if quick else 3.0, **extra)  # type: ignore[arg-type]
+            opts = ControllerOptions(law=law, allocation=alloc)
+            if through != "process":
+                tr = run_vehicle_through(through, name, cfg, opts, sc, config_path(config))
+            else:
+                tr = run_vehicle(name, cfg, params, opts, sc.reference, sc.duration, sc.start)
+            nom = np.array([sc.nominal(max(t, 0.0))[0] for t in tr.t])
+            tr.p_ref[:] = nom
+            err = np.linalg.norm(nom - tr.p, axis=1)
+            traces[name] = tr
+            cases[name] = {
+                "max_pos_err_m": float(err.max()),
+                "rms_pos_err_m": float(np.sqrt(np.mean(err**2))),
+                "max_red_err_deg": float(np.degrees(tr.red_err).max()),
+                "max_yaw_err_deg": float(np.degrees(tr.yaw_err).max()),
+                "final_yaw_err_deg": float(np.degrees(tr.yaw_err[-1])),
+                "max_abs_y_err_m": float(np.abs(nom[:, 1] - tr.p[:, 1]).max()),
+                "yaw_limited_s": float(np.count_nonzero(tr.flags[:, 2]) * tr.dt),
+                "tilt_limited_s": float(np.count_nonzero(tr.flags[:, 0]) * tr.dt),
+            }
+            shown.update()
     a, b, c, af, cf = (cases[k] for k in ("a", "b", "c", "a_fast", "c_fast"))
     claims = [
         claim("Fig. 10: (a) and (b) track the position about equally: the yaw error does not affect position "

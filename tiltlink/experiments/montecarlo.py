@@ -19,7 +19,6 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
-import sys
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -29,6 +28,7 @@ import numpy as np
 
 from tiltlink.control import kernel
 from tiltlink.control.config import VehicleConfig
+from tiltlink.progress import bar
 
 __all__ = [
     "DEFAULT_CHUNK",
@@ -43,9 +43,11 @@ __all__ = [
     "run_cases",
     "run_chunk",
     "submit",
+    "wait",
 ]
 
 DEFAULT_CHUNK = 1000
+FIRST_CALL = "the first chunk loads or compiles the kernel (compiling: ~20 s, once)"
 """Runs per chunk: about a second of one core at the full horizon, small enough to balance, large to amortize."""
 
 
@@ -172,40 +174,34 @@ def run_cases(
     chunk: int = DEFAULT_CHUNK,
     scheduler: str | None = None,
     workers: int | None = None,
-    progress: bool = False,
+    progress: bool | None = None,
     timeout: float = 10.0,
 ) -> dict[str, Raw]:
     """Every case on every initial condition: in-process, on the Dask scheduler at ``scheduler``, or on a local
-    cluster of ``workers`` processes. ``progress`` draws a bar on stderr (Dask's for a cluster)."""
+    cluster of ``workers`` processes. ``progress``: a bar of the chunks done on stderr (None: on a terminal only,
+    :mod:`tiltlink.progress`), in-process and on Dask alike."""
     if scheduler is None and workers is None:
         return _in_process(model, cases, q0, w0, chunk, progress)
     with connect(scheduler, workers, timeout) as client:
         pending = submit(client, model, cases, q0, w0, chunk)
-        if progress:
-            from distributed import progress as dask_progress
-
-            with contextlib.redirect_stdout(sys.stderr):  # Dask draws on stdout; keep stdout for --json
-                dask_progress(pending.futures)
+        wait(pending, progress)
         return collect(client, pending)
 
 
 def _in_process(
-    model: Model, cases: Mapping[str, Case], q0: np.ndarray, w0: np.ndarray, chunk: int, progress: bool
+    model: Model, cases: Mapping[str, Case], q0: np.ndarray, w0: np.ndarray, chunk: int, progress: bool | None
 ) -> dict[str, Raw]:
     spans = _chunks(len(q0), chunk)
-    total, done = len(cases) * len(spans), 0
     out: dict[str, Raw] = {}
-    for name, case in cases.items():
-        parts = []
-        for lo, hi in spans:
-            parts.append(run_chunk(model, case, q0[lo:hi], w0[lo:hi], parallel=True))
-            done += 1
-            if progress:  # one bar for the whole sweep, naming the case at work
-                bar = "#" * int(30 * done / total)
-                print(f"\r[{bar:<30}] {100 * done / total:5.1f}%  {name:<48.48}", end="", file=sys.stderr, flush=True)
-        out[name] = _join(parts)
-    if progress:
-        print(file=sys.stderr)
+    with bar(len(cases) * len(spans), "sweep", progress, unit="chunk") as shown:
+        shown.set_postfix_str(FIRST_CALL)
+        for name, case in cases.items():
+            parts = []
+            for lo, hi in spans:
+                parts.append(run_chunk(model, case, q0[lo:hi], w0[lo:hi], parallel=True))
+                shown.set_postfix_str(name, refresh=False)  # the case at work
+                shown.update()
+            out[name] = _join(parts)
     return out
 
 
@@ -261,6 +257,18 @@ def submit(
             futures.append(client.submit(run_chunk, model, case, q0[lo:hi].copy(), w0[lo:hi].copy(), pure=True))
         layout.append((name, len(spans)))
     return Pending(futures, layout)
+
+
+def wait(pending: Pending, progress: bool | None = None) -> None:
+    """Wait for every task, with a bar of the tasks done on stderr (None: on a terminal only). A task whose
+    worker died is rerun by Dask and counted when it finishes; a failed task ends the wait (collect raises)."""
+    from distributed import as_completed
+
+    with bar(len(pending.futures), "sweep (Dask)", progress, unit="task") as shown:
+        shown.set_postfix_str(FIRST_CALL)
+        for _future in as_completed(pending.futures):
+            shown.set_postfix_str("", refresh=False)
+            shown.update()
 
 
 def collect(client: Any, pending: Pending) -> dict[str, Raw]:

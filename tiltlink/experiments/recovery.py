@@ -14,6 +14,7 @@ from tiltlink.control.reference import Step
 from tiltlink.experiments.common import Result, config_path, load
 from tiltlink.experiments.runner import active_time, claim, run_vehicle, time_below
 from tiltlink.experiments.through_link import run_vehicle_through
+from tiltlink.progress import bar
 
 CASES = {  # name: (law, yaw step [deg], allocation)
     "a": ("tilt", 135.0, "prioritized"),
@@ -23,19 +24,24 @@ CASES = {  # name: (law, yaw step [deg], allocation)
 }
 
 
-def run(quick: bool = False, config: str | None = None, through: str = "process", **_: object) -> Result:
+def run(
+    quick: bool = False, config: str | None = None, through: str = "process", progress: bool | None = None, **_: object
+) -> Result:
     cfg, params = load(config)
     duration = 3.0 if quick else 6.0
     traces = {}
-    for name, (law, yaw, alloc) in CASES.items():
-        sc = Step(yaw_deg=yaw)
-        opts = ControllerOptions(law=law, allocation=alloc)
-        if through != "process":
-            traces[name] = run_vehicle_through(
-                through, name, cfg, opts, Step(yaw_deg=yaw, duration=duration), config_path(config)
-            )
-        else:
-            traces[name] = run_vehicle(name, cfg, params, opts, sc.reference, duration, sc.start)
+    with bar(len(CASES), f"recovery ({through})", progress, unit="case") as shown:
+        for name, (law, yaw, alloc) in CASES.items():
+            shown.set_postfix_str(name)
+            sc = Step(yaw_deg=yaw)
+            opts = ControllerOptions(law=law, allocation=alloc)
+            if through != "process":
+                traces[name] = run_vehicle_through(
+                    through, name, cfg, opts, Step(yaw_deg=yaw, duration=duration), config_path(config)
+                )
+            else:
+                traces[name] = run_vehicle(name, cfg, params, opts, sc.reference, duration, sc.start)
+            shown.update()
     x_goal = Step().origin[0] + Step().dx
     z_goal = Step().origin[2]
     cases: dict[str, dict[str, float]] = {}

@@ -17,6 +17,7 @@ from tiltlink.control.controller import ControllerOptions
 from tiltlink.control.reference import FIG4_ERROR
 from tiltlink.experiments.common import Result, load
 from tiltlink.experiments.runner import claim, run_attitude, time_below
+from tiltlink.progress import bar
 
 CASES = {  # name: (law, yaw_torque_zero, exact_decoupling)
     "proposed": ("tilt", False, False),
@@ -29,7 +30,9 @@ CASES = {  # name: (law, yaw_torque_zero, exact_decoupling)
 TWINS = {"proposed": "proposed_tz0", "conventional": "conventional_tz0", "proposed_exact": "proposed_exact_tz0"}
 
 
-def run(quick: bool = False, config: str | None = None, through: str = "process", **_: object) -> Result:
+def run(
+    quick: bool = False, config: str | None = None, through: str = "process", progress: bool | None = None, **_: object
+) -> Result:
     if through != "process":
         raise ValueError(
             f"reorient --through {through}: Fig. 4/5 turn saturation off (demanded roll/pitch torque ~1.6 N m needs "
@@ -39,9 +42,12 @@ def run(quick: bool = False, config: str | None = None, through: str = "process"
     duration = 2.5 if quick else 4.0
     q0 = quat.inv(FIG4_ERROR)  # q_e = q_d ⊗ q⁻¹ with q_d = identity
     traces = {}
-    for name, (law, tz0, exact) in CASES.items():
-        opts = ControllerOptions(law=law, yaw_torque_zero=tz0, exact_decoupling=exact, saturation=False)
-        traces[name] = run_attitude(name, cfg, opts, q0, quat.IDENTITY, duration)
+    with bar(len(CASES), "reorient", progress, unit="case") as shown:
+        for name, (law, tz0, exact) in CASES.items():
+            shown.set_postfix_str(name)
+            opts = ControllerOptions(law=law, yaw_torque_zero=tz0, exact_decoupling=exact, saturation=False)
+            traces[name] = run_attitude(name, cfg, opts, q0, quat.IDENTITY, duration)
+            shown.update()
     cases: dict[str, dict[str, float]] = {}
     for name, tr in traces.items():
         red, yaw = np.degrees(tr.red_err), np.degrees(tr.yaw_err)

@@ -127,7 +127,7 @@ def run_map(
     seed: int = 0,
     w_max: float = 10.0,
     horizon: float | None = None,
-    progress: bool = False,
+    progress: bool | None = None,
     scheduler: str | None = None,
     workers: int | None = None,
     chunk: int = DEFAULT_CHUNK,

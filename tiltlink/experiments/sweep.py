@@ -16,7 +16,6 @@ time-to-converge is the time after which φ_red and φ_yaw both stay below 1° (
 
 from __future__ import annotations
 
-import sys
 from typing import Any
 
 import numpy as np
@@ -25,6 +24,7 @@ from tiltlink.control import batch as vz
 from tiltlink.experiments.common import Result, load
 from tiltlink.experiments.montecarlo import DEFAULT_CHUNK, Case, Plant, Raw, make_model, run_cases, run_chunk
 from tiltlink.experiments.runner import claim
+from tiltlink.progress import wrap
 
 CASES = {  # name: (law, saturation)
     "proposed": ("tilt", False),
@@ -55,11 +55,12 @@ def simulate_numpy(
     cfg: Any,
     horizon: float,
     dt: float = 1e-3,
-    progress: str | None = None,
+    progress: bool | None = False,
     plant: Plant | None = None,
 ) -> dict[str, np.ndarray]:
     """The NumPy batch path (:mod:`tiltlink.control.batch`, all runs one array step at a time): the reference the
-    compiled kernel is held to, bit for bit. Returns :func:`summarize`'s per-run arrays."""
+    compiled kernel is held to, bit for bit. Returns :func:`summarize`'s per-run arrays. ``progress``: a bar of
+    the steps on stderr (None: on a terminal only)."""
     g = cfg.geometry
     batch = vz.tilt_prioritized if law == "tilt" else vz.conventional
     row = (plant or Plant()).row(cfg.inertia, dt)
@@ -73,7 +74,8 @@ def simulate_numpy(
     last_red = np.zeros(n)  # ... the reduced attitude alone
     tau_plant = np.zeros((n, 3))  # the lagged plant torque (rotors at hover at t = 0)
     steps = round(horizon / dt)
-    for k in range(steps):
+    for k in wrap(range(steps), f"NumPy sweep, {law}{' + sat' if saturation else ''}", progress, unit="step",
+                  miniters=max(1, steps // 100)):  # fmt: skip
         tau = batch(q, w, q_d, cfg.attitude, cfg.inertia)
         if saturation:
             _, tau, _ = vz.allocate_plus(f, tau, g.arm_length, g.kappa, g.u_min, g.u_max)
@@ -89,12 +91,6 @@ def simulate_numpy(
         out = red_out | (vz.yaw_angle(q_e) >= tol)
         last_out[out] = (k + 1) * dt
         last_red[red_out] = (k + 1) * dt
-        if progress and (k % max(1, steps // 50) == 0 or k == steps - 1):
-            done = (k + 1) / steps
-            bar = "#" * int(30 * done)
-            print(f"\r{progress:<18} [{bar:<30}] {100 * done:5.1f}%", end="", file=sys.stderr, flush=True)
-    if progress:
-        print(file=sys.stderr)
     return summarize(Raw(q, w, last_out, last_red))
 
 
@@ -156,7 +152,7 @@ def run(
     seed: int = 0,
     w_max: float = 10.0,
     horizon: float | None = None,
-    progress: bool = True,
+    progress: bool | None = None,
     through: str = "process",
     scheduler: str | None = None,
     workers: int | None = None,
@@ -167,18 +163,18 @@ def run(
     **_: object,
 ) -> Result:
     """The sweep (or, with ``vary``, a robustness map: :mod:`tiltlink.experiments.robustness`); ``scheduler`` /
-    ``workers``: on a Dask cluster (:mod:`tiltlink.experiments.montecarlo`)."""
+    ``workers``: on a Dask cluster (:mod:`tiltlink.experiments.montecarlo`). ``progress``: a bar on stderr (None:
+    on a terminal only, :mod:`tiltlink.progress`)."""
     if through != "process":
         raise ValueError(f"sweep --through {through}: the sweep is vectorized in-process by design (N = 10 000 runs)")
     if n is not None and n < 1:
         raise ValueError(f"sweep -n must be >= 1, got {n}")
     cluster = {"scheduler": scheduler, "workers": workers, "chunk": chunk, "timeout": timeout}
-    show = progress and sys.stderr.isatty()
     if vary:
         from tiltlink.experiments import robustness
 
         return robustness.run_map(vary, cases, quick=quick, config=config, n=n, seed=seed, w_max=w_max,
-                                  horizon=horizon, progress=show, **cluster)  # fmt: skip
+                                  horizon=horizon, progress=progress, **cluster)  # fmt: skip
     if cases:
         raise ValueError("sweep --cases goes with --vary (the plain sweep's claims need all four cases)")
     cfg, _params = load(config)
@@ -186,7 +182,7 @@ def run(
     horizon = horizon or (4.0 if quick else 10.0)
     q0, w0 = initial_conditions(n, seed, w_max)
     model = make_model(cfg, horizon, 1e-3, TOL_DEG)
-    raw = run_cases(model, {k: Case(law, sat) for k, (law, sat) in CASES.items()}, q0, w0, progress=show, **cluster)
+    raw = run_cases(model, {k: Case(law, sat) for k, (law, sat) in CASES.items()}, q0, w0, progress=progress, **cluster)
     cases_out: dict[str, dict[str, float]] = {}
     extra: dict[str, Any] = {}
     notes = [f"N = {n}, seed {seed}, |w0| <= {w_max} rad/s, horizon {horizon} s at 1 kHz"]
