@@ -17,6 +17,11 @@ unless ``--record``, so the numbers are the loop's own. ``--live`` records and s
 ``tiltlink run --live`` does (`tiltlink.log.live.LiveServer` on a free port), with a Foxglove-protocol client
 (``bench.foxglove_client``, its own process, as Foxglove would be) subscribed to every channel; compare it with
 ``--record`` alone for what the live view costs the loop (``live.client_messages``: what the client received).
+
+``--ab N`` measures that cost in one run: N pairs of real-time flights, live view off then on (ABAB), off
+recording too with ``--record`` (the live view's own cost) or not (recording + live view); prints each pair's p99
+and late fraction, the ratios p99 on / off, their median, and the load average before and after (other work on
+the machine moves p99 between flights more than the live view does: the median of the pairs is the figure).
 """
 
 from __future__ import annotations
@@ -98,6 +103,37 @@ def fly(
     return summary, stats, argv
 
 
+def ab_pairs(pairs: int, rate: float, duration: float, record: bool, busy_poll: bool) -> dict[str, Any]:
+    """``pairs`` real-time flights with the live view off, then on, alternating; p99 [us], late fraction and the
+    ratio on / off per pair, the median ratio, and the 1-minute load average before and after."""
+    load0 = os.getloadavg()
+    rows = []
+    for _ in range(pairs):
+        row: dict[str, Any] = {}
+        for arm, live in (("off", False), ("on", True)):
+            summary, stats, _argv = fly(rate, duration, realtime=True, record=record, busy_poll=busy_poll, live=live)
+            samples = stats.control_cycles + stats.skipped
+            row[f"p99_us_{arm}"] = summary["latency_us_p99"]
+            row[f"late_{arm}"] = round((stats.late + stats.skipped) / max(1, samples), 5)
+            row["load_1min"] = round(os.getloadavg()[0], 2)
+        row["ratio"] = round(row["p99_us_on"] / row["p99_us_off"], 3)
+        rows.append(row)
+    ratios = sorted(r["ratio"] for r in rows)
+    mid = len(ratios) // 2
+    median = ratios[mid] if len(ratios) % 2 else 0.5 * (ratios[mid - 1] + ratios[mid])
+    return {
+        "pairs": rows,
+        "median_ratio_p99_on_off": round(median, 3),
+        "pairs_within_10_percent": sum(r <= 1.10 for r in ratios),
+        "baseline": "recording, no live view" if record else "no recording, no live view",
+        "rate_hz": rate,
+        "duration_s": duration,
+        "load_before": [round(x, 2) for x in load0],
+        "load_after": [round(x, 2) for x in os.getloadavg()],
+        "cpus": os.cpu_count(),
+    }
+
+
 def _cpu_seconds(pid: int) -> float:
     """User + system CPU time [s] of a process so far (Linux /proc), NaN elsewhere."""
     try:
@@ -115,7 +151,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--record", action="store_true", help="record MCAP logs while measuring")
     ap.add_argument("--live", action="store_true", help="record and serve the live view, a client subscribed")
     ap.add_argument("--busy-poll", action="store_true", help="bridge spins on non-blocking reads (real-time run)")
+    ap.add_argument("--ab", type=int, metavar="N", help="N real-time pairs live off / on, alternating (ABAB)")
     args = ap.parse_args(argv)
+    if args.ab:
+        print(json.dumps(ab_pairs(args.ab, args.rate, args.realtime_duration, args.record, args.busy_poll)))
+        return 0
     ls, _, ls_argv = fly(args.rate, args.lockstep_duration, realtime=False, record=args.record, live=args.live)
     rt, rt_stats, rt_argv = fly(
         args.rate, args.realtime_duration, realtime=True, record=args.record, busy_poll=args.busy_poll, live=args.live

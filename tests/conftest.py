@@ -160,3 +160,20 @@ def spawn() -> Iterator[Callable[..., Proc]]:
 
 PYTHON = sys.executable
 """The interpreter running the tests, for ``spawn([PYTHON, "-m", ...])``."""
+
+
+@pytest.fixture
+def figures(monkeypatch: pytest.MonkeyPatch) -> list[object]:
+    """The matplotlib figures the code under test closes (``plt.close(fig)`` after saving), kept for inspection:
+    their axes' labels, titles and legends."""
+    plt = pytest.importorskip("matplotlib.pyplot")
+    kept: list[object] = []
+    close = plt.close
+
+    def keep(fig: object = None) -> None:
+        if fig is not None and hasattr(fig, "axes"):
+            kept.append(fig)
+        close(fig)
+
+    monkeypatch.setattr(plt, "close", keep)
+    return kept

@@ -185,3 +185,24 @@ def test_review_cli_shows_the_px4_log(flight: Path, tmp_path: Path, capsys: pyte
     assert (tmp_path / "f.png").stat().st_size > 0 and (tmp_path / "f-px4.png").stat().st_size > 0
     (tmp_path / "bad.ulg").write_bytes(b"not a ulog")
     assert review([str(flight), "--ulog", str(tmp_path / "bad.ulg")]) == 2
+
+
+def test_the_px4_figure_labels_every_panel_and_draws_ours_over_px4s(
+    flight: Path, tmp_path: Path, figures: list[Any]
+) -> None:
+    ulg = tmp_path / "px4.ulg"
+    write_px4_ulog(ulg, flight)
+    assert review([str(flight), "--ulog", str(ulg), "--plot", str(tmp_path / "f.png")]) == 0
+    px4 = figures[-1]  # the review figure, then PX4's
+    assert "PX4's log" in px4.get_suptitle() and "wall-clock" in px4.get_suptitle()
+    for ax in px4.axes:
+        assert ax.get_ylabel() and ax.get_title()
+        assert ax.get_legend() is not None
+        ours = [line for line in ax.get_lines() if "tiltlink" in line.get_label()]
+        theirs = [line for line in ax.get_lines() if "PX4" in line.get_label()]
+        assert ours and theirs, ax.get_title()
+    rates = px4.axes[0]
+    ours = next(line for line in rates.get_lines() if line.get_label().startswith("tiltlink"))
+    assert ours.get_zorder() > rates.get_lines()[0].get_zorder() and ours.get_linestyle() == "--"
+    assert [t.get_text() for t in px4.axes[-1].get_yticklabels()] == ["tiltlink: no", "tiltlink: yes", "PX4: no",
+                                                                     "PX4: yes"]  # fmt: skip

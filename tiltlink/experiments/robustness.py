@@ -279,6 +279,15 @@ def tables(result: Result) -> str:
     return "\n".join(lines)
 
 
+#: the sweep's cases in words (figure titles and legends)
+CASE_WORDS = {
+    "proposed": "proposed law (21), no saturation",
+    "conventional": "conventional law (35), no saturation",
+    "proposed_sat": "proposed law + prioritized allocation",
+    "conventional_sat": "conventional law + prioritized allocation",
+}
+
+
 def plot_map(result: Result, path: str) -> None:
     """Heat maps (two keys) or curves (one key): converged fraction, t_converge p50 and p95, t_red_converge p95 per
     case (PNG)."""
@@ -293,9 +302,10 @@ def plot_map(result: Result, path: str) -> None:
     if len(keys) > 2:
         raise ValueError(f"--plot draws a map of one or two --vary keys, not {len(keys)} (the JSON has them all)")
     cases: list[str] = grid["cases"]
-    metrics = [("converged_fraction", "converged fraction"), ("t_converge_p50_s", "t_converge p50 [s]"),
-               ("t_converge_p95_s", "t_converge p95 [s]"),
-               ("t_red_converge_p95_s", "reduced attitude: t p95 [s]")]  # fmt: skip
+    metrics = [("converged_fraction", "converged fraction"),
+               ("t_converge_p50_s", "median time to converge [s]"),
+               ("t_converge_p95_s", "95th percentile time to converge [s]"),
+               ("t_red_converge_p95_s", "95th pct. time, reduced attitude < 1 deg [s]")]  # fmt: skip
     rows = grid["cells"]
 
     def values(case: str, metric: str) -> np.ndarray:
@@ -310,10 +320,12 @@ def plot_map(result: Result, path: str) -> None:
         fig, axs = plt.subplots(1, len(metrics), figsize=(17, 4), constrained_layout=True)
         x = axes[keys[0]]
         for ax, (metric, label) in zip(axs, metrics, strict=True):
-            for case in cases:
-                ax.plot(x, values(case, metric), marker="o", label=case)
+            for n, case in enumerate(cases):  # markers shrink case by case: equal values stay visible
+                ms = max(3.0, 10.0 - 2.5 * n)
+                ax.plot(x, values(case, metric), marker="o", ms=ms, label=CASE_WORDS.get(case, case))
             ax.set_xlabel(f"{keys[0]} ({KEYS[keys[0]]})")
             ax.set_ylabel(label)
+            ax.grid(True, alpha=0.3)
         axs[0].legend()
     else:
         k0, k1 = keys
@@ -335,7 +347,7 @@ def plot_map(result: Result, path: str) -> None:
                 ax.set_yticks(range(len(axes[k0])), [f"{a:g}" for a in axes[k0]])
                 ax.set_xlabel(f"{k1} ({KEYS[k1]})")
                 ax.set_ylabel(f"{k0} ({KEYS[k0]})")
-                ax.set_title(f"{case}: {label}")
+                ax.set_title(f"{CASE_WORDS.get(case, case)}:\n{label}", fontsize=9)
                 for (a, b), x in np.ndenumerate(v):
                     if not np.isfinite(x):
                         text = "-"
@@ -346,7 +358,7 @@ def plot_map(result: Result, path: str) -> None:
                     shade = 0.0 if not np.isfinite(x) else (x - lo) / (hi - lo or 1.0)
                     dark = shade < 0.5 if j == 0 else shade > 0.5
                     ax.text(b, a, text, ha="center", va="center", fontsize=7, color="w" if dark else "k")
-                fig.colorbar(im, ax=ax, shrink=0.85)
+                fig.colorbar(im, ax=ax, shrink=0.85, label=label)
     fig.suptitle(title)
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -16,6 +16,18 @@ def _float(meta: dict[str, str], key: str) -> float | None:
         return None
 
 
+#: the reference's line style per axis (x, y, z), black, drawn over the measured position
+REF_STYLE = ("--", ":", "--")
+#: ``output`` metadata -> (y label, one name per command) of the "commands as sent" panel
+COMMANDS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "motors": ("motor command [0..1]", ()),
+    "torque-thrust": ("normalized torque (FRD) [-1..1], thrust [0..1]",
+                      ("roll torque", "pitch torque", "yaw torque", "thrust")),
+    "rates": ("body rate set point (FRD) [rad/s], thrust [0..1]",
+              ("roll rate p", "pitch rate q", "yaw rate r", "thrust")),
+}  # fmt: skip
+
+
 class PlotUnavailable(RuntimeError):
     """matplotlib is not installed."""
 
@@ -50,9 +62,11 @@ def plot(logs: Sequence[LogFile], png: str | Path) -> Path:
         raise PlotUnavailable(
             "--plot needs matplotlib, which is not installed: pip install 'tiltlink[plot]' (or pip install matplotlib)"
         ) from exc
-    fig, axes = plt.subplots(5, 2, figsize=(13, 15), sharex=True)
+    fig, axes = plt.subplots(5, 2, figsize=(13, 15), sharex=True, layout="constrained")
     styles = ("-", "--", ":")
-    inputs = ((axes[2, 0], "f [N]"), (axes[3, 0], "τx [N m]"), (axes[3, 1], "τy [N m]"), (axes[2, 1], "τz [N m]"))
+    inputs = ((axes[2, 0], "f [N]"), (axes[2, 1], "τx [N m]"), (axes[3, 0], "τy [N m]"), (axes[3, 1], "τz [N m]"))
+    output = logs[0].tiltlink_metadata.get("output", "") if logs else ""
+    cmd_label, cmd_names = COMMANDS.get(output, ("commands as sent (output-mode specific)", ()))
     for li, log in enumerate(logs):
         ls = styles[li % len(styles)]
         tag = f" ({Path(log.path).stem})" if len(logs) > 1 else ""
@@ -60,50 +74,62 @@ def plot(logs: Sequence[LogFile], png: str | Path) -> Path:
             ax = axes[0, 0] if i < 2 else axes[0, 1]
             t, p = _series(log, "/tiltlink/state", "p", i)
             tr, pr = _series(log, "/tiltlink/reference", "p", i)
-            ax.plot(t, p, ls, color=f"C{i}", label=f"{axis}{tag}")
-            if li == 0:
-                ax.plot(tr, pr, color=f"C{i}", lw=0.8, alpha=0.5, label=f"{axis} reference")
+            ax.plot(t, p, ls, color=f"C{i}", lw=1.6, label=f"{axis}{tag}")
+            if li == 0:  # on top, dark and dashed: visible where the vehicle follows it exactly
+                ax.plot(tr, pr, REF_STYLE[i], color="k", lw=0.9, zorder=3, label=f"{axis} reference")
         t, red = _series(log, "/tiltlink/errors", "red_deg")
         _, yaw = _series(log, "/tiltlink/errors", "yaw_deg")
-        axes[1, 0].plot(t, red, ls, color="C3", label=f"reduced attitude{tag}")
+        axes[1, 0].plot(t, red, ls, color="C3", label=f"reduced attitude (tilt){tag}")
         axes[1, 1].plot(t, yaw, ls, color="C4", label=f"yaw{tag}")
         for i, (ax, name) in enumerate(inputs):
             t, vd = _series(log, "/tiltlink/control", "v_des", i)
             _, va = _series(log, "/tiltlink/control", "v_applied", i)
-            ax.plot(t, vd, ls, color="C7", alpha=0.7, label=f"desired{tag}")
-            ax.plot(t, va, ls, color=f"C{li}", label=f"applied{tag}")
+            ax.plot(t, va, ls, color=f"C{li}", label=f"applied (after the allocation){tag}")
+            ax.plot(t, vd, ":", color="k", lw=1.0, zorder=3, label=f"desired (the law){tag}")
             ax.set_ylabel(name)
         ctl = log.messages("/tiltlink/control")
         if ctl:
             for i in range(len(ctl[0]["u"])):
                 t, u = _series(log, "/tiltlink/control", "u", i)
-                axes[4, 0].plot(t, u, ls, color=f"C{i}", label=f"u{i + 1}{tag}")
+                axes[4, 0].plot(t, u, ls, color=f"C{i}", label=f"rotor {i + 1}{tag}")
             for i in range(len(ctl[0]["commands"])):
                 t, c = _series(log, "/tiltlink/control", "commands", i)
-                axes[4, 1].plot(t, c, ls, color=f"C{i}", label=f"command {i + 1}{tag}")
+                name = cmd_names[i] if i < len(cmd_names) else f"{'motor' if output == 'motors' else 'command'} {i + 1}"
+                axes[4, 1].plot(t, c, ls, color=f"C{i}", label=f"{name}{tag}")
         if li == 0:
             meta = log.tiltlink_metadata
             for key in ("u_min", "u_max"):
                 v = _float(meta, key)
                 if v is not None:
-                    axes[4, 0].axhline(v, color="k", lw=0.8, ls="--")
-    labels = ("x, y [m]", "z [m]", "reduced-attitude error [deg]", "yaw error [deg]")
+                    axes[4, 0].axhline(v, color="k", lw=0.8, ls="--", label="u_min, u_max" if key == "u_min" else None)
+    labels = ("x, y [m]", "z [m] (up)", "reduced-attitude error [deg]", "yaw error [deg]")
     for ax, label in zip((axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]), labels, strict=True):
         ax.set_ylabel(label)
-    axes[4, 0].set_ylabel("rotor thrust [N] (limits dashed)")
-    axes[4, 1].set_ylabel("commands as sent")
+    axes[0, 0].set_title("position and reference (world frame)")
+    axes[0, 1].set_title("height and reference")
+    axes[1, 0].set_title("reduced-attitude (tilt) error angle")
+    axes[1, 1].set_title("yaw error angle")
+    axes[2, 0].set_title("collective thrust: desired and applied")
+    for ax, k in ((axes[2, 1], "x"), (axes[3, 0], "y"), (axes[3, 1], "z")):
+        ax.set_title(f"body torque τ{k}: desired and applied")
+    axes[4, 0].set_ylabel("rotor thrust [N]")
+    axes[4, 0].set_title("rotor thrusts and their limits")
+    axes[4, 1].set_ylabel(cmd_label)
+    axes[4, 1].set_title(f"commands as sent{f' ({output} output)' if output else ''}")
     for ax in axes.flat:
         ax.grid(True, alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7, loc="best")
     for ax in axes[-1]:
-        ax.set_xlabel("t [s]")
+        ax.set_xlabel("t [s] (flight clock)")
+    for column in (axes[:, 0], axes[:, 1]):
+        fig.align_ylabels(column)
     names = []
     for log in logs:
         meta = log.tiltlink_metadata
-        names.append(" ".join(str(meta[k]) for k in ("scenario", "law", "allocation") if meta.get(k)) or log.path.name)
-    fig.suptitle(" vs ".join(names))
-    fig.tight_layout()
+        what = ", ".join(f"{k} {meta[k]}" for k in ("scenario", "law", "allocation", "output") if meta.get(k))
+        names.append(f"{log.path.name}" + (f" ({what})" if what else ""))
+    fig.suptitle("tiltlink review: " + " vs ".join(names))
     png = Path(png)
     png.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(png, dpi=100)
