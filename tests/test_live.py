@@ -14,6 +14,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import jsonschema
 import pytest
@@ -74,6 +75,41 @@ def test_a_port_in_use_is_one_clear_error() -> None:
             LiveServer(port=first.port)
     finally:
         first.close()
+
+
+async def _handshake(url: str, subprotocols: list[str]) -> tuple[str | None, dict[str, Any]]:
+    """Open the live view offering ``subprotocols`` (in that order); return the one the server chose and its
+    first message (serverInfo)."""
+    import websockets
+
+    async with websockets.connect(url, subprotocols=subprotocols) as ws:  # type: ignore[arg-type]
+        first = await asyncio.wait_for(ws.recv(), timeout=5.0)
+        return ws.subprotocol, json.loads(first)
+
+
+# What the viewers offer (Sec-WebSocket-Protocol), from their sources: Lichtblick >= 1.22.0 offers the old name
+# then the new one (lichtblick-suite/lichtblick#819); Lichtblick <= 1.21 and foxglove-websocket-era clients
+# only the old one; current Foxglove the new one.
+LICHTBLICK_NEW = ["foxglove.websocket.v1", "foxglove.sdk.v1"]
+LICHTBLICK_OLD = ["foxglove.websocket.v1"]
+
+
+def test_which_viewers_connect_lichtblick_from_1_22() -> None:
+    """foxglove-sdk's server accepts only ``foxglove.sdk.v1`` (it has no option for the old name): Lichtblick
+    from 1.22.0 and current Foxglove connect, a client offering only ``foxglove.websocket.v1`` (Lichtblick
+    1.21 and older) is refused with HTTP 400. If this test fails because the old name is accepted, the
+    README's "Live" paragraph can say every Lichtblick connects."""
+    import websockets
+
+    live = LiveServer(port=0)
+    try:
+        for offered in (LICHTBLICK_NEW, ["foxglove.sdk.v1"]):
+            chosen, info = asyncio.run(_handshake(live.url, offered))
+            assert chosen == "foxglove.sdk.v1" and info["op"] == "serverInfo", offered
+        with pytest.raises(websockets.InvalidStatus, match="400"):
+            asyncio.run(_handshake(live.url, LICHTBLICK_OLD))
+    finally:
+        live.close()
 
 
 def _tiltlink(*args: str) -> subprocess.CompletedProcess[str]:
