@@ -98,3 +98,20 @@ def test_a_terminal_gets_the_bar_on_stderr_and_stdout_stays_clean() -> None:
     assert json.loads(out)["cases"]["a"]
     _, err = _on_a_terminal("experiment", "recovery", "--quick", "--no-record", "-q")
     assert "case/s" not in err
+
+
+def test_replay_counts_cycles_when_asked_and_is_quiet_otherwise(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    from tiltlink.review.replay import main as replay_main
+    from tiltlink.review.replay import replay
+
+    path = tmp_path / "run.mcap"
+    with Recorder(path, demo_metadata()) as rec:
+        demo_flight(rec, cycles=300)
+    result = replay(read_log(path), progress=True)
+    err = capsys.readouterr().err
+    assert result.ok and f"replay {path.name}" in err and "300/300" in err
+    assert replay_main([str(path)]) == 0
+    out, err = capsys.readouterr()
+    assert "reproduced bit for bit" in out and "cycle/s" not in err  # not a terminal

@@ -38,6 +38,7 @@ from tiltlink.control.controller import Controller, ControllerOptions, ControlOu
 from tiltlink.control.reference import Reference
 from tiltlink.link.mavlink.outputs import MODES, OutputEncoder
 from tiltlink.log.read import LogError, LogFile, read_log
+from tiltlink.progress import bar
 
 DEFAULT_MAX_RATE = 30.0  # [rad/s] the bridge's default rates-mode clamp, when the log does not say
 
@@ -149,8 +150,14 @@ def _compare(out: ControlOutput, cmds: tuple[float, ...] | None, ctl: dict[str, 
     return None
 
 
-def replay(log: LogFile, config: VehicleConfig | None = None, options: ControllerOptions | None = None) -> ReplayResult:
-    """Re-run the controller over every recorded cycle of ``log``; stop at the first difference."""
+def replay(
+    log: LogFile,
+    config: VehicleConfig | None = None,
+    options: ControllerOptions | None = None,
+    progress: bool | None = False,
+) -> ReplayResult:
+    """Re-run the controller over every recorded cycle of ``log``; stop at the first difference. ``progress``:
+    a bar of the cycles replayed on stderr (None: on a terminal only, :mod:`tiltlink.progress`)."""
     config = config or recorded_config(log)
     options = options or recorded_options(log)
     controller = Controller(config, options)
@@ -162,23 +169,25 @@ def replay(log: LogFile, config: VehicleConfig | None = None, options: Controlle
     if n == 0:
         raise ReplayError(f"{log.path}: no recorded control cycles to replay")
     modes: dict[str, int] = {}
-    for i in range(n):
-        st, ref, ctl = states[i], refs[i], ctls[i]
-        if not (st["t"] == ref["t"] == ctl["t"]):
-            raise ReplayError(f"{log.path}: state/reference/control out of step at cycle {i} (t = {st['t']})")
-        state = VehicleState(float(st["t"]), _tuple(st["p"]), _tuple(st["v"]), _tuple(st["q"]), _tuple(st["w"]))
-        first: tuple[str, Any, Any] | None = None
-        for mode, reference in _candidates(ref, ctl):
-            out = controller.step(state, reference)
-            cmds = enc.commands(out) if enc is not None else None
-            diff = _compare(out, cmds, ctl)
-            if diff is None:
-                modes[mode] = modes.get(mode, 0) + 1
-                break
-            first = first or diff
-        else:
-            assert first is not None
-            return ReplayResult(n, i, Mismatch(i, float(st["t"]), *first), log.warning, modes)
+    with bar(n, f"replay {Path(log.path).name}", progress, unit="cycle", miniters=max(1, n // 200)) as shown:
+        for i in range(n):
+            st, ref, ctl = states[i], refs[i], ctls[i]
+            if not (st["t"] == ref["t"] == ctl["t"]):
+                raise ReplayError(f"{log.path}: state/reference/control out of step at cycle {i} (t = {st['t']})")
+            state = VehicleState(float(st["t"]), _tuple(st["p"]), _tuple(st["v"]), _tuple(st["q"]), _tuple(st["w"]))
+            first: tuple[str, Any, Any] | None = None
+            for mode, reference in _candidates(ref, ctl):
+                out = controller.step(state, reference)
+                cmds = enc.commands(out) if enc is not None else None
+                diff = _compare(out, cmds, ctl)
+                if diff is None:
+                    modes[mode] = modes.get(mode, 0) + 1
+                    break
+                first = first or diff
+            else:
+                assert first is not None
+                return ReplayResult(n, i, Mismatch(i, float(st["t"]), *first), log.warning, modes)
+            shown.update()
     return ReplayResult(n, n, None, log.warning, modes)
 
 
@@ -285,7 +294,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         overrides = {k: getattr(args, k) for k in ("law", "allocation") if getattr(args, k)}
         if overrides:
             options = dataclasses.replace(options, **overrides)
-        result = replay(log, config, options)
+        result = replay(log, config, options, progress=False if args.json else None)
         if not args.no_telemetry_check and log.frames("mavlink", "in"):
             result.telemetry_checked, result.telemetry_mismatch = check_telemetry(log)
     except (LogError, ReplayError, ConfigError, ValueError) as exc:
