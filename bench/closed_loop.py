@@ -1,6 +1,7 @@
 """Closed-loop speed of the bridge with the built-in SITL ``sim`` role (``motors`` output, 1 kHz control).
 
     python -m bench.closed_loop [--rate 1000] [--lockstep-duration 5] [--realtime-duration 3] [--record] [--live]
+    python -m bench.closed_loop --ab 10 [--record] [--realtime-duration 5]
 
 Prints one JSON object:
 
