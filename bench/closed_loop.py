@@ -48,25 +48,33 @@ CONFIG = ROOT / "configs" / "hummingbird.toml"
 
 
 def fly(
-    rate: float, duration: float, realtime: bool, record: bool, busy_poll: bool = False, live: bool = False
+    rate: float,
+    duration: float,
+    realtime: bool,
+    record: bool,
+    busy_poll: bool = False,
+    live: bool = False,
+    client_nice: int = 0,
 ) -> tuple[dict[str, Any], Any, list[str]]:
     argv = ["sim", "--config", str(CONFIG), "--port", "0", "--rate", f"{rate:g}", "--max-wall", "120"]
     if realtime:
         argv.append("--realtime")
     cfg = load_config(CONFIG)
     rec = None
+    mirror = None
+    view_cpu = float("nan")
     client: subprocess.Popen[str] | None = None
     if record or live:
         from tiltlink.log.recorder import Recorder
 
-        mirror = None
         if live:
             from tiltlink.log.live import LiveServer
 
             mirror = LiveServer(port=0)
             client_argv = [sys.executable, "-m", "bench.foxglove_client", mirror.url, "--seconds", "600"]
             env = {**os.environ, "PYTHONPATH": str(ROOT)}
-            client = subprocess.Popen(client_argv, cwd=ROOT, env=env, stdout=subprocess.PIPE, text=True)
+            client = subprocess.Popen(client_argv, cwd=ROOT, env=env, stdout=subprocess.PIPE, text=True,
+                                      preexec_fn=(lambda: os.nice(client_nice)) if client_nice else None)  # fmt: skip
             time.sleep(1.0)  # connected and subscribed before the flight
         path = ROOT / "logs" / f"bench-{'rt' if realtime else 'ls'}.mcap"
         rec = Recorder(path, {"bench": "closed_loop"}, mirror=mirror)
@@ -86,8 +94,12 @@ def fly(
         bridge = Bridge(
             opts, lambda: make_link(opts, cfg.geometry), Controller(cfg), mission, recorder=rec, say=lambda s: None
         )
+        viewers = [p.pid for p in (mirror, client) if p is not None]
+        cpu_view0, wall0 = sum(_cpu_seconds(p) for p in viewers), time.monotonic()
         stats = bridge.run()
         sitl_cpu = _cpu_seconds(sim.proc.pid)
+        if viewers:  # the live server's and the client's CPU during the flight, in cores
+            view_cpu = (sum(_cpu_seconds(p) for p in viewers) - cpu_view0) / (time.monotonic() - wall0)
     finally:
         sim.stop()
         if rec is not None:
@@ -98,13 +110,16 @@ def fly(
         received = json.loads(out.strip().splitlines()[-1]) if out.strip() else {}
         summary["live_client_messages"] = sum(received.get("messages", {}).values())
         summary["live_client_channels"] = received.get("channels", 0)
+        summary["live_server_and_client_cores"] = round(view_cpu, 3)
     cycles = max(1, stats.cycles)
     summary["bridge_cpu_us_per_cycle"] = round((time.process_time() - cpu0) / cycles * 1e6, 1)
     summary["sitl_cpu_us_per_cycle"] = round(sitl_cpu / cycles * 1e6, 1)
     return summary, stats, argv
 
 
-def ab_pairs(pairs: int, rate: float, duration: float, record: bool, busy_poll: bool) -> dict[str, Any]:
+def ab_pairs(
+    pairs: int, rate: float, duration: float, record: bool, busy_poll: bool, client_nice: int = 0
+) -> dict[str, Any]:
     """``pairs`` real-time flights with the live view off, then on, alternating; p99 [us], late fraction and the
     ratio on / off per pair, the median ratio, and the 1-minute load average before and after."""
     load0 = os.getloadavg()
@@ -112,10 +127,12 @@ def ab_pairs(pairs: int, rate: float, duration: float, record: bool, busy_poll: 
     for _ in range(pairs):
         row: dict[str, Any] = {}
         for arm, live in (("off", False), ("on", True)):
-            summary, stats, _argv = fly(rate, duration, realtime=True, record=record, busy_poll=busy_poll, live=live)
+            summary, stats, _argv = fly(rate, duration, True, record, busy_poll, live, client_nice)
             samples = stats.control_cycles + stats.skipped
             row[f"p99_us_{arm}"] = summary["latency_us_p99"]
             row[f"late_{arm}"] = round((stats.late + stats.skipped) / max(1, samples), 5)
+            if live:
+                row["live_server_and_client_cores"] = summary.get("live_server_and_client_cores")
             row["load_1min"] = round(os.getloadavg()[0], 2)
         row["ratio"] = round(row["p99_us_on"] / row["p99_us_off"], 3)
         rows.append(row)
@@ -127,6 +144,7 @@ def ab_pairs(pairs: int, rate: float, duration: float, record: bool, busy_poll: 
         "median_ratio_p99_on_off": round(median, 3),
         "pairs_within_10_percent": sum(r <= 1.10 for r in ratios),
         "baseline": "recording, no live view" if record else "no recording, no live view",
+        "client_nice": client_nice,
         "rate_hz": rate,
         "duration_s": duration,
         "load_before": [round(x, 2) for x in load0],
@@ -153,9 +171,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--live", action="store_true", help="record and serve the live view, a client subscribed")
     ap.add_argument("--busy-poll", action="store_true", help="bridge spins on non-blocking reads (real-time run)")
     ap.add_argument("--ab", type=int, metavar="N", help="N real-time pairs live off / on, alternating (ABAB)")
+    ap.add_argument(
+        "--client-nice",
+        type=int,
+        default=0,
+        metavar="N",
+        help="run the viewer (the protocol client) at nice N (a viewer elsewhere, or one that yields)",
+    )
     args = ap.parse_args(argv)
     if args.ab:
-        print(json.dumps(ab_pairs(args.ab, args.rate, args.realtime_duration, args.record, args.busy_poll)))
+        print(json.dumps(ab_pairs(args.ab, args.rate, args.realtime_duration, args.record, args.busy_poll,
+                                  args.client_nice)))  # fmt: skip
         return 0
     ls, _, ls_argv = fly(args.rate, args.lockstep_duration, realtime=False, record=args.record, live=args.live)
     rt, rt_stats, rt_argv = fly(
@@ -177,6 +203,7 @@ def main(argv: list[str] | None = None) -> int:
             "client_messages_lockstep": ls.get("live_client_messages"),
             "client_messages_realtime": rt.get("live_client_messages"),
             "client_channels": rt.get("live_client_channels"),
+            "server_and_client_cores_realtime": rt.get("live_server_and_client_cores"),
         },
         "busy_poll": args.busy_poll,
         "lockstep": {

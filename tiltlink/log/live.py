@@ -88,6 +88,11 @@ class LiveServer:
         self._closed = False
 
     @property
+    def pid(self) -> int:
+        """The server process's id."""
+        return self._proc.pid
+
+    @property
     def url(self) -> str:
         return f"ws://{self.host}:{self.port}"
 
