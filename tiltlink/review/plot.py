@@ -79,13 +79,13 @@ def plot(logs: Sequence[LogFile], png: str | Path) -> Path:
                 ax.plot(tr, pr, REF_STYLE[i], color="k", lw=0.9, zorder=3, label=f"{axis} reference")
         t, red = _series(log, "/tiltlink/errors", "red_deg")
         _, yaw = _series(log, "/tiltlink/errors", "yaw_deg")
-        axes[1, 0].plot(t, red, ls, color="C3", label=f"reduced attitude (tilt){tag}")
+        axes[1, 0].plot(t, red, ls, color="C3", label=f"reduced attitude{tag}")
         axes[1, 1].plot(t, yaw, ls, color="C4", label=f"yaw{tag}")
         for i, (ax, name) in enumerate(inputs):
             t, vd = _series(log, "/tiltlink/control", "v_des", i)
             _, va = _series(log, "/tiltlink/control", "v_applied", i)
             ax.plot(t, va, ls, color=f"C{li}", label=f"applied (after the allocation){tag}")
-            ax.plot(t, vd, ":", color="k", lw=1.0, zorder=3, label=f"desired (the law){tag}")
+            ax.plot(t, vd, ":", color="k" if li == 0 else "0.55", lw=1.0, zorder=3, label=f"desired (the law){tag}")
             ax.set_ylabel(name)
         ctl = log.messages("/tiltlink/control")
         if ctl:
@@ -129,7 +129,7 @@ def plot(logs: Sequence[LogFile], png: str | Path) -> Path:
         meta = log.tiltlink_metadata
         what = ", ".join(f"{k} {meta[k]}" for k in ("scenario", "law", "allocation", "output") if meta.get(k))
         names.append(f"{log.path.name}" + (f" ({what})" if what else ""))
-    fig.suptitle("tiltlink review: " + " vs ".join(names))
+    fig.suptitle("tiltlink review: " + "\nvs ".join(names))  # one line per log: long names do not run off
     png = Path(png)
     png.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(png, dpi=100)
