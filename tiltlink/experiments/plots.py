@@ -53,7 +53,12 @@ def _by_name(result: Result) -> dict[str, Trace]:
 
 def _through(result: Result) -> str:
     through = {str(t.meta.get("through", "process")) for t in result.traces}
-    return "in-process (core + SITL dynamics)" if through == {"process"} else "through " + ", ".join(sorted(through))
+    if through == {"process"}:
+        return "in-process (core + SITL dynamics)"
+    text = "through " + ", ".join(sorted(through))
+    if "mavlink" in through:  # the staircase in x, y, z is the link's resolution, not the vehicle
+        text += " (position over HIL_STATE_QUATERNION as lat/lon in 1e-7 deg: ~1 cm steps)"
+    return text
 
 
 def _line(ax: plt.Axes, name: str, x: np.ndarray, y: np.ndarray, labels: dict[str, str] | None = None) -> None:
