@@ -89,6 +89,7 @@ def _on_a_terminal(*args: str) -> tuple[str, str]:
     return out.decode(), err.decode(errors="replace")
 
 
+@pytest.mark.e2e  # three CLI processes (about 5 s); the in-process tests above cover the rule itself
 def test_a_terminal_gets_the_bar_on_stderr_and_stdout_stays_clean() -> None:
     out, err = _on_a_terminal("experiment", "recovery", "--quick", "--no-record")
     assert "recovery (process)" in err and "4/4" in err
