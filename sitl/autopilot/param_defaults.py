@@ -56,8 +56,6 @@ MPC_DEFAULTS: dict[str, tuple[float, float, float, str]] = {
     "MPC_XY_CRUISE": (5.0, 3.0, 20.0, "m/s"),
     "MPC_LAND_SPEED": (0.7, 0.6, 10.0, "m/s"),
     "MPC_ACC_HOR": (3.0, 2.0, 15.0, "m/s^2"),
-    "MPC_THR_MIN": (0.12, 0.05, 0.5, "norm"),
-    "MPC_THR_MAX": (1.0, 0.0, 1.0, "norm"),
     "MPC_THR_XY_MARG": (0.3, 0.0, 0.5, "norm"),
     "MPC_TKO_SPEED": (1.5, 1.0, 5.0, "m/s"),
     "MPC_TKO_RAMP_T": (3.0, 0.0, 5.0, "s"),
