@@ -20,6 +20,7 @@ from types import FrameType
 from sitl.autopilot.common import COMPID, SYSID
 from sitl.autopilot.config import PROFILES, load_vehicle_with_autopilot, with_overrides
 from sitl.autopilot.core import AutopilotCore
+from sitl.autopilot.signing import KeyFileError, Signing, load_key
 from sitl.config import ConfigError
 from sitl.mav import mavlink
 from sitl.px4 import modes as pm
@@ -30,11 +31,14 @@ __all__ = ["build_parser", "main"]
 class _UdpOut:
     """File-like sink for pymavlink's encoder: each write is one datagram to the current peer."""
 
-    def __init__(self, sock: socket.socket, peer: tuple[str, int]) -> None:
+    def __init__(self, sock: socket.socket, peer: tuple[str, int], signing: Signing | None = None) -> None:
         self.sock = sock
         self.peer = peer
+        self.signing = signing  # --signing-key: every frame is signed here, and only signed frames are heard
 
     def write(self, buf: bytes) -> None:
+        if self.signing is not None:
+            buf = self.signing.sign_packed(buf)
         try:
             self.sock.sendto(buf, self.peer)
         except OSError:
@@ -90,6 +94,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="lockstep: after S wall seconds without a setpoint let the clock run in real time "
         "until the next one, so a client that stops sending meets the offboard-loss failsafe (0: off)",
     )
+    ap.add_argument(
+        "--signing-key",
+        metavar="FILE",
+        help="MAVLink 2 signing (as ArduPilot; PX4 v1.14 has none): sign every frame, drop unsigned, MAVLink 1, "
+        "forged and replayed ones (FILE: 64 hex digits or a passphrase, SHA-256 as MAVProxy)",
+    )
     ap.add_argument("--max-sim-time", type=float, default=0.0, help="exit after this much simulated time [s]")
     ap.add_argument("--max-wall", type=float, default=0.0, help="exit after this many wall seconds (0: never)")
     z = ap.add_argument_group("Zenoh (--link zenoh: PX4's zenoh module, a client of a Zenoh router)")
@@ -139,7 +149,13 @@ def _recv_all(
         if parser.buf_len() > 0:  # a datagram carries whole packets: leftover bytes are a truncated one
             core.count("bad data (garbage, truncated or bad CRC)", f"{parser.buf_len()} trailing bytes")
         _reset_parser(parser)
+        signing = out.signing
         for msg in msgs:
+            if signing is not None and msg.get_type() != "BAD_DATA":
+                why = signing.check(bytes(msg.get_msgbuf()), msg.get_srcSystem(), msg.get_srcComponent())
+                if why is not None:
+                    core.count(f"dropped by signing: {why}", msg.get_type())
+                    continue
             if msg.get_type() not in ("BAD_DATA",) and not state.peer_learned:
                 out.peer = addr
                 state.peer_learned = True
@@ -177,6 +193,16 @@ def main(argv: list[str]) -> int:
     if problem:
         print(f"sitl autopilot: {problem}", file=sys.stderr)
         return 2
+    signing = None
+    if args.signing_key is not None:
+        if args.link == "zenoh":
+            print("sitl autopilot: --signing-key signs MAVLink (not --link zenoh)", file=sys.stderr)
+            return 2
+        try:
+            signing = Signing(load_key(args.signing_key))
+        except KeyFileError as exc:
+            print(f"sitl autopilot: {exc}", file=sys.stderr)
+            return 2
     if args.link == "zenoh":
         from sitl.zenoh.bridge import run as run_zenoh  # only this link needs the zenoh package
 
@@ -188,7 +214,7 @@ def main(argv: list[str]) -> int:
         print(f"sitl autopilot: cannot bind {args.host}:{args.port}: {exc}", file=sys.stderr)
         return 2
     sock.setblocking(False)
-    out = _UdpOut(sock, args.peer)
+    out = _UdpOut(sock, args.peer, signing)
     mav = mavlink.MAVLink(out, srcSystem=SYSID, srcComponent=COMPID)
     parser = mavlink.MAVLink(None, srcSystem=0, srcComponent=0)
     parser.robust_parsing = True
@@ -203,7 +229,7 @@ def main(argv: list[str]) -> int:
     port = sock.getsockname()[1]
     print(
         f"sitl autopilot ready port={port} peer={args.peer[0]}:{args.peer[1]} profile={args.profile} "
-        f"vehicle={params.name} {'lockstep' if args.lockstep else 'realtime'}",
+        f"vehicle={params.name} {'lockstep' if args.lockstep else 'realtime'}{' signed' if signing else ''}",
         file=sys.stderr,
         flush=True,
     )
@@ -221,6 +247,8 @@ def main(argv: list[str]) -> int:
         if core.counters:
             summary = ", ".join(f"{k}: {v}" for k, v in sorted(core.counters.items()))
             print(f"sitl autopilot: counted {summary}", file=sys.stderr, flush=True)
+        if signing is not None:
+            print(f"sitl autopilot: signing accepted {signing.accepted} frames", file=sys.stderr, flush=True)
     return 0
 
 

@@ -113,6 +113,20 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="Zenoh: do not run a router in this process when none answers at the locator",
     )
+    run.add_argument(
+        "--zenoh-config",
+        metavar="FILE",
+        default=None,
+        help="Zenoh: a Zenoh JSON5 config as the session's base (TLS, authentication, access control in Zenoh's "
+        "syntax); tiltlink sets the mode and adds the --connect locator",
+    )
+    run.add_argument(
+        "--signing-key",
+        metavar="FILE",
+        default=None,
+        help="MAVLink 2 signing: sign every frame and accept only correctly signed ones (FILE: 64 hex digits, or a "
+        "passphrase hashed with SHA-256 as MAVProxy's 'signing setup' does). PX4 before v1.18 does not sign",
+    )
     run.add_argument("--config", metavar="FILE", default="configs/hummingbird.toml", help="vehicle and gains (TOML)")
     run.add_argument("--scenario", default="hover", help="hover, step, flip, reorient, or a CSV file (t,x,y,z,yaw)")
     run.add_argument(
@@ -160,6 +174,12 @@ def build_parser() -> argparse.ArgumentParser:
         "in this process",
     )
     demo.add_argument("--config", metavar="FILE", default=None, help="vehicle (default configs/hummingbird.toml)")
+    demo.add_argument(
+        "--signing",
+        action="store_true",
+        help="MAVLink 2 signing on both sides with a fresh random key (a temporary file given to the SITL too); "
+        "needs --output rates or torque-thrust",
+    )
     for name in LAZY:
         sub.add_parser(name, help=f"{LAZY_HELP[name]} (tiltlink {name} --help)", add_help=False)
     return ap

@@ -6,13 +6,17 @@ summary. Lockstep by default (``--realtime``: paced by the wall clock).
 ``python -m sitl autopilot`` with the px4-1.13 / px4-1.14 profile and fly through the offboard handshake.
 ``--link zenoh`` starts the autopilot role with its Zenoh bridge instead (PX4 main) and flies any of the three
 outputs to it as PX4 takes them over Zenoh (actuator_motors, thrust + torque, rates) through a Zenoh router that
-this process runs. The subprocess is always stopped by its PID.
+this process runs. ``--signing`` (rates, torque-thrust) signs the MAVLink link both ways with a fresh random key in
+a temporary file. The subprocess is always stopped by its PID.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import secrets
 import sys
+import tempfile
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -37,6 +41,9 @@ def run_demo(args: argparse.Namespace, argv: Sequence[str]) -> int:
         return 2
     output = args.output or "motors"
     zenoh = args.link == "zenoh"
+    if args.signing and (zenoh or output == "motors"):
+        err("--signing is MAVLink signing with the SITL's autopilot role: use --output rates or torque-thrust")
+        return 2
     rate = args.rate or (1000.0 if output == "motors" and not zenoh else 250.0)
     lockstep = not args.realtime
     if zenoh:
@@ -76,6 +83,14 @@ def run_demo(args: argparse.Namespace, argv: Sequence[str]) -> int:
     mission = Mission(scenario)
     controller = Controller(config, ControllerOptions(law=args.law, allocation=args.allocation))
     t0 = time.monotonic()
+    key_file = None
+    signing_key = None
+    if args.signing:  # a fresh key, readable by us only, given to the SITL in a file and to the bridge as bytes
+        signing_key = secrets.token_bytes(32)
+        fd, key_file = tempfile.mkstemp(prefix="tiltlink-key-", suffix=".txt")
+        with os.fdopen(fd, "w") as f:
+            f.write(signing_key.hex() + "\n")
+        sitl_argv += ["--signing-key", key_file]
     sitl = SitlProcess(sitl_argv)
     try:
         if not zenoh:  # over Zenoh the SITL reports ready only once our router runs: the bridge waits for it
@@ -96,11 +111,14 @@ def run_demo(args: argparse.Namespace, argv: Sequence[str]) -> int:
             max_age=args.max_age,
             grace=args.grace,
             heartbeat_timeout=10.0,
+            signing_key=signing_key,
         )
         extra: dict[str, Any] = {"sitl": " ".join(sitl_argv)}
         code = fly(opts, config, controller, mission, args, argv, extra, log_name="demo")
     finally:
         sitl.stop()
+        if key_file is not None:
+            os.unlink(key_file)
     if code != 0 and sitl.lines:
         print("SITL output (last lines):\n  " + "\n  ".join(sitl.lines[-8:]), file=sys.stderr)
     if not args.quiet:

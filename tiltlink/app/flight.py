@@ -22,6 +22,7 @@ from tiltlink.control.controller import Controller, ControllerOptions
 from tiltlink.control.reference import Mission, make_scenario
 from tiltlink.link.errors import LinkError
 from tiltlink.link.factory import make_link
+from tiltlink.link.mavlink.signing import SigningKeyError, load_key
 from tiltlink.log import FlightRecorder, NullRecorder
 from tiltlink.log.live import LiveServer, LiveUnavailable
 from tiltlink.log.metadata import default_log_path, flight_metadata
@@ -61,6 +62,18 @@ def make_recorder(args: argparse.Namespace, scenario: str, meta: dict[str, str])
     return Recorder(path, meta, mirror=live), path
 
 
+def link_options_error(args: argparse.Namespace, zenoh: bool) -> str | None:
+    """Why ``--signing-key`` / ``--zenoh-config`` do not fit the chosen link (None if they do)."""
+    if args.signing_key is not None and zenoh:
+        return "--signing-key signs MAVLink; over Zenoh use --zenoh-config (TLS, access control)"
+    if args.signing_key is not None and args.output == "motors":
+        return ("--signing-key is for the MAVLink link to an autopilot (--output rates or torque-thrust); "
+                "PX4's simulator link (--output motors) is not signed")  # fmt: skip
+    if args.zenoh_config is not None and not zenoh:
+        return "--zenoh-config needs --connect zenoh:LOCATOR"
+    return None
+
+
 def run_command(args: argparse.Namespace, argv: Sequence[str]) -> int:
     """``tiltlink run``: one mission through the bridge against PX4 or a simulator."""
     zenoh = bool(args.connect) and args.connect.startswith("zenoh:")
@@ -70,6 +83,25 @@ def run_command(args: argparse.Namespace, argv: Sequence[str]) -> int:
     if args.lockstep and args.realtime:
         err("--lockstep and --realtime exclude each other")
         return 2
+    problem = link_options_error(args, zenoh)
+    if problem:
+        err(problem)
+        return 2
+    signing_key = None
+    if args.signing_key is not None:
+        try:
+            signing_key = load_key(args.signing_key)
+        except SigningKeyError as exc:
+            err(str(exc))
+            return 2
+    if args.zenoh_config is not None:
+        from tiltlink.link.zenoh.session import load_config_file  # only this option needs the zenoh package
+
+        try:
+            load_config_file(args.zenoh_config)
+        except LinkError as exc:
+            err(str(exc))
+            return 2
     try:
         config = load_config(args.config)
     except (ConfigError, OSError) as exc:
@@ -98,6 +130,8 @@ def run_command(args: argparse.Namespace, argv: Sequence[str]) -> int:
         telemetry_rate=args.telemetry_rate,
         zenoh_domain=args.zenoh_domain,
         embed_router=not args.no_router,
+        signing_key=signing_key,
+        zenoh_config=args.zenoh_config,
     )
     try:
         controller = Controller(config, ControllerOptions(law=args.law, allocation=args.allocation))
@@ -162,6 +196,8 @@ def fly(
     rec_error = getattr(rec, "error", None) or finish_error  # recording stopped after a write error
     summary["recording_error"] = str(rec_error) if rec_error is not None else None
     summary["ignored_messages"] = bridge.link.ignored
+    signing = getattr(bridge.link, "signing", None)  # MAVLink with --signing-key
+    summary["signing"] = signing.summary() if signing is not None else None
     summary["telemetry_hz"] = bridge.link.rates()
     summary["telemetry_hz_peer_clock"] = bridge.tel.flight_rates()
     summary["requested_hz"] = opts.telemetry_rate or opts.control_rate
@@ -199,6 +235,10 @@ def human_summary(s: dict[str, Any], scenario: str, opts: BridgeOptions) -> str:
     ]
     if s.get("log"):
         lines.append(f"  log: {s['log']}")
+    if s.get("signing") is not None:
+        sg = s["signing"]
+        dropped = ", ".join(f"{k} {v}" for k, v in sg.items() if k != "accepted") or "none"
+        lines.append(f"  signing: {sg['accepted']} signed frames accepted; dropped: {dropped}")
     if s.get("recording_error"):
         lines.append(f"  RECORDING FAILED: {s['recording_error']} (the log ends there)")
     return "\n".join(lines)

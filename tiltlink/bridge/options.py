@@ -62,6 +62,8 @@ class BridgeOptions:
     busy_poll: bool = False  # spin on non-blocking reads instead of sleeping in select (lower latency, 1 core)
     zenoh_domain: int = 0  # Zenoh links: PX4's ZENOH_DOMAIN_ID (the first key segment)
     embed_router: bool = True  # Zenoh links: run the router in this process when none answers (--no-router: off)
+    signing_key: bytes | None = field(default=None, repr=False)  # MAVLink 2 signing key (32 bytes); None: off
+    zenoh_config: str | None = None  # Zenoh links: a Zenoh JSON5 config file for the session (TLS, access control)
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property

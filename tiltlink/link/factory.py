@@ -28,6 +28,8 @@ class LinkSettings(Protocol):
     max_body_rate: float
     zenoh_domain: int
     embed_router: bool
+    signing_key: bytes | None
+    zenoh_config: str | None
 
     @property
     def control_rate(self) -> float: ...
@@ -52,6 +54,7 @@ def make_link(settings: LinkSettings, geometry: Geometry) -> VehicleLink:
             embed_router=s.embed_router,
             control_rate=s.control_rate,
             lockstep=s.lockstep,
+            config_file=s.zenoh_config,
         )
     from tiltlink.link.mavlink.vehicle import MavlinkLink
 
@@ -65,6 +68,7 @@ def make_link(settings: LinkSettings, geometry: Geometry) -> VehicleLink:
         lockstep=s.lockstep,
         max_age=s.max_age,
         limits=limits,
+        signing_key=s.signing_key,
     )
 
 

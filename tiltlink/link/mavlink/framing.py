@@ -235,9 +235,11 @@ class FramePacker:
         self._crc_extra = bytes((cls.crc_extra,))
         self._id_bytes = bytes((msg_id & 0xFF, (msg_id >> 8) & 0xFF, msg_id >> 16))
 
-    def pack(self, values: tuple, seq: int, src_system: int, src_component: int) -> bytes:
+    def pack(self, values: tuple, seq: int, src_system: int, src_component: int, incompat: int = 0) -> bytes:
+        """The frame, without a signature block; ``incompat`` 0x01 (signed) sets the flag so that
+        ``Signing.sign`` can append the signature to it."""
         payload = self._struct.pack(*values).rstrip(b"\x00") or b"\x00"
-        head = bytes((len(payload), 0, 0, seq, src_system, src_component)) + self._id_bytes
+        head = bytes((len(payload), incompat, 0, seq, src_system, src_component)) + self._id_bytes
         body = head + payload
         crc = mcrf4xx(body + self._crc_extra)
         return b"\xfd" + body + bytes((crc & 0xFF, crc >> 8))

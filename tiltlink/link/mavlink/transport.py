@@ -12,6 +12,9 @@ from then on, frames claiming the target system from any other address are a sys
 ``conflicts``, dropped, never the peer), set points go only to the locked address, and every valid frame from it
 is proof of life. A datagram is parsed on its own (a partial frame is not carried into the next one; only TCP
 carries bytes over), and one poll reads at most ``MAX_READS`` datagrams so a flood cannot starve the loop.
+With a ``Signing`` (``--signing-key``) every frame is checked before all of this (unsigned, MAVLink 1, forged
+or replayed frames are counted in ``signing.rejected`` and dropped) and every frame sent is signed; without one,
+signed frames are accepted unchecked, as PX4 without a key does.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from typing import Any
 from tiltlink.link.errors import BadAddress, CommandTimeout, HeartbeatTimeout, LinkError, PeerLost
 from tiltlink.link.mavlink.endpoint import Endpoint, parse_url
 from tiltlink.link.mavlink.framing import FramePacker, FrameParser, RawMessage, mavlink, new_parser
+from tiltlink.link.mavlink.signing import IFLAG_SIGNED, Signing
 from tiltlink.link.rates import RateMeter
 
 HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
@@ -43,7 +47,6 @@ _NOT_A_VEHICLE = frozenset(
         mavlink.MAV_TYPE_ADSB,
     )
 )
-
 
 
 def result_name(result: int) -> str:
@@ -72,8 +75,10 @@ class Link:
         raw_ids: frozenset[int] = frozenset(),
         skip_ids: frozenset[int] = frozenset(),
         any_message_is_alive: bool = False,
+        signing: Signing | None = None,
     ) -> None:
         self.endpoint = parse_url(url)
+        self.signing = signing  # with a key: only correctly signed MAVLink 2 frames count, ours are signed
         self.target_system = int(target_system)
         self.target_component = int(target_component)
         self.mav = new_parser(src_system, src_component)  # encoder (sequence numbers, packing)
@@ -231,6 +236,9 @@ class Link:
         frames = self.frames.feed(data, keep_tail=self.stream)
         if not frames:
             return
+        signing = self.signing
+        if signing is not None:  # before anything else: a rejected frame is neither the peer nor a conflict
+            frames = [f for f in frames if signing.check(f[0], f[2], f[3]) is None]
         now = time.monotonic()
         locked = self.locked
         ts, tc = self.target_system, self.target_component
@@ -290,6 +298,8 @@ class Link:
         mav = self.mav
         buf = msg.pack(mav)
         mav.seq = (mav.seq + 1) & 0xFF
+        if self.signing is not None:
+            buf = self.signing.sign_packed(buf)
         self.send_bytes(buf)
         if self.on_raw is not None:
             self.on_raw("out", msg)
@@ -298,7 +308,11 @@ class Link:
     def send_frame(self, packer: FramePacker, values: tuple) -> bytes:
         """Pack ``values`` (wire order) with ``packer`` and the next sequence number, send; returns the bytes."""
         mav = self.mav
-        buf = packer.pack(values, mav.seq, mav.srcSystem, mav.srcComponent)
+        signing = self.signing
+        if signing is None:
+            buf = packer.pack(values, mav.seq, mav.srcSystem, mav.srcComponent)
+        else:
+            buf = signing.sign(packer.pack(values, mav.seq, mav.srcSystem, mav.srcComponent, IFLAG_SIGNED))
         mav.seq = (mav.seq + 1) & 0xFF
         self.send_bytes(buf)
         if self.on_raw is not None:
@@ -351,6 +365,14 @@ class Link:
                     return m  # the vehicle's heartbeat (not a camera's), or any message from a simulator
             if time.monotonic() >= deadline:
                 others = ""
+                sg = self.signing
+                if sg is not None and sg.rejected_total():
+                    why = ", ".join(f"{k} {v}" for k, v in sg.rejected.items() if v)
+                    raise HeartbeatTimeout(
+                        f"no signed heartbeat accepted from system {self.target_system} on {self.url} within "
+                        f"{timeout:g} s ({sg.rejected_total()} frames rejected: {why}): wrong --signing-key, or "
+                        "the autopilot does not sign?"
+                    )
                 if self.ignored_from:
                     ids = ", ".join(f"{s}/{c}" for s, c in sorted(self.ignored_from))
                     others = f" (messages did arrive from system/component {ids}: check --target-system)"

@@ -17,6 +17,7 @@ from tiltlink.link.errors import PeerLost
 from tiltlink.link.mavlink.framing import RawMessage, field_types, mavlink
 from tiltlink.link.mavlink.offboard import Offboard, is_armed, is_offboard
 from tiltlink.link.mavlink.outputs import OutputEncoder
+from tiltlink.link.mavlink.signing import Signing, strip_signature
 from tiltlink.link.mavlink.telemetry import RAW_IDS, Telemetry
 from tiltlink.link.mavlink.transport import Link, LinkError, result_name
 from tiltlink.link.state import TelemetryLimits
@@ -49,6 +50,7 @@ class MavlinkLink:
     ``url``: pymavlink-style connection string (``DEFAULT_CONNECT`` when None); ``target_system`` /
     ``target_component`` (0 = any): whom to listen to; ``max_rate`` [rad/s]: rates-mode clamp; ``lockstep``:
     the peer's clock advances one step per set point; ``max_age`` [s]: telemetry staleness limit.
+    ``signing_key`` (32 bytes): MAVLink 2 signing on this link (``signing``: what is checked and counted).
     """
 
     def __init__(
@@ -62,6 +64,7 @@ class MavlinkLink:
         lockstep: bool = True,
         max_age: float = 0.05,
         limits: TelemetryLimits | None = None,
+        signing_key: bytes | None = None,
     ) -> None:
         self.output = output
         self.simulator = output == "motors"
@@ -75,6 +78,7 @@ class MavlinkLink:
             raw_ids=RAW_IDS,
             skip_ids=SKIP_IDS,
             any_message_is_alive=self.simulator,
+            signing=Signing(signing_key) if signing_key is not None else None,
         )
         self.url = self.conn.url
         self.target_system = int(target_system)
@@ -101,6 +105,11 @@ class MavlinkLink:
     @property
     def ignored(self) -> int:
         return self.conn.ignored
+
+    @property
+    def signing(self) -> Signing | None:
+        """The link's signing state (``--signing-key``): counts of accepted and rejected frames; None without."""
+        return self.conn.signing
 
     @property
     def sent(self) -> int:
@@ -262,7 +271,7 @@ class MavlinkLink:
             m.get_type(),  # type: ignore[attr-defined]
             m.get_srcSystem(),  # type: ignore[attr-defined]
             m.get_srcComponent(),  # type: ignore[attr-defined]
-            bytes(m.get_msgbuf()),  # type: ignore[attr-defined]
+            strip_signature(bytes(m.get_msgbuf())),  # type: ignore[attr-defined]  # no signatures in logs (spec)
             fields,
             field_types(m),
         )

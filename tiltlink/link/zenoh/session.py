@@ -4,6 +4,10 @@ PX4's zenoh module is a client of a router (default ``tcp/127.0.0.1:7447``). Whe
 locator, tiltlink opens its own session in router mode listening there (``embed_router``), so a user needs
 nothing but PX4 and tiltlink; PX4 connects to it (it retries every 5 s). Multicast scouting is off: PX4 does not
 scout, and a lab network should not find our vehicle by accident.
+
+``--zenoh-config FILE`` passes a Zenoh JSON5 config through as the base of both sessions: TLS (a ``tls/`` locator
+with certificates under ``transport/link/tls``), user/password authentication and ``access_control`` in Zenoh's own
+syntax. tiltlink still sets the mode and puts the ``--connect`` locator first in the endpoints.
 """
 
 from __future__ import annotations
@@ -32,14 +36,44 @@ def parse_locator(url: str) -> str:
     return loc
 
 
-def _config(mode: str, locator: str) -> zenoh.Config:
-    c = zenoh.Config()
+def _zenoh_error(exc: Exception) -> str:
+    """A Zenoh error on one line, without the Rust source location."""
+    text = str(exc)
+    cut = text.rfind(" at /")
+    if cut > 0:
+        text = text[:cut]
+    return " ".join(text.split())
+
+
+def load_config_file(path: str) -> zenoh.Config:
+    """A Zenoh config from ``path`` (Zenoh's own JSON5: TLS under ``transport/link/tls``, ``access_control``,
+    ...); LinkError naming the file and Zenoh's reason (also for a key Zenoh does not know)."""
+    try:
+        return zenoh.Config.from_file(path)
+    except zenoh.ZError as exc:
+        raise LinkError(f"--zenoh-config {path}: {_zenoh_error(exc)}") from None
+
+
+def _endpoints(c: zenoh.Config, key: str) -> list[str]:
+    """The endpoints a config lists under ``key`` (a list; Zenoh's per-mode default dict counts as none)."""
+    value = json.loads(c.get_json(key))
+    return [str(e) for e in value] if isinstance(value, list) else []
+
+
+def _config(mode: str, locator: str, base: str | None = None) -> zenoh.Config:
+    """The session config: ``base`` (a ``--zenoh-config`` file) or Zenoh's defaults, then what tiltlink decides:
+    ``mode``; the locator added to the client's connect endpoints or the router's listen endpoints (the file's
+    own endpoints stay); multicast scouting off unless the file says."""
+    c = zenoh.Config() if base is None else load_config_file(base)
+    scouting_set = base is not None and json.loads(c.get_json("scouting/multicast/enabled")) is not None
     c.insert_json5("mode", json.dumps(mode))
     key = "listen/endpoints" if mode == "router" else "connect/endpoints"
-    c.insert_json5(key, json.dumps([locator]))
-    if mode == "router":
+    extra = [e for e in _endpoints(c, key) if e != locator] if base is not None else []
+    c.insert_json5(key, json.dumps([locator, *extra]))
+    if mode == "router" and (base is None or not _endpoints(c, "connect/endpoints")):
         c.insert_json5("connect/endpoints", "[]")
-    c.insert_json5("scouting/multicast/enabled", "false")
+    if not scouting_set:
+        c.insert_json5("scouting/multicast/enabled", "false")
     return c
 
 
@@ -49,11 +83,12 @@ class Opened:
     router: bool  # True: this process is the router at the locator
 
 
-def open_session(locator: str, embed_router: bool = True) -> Opened:
+def open_session(locator: str, embed_router: bool = True, config_file: str | None = None) -> Opened:
     """A client session at ``locator``; when nothing answers there and ``embed_router``, a router session
-    listening on it instead. Raises LinkError with the reason and the remedy."""
+    listening on it instead; both on top of ``config_file`` (``--zenoh-config``) when given. Raises LinkError with
+    the reason and the remedy."""
     try:
-        return Opened(zenoh.open(_config("client", locator)), router=False)
+        return Opened(zenoh.open(_config("client", locator, config_file)), router=False)
     except zenoh.ZError as exc:
         client_error = str(exc).split(" at ")[0]
     if not embed_router:
@@ -62,7 +97,7 @@ def open_session(locator: str, embed_router: bool = True) -> Opened:
             "run there, or drop --no-router so tiltlink runs it."
         )
     try:
-        return Opened(zenoh.open(_config("router", locator)), router=True)
+        return Opened(zenoh.open(_config("router", locator, config_file)), router=True)
     except zenoh.ZError as exc:
         raise LinkError(
             f"cannot run a Zenoh router on {locator}: {str(exc).split(' at ')[0]} (port in use by a process that is "
@@ -70,4 +105,4 @@ def open_session(locator: str, embed_router: bool = True) -> Opened:
         ) from None
 
 
-__all__ = ["DEFAULT_LOCATOR", "Opened", "open_session", "parse_locator"]
+__all__ = ["DEFAULT_LOCATOR", "Opened", "load_config_file", "open_session", "parse_locator"]

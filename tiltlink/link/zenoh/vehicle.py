@@ -75,6 +75,7 @@ class ZenohLink:
         embed_router: bool = True,
         control_rate: float = 250.0,
         lockstep: bool = False,
+        config_file: str | None = None,
     ) -> None:
         if output not in SETPOINT_TOPICS:
             raise ValueError(f"unknown output mode {output!r}; choose one of {', '.join(SETPOINT_TOPICS)}")
@@ -84,6 +85,7 @@ class ZenohLink:
         self.domain = int(domain)
         self.target_system = int(target_system)
         self.embed_router = embed_router
+        self.config_file = config_file  # --zenoh-config: the session's base config (TLS, access control)
         # lockstep: a dropped set point is a step the SITL never simulates, so set points block instead (real time:
         # Zenoh's default, drop, so that a congested link never stalls the control loop)
         self.congestion = zenoh.CongestionControl.BLOCK if lockstep else zenoh.CongestionControl.DROP
@@ -120,7 +122,7 @@ class ZenohLink:
     def open(self, timeout: float) -> str:
         """Open the session (or the embedded router), subscribe PX4's topics, wait for its tokens and for a
         ``vehicle_status`` of ``target_system``; then lock onto that vehicle."""
-        opened = open_session(self.locator, self.embed_router)
+        opened = open_session(self.locator, self.embed_router, self.config_file)
         self.session, self.router = opened.session, opened.router
         s = self.session
         self._token_sub = s.liveliness().declare_subscriber(token_key(self.domain), self._on_token, history=True)
