@@ -85,7 +85,7 @@ class Signing:
         body[2] |= IFLAG_SIGNED
         crc = mcrf4xx(bytes(body[1:]) + bytes((cls.crc_extra,)))
         body += bytes((crc & 0xFF, crc >> 8))
-        ts = max(self.timestamp + 1, wall_timestamp())
+        ts = min(max(self.timestamp + 1, wall_timestamp()), (1 << 48) - 1)  # 48 bits: stay at the top
         self.timestamp = ts
         body += bytes((self.link_id,)) + ts.to_bytes(6, "little")
         h = self._keyed.copy()

@@ -36,6 +36,7 @@ EPOCH_OFFSET_S = 1420070400
 #: 10 µs units in one minute: how far behind the local timestamp a timestamp may be
 MAX_BEHIND = 6_000_000
 SIGNATURE_LEN = 13
+MAX_TIMESTAMP = (1 << 48) - 1
 IFLAG_SIGNED = 0x01
 #: reasons a frame is rejected, the keys of ``Signing.rejected``
 REASONS = ("mavlink1", "unsigned", "bad signature", "replayed", "too old")
@@ -134,6 +135,8 @@ class Signing:
         wall = wall_timestamp()
         if wall > ts:
             ts = wall
+        if ts > MAX_TIMESTAMP:  # 48 bits (in the year 2104, or after a peer's far-future one): stay at the top
+            ts = MAX_TIMESTAMP
         self.timestamp = ts
         return ts
 
