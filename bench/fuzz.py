@@ -6,7 +6,8 @@ rates within --max-rate). Once it flies, a fuzzer sends ``--frames`` frames (sev
 address to each of the two ports, paced over ``--seconds``: random bytes, truncated and oversized frames, bad CRCs,
 unknown message ids, MAVLink 1, foreign system ids, and frames claiming the vehicle's system id (spoofed source)
 with NaN and 1e30 fields. To the SITL, frames addressed to system 1 carry only NaN (it obeys any sender: issue 14
-item 8). Prints one JSON object: frames sent, both processes' exits (a crash is a non-zero exit or a traceback),
+item 8; with ``--signing`` both sides have a key and system 1 gets real commands, unsigned, forged and replayed).
+Prints one JSON object: frames sent, both processes' exits (a crash is a non-zero exit or a traceback),
 set points checked and bad, the bridge's final error and ignored-message count, the SITL's own counters.
 """
 
@@ -17,16 +18,20 @@ import json
 import math
 import multiprocessing
 import random
+import secrets
 import socket
 import struct
 import sys
+import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
 from pymavlink.generator.mavcrc import x25crc
 
 from tiltlink.experiments.faulty_flight import faulty_flight
 from tiltlink.link.mavlink.framing import mavlink, new_parser
+from tiltlink.link.mavlink.signing import Signing
 
 MAX_RATE = 30.0  # [rad/s] tiltlink run's default --max-rate
 SAT_ID = mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET
@@ -49,12 +54,31 @@ def _weird(rng: random.Random) -> float:
     return rng.choice((math.nan, 1e30, -1e30, math.inf, 0.0, 1.0))
 
 
-def make_pool(rng: random.Random, to_sitl: bool, n: int = 4000) -> list[list[bytes]]:
-    """``n`` datagrams' worth of fuzzed frames (lists of frames), for the bridge's port or the SITL's."""
+def _commands_to_sitl(rng: random.Random) -> list[Any]:
+    """What a signing key must keep out: finite, obeyable commands and set points for system 1."""
+    return [
+        mavlink.MAVLink_command_long_message(1, 1, 400, 0, 0, 21196, 0, 0, 0, 0, 0),  # force disarm
+        mavlink.MAVLink_command_long_message(1, 1, 185, 0, 1, 0, 0, 0, 0, 0, 0),  # flight termination
+        mavlink.MAVLink_command_long_message(1, 1, 21, 0, 0, 0, 0, 0, 0, 0, 0),  # land
+        mavlink.MAVLink_command_long_message(1, 1, 176, 0, 1, 4, 0, 0, 0, 0, 0),  # DO_SET_MODE (PX4 HOLD)
+        mavlink.MAVLink_set_attitude_target_message(rng.getrandbits(32), 1, 1, 0x80, [1.0, 0, 0, 0],
+                                                    rng.uniform(-30, 30), rng.uniform(-30, 30), 0.0, 0.0),
+    ]  # fmt: skip
+
+
+def make_pool(rng: random.Random, to_sitl: bool, n: int = 4000, signing: bool = False) -> list[list[bytes]]:
+    """``n`` datagrams' worth of fuzzed frames (lists of frames), for the bridge's port or the SITL's.
+
+    ``signing`` (both sides have a key, the fuzzer not): frames for system 1 are real commands (force disarm,
+    flight termination, land, a mode change, finite set points with 0 thrust), unsigned or ``forged`` (signed with
+    a key of its own)."""
     foreign = [new_parser(s, 1) for s in (2, 42, 200, 255)]
     vehicle = new_parser(1, 1)  # claims the vehicle's system id (the bridge's lock must keep it out)
+    forger = Signing(rng.randbytes(32))
     pool: list[list[bytes]] = []
     kinds = ("random", "truncated", "oversized", "bad_crc", "unknown_id", "mavlink1", "foreign", "spoofed")
+    if signing:
+        kinds = (*kinds, "forged", "forged")
     for _ in range(n):
         frames = []
         for _ in range(rng.randint(1, 10)):
@@ -64,21 +88,27 @@ def make_pool(rng: random.Random, to_sitl: bool, n: int = 4000) -> list[list[byt
             if kind == "random":
                 frames.append(rng.randbytes(rng.randint(1, 300)))
                 continue
-            src = vehicle if kind == "spoofed" else rng.choice(foreign)
+            src = vehicle if kind in ("spoofed", "forged") else rng.choice(foreign)
             msgs = [
                 mavlink.MAVLink_attitude_quaternion_message(rng.getrandbits(32), w(), w(), w(), w(), w(), w(), w()),
                 mavlink.MAVLink_local_position_ned_message(rng.getrandbits(32), w(), w(), w(), w(), w(), w()),
                 mavlink.MAVLink_heartbeat_message(2, 12, rng.choice((1, 129)), rng.getrandbits(32), 3, 3),
-                mavlink.MAVLink_command_long_message(tgt, 1, rng.choice((400, 176, 511, 21, 20)), 0, w(), w(), w(),
-                                                     w(), w(), w(), w()),
-                mavlink.MAVLink_set_attitude_target_message(rng.getrandbits(32), tgt, 1, 0, [w()] * 4, w(), w(), w(),
-                                                            w()),
+                mavlink.MAVLink_command_long_message(
+                    tgt, 1, rng.choice((400, 176, 511, 21, 20)), 0, w(), w(), w(), w(), w(), w(), w()
+                ),
+                mavlink.MAVLink_set_attitude_target_message(
+                    rng.getrandbits(32), tgt, 1, 0, [w()] * 4, w(), w(), w(), w()
+                ),
                 mavlink.MAVLink_timesync_message(rng.getrandbits(63), rng.getrandbits(63)),
             ]
-            if to_sitl and kind == "spoofed":  # system 1 addressed: NaN only (the SITL obeys any sender)
+            if to_sitl and kind in ("spoofed", "forged") and signing:
+                msgs = _commands_to_sitl(rng)
+            elif to_sitl and kind == "spoofed":  # system 1 addressed: NaN only (the SITL obeys any sender)
                 msgs = [mavlink.MAVLink_set_attitude_target_message(0, 1, 1, 0, [math.nan] * 4, math.nan, math.nan,
                                                                     math.nan, math.nan)]  # fmt: skip
             frame = _v2(src, rng.choice(msgs))
+            if kind == "forged":
+                frame = forger.sign_packed(frame)
             if kind == "truncated":
                 frame = frame[: rng.randint(1, len(frame) - 1)]
             elif kind == "oversized":
@@ -99,16 +129,28 @@ class Fuzzer:
     """Sends ``frames`` fuzzed frames to each port over ``seconds`` from a child process of its own (so that it
     does not take the proxy's time in this one), started by ``__call__``; ``stop()`` ends it by its PID."""
 
-    def __init__(self, frames: int, seconds: float, seed: int) -> None:
+    def __init__(self, frames: int, seconds: float, seed: int, signing: bool = False) -> None:
         self.frames, self.seconds, self.seed = frames, seconds, seed
         rng = random.Random(seed)
-        self.pools = {"bridge": make_pool(rng, False), "sitl": make_pool(rng, True)}  # made before the flight
+        self.pools = {  # made before the flight
+            "bridge": make_pool(rng, False, signing=signing),
+            "sitl": make_pool(rng, True, signing=signing),
+        }
+        #: correctly signed frames seen on the wire before the fuzzing starts, replayed from the fuzzer's address
+        #: (to the bridge what the SITL sent, to the SITL what the bridge sent): filled by ``SetpointCheck``
+        self.captured: dict[str, list[bytes]] = {"bridge": [], "sitl": []}
         self.result: Any = multiprocessing.get_context("fork").Queue()
         self.proc: multiprocessing.process.BaseProcess | None = None
         self.sent = {"bridge": 0, "sitl": 0}
         self.datagrams = 0
 
     def __call__(self, bridge_port: int, sitl_port: int) -> None:
+        rng = random.Random(self.seed + 2)
+        for name, frames in self.captured.items():  # replays mixed into one datagram in ten
+            if frames:
+                pool = self.pools[name]
+                for i in range(0, len(pool), 10):
+                    pool[i] = [*pool[i], rng.choice(frames)]
         self.proc = multiprocessing.get_context("fork").Process(target=self._send, args=(bridge_port, sitl_port))
         self.proc.start()
 
@@ -156,19 +198,26 @@ class Fuzzer:
 class SetpointCheck:
     """Checks every SET_ATTITUDE_TARGET the bridge sends (the proxy's "up" datagrams)."""
 
-    def __init__(self) -> None:
+    def __init__(self, capture: dict[str, list[bytes]] | None = None) -> None:
         self.parser = new_parser(0, 0)
         self.checked = 0
         self.bad = 0
         self.first_bad: str | None = None
+        self.frames = {"up": 0, "down": 0}  # valid frames the bridge sent ("up") and the SITL sent ("down")
+        self.capture = capture  # Fuzzer.captured: keep up to 200 signed frames each way for replays
 
     def __call__(self, direction: str, data: bytes) -> None:
-        if direction != "up":
-            return
         try:
-            msgs = self.parser.parse_buffer(data) or []
+            msgs = [m for m in self.parser.parse_buffer(data) or [] if m.get_type() != "BAD_DATA"]
         except Exception:
             msgs = []
+        self.frames[direction] = self.frames.get(direction, 0) + len(msgs)
+        if self.capture is not None:
+            dest = self.capture["sitl" if direction == "up" else "bridge"]
+            if len(dest) < 200:
+                dest.extend(b for b in (bytes(m.get_msgbuf()) for m in msgs) if b[0] == 0xFD and b[2] & 1)
+        if direction != "up":
+            return
         for m in msgs:
             if m.get_msgId() != SAT_ID:
                 continue
@@ -187,10 +236,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--frames", type=int, default=1_000_000, help="frames to each port")
     ap.add_argument("--seconds", type=float, default=90.0, help="spread over this long (paced)")
     ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument(
+        "--signing",
+        action="store_true",
+        help="both sides with --signing-key (a fresh key); the fuzzer adds forged and replayed frames and real "
+        "commands to system 1, and counts the foreign frames either side accepted",
+    )
     args = ap.parse_args(argv)
-    fuzz, check = Fuzzer(args.frames, args.seconds, args.seed), SetpointCheck()
+    fuzz = Fuzzer(args.frames, args.seconds, args.seed, signing=args.signing)
+    check = SetpointCheck(fuzz.captured if args.signing else None)
     t0 = time.monotonic()
-    r = faulty_flight(hover=args.seconds + 5.0, tap=check, during=fuzz, timeout=args.seconds + 90.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        extra: list[str] = []
+        if args.signing:
+            key = Path(tmp) / "key.txt"
+            key.write_text(secrets.token_hex(32) + "\n")  # not from the seed: the fuzzer's forger draws from that
+            extra = ["--signing-key", str(key)]
+        r = faulty_flight(hover=args.seconds + 5.0, tap=check, during=fuzz, timeout=args.seconds + 90.0,
+                          bridge_args=extra, sitl_args=extra)  # fmt: skip
     fuzz.stop()
     crashed = [name for name, lines in (("bridge", r.stderr), ("sitl", r.sitl)) if any("Traceback" in x for x in lines)]
     counted = next((x for x in reversed(r.sitl) if x.startswith("sitl autopilot: counted")), "")
@@ -210,8 +273,38 @@ def main(argv: list[str] | None = None) -> int:
         "sitl_counted": counted.removeprefix("sitl autopilot: counted "),
         "wall_s": round(time.monotonic() - t0, 1),
     }
+    if args.signing:
+        out["signing"] = signing_report(r.summary, r.sitl, check.frames, fuzz.captured)
     print(json.dumps(out))
-    return 0 if out["crashes"] == 0 and check.bad == 0 else 1
+    obeyed = out.get("signing", {}).get("foreign_commands_obeyed", 0)
+    return 0 if out["crashes"] == 0 and check.bad == 0 and obeyed == 0 else 1
+
+
+def signing_report(
+    summary: dict[str, Any], sitl: list[str], frames: dict[str, int], captured: dict[str, list[bytes]]
+) -> dict[str, Any]:
+    """What each side accepted beyond what its peer sent: a foreign frame obeyed shows as a surplus.
+
+    The SITL's ``signing accepted N frames`` against the bridge's frames the proxy forwarded ("up"), and the
+    bridge's accepted count against the SITL's ("down"); the drop counts of both by reason."""
+    line = next((x for x in reversed(sitl) if x.startswith("sitl autopilot: signing accepted")), "")
+    sitl_accepted = int(line.split()[4]) if line else None
+    bridge = summary.get("signing") or {}
+    counted = next((x for x in reversed(sitl) if x.startswith("sitl autopilot: counted")), "")
+    dropped = {k.removeprefix("dropped by signing: "): int(v) for k, _, v in
+               (i.rpartition(": ") for i in counted.removeprefix("sitl autopilot: counted ").split(", "))
+               if k.startswith("dropped by signing")}  # fmt: skip
+    return {
+        "foreign_commands_obeyed": None if sitl_accepted is None else max(0, sitl_accepted - frames["up"]),
+        "sitl_accepted": sitl_accepted,
+        "bridge_frames_sent": frames["up"],
+        "sitl_dropped": dropped,
+        "foreign_frames_accepted_by_bridge": max(0, bridge.get("accepted", 0) - frames["down"]),
+        "bridge_accepted": bridge.get("accepted"),
+        "sitl_frames_sent": frames["down"],
+        "bridge_dropped": {k: v for k, v in bridge.items() if k != "accepted"},
+        "replayed_frames_in_pool": {k: len(v) for k, v in captured.items()},
+    }
 
 
 if __name__ == "__main__":
