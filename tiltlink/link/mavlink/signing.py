@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import hashlib
 import re
+import struct
 import time
 from pathlib import Path
 
@@ -42,6 +43,8 @@ IFLAG_SIGNED = 0x01
 REASONS = ("mavlink1", "unsigned", "bad signature", "replayed", "too old")
 
 _HEX64 = re.compile(r"[0-9a-fA-F]{64}")
+_BLOCK = struct.Struct("<BQ")  # link id + timestamp; the first 7 bytes are the block's (48-bit timestamp)
+_now = time.time
 
 
 class SigningKeyError(ValueError):
@@ -130,23 +133,19 @@ class Signing:
         self.accepted = 0
 
     # -- sending -----------------------------------------------------------------------------------------
-    def _next_timestamp(self) -> int:
+    def sign(self, frame: bytes) -> bytes:
+        """``frame`` (flag 0x01 set, CRC over it) with the 13-byte signature block appended."""
         ts = self.timestamp + 1
-        wall = wall_timestamp()
+        wall = int((_now() - EPOCH_OFFSET_S) * 100_000)
         if wall > ts:
             ts = wall
         if ts > MAX_TIMESTAMP:  # 48 bits (in the year 2104, or after a peer's far-future one): stay at the top
             ts = MAX_TIMESTAMP
         self.timestamp = ts
-        return ts
-
-    def sign(self, frame: bytes) -> bytes:
-        """``frame`` (flag 0x01 set, CRC over it) with the 13-byte signature block appended."""
-        block = bytes((self.link_id,)) + self._next_timestamp().to_bytes(6, "little")
+        signed = frame + _BLOCK.pack(self.link_id, ts)[:7]
         h = self._keyed.copy()
-        h.update(frame)
-        h.update(block)
-        return frame + block + h.digest()[:6]
+        h.update(signed)
+        return signed + h.digest()[:6]
 
     def sign_packed(self, frame: bytes) -> bytes:
         """An unsigned MAVLink 2 frame re-flagged as signed, its CRC recomputed, and signed."""
