@@ -33,6 +33,7 @@ from tiltlink.experiments.faulty_flight import faulty_flight
 from tiltlink.link.mavlink.framing import mavlink, new_parser
 from tiltlink.link.mavlink.signing import Signing
 
+CONFIG = Path(__file__).resolve().parent.parent / "configs" / "hummingbird.toml"
 MAX_RATE = 30.0  # [rad/s] tiltlink run's default --max-rate
 SAT_ID = mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET
 
@@ -129,8 +130,16 @@ class Fuzzer:
     """Sends ``frames`` fuzzed frames to each port over ``seconds`` from a child process of its own (so that it
     does not take the proxy's time in this one), started by ``__call__``; ``stop()`` ends it by its PID."""
 
-    def __init__(self, frames: int, seconds: float, seed: int, signing: bool = False) -> None:
+    def __init__(
+        self,
+        frames: int,
+        seconds: float,
+        seed: int,
+        signing: bool = False,
+        targets: tuple[str, ...] = ("bridge", "sitl"),
+    ) -> None:
         self.frames, self.seconds, self.seed = frames, seconds, seed
+        self.targets = targets
         rng = random.Random(seed)
         self.pools = {  # made before the flight
             "bridge": make_pool(rng, False, signing=signing),
@@ -176,6 +185,9 @@ class Fuzzer:
             b = 0
             while True:
                 for name in ("bridge", "sitl"):
+                    if name not in self.targets:
+                        self.sent[name] = self.frames  # not fuzzed: counts as done, reported as 0 below
+                        continue
                     if self.sent[name] >= self.frames:
                         continue
                     for _ in range(100):
@@ -192,7 +204,7 @@ class Fuzzer:
                 delay = t0 + min(b, batches) * period - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)
-        self.result.put((self.sent, self.datagrams))
+        self.result.put(({k: (v if k in self.targets else 0) for k, v in self.sent.items()}, self.datagrams))
 
 
 class SetpointCheck:
@@ -207,6 +219,8 @@ class SetpointCheck:
         self.capture = capture  # Fuzzer.captured: keep up to 200 signed frames each way for replays
 
     def __call__(self, direction: str, data: bytes) -> None:
+        if direction != "up" and self.capture is None:
+            return  # without signing only the set points are looked at (keeps the proxy's thread light)
         try:
             msgs = [m for m in self.parser.parse_buffer(data) or [] if m.get_type() != "BAD_DATA"]
         except Exception:
@@ -242,18 +256,41 @@ def main(argv: list[str] | None = None) -> int:
         help="both sides with --signing-key (a fresh key); the fuzzer adds forged and replayed frames and real "
         "commands to system 1, and counts the foreign frames either side accepted",
     )
+    ap.add_argument("--only", choices=("bridge", "sitl"), help="fuzz one port only (which side a flood hurts)")
+    ap.add_argument(
+        "--max-age",
+        type=float,
+        default=None,
+        metavar="S",
+        help="the bridge's --max-age (default its own, 0.05 s): on a loaded machine a flood delays telemetry past it "
+        "and the flight ends with exit 6 long before the frames are all sent",
+    )
+    ap.add_argument(
+        "--sitl-alone",
+        action="store_true",
+        help="with --signing: flood the SITL autopilot alone (no flight), so that every frame meets a live process",
+    )
     args = ap.parse_args(argv)
-    fuzz = Fuzzer(args.frames, args.seconds, args.seed, signing=args.signing)
+    if args.sitl_alone:
+        if not args.signing:
+            ap.error("--sitl-alone tests signing: add --signing")
+        res = sitl_alone(args.frames, args.seconds, args.seed)
+        print(json.dumps(res))
+        ok = res["crashes"] == 0 and res["foreign_commands_obeyed"] == 0 and res["genuine_command_answered"] == 1
+        return 0 if ok and res["armed_heartbeats"] == 0 and res["sitl_frames_badly_signed"] == 0 else 1
+    targets = (args.only,) if args.only else ("bridge", "sitl")
+    fuzz = Fuzzer(args.frames, args.seconds, args.seed, signing=args.signing, targets=targets)
     check = SetpointCheck(fuzz.captured if args.signing else None)
     t0 = time.monotonic()
     with tempfile.TemporaryDirectory() as tmp:
         extra: list[str] = []
+        bridge_extra = [] if args.max_age is None else ["--max-age", f"{args.max_age:g}"]
         if args.signing:
             key = Path(tmp) / "key.txt"
             key.write_text(secrets.token_hex(32) + "\n")  # not from the seed: the fuzzer's forger draws from that
             extra = ["--signing-key", str(key)]
         r = faulty_flight(hover=args.seconds + 5.0, tap=check, during=fuzz, timeout=args.seconds + 90.0,
-                          bridge_args=extra, sitl_args=extra)  # fmt: skip
+                          bridge_args=[*extra, *bridge_extra], sitl_args=extra)  # fmt: skip
     fuzz.stop()
     crashed = [name for name, lines in (("bridge", r.stderr), ("sitl", r.sitl)) if any("Traceback" in x for x in lines)]
     counted = next((x for x in reversed(r.sitl) if x.startswith("sitl autopilot: counted")), "")
@@ -278,6 +315,77 @@ def main(argv: list[str] | None = None) -> int:
     print(json.dumps(out))
     obeyed = out.get("signing", {}).get("foreign_commands_obeyed", 0)
     return 0 if out["crashes"] == 0 and check.bad == 0 and obeyed == 0 else 1
+
+
+def sitl_alone(frames: int, seconds: float, seed: int) -> dict[str, Any]:
+    """``--sitl-alone``: ``frames`` fuzzed frames (with real commands to system 1, unsigned, forged and replays)
+    at ``python -m sitl autopilot --signing-key`` alone, no bridge, so that every frame meets a live SITL however
+    loaded the machine. One correctly signed REQUEST_MESSAGE is sent first (it must be answered) and then replayed
+    in the flood; the ground station's socket counts every COMMAND_ACK and armed HEARTBEAT the SITL sends."""
+    from tiltlink.experiments.sitl_process import SitlProcess
+
+    key = secrets.token_bytes(32)
+    fuzz = Fuzzer(frames, seconds, seed, signing=True, targets=("sitl",))
+    gcs = Signing(key)
+    request = mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)
+    genuine = gcs.sign_packed(request.pack(new_parser(255, 190)))
+    fuzz.captured["sitl"].append(genuine)
+    seen = {"acks": 0, "armed_heartbeats": 0, "frames": 0, "bad_signature": 0}
+    with tempfile.TemporaryDirectory() as tmp, socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        sock.settimeout(0.2)
+        path = Path(tmp) / "key.txt"
+        path.write_text(key.hex() + "\n")
+        sitl = SitlProcess(["autopilot", "--config", str(CONFIG), "--port", "0", "--peer",
+                            f"127.0.0.1:{sock.getsockname()[1]}", "--signing-key", str(path)])  # fmt: skip
+        check, parser = Signing(key), new_parser(0, 0)
+
+        def listen(until: float) -> None:
+            while time.monotonic() < until:
+                try:
+                    data = sock.recv(65535)
+                except TimeoutError:
+                    continue
+                for m in parser.parse_buffer(data) or []:
+                    if m.get_type() == "BAD_DATA":
+                        continue
+                    seen["frames"] += 1
+                    if check.check(bytes(m.get_msgbuf()), m.get_srcSystem(), m.get_srcComponent()) is not None:
+                        seen["bad_signature"] += 1
+                    if m.get_type() == "COMMAND_ACK":
+                        seen["acks"] += 1
+                    elif m.get_type() == "HEARTBEAT" and m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+                        seen["armed_heartbeats"] += 1
+
+        t0 = time.monotonic()
+        try:
+            port = sitl.wait_ready()
+            sock.sendto(genuine, ("127.0.0.1", port))
+            listen(time.monotonic() + 1.0)
+            genuine_answered = seen["acks"]
+            fuzz(0, port)
+            listen(time.monotonic() + seconds + 2.0)
+            fuzz.stop()
+            listen(time.monotonic() + 1.0)
+        finally:
+            code = sitl.stop()
+    counted = next((x for x in reversed(sitl.lines) if x.startswith("sitl autopilot: counted")), "")
+    accepted = next((x for x in reversed(sitl.lines) if x.startswith("sitl autopilot: signing accepted")), "")
+    crashed = any("Traceback" in x for x in sitl.lines) or code != 0
+    return {
+        "mode": "sitl-alone",
+        "frames_sent": fuzz.sent["sitl"],
+        "datagrams_sent": fuzz.datagrams,
+        "crashes": int(crashed),
+        "genuine_command_answered": genuine_answered,
+        "foreign_commands_obeyed": seen["acks"] - genuine_answered,
+        "armed_heartbeats": seen["armed_heartbeats"],
+        "sitl_frames_received": seen["frames"],
+        "sitl_frames_badly_signed": seen["bad_signature"],
+        "sitl_accepted": int(accepted.split()[4]) if accepted else None,
+        "sitl_counted": counted.removeprefix("sitl autopilot: counted "),
+        "wall_s": round(time.monotonic() - t0, 1),
+    }
 
 
 def signing_report(

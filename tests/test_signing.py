@@ -224,3 +224,21 @@ def test_sitl_autopilot_rejects_a_bad_key_file_with_one_line(tmp_path, capsys) -
     assert sitl_main(["--signing-key", str(bad), "--port", "0"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "not text" in err and str(bad) in err
+
+
+def test_without_a_key_signed_frames_are_accepted_unchecked_and_the_hint_names_the_option() -> None:
+    from tiltlink.control.config import load_config
+    from tiltlink.link.mavlink.vehicle import MavlinkLink
+
+    geometry = load_config("configs/hummingbird.toml").geometry
+    link = MavlinkLink("rates", geometry, "udpin:127.0.0.1:0")
+    link.conn.open()
+    port = link.conn.sock.getsockname()[1]  # type: ignore[union-attr]
+    assert "--signing-key" not in link.telemetry_needed
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as autopilot:
+        autopilot.bind(("127.0.0.1", 0))
+        autopilot.sendto(Signing(OTHER).sign_packed(heartbeat()), ("127.0.0.1", port))
+        got = link.conn.poll(0.5)
+    link.close()
+    assert [m.get_type() for m in got] == ["HEARTBEAT"]  # as PX4 without a key: the signature is not checked
+    assert link.signing is None and "--signing-key" in link.telemetry_needed

@@ -79,6 +79,7 @@ class Link:
     ) -> None:
         self.endpoint = parse_url(url)
         self.signing = signing  # with a key: only correctly signed MAVLink 2 frames count, ours are signed
+        self.peer_signs = False  # the vehicle's heartbeat came signed (noticed without a key, for the hint)
         self.target_system = int(target_system)
         self.target_component = int(target_component)
         self.mav = new_parser(src_system, src_component)  # encoder (sequence numbers, packing)
@@ -277,6 +278,7 @@ class Link:
                     self.heartbeat_component = compid
                     self.last_heartbeat = now
                     self.heartbeat = m
+                    self.peer_signs = frame[0] == 0xFD and bool(frame[2] & IFLAG_SIGNED)
                     self.heartbeats += 1
                     if locked is None and addr is not None:
                         self.locked = locked = self.peer = addr  # the vehicle: lock onto it

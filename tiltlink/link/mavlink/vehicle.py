@@ -86,7 +86,7 @@ class MavlinkLink:
         self.waiting_for = (
             "the simulator's first message" if self.simulator else f"a heartbeat from system {target_system}"
         )
-        self.telemetry_needed = (
+        self._telemetry_needed = (
             "The bridge needs ATTITUDE_QUATERNION + LOCAL_POSITION_NED (or ODOMETRY) from an autopilot, "
             "HIL_STATE_QUATERNION from a simulator."
         )
@@ -105,6 +105,14 @@ class MavlinkLink:
     @property
     def ignored(self) -> int:
         return self.conn.ignored
+
+    @property
+    def telemetry_needed(self) -> str:
+        """What the bridge needs, and why it may not come (an autopilot that signs drops our unsigned frames)."""
+        if self.conn.signing is None and self.conn.peer_signs:
+            return (self._telemetry_needed + " The autopilot signs its frames and may drop our unsigned requests: "
+                    "give tiltlink its key with --signing-key.")  # fmt: skip
+        return self._telemetry_needed
 
     @property
     def signing(self) -> Signing | None:
