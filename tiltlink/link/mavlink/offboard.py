@@ -19,6 +19,8 @@ from tiltlink.link.mavlink.transport import Link, result_name
 MAV_CMD_DO_SET_MODE = mavlink.MAV_CMD_DO_SET_MODE  # 176
 MAV_CMD_COMPONENT_ARM_DISARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM  # 400
 ARMED_FLAG = mavlink.MAV_MODE_FLAG_SAFETY_ARMED  # 128
+COMMAND_TIMEOUT = 0.5  # [s] wait for one try's COMMAND_ACK (loopback and radio round trips are far shorter)
+COMMAND_TRIES = 8
 
 
 def is_armed(heartbeat: Any) -> bool:
@@ -51,10 +53,23 @@ class Offboard:
         return f' The autopilot said: "{texts[-1][1]}".' if texts else ""
 
     def _command(self, what: str, command: int, params: tuple[float, ...]) -> int:
+        """One handshake command, tried ``COMMAND_TRIES`` times ``COMMAND_TIMEOUT`` [s] apart (4 s in all).
+
+        Each try is lost when the command or its COMMAND_ACK is: at a loss ``L`` each way all tries fail with
+        ``(1 - (1 - L)**2) ** COMMAND_TRIES``. With 3 tries of 1 s that was 13 % per command at 30 % loss, and a flight
+        has three (OFFBOARD, arm, disarm): about a third of such flights ended in exit 5 (bench.faults). With 8
+        tries of 0.5 s: 0.5 % per command at 30 %, 0.03 % at 20 %. Every command here is idempotent (a repeated
+        OFFBOARD or arm is answered ACCEPTED)."""
         try:
-            return self.conn.command_long(command, params, timeout=1.0, retries=3, tick=self.tick)
+            return self.conn.command_long(
+                command, params, timeout=COMMAND_TIMEOUT, retries=COMMAND_TRIES, tick=self.tick
+            )
         except CommandTimeout as exc:
-            raise OffboardError("TIMEOUT", f"{what}: {exc}. Is the target system id right?") from None
+            if self.conn.heartbeat_age() < 2.0:
+                hint = "Its heartbeats do arrive: a link losing many frames, or an autopilot ignoring the command?"
+            else:
+                hint = "Is the target system id right?"
+            raise OffboardError("TIMEOUT", f"{what}: {exc}. {hint}") from None
 
     def start_offboard(self, timeout: float = 3.0) -> None:
         """DO_SET_MODE OFFBOARD (1, 6, 0), then wait for the heartbeat to show it."""
