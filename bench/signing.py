@@ -10,8 +10,8 @@ Prints one JSON object:
 - ``parse_us`` / ``parse_checked_us``: one telemetry datagram (ATTITUDE_QUATERNION) split by ``FrameParser``
   without a key, and split and checked with one [µs];
 - ``flight``: ``tiltlink``'s bridge in lockstep, ``rates`` output at 250 Hz, against ``python -m sitl autopilot``
-  without and with ``--signing-key`` (the same hover), alternated twice: real-time factor and the bridge's CPU per
-  cycle [µs] of each run.
+  without and with ``--signing-key`` (the same hover), alternated twice: real-time factor and wall time per
+  control cycle [µs] of each run (CPU time means little here: in lockstep both processes spin between steps).
 """
 
 from __future__ import annotations
@@ -94,9 +94,7 @@ def flight(signed: bool, duration: float) -> dict[str, Any]:
             )  # fmt: skip
             mission = Mission(make_scenario("hover", duration=duration), takeoff=1.0)
             bridge = Bridge(opts, lambda: make_link(opts, cfg.geometry), Controller(cfg), mission, say=lambda s: None)
-            cpu0 = time.process_time()
             stats = bridge.run()
-            cpu = time.process_time() - cpu0
         finally:
             sitl.stop()
     s = stats.summary()
@@ -104,7 +102,7 @@ def flight(signed: bool, duration: float) -> dict[str, Any]:
     return {
         "signed": signed,
         "realtime_factor": s["realtime_factor"],
-        "bridge_cpu_us_per_cycle": round(cpu / max(1, stats.cycles) * 1e6, 1),
+        "wall_us_per_cycle": round(s["flight_wall_time_s"] / max(1, stats.control_cycles) * 1e6, 1),
         "control_cycles": stats.control_cycles,
         "final_pos_err_m": s["final_pos_err_m"],
         "frames_accepted": sg.accepted if sg is not None else None,

@@ -242,3 +242,4 @@ def test_without_a_key_signed_frames_are_accepted_unchecked_and_the_hint_names_t
     link.close()
     assert [m.get_type() for m in got] == ["HEARTBEAT"]  # as PX4 without a key: the signature is not checked
     assert link.signing is None and "--signing-key" in link.telemetry_needed
+    assert link.wire_item(got[0]).raw == heartbeat()  # what a log keeps: no signature block (the spec asks so)
