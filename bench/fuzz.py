@@ -7,6 +7,8 @@ address to each of the two ports, paced over ``--seconds``: random bytes, trunca
 unknown message ids, MAVLink 1, foreign system ids, and frames claiming the vehicle's system id (spoofed source)
 with NaN and 1e30 fields. To the SITL, frames addressed to system 1 carry only NaN (it obeys any sender: issue 14
 item 8; with ``--signing`` both sides have a key and system 1 gets real commands, unsigned, forged and replayed).
+``--sitl-alone`` (with ``--signing``) floods the keyed SITL without a flight, so that every frame meets a live
+process however loaded the machine (a flood there ends the flight early: exit 6, see the README's "Floods").
 Prints one JSON object: frames sent, both processes' exits (a crash is a non-zero exit or a traceback),
 set points checked and bad, the bridge's final error and ignored-message count, the SITL's own counters.
 """
