@@ -170,3 +170,33 @@ def test_a_zenoh_config_file_is_applied_and_a_bad_one_is_one_line(tmp_path: Path
     with pytest.raises(LinkError) as exc:
         open_session(f"tcp/127.0.0.1:{locator_port}", config_file=str(bad))
     assert str(bad) in str(exc.value) and "\n" not in str(exc.value) and "endpoint" in str(exc.value)
+
+
+def test_demo_signing_flies_and_its_log_keeps_no_signature(tmp_path: Path) -> None:
+    """``tiltlink demo --output rates --signing``: a fresh key for both sides, the summary's signing line, and the
+    recorded wire frames without signature blocks (the spec's logging rule)."""
+    import base64
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from mcap.reader import make_reader
+
+    log = tmp_path / "demo.mcap"
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    argv = [sys.executable, "-m", "tiltlink.app.cli", "demo", "--output", "rates", "--signing", "--record", str(log)]
+    r = subprocess.run([*argv, "--json"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout.strip().splitlines()[-1])
+    assert summary["signing"]["accepted"] > 1000 and set(summary["signing"]) == {"accepted"}  # nothing dropped
+    assert "signed frames accepted; dropped: none" in r.stdout
+    assert "--signing-key" in summary["sitl"]
+    frames = 0
+    with open(log, "rb") as f:
+        for _schema, channel, message in make_reader(f).iter_messages():
+            if channel.topic.startswith("/mavlink/"):
+                raw = base64.b64decode(json.loads(message.data)["raw"])
+                assert raw[0] != 0xFD or not raw[2] & 0x01, channel.topic  # the signed flag cleared
+                frames += 1
+    assert frames > 1000
