@@ -18,6 +18,7 @@ from tiltlink.link.mavlink.framing import RawMessage, field_types, mavlink
 from tiltlink.link.mavlink.offboard import Offboard, is_armed, is_offboard
 from tiltlink.link.mavlink.outputs import OutputEncoder
 from tiltlink.link.mavlink.params import ParamClient
+from tiltlink.link.mavlink.signing import Signing, strip_signature
 from tiltlink.link.mavlink.telemetry import RAW_IDS, Telemetry
 from tiltlink.link.mavlink.transport import Link, LinkError, result_name
 from tiltlink.link.px4_units import AllocatorUnits
@@ -51,6 +52,7 @@ class MavlinkLink:
     ``url``: pymavlink-style connection string (``DEFAULT_CONNECT`` when None); ``target_system`` /
     ``target_component`` (0 = any): whom to listen to; ``max_rate`` [rad/s]: rates-mode clamp; ``lockstep``:
     the peer's clock advances one step per set point; ``max_age`` [s]: telemetry staleness limit.
+    ``signing_key`` (32 bytes): MAVLink 2 signing on this link (``signing``: what is checked and counted).
     """
 
     def __init__(
@@ -64,6 +66,7 @@ class MavlinkLink:
         lockstep: bool = True,
         max_age: float = 0.05,
         limits: TelemetryLimits | None = None,
+        signing_key: bytes | None = None,
     ) -> None:
         self.output = output
         self.simulator = output == "motors"
@@ -77,6 +80,7 @@ class MavlinkLink:
             raw_ids=RAW_IDS,
             skip_ids=SKIP_IDS,
             any_message_is_alive=self.simulator,
+            signing=Signing(signing_key) if signing_key is not None else None,
         )
         self.url = self.conn.url
         self.target_system = int(target_system)
@@ -84,7 +88,7 @@ class MavlinkLink:
         self.waiting_for = (
             "the simulator's first message" if self.simulator else f"a heartbeat from system {target_system}"
         )
-        self.telemetry_needed = (
+        self._telemetry_needed = (
             "The bridge needs ATTITUDE_QUATERNION + LOCAL_POSITION_NED (or ODOMETRY) from an autopilot, "
             "HIL_STATE_QUATERNION from a simulator."
         )
@@ -103,6 +107,19 @@ class MavlinkLink:
     @property
     def ignored(self) -> int:
         return self.conn.ignored
+
+    @property
+    def telemetry_needed(self) -> str:
+        """What the bridge needs, and why it may not come (an autopilot that signs drops our unsigned frames)."""
+        if self.conn.signing is None and self.conn.peer_signs:
+            return (self._telemetry_needed + " The autopilot signs its frames and may drop our unsigned requests: "
+                    "give tiltlink its key with --signing-key.")  # fmt: skip
+        return self._telemetry_needed
+
+    @property
+    def signing(self) -> Signing | None:
+        """The link's signing state (``--signing-key``): counts of accepted and rejected frames; None without."""
+        return self.conn.signing
 
     @property
     def sent(self) -> int:
@@ -272,7 +289,7 @@ class MavlinkLink:
             m.get_type(),  # type: ignore[attr-defined]
             m.get_srcSystem(),  # type: ignore[attr-defined]
             m.get_srcComponent(),  # type: ignore[attr-defined]
-            bytes(m.get_msgbuf()),  # type: ignore[attr-defined]
+            strip_signature(bytes(m.get_msgbuf())),  # type: ignore[attr-defined]  # no signatures in logs (spec)
             fields,
             field_types(m),
         )
