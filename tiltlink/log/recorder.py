@@ -100,8 +100,11 @@ class Recorder:
         clock_origin_ns: log time [ns] of flight-clock zero; link frames get ``t = (t_ns - origin) / 1e9``
             [s]. Settable later as the attribute ``clock_origin_ns``.
         encoder: "auto" (orjson when installed, else json), "json" or "orjson".
-        writer: "lean" (`tiltlink.log.writer.ChunkedWriter`, chunks compressed off the control thread) or
-            "mcap" (``mcap.writer.Writer``, about 2-3 us more per message, compression inline).
+        writer: "lean" (`tiltlink.log.writer.ChunkedWriter`, chunks compressed off the control thread, the
+            summary's chunk indexes spooled to an unlinked temporary file in the log's directory: memory stays
+            flat however long the flight) or "mcap" (``mcap.writer.Writer``, about 2-3 us more per message,
+            compression inline, its chunk indexes kept in memory: about 1 KB per chunk, ~40 MB per hour at
+            250 Hz).
         mirror: also hand every channel and encoded message to this (the live view), closed with the
             recorder; None: file only.
     """
@@ -130,7 +133,7 @@ class Recorder:
         self._file = open(self.path, "wb")  # closed in close()
         self._writer: ChunkedWriter | McapWriter
         if writer == "lean":
-            self._writer = ChunkedWriter(self._file, chunk_size=chunk_size)
+            self._writer = ChunkedWriter(self._file, chunk_size=chunk_size, spool_dir=self.path.parent)
         else:  # the mcap library's own Writer: same file format, slower per message
             from mcap.writer import CompressionType, Writer
 

@@ -15,15 +15,24 @@ writes and flushes it; file writes all happen on that thread, in submission orde
 Layout: magic, Header, Schema and Channel records (outside chunks, before any message, so a truncated file
 still declares them), Metadata, then Chunk + MessageIndex groups; at `finish`: DataEnd, the summary (schemas,
 channels, statistics, chunk indexes, metadata indexes), summary offsets, Footer, magic.
+
+Bounded memory: the summary's chunk indexes (one per chunk, which Foxglove needs for seeking; about 200 bytes
+as a record with the tiltlink channels, 2-12 chunks per second of flight) are not kept as Python objects (about
+1 KB each: 40 MB per hour at 250 Hz) but serialized as each chunk is written into `_Spool`: up to
+``spool_memory`` bytes in memory, the rest in an unlinked temporary file (in ``spool_dir``, the log's
+directory when the recorder opens it), copied into the summary at `finish`. A message index is written after
+its chunk and dropped. What still grows in memory: nothing per chunk or per message.
 """
 
 from __future__ import annotations
 
+import os
 import queue
 import struct
+import tempfile
 import threading
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import BinaryIO
 
 import zstandard
@@ -48,6 +57,49 @@ _MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel id, s
 _INDEX_HEAD = struct.Struct("<BQHI")  # opcode, record length, channel id, entries byte length
 
 
+class _Spool:
+    """Append-only bytes: the first ``memory`` bytes in memory, then everything in an unlinked temporary file
+    in ``directory`` (None: the system's temporary directory). Memory held is at most ``memory`` bytes."""
+
+    def __init__(self, memory: int, directory: str | os.PathLike[str] | None) -> None:
+        self._memory = memory
+        self._dir = directory
+        self._buf = bytearray()
+        self._file: BinaryIO | None = None
+        self.size = 0  # bytes appended [bytes]
+
+    def write(self, data: bytes) -> None:
+        self.size += len(data)
+        if self._file is None and len(self._buf) + len(data) <= self._memory:
+            self._buf += data
+            return
+        if self._file is None:
+            self._file = tempfile.TemporaryFile(prefix="tiltlink-summary-", dir=self._dir)  # closed in close()
+            self._file.write(self._buf)
+            self._buf = bytearray()
+        self._file.write(data)
+
+    def in_memory(self) -> int:
+        """Bytes held in memory (the temporary file's own write buffer not counted: 8 KB at most)."""
+        return len(self._buf)
+
+    def chunks(self, block: int = 1 << 20) -> Iterator[bytes]:
+        """Everything appended, in order, in blocks of at most ``block`` bytes."""
+        if self._file is None:
+            yield bytes(self._buf)
+            return
+        self._file.flush()
+        self._file.seek(0)
+        while data := self._file.read(block):
+            yield data
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+        self._buf = bytearray()
+
+
 class ChunkedWriter:
     """Write an MCAP file: JSON-agnostic, messages grouped in zstd chunks of about ``chunk_size`` bytes.
 
@@ -56,10 +108,18 @@ class ChunkedWriter:
         chunk_size: uncompressed bytes after which a chunk is closed [bytes].
         zstd_level: zstd compression level (3 is zstd's default).
         background: compress and write chunks on a worker thread (all file writes then happen there).
+        spool_memory: chunk-index bytes kept in memory before they go to a temporary file [bytes].
+        spool_dir: the temporary file's directory (None: the system's temporary directory).
     """
 
     def __init__(
-        self, stream: BinaryIO, chunk_size: int = 64 * 1024, zstd_level: int = 3, background: bool = True
+        self,
+        stream: BinaryIO,
+        chunk_size: int = 64 * 1024,
+        zstd_level: int = 3,
+        background: bool = True,
+        spool_memory: int = 256 * 1024,
+        spool_dir: str | os.PathLike[str] | None = None,
     ) -> None:
         self._f = stream
         self._pos = 0
@@ -76,7 +136,8 @@ class ChunkedWriter:
         self._message_count = 0
         self._start_time = 0
         self._end_time = 0
-        self._chunk_indexes: list[ChunkIndex] = []
+        self._chunk_indexes = _Spool(spool_memory, spool_dir)  # serialized ChunkIndex records
+        self._chunk_count = 0
         self._metadata_indexes: list[MetadataIndex] = []
         self._error: BaseException | None = None
         self._jobs: queue.SimpleQueue[Callable[[], None] | None] | None = None
@@ -234,19 +295,20 @@ class ChunkedWriter:
         index_bytes = b"".join(parts)
         self._write(chunk_bytes)
         self._write(index_bytes)
-        self._chunk_indexes.append(
-            ChunkIndex(
-                message_start_time=start,
-                message_end_time=end,
-                chunk_start_offset=chunk_offset,
-                chunk_length=len(chunk_bytes),
-                message_index_offsets=offsets,
-                message_index_length=len(index_bytes),
-                compression="zstd",
-                compressed_size=len(compressed),
-                uncompressed_size=len(raw),
-            )
-        )
+        builder = RecordBuilder()
+        ChunkIndex(
+            message_start_time=start,
+            message_end_time=end,
+            chunk_start_offset=chunk_offset,
+            chunk_length=len(chunk_bytes),
+            message_index_offsets=offsets,
+            message_index_length=len(index_bytes),
+            compression="zstd",
+            compressed_size=len(compressed),
+            uncompressed_size=len(raw),
+        ).write(builder)
+        self._chunk_indexes.write(builder.end())
+        self._chunk_count += 1
         if self._jobs is not None:
             self._f.flush()
 
@@ -256,24 +318,31 @@ class ChunkedWriter:
         self.finalize_chunk()
         self._submit(self._f.flush)
 
+    def summary_bytes_in_memory(self) -> int:
+        """Bytes of the summary's chunk indexes held in memory so far [bytes] (bounded by ``spool_memory``)."""
+        return self._chunk_indexes.in_memory()
+
     def finish(self) -> None:
         """Write the last chunk, DataEnd, the summary section, the footer and the closing magic."""
         self.finalize_chunk()
         self._drain()
         self._record(DataEnd(data_section_crc=0))
         summary_start = self._pos
-        builder = RecordBuilder()
         groups: list[SummaryOffset] = []
+        crc = 0
+
+        def emit(data: bytes) -> None:
+            nonlocal crc
+            crc = zlib.crc32(data, crc)
+            self._write(data)
 
         def group(opcode: Opcode, records: list) -> None:  # type: ignore[type-arg]
-            start = builder.count
+            builder = RecordBuilder()
             for r in records:
                 r.write(builder)
-            groups.append(
-                SummaryOffset(
-                    group_opcode=opcode, group_start=summary_start + start, group_length=builder.count - start
-                )
-            )
+            data = builder.end()
+            groups.append(SummaryOffset(group_opcode=opcode, group_start=self._pos, group_length=len(data)))
+            emit(data)
 
         group(Opcode.SCHEMA, self._schemas)
         group(Opcode.CHANNEL, self._channels)
@@ -283,21 +352,25 @@ class ChunkedWriter:
             channel_count=len(self._channels),
             attachment_count=0,
             metadata_count=len(self._metadata_indexes),
-            chunk_count=len(self._chunk_indexes),
+            chunk_count=self._chunk_count,
             message_start_time=self._start_time,
             message_end_time=self._end_time,
             channel_message_counts={cid: n for cid, n in self._counts.items() if n},
         )
         group(Opcode.STATISTICS, [stats])
-        group(Opcode.CHUNK_INDEX, self._chunk_indexes)
+        groups.append(
+            SummaryOffset(group_opcode=Opcode.CHUNK_INDEX, group_start=self._pos, group_length=self._chunk_indexes.size)
+        )
+        for block in self._chunk_indexes.chunks():
+            emit(block)
+        self._chunk_indexes.close()
         group(Opcode.METADATA_INDEX, self._metadata_indexes)
-        summary_offset_start = summary_start + builder.count
+        summary_offset_start = self._pos
+        builder = RecordBuilder()
         for g in groups:
             g.write(builder)
-        summary = builder.end()
-        crc = zlib.crc32(summary)
+        emit(builder.end())
         crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), crc)
-        self._write(summary)
         self._record(Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc))
         self._write(MAGIC)
         self._f.flush()
