@@ -3,8 +3,10 @@
 ``tiltlink run --output rates --realtime`` against ``python -m sitl autopilot`` on loopback (free ports, both
 stopped by PID), hovering for ``--minutes``. Every ``--every`` seconds the resident set size (VmRSS) of both
 processes is read from /proc. Prints one JSON object: the samples, each process's RSS slope after a one-minute
-warm-up (least squares, MB per hour), the bridge's summary (late fraction = deadline misses, final error), and,
-with ``--record DIR``, the log's bytes per second.
+warm-up (least squares, MB per hour), RSS at the start, after the warm-up and at the end, the machine's load
+average beside each sample (the machine is shared), the bridge's summary (late cycles = deadline misses, final
+error), and, with ``--record DIR``, the log's bytes per second and the peak RSS (ru_maxrss) and wall time of
+``tiltlink review LOG --json`` on it. ``--out FILE`` also writes the JSON there.
 """
 
 from __future__ import annotations
@@ -44,12 +46,29 @@ def slope_mb_per_hour(ts: list[float], ys: list[float]) -> float | None:
     return None if den == 0 else sum((t - mt) * (y - my) for t, y in zip(ts, ys, strict=True)) / den * 3600.0
 
 
+def review_peak(log: Path, env: dict[str, str]) -> dict[str, Any]:
+    """Run ``tiltlink review LOG --json``: its exit code, peak RSS [MB] (ru_maxrss of the child) and wall time [s]."""
+    t0 = time.monotonic()
+    argv = [sys.executable, "-m", "tiltlink.app.cli", "review", str(log), "--json"]
+    proc = subprocess.Popen(argv, cwd=ROOT, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)  # fmt: skip
+    _, status, usage = os.wait4(proc.pid, 0)  # (reaps it: ru_maxrss is the child's own peak)
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    return {
+        "exit": proc.returncode,
+        "peak_rss_mb": round(usage.ru_maxrss / 1024.0, 1),
+        "wall_s": round(time.monotonic() - t0, 1),
+        "log_mb": round(log.stat().st_size / 2**20, 1),
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.soak", description=__doc__.split("\n")[0])
     ap.add_argument("--minutes", type=float, default=30.0)
     ap.add_argument("--every", type=float, default=10.0, help="sampling period [s]")
     ap.add_argument("--warmup", type=float, default=60.0, help="samples before this [s] are left out of the slope")
     ap.add_argument("--record", metavar="DIR", help="record the flight's log into DIR (default: no log)")
+    ap.add_argument("--out", metavar="FILE", help="also write the JSON object to FILE")
     args = ap.parse_args(argv)
     port = free_udp_port()
     sitl = SitlProcess(["autopilot", "--config", str(CONFIG), "--port", "0", "--peer", f"127.0.0.1:{port}",
@@ -61,21 +80,25 @@ def main(argv: list[str] | None = None) -> int:
         sitl.wait_ready()
         env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
         rec = ["--no-record"]
+        errors: Any = subprocess.DEVNULL
         if args.record:
             log_path = Path(args.record) / "soak.mcap"
             rec = ["--record", str(log_path)]
+            log_path.parent.mkdir(parents=True, exist_ok=True)
+            errors = (log_path.parent / "soak-bridge.err").open("w")  # the bridge's stderr, for diagnosis
         argv2 = [sys.executable, "-m", "tiltlink.app.cli", "run", "--output", "rates", "--realtime", "--quiet",
                  "--json",
                  "--config", str(CONFIG), "--connect", f"udpin:127.0.0.1:{port}", "--scenario", "hover",
                  "--scenario-option", f"duration={args.minutes * 60.0}", "--takeoff", "1", *rec]  # fmt: skip
         bridge = subprocess.Popen(argv2, cwd=ROOT, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                  stderr=subprocess.DEVNULL, text=True)  # fmt: skip
+                                  stderr=errors, text=True)  # fmt: skip
         t0 = time.monotonic()
         while bridge.poll() is None:
             t = time.monotonic() - t0
             b, s = rss_mb(bridge.pid), rss_mb(sitl.proc.pid)
-            if b is not None and s is not None:
-                samples.append({"t_s": round(t, 1), "bridge_mb": round(b, 2), "sitl_mb": round(s, 2)})
+            if b is not None and s is not None and b > 1.0:  # (0 while the bridge's interpreter starts)
+                load = os.getloadavg()[0]
+                samples.append({"t_s": round(t, 1), "bridge_mb": round(b, 2), "sitl_mb": round(s, 2), "load1": load})
             deadline = t0 + len(samples) * args.every
             while bridge.poll() is None and time.monotonic() < deadline:
                 time.sleep(0.2)
@@ -103,7 +126,23 @@ def main(argv: list[str] | None = None) -> int:
             k: [min(x[f"{k}_mb"] for x in warm), max(x[f"{k}_mb"] for x in warm)] if warm else None
             for k in ("bridge", "sitl")
         },
+        "rss_mb": {
+            k: {
+                "start": samples[0][f"{k}_mb"] if samples else None,
+                "after_warmup": warm[0][f"{k}_mb"] if warm else None,
+                "end": samples[-1][f"{k}_mb"] if samples else None,
+            }
+            for k in ("bridge", "sitl")
+        },
+        "load1": {
+            "min": min(x["load1"] for x in samples) if samples else None,
+            "mean": round(sum(x["load1"] for x in samples) / len(samples), 2) if samples else None,
+            "max": max(x["load1"] for x in samples) if samples else None,
+        },
         "late_fraction": summary.get("late_fraction"),
+        "late_cycles": round(summary["late_fraction"] * summary["control_cycles"])
+        if summary.get("late_fraction") is not None and summary.get("control_cycles")
+        else None,
         "held_cycles": summary.get("held_cycles"),
         "control_cycles": summary.get("control_cycles"),
         "final_pos_err_m": summary.get("final_pos_err_m"),
@@ -111,7 +150,11 @@ def main(argv: list[str] | None = None) -> int:
     }
     if log_path is not None and log_path.exists() and summary.get("wall_time_s"):
         out["log_bytes_per_s"] = round(log_path.stat().st_size / summary["wall_time_s"])
-    print(json.dumps(out))
+        out["review"] = review_peak(log_path, env)
+    text = json.dumps(out)
+    print(text)
+    if args.out:
+        Path(args.out).write_text(text + "\n")
     return 0 if out["bridge_exit"] == 0 else 1
 
 
