@@ -69,6 +69,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--warmup", type=float, default=60.0, help="samples before this [s] are left out of the slope")
     ap.add_argument("--record", metavar="DIR", help="record the flight's log into DIR (default: no log)")
     ap.add_argument("--out", metavar="FILE", help="also write the JSON object to FILE")
+    ap.add_argument(
+        "--bridge-args",
+        default="",
+        metavar="ARGS",
+        help="more options for tiltlink run, e.g. '--max-age 0.25 --grace 2 --reconnect' on a loaded machine",
+    )
     args = ap.parse_args(argv)
     port = free_udp_port()
     sitl = SitlProcess(["autopilot", "--config", str(CONFIG), "--port", "0", "--peer", f"127.0.0.1:{port}",
@@ -89,14 +95,15 @@ def main(argv: list[str] | None = None) -> int:
         argv2 = [sys.executable, "-m", "tiltlink.app.cli", "run", "--output", "rates", "--realtime", "--quiet",
                  "--json",
                  "--config", str(CONFIG), "--connect", f"udpin:127.0.0.1:{port}", "--scenario", "hover",
-                 "--scenario-option", f"duration={args.minutes * 60.0}", "--takeoff", "1", *rec]  # fmt: skip
+                 "--scenario-option", f"duration={args.minutes * 60.0}", "--takeoff", "1", *rec,
+                 *args.bridge_args.split()]  # fmt: skip
         bridge = subprocess.Popen(argv2, cwd=ROOT, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                                   stderr=errors, text=True)  # fmt: skip
         t0 = time.monotonic()
         while bridge.poll() is None:
             t = time.monotonic() - t0
             b, s = rss_mb(bridge.pid), rss_mb(sitl.proc.pid)
-            if b is not None and s is not None and b > 1.0:  # (0 while the bridge's interpreter starts)
+            if b is not None and s is not None and b > 20.0:  # (~1 MB while the bridge's interpreter starts)
                 load = os.getloadavg()[0]
                 samples.append({"t_s": round(t, 1), "bridge_mb": round(b, 2), "sitl_mb": round(s, 2), "load1": load})
             deadline = t0 + len(samples) * args.every
@@ -117,6 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     ts = [x["t_s"] for x in warm]
     out: dict[str, Any] = {
         "minutes": args.minutes,
+        "bridge_args": args.bridge_args,
         "bridge_exit": bridge.returncode if bridge is not None else None,
         "rss_slope_mb_per_h": {
             "bridge": slope_mb_per_hour(ts, [x["bridge_mb"] for x in warm]),
