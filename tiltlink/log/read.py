@@ -4,17 +4,24 @@ The file is read record by record from the start (no summary or index needed), s
 ``kill -9`` or a power loss, or damaged in the middle, is read up to the last intact record; `LogFile.warning`
 then says what was recovered. Only what the file itself says is used: channels, schemas and metadata records.
 Message payloads are decoded (JSON) lazily, per topic.
+
+Two ways in: `read_log` keeps every message in memory (replay, export, repair, tests); `open_log` streams:
+it returns the `LogFile` (header fields filled as reading goes on, no message kept) and an iterator over
+``(topic, log_time [ns], payload, sequence)`` in file order, reading the file a record at a time, so memory
+does not grow with the file (`tiltlink review` uses it).
 """
 
 from __future__ import annotations
 
 import json
+import os
 import struct
 import zlib
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from io import BytesIO
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, BinaryIO, NamedTuple
 
 import zstandard
 from mcap.data_stream import ReadDataStream
@@ -76,13 +83,15 @@ class LogFile:
     damage: str | None = None
     chunks: int = 0
     chunk_messages: int = 0  # messages seen so far (file order counter)
+    first_ns: dict[str, int] = field(default_factory=dict)  # log time [ns] of each topic's first message
+    last_ns: dict[str, int] = field(default_factory=dict)  # ... and of its last one (file order)
     _decoded: dict[str, list[dict[str, Any]]] = field(default_factory=dict, repr=False)
     _frames: dict[str, list[Frame]] = field(default_factory=dict, repr=False)
 
     @property
     def message_count(self) -> int:
-        """Number of messages recovered."""
-        return sum(len(v) for v in self.raw.values())
+        """Number of messages recovered (also while streaming, when ``raw`` stays empty)."""
+        return self.chunk_messages
 
     def counts(self) -> dict[str, int]:
         """Messages per topic."""
@@ -122,9 +131,9 @@ class LogFile:
     @property
     def time_range_ns(self) -> tuple[int, int] | None:
         """(first, last) log time [ns] over all messages, or None when there are none."""
-        firsts = [v[0][0] for v in self.raw.values() if v]
-        lasts = [v[-1][0] for v in self.raw.values() if v]
-        return (min(firsts), max(lasts)) if firsts else None
+        if not self.first_ns:
+            return None
+        return min(self.first_ns.values()), max(self.last_ns.values())
 
     @property
     def tiltlink_metadata(self) -> dict[str, str]:
@@ -145,8 +154,20 @@ class LogFile:
         )
 
 
-def _parse_chunk_records(log: LogFile, data: bytes, schemas: dict[int, tuple[str, str, bytes]]) -> None:
-    """Add the schemas, channels and messages held in one decompressed chunk."""
+Record = tuple[str, int, bytes, int]  # topic, log time [ns], payload, sequence
+
+
+def _message(log: LogFile, topic: str, log_time: int) -> None:
+    """Count one message of ``topic`` (file order, time span)."""
+    log.chunk_messages += 1
+    if topic not in log.first_ns:
+        log.first_ns[topic] = log_time
+    log.last_ns[topic] = log_time
+
+
+def _chunk_records(log: LogFile, data: bytes, schemas: dict[int, tuple[str, str, bytes]], out: list[Record]) -> None:
+    """Append the messages held in one decompressed chunk to ``out`` (its schemas and channels are added to
+    ``log``); those before a damaged record stay in ``out``."""
     by_id = {c.id: c.topic for c in log.channels.values()}
     off, end = 0, len(data)
     head, mhead = _RECORD_HEAD, _MESSAGE_HEAD
@@ -159,9 +180,7 @@ def _parse_chunk_records(log: LogFile, data: bytes, schemas: dict[int, tuple[str
             cid, seq, log_time, _ = mhead.unpack_from(data, body)
             topic = by_id.get(cid)
             if topic is not None:
-                log.raw[topic].append((log_time, data[body + 22 : body + length], seq))
-                log.order[topic].append(log.chunk_messages)
-                log.chunk_messages += 1
+                out.append((topic, log_time, data[body + 22 : body + length], seq))
         elif opcode == Opcode.SCHEMA:
             _add_schema(data[body : body + length], schemas)
         elif opcode == Opcode.CHANNEL:
@@ -194,77 +213,107 @@ def _add_channel(log: LogFile, content: bytes, schemas: dict[int, tuple[str, str
         log.order.setdefault(c.topic, [])
 
 
+def open_log(path: str | Path) -> tuple[LogFile, Iterator[Record]]:
+    """Open ``path`` for one streaming pass: the `LogFile` (no messages kept in it; its header fields,
+    ``complete``, ``damage`` and counts are filled as the iterator goes on, final once it is exhausted) and
+    the iterator over ``(topic, log_time [ns], payload, sequence)`` in file order, up to the end of the file
+    or its first damaged record. Memory: one chunk at a time.
+
+    Raises:
+        LogError: the file is missing, empty or does not start with the MCAP magic (at once, not while
+            iterating).
+    """
+    path = Path(path)
+    try:
+        f = path.open("rb")  # closed when the iterator ends (or is collected)
+    except OSError as exc:
+        raise LogError(f"cannot read {path}: {exc.strerror or exc}") from exc
+    size = os.fstat(f.fileno()).st_size
+    log = LogFile(path=path, size=size)
+    if f.read(len(MAGIC)) != MAGIC:
+        f.close()
+        raise LogError(f"{path} is not an MCAP file (missing magic bytes)")
+    log.bytes_read = len(MAGIC)
+    return log, _records(log, f)
+
+
+def _records(log: LogFile, f: BinaryIO) -> Iterator[Record]:
+    schemas: dict[int, tuple[str, str, bytes]] = {}
+    size = log.size
+    off = len(MAGIC)
+    dctx = zstandard.ZstdDecompressor()
+    with f:
+        while True:
+            if off == size:
+                log.damage = "file ends without a footer (recording not closed: killed or power loss?)"
+                return
+            if off + 9 > size:
+                log.damage = f"truncated record header at byte {off}"
+                return
+            opcode, length = _RECORD_HEAD.unpack(f.read(9))
+            body = off + 9
+            if body + length > size:
+                log.damage = f"truncated {_opname(opcode)} record at byte {off}"
+                return
+            content = f.read(length)
+            records: list[Record] = []
+            try:
+                if opcode == Opcode.CHUNK:
+                    chunk = Chunk.read(_stream(content))
+                    if chunk.compression == "zstd":
+                        raw = dctx.decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+                    elif chunk.compression == "":
+                        raw = chunk.data
+                    else:
+                        raise ValueError(f"unsupported chunk compression {chunk.compression!r}")
+                    if chunk.uncompressed_crc and zlib.crc32(raw) != chunk.uncompressed_crc:
+                        raise ValueError("chunk CRC mismatch")
+                    _chunk_records(log, raw, schemas, records)
+                    log.chunks += 1
+                elif opcode == Opcode.SCHEMA:
+                    _add_schema(content, schemas)
+                elif opcode == Opcode.CHANNEL:
+                    _add_channel(log, content, schemas)
+                elif opcode == Opcode.METADATA:
+                    m = Metadata.read(_stream(content))
+                    log.metadata[m.name] = dict(m.metadata)
+                elif opcode == Opcode.HEADER:
+                    s = _stream(content)
+                    s.read_prefixed_string()
+                    log.library = s.read_prefixed_string()
+                elif opcode == Opcode.MESSAGE:  # unchunked file
+                    cid, seq, log_time, _ = _MESSAGE_HEAD.unpack_from(content, 0)
+                    topic = next((c.topic for c in log.channels.values() if c.id == cid), None)
+                    if topic is not None:
+                        records = [(topic, log_time, content[22:], seq)]
+                elif opcode == Opcode.FOOTER:
+                    log.complete = True
+                    log.bytes_read = body + length
+                    return
+            except Exception as exc:  # damaged content: keep what came before
+                log.damage = f"damaged {_opname(opcode)} record at byte {off} ({exc})"
+                for rec in records:  # a chunk's messages before its damaged record
+                    _message(log, rec[0], rec[1])
+                    yield rec
+                return
+            off = body + length
+            log.bytes_read = off
+            for rec in records:
+                _message(log, rec[0], rec[1])
+                yield rec
+
+
 def read_log(path: str | Path) -> LogFile:
-    """Read ``path`` up to its end or its first damaged record.
+    """Read ``path`` up to its end or its first damaged record, keeping every message (``raw``, ``order``).
 
     Raises:
         LogError: the file is missing, empty or does not start with the MCAP magic.
     """
-    path = Path(path)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise LogError(f"cannot read {path}: {exc.strerror or exc}") from exc
-    log = LogFile(path=path, size=len(data))
-    if len(data) < len(MAGIC) or not data.startswith(MAGIC):
-        raise LogError(f"{path} is not an MCAP file (missing magic bytes)")
-    schemas: dict[int, tuple[str, str, bytes]] = {}
-    off = len(MAGIC)
-    log.bytes_read = off
-    dctx = zstandard.ZstdDecompressor()
-    while True:
-        if off == len(data):
-            log.damage = "file ends without a footer (recording not closed: killed or power loss?)"
-            break
-        if off + 9 > len(data):
-            log.damage = f"truncated record header at byte {off}"
-            break
-        opcode, length = _RECORD_HEAD.unpack_from(data, off)
-        body = off + 9
-        if body + length > len(data):
-            log.damage = f"truncated {_opname(opcode)} record at byte {off}"
-            break
-        content = data[body : body + length]
-        try:
-            if opcode == Opcode.CHUNK:
-                chunk = Chunk.read(_stream(content))
-                if chunk.compression == "zstd":
-                    raw = dctx.decompress(chunk.data, max_output_size=chunk.uncompressed_size)
-                elif chunk.compression == "":
-                    raw = chunk.data
-                else:
-                    raise ValueError(f"unsupported chunk compression {chunk.compression!r}")
-                if chunk.uncompressed_crc and zlib.crc32(raw) != chunk.uncompressed_crc:
-                    raise ValueError("chunk CRC mismatch")
-                _parse_chunk_records(log, raw, schemas)
-                log.chunks += 1
-            elif opcode == Opcode.SCHEMA:
-                _add_schema(content, schemas)
-            elif opcode == Opcode.CHANNEL:
-                _add_channel(log, content, schemas)
-            elif opcode == Opcode.METADATA:
-                m = Metadata.read(_stream(content))
-                log.metadata[m.name] = dict(m.metadata)
-            elif opcode == Opcode.HEADER:
-                s = _stream(content)
-                s.read_prefixed_string()
-                log.library = s.read_prefixed_string()
-            elif opcode == Opcode.MESSAGE:  # unchunked file
-                cid, seq, log_time, _ = _MESSAGE_HEAD.unpack_from(content, 0)
-                topic = next((c.topic for c in log.channels.values() if c.id == cid), None)
-                if topic is not None:
-                    log.raw[topic].append((log_time, content[22:], seq))
-                    log.order[topic].append(log.chunk_messages)
-                    log.chunk_messages += 1
-            elif opcode == Opcode.FOOTER:
-                log.complete = True
-                log.bytes_read = body + length
-                break
-        except Exception as exc:  # damaged content: keep what came before
-            log.damage = f"damaged {_opname(opcode)} record at byte {off} ({exc})"
-            break
-        off = body + length
-        log.bytes_read = off
+    log, records = open_log(path)
+    raw, order = log.raw, log.order
+    for topic, log_time, data, seq in records:
+        raw[topic].append((log_time, data, seq))
+        order[topic].append(log.chunk_messages - 1)
     return log
 
 
