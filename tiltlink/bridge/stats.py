@@ -8,6 +8,7 @@ from typing import Any
 
 from tiltlink.control.controller import ControlOutput
 from tiltlink.control.quat import Vec3
+from tiltlink.log.stats import Quantiles
 
 
 def _us(x: float | None) -> float | None:
@@ -17,53 +18,6 @@ def _us(x: float | None) -> float | None:
 
 def _num(x: float, digits: int) -> float | None:
     return round(x, digits) if math.isfinite(x) else None
-
-
-class Quantiles:
-    """Bounded-memory percentiles of positive durations [s]: a histogram with bins growing by ``RATIO`` from
-    ``LOW``, so a reported percentile is within ``RATIO - 1`` (1 %) of the exact nearest-rank value; values
-    below ``LOW`` count in the first bin, above ``HIGH`` in the last. Memory is fixed (about 2300 counters) however
-    long the flight."""
-
-    LOW, HIGH, RATIO = 1e-7, 100.0, 1.01
-    __slots__ = ("_k", "count", "counts", "max")
-
-    def __init__(self) -> None:
-        self._k = 1.0 / math.log(self.RATIO)
-        self.counts = [0] * (int(math.log(self.HIGH / self.LOW) * self._k) + 2)
-        self.count = 0
-        self.max = 0.0
-
-    def add(self, x: float) -> None:
-        if x > self.LOW:
-            i = int(math.log(x / self.LOW) * self._k) + 1
-            if i >= len(self.counts):
-                i = len(self.counts) - 1
-        else:
-            i = 0
-        self.counts[i] += 1
-        self.count += 1
-        if x > self.max:
-            self.max = x
-
-    def percentile(self, p: float) -> float | None:
-        """Nearest-rank ``p``-th percentile [s] (the geometric centre of its bin), None without samples."""
-        if not self.count:
-            return None
-        rank = max(1, math.ceil(p / 100.0 * self.count))
-        seen = 0
-        for i, c in enumerate(self.counts):
-            seen += c
-            if seen >= rank:
-                if i == 0:
-                    return self.LOW
-                if i == len(self.counts) - 1:  # the overflow bin
-                    return self.max
-                return min(self.max, self.LOW * self.RATIO ** (i - 0.5))
-        return self.max
-
-    def __len__(self) -> int:
-        return self.count
 
 
 @dataclass
@@ -140,4 +94,4 @@ class FlightStats:
         }
 
 
-__all__ = ["FlightStats"]
+__all__ = ["FlightStats", "Quantiles"]

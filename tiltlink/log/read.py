@@ -29,9 +29,10 @@ from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Metadata, Schema
 
 try:  # optional accelerator (about 5x faster); same values
-    from orjson import loads as _loads
+    from orjson import loads
 except ImportError:  # pragma: no cover - depends on the environment
-    _loads = json.loads
+    loads = json.loads
+_loads = loads
 
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD_HEAD = struct.Struct("<BQ")

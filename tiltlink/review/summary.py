@@ -16,20 +16,27 @@ The summary reads only what the log says (channels, schemas, metadata; `tiltlink
 - per-motor time at u_min and at u_max [s];
 - events (connect, arm, mode changes, failsafes, STATUSTEXT, warnings).
 
+Bounded memory: the log is read once, a record at a time (`tiltlink.log.read.open_log`), and every number is
+accumulated as it goes (`tiltlink.review.streams`, `tiltlink.log.stats`): sums, maxima, gap and settle
+trackers, the events. Percentiles (loop period and compute p99) and the median gap (the last control
+sample's duration) are exact up to 100 000 samples, then within 1 % (a fixed histogram); means and RMS are
+compensated sums (equal to ``math.fsum`` to ~1e-15). What still grows: the events (a few per flight) and one
+small table per topic and link message type. Assumed, as tiltlink writes them: flight times ``t`` come in
+order, a cycle's reference before its errors, the metadata before the messages.
 """
 
 from __future__ import annotations
 
-import itertools
-import math
-import statistics
-from collections.abc import Iterable, Sequence
+import heapq
+from collections.abc import Callable, Iterable, Iterator
+from pathlib import Path
 from typing import Any
 
-from tiltlink.log.read import LogFile
+from tiltlink.log.read import LogFile, Record, loads, open_log
 from tiltlink.log.schemas import LEVEL_NAMES
-from tiltlink.log.stats import percentile
-from tiltlink.log.wire_schema import WIRE_DIRECTIONS, WIRE_PROTOCOLS
+from tiltlink.log.stats import BoundedPercentiles, Moments
+from tiltlink.log.wire_schema import WIRE_DIRECTIONS, WIRE_PROTOCOLS, split_wire_topic
+from tiltlink.review.streams import Errors, ErrorWindow, Gaps, SortedGaps
 
 #: MAVLink messages that keep PX4's offboard mode alive (proof of life) or drive the simulator.
 SETPOINT_MESSAGES = frozenset(
@@ -43,30 +50,13 @@ SETPOINT_MESSAGES = frozenset(
 )
 #: PX4 asks for offboard set points faster than 2 Hz: a gap above this loses offboard [s].
 OFFBOARD_MAX_GAP_S = 0.5
+#: topics whose first message's ``t`` gives the clock offset, in order of preference
+_CLOCK_TOPICS = ("/tiltlink/state", "/tiltlink/timing", "/tiltlink/errors", "/tiltlink/control")
+_DECODED = frozenset({*_CLOCK_TOPICS, "/tiltlink/reference", "/events"})
 
 Summary = dict[str, Any]
-
-
-# --- small numeric helpers ---------------------------------------------------------------------------------
-def _rms(xs: Sequence[float]) -> float | None:
-    return math.sqrt(math.fsum(x * x for x in xs) / len(xs)) if xs else None
-
-
-def _max(xs: Iterable[float]) -> float | None:
-    xs = list(xs)
-    return max(xs) if xs else None
-
-
-def _mean(xs: Sequence[float]) -> float | None:
-    return math.fsum(xs) / len(xs) if xs else None
-
-
-def _largest_gap(times_s: Sequence[float]) -> tuple[float | None, float | None]:
-    """(largest gap [s], time at which it starts [s]) of a sorted time series."""
-    if len(times_s) < 2:
-        return None, None
-    gap, at = max(((b - a, a) for a, b in itertools.pairwise(times_s)), key=lambda g: g[0])
-    return gap, at
+#: called with (topic, decoded message) for every decoded message (the --plot series)
+Listener = Callable[[str, dict[str, Any]], None]
 
 
 def _float(meta: dict[str, str], key: str) -> float | None:
@@ -76,207 +66,300 @@ def _float(meta: dict[str, str], key: str) -> float | None:
         return None
 
 
-# --- the summary -------------------------------------------------------------------------------------------
-def _clock_offset_s(log: LogFile) -> float:
-    """log_time [s] minus flight time t [s], from the first message that carries ``t``."""
-    for topic in ("/tiltlink/state", "/tiltlink/timing", "/tiltlink/errors", "/tiltlink/control"):
-        raw = log.raw.get(topic)
-        if raw:
-            return raw[0][0] * 1e-9 - float(log.messages(topic)[0]["t"])
-    span = log.time_range_ns
-    return span[0] * 1e-9 if span else 0.0
+def file_order(log: LogFile) -> Iterator[Record]:
+    """The messages of a log read whole (`tiltlink.log.read.read_log`), in file order."""
+    streams = [zip(log.order[topic], (topic,) * len(raw), raw, strict=True) for topic, raw in log.raw.items() if raw]
+    for _, topic, (t_ns, data, seq) in heapq.merge(*streams, key=lambda x: x[0]):
+        yield topic, t_ns, data, seq
 
 
-def _window(log: LogFile) -> tuple[float, float, str] | None:
-    """(t0, t1, name): the scenario phase of the reference, else the whole flight; None without data."""
-    ref = log.messages("/tiltlink/reference")
-    ts = [m["t"] for m in ref if m.get("phase") == "scenario"]
-    if ts:
-        return ts[0], ts[-1], "scenario"
-    series = [m["t"] for m in log.messages("/tiltlink/errors")] or [m["t"] for m in ref]
-    if series:
-        return series[0], series[-1], "all"
-    return None
+class Review:
+    """The review's numbers of one log, accumulated message by message (`feed`) in bounded memory."""
 
+    def __init__(
+        self, log: LogFile, settle_pos_m: float = 0.05, settle_deg: float = 2.0, listener: Listener | None = None
+    ) -> None:
+        self.log = log
+        self.listener = listener
+        self.topics: dict[str, Gaps] = {}
+        self.wire: dict[str, tuple[str, str] | None] = {}
+        self.frames: dict[tuple[str, str], dict[str, Gaps]] = {}
+        self.setpoints = SortedGaps(int(OFFBOARD_MAX_GAP_S * 1e9))
+        self.first_t: dict[str, tuple[int, float]] = {}
+        self.timing_n = 0
+        self.late = 0
+        self.periods, self.computes, self.ages = Moments(), Moments(), Moments()
+        self.period_q, self.compute_q = BoundedPercentiles(), BoundedPercentiles()
+        self.window = ErrorWindow(settle_pos_m, settle_deg)
+        self.all_errors = Errors(settle_pos_m, settle_deg)
+        self.settle_bands = (settle_pos_m, settle_deg)
+        self.ref_first: float | None = None
+        self.ref_last: float | None = None
+        self.err_first: float | None = None
+        self.err_last: float | None = None
+        self.ctl_n = 0
+        self.limited = {"tilt_limited": 0, "thrust_limited": 0, "yaw_limited": 0}
+        self.u_limits: tuple[float, float, float] | None = None  # u_min, u_max, tolerance
+        self.motors: list[tuple[Moments, Moments]] = []
+        self.ctl_prev: tuple[float, list[bool], list[bool]] | None = None  # t, at min, at max of the previous
+        self.ctl_gaps = BoundedPercentiles()
+        self.ctl_total = Moments()
+        self.events: list[tuple[int, dict[str, Any]]] = []
 
-def _settle_time(ts: Sequence[float], es: Sequence[float], band: float, t0: float) -> float | None:
-    """Time from t0 until |e| stays within band [s]; None if it is outside at the end."""
-    if not ts:
-        return None
-    last_out = None
-    for i, e in enumerate(es):
-        if abs(e) > band:
-            last_out = i
-    if last_out is None:
-        return 0.0
-    if last_out == len(es) - 1:
-        return None
-    return ts[last_out + 1] - t0
+    def feed(self, topic: str, t_ns: int, data: bytes) -> None:
+        """One message of ``topic`` at log time ``t_ns`` [ns] with its JSON payload."""
+        g = self.topics.get(topic)
+        if g is None:
+            g = self.topics[topic] = Gaps()
+        g.add(t_ns)
+        wire = self.wire.get(topic, False)
+        if wire is False:
+            wire = self.wire[topic] = split_wire_topic(topic)
+        if wire is not None:
+            self._frame(wire, t_ns, loads(data))
+            return
+        if topic not in _DECODED:
+            if self.listener is not None and topic.startswith("/tiltlink/"):
+                self.listener(topic, loads(data))
+            return
+        msg = loads(data)
+        if topic in _CLOCK_TOPICS and topic not in self.first_t:
+            self.first_t[topic] = (t_ns, float(msg["t"]))
+        if topic == "/tiltlink/timing":
+            self._timing(msg)
+        elif topic == "/tiltlink/reference":
+            t = msg["t"]
+            if self.ref_first is None:
+                self.ref_first = t
+            self.ref_last = t
+            if msg.get("phase") == "scenario":
+                self.window.reference(t)
+        elif topic == "/tiltlink/errors":
+            self._errors(msg)
+        elif topic == "/tiltlink/control":
+            self._control(msg)
+        elif topic == "/events":
+            self.events.append((t_ns, msg))
+        if self.listener is not None:
+            self.listener(topic, msg)
 
+    def _frame(self, wire: tuple[str, str], t_ns: int, msg: dict[str, Any]) -> None:
+        names = self.frames.setdefault(wire, {})
+        name = str(msg.get("name"))
+        g = names.get(name)
+        if g is None:
+            g = names[name] = Gaps()
+        g.add(t_ns)
+        if wire[1] == "out" and name in SETPOINT_MESSAGES:
+            self.setpoints.add(t_ns)
 
-def _durations(ts: Sequence[float]) -> list[float]:
-    """Time each sample stands for [s]: the gap to the next one (the last repeats the median gap)."""
-    if not ts:
-        return []
-    gaps = [b - a for a, b in itertools.pairwise(ts)]
-    tail = statistics.median(gaps) if gaps else 0.0
-    return [*gaps, tail]
+    def _timing(self, m: dict[str, Any]) -> None:
+        if self.timing_n:
+            self.periods.add(m["period_s"])
+            self.period_q.add(m["period_s"])
+        self.timing_n += 1
+        self.computes.add(m["compute_s"])
+        self.compute_q.add(m["compute_s"])
+        self.ages.add(m["telemetry_age_s"])
+        self.late += bool(m["late"])
 
+    def _errors(self, m: dict[str, Any]) -> None:
+        t = m["t"]
+        if self.err_first is None:
+            self.err_first = t
+        self.err_last = t
+        args = (t, m["red_deg"], m["yaw_deg"], m["pos_norm"], m["pos"])
+        self.all_errors.add(*args)
+        self.window.add(*args)
 
-def summarize(log: LogFile, settle_pos_m: float = 0.05, settle_deg: float = 2.0) -> Summary:
-    """All review numbers for one log, as a JSON-ready dict (units in the key names)."""
-    meta = log.tiltlink_metadata
-    offset = _clock_offset_s(log)
-    span = log.time_range_ns
-    duration = (span[1] - span[0]) * 1e-9 if span else 0.0
-    out: Summary = {
-        "file": str(log.path),
-        "complete": log.complete,
-        "warning": log.warning,
-        "recovered_messages": log.message_count,
-        "run": {
-            k: meta.get(k) for k in ("scenario", "law", "allocation", "output", "version", "start_time", "log_time")
-        },
-        "duration_s": duration,
-    }
+    def _control(self, m: dict[str, Any]) -> None:
+        self.ctl_n += 1
+        for k in self.limited:
+            if m[k]:
+                self.limited[k] += 1
+        if self.ctl_n == 1:
+            meta = self.log.tiltlink_metadata
+            u_min, u_max = _float(meta, "u_min"), _float(meta, "u_max")
+            if u_min is not None and u_max is not None:
+                self.u_limits = (u_min, u_max, 1e-6 * max(u_max - u_min, 1e-9))
+                self.motors = [(Moments(), Moments()) for _ in m["u"]]
+        if self.u_limits is None:
+            return
+        u_min, u_max, tol = self.u_limits
+        t, u = m["t"], m["u"]
+        self._close_control(t)
+        self.ctl_prev = (t, [x <= u_min + tol for x in u], [x >= u_max - tol for x in u])
 
-    # message rates and gaps
-    rates: dict[str, Any] = {}
-    for topic, raw in log.raw.items():
-        ts = [t * 1e-9 - offset for t, _, _ in raw]
-        gap, at = _largest_gap(ts) if topic != "/events" else (None, None)  # events are sporadic
-        rates[topic] = {
-            "count": len(ts),
-            "rate_hz": (len(ts) - 1) / (ts[-1] - ts[0]) if len(ts) > 1 and ts[-1] > ts[0] else None,
-            "max_gap_s": gap,
-            "max_gap_at_s": at,
+    def _close_control(self, t_next: float | None) -> None:
+        """Count the previous control sample's duration (to ``t_next``; None: the median gap)."""
+        if self.ctl_prev is None:
+            return
+        t, lo, hi = self.ctl_prev
+        if t_next is None:
+            dt = self.ctl_gaps.median() or 0.0
+        else:
+            dt = t_next - t
+            self.ctl_gaps.add(dt)
+        self.ctl_total.add(dt)
+        for (m_lo, m_hi), a, b in zip(self.motors, lo, hi, strict=False):
+            if a:
+                m_lo.add(dt)
+            if b:
+                m_hi.add(dt)
+        self.ctl_prev = None
+
+    # --- the result ----------------------------------------------------------------------------------------
+    def _offset_s(self) -> float:
+        """log_time [s] minus flight time t [s], from the first message that carries ``t``."""
+        for topic in _CLOCK_TOPICS:
+            if topic in self.first_t:
+                t_ns, t = self.first_t[topic]
+                return t_ns * 1e-9 - t
+        span = self.log.time_range_ns
+        return span[0] * 1e-9 if span else 0.0
+
+    def summary(self) -> Summary:
+        """All review numbers, as a JSON-ready dict (units in the key names); call after the last `feed`."""
+        log = self.log
+        meta = log.tiltlink_metadata
+        offset = self._offset_s()
+        span = log.time_range_ns
+        out: Summary = {
+            "file": str(log.path),
+            "complete": log.complete,
+            "warning": log.warning,
+            "recovered_messages": log.message_count,
+            "run": {
+                k: meta.get(k) for k in ("scenario", "law", "allocation", "output", "version", "start_time", "log_time")
+            },
+            "duration_s": (span[1] - span[0]) * 1e-9 if span else 0.0,
         }
-    out["rates"] = rates
-    setpoint_ts: list[float] = []
-    for protocol in WIRE_PROTOCOLS:  # per message type, whichever channel layout the log has
-        tables: dict[str, dict[str, Any]] = {}
-        for direction in WIRE_DIRECTIONS:
-            by_name: dict[str, list[float]] = {}
-            for frame in log.frames(protocol, direction):
-                by_name.setdefault(str(frame.msg.get("name")), []).append(frame.t_ns * 1e-9 - offset)
-            table = {}
-            for name, ts in sorted(by_name.items()):
-                gap, at = _largest_gap(ts)
-                rate = (len(ts) - 1) / (ts[-1] - ts[0]) if len(ts) > 1 and ts[-1] > ts[0] else None
-                table[name] = {"count": len(ts), "rate_hz": rate, "max_gap_s": gap, "max_gap_at_s": at}
-                if direction == "out" and name in SETPOINT_MESSAGES:
-                    setpoint_ts.extend(ts)
-            tables[direction] = table
-        out[protocol] = tables
-    setpoint_ts.sort()
-    gap, at = _largest_gap(setpoint_ts)
-    out["offboard"] = {
-        "setpoints": len(setpoint_ts),
-        "max_gap_s": gap,
-        "max_gap_at_s": at,
-        "gaps_over_0_5_s": sum(1 for a, b in itertools.pairwise(setpoint_ts) if b - a > 0.5),
-        "ok": (gap is not None and gap <= OFFBOARD_MAX_GAP_S),
-    }
-
-    # loop timing
-    timing = log.messages("/tiltlink/timing")
-    periods = [m["period_s"] for m in timing[1:]]
-    computes = [m["compute_s"] for m in timing]
-    ages = [m["telemetry_age_s"] for m in timing]
-    late = sum(1 for m in timing if m["late"])
-    out["loop"] = {
-        "cycles": len(timing),
-        "period_mean_s": _mean(periods),
-        "period_jitter_s": statistics.pstdev(periods) if len(periods) > 1 else None,
-        "period_p99_s": percentile(periods, 99),
-        "period_max_s": _max(periods),
-        "late_cycles": late,
-        "late_fraction": late / len(timing) if timing else None,
-        "compute_mean_s": _mean(computes),
-        "compute_p99_s": percentile(computes, 99),
-        "compute_max_s": _max(computes),
-        "telemetry_age_mean_s": _mean(ages),
-        "telemetry_age_max_s": _max(ages),
-    }
-
-    # tracking errors, over the window
-    window = _window(log)
-    errs = log.messages("/tiltlink/errors")
-    if window is not None:
-        t0, t1, wname = window
-        sel = [m for m in errs if t0 <= m["t"] <= t1]
-    else:
-        t0, t1, wname = 0.0, 0.0, "none"
-        sel = []
-    ts = [m["t"] for m in sel]
-    red = [abs(m["red_deg"]) for m in sel]
-    yaw = [abs(m["yaw_deg"]) for m in sel]
-    pos = [m["pos_norm"] for m in sel]
-    out["errors"] = {
-        "window": wname,
-        "window_s": [t0, t1],
-        "samples": len(sel),
-        "red_rms_deg": _rms(red),
-        "red_max_deg": _max(red),
-        "yaw_rms_deg": _rms(yaw),
-        "yaw_max_deg": _max(yaw),
-        "pos_rms_m": _rms(pos),
-        "pos_max_m": _max(pos),
-        "pos_rms_xyz_m": [_rms([m["pos"][i] for m in sel]) for i in range(3)] if sel else None,
-        "red_max_all_deg": _max(abs(m["red_deg"]) for m in errs),
-        "pos_max_all_m": _max(m["pos_norm"] for m in errs),
-    }
-    out["settle"] = {
-        "pos_band_m": settle_pos_m,
-        "att_band_deg": settle_deg,
-        "pos_s": _settle_time(ts, pos, settle_pos_m, t0),
-        "red_s": _settle_time(ts, red, settle_deg, t0),
-        "yaw_s": _settle_time(ts, yaw, settle_deg, t0),
-    }
-
-    # allocation and saturation
-    ctl = log.messages("/tiltlink/control")
-    n = len(ctl)
-    out["allocation"] = {
-        "cycles": n,
-        **{
-            f"{k}_fraction": (sum(1 for m in ctl if m[k]) / n if n else None)
-            for k in ("tilt_limited", "thrust_limited", "yaw_limited")
-        },
-    }
-    u_min, u_max = _float(meta, "u_min"), _float(meta, "u_max")
-    motors = []
-    if ctl and u_min is not None and u_max is not None:
-        tol = 1e-6 * max(u_max - u_min, 1e-9)
-        dts = _durations([m["t"] for m in ctl])
-        total = math.fsum(dts)
-        for i in range(len(ctl[0]["u"])):
-            lo = math.fsum(dt for dt, m in zip(dts, ctl, strict=True) if m["u"][i] <= u_min + tol)
-            hi = math.fsum(dt for dt, m in zip(dts, ctl, strict=True) if m["u"][i] >= u_max - tol)
+        rates: dict[str, Any] = {}
+        for topic in log.raw:  # every declared channel, in declaration order
+            table = self.topics.get(topic, Gaps()).table(offset)
+            if topic == "/events":  # events are sporadic
+                table["max_gap_s"] = table["max_gap_at_s"] = None
+            rates[topic] = table
+        out["rates"] = rates
+        for protocol in WIRE_PROTOCOLS:
+            out[protocol] = {
+                d: {name: g.table(offset) for name, g in sorted(self.frames.get((protocol, d), {}).items())}
+                for d in WIRE_DIRECTIONS
+            }
+        sp = self.setpoints
+        gap = None if sp.gap is None else sp.gap * 1e-9
+        out["offboard"] = {
+            "setpoints": sp.count,
+            "max_gap_s": gap,
+            "max_gap_at_s": None if sp.gap is None else sp.gap_at * 1e-9 - offset,
+            "gaps_over_0_5_s": sp.over,
+            "ok": gap is not None and gap <= OFFBOARD_MAX_GAP_S,
+        }
+        n = self.timing_n
+        out["loop"] = {
+            "cycles": n,
+            "period_mean_s": self.periods.mean(),
+            "period_jitter_s": self.periods.pstdev(),
+            "period_p99_s": self.period_q.percentile(99),
+            "period_max_s": self.periods.max,
+            "late_cycles": self.late,
+            "late_fraction": self.late / n if n else None,
+            "compute_mean_s": self.computes.mean(),
+            "compute_p99_s": self.compute_q.percentile(99),
+            "compute_max_s": self.computes.max,
+            "telemetry_age_mean_s": self.ages.mean(),
+            "telemetry_age_max_s": self.ages.max,
+        }
+        out["errors"], out["settle"] = self._error_tables()
+        nc = self.ctl_n
+        out["allocation"] = {
+            "cycles": nc,
+            **{f"{k}_fraction": (c / nc if nc else None) for k, c in self.limited.items()},
+        }
+        self._close_control(None)
+        total = self.ctl_total.total()
+        motors = []
+        for i, (lo, hi) in enumerate(self.motors):
+            a, b = lo.total(), hi.total()
             motors.append(
                 {
                     "motor": i + 1,
-                    "at_min_s": lo,
-                    "at_max_s": hi,
-                    "at_min_fraction": lo / total if total else None,
-                    "at_max_fraction": hi / total if total else None,
+                    "at_min_s": a,
+                    "at_max_s": b,
+                    "at_min_fraction": a / total if total else None,
+                    "at_max_fraction": b / total if total else None,
                 }
             )
-    out["saturation"] = {"u_min": u_min, "u_max": u_max, "motors": motors}
-
-    # events
-    out["events"] = [
-        {
-            "t": round(t_ns * 1e-9 - offset, 9),
-            "level": LEVEL_NAMES.get(int(m.get("level", 0)), "UNKNOWN"),
-            "message": m.get("message", ""),
+        u = self.u_limits
+        out["saturation"] = {
+            "u_min": u[0] if u else _float(meta, "u_min"),
+            "u_max": u[1] if u else _float(meta, "u_max"),
+            "motors": motors,
         }
-        for (t_ns, _, _), m in zip(log.raw.get("/events", ()), log.messages("/events"), strict=True)
-    ]
-    return out
+        out["events"] = [
+            {
+                "t": round(t_ns * 1e-9 - offset, 9),
+                "level": LEVEL_NAMES.get(int(m.get("level", 0)), "UNKNOWN"),
+                "message": m.get("message", ""),
+            }
+            for t_ns, m in self.events
+        ]
+        return out
+
+    def _error_tables(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        w = self.window
+        if w.t0 is not None and w.t1 is not None:
+            t0, t1, name, sel = w.t0, w.t1, "scenario", w.inside
+        elif self.err_first is not None and self.err_last is not None:
+            t0, t1, name, sel = self.err_first, self.err_last, "all", self.all_errors
+        elif self.ref_first is not None and self.ref_last is not None:
+            t0, t1, name, sel = self.ref_first, self.ref_last, "all", Errors(*self.settle_bands)
+        else:
+            t0, t1, name, sel = 0.0, 0.0, "none", Errors(*self.settle_bands)
+        errors = {
+            "window": name,
+            "window_s": [t0, t1],
+            "samples": sel.n,
+            "red_rms_deg": sel.red.rms(),
+            "red_max_deg": sel.red.max,
+            "yaw_rms_deg": sel.yaw.rms(),
+            "yaw_max_deg": sel.yaw.max,
+            "pos_rms_m": sel.pos.rms(),
+            "pos_max_m": sel.pos.max,
+            "pos_rms_xyz_m": [m.rms() for m in sel.xyz] if sel.n else None,
+            "red_max_all_deg": self.all_errors.red.max,
+            "pos_max_all_m": self.all_errors.pos.max,
+        }
+        pos_band, att_band = self.settle_bands
+        settle = {
+            "pos_band_m": pos_band,
+            "att_band_deg": att_band,
+            **{f"{k}_s": sel.settle[k].seconds(t0) for k in ("pos", "red", "yaw")},
+        }
+        return errors, settle
 
 
-# --- text output -------------------------------------------------------------------------------------------
+def review_records(
+    log: LogFile,
+    records: Iterable[Record],
+    settle_pos_m: float = 0.05,
+    settle_deg: float = 2.0,
+    listener: Listener | None = None,
+) -> Summary:
+    """The summary of a log from its messages in file order (one pass, bounded memory)."""
+    r = Review(log, settle_pos_m, settle_deg, listener)
+    feed = r.feed
+    for topic, t_ns, data, _ in records:
+        feed(topic, t_ns, data)
+    return r.summary()
 
 
-__all__ = ["OFFBOARD_MAX_GAP_S", "SETPOINT_MESSAGES", "Summary", "summarize"]
+def summarize(source: LogFile | str | Path, settle_pos_m: float = 0.05, settle_deg: float = 2.0) -> Summary:
+    """All review numbers for one log (a path: streamed from the file; a `LogFile` read whole: from memory)."""
+    if isinstance(source, LogFile):
+        return review_records(source, file_order(source), settle_pos_m, settle_deg)
+    log, records = open_log(source)
+    return review_records(log, records, settle_pos_m, settle_deg)
+
+
+__all__ = ["OFFBOARD_MAX_GAP_S", "SETPOINT_MESSAGES", "Review", "Summary", "file_order", "review_records", "summarize"]
