@@ -1,12 +1,28 @@
 """The figure of ``tiltlink review --plot PNG``, in the style of the paper's Fig. 6-8 and 10-12; matplotlib is
-imported only here and only when a plot is asked for (``pip install tiltlink[plot]``)."""
+imported only here and only when a plot is asked for (``pip install tiltlink[plot]``).
+
+Bounded memory: the series are collected while the review streams the log (`PlotData` is the summary pass's
+listener) and each keeps at most ``POINTS`` points (`tiltlink.review.decimate.MinMax`: the minimum and maximum
+of each bucket of samples, so spikes show)."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from tiltlink.log.read import LogFile
+from tiltlink.review.decimate import MinMax
+
+#: points per plotted series at most
+POINTS = 20_000
+#: (topic, field, number of components or None for a scalar) of the plotted series
+_FIELDS: dict[str, tuple[tuple[str, int | None], ...]] = {
+    "/tiltlink/state": (("p", 3),),
+    "/tiltlink/reference": (("p", 3),),
+    "/tiltlink/errors": (("red_deg", None), ("yaw_deg", None)),
+    "/tiltlink/control": (("v_des", 4), ("v_applied", 4), ("u", -1), ("commands", -1)),  # -1: all components
+}
 
 
 def _float(meta: dict[str, str], key: str) -> float | None:
@@ -30,17 +46,55 @@ def require_matplotlib() -> None:
         ) from None
 
 
-def _series(log: LogFile, topic: str, key: str, index: int | None = None) -> tuple[list[float], list[float]]:
-    ms = log.messages(topic)
-    if index is None:
-        return [m["t"] for m in ms], [m[key] for m in ms]
-    return [m["t"] for m in ms], [m[key][index] for m in ms]
+class PlotData:
+    """The plotted series of one log, each at most ``points`` points; fed ``(topic, decoded message)``."""
+
+    def __init__(self, path: str | Path, meta: dict[str, str] | None = None, points: int = POINTS) -> None:
+        self.path = Path(path)
+        self.meta = meta if meta is not None else {}
+        self.points = points
+        self.series: dict[tuple[str, str, int | None], MinMax] = {}
+        self.widths: dict[str, int] = {}  # components of u and commands
+
+    def __call__(self, topic: str, msg: dict[str, Any]) -> None:
+        fields = _FIELDS.get(topic)
+        if fields is None:
+            return
+        t = msg["t"]
+        series = self.series
+        for key, n in fields:
+            value = msg[key]
+            if n is None:
+                items: Any = ((None, value),)
+            else:
+                if n < 0:
+                    self.widths.setdefault(key, len(value))
+                items = enumerate(value[:n] if n > 0 else value)
+            for i, x in items:
+                s = series.get((topic, key, i))
+                if s is None:
+                    s = series[(topic, key, i)] = MinMax(self.points)
+                s.add(t, x)
+
+    @classmethod
+    def from_log(cls, log: LogFile, points: int = POINTS) -> PlotData:
+        """The series of a log read whole."""
+        data = cls(log.path, log.tiltlink_metadata, points)
+        for topic in _FIELDS:
+            for m in log.messages(topic):
+                data(topic, m)
+        return data
+
+    def get(self, topic: str, key: str, index: int | None = None) -> tuple[list[float], list[float]]:
+        s = self.series.get((topic, key, index))
+        return s.points() if s is not None else ([], [])
 
 
-def plot(logs: Sequence[LogFile], png: str | Path) -> Path:
+def plot(logs: Sequence[PlotData | LogFile], png: str | Path) -> Path:
     """Figure in the style of the paper's Fig. 6-8 and 10-12: position vs reference, reduced and yaw error
     angles, desired vs applied virtual inputs, rotor thrusts and commands with their limits. Further logs
-    (``--compare``) are overlaid dashed."""
+    (``--compare``) are overlaid dashed. ``logs``: `PlotData` (collected while streaming) or whole logs."""
+    datas = [d if isinstance(d, PlotData) else PlotData.from_log(d) for d in logs]
     try:
         import matplotlib
 
@@ -53,36 +107,36 @@ def plot(logs: Sequence[LogFile], png: str | Path) -> Path:
     fig, axes = plt.subplots(5, 2, figsize=(13, 15), sharex=True)
     styles = ("-", "--", ":")
     inputs = ((axes[2, 0], "f [N]"), (axes[3, 0], "τx [N m]"), (axes[3, 1], "τy [N m]"), (axes[2, 1], "τz [N m]"))
-    for li, log in enumerate(logs):
+    for li, log in enumerate(datas):
+        _series = log.get
         ls = styles[li % len(styles)]
-        tag = f" ({Path(log.path).stem})" if len(logs) > 1 else ""
+        tag = f" ({Path(log.path).stem})" if len(datas) > 1 else ""
         for i, axis in enumerate("xyz"):
             ax = axes[0, 0] if i < 2 else axes[0, 1]
-            t, p = _series(log, "/tiltlink/state", "p", i)
-            tr, pr = _series(log, "/tiltlink/reference", "p", i)
+            t, p = _series("/tiltlink/state", "p", i)
+            tr, pr = _series("/tiltlink/reference", "p", i)
             ax.plot(t, p, ls, color=f"C{i}", label=f"{axis}{tag}")
             if li == 0:
                 ax.plot(tr, pr, color=f"C{i}", lw=0.8, alpha=0.5, label=f"{axis} reference")
-        t, red = _series(log, "/tiltlink/errors", "red_deg")
-        _, yaw = _series(log, "/tiltlink/errors", "yaw_deg")
+        t, red = _series("/tiltlink/errors", "red_deg")
+        ty, yaw = _series("/tiltlink/errors", "yaw_deg")
         axes[1, 0].plot(t, red, ls, color="C3", label=f"reduced attitude{tag}")
-        axes[1, 1].plot(t, yaw, ls, color="C4", label=f"yaw{tag}")
+        axes[1, 1].plot(ty, yaw, ls, color="C4", label=f"yaw{tag}")
         for i, (ax, name) in enumerate(inputs):
-            t, vd = _series(log, "/tiltlink/control", "v_des", i)
-            _, va = _series(log, "/tiltlink/control", "v_applied", i)
+            t, vd = _series("/tiltlink/control", "v_des", i)
+            ta, va = _series("/tiltlink/control", "v_applied", i)
             ax.plot(t, vd, ls, color="C7", alpha=0.7, label=f"desired{tag}")
-            ax.plot(t, va, ls, color=f"C{li}", label=f"applied{tag}")
+            ax.plot(ta, va, ls, color=f"C{li}", label=f"applied{tag}")
             ax.set_ylabel(name)
-        ctl = log.messages("/tiltlink/control")
-        if ctl:
-            for i in range(len(ctl[0]["u"])):
-                t, u = _series(log, "/tiltlink/control", "u", i)
+        if log.widths:
+            for i in range(log.widths.get("u", 0)):
+                t, u = _series("/tiltlink/control", "u", i)
                 axes[4, 0].plot(t, u, ls, color=f"C{i}", label=f"u{i + 1}{tag}")
-            for i in range(len(ctl[0]["commands"])):
-                t, c = _series(log, "/tiltlink/control", "commands", i)
+            for i in range(log.widths.get("commands", 0)):
+                t, c = _series("/tiltlink/control", "commands", i)
                 axes[4, 1].plot(t, c, ls, color=f"C{i}", label=f"command {i + 1}{tag}")
         if li == 0:
-            meta = log.tiltlink_metadata
+            meta = log.meta
             for key in ("u_min", "u_max"):
                 v = _float(meta, key)
                 if v is not None:
@@ -99,8 +153,8 @@ def plot(logs: Sequence[LogFile], png: str | Path) -> Path:
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     names = []
-    for log in logs:
-        meta = log.tiltlink_metadata
+    for log in datas:
+        meta = log.meta
         names.append(" ".join(str(meta[k]) for k in ("scenario", "law", "allocation") if meta.get(k)) or log.path.name)
     fig.suptitle(" vs ".join(names))
     fig.tight_layout()

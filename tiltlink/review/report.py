@@ -4,6 +4,10 @@
 ``--ulog PX4.ulg`` puts PX4's own log of the flight beside it (`tiltlink.review.px4log`).
 ``--repair OUT`` writes what was recovered from a damaged or unfinished log as a complete, indexed MCAP file.
 ``--plot`` draws the paper's Fig. 6-8 / 10-12 style figure (needs matplotlib: ``pip install tiltlink[plot]``).
+
+Memory: the summary and the plot's series come from one streamed pass over each log (bounded: see
+``tiltlink.review.summary`` and ``tiltlink.review.plot``). ``--csv``, ``--repair`` and ``--ulog`` still read
+the log whole into memory (and pyulog reads the whole ULog).
 """
 
 from __future__ import annotations
@@ -16,12 +20,12 @@ from pathlib import Path
 from typing import Any
 
 from tiltlink.log.export import repair, write_csv
-from tiltlink.log.read import LogError, LogFile, read_log
+from tiltlink.log.read import LogError, LogFile, open_log, read_log
 from tiltlink.log.wire_schema import WIRE_PROTOCOLS, split_wire_topic
-from tiltlink.review.plot import PlotUnavailable, plot, require_matplotlib
+from tiltlink.review.plot import PlotData, PlotUnavailable, plot, require_matplotlib
 from tiltlink.review.px4log import UlogError, compare, read_ulog
 from tiltlink.review.px4plot import plot_px4
-from tiltlink.review.summary import Summary, summarize
+from tiltlink.review.summary import Summary, file_order, review_records
 
 
 def _fmt(x: Any, scale: float = 1.0, digits: int = 3, unit: str = "") -> str:
@@ -202,17 +206,28 @@ def main(argv: Sequence[str] | None = None) -> int:
         except PlotUnavailable as exc:
             print(f"tiltlink review: {exc}", file=sys.stderr)
             return 2
+    whole = bool(args.csv or args.repair or args.ulog)  # these need every message in memory
     logs: list[LogFile] = []
+    runs: list[Summary] = []
+    plots: list[PlotData] = []
     for path in [args.log] + ([args.compare] if args.compare else []):
         try:
-            log = read_log(path)
+            if whole:
+                log = read_log(path)
+                records = file_order(log)
+            else:
+                log, records = open_log(path)
         except LogError as exc:
             print(f"tiltlink review: {exc}", file=sys.stderr)
             return 2
+        data = PlotData(log.path) if args.plot else None
+        runs.append(review_records(log, records, args.settle_pos, args.settle_deg, data))
+        if data is not None:
+            data.meta = log.tiltlink_metadata
+            plots.append(data)
         if log.warning and args.json:
             print(f"warning: {log.warning}", file=sys.stderr)
         logs.append(log)
-    runs = [summarize(log, args.settle_pos, args.settle_deg) for log in logs]
     px4 = None
     if args.ulog:
         try:
@@ -239,7 +254,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"wrote {out} ({logs[0].message_count} messages)", file=sys.stderr)
     if args.plot:
         try:
-            png = plot(logs, args.plot)
+            png = plot(plots, args.plot)
         except PlotUnavailable as exc:
             print(f"tiltlink review: {exc}", file=sys.stderr)
             return 2
