@@ -16,12 +16,13 @@ Layout: magic, Header, Schema and Channel records (outside chunks, before any me
 still declares them), Metadata, then Chunk + MessageIndex groups; at `finish`: DataEnd, the summary (schemas,
 channels, statistics, chunk indexes, metadata indexes), summary offsets, Footer, magic.
 
-Bounded memory: the summary's chunk indexes (one per chunk, which Foxglove needs for seeking; about 200 bytes
-as a record with the tiltlink channels, 2-12 chunks per second of flight) are not kept as Python objects (about
-1 KB each: 40 MB per hour at 250 Hz) but serialized as each chunk is written into `_Spool`: up to
-``spool_memory`` bytes in memory, the rest in an unlinked temporary file (in ``spool_dir``, the log's
-directory when the recorder opens it), copied into the summary at `finish`. A message index is written after
-its chunk and dropped. What still grows in memory: nothing per chunk or per message.
+Bounded memory: the summary's chunk indexes (one per chunk, which Foxglove needs for seeking; about 200
+bytes each as a record with the tiltlink channels; 12-14 chunks per second of a 250 Hz flight, 40 at 1 kHz)
+are not kept as Python objects (about 1 KB each: ~40 MB per hour at 250 Hz) but serialized, as each chunk is
+written, into `_Spool`: up to ``spool_memory`` bytes in memory, the rest in an unlinked temporary file (in
+``spool_dir``, the log's directory when the recorder opens it), copied into the summary at `finish`. A
+message index is written after its chunk and dropped. What still grows in memory: nothing per chunk or
+message.
 """
 
 from __future__ import annotations
