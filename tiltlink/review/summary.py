@@ -118,9 +118,7 @@ class Review:
         if wire is not None:
             self._frame(wire, t_ns, loads(data))
             return
-        if topic not in _DECODED:
-            if self.listener is not None and topic.startswith("/tiltlink/"):
-                self.listener(topic, loads(data))
+        if topic not in _DECODED:  # (/tf, /setpoint, /reference/path: counted only)
             return
         msg = loads(data)
         if topic in _CLOCK_TOPICS and topic not in self.first_t:
