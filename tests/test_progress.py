@@ -116,3 +116,16 @@ def test_replay_counts_cycles_when_asked_and_is_quiet_otherwise(
     assert replay_main([str(path)]) == 0
     out, err = capsys.readouterr()
     assert "reproduced bit for bit" in out and "cycle/s" not in err  # not a terminal
+
+
+@pytest.mark.e2e  # two CLI processes on a pseudo-terminal (about 2 s)
+def test_review_repair_draws_its_bar_on_a_terminal_but_not_with_json(tmp_path: Path) -> None:
+    from tests.test_review import write_synthetic
+
+    log = tmp_path / "flight.mcap"
+    write_synthetic(log)
+    _, err = _on_a_terminal("review", str(log), "--repair", str(tmp_path / "a.mcap"))
+    assert "repair flight.mcap" in err
+    out, err = _on_a_terminal("review", str(log), "--repair", str(tmp_path / "b.mcap"), "--json")
+    assert "repair flight.mcap" not in err and (tmp_path / "b.mcap").exists()
+    assert json.loads(out)

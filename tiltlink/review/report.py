@@ -247,7 +247,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"wrote {len(paths)} CSV files to {directory}", file=sys.stderr)
     if args.repair:
         try:
-            out = repair(logs[0], args.repair)
+            out = repair(logs[0], args.repair, progress=False if args.json else None)  # --json: no bar
         except (OSError, ValueError) as exc:
             print(f"tiltlink review: --repair: {exc}", file=sys.stderr)
             return 2
