@@ -129,3 +129,17 @@ def test_review_repair_draws_its_bar_on_a_terminal_but_not_with_json(tmp_path: P
     out, err = _on_a_terminal("review", str(log), "--repair", str(tmp_path / "b.mcap"), "--json")
     assert "repair flight.mcap" not in err and (tmp_path / "b.mcap").exists()
     assert json.loads(out)
+
+
+@pytest.mark.e2e  # two CLI processes on a pseudo-terminal (about 2 s)
+def test_review_shows_the_bytes_read_on_a_terminal_and_stdout_stays_clean(tmp_path: Path) -> None:
+    from tests.test_review import write_synthetic
+
+    log = tmp_path / "flight.mcap"
+    write_synthetic(log)
+    out, err = _on_a_terminal("review", str(log))
+    assert "review flight.mcap" in err and "100%" in err
+    assert "review flight.mcap" not in out
+    out, err = _on_a_terminal("review", str(log), "--json")
+    assert "review flight.mcap" not in err
+    assert json.loads(out)

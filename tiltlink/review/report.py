@@ -15,13 +15,14 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 from tiltlink.log.export import repair, write_csv
-from tiltlink.log.read import LogError, LogFile, open_log, read_log
+from tiltlink.log.read import LogError, LogFile, Record, open_log, read_log
 from tiltlink.log.wire_schema import WIRE_PROTOCOLS, split_wire_topic
+from tiltlink.progress import bar
 from tiltlink.review.plot import PlotData, PlotUnavailable, plot, require_matplotlib
 from tiltlink.review.px4log import UlogError, compare, read_ulog
 from tiltlink.review.px4plot import plot_px4
@@ -196,6 +197,17 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _reading_bar(log: LogFile, records: Iterator[Record], enabled: bool | None) -> Iterator[Record]:
+    """``records`` with a bar of the bytes read (stderr, on a terminal only: tiltlink.progress; off with --json):
+    a long log streams for tens of seconds (a 418 MB log: 43 s)."""
+    with bar(log.size, f"review {log.path.name}", enabled, unit="B", unit_scale=True) as shown:
+        for k, rec in enumerate(records):
+            if k % 20_000 == 0:
+                shown.update(log.bytes_read - shown.n)
+            yield rec
+        shown.update(log.bytes_read - shown.n)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``tiltlink review``; returns the exit code (0 ok, 2 bad input: an unreadable or non-MCAP
     log, a missing optional package, a failed repair)."""
@@ -217,6 +229,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 records = file_order(log)
             else:
                 log, records = open_log(path)
+                records = _reading_bar(log, records, False if args.json else None)
         except LogError as exc:
             print(f"tiltlink review: {exc}", file=sys.stderr)
             return 2
