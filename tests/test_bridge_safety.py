@@ -162,6 +162,7 @@ def _bridge(port: int, **kw: Any) -> Bridge:
         lockstep=kw.pop("lockstep", False),
         heartbeat_timeout=kw.pop("heartbeat_timeout", 3.0),
         prestream=0.2,
+        vehicle_check=kw.pop("vehicle_check", False),  # the fake speaks no parameter protocol (--skip-vehicle-check)
         **kw,
     )
     mission = Mission(make_scenario("hover", duration=0.5), takeoff=0.3, settle=0.1, land=0.3)
@@ -398,4 +399,3 @@ def test_a_far_future_timestamp_neither_ends_the_mission_nor_drops_the_vehicle(f
     # (whether a cycle saw it, and said "timestamp jumped", depends on whether the next sample came first)
     assert any("landed and disarmed" in s for s in said)
     assert stats.flight_time > 1.2  # the whole mission (takeoff 0.3 + settle 0.1 + 0.5 + 0.1 + land 0.3 s) was flown
-
