@@ -50,7 +50,7 @@ def test_reconnect_resumes_after_3_s_in_the_autopilots_hold() -> None:
 
 
 def test_reconnect_does_not_take_off_again_after_the_failsafe_landed_it() -> None:
-    r = faulty_flight(blackout=(2.5, 3.0), hover=5.0, bridge_args=["--reconnect"])
+    r = faulty_flight(blackout=(2.5, 7.0), hover=5.0, bridge_args=["--reconnect"])
     log = "\n".join(r.stderr)
     assert r.code == 4, log
     assert _said(r, "while the link was down") and not _said(r, "resumed: mission time"), log
