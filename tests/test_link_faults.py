@@ -15,6 +15,7 @@ from tiltlink.experiments.fault_proxy import Faults
 from tiltlink.experiments.faulty_flight import FlightResult, faulty_flight
 
 pytestmark = pytest.mark.e2e
+HOVER = 2.5  # [s]: the blackout starts 0.5 s into the hover; 2 s of it are left for the >= 1.5 s blend back
 
 
 def _said(r: FlightResult, text: str) -> bool:
@@ -35,7 +36,7 @@ def test_a_20_ms_delay_each_way_flies() -> None:
 
 @pytest.mark.parametrize("seconds", [0.3, 1.5])
 def test_reconnect_resumes_after_a_blackout(seconds: float) -> None:
-    r = faulty_flight(blackout=(2.5, seconds), hover=5.0, bridge_args=["--reconnect"])
+    r = faulty_flight(blackout=(2.5, seconds), hover=HOVER, bridge_args=["--reconnect"])
     log = "\n".join(r.stderr)
     assert r.flew(), (r.code, r.final_error, log)
     assert r.summary["reconnects"] == 1 and _said(r, "resumed: mission time"), log
@@ -43,14 +44,14 @@ def test_reconnect_resumes_after_a_blackout(seconds: float) -> None:
 
 
 def test_reconnect_resumes_after_3_s_in_the_autopilots_hold() -> None:
-    r = faulty_flight(blackout=(2.5, 3.0), hover=5.0, bridge_args=["--reconnect"], sitl_args=["--failsafe", "hold"])
+    r = faulty_flight(blackout=(2.5, 3.0), hover=HOVER, bridge_args=["--reconnect"], sitl_args=["--failsafe", "hold"])
     log = "\n".join(r.stderr)
     assert r.flew(), (r.code, r.final_error, log)
     assert _said(r, "switching to OFFBOARD again") and _said(r, "resumed: mission time"), log
 
 
 def test_reconnect_does_not_take_off_again_after_the_failsafe_landed_it() -> None:
-    r = faulty_flight(blackout=(2.5, 7.0), hover=5.0, bridge_args=["--reconnect"])
+    r = faulty_flight(blackout=(2.5, 7.0), hover=HOVER, bridge_args=["--reconnect"])
     log = "\n".join(r.stderr)
     assert r.code == 4, log
     assert _said(r, "while the link was down") and not _said(r, "resumed: mission time"), log
