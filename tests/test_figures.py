@@ -39,6 +39,7 @@ def _readable(fig: Any) -> None:
     assert bottom and all("[" in ax.get_xlabel() or "(" in ax.get_xlabel() for ax in bottom)
 
 
+@pytest.mark.e2e  # runs each experiment's quick form (reorient ~5 s)
 @pytest.mark.parametrize(
     ("name", "words"),
     [

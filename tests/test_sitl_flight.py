@@ -193,6 +193,7 @@ def test_a_gain_written_by_name_acts_at_once() -> None:
 
 
 # -- takeoff and land ---------------------------------------------------------------------------------------
+@pytest.mark.e2e  # flies the closed loop for seconds (2-4 s each)
 def test_takeoff_disarmed_accepted_then_climbs_at_takeoff_speed_to_loiter() -> None:
     veh = Vehicle()
     assert veh.command(22) == pm.ACCEPTED  # disarmed: accepted, as observed on PX4
@@ -215,6 +216,7 @@ def test_takeoff_disarmed_accepted_then_climbs_at_takeoff_speed_to_loiter() -> N
     assert any("default takeoff altitude: 2.5" in t for t in veh.texts())
 
 
+@pytest.mark.e2e  # flies the closed loop for seconds (2-4 s each)
 def test_takeoff_altitude_from_param7_amsl_and_never_down() -> None:
     veh = Vehicle()
     home = veh.core.params.sim.home_alt_m
@@ -228,6 +230,7 @@ def test_takeoff_altitude_from_param7_amsl_and_never_down() -> None:
     assert "Already higher than takeoff altitude" in veh.texts()
 
 
+@pytest.mark.e2e  # flies the closed loop for seconds (2-4 s each)
 def test_land_after_takeoff_touches_down_and_disarms() -> None:
     veh = Vehicle()
     veh.command(22)
@@ -251,6 +254,7 @@ def _offboard(veh: Vehicle, each: Any) -> None:
     assert veh.command(400, 1) == pm.ACCEPTED
 
 
+@pytest.mark.e2e  # flies the closed loop for seconds (2-4 s each)
 def test_position_offboard_flies_to_the_target_and_heading() -> None:
     veh = Vehicle()
     assert veh.position_target(0, 0, 0, 0) is True  # a lockstep tick
@@ -261,6 +265,7 @@ def test_position_offboard_flies_to_the_target_and_heading() -> None:
     assert veh.core.commander.mode == pm.OFFBOARD
 
 
+@pytest.mark.e2e  # flies the closed loop for seconds (2-4 s each)
 def test_velocity_offboard_tracks_velocity() -> None:
     veh = Vehicle()
     _offboard(veh, lambda: veh.velocity_target(0, 0, 0, 0))
@@ -289,6 +294,7 @@ def test_refused_position_targets_are_no_proof_of_life_and_say_why() -> None:
     assert veh.core.counters["SET_POSITION_TARGET_LOCAL_NED coordinate frame 7 unsupported"] == 5
 
 
+@pytest.mark.e2e  # flies the closed loop for seconds (2-4 s each)
 def test_param_set_of_a_position_gain_changes_the_flight_at_once() -> None:
     veh = Vehicle()
     table = veh.core.param_table
