@@ -108,7 +108,7 @@ def test_the_router_going_away_mid_flight_is_a_lost_peer(procs: Any) -> None:
     try:
         assert proc.stdout is not None and "router up" in proc.stdout.readline()
         procs(port, lockstep=False)
-        bridge = _bridge(port, "rates", lockstep=False, peer_timeout=0.5, grace=2.0)
+        bridge = _bridge(port, "rates", lockstep=False, peer_timeout=0.5, grace=2.0, max_age=0.2)
         assert router is not None
 
         def kill_router() -> None:
