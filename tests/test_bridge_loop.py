@@ -8,7 +8,7 @@ answers the handshake, records everything, and can be told to send NaN from a gi
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import ClassVar
 
@@ -250,6 +250,9 @@ class _Params:
 
     def get(self, name: str) -> float | int:
         return self.values[name]
+
+    def get_many(self, names: Iterable[str]) -> dict[str, float | int]:
+        return {name: self.values[name] for name in names}
 
     def set(self, name: str, value: float | int) -> float | int:
         self.values[name] = value

@@ -8,7 +8,7 @@ import json
 import math
 import struct
 import time
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -95,6 +95,24 @@ def test_a_lost_request_is_retried(px4: tuple[FakePx4, Link]) -> None:
     assert fake.requests.count(("READ", "MC_YAWRATE_P")) == 2
 
 
+def test_read_many_keeps_a_window_in_flight_retries_the_lost_and_names_what_is_missing(
+    px4: tuple[FakePx4, Link],
+) -> None:
+    fake, conn = px4
+    names = ["CA_ROTOR_COUNT", "MC_ROLLRATE_P", "MC_YAWRATE_P", "COM_OF_LOSS_T", "NAV_RCL_ACT"] * 2  # repeats once
+    fake.drop_first.add("MC_YAWRATE_P")
+    values = ParamClient(conn, timeout=0.2).get_many(names)
+    assert values == {"CA_ROTOR_COUNT": 4, "MC_ROLLRATE_P": pytest.approx(0.15), "MC_YAWRATE_P": pytest.approx(0.2),
+                      "COM_OF_LOSS_T": pytest.approx(1.0), "NAV_RCL_ACT": 2}  # fmt: skip
+    assert isinstance(values["NAV_RCL_ACT"], int)
+    assert fake.requests.count(("READ", "MC_YAWRATE_P")) == 2 and fake.requests.count(("READ", "MC_ROLLRATE_P")) == 1
+    with pytest.raises(ParamMissing, match="NO_SUCH_PARAM with PARAM_ERROR DOES_NOT_EXIST"):
+        ParamClient(conn, timeout=0.2).get_many(["MC_ROLLRATE_P", "NO_SUCH_PARAM"])
+    fake.silent.update({"MC_PITCHRATE_P", "MC_PITCHRATE_I"})
+    with pytest.raises(ParamError, match=r"MC_PITCHRATE_P \(and 1 more\) after 2 tries \(0.2 s\)"):
+        ParamClient(conn, tries=2, timeout=0.1).get_many(["MC_PITCHRATE_P", "MC_PITCHRATE_I", "MC_ROLLRATE_P"])
+
+
 def test_set_checks_the_echo_value_and_type(px4: tuple[FakePx4, Link]) -> None:
     fake, conn = px4
     client = ParamClient(conn, timeout=0.2)
@@ -162,6 +180,9 @@ class MemParams:
         if name not in self.values:
             raise ParamMissing(f"PX4 answered PARAM_REQUEST_READ {name} with PARAM_ERROR DOES_NOT_EXIST (1)")
         return self.values[name]
+
+    def get_many(self, names: Iterable[str]) -> dict[str, float | int]:
+        return {name: self.get(name) for name in names}
 
     def set(self, name: str, value: float | int) -> float | int:
         if name in self.fail_set:

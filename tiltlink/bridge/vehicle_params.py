@@ -100,13 +100,10 @@ class VehicleParams:
         return self.opts.px4_rate_gains == "match"
 
     def _read(self, svc: ParameterService, names: tuple[str, ...]) -> dict[str, float | int]:
-        out = {}
-        for name in names:
-            try:
-                out[name] = svc.get(name)
-            except ParamError as exc:  # ParamMissing (PARAM_ERROR) or no answer
-                raise BridgeError(f"vehicle check: {exc}; {SKIP_HINT}", EXIT_USAGE) from None
-        return out
+        try:
+            return svc.get_many(names)
+        except ParamError as exc:  # ParamMissing (PARAM_ERROR) or no answer
+            raise BridgeError(f"vehicle check: {exc}; {SKIP_HINT}", EXIT_USAGE) from None
 
     def connect(self, link: VehicleLink, tick: Tick) -> None:
         """Read, compare, set the units, and (match) set the rate loop. Raises BridgeError (exit 2)."""

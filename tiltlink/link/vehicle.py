@@ -12,7 +12,7 @@ needs proof of life all the time.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any, NamedTuple, Protocol
 
 from tiltlink.control.controller import ControlOutput
@@ -44,6 +44,10 @@ class ParameterService(Protocol):
     ``tiltlink.link.errors.ParamMissing`` (no such parameter) or ``ParamError`` (no answer, bad echo)."""
 
     def get(self, name: str) -> float | int: ...
+
+    def get_many(self, names: Iterable[str]) -> dict[str, float | int]:
+        """Several at once (pipelined where the protocol allows); the same errors as ``get``."""
+        ...
 
     def set(self, name: str, value: float | int) -> float | int:
         """Set and return the value the autopilot echoed (checked equal, same type)."""

@@ -17,7 +17,7 @@ import math
 import struct
 import time
 from collections.abc import Callable, Iterable
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from tiltlink.link.errors import ParamError, ParamMissing
 from tiltlink.link.mavlink.framing import mavlink
@@ -36,6 +36,8 @@ _INT_FORMATS = {
 }
 TRIES = 3
 TRY_TIMEOUT = 0.5  # [s] per try
+WINDOW = 8
+"""PARAM_REQUEST_READs in flight at once (``read_many``): a few, so a slow link or PX4's send queue is not flooded."""
 
 
 class ParamValue(NamedTuple):
@@ -65,6 +67,12 @@ def encode_value(value: float | int, param_type: int) -> float:
         raise ValueError(f"an integer parameter cannot be set to {value!r}")
     raw = struct.pack(fmt, int(value)).ljust(4, b"\x00")
     return float(struct.unpack("<f", raw)[0])
+
+
+def _error_name(error: int) -> str:
+    entry = mavlink.enums["MAV_PARAM_ERROR"].get(error)
+    why = entry.name.removeprefix("MAV_PARAM_ERROR_") if entry is not None else str(error)
+    return f"PARAM_ERROR {why} ({error})"
 
 
 def _same(a: float | int, b: float | int, param_type: int) -> bool:
@@ -100,6 +108,12 @@ class ParamClient:
         conn = self.conn
         return conn.target_system, conn.target_component or conn.heartbeat_component or 1
 
+    def _answer(self, name: str, m: Any) -> ParamValue:
+        """A PARAM_VALUE for ``name`` decoded (its type remembered for ``write``)."""
+        ptype = int(m.param_type)
+        self.types[name] = ptype
+        return ParamValue(name, decode_value(float(m.param_value), ptype), ptype, int(m.param_index))
+
     def _await(self, name: str, send: Callable[[], None], what: str) -> ParamValue:
         conn = self.conn
         for _ in range(self.tries):
@@ -111,14 +125,10 @@ class ParamClient:
                 self._wait(0.002)
                 m = conn.param_values.pop(name, None)
                 if m is not None:
-                    ptype = int(m.param_type)
-                    self.types[name] = ptype
-                    return ParamValue(name, decode_value(float(m.param_value), ptype), ptype, int(m.param_index))
+                    return self._answer(name, m)
                 error = conn.param_errors.pop(name, None)
                 if error is not None:
-                    entry = mavlink.enums["MAV_PARAM_ERROR"].get(error)
-                    why = entry.name.removeprefix("MAV_PARAM_ERROR_") if entry is not None else str(error)
-                    raise ParamMissing(f"PX4 answered {what} {name} with PARAM_ERROR {why} ({error})")
+                    raise ParamMissing(f"PX4 answered {what} {name} with {_error_name(error)}")
         total = self.tries * self.timeout
         raise ParamError(
             f"PX4 did not answer {what} {name} after {self.tries} tries ({total:g} s) "
@@ -130,6 +140,52 @@ class ParamClient:
         ts, tc = self._target()
         msg = mavlink.MAVLink_param_request_read_message(ts, tc, name.encode("ascii"), -1)
         return self._await(name, lambda: self.conn.send(msg), "PARAM_REQUEST_READ")
+
+    def read_many(self, names: Iterable[str]) -> dict[str, ParamValue]:
+        """PARAM_REQUEST_READ of every name, up to ``WINDOW`` requests in flight (one round trip per window,
+        not per name: 30 names over a 100 ms link take ~0.3 s instead of ~6 s); unanswered ones are asked again,
+        ``tries`` times in all. Raises ParamMissing (a PARAM_ERROR) or ParamError (no answer)."""
+        conn = self.conn
+        ts, tc = self._target()
+        pending = list(dict.fromkeys(names))
+        out: dict[str, ParamValue] = {}
+        for _ in range(self.tries):
+            asked: list[str] = []
+            deadline = time.monotonic()
+            while pending or asked:
+                while pending and len(asked) < WINDOW:  # keep the window full
+                    name = pending.pop(0)
+                    conn.param_values.pop(name, None)
+                    conn.param_errors.pop(name, None)
+                    conn.send(mavlink.MAVLink_param_request_read_message(ts, tc, name.encode("ascii"), -1))
+                    asked.append(name)
+                    deadline = time.monotonic() + self.timeout
+                if time.monotonic() >= deadline:
+                    break
+                self._wait(0.002)
+                for name in list(asked):
+                    m = conn.param_values.pop(name, None)
+                    if m is not None:
+                        ptype = int(m.param_type)
+                        self.types[name] = ptype
+                        out[name] = ParamValue(
+                            name, decode_value(float(m.param_value), ptype), ptype, int(m.param_index)
+                        )
+                        asked.remove(name)
+                    elif (error := conn.param_errors.pop(name, None)) is not None:
+                        raise ParamMissing(f"PX4 answered PARAM_REQUEST_READ {name} with {_error_name(error)}")
+            pending = asked + pending
+            if not pending:
+                return out
+        more = f" (and {len(pending) - 1} more)" if len(pending) > 1 else ""
+        raise ParamError(
+            f"PX4 did not answer PARAM_REQUEST_READ {pending[0]}{more} after {self.tries} tries "
+            f"({self.tries * self.timeout:g} s) from system {conn.target_system} on {conn.url}"
+        )
+
+    def get_many(self, names: Iterable[str]) -> dict[str, float | int]:
+        """The values of ``names`` (``ParameterService``), read in windows (``read_many``)."""
+        return {name: p.value for name, p in self.read_many(names).items()}
 
     def read_all(self, names: Iterable[str], optional: Iterable[str] = ()) -> dict[str, ParamValue]:
         """Every name in ``names`` (raises on the first missing one) and those of ``optional`` PX4 has."""
