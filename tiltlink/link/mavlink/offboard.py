@@ -21,6 +21,9 @@ MAV_CMD_COMPONENT_ARM_DISARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM  # 400
 ARMED_FLAG = mavlink.MAV_MODE_FLAG_SAFETY_ARMED  # 128
 COMMAND_TIMEOUT = 0.5  # [s] wait for one try's COMMAND_ACK (loopback and radio round trips are far shorter)
 COMMAND_TRIES = 8
+CONFIRM_TIMEOUT = 5.0
+"""[s] for the 1 Hz HEARTBEAT to show an accepted mode, arm or disarm: five heartbeats, so a lossy link (40 % of
+telemetry lost: all of 3 heartbeats in 6 % of waits, of 5 in 1 %) does not turn a done command into an error."""
 
 
 def is_armed(heartbeat: Any) -> bool:
@@ -71,7 +74,7 @@ class Offboard:
                 hint = "Is the target system id right?"
             raise OffboardError("TIMEOUT", f"{what}: {exc}. {hint}") from None
 
-    def start_offboard(self, timeout: float = 3.0) -> None:
+    def start_offboard(self, timeout: float = CONFIRM_TIMEOUT) -> None:
         """DO_SET_MODE OFFBOARD (1, 6, 0), then wait for the heartbeat to show it."""
         base = float(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
         result = self._command("OFFBOARD", MAV_CMD_DO_SET_MODE, (base, float(PX4_MAIN_MODE_OFFBOARD), 0.0))
@@ -89,7 +92,7 @@ class Offboard:
                 f"(expected 0x{PX4_CUSTOM_MODE_OFFBOARD:08x}).",
             )
 
-    def arm(self, timeout: float = 3.0) -> None:
+    def arm(self, timeout: float = CONFIRM_TIMEOUT) -> None:
         """COMPONENT_ARM_DISARM(1), then wait for the heartbeat's armed flag."""
         result = self._command("arm", MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))
         if result != mavlink.MAV_RESULT_ACCEPTED:
@@ -103,7 +106,7 @@ class Offboard:
                 "NOT_ARMED", f"arming was accepted but the heartbeat shows disarmed after {timeout:g} s"
             )
 
-    def disarm(self, timeout: float = 3.0, landed_timeout: float = 5.0) -> None:
+    def disarm(self, timeout: float = CONFIRM_TIMEOUT, landed_timeout: float = 5.0) -> None:
         """Wait for the land detector (EXTENDED_SYS_STATE on ground), COMPONENT_ARM_DISARM(0), retried while
         the autopilot answers TEMPORARILY_REJECTED, then wait for the heartbeat to show disarmed."""
         self.run_until(lambda: self.conn.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND, landed_timeout)

@@ -34,7 +34,10 @@ _INT_FORMATS = {
     mavlink.MAV_PARAM_TYPE_UINT32: "<I",
     INT32: "<i",
 }
-TRIES = 3
+TRIES = 8
+"""Requests per parameter (as the handshake's commands: tiltlink.link.mavlink.offboard): a read fails with
+probability ~(1 - (1 - L)**2) ** TRIES at a loss L each way; with 3 tries, 40 % loss on telemetry alone lost one
+of the 30 connect-time reads in most flights (bench.faults), with 8 under 1 in 1 000 per read."""
 TRY_TIMEOUT = 0.5  # [s] per try
 WINDOW = 8
 """PARAM_REQUEST_READs in flight at once (``read_many``): a few, so a slow link or PX4's send queue is not flooded."""
