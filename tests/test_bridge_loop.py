@@ -237,7 +237,7 @@ class _Params:
     """An in-memory parameter service with PX4's names, for CONFIG's rotors (closed over by the fake link)."""
 
     def __init__(self) -> None:
-        from tiltlink.link.px4_units import rotors_of
+        from tiltlink.px4.units import rotors_of
 
         self.values: dict[str, float | int] = {"CA_ROTOR_COUNT": 4}
         for i, r in enumerate(rotors_of(CONFIG.geometry)):

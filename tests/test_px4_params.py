@@ -23,9 +23,9 @@ from tiltlink.experiments.sitl_process import free_udp_port
 from tiltlink.link.errors import ParamError, ParamMissing
 from tiltlink.link.mavlink.params import ParamClient, decode_value, encode_value
 from tiltlink.link.mavlink.transport import Link
-from tiltlink.link.px4_units import allocator_units, rotors_of
-from tiltlink.link.px4_vehicle import Px4Vehicle, layout_mismatch, matched_rate_params, rate_loop_fractions
 from tiltlink.log import NullRecorder
+from tiltlink.px4.units import allocator_units, rotors_of
+from tiltlink.px4.vehicle import Px4Vehicle, layout_mismatch, matched_rate_params, rate_loop_fractions
 
 ROOT = Path(__file__).resolve().parent.parent
 SIH = load_config(ROOT / "configs" / "sih_quadx.toml")

@@ -26,8 +26,8 @@ from tiltlink.experiments.rate_gains import fly_through_sitl, in_process
 from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
 from tiltlink.link.mavlink.params import ParamClient
 from tiltlink.link.mavlink.transport import Link
-from tiltlink.link.px4_vehicle import LOOP_PARAMS
 from tiltlink.log.read import read_log
+from tiltlink.px4.vehicle import LOOP_PARAMS
 
 pytestmark = pytest.mark.e2e
 

@@ -13,11 +13,12 @@ from hypothesis import strategies as st
 
 from tiltlink.control.config import load_config
 from tiltlink.link.errors import LinkError
-from tiltlink.link.px4_units import allocator_units, torque_thrust_setpoint
 from tiltlink.link.zenoh import messages as m
 from tiltlink.link.zenoh.cdr import CdrError, MessageType
 from tiltlink.link.zenoh.discovery import parse_token
 from tiltlink.link.zenoh.session import parse_locator
+from tiltlink.px4.setpoints import torque_thrust_setpoint
+from tiltlink.px4.units import allocator_units
 
 ROOT = Path(__file__).resolve().parents[1]
 HASH = "78573ab1d26b08f3f494a16476cc896af5f8dceb64f6f723b4a2533ff2fbd321"

@@ -1,7 +1,7 @@
 """The vehicle check at connect time and the keep / match / restore policy for PX4's rate loop (issue 13).
 
 At connect (every output mode against an autopilot): read CA_ROTOR_COUNT, CA_ROTORn_PX/PY/KM/CT and the rate
-loop's parameters (``tiltlink.link.px4_vehicle.LOOP_PARAMS``); refuse to fly, exit 2, with one line naming the
+loop's parameters (``tiltlink.px4.vehicle.LOOP_PARAMS``); refuse to fly, exit 2, with one line naming the
 rotor when PX4's geometry is not the config's; take PX4's normalization from PX4's geometry and the config's
 rotors (``rates`` thrust, ``torque-thrust`` all axes), say it once and record it (metadata ``tiltlink.px4``).
 
@@ -27,8 +27,10 @@ from tiltlink.bridge.options import EXIT_USAGE, BridgeError, BridgeOptions
 from tiltlink.control.geometry import Geometry
 from tiltlink.control.laws import AttitudeGains
 from tiltlink.link.errors import ParamError
-from tiltlink.link.px4_units import AllocatorUnits, allocator_units
-from tiltlink.link.px4_vehicle import (
+from tiltlink.link.vehicle import ParameterService, Tick, VehicleLink
+from tiltlink.log import FlightRecorder
+from tiltlink.px4.units import AllocatorUnits, allocator_units
+from tiltlink.px4.vehicle import (
     LOOP_PARAMS,
     Px4Vehicle,
     layout_mismatch,
@@ -38,8 +40,6 @@ from tiltlink.link.px4_vehicle import (
     rotor_params,
     units_line,
 )
-from tiltlink.link.vehicle import ParameterService, Tick, VehicleLink
-from tiltlink.log import FlightRecorder
 
 METADATA = "tiltlink.px4"
 SKIP_HINT = "pass --skip-vehicle-check for an autopilot that does not expose them"

@@ -16,8 +16,8 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any, NamedTuple, Protocol
 
 from tiltlink.control.controller import ControlOutput
-from tiltlink.link.px4_units import AllocatorUnits
 from tiltlink.link.state import TelemetryState
+from tiltlink.px4.units import AllocatorUnits
 
 #: the numbers one set point carries, in the output mode's own units (normalized, FRD where applicable)
 Commands = tuple[float, ...]

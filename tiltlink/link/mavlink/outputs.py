@@ -17,7 +17,7 @@ s_t = mean of M_thrust). For the plus and X quads this is roll = tau_x / (2 L T_
 yaw = tau_z / (4 kappa T_max), throttle = f / (4 T_max) (L arm length [m], kappa [N m / N]). Roll, pitch, yaw
 are clamped to [-1, 1], throttle to [0, 1]. The applied (allocated) f and tau are sent, so PX4's mixer
 reproduces the rotor thrusts exactly. Once PX4's CA_ROTOR* are read (``use_units``), each axis is divided by the
-physical size of PX4's own normalized unit instead (``tiltlink.link.px4_units``; the same numbers when PX4's
+physical size of PX4's own normalized unit instead (``tiltlink.px4.units``; the same numbers when PX4's
 geometry is the config's).
 
 ``rates`` (SET_ATTITUDE_TARGET, PX4 v1.14+, body FRD): body rates
@@ -42,8 +42,8 @@ from tiltlink.control.controller import ControlOutput
 from tiltlink.control.geometry import Geometry
 from tiltlink.link.frames import body_flu_to_frd
 from tiltlink.link.mavlink.framing import FramePacker, mavlink
-from tiltlink.link.px4_units import AllocatorUnits, torque_thrust_setpoint
-from tiltlink.link.setpoints import clamp, motor_command, motor_thrust, rates_thrust
+from tiltlink.px4.setpoints import clamp, motor_command, motor_thrust, rates_thrust, torque_thrust_setpoint
+from tiltlink.px4.units import AllocatorUnits
 
 MODES = ("motors", "torque-thrust", "rates")
 
@@ -142,7 +142,7 @@ class OutputEncoder:
         self.packer = FramePacker(msg_id)
 
     def use_units(self, units: AllocatorUnits) -> None:
-        """Normalize with PX4's units as PX4 derives them from its CA_ROTOR* (``px4_units.allocator_units``):
+        """Normalize with PX4's units as PX4 derives them from its CA_ROTOR* (``tiltlink.px4.units.allocator_units``):
         ``rates`` thrust = f / units.thrust, ``torque-thrust`` every axis. Called at connect time, before flying."""
         self.thrust_unit = float(units.thrust)
         if self.mode == "torque-thrust":

@@ -21,9 +21,9 @@ from tiltlink.link.mavlink.params import ParamClient
 from tiltlink.link.mavlink.signing import Signing, strip_signature
 from tiltlink.link.mavlink.telemetry import RAW_IDS, Telemetry
 from tiltlink.link.mavlink.transport import Link, LinkError, result_name
-from tiltlink.link.px4_units import AllocatorUnits
 from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.vehicle import Commands, Tick, WireItem
+from tiltlink.px4.units import AllocatorUnits
 
 #: where the vehicle usually is, per output mode
 DEFAULT_CONNECT = {

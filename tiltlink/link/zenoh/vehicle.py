@@ -27,9 +27,7 @@ import zenoh
 from tiltlink.control.controller import ControlOutput
 from tiltlink.control.geometry import Geometry
 from tiltlink.link.errors import HeartbeatTimeout, LinkError, PeerLost
-from tiltlink.link.px4_units import AllocatorUnits, allocator_units, torque_thrust_setpoint
 from tiltlink.link.rates import RateMeter
-from tiltlink.link.setpoints import motor_command, rates_thrust
 from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.vehicle import Commands, Tick, WireItem
 from tiltlink.link.zenoh import messages as msg
@@ -38,6 +36,8 @@ from tiltlink.link.zenoh.discovery import Endpoint, parse_token, token_key
 from tiltlink.link.zenoh.handshake import Handshake
 from tiltlink.link.zenoh.session import open_session, parse_locator
 from tiltlink.link.zenoh.telemetry import NAV_STATE_NAMES, ZenohTelemetry
+from tiltlink.px4.setpoints import motor_command, rates_thrust, torque_thrust_setpoint
+from tiltlink.px4.units import AllocatorUnits, allocator_units
 
 SETPOINT_TOPICS = {
     "motors": ("/fmu/in/actuator_motors",),

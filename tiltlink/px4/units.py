@@ -3,9 +3,10 @@
 PX4 builds the effectiveness matrix E of its rotors (per actuator unit, body FRD: roll, pitch, yaw moment and z
 force), takes the pseudo-inverse M and scales M's columns: roll and pitch both by
 max(|M_roll| / sqrt(n_roll / 2), |M_pitch| / sqrt(n_pitch / 2)) (n = rotors with a non-zero entry), yaw by the
-largest entry of M_yaw, thrust by the mean |entry| of M_thrust (../shared/notes/px4-observed.md). One normalized
-unit of a control is then the physical torque [N m] or thrust [N] that the scaled column produces on the real
-rotors. For PX4's SIH quad-x: roll and pitch 2.828 N m, yaw 0.400 N m, thrust 20 N.
+largest entry of M_yaw, thrust by the mean |entry| of M_thrust (as PX4's allocator source does, and as the
+motor outputs in a PX4 SIH log confirm). One normalized unit of a control is then the physical torque [N m] or
+thrust [N] that the scaled column produces on the real rotors. For PX4's SIH quad-x: roll and pitch 2.828 N m
+(= 2 sqrt(2) 0.2 m 5 N), yaw 0.400 N m (= 4 x 0.1), thrust 20 N (= 4 x 5 N).
 
 Here the rotors are the config's (positions, spins, kappa, u_max; a linear thrust curve, as SIH's). Rotor i at
 (x_i, y_i) FLU is at (x_i, -y_i) FRD; thrust T_i = u_max c_i along -z FRD; yaw moment -s_i kappa T_i (FRD), s_i =
@@ -21,8 +22,7 @@ from typing import NamedTuple
 import numpy as np
 
 from tiltlink.control.geometry import Geometry
-from tiltlink.link.frames import Vec3, body_flu_to_frd
-from tiltlink.link.setpoints import clamp
+from tiltlink.link.frames import body_flu_to_frd
 
 
 class AllocatorUnits(NamedTuple):
@@ -92,16 +92,4 @@ def allocator_units(geometry: Geometry, px4_rotors: Sequence[Px4Rotor] | None = 
     return AllocatorUnits(float(wrench[0, 0]), float(wrench[1, 1]), float(wrench[2, 2]), float(wrench[3, 3]))
 
 
-def torque_thrust_setpoint(f: float, tau_flu: Vec3, units: AllocatorUnits) -> tuple[float, float, float, float]:
-    """(roll, pitch, yaw in [-1, 1], thrust in [0, 1]) normalized for PX4's allocator, from collective thrust f [N]
-    and body torque FLU [N m]. The thrust set point's z is minus the returned thrust (z down in FRD)."""
-    tx, ty, tz = body_flu_to_frd(tau_flu)
-    return (
-        clamp(tx / units.roll, -1.0, 1.0),
-        clamp(ty / units.pitch, -1.0, 1.0),
-        clamp(tz / units.yaw, -1.0, 1.0),
-        clamp(f / units.thrust, 0.0, 1.0),
-    )
-
-
-__all__ = ["AllocatorUnits", "Px4Rotor", "allocator_units", "rotors_of", "torque_thrust_setpoint"]
+__all__ = ["AllocatorUnits", "Px4Rotor", "allocator_units", "rotors_of"]

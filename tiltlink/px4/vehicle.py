@@ -1,12 +1,12 @@
 """The vehicle as PX4 describes it in its parameters, against the config: pure comparisons and unit conversions.
 
-No sockets here: the parameters arrive as a ``{name: value}`` mapping (``tiltlink.link.mavlink.params`` reads
-them). What is read (issue 13): CA_ROTOR_COUNT, CA_ROTORn_PX/PY/KM/CT (the allocator's geometry, body FRD),
+No sockets here: the parameters arrive as a ``{name: value}`` mapping (a link's parameter service reads
+them). What is read: CA_ROTOR_COUNT, CA_ROTORn_PX/PY/KM/CT (the allocator's geometry, body FRD),
 MC_{ROLL,PITCH,YAW}RATE_P/I/D/K/FF (the rate loop, normalized torque per rad/s), MC_YAW_TQ_CUTOFF [Hz],
 MPC_THR_HOVER, THR_MDL_FAC, COM_OF_LOSS_T [s].
 
 PX4's rate loop is torque_norm = K (P e + I + D d(-omega)/dt) + FF omega_sp per axis; one normalized unit of
-torque is ``AllocatorUnits`` [N m] (``tiltlink.link.px4_units``), so PX4's proportional gain is K P unit
+torque is ``AllocatorUnits`` [N m] (``tiltlink.px4.units``), so PX4's proportional gain is K P unit
 [N m / (rad/s)] against the law's K_d [N m s] (eq. (21) through ``rates`` mode: tau = K_d (omega_sp - omega)).
 """
 
@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from tiltlink.control.geometry import Geometry
 from tiltlink.control.laws import AttitudeGains as Gains
 from tiltlink.link.frames import body_flu_to_frd
-from tiltlink.link.px4_units import AllocatorUnits, Px4Rotor
+from tiltlink.px4.units import AllocatorUnits, Px4Rotor
 
 AXES = ("ROLL", "PITCH", "YAW")
 RATE_TERMS = ("P", "I", "D", "K", "FF")

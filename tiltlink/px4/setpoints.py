@@ -1,12 +1,14 @@
-"""Set-point normalizations every link shares: rotor thrust -> motor command through the thrust curve, and body
-rates + thrust for PX4's rate loop. Each is the exact inverse of what the receiving side applies."""
+"""PX4's set-point conventions, the normalizations every link shares: rotor thrust -> motor command through the
+thrust curve (THR_MDL_FAC), body rates + thrust for PX4's rate loop, and torque + thrust in the units of PX4's
+control allocator. Each is the exact inverse of what the receiving side applies."""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
 
-from tiltlink.link.frames import body_flu_to_frd
+from tiltlink.link.frames import Vec3, body_flu_to_frd
+from tiltlink.px4.units import AllocatorUnits
 
 
 def clamp(x: float, lo: float, hi: float) -> float:
@@ -52,4 +54,16 @@ def rates_thrust(
     )
 
 
-__all__ = ["clamp", "motor_command", "motor_thrust", "rates_thrust"]
+def torque_thrust_setpoint(f: float, tau_flu: Vec3, units: AllocatorUnits) -> tuple[float, float, float, float]:
+    """(roll, pitch, yaw in [-1, 1], thrust in [0, 1]) normalized for PX4's allocator, from collective thrust f [N]
+    and body torque FLU [N m]. The thrust set point's z is minus the returned thrust (z down in FRD)."""
+    tx, ty, tz = body_flu_to_frd(tau_flu)
+    return (
+        clamp(tx / units.roll, -1.0, 1.0),
+        clamp(ty / units.pitch, -1.0, 1.0),
+        clamp(tz / units.yaw, -1.0, 1.0),
+        clamp(f / units.thrust, 0.0, 1.0),
+    )
+
+
+__all__ = ["clamp", "motor_command", "motor_thrust", "rates_thrust", "torque_thrust_setpoint"]
