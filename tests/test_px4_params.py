@@ -17,15 +17,24 @@ from px4_param_fake import INT32, REAL32, SIH_PARAMS, FakePx4, f32
 
 from tiltlink.app.cli import main
 from tiltlink.bridge.options import EXIT_USAGE, BridgeError, BridgeOptions
-from tiltlink.bridge.vehicle_params import VehicleParams, read_params_file
+from tiltlink.bridge.vehicle_params import VehicleParams
 from tiltlink.control.config import load_config
 from tiltlink.experiments.sitl_process import free_udp_port
 from tiltlink.link.errors import ParamError, ParamMissing
 from tiltlink.link.mavlink.params import ParamClient, decode_value, encode_value
 from tiltlink.link.mavlink.transport import Link
 from tiltlink.log import NullRecorder
+from tiltlink.px4.params_file import read_params_file
 from tiltlink.px4.units import allocator_units, rotors_of
-from tiltlink.px4.vehicle import Px4Vehicle, layout_mismatch, matched_rate_params, rate_loop_fractions
+from tiltlink.px4.vehicle import (
+    LOOP_PARAMS,
+    Px4Vehicle,
+    layout_mismatch,
+    matched_rate_params,
+    rate_loop_fractions,
+    rotor_params,
+)
+from tiltlink.px4.vehicle_check import VehicleMismatch, check_vehicle, read_vehicle_params
 
 ROOT = Path(__file__).resolve().parent.parent
 SIH = load_config(ROOT / "configs" / "sih_quadx.toml")
@@ -167,6 +176,28 @@ def test_rate_gains_against_kd_and_the_matched_values() -> None:
     assert all(m[f"MC_{a}RATE_K"] == 1.0 for a in ("ROLL", "PITCH", "YAW")) and m["MC_YAW_TQ_CUTOFF"] == 0.0
     matched = _vehicle(**m)
     assert rate_loop_fractions(matched, SIH.attitude, units) == pytest.approx((1.0, 1.0, 1.0))
+
+
+def test_the_check_reads_the_count_then_its_rotors_then_the_rate_loop() -> None:
+    asked: list[tuple[str, ...]] = []
+
+    def get_many(names: tuple[str, ...]) -> dict[str, float | int]:
+        asked.append(names)
+        return {n: SIH_VALUES[n] for n in names}
+
+    values = read_vehicle_params(get_many, with_geometry=True)
+    assert asked[0] == ("CA_ROTOR_COUNT",) and asked[1] == rotor_params(4) and asked[2] == LOOP_PARAMS
+    check = check_vehicle(values, SIH.geometry, SIH.attitude, with_geometry=True)
+    assert check.units.thrust == pytest.approx(20.0) and [round(100 * f) for f in check.fractions] == [94, 94, 40]
+    assert check.metadata("keep")["rate_loop_fraction_of_kd"]["yaw"] == pytest.approx(0.4, abs=5e-3)
+    asked.clear()
+    loop_only = read_vehicle_params(get_many, with_geometry=False)
+    assert asked == [LOOP_PARAMS]
+    assert check_vehicle(loop_only, SIH.geometry, SIH.attitude, with_geometry=False).units_line.endswith(
+        "(the config's geometry: --skip-vehicle-check)"
+    )
+    with pytest.raises(VehicleMismatch, match=r"^config against the vehicle: rotor 1 disagrees"):
+        check_vehicle({**values, "CA_ROTOR1_KM": -0.05}, SIH.geometry, SIH.attitude, with_geometry=True)
 
 
 # -- the policy (bridge layer) against an in-memory parameter service ----------------------------------------

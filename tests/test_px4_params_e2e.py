@@ -19,7 +19,6 @@ from typing import Any
 import pytest
 from conftest import PYTHON, Proc
 
-from tiltlink.bridge.vehicle_params import read_params_file
 from tiltlink.control.reference import Step
 from tiltlink.experiments.common import load
 from tiltlink.experiments.rate_gains import fly_through_sitl, in_process
@@ -27,6 +26,7 @@ from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
 from tiltlink.link.mavlink.params import ParamClient
 from tiltlink.link.mavlink.transport import Link
 from tiltlink.log.read import read_log
+from tiltlink.px4.params_file import read_params_file
 from tiltlink.px4.vehicle import LOOP_PARAMS
 
 pytestmark = pytest.mark.e2e

@@ -10,10 +10,10 @@ from __future__ import annotations
 import argparse
 
 from tiltlink.app.console import err
-from tiltlink.bridge.vehicle_params import read_params_file
 from tiltlink.link.errors import LinkError, ParamError
 from tiltlink.link.mavlink.params import ParamClient
 from tiltlink.link.mavlink.transport import Link
+from tiltlink.px4.params_file import read_params_file
 
 
 def restore_command(args: argparse.Namespace) -> int:

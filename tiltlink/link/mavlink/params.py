@@ -1,6 +1,6 @@
 """PX4's parameter protocol over MAVLink, as a client: PARAM_REQUEST_READ by name and PARAM_SET with its echo.
 
-What PX4 does (../shared/notes/px4-observed.md): PARAM_REQUEST_READ by name is answered with one PARAM_VALUE
+What PX4 does (observed on PX4 SITL, v1.17-dev): PARAM_REQUEST_READ by name is answered with one PARAM_VALUE
 (with the index); an unknown name with PARAM_ERROR (error 1, MAV_PARAM_ERROR_DOES_NOT_EXIST); PARAM_SET with a
 PARAM_VALUE carrying the new value at once. Integer parameters (param_type INT8..INT32) travel **bytewise**: the
 integer's four bytes sit in the float field (PX4 advertises MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE:
@@ -169,11 +169,7 @@ class ParamClient:
                 for name in list(asked):
                     m = conn.param_values.pop(name, None)
                     if m is not None:
-                        ptype = int(m.param_type)
-                        self.types[name] = ptype
-                        out[name] = ParamValue(
-                            name, decode_value(float(m.param_value), ptype), ptype, int(m.param_index)
-                        )
+                        out[name] = self._answer(name, m)
                         asked.remove(name)
                     elif (error := conn.param_errors.pop(name, None)) is not None:
                         raise ParamMissing(f"PX4 answered PARAM_REQUEST_READ {name} with {_error_name(error)}")
@@ -189,16 +185,6 @@ class ParamClient:
     def get_many(self, names: Iterable[str]) -> dict[str, float | int]:
         """The values of ``names`` (``ParameterService``), read in windows (``read_many``)."""
         return {name: p.value for name, p in self.read_many(names).items()}
-
-    def read_all(self, names: Iterable[str], optional: Iterable[str] = ()) -> dict[str, ParamValue]:
-        """Every name in ``names`` (raises on the first missing one) and those of ``optional`` PX4 has."""
-        out = {name: self.read(name) for name in names}
-        for name in optional:
-            try:
-                out[name] = self.read(name)
-            except ParamMissing:
-                pass
-        return out
 
     def get(self, name: str) -> float | int:
         """The value of ``name`` (``ParameterService``)."""
