@@ -43,7 +43,7 @@ SIH_VALUES = {k: v for k, (v, _) in SIH_PARAMS.items()}
 
 # -- bytewise encoding ----------------------------------------------------------------------------------------
 def test_int32_travels_bytewise_as_px4_sends_it() -> None:
-    wire = encode_value(2, INT32)  # NAV_RCL_ACT = 2 reads as 2.8e-45 as a float (px4-observed.md)
+    wire = encode_value(2, INT32)  # NAV_RCL_ACT = 2 reads as 2.8e-45 as a float, as PX4 sends it
     assert 2.7e-45 < wire < 2.9e-45
     assert decode_value(wire, INT32) == 2 and isinstance(decode_value(wire, INT32), int)
     assert decode_value(encode_value(-7, INT32), INT32) == -7

@@ -33,7 +33,7 @@ pytestmark = pytest.mark.e2e
 
 ROOT = Path(__file__).resolve().parent.parent
 SIH = ROOT / "configs" / "sih_quadx.toml"
-#: PX4's SIH values (px4-observed.md), as the SITL reports them
+#: PX4's SIH airframe values as read from PX4 SITL, and as the built-in SITL reports them
 SIH_RATE_LOOP = {"MC_ROLLRATE_P": 0.15, "MC_ROLLRATE_I": 0.2, "MC_ROLLRATE_D": 0.003, "MC_YAWRATE_P": 0.2,
                  "MC_YAWRATE_I": 0.1, "MC_YAWRATE_K": 1.0, "MC_YAW_TQ_CUTOFF": 2.0}  # fmt: skip
 
