@@ -19,21 +19,21 @@ from typing import Any
 import pytest
 from conftest import PYTHON, Proc
 
-from tiltlink.bridge.vehicle_params import read_params_file
 from tiltlink.control.reference import Step
 from tiltlink.experiments.common import load
 from tiltlink.experiments.rate_gains import fly_through_sitl, in_process
 from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
 from tiltlink.link.mavlink.params import ParamClient
 from tiltlink.link.mavlink.transport import Link
-from tiltlink.link.px4_vehicle import LOOP_PARAMS
 from tiltlink.log.read import read_log
+from tiltlink.px4.params_file import read_params_file
+from tiltlink.px4.vehicle import LOOP_PARAMS
 
 pytestmark = pytest.mark.e2e
 
 ROOT = Path(__file__).resolve().parent.parent
 SIH = ROOT / "configs" / "sih_quadx.toml"
-#: PX4's SIH values (px4-observed.md), as the SITL reports them
+#: PX4's SIH airframe values as read from PX4 SITL, and as the built-in SITL reports them
 SIH_RATE_LOOP = {"MC_ROLLRATE_P": 0.15, "MC_ROLLRATE_I": 0.2, "MC_ROLLRATE_D": 0.003, "MC_YAWRATE_P": 0.2,
                  "MC_YAWRATE_I": 0.1, "MC_YAWRATE_K": 1.0, "MC_YAW_TQ_CUTOFF": 2.0}  # fmt: skip
 
