@@ -1,0 +1,14 @@
+"""VehicleAttitude: fields of PX4 msg/VehicleAttitude.msg per revision (generated from PX4/px4_msgs)."""
+
+from tiltlink.wire.uorb.revision import Revision
+
+REVISIONS = (
+    Revision(
+        px4=("v1.14", "v1.15", "v1.16", "v1.17", "main"),
+        version=0,
+        fields="""
+            uint64 timestamp; uint64 timestamp_sample; float32[4] q; float32[4] delta_q_reset;
+            uint8 quat_reset_counter
+        """,
+    ),
+)

@@ -1,0 +1,14 @@
+"""VehicleRatesSetpoint: fields of PX4 msg/VehicleRatesSetpoint.msg per revision (generated from PX4/px4_msgs)."""
+
+from tiltlink.wire.uorb.revision import Revision
+
+REVISIONS = (
+    Revision(
+        px4=("v1.14", "v1.15", "v1.16", "v1.17", "main"),
+        version=0,
+        fields="""
+            uint64 timestamp; float32 roll; float32 pitch; float32 yaw; float32[3] thrust_body;
+            bool reset_integral
+        """,
+    ),
+)
