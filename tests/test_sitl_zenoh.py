@@ -1,12 +1,11 @@
-"""The SITL's Zenoh role without a network: its CDR codec against PX4's layouts (../shared/notes/px4-zenoh.md),
-PX4's names (keys, liveliness tokens, GID, attachment), PX4's allocator units, and the autopilot driven sample by
-sample in process (OFFBOARD rules, the three set-point paths, commands, hostile input fuzzed with hypothesis).
-The same role over a real router is in tests/test_sitl_zenoh_e2e.py."""
+"""The SITL's Zenoh role without a network: PX4's trailing bytes and locators, PX4's allocator units, and the
+autopilot driven sample by sample in process (OFFBOARD rules, the three set-point paths, commands, hostile input
+fuzzed with hypothesis). The wire formats are tested in tests/test_wire_*.py. The same role over a real router
+is in tests/test_sitl_zenoh_e2e.py."""
 
 from __future__ import annotations
 
 import math
-import struct
 from pathlib import Path
 from typing import Any
 
@@ -18,123 +17,14 @@ from hypothesis import strategies as st
 from sitl.config import load_vehicle, rotor_geometry
 from sitl.px4.mixer import Px4Mixer
 from sitl.zenoh.autopilot import ZenohAutopilot
-from sitl.zenoh.cdr import CdrError, Layout, parse_fields
-from sitl.zenoh.messages import INPUTS, LAYOUTS, TOPICS
 from sitl.zenoh.session import locator_port, trailing_bytes
-from sitl.zenoh.tokens import (
-    decode_attachment,
-    encode_attachment,
-    entity_token,
-    gid_for,
-    key_expr,
-    node_token,
-)
+from tiltlink.wire.zenoh_names import ZENOH_INPUTS as INPUTS
+from tiltlink.wire.zenoh_names import ZENOH_TOPICS as TOPICS
 
 ROOT = Path(__file__).resolve().parents[1]
 SIH = load_vehicle(ROOT / "configs" / "sih_quadx.toml")
 HOVER = 1.0 * 9.81 / (4 * 5.0)  # SIH: m g / (n T_max), linear thrust curve
 NAN = math.nan
-
-# -- the codec against the notes ----------------------------------------------------------------------------
-SIZES = {
-    "OffboardControlMode": 15, "ActuatorMotors": 68, "VehicleThrustSetpoint": 28, "VehicleTorqueSetpoint": 28,
-    "VehicleCommand": 56, "VehicleCommandAck": 25, "VehicleOdometry": 114, "VehicleAttitude": 49,
-    "VehicleAngularVelocity": 40, "VehicleStatus": 81, "VehicleLandDetected": 20, "ModeCompleted": 10,
-    "VehicleRatesSetpoint": 33,
-}  # fmt: skip
-OFFSETS = {
-    "OffboardControlMode": {"timestamp": 0, "position": 8, "body_rate": 12, "thrust_and_torque": 13,
-                            "direct_actuator": 14},
-    "ActuatorMotors": {"timestamp_sample": 8, "reversible_flags": 16, "control": 20},
-    "VehicleThrustSetpoint": {"timestamp_sample": 8, "xyz": 16},
-    "VehicleCommand": {"param1": 8, "param4": 20, "param5": 24, "param6": 32, "param7": 40, "command": 44,
-                       "target_system": 48, "target_component": 49, "source_system": 50, "source_component": 52,
-                       "confirmation": 54, "from_external": 55},
-    "VehicleCommandAck": {"command": 8, "result": 12, "result_param1": 13, "result_param2": 16,
-                          "target_system": 20, "target_component": 22, "from_external": 24},
-    "VehicleOdometry": {"pose_frame": 16, "position": 20, "q": 32, "velocity_frame": 48, "velocity": 52,
-                        "angular_velocity": 64, "position_variance": 76, "orientation_variance": 88,
-                        "velocity_variance": 100, "reset_counter": 112, "quality": 113},
-    "VehicleAttitude": {"q": 16, "delta_q_reset": 32, "quat_reset_counter": 48},
-    "VehicleAngularVelocity": {"xyz": 16, "xyz_derivative": 28},
-    "VehicleStatus": {"arming_state": 24, "latest_disarming_reason": 26, "nav_state_timestamp": 32,
-                      "nav_state_user_intention": 40, "nav_state": 41, "executor_in_charge": 42,
-                      "nav_state_display": 43, "valid_nav_states_mask": 44, "can_set_nav_states_mask": 48,
-                      "failure_detector_status": 52, "hil_state": 54, "vehicle_type": 55, "failsafe": 56,
-                      "failsafe_defer_state": 58, "gcs_connection_lost_counter": 60, "in_transition_to_fw": 65,
-                      "system_type": 66, "system_id": 67, "component_id": 68, "safety_button_available": 69,
-                      "calibration_enabled": 79, "pre_flight_checks_pass": 80},
-    "VehicleLandDetected": {"freefall": 8, "ground_contact": 9, "maybe_landed": 10, "landed": 11},
-    "ModeCompleted": {"result": 8, "nav_state": 9},
-}  # fmt: skip
-
-
-@pytest.mark.parametrize("name", sorted(SIZES))
-def test_body_sizes_and_offsets_are_px4s(name: str) -> None:
-    layout = LAYOUTS[name]
-    assert layout.size == SIZES[name]
-    for field, offset in OFFSETS.get(name, {}).items():
-        assert layout.offsets[field] == offset, field
-
-
-def test_every_layout_is_covered_and_every_topic_has_a_layout() -> None:
-    assert set(LAYOUTS) == set(SIZES)
-    assert {t.type_name for t in TOPICS.values()} <= set(LAYOUTS)
-
-
-def test_vehicle_command_bytes_at_the_notes_offsets() -> None:
-    """A VehicleCommand packed by hand at the offsets of the notes decodes to its values (and back)."""
-    body = bytearray(56)
-    struct.pack_into("<Q", body, 0, 123456789)
-    struct.pack_into("<4f", body, 8, 1.0, 21196.0, -3.5, 0.25)
-    struct.pack_into("<2d", body, 24, 47.397742, 8.545594)
-    struct.pack_into("<fI", body, 40, 488.0, 400)
-    body[48:51] = bytes([1, 1, 255])
-    struct.pack_into("<H", body, 52, 190)
-    body[54], body[55] = 0, 1
-    payload = b"\x00\x01\x00\x00" + bytes(body) + b"\xde\xad" * 13
-    m = LAYOUTS["VehicleCommand"].decode(payload)
-    assert m["timestamp"] == 123456789 and m["command"] == 400
-    assert (m["param1"], m["param2"], m["param3"], m["param4"]) == (1.0, 21196.0, -3.5, 0.25)
-    assert (m["param5"], m["param6"], m["param7"]) == (47.397742, 8.545594, 488.0)
-    assert (m["target_system"], m["target_component"], m["source_system"], m["source_component"]) == (1, 1, 255, 190)
-    assert m["confirmation"] == 0 and m["from_external"] is True
-    assert LAYOUTS["VehicleCommand"].encode(m) == payload[:60]
-
-
-def test_decoding_ignores_trailing_bytes_and_refuses_short_or_foreign_payloads() -> None:
-    layout = LAYOUTS["VehicleOdometry"]
-    values = {**layout.defaults(), "timestamp": 7, "q": (1.0, 0.0, 0.0, 0.0), "quality": -3, "pose_frame": 1}
-    wire = layout.encode(values, trailing=b"\xff" * 26)
-    assert len(wire) == 4 + 114 + 26
-    assert layout.decode(wire) == values
-    assert layout.decode(wire[:118]) == values
-    for short in (b"", b"\x00\x01\x00\x00", wire[:117]):
-        with pytest.raises(CdrError):
-            layout.decode(short)
-    with pytest.raises(CdrError):
-        layout.decode(b"\x00\x00\x00\x00" + wire[4:])  # big-endian CDR: not what PX4 sends
-    with pytest.raises(CdrError):
-        layout.encode({"pose_frame": 256})
-    with pytest.raises(CdrError):
-        layout.encode({"position": (1.0, 2.0, 3.0, 4.0)})
-
-
-def test_msg_text_parsing_skips_constants_and_comments() -> None:
-    fields = parse_fields("""
-        uint32 MESSAGE_VERSION = 0
-        uint64 timestamp # [us]
-        uint8 ARMING_STATE_ARMED = 2
-        float32[3] xyz
-        bool flag
-    """)
-    assert [(f.type, f.name, f.count) for f in fields] == [("uint64", "timestamp", 0), ("float32", "xyz", 3),
-                                                          ("bool", "flag", 0)]  # fmt: skip
-    assert Layout("X", fields).size == 8 + 12 + 1
-    with pytest.raises(ValueError):
-        parse_fields("string name")
-    with pytest.raises(ValueError):
-        parse_fields("float32[] xs")
 
 
 def test_trailing_bytes_like_px4() -> None:
@@ -146,28 +36,7 @@ def test_trailing_bytes_like_px4() -> None:
         assert 24 <= n <= 31 and (4 + size + n) % 8 == 0
 
 
-# -- names ----------------------------------------------------------------------------------------------------
-def test_keys_tokens_gid_and_attachment_as_px4_writes_them() -> None:
-    motors = TOPICS["/fmu/in/actuator_motors"]
-    assert key_expr(0, motors) == (
-        "0/fmu/in/actuator_motors/px4_msgs::msg::dds_::ActuatorMotors_/"
-        "RIHS01_78573ab1d26b08f3f494a16476cc896af5f8dceb64f6f723b4a2533ff2fbd321"
-    )
-    gid = gid_for(1)
-    assert gid.hex() == "aabbcc00000000000000000000000000"
-    zid = "0123456789abcdef0123456789abcdef"
-    assert node_token(0, zid, gid) == f"@ros2_lv/0/{zid}/0/0/NN/%/%/px4_aabbcc00000000000000000000000000"
-    assert entity_token(0, zid, gid, motors, "MS") == (
-        f"@ros2_lv/0/{zid}/0/11/MS/%/%/px4_aabbcc00000000000000000000000000/%fmu%in%actuator_motors/"
-        "px4_msgs::msg::dds_::ActuatorMotors_/RIHS01_78573ab1d26b08f3f494a16476cc896af5f8dceb64f6f723b4a2533ff2fbd321"
-        "/::,7:,:,:,,"
-    )
-    assert gid_for(2) != gid and gid_for(2)[:3] == gid[:3] and gid_for(2)[3] == 1
-    att = encode_attachment(42, 1_234_567, gid)
-    assert len(att) == 33 and att[16] == 16 and att[17:] == gid
-    assert decode_attachment(att) == (42, 1_234_567, gid)
-    with pytest.raises(ValueError):
-        decode_attachment(att[:-1])
+def test_locator_ports() -> None:
     assert locator_port("tcp/127.0.0.1:7447") == 7447 and locator_port("tcp/[::1]:17447#iface=lo") == 17447
 
 
@@ -196,7 +65,7 @@ class InProcess:
 
     def send(self, name: str, **fields: Any) -> bool:
         topic = TOPICS[name]
-        return self.ap.receive(key_expr(0, topic), topic.layout.encode(fields))
+        return self.ap.receive(topic.key(0), topic.layout.encode(fields))
 
     def command(self, cmd: int, *params: float, target: int = 1) -> int | None:
         n = len(self.acks())
@@ -325,9 +194,9 @@ def test_bad_input_is_counted_and_reported_once() -> None:
     sim = InProcess()
     motors = TOPICS["/fmu/in/actuator_motors"]
     for _ in range(3):
-        assert not sim.ap.receive(key_expr(0, motors), b"\x00\x01\x00\x00" + bytes(10))
+        assert not sim.ap.receive(motors.key(0), b"\x00\x01\x00\x00" + bytes(10))
         assert not sim.ap.receive("0/fmu/in/actuator_motors/px4_msgs::msg::dds_::ActuatorMotors_/RIHS01_00", b"")
-    assert sim.send("/fmu/in/actuator_motors", control=[math.inf] * 4)  # a set point all the same: a tick
+    assert sim.send("/fmu/in/actuator_motors", control=[math.inf] * 4 + [0.0] * 8)  # all the same: a tick
     assert not sim.send("/fmu/in/vehicle_thrust_setpoint", xyz=(0.0, NAN, 0.0))
     assert not sim.send("/fmu/in/offboard_control_mode", position=True)
     c = sim.ap.counters
@@ -342,11 +211,11 @@ def test_another_domain_is_the_first_key_segment() -> None:
     ap = ZenohAutopilot(SIH, lambda t, f: None, domain=5)
     topic = TOPICS["/fmu/in/offboard_control_mode"]
     payload = topic.layout.encode({"direct_actuator": True})
-    assert not ap.receive(key_expr(0, topic), payload)
+    assert not ap.receive(topic.key(0), payload)
     assert ap.counters["sample on a key this autopilot does not subscribe to"] == 1
-    ap.receive(key_expr(5, topic), payload)
+    ap.receive(topic.key(5), payload)
     assert ap.commander.offboard_alive(ap.t) and ap.sp_kind == "motors"
-    assert key_expr(5, topic).startswith("5/fmu/in/offboard_control_mode/")
+    assert topic.key(5).startswith("5/fmu/in/offboard_control_mode/")
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -356,7 +225,7 @@ def test_fuzzed_payloads_never_crash_and_are_counted(which: str, payload: bytes,
     sim = _FUZZ_SIM
     data = (b"\x00\x01\x00\x00" + payload) if header else payload
     before = sum(sim.ap.counters.values())
-    sim.ap.receive(key_expr(0, TOPICS[which]), data)
+    sim.ap.receive(TOPICS[which].key(0), data)
     sim.ap.process_commands()
     sim.ap.tick()
     if len(data) < 4 + TOPICS[which].layout.size or data[:2] != b"\x00\x01":

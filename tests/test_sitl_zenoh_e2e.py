@@ -22,8 +22,10 @@ import pytest
 import zenoh
 from conftest import PYTHON, Proc, free_port
 
-from sitl.zenoh.messages import INPUTS, OUTPUTS, TOPICS
-from sitl.zenoh.tokens import decode_attachment, entity_token, key_expr, node_token
+from tiltlink.wire.zenoh_names import ZENOH_INPUTS as INPUTS
+from tiltlink.wire.zenoh_names import ZENOH_OUTPUTS as OUTPUTS
+from tiltlink.wire.zenoh_names import ZENOH_TOPICS as TOPICS
+from tiltlink.wire.zenoh_names import decode_attachment, entity_token, node_token
 
 pytestmark = pytest.mark.e2e
 
@@ -72,7 +74,7 @@ class Router:
     def put(self, name: str, **fields: Any) -> None:
         topic = TOPICS[name]
         # BLOCK: a lockstep client must not lose set points (a lost one is a period the SITL never simulates)
-        self.session.put(key_expr(self.domain, topic), topic.layout.encode(fields),
+        self.session.put(topic.key(self.domain), topic.layout.encode(fields),
                          congestion_control=zenoh.CongestionControl.BLOCK)  # fmt: skip
 
     def wait_for(self, pred: Callable[[Rx], bool], timeout: float = 5.0, start: int = 0) -> Rx | None:
@@ -336,7 +338,7 @@ def test_reconnects_after_the_router_restarts(spawn: Callable[..., Proc]) -> Non
 def test_garbage_through_the_router_is_survived_and_counted(spawn: Callable[..., Proc], router: Router) -> None:
     proc = start(spawn, router)
     rng = random.Random(11)
-    keys = [key_expr(0, t) for t in INPUTS] + ["0/fmu/in/actuator_motors/px4_msgs::msg::dds_::ActuatorMotors_/x"]
+    keys = [t.key(0) for t in INPUTS] + ["0/fmu/in/actuator_motors/px4_msgs::msg::dds_::ActuatorMotors_/x"]
     for _ in range(300):
         data = rng.randbytes(rng.randrange(0, 90))
         if rng.random() < 0.5:

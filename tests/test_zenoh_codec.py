@@ -1,10 +1,9 @@
-"""The Zenoh link's pure parts: CDR layouts (sizes and offsets as PX4 sends them), decoding from the front,
-token parsing, locators, and PX4's allocator normalization."""
+"""The Zenoh link's pure parts: token parsing, locators, PX4's allocator normalization, and hostile payloads at
+its subscribers. The CDR codec and PX4's layouts are tested in tests/test_wire_cdr.py and test_wire_uorb.py."""
 
 from __future__ import annotations
 
 import math
-import struct
 from pathlib import Path
 
 import pytest
@@ -14,109 +13,11 @@ from hypothesis import strategies as st
 from tiltlink.control.config import load_config
 from tiltlink.link.errors import LinkError
 from tiltlink.link.px4_units import allocator_units, torque_thrust_setpoint
-from tiltlink.link.zenoh import messages as m
-from tiltlink.link.zenoh.cdr import CdrError, MessageType
-from tiltlink.link.zenoh.discovery import parse_token
 from tiltlink.link.zenoh.session import parse_locator
+from tiltlink.wire.zenoh_names import ZENOH_OUTPUTS, parse_token
 
 ROOT = Path(__file__).resolve().parents[1]
 HASH = "78573ab1d26b08f3f494a16476cc896af5f8dceb64f6f723b4a2533ff2fbd321"
-
-#: body sizes as PX4 main serializes them (px4-zenoh.md); VehicleLandDetected: the leading fields we read
-SIZES = {
-    m.OFFBOARD_CONTROL_MODE: 15,
-    m.ACTUATOR_MOTORS: 68,
-    m.VEHICLE_THRUST_SETPOINT: 28,
-    m.VEHICLE_TORQUE_SETPOINT: 28,
-    m.VEHICLE_RATES_SETPOINT: 33,
-    m.VEHICLE_COMMAND: 56,
-    m.VEHICLE_COMMAND_ACK: 25,
-    m.VEHICLE_ODOMETRY: 114,
-    m.VEHICLE_ATTITUDE: 49,
-    m.VEHICLE_ANGULAR_VELOCITY: 40,
-    m.VEHICLE_STATUS: 81,
-}
-
-
-@pytest.mark.parametrize("msg", list(SIZES), ids=lambda t: t.name)
-def test_body_sizes_are_pxs(msg: MessageType) -> None:
-    assert msg.size == SIZES[msg]
-
-
-def _offset(msg: MessageType, field: str) -> int:
-    """Byte offset of ``field`` in the body, found by encoding a marker value (independent of the layout code)."""
-    zero = msg.codec.encode({})
-    kind = next(k for n, k, _ in msg.fields if n == field)
-    marker = {"u8": 0xA5, "bool": True, "u16": 0xA5A5, "u32": 0xA5A5A5A5, "f32": -1.2345, "f64": -1.2345,
-              "u64": 0xA5A5A5A5A5A5A5A5, "i32": -0x5A5A5A5A, "i8": -91}[kind]  # fmt: skip
-    count = next(c for n, _, c in msg.fields if n == field)
-    body = msg.codec.encode({field: marker if count == 1 else [marker] * count})
-    diff = [i for i, (a, b) in enumerate(zip(zero, body)) if a != b]
-    return diff[0] - 4
-
-
-@pytest.mark.parametrize(
-    ("msg", "field", "offset"),
-    [
-        (m.ACTUATOR_MOTORS, "control", 20),
-        (m.VEHICLE_COMMAND, "param5", 24),
-        (m.VEHICLE_COMMAND, "command", 44),
-        (m.VEHICLE_COMMAND, "source_component", 52),
-        (m.VEHICLE_COMMAND, "from_external", 55),
-        (m.VEHICLE_COMMAND_ACK, "result_param2", 16),
-        (m.VEHICLE_COMMAND_ACK, "target_component", 22),
-        (m.VEHICLE_ODOMETRY, "position", 20),
-        (m.VEHICLE_ODOMETRY, "q", 32),
-        (m.VEHICLE_ODOMETRY, "velocity", 52),
-        (m.VEHICLE_ODOMETRY, "angular_velocity", 64),
-        (m.VEHICLE_ODOMETRY, "quality", 113),
-        (m.VEHICLE_STATUS, "nav_state_timestamp", 32),
-        (m.VEHICLE_STATUS, "nav_state", 41),
-        (m.VEHICLE_STATUS, "valid_nav_states_mask", 44),
-        (m.VEHICLE_STATUS, "failsafe", 56),
-        (m.VEHICLE_STATUS, "system_id", 67),
-        (m.VEHICLE_STATUS, "pre_flight_checks_pass", 80),
-    ],
-)
-def test_field_offsets_are_pxs(msg: MessageType, field: str, offset: int) -> None:
-    assert _offset(msg, field) == offset
-
-
-def test_decoding_reads_the_body_from_the_front_and_ignores_trailing_bytes() -> None:
-    body = m.VEHICLE_ODOMETRY.codec.encode({"timestamp": 7, "q": [1.0, 0.0, 0.0, 0.0], "quality": -3})
-    assert len(body) == 4 + 114
-    d = m.VEHICLE_ODOMETRY.codec.decode(body + bytes(range(26)))  # PX4: 140 B on the wire
-    assert d["timestamp"] == 7 and d["q"] == [1.0, 0.0, 0.0, 0.0] and d["quality"] == -3
-
-
-def test_short_payloads_and_wrong_encapsulation_are_errors() -> None:
-    body = m.VEHICLE_STATUS.codec.encode({"system_id": 1})
-    with pytest.raises(CdrError, match="need 85"):
-        m.VEHICLE_STATUS.codec.decode(body[:-1])
-    with pytest.raises(CdrError, match="little endian"):
-        m.VEHICLE_STATUS.codec.decode(b"\x00\x00" + body[2:])  # big-endian CDR
-
-
-@settings(max_examples=200, deadline=None)
-@given(st.binary(max_size=200))
-def test_garbage_never_crashes_a_decoder(data: bytes) -> None:
-    for msg in SIZES:
-        try:
-            msg.codec.decode(data)
-        except CdrError:
-            pass
-
-
-@settings(max_examples=100, deadline=None)
-@given(
-    st.lists(st.floats(width=32, allow_nan=False), min_size=12, max_size=12),
-    st.integers(0, 2**64 - 1),
-)
-def test_actuator_motors_round_trip_matches_a_hand_written_layout(control: list[float], ts: int) -> None:
-    payload = m.ACTUATOR_MOTORS.codec.pack(ts, ts, 3, *control)
-    hand = b"\x00\x01\x00\x00" + struct.pack("<QQH2x12f", ts, ts, 3, *control)
-    assert payload == hand
-    assert m.ACTUATOR_MOTORS.codec.decode(payload)["control"] == list(struct.unpack("<12f", hand[24:]))
 
 
 def test_liveliness_tokens_give_the_exact_key() -> None:
@@ -166,7 +67,7 @@ def test_torque_thrust_setpoint_is_frd_normalized_and_clamped() -> None:
 @given(
     st.lists(
         st.tuples(
-            st.sampled_from(sorted(m.OUT_TOPICS)),
+            st.sampled_from(sorted(t.name for t in ZENOH_OUTPUTS)),
             st.one_of(
                 st.binary(max_size=160),
                 st.builds(lambda b: b"\x00\x01\x00\x00" + b, st.binary(min_size=0, max_size=160)),

@@ -22,14 +22,16 @@ from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller, VehicleState
 from tiltlink.control.reference import Reference
 from tiltlink.link.errors import HeartbeatTimeout, LinkError, OffboardError
-from tiltlink.link.zenoh import messages as m
 from tiltlink.link.zenoh.vehicle import ZenohLink
+from tiltlink.wire.uorb import values as v
+from tiltlink.wire.zenoh_names import ZENOH_TOPICS, ros_type
 
 pytestmark = pytest.mark.e2e  # real Zenoh sessions and a router: about 2 s per test
 
 ROOT = Path(__file__).resolve().parents[1]
 SIH = load_config(ROOT / "configs" / "sih_quadx.toml")
 ZID = "0123456789abcdef0123456789abcdef"
+L = {name: t.layout for name, t in ZENOH_TOPICS.items()}
 
 
 def _free_port() -> int:
@@ -67,13 +69,13 @@ class FakePx4:
         self.tokens = []
         self.pubs: dict[str, Any] = {}
         node = f"px4_{self.gid.hex()}"
-        for topic, msg in {**m.OUT_TOPICS, **m.IN_TOPICS}.items():
+        for topic, t in ZENOH_TOPICS.items():
             if topic in omit:
                 continue
             kind = "MP" if topic.startswith("/fmu/out/") else "MS"
-            key = f"0/{topic[1:]}/{msg.ros_type}/{_hash(topic)}"
+            key = f"0/{topic[1:]}/{ros_type(t.type_name)}/{_hash(topic)}"
             name = topic.replace("/", "%")
-            tok = f"@ros2_lv/0/{ZID}/0/11/{kind}/%/%/{node}/{name}/{msg.ros_type}/{_hash(topic)}/::,7:,:,:,,"
+            tok = f"@ros2_lv/0/{ZID}/0/11/{kind}/%/%/{node}/{name}/{ros_type(t.type_name)}/{_hash(topic)}/::,7:,:,:,,"
             self.tokens.append(self.s.liveliness().declare_token(tok))
             if kind == "MP":
                 self.pubs[topic] = self.s.declare_publisher(key)
@@ -89,7 +91,7 @@ class FakePx4:
             payload = sample.payload.to_bytes()
             self.received.append((topic, payload))
             if topic == "/fmu/in/vehicle_command":
-                self._command(m.VEHICLE_COMMAND.codec.decode(payload))
+                self._command(L["/fmu/in/vehicle_command"].decode(payload))
 
         return cb
 
@@ -102,21 +104,21 @@ class FakePx4:
         if c["target_system"] not in (self.sysid, 0):
             return  # not ours: PX4 does not answer
         result = 0
-        if c["command"] == m.CMD_DO_SET_MODE and int(c["param2"]) == 6:
-            self.nav = m.NAV_STATE_OFFBOARD
-        elif c["command"] == m.CMD_COMPONENT_ARM_DISARM:
+        if c["command"] == v.CMD_DO_SET_MODE and int(c["param2"]) == 6:
+            self.nav = v.NAV_STATE_OFFBOARD
+        elif c["command"] == v.CMD_COMPONENT_ARM_DISARM:
             if c["param1"] == 1.0 and self.refuse_arm:
                 result = 1
             else:
                 self.arming = 2 if c["param1"] == 1.0 else 1
-        ack = m.VEHICLE_COMMAND_ACK.codec.encode(
+        ack = L["/fmu/out/vehicle_command_ack"].encode(
             {"command": c["command"], "result": result, "target_system": c["source_system"]}
         )
         self.put("/fmu/out/vehicle_command_ack", ack)
         self._status()
 
     def _status(self) -> None:
-        self.put("/fmu/out/vehicle_status", m.VEHICLE_STATUS.codec.encode(
+        self.put("/fmu/out/vehicle_status", L["/fmu/out/vehicle_status"].encode(
             {"arming_state": self.arming, "nav_state": self.nav, "system_id": self.sysid, "component_id": 1,
              "pre_flight_checks_pass": True, "failsafe": self.failsafe}))  # fmt: skip
 
@@ -125,7 +127,7 @@ class FakePx4:
         h = math.sqrt(0.5)
         while not self.stop.is_set():
             ts = int(time.monotonic() * 1e6)
-            odo = m.VEHICLE_ODOMETRY.codec.encode(
+            odo = L["/fmu/out/vehicle_odometry"].encode(
                 {"timestamp": ts, "timestamp_sample": ts, "pose_frame": 1, "position": [1.0, 2.0, -3.0],
                  "q": [h, 0.0, 0.0, h], "velocity_frame": 1, "velocity": [0.0, 0.0, -0.5],
                  "angular_velocity": [0.1, 0.2, 0.3]})  # fmt: skip
@@ -205,10 +207,10 @@ def test_setpoints_on_the_wire_are_pxs_layout_with_offboard_control_mode(px4: An
         link.send_setpoint(cmds, 1000 + k, True)
     time.sleep(0.2)
     got = {t: p for t, p in fake.received}
-    ocm = m.OFFBOARD_CONTROL_MODE.codec.decode(got["/fmu/in/offboard_control_mode"])
+    ocm = L["/fmu/in/offboard_control_mode"].decode(got["/fmu/in/offboard_control_mode"])
     assert ocm["thrust_and_torque"] and not ocm["direct_actuator"] and not ocm["body_rate"]
-    torque = m.VEHICLE_TORQUE_SETPOINT.codec.decode(got["/fmu/in/vehicle_torque_setpoint"])["xyz"]
-    thrust = m.VEHICLE_THRUST_SETPOINT.codec.decode(got["/fmu/in/vehicle_thrust_setpoint"])["xyz"]
+    torque = L["/fmu/in/vehicle_torque_setpoint"].decode(got["/fmu/in/vehicle_torque_setpoint"])["xyz"]
+    thrust = L["/fmu/in/vehicle_thrust_setpoint"].decode(got["/fmu/in/vehicle_thrust_setpoint"])["xyz"]
     # PX4's units for SIH quad-x: 2.828 N m roll/pitch, 0.4 N m yaw, 20 N thrust; FRD
     assert torque == pytest.approx([out.tau[0] / 2.8284271, -out.tau[1] / 2.8284271, -out.tau[2] / 0.4], abs=1e-6)
     assert thrust == pytest.approx([0.0, 0.0, -out.f / 20.0], abs=1e-6)
@@ -222,7 +224,7 @@ def test_handshake_through_vehicle_command_and_ack(px4: Any) -> None:
     link.start_offboard(tick)
     link.arm(tick)
     assert link.offboard and link.armed and "OFFBOARD" in link.mode
-    cmds = [m.VEHICLE_COMMAND.codec.decode(p) for t, p in fake.received if t == "/fmu/in/vehicle_command"]
+    cmds = [L["/fmu/in/vehicle_command"].decode(p) for t, p in fake.received if t == "/fmu/in/vehicle_command"]
     assert [(c["command"], c["param1"], c["param2"]) for c in cmds] == [(176, 1.0, 6.0), (400, 1.0, 0.0)]
     assert all(c["from_external"] and c["target_system"] == 1 for c in cmds)
 
@@ -290,7 +292,7 @@ def test_px4_leaving_offboard_for_a_failsafe_ends_the_flight_with_its_reason(px4
         while bridge.stage != "flying":
             time.sleep(0.01)
         time.sleep(0.3)
-        fake.nav = m.NAV_STATE_AUTO_RTL  # PX4's offboard-loss fallback, announced in vehicle_status
+        fake.nav = v.NAV_STATE_AUTO_RTL  # PX4's offboard-loss fallback, announced in vehicle_status
         fake.failsafe = True
         fake._status()
 

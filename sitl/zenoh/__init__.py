@@ -1,9 +1,8 @@
 """The autopilot role over Zenoh, as PX4's zenoh module bridges uORB (``python -m sitl autopilot --link zenoh``).
 
-Modules: ``cdr`` (a CDR codec driven by message descriptions), ``messages`` (PX4's layouts, topics and type
-hashes), ``tokens`` (key expressions, liveliness tokens, GID, attachment), ``telemetry`` (what is published,
-when), ``autopilot`` (:class:`ZenohAutopilot`: the MAVLink role's core fed by uORB topics; no sockets),
-``session`` (the Zenoh client session) and ``bridge`` (the run loops). Wire details:
-../shared/notes/px4-zenoh.md. Like the rest of sitl this imports nothing from tiltlink; tiltlink's own Zenoh
-codec is written independently and the two are held to each other by tests/test_zenoh_twins.py.
+Modules: ``telemetry`` (what is published, when), ``autopilot`` (:class:`ZenohAutopilot`: the MAVLink role's
+core fed by uORB topics; no sockets), ``session`` (the Zenoh client session) and ``bridge`` (the run loops).
+The wire formats (CDR codec, PX4's message layouts, keys, tokens, attachment) are tiltlink's, from
+:mod:`tiltlink.wire` (the one part of tiltlink the SITL imports); their independent check is the golden vectors
+PX4 sent and accepted (tests/test_wire_cdr_golden.py).
 """

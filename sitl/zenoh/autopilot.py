@@ -41,10 +41,11 @@ from sitl.config import VehicleParams
 from sitl.dynamics import thrust_from_command
 from sitl.mav import mavlink
 from sitl.px4 import modes as pm
-from sitl.zenoh.cdr import CdrError
-from sitl.zenoh.messages import INPUTS, TOPICS, Topic
 from sitl.zenoh.telemetry import Publish, ZenohTelemetry
-from sitl.zenoh.tokens import key_expr
+from tiltlink.wire.cdr import CdrError
+from tiltlink.wire.zenoh_names import ZENOH_INPUTS as INPUTS
+from tiltlink.wire.zenoh_names import ZENOH_TOPICS as TOPICS
+from tiltlink.wire.zenoh_names import ZenohTopic as Topic
 
 __all__ = ["COMMANDS", "ZenohAutopilot", "ZenohCommand"]
 
@@ -111,7 +112,7 @@ class ZenohAutopilot(AutopilotCore):
             "/fmu/in/vehicle_command": self._on_command,
         }
         for topic in INPUTS:
-            self._handlers[key_expr(domain, topic)] = (topic, on[topic.name])
+            self._handlers[topic.key(domain)] = (topic, on[topic.name])
 
     # -- input ----------------------------------------------------------------------------------------------
     def receive(self, key: str, payload: bytes) -> bool:

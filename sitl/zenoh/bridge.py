@@ -27,9 +27,9 @@ from typing import Any
 from sitl.autopilot.config import AutopilotConfig
 from sitl.config import VehicleParams
 from sitl.zenoh.autopilot import ZenohAutopilot
-from sitl.zenoh.messages import INPUTS, OUTPUTS, Topic
 from sitl.zenoh.session import ZenohSession, locator_port
-from sitl.zenoh.tokens import gid_for
+from tiltlink.wire.zenoh_names import ZENOH_INPUTS, ZENOH_OUTPUTS, gid_for
+from tiltlink.wire.zenoh_names import ZenohTopic as Topic
 
 __all__ = ["COMMANDER_PERIOD", "Role", "run"]
 
@@ -49,8 +49,10 @@ class Role:
     def __init__(self, args: argparse.Namespace, params: VehicleParams, config: AutopilotConfig) -> None:
         self.args = args
         self.stop = threading.Event()
-        outputs = [t for t in OUTPUTS if args.angular_velocity or t.name != "/fmu/out/vehicle_angular_velocity"]
-        self.session = ZenohSession(args.connect, args.domain, gid_for(args.sysid), outputs, INPUTS, args.retry, _err)
+        outputs = [t for t in ZENOH_OUTPUTS if args.angular_velocity or t.name != "/fmu/out/vehicle_angular_velocity"]
+        self.session = ZenohSession(
+            args.connect, args.domain, gid_for(args.sysid), outputs, ZENOH_INPUTS, args.retry, _err
+        )
         self.core = ZenohAutopilot(params, self.publish, sysid=args.sysid, domain=args.domain, config=config,
                                    control_rate_hz=args.rate, angular_velocity=args.angular_velocity)  # fmt: skip
         self.core.zenoh_telemetry.per_step = args.lockstep

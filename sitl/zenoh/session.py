@@ -22,8 +22,8 @@ from typing import Any
 
 import zenoh
 
-from sitl.zenoh.messages import Topic
-from sitl.zenoh.tokens import encode_attachment, entity_token, key_expr, node_token
+from tiltlink.wire.zenoh_names import ZenohTopic as Topic
+from tiltlink.wire.zenoh_names import encode_attachment, entity_token, node_token
 
 __all__ = ["Sample", "ZenohSession", "locator_port", "trailing_bytes"]
 
@@ -121,7 +121,7 @@ class ZenohSession:
         for topic in self.inputs:
             self._keep.append(lv.declare_token(entity_token(self.domain, self.zid, self.gid, topic, "MS")))
         for topic in self.outputs:
-            self._publishers[topic.name] = s.declare_publisher(key_expr(self.domain, topic))
+            self._publishers[topic.name] = s.declare_publisher(topic.key(self.domain))
             self._seq[topic.name] = 0
             self._keep.append(lv.declare_token(entity_token(self.domain, self.zid, self.gid, topic, "MP")))
 

@@ -20,7 +20,10 @@ import numpy as np
 from sitl.autopilot.common import quat_ned, vec_ned
 from sitl.dynamics import Vehicle
 from sitl.px4 import modes as pm
-from sitl.zenoh.messages import ARMING_STATE_ARMED, ARMING_STATE_DISARMED, NAV_STATE, TOPICS, Topic
+from tiltlink.wire.uorb import values
+from tiltlink.wire.uorb.values import ARMING_STATE_ARMED, ARMING_STATE_DISARMED
+from tiltlink.wire.zenoh_names import ZENOH_TOPICS as TOPICS
+from tiltlink.wire.zenoh_names import ZenohTopic as Topic
 
 __all__ = ["RATES_HZ", "Publish", "StatusSource", "ZenohTelemetry", "nav_state_of"]
 
@@ -38,6 +41,8 @@ STATUS_HZ = (1.9, 2.6)
 """vehicle_status [Hz] disarmed, armed."""
 SETTLE_S = 0.2
 """[s] of simulated time after start before the vehicle counts as settled (pre_flight_checks_pass)."""
+NAV_STATE = {name: values.NAV_STATE[name] for name in ("POSCTL", "AUTO.LOITER", "AUTO.RTL", "OFFBOARD", "AUTO.LAND")}
+"""nav_state of the modes this SITL flies (the valid_nav_states_mask it reports)."""
 _MASK = sum(1 << n for n in NAV_STATE.values())
 _ARM_REASON_EXTERNAL = 4
 _DISARM_REASONS = {"external command": 4, "landing": 7, "auto preflight disarming": 8, "failsafe": 3}

@@ -31,6 +31,8 @@ __all__ = [
     "ATTACHMENT_SIZE",
     "QOS",
     "RIHS01_HASHES",
+    "ZENOH_INPUTS",
+    "ZENOH_OUTPUTS",
     "ZENOH_PX4_VERSION",
     "ZENOH_TOPICS",
     "Attachment",
@@ -115,6 +117,10 @@ ZENOH_TOPICS: dict[str, ZenohTopic] = {
     for name, h in RIHS01_HASHES.items()
 }
 """ROS name -> topic, for every topic the Zenoh link and the SITL's Zenoh role may bridge."""
+ZENOH_INPUTS: tuple[ZenohTopic, ...] = tuple(t for t in ZENOH_TOPICS.values() if t.direction == "in")
+"""What PX4 subscribes to (set points, offboard_control_mode, vehicle_command)."""
+ZENOH_OUTPUTS: tuple[ZenohTopic, ...] = tuple(t for t in ZENOH_TOPICS.values() if t.direction == "out")
+"""Everything PX4 may publish of these (vehicle_angular_velocity only when added to its list)."""
 
 
 def node_token(domain: int, zid: str, gid: bytes) -> str:

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 from tiltlink.link.errors import CommandTimeout, OffboardError
 from tiltlink.link.vehicle import Tick
-from tiltlink.link.zenoh import messages as msg
+from tiltlink.wire.uorb import values as msg
 
 if TYPE_CHECKING:
     from tiltlink.link.zenoh.vehicle import ZenohLink

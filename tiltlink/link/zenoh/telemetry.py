@@ -13,7 +13,7 @@ import math
 
 from tiltlink.link.frames import rotate_frd_to_ned
 from tiltlink.link.state import TelemetryLimits, TelemetryState
-from tiltlink.link.zenoh import messages as msg
+from tiltlink.wire.uorb.values import NAV_STATE_NAMES
 
 _POSE_NED = 1
 _VEL_NED = 1
@@ -108,24 +108,5 @@ class ZenohTelemetry(TelemetryState):
     def command_ack(self, d: dict) -> None:
         self.acks[int(d["command"])] = int(d["result"])
 
-
-NAV_STATE_NAMES = {
-    0: "MANUAL",
-    1: "ALTCTL",
-    2: "POSCTL",
-    3: "AUTO.MISSION",
-    msg.NAV_STATE_AUTO_LOITER: "AUTO.LOITER",
-    msg.NAV_STATE_AUTO_RTL: "AUTO.RTL",
-    10: "ACRO",
-    12: "DESCEND",
-    13: "TERMINATION",
-    msg.NAV_STATE_OFFBOARD: "OFFBOARD",
-    15: "STAB",
-    17: "AUTO.TAKEOFF",
-    msg.NAV_STATE_AUTO_LAND: "AUTO.LAND",
-    19: "AUTO.FOLLOW_TARGET",
-    20: "AUTO.PRECLAND",
-    21: "ORBIT",
-}
 
 __all__ = ["NAV_STATE_NAMES", "VehicleStatus", "ZenohTelemetry"]

@@ -32,12 +32,21 @@ from tiltlink.link.rates import RateMeter
 from tiltlink.link.setpoints import motor_command, rates_thrust
 from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.vehicle import Commands, Tick, WireItem
-from tiltlink.link.zenoh import messages as msg
-from tiltlink.link.zenoh.cdr import CdrError, MessageType
-from tiltlink.link.zenoh.discovery import Endpoint, parse_token, token_key
 from tiltlink.link.zenoh.handshake import Handshake
 from tiltlink.link.zenoh.session import open_session, parse_locator
 from tiltlink.link.zenoh.telemetry import NAV_STATE_NAMES, ZenohTelemetry
+from tiltlink.wire.cdr import CdrError, Layout
+from tiltlink.wire.uorb import values
+from tiltlink.wire.zenoh_names import ZENOH_TOPICS, Endpoint, parse_token, ros_type, token_key
+
+_LAYOUTS: dict[str, Layout] = {name: t.layout for name, t in ZENOH_TOPICS.items()}
+_OUT_TOPICS = tuple(t for t in ZENOH_TOPICS.values() if t.direction == "out")
+_OCM = _LAYOUTS["/fmu/in/offboard_control_mode"]
+_MOTORS = _LAYOUTS["/fmu/in/actuator_motors"]
+_THRUST = _LAYOUTS["/fmu/in/vehicle_thrust_setpoint"]
+_TORQUE = _LAYOUTS["/fmu/in/vehicle_torque_setpoint"]
+_RATES = _LAYOUTS["/fmu/in/vehicle_rates_setpoint"]
+_COMMAND = _LAYOUTS["/fmu/in/vehicle_command"]
 
 SETPOINT_TOPICS = {
     "motors": ("/fmu/in/actuator_motors",),
@@ -115,7 +124,7 @@ class ZenohLink:
         self._last_alive = 0.0
         self._texts: list[tuple[str, str]] = []
         self._failsafe_said = False
-        self._codecs = {t: m.codec for t, m in msg.OUT_TOPICS.items()}
+        self._codecs = {t.name: t.layout for t in _OUT_TOPICS}
         self._gid_out = bytes((0x74, 0x6C, SOURCE_SYSTEM)) + bytes(13)  # ours, in our attachments
 
     # -- connection ----------------------------------------------------------------------------------------
@@ -126,9 +135,9 @@ class ZenohLink:
         self.session, self.router = opened.session, opened.router
         s = self.session
         self._token_sub = s.liveliness().declare_subscriber(token_key(self.domain), self._on_token, history=True)
-        for topic, m in msg.OUT_TOPICS.items():
-            key = f"{self.domain}/{topic.lstrip('/')}/{m.ros_type}/**"
-            self._subs.append(s.declare_subscriber(key, self._sample_handler(topic)))
+        for t in _OUT_TOPICS:
+            key = f"{self.domain}/{t.name.lstrip('/')}/{ros_type(t.type_name)}/**"
+            self._subs.append(s.declare_subscriber(key, self._sample_handler(t.name)))
         deadline = time.monotonic() + timeout
         needed = (*REQUIRED_OUT, "/fmu/in/offboard_control_mode", "/fmu/in/vehicle_command",
                   *SETPOINT_TOPICS[self.output])  # fmt: skip
@@ -281,11 +290,11 @@ class ZenohLink:
 
     @property
     def armed(self) -> bool:
-        return self.telemetry.status.arming_state == msg.ARMING_STATE_ARMED
+        return self.telemetry.status.arming_state == values.ARMING_STATE_ARMED
 
     @property
     def offboard(self) -> bool:
-        return self.telemetry.status.nav_state == msg.NAV_STATE_OFFBOARD
+        return self.telemetry.status.nav_state == values.NAV_STATE_OFFBOARD
 
     @property
     def status_count(self) -> int:
@@ -335,7 +344,7 @@ class ZenohLink:
         if self._sent % self.ocm_every == 0:
             self._put(
                 "/fmu/in/offboard_control_mode",
-                msg.OFFBOARD_CONTROL_MODE.codec.pack(
+                _OCM.pack(
                     ts, False, False, False, False,
                     self.output == "rates", self.output == "torque-thrust", self.output == "motors",
                 ),
@@ -344,19 +353,19 @@ class ZenohLink:
         self._sent += 1
         if self.output == "motors":
             control = (*commands, *(math.nan,) * (12 - len(commands)))
-            self._put("/fmu/in/actuator_motors", msg.ACTUATOR_MOTORS.codec.pack(ts, ts, 0, *control), ts)
+            self._put("/fmu/in/actuator_motors", _MOTORS.pack(ts, ts, 0, *control), ts)
         elif self.output == "torque-thrust":
             # thrust first: PX4's control allocator runs when vehicle_torque_setpoint updates, with the newest
             # thrust (a lockstep SITL steps on it too)
             roll, pitch, yaw, thrust = commands
             self._put("/fmu/in/vehicle_thrust_setpoint",
-                      msg.VEHICLE_THRUST_SETPOINT.codec.pack(ts, ts, 0.0, 0.0, -thrust), ts)  # fmt: skip
+                      _THRUST.pack(ts, ts, 0.0, 0.0, -thrust), ts)  # fmt: skip
             self._put("/fmu/in/vehicle_torque_setpoint",
-                      msg.VEHICLE_TORQUE_SETPOINT.codec.pack(ts, ts, roll, pitch, yaw), ts)  # fmt: skip
+                      _TORQUE.pack(ts, ts, roll, pitch, yaw), ts)  # fmt: skip
         else:
             p, q, r, thrust = commands
             self._put("/fmu/in/vehicle_rates_setpoint",
-                      msg.VEHICLE_RATES_SETPOINT.codec.pack(ts, p, q, r, 0.0, 0.0, -thrust, False), ts)  # fmt: skip
+                      _RATES.pack(ts, p, q, r, 0.0, 0.0, -thrust, False), ts)  # fmt: skip
 
     def keepalive(self) -> None:
         """Nothing to send: PX4 sees us through the set-point stream (offboard_control_mode)."""
@@ -374,7 +383,7 @@ class ZenohLink:
     def send_command(self, command: int, params: Sequence[float]) -> None:
         """Publish one ``vehicle_command`` to the vehicle (acks arrive in ``telemetry.acks``)."""
         p = [float(x) for x in params] + [0.0] * 7
-        payload = msg.VEHICLE_COMMAND.codec.pack(
+        payload = _COMMAND.pack(
             0, p[0], p[1], p[2], p[3], p[4], p[5], p[6], command, self.target_system, 1,
             SOURCE_SYSTEM, SOURCE_COMPONENT, 0, True,
         )  # fmt: skip
@@ -403,11 +412,11 @@ class ZenohLink:
 
     def wire_item(self, item: object) -> WireItem:
         topic, payload = item  # type: ignore[misc]
-        m: MessageType | None = msg.OUT_TOPICS.get(topic) or msg.IN_TOPICS.get(topic)
+        m = _LAYOUTS.get(topic)
         fields: dict[str, Any] = {}
         if m is not None:
             try:
-                fields = m.codec.decode(payload)
+                fields = m.decode(payload)
             except CdrError:
                 fields = {}
         return WireItem("zenoh", 0, topic, self.target_system, 0, bytes(payload), fields)
