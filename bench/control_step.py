@@ -113,12 +113,16 @@ def main() -> None:
     us = best(ours)
     np_us = best(baseline, repeats=3)
     ctl_us = best(controller)
-    print(json.dumps({
-        "us_per_step": round(us, 3),
-        "numpy_us_per_step": round(np_us, 3),
-        "speedup": round(np_us / us, 1),
-        "controller_us_per_step": round(ctl_us, 3),
-    }))
+    print(
+        json.dumps(
+            {
+                "us_per_step": round(us, 3),
+                "numpy_us_per_step": round(np_us, 3),
+                "speedup": round(np_us / us, 1),
+                "controller_us_per_step": round(ctl_us, 3),
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -32,8 +32,8 @@ from typing import Any
 from pymavlink.generator.mavcrc import x25crc
 
 from tiltlink.experiments.faulty_flight import faulty_flight
-from tiltlink.link.mavlink.framing import mavlink, new_parser
 from tiltlink.link.mavlink.signing import Signing
+from tiltlink.wire.mavlink import mavlink, new_parser
 
 CONFIG = Path(__file__).resolve().parent.parent / "configs" / "hummingbird.toml"
 MAX_RATE = 30.0  # [rad/s] tiltlink run's default --max-rate

@@ -25,8 +25,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from tiltlink.link.mavlink.framing import FramePacker, FrameParser, mavlink, new_parser
 from tiltlink.link.mavlink.signing import IFLAG_SIGNED, Signing
+from tiltlink.wire.mavlink import mavlink, new_parser
+from tiltlink.wire.mavlink_framing import FramePacker, FrameParser
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "hummingbird.toml"

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from sitl.autopilot.config import load_vehicle_with_autopilot
 from sitl.autopilot.core import AutopilotCore
-from sitl.mav import mavlink
+from tiltlink.wire.mavlink import mavlink
 
 ROOT = Path(__file__).resolve().parent.parent
 SIH = ROOT / "configs" / "sih_quadx.toml"

@@ -10,10 +10,11 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from sitl import frames, wire
+from sitl import frames
 from sitl.config import VehicleParams
 from sitl.dynamics import Vehicle, thrust_from_command
-from sitl.mav import mavlink
+from tiltlink.wire.mavlink import mavlink
+from tiltlink.wire.mavlink_framing import FramePacker
 
 __all__ = [
     "SENSOR_FIELDS",
@@ -34,9 +35,9 @@ SIM_COMPONENT_ID = 200
 SENSOR_FIELDS = 0x7 | 0x38 | 0x1C0 | 0x1A00
 """HIL_SENSOR.fields_updated: accel, gyro, mag and baro (abs pressure, pressure alt, temperature)."""
 MAV_MODE_FLAG_SAFETY_ARMED = 128
-SENSOR_FRAME = wire.FrameEncoder(mavlink.MAVLINK_MSG_ID_HIL_SENSOR)
+SENSOR_FRAME = FramePacker(mavlink.MAVLINK_MSG_ID_HIL_SENSOR)
 """HIL_SENSOR framed from :func:`hil_sensor_values` (the simulator's hot path; the same bytes as pymavlink)."""
-STATE_FRAME = wire.FrameEncoder(mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION)
+STATE_FRAME = FramePacker(mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION)
 """HIL_STATE_QUATERNION framed from :func:`hil_state_values`."""
 
 
@@ -56,7 +57,7 @@ def _i32(x: float) -> int:
 
 
 def hil_sensor_values(vehicle: Vehicle, time_usec: int) -> tuple:
-    """HIL_SENSOR's payload in wire order (``<Q 13f I B``), for ``sitl.wire.FrameEncoder``: see ``hil_sensor_msg``.
+    """HIL_SENSOR's payload in wire order (``<Q 13f I B``), for ``FramePacker``: see ``hil_sensor_msg``.
 
     Reads the vehicle's flat state (``Vehicle.values``) instead of building ``Vehicle.state`` arrays.
     """

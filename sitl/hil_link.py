@@ -2,8 +2,8 @@
 
 ``send`` is ``sendall`` on a non-blocking socket with a timeout; ``receive`` polls briefly right after a step
 went out (the answer usually comes within tens of microseconds), then waits in select(), and splits what came
-with sitl.wire's fast path for HIL_ACTUATOR_CONTROLS before pymavlink's parser. A second client trying to
-connect meanwhile is refused (one autopilot at a time).
+with tiltlink.wire.mavlink_framing's fast path for HIL_ACTUATOR_CONTROLS before pymavlink's parser. A second
+client trying to connect meanwhile is refused (one autopilot at a time).
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ import time
 from collections.abc import Callable
 from typing import Protocol
 
-from sitl import wire
-from sitl.mav import mavlink
+from tiltlink.wire.mavlink import mavlink
+from tiltlink.wire.mavlink_framing import split_actuator_frames
 
 __all__ = ["SEND_TIMEOUT", "HilLink", "IssueCounter"]
 
@@ -122,7 +122,7 @@ class HilLink:
             return None
         msgs: list[object] = []
         if not self.dec.buf_len():  # the fast path, unless pymavlink holds an unfinished packet
-            fast, used = wire.split_actuator_frames(data)
+            fast, used = split_actuator_frames(data)
             msgs += fast
             if used == len(data):
                 return msgs

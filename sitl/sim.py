@@ -29,11 +29,11 @@ import time
 from collections import Counter
 from types import FrameType
 
-from sitl import hil, wire
+from sitl import hil
 from sitl.config import ConfigError, VehicleParams, load_vehicle
 from sitl.dynamics import Vehicle
 from sitl.hil_link import HilLink
-from sitl.mav import mavlink
+from tiltlink.wire.mavlink import Outbox, mavlink
 
 __all__ = ["Issues", "SimServer", "main"]
 
@@ -136,7 +136,7 @@ class SimServer:
         self.next_state_us = 0
         self.next_heartbeat_us = 0
         self.warned_disarmed = False
-        self.out = wire.Outbox()
+        self.out = Outbox()
         self.enc = mavlink.MAVLink(self.out, srcSystem=hil.SIM_SYSTEM_ID, srcComponent=hil.SIM_COMPONENT_ID)
         self.actuator_msgs = 0
         try:
@@ -162,17 +162,18 @@ class SimServer:
     def _emit(self) -> None:
         """Send HIL_SENSOR (+ HIL_STATE_QUATERNION, + HEARTBEAT when due) for the current state.
 
-        The two per-step messages are framed by ``sitl.wire`` (struct + CRC, the bytes pymavlink's ``send``
-        would write, continuing its sequence numbers) instead of pymavlink message objects; all in one send.
+        The two per-step messages are framed by ``tiltlink.wire.mavlink_framing.FramePacker`` (struct + CRC, the
+        bytes pymavlink's ``send`` would write, continuing its sequence numbers) instead of pymavlink message
+        objects; all in one send.
         """
         t_us = self._now_us()
         v = self.vehicle
         enc = self.enc
         seq = enc.seq
-        buf = hil.SENSOR_FRAME.frame(hil.hil_sensor_values(v, t_us), seq, hil.SIM_SYSTEM_ID, hil.SIM_COMPONENT_ID)
+        buf = hil.SENSOR_FRAME.pack(hil.hil_sensor_values(v, t_us), seq, hil.SIM_SYSTEM_ID, hil.SIM_COMPONENT_ID)
         seq = (seq + 1) & 0xFF
         if self.state_interval_us >= 0 and t_us >= self.next_state_us:
-            buf += hil.STATE_FRAME.frame(hil.hil_state_values(v, t_us), seq, hil.SIM_SYSTEM_ID, hil.SIM_COMPONENT_ID)
+            buf += hil.STATE_FRAME.pack(hil.hil_state_values(v, t_us), seq, hil.SIM_SYSTEM_ID, hil.SIM_COMPONENT_ID)
             seq = (seq + 1) & 0xFF
             self.next_state_us = t_us + self.state_interval_us
         enc.seq = seq

@@ -15,7 +15,8 @@ import threading
 import time
 from typing import Any
 
-from tiltlink.link.mavlink.framing import FrameParser, mavlink, new_parser
+from tiltlink.wire.mavlink import mavlink, new_parser
+from tiltlink.wire.mavlink_framing import FrameParser
 
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 INT32 = mavlink.MAV_PARAM_TYPE_INT32

@@ -21,9 +21,7 @@ ASYM = Geometry(
 )
 LAYOUTS = {"plus": PLUS, "x": X, "asym": ASYM}
 
-virtual = st.tuples(
-    st.floats(-2.0, 22.0), st.floats(-1.5, 1.5), st.floats(-1.5, 1.5), st.floats(-0.4, 0.4)
-)
+virtual = st.tuples(st.floats(-2.0, 22.0), st.floats(-1.5, 1.5), st.floats(-1.5, 1.5), st.floats(-0.4, 0.4))
 
 
 TIGHT = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}  # HiGHS default: 1e-7

@@ -1,6 +1,6 @@
 """The layout's rules. The import rules are import-linter contracts in pyproject.toml (layers, the pure core,
 sitl importing nothing from tiltlink, who may import sitl); this runs them, so a violation fails the suite. One
-rule import-linter cannot express: pymavlink's process-global choices are made in one module per package."""
+rule import-linter cannot express: pymavlink's process-global choices are made in one module (tiltlink.wire.mavlink)."""
 
 from __future__ import annotations
 
@@ -23,10 +23,10 @@ def test_import_contracts_hold():
     assert "0 broken" in run.stdout, run.stdout[-3000:]
 
 
-def test_pymavlink_globals_are_set_in_one_place_per_package():
+def test_pymavlink_globals_are_set_in_one_place():
     setters = sorted(
         str(p.relative_to(ROOT))
         for p in [*ROOT.glob("tiltlink/**/*.py"), *ROOT.glob("sitl/**/*.py")]
         if 'environ["MAVLINK20"]' in p.read_text() or "set_dialect(" in p.read_text()
     )
-    assert setters == ["sitl/mav.py", "tiltlink/link/mavlink/framing.py"]
+    assert setters == ["tiltlink/wire/mavlink.py"]

@@ -14,11 +14,7 @@ from tiltlink.control import quat
 from tiltlink.control.attitude_error import attitude_error, rate_error, reduced_angle, split, yaw_angle
 
 finite = st.floats(-1.0, 1.0, allow_nan=False)
-quats = (
-    st.tuples(finite, finite, finite, finite)
-    .filter(lambda q: quat.norm(q) > 1e-3)
-    .map(quat.normalize)
-)
+quats = st.tuples(finite, finite, finite, finite).filter(lambda q: quat.norm(q) > 1e-3).map(quat.normalize)
 vecs = st.tuples(*(st.floats(-10.0, 10.0, allow_nan=False),) * 3)
 
 

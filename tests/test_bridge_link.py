@@ -11,9 +11,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tiltlink.link.mavlink.framing import FrameParser, RawMessage, mavlink, mcrf4xx, new_parser
 from tiltlink.link.mavlink.telemetry import Telemetry
 from tiltlink.link.mavlink.transport import LinkError, parse_url
+from tiltlink.wire.mavlink import mavlink, mcrf4xx, new_parser
+from tiltlink.wire.mavlink_framing import FrameParser, RawMessage
 
 
 def _slow_crc(data: bytes, crc: int = 0xFFFF) -> int:

@@ -30,7 +30,7 @@ from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller
 from tiltlink.control.reference import Mission, make_scenario
 from tiltlink.link.factory import make_link
-from tiltlink.link.mavlink.framing import mavlink, new_parser
+from tiltlink.wire.mavlink import mavlink, new_parser
 
 pytestmark = pytest.mark.e2e  # the real bridge loop, in real time, against a fake PX4 over UDP (about 1 s each)
 

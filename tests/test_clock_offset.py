@@ -9,9 +9,9 @@ import time
 
 from tiltlink.control.geometry import Geometry, plus_layout
 from tiltlink.link.clock import ClockOffset
-from tiltlink.link.mavlink.framing import mavlink, new_parser
 from tiltlink.link.mavlink.vehicle import MavlinkLink
 from tiltlink.link.state import TelemetryState
+from tiltlink.wire.mavlink import mavlink, new_parser
 
 
 def _answer(c: ClockOffset, sent: float, peer: float, recv: float) -> bool:

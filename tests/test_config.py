@@ -76,8 +76,11 @@ def test_missing_file_is_a_config_error(tmp_path):
 
 
 def test_custom_layout():
-    text = replaced('layout = "plus"', 'layout = "custom"\npositions = [[0.2, 0.0], [0.0, 0.15], [-0.2, 0.0], '
-                    '[0.0, -0.15]]\nspin = ["cw", "ccw", "cw", "ccw"]')
+    text = replaced(
+        'layout = "plus"',
+        'layout = "custom"\npositions = [[0.2, 0.0], [0.0, 0.15], [-0.2, 0.0], '
+        '[0.0, -0.15]]\nspin = ["cw", "ccw", "cw", "ccw"]',
+    )
     cfg = parse_config(text, "custom.toml")
     assert cfg.geometry.positions[1] == (0.0, 0.15) and cfg.geometry.spin == (1, -1, 1, -1)
     with pytest.raises(ConfigError, match=r"rotors\.spin"):

@@ -10,8 +10,8 @@ from collections.abc import Iterator
 import pytest
 
 from tiltlink.link.errors import LinkError
-from tiltlink.link.mavlink.framing import mavlink, new_parser
 from tiltlink.link.mavlink.transport import MAX_READS, Link
+from tiltlink.wire.mavlink import mavlink, new_parser
 
 
 def _free_port() -> int:

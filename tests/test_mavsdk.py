@@ -203,7 +203,7 @@ def test_params_and_mission(rig: Rig) -> None:
     from mavsdk_grpc.mission import MissionError, MissionItem, MissionPlan
 
     from sitl.autopilot import AutopilotCore, load_vehicle_with_autopilot
-    from sitl.mav import mavlink
+    from tiltlink.wire.mavlink import mavlink
 
     params, cfg = load_vehicle_with_autopilot("configs/sih_quadx.toml")
     table = AutopilotCore(params, mavlink.MAVLink(None, 1, 1), "px4-1.14", cfg).param_table

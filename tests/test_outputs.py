@@ -135,7 +135,7 @@ def test_unknown_mode_is_refused() -> None:
     st.integers(0, 255),
 )
 def test_fast_frames_equal_pymavlink_pack(cmds, t_us, armed, seq) -> None:  # type: ignore[no-untyped-def]
-    from tiltlink.link.mavlink.framing import new_parser
+    from tiltlink.wire.mavlink import new_parser
 
     cfg = load_config(CONFIGS[0])
     for mode in outputs.MODES:
@@ -176,10 +176,14 @@ def test_torque_thrust_scales_for_plus_x_and_a_custom_layout() -> None:
     for path in CONFIGS:
         g = load_config(path).geometry
         assert outputs.px4_v113_scales(g) == pytest.approx((1 / (2 * g.arm_length), 1 / (4 * g.kappa), 0.25))
-    text = CONFIGS[0].read_text().replace(
-        'layout = "plus"',
-        'layout = "custom"\npositions = [[0.19, 0.01], [0.0, 0.16], [-0.17, 0.0], [0.02, -0.18]]\n'
-        'spin = ["cw", "ccw", "cw", "ccw"]',
+    text = (
+        CONFIGS[0]
+        .read_text()
+        .replace(
+            'layout = "plus"',
+            'layout = "custom"\npositions = [[0.19, 0.01], [0.0, 0.16], [-0.17, 0.0], [0.02, -0.18]]\n'
+            'spin = ["cw", "ccw", "cw", "ccw"]',
+        )
     )
     cfg = parse_config(text, "custom.toml")
     g = cfg.geometry

@@ -105,7 +105,12 @@ def test_trajectory_csv(tmp_path):
 def test_mission_phases_start_and_end_on_the_ground():
     m = Mission(make_scenario("hover"))
     assert [m.phase(t) for t in (0.0, 2.5, 4.0, 8.5, 10.0, 11.5)] == [
-        "takeoff", "settle", "scenario", "return", "land", "done"
+        "takeoff",
+        "settle",
+        "scenario",
+        "return",
+        "land",
+        "done",
     ]
     assert m.reference(0.0).p == (0.0, 0.0, 0.0)
     assert m.reference(m.takeoff).p[2] == pytest.approx(1.0)

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from bench.recorder import wire_record
-from tiltlink.link.mavlink.framing import mavlink
 from tiltlink.log.read import read_log
 from tiltlink.log.recorder import Recorder
 from tiltlink.review.report import main
 from tiltlink.review.summary import summarize
+from tiltlink.wire.mavlink import mavlink
 
 N = 4000  # 4 s at 1 kHz
 EPOCH_NS = 1_700_000_000_000_000_000  # log times are wall-clock-like; flight time t starts at 0
@@ -164,8 +164,17 @@ def write_hand_log(path: Path, red_scale: float = 1.0) -> None:
             rec.log(
                 "/tiltlink/reference",
                 t_ns,
-                {"t": t, "phase": phase, "p": [0, 0, 1], "v": [0, 0, 0], "a": [0, 0, 0], "yaw": 0.0,
-                 "q_d": [1, 0, 0, 0], "w_d": [0, 0, 0], "dw_d": [0, 0, 0]},
+                {
+                    "t": t,
+                    "phase": phase,
+                    "p": [0, 0, 1],
+                    "v": [0, 0, 0],
+                    "a": [0, 0, 0],
+                    "yaw": 0.0,
+                    "q_d": [1, 0, 0, 0],
+                    "w_d": [0, 0, 0],
+                    "dw_d": [0, 0, 0],
+                },
             )
             i = k - 5
             red = red_scale * HAND_RED[i] if 0 <= i < 10 else 30.0  # 30 deg outside the window only
@@ -182,14 +191,27 @@ def write_hand_log(path: Path, red_scale: float = 1.0) -> None:
             rec.log(
                 "/tiltlink/control",
                 t_ns,
-                {"t": t, "v_des": [5, 0, 0, 0], "v_applied": [5, 0, 0, 0], "u": u, "commands": [0, 0, 0, 0.5],
-                 "tilt_limited": k in (5, 6), "thrust_limited": k < 4, "yaw_limited": k == 10},
+                {
+                    "t": t,
+                    "v_des": [5, 0, 0, 0],
+                    "v_applied": [5, 0, 0, 0],
+                    "u": u,
+                    "commands": [0, 0, 0, 0.5],
+                    "tilt_limited": k in (5, 6),
+                    "thrust_limited": k < 4,
+                    "yaw_limited": k == 10,
+                },
             )
             rec.log(
                 "/tiltlink/timing",
                 t_ns,
-                {"t": t, "period_s": HAND_PERIOD[k], "compute_s": 0.008 if k == 7 else 0.002,
-                 "telemetry_age_s": 0.05 if k == 12 else 0.001, "late": k in HAND_LATE},
+                {
+                    "t": t,
+                    "period_s": HAND_PERIOD[k],
+                    "compute_s": 0.008 if k == 7 else 0.002,
+                    "telemetry_age_s": 0.05 if k == 12 else 0.001,
+                    "late": k in HAND_LATE,
+                },
             )
             if k % 2 == 0:
                 m = mavlink.MAVLink_attitude_quaternion_message(k, 1, 0, 0, 0, 0, 0, 0, [0, 0, 0, 0])
@@ -252,8 +274,12 @@ def _hand_expected() -> dict[str, object]:
             "telemetry_age_mean_s": (19 * 0.001 + 0.05) / 20,
             "telemetry_age_max_s": 0.05,
         },
-        "allocation": {"cycles": 20, "tilt_limited_fraction": 0.1, "thrust_limited_fraction": 0.2,
-                       "yaw_limited_fraction": 0.05},
+        "allocation": {
+            "cycles": 20,
+            "tilt_limited_fraction": 0.1,
+            "thrust_limited_fraction": 0.2,
+            "yaw_limited_fraction": 0.05,
+        },
         "motors": [(0.0, 0.3), (0.2, 0.0), (0.0, 0.1), (0.0, 0.0)],  # (at u_min, at u_max) [s] of 2.0 s
         "offboard": {"setpoints": 14, "max_gap_s": 0.7, "max_gap_at_s": 0.7, "gaps_over_0_5_s": 1, "ok": False},
         "events": [(0.0, "INFO", "connected"), (0.4, "INFO", "armed"), (1.55, "WARN", "failsafe: offboard lost")],

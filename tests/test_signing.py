@@ -13,7 +13,6 @@ import pytest
 
 from sitl.autopilot import signing as sitl_signing
 from tiltlink.app.cli import main as tiltlink_main
-from tiltlink.link.mavlink.framing import FramePacker, FrameParser, mavlink, new_parser
 from tiltlink.link.mavlink.signing import (
     IFLAG_SIGNED,
     MAX_BEHIND,
@@ -24,6 +23,8 @@ from tiltlink.link.mavlink.signing import (
     strip_signature,
 )
 from tiltlink.link.mavlink.transport import Link
+from tiltlink.wire.mavlink import mavlink, new_parser
+from tiltlink.wire.mavlink_framing import FramePacker, FrameParser
 
 KEY = hashlib.sha256(b"test key").digest()
 OTHER = hashlib.sha256(b"another key").digest()

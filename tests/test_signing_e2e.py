@@ -19,8 +19,8 @@ from tiltlink.control.controller import Controller
 from tiltlink.control.reference import Mission, make_scenario
 from tiltlink.experiments.sitl_process import SitlProcess, free_tcp_port, free_udp_port
 from tiltlink.link.factory import make_link
-from tiltlink.link.mavlink.framing import mavlink, new_parser
 from tiltlink.link.mavlink.signing import MAX_BEHIND, Signing
+from tiltlink.wire.mavlink import mavlink, new_parser
 
 pytestmark = pytest.mark.e2e
 

@@ -22,7 +22,7 @@ from typing import Any
 
 import pytest
 
-from sitl.mav import mavlink
+from tiltlink.wire.mavlink import mavlink
 
 pytestmark = pytest.mark.e2e  # every test starts `python -m sitl autopilot`
 
@@ -469,7 +469,7 @@ def test_lockstep_idle_lets_a_silent_client_meet_the_failsafe() -> None:
 
 def test_pymavlink_mavutil_sees_a_px4_vehicle() -> None:
     """A standard tool's view: mavutil's PX4 mode names, set_mode_px4 and its arming helpers."""
-    from sitl.mav import mavutil
+    from tiltlink.wire.mavlink import mavutil
 
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))

@@ -13,10 +13,10 @@ import pytest
 from sitl.autopilot import AutopilotCore, load_vehicle_with_autopilot
 from sitl.autopilot.common import quat_ned, vec_ned
 from sitl.autopilot.offboard_position import decode_local_ned
-from sitl.mav import mavlink
 from sitl.px4 import modes as pm
 from sitl.px4.control import dcm_z, yaw_of
 from sitl.px4.position import MPC_PARAM_NAMES, MPCParams, PositionControl, TrajectorySetpoint, constrain_xy
+from tiltlink.wire.mavlink import mavlink
 
 ROOT = Path(__file__).resolve().parents[1]
 SIH = ROOT / "configs" / "sih_quadx.toml"

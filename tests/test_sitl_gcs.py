@@ -21,9 +21,9 @@ import pytest
 from sitl.autopilot.config import load_vehicle_with_autopilot
 from sitl.autopilot.core import AutopilotCore
 from sitl.autopilot.params import INT32, REAL32, Param, ParamTable, decode_value, encode_value
-from sitl.mav import mavlink
 from sitl.px4 import modes as pm
 from sitl.px4.control import RateControl, RateGains
+from tiltlink.wire.mavlink import mavlink
 
 ROOT = Path(__file__).resolve().parents[1]
 SIH = ROOT / "configs" / "sih_quadx.toml"

@@ -26,7 +26,7 @@ from typing import Any
 
 import pytest
 
-from sitl.mav import mavlink
+from tiltlink.wire.mavlink import mavlink
 
 pytestmark = pytest.mark.e2e
 

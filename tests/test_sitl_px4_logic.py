@@ -14,7 +14,6 @@ from hypothesis import strategies as st
 
 from sitl.autopilot import AutopilotConfig, AutopilotCore, load_vehicle_with_autopilot, parse_autopilot_table
 from sitl.config import ConfigError, load_vehicle
-from sitl.mav import mavlink
 from sitl.px4 import modes as pm
 from sitl.px4.control import (
     AttitudeControl,
@@ -28,6 +27,7 @@ from sitl.px4.control import (
     scaled_rate_gains,
 )
 from sitl.px4.mixer import Px4Mixer, command_from_relative_thrust
+from tiltlink.wire.mavlink import mavlink
 
 ROOT = Path(__file__).resolve().parents[1]
 SIH = ROOT / "configs" / "sih_quadx.toml"
@@ -53,7 +53,7 @@ def test_heartbeat_fields_match_px4_observed(mode: pm.Mode, armed: bool, base: i
 
 
 def test_mode_names_agree_with_pymavlink() -> None:
-    from sitl.mav import mavutil
+    from tiltlink.wire.mavlink import mavutil
 
     for mode, name in [(pm.OFFBOARD, "OFFBOARD"), (pm.AUTO_LOITER, "LOITER"), (pm.AUTO_RTL, "RTL"),
                        (pm.AUTO_LAND, "LAND"), (pm.POSCTL, "POSCTL")]:  # fmt: skip

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sitl.mav import mavlink, mavutil
+from tiltlink.wire.mavlink import mavlink, mavutil
 
 pytestmark = pytest.mark.e2e  # every test starts `python -m sitl sim`
 

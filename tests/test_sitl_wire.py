@@ -1,4 +1,5 @@
-"""sitl.wire: the SITL's own framing is byte-identical to pymavlink's and parses what pymavlink parses."""
+"""The SITL's simulator messages through the fast framing (tiltlink.wire.mavlink_framing): byte-identical to
+pymavlink's, and the actuator reader parses what pymavlink parses."""
 
 from __future__ import annotations
 
@@ -10,10 +11,11 @@ import numpy as np
 import pytest
 from pymavlink.generator.mavcrc import x25crc_slow
 
-from sitl import hil, wire
+from sitl import hil
 from sitl.config import load_vehicle
 from sitl.dynamics import State, Vehicle
-from sitl.mav import mavlink
+from tiltlink.wire.mavlink import Outbox, mavlink, mcrf4xx
+from tiltlink.wire.mavlink_framing import split_actuator_frames
 
 HB = load_vehicle("configs/hummingbird.toml")
 
@@ -38,7 +40,7 @@ def _random_vehicle(rng: random.Random, seed: int) -> tuple[Vehicle, Vehicle]:
 
 def test_frames_equal_pymavlink_send() -> None:
     rng = random.Random(1)
-    out = wire.Outbox()
+    out = Outbox()
     enc = mavlink.MAVLink(out, srcSystem=hil.SIM_SYSTEM_ID, srcComponent=hil.SIM_COMPONENT_ID)
     for k in range(500):
         a, b = _random_vehicle(rng, k)
@@ -46,30 +48,30 @@ def test_frames_equal_pymavlink_send() -> None:
         seq = enc.seq
         enc.send(hil.hil_sensor_msg(a, t_us))
         enc.send(hil.hil_state_msg(a, t_us))
-        mine = hil.SENSOR_FRAME.frame(hil.hil_sensor_values(b, t_us), seq, 1, 200)
-        mine += hil.STATE_FRAME.frame(hil.hil_state_values(b, t_us), (seq + 1) & 0xFF, 1, 200)
+        mine = hil.SENSOR_FRAME.pack(hil.hil_sensor_values(b, t_us), seq, 1, 200)
+        mine += hil.STATE_FRAME.pack(hil.hil_state_values(b, t_us), (seq + 1) & 0xFF, 1, 200)
         assert mine == bytes(out.buf), k
         out.buf.clear()
 
 
 def test_crc_equals_pymavlink() -> None:
-    """sitl.wire's checksum is fastcrc's CRC-16/MCRF4XX, the one pymavlink itself uses, and equals pymavlink's
+    """The framing's checksum is fastcrc's CRC-16/MCRF4XX, the one pymavlink itself uses, and equals pymavlink's
     pure-Python x25crc bit for bit from any starting register."""
-    assert wire.mcrf4xx is fastcrc.crc16.mcrf4xx
+    assert mcrf4xx is fastcrc.crc16.mcrf4xx
     assert mavlink.mcrf4xx is fastcrc.crc16.mcrf4xx  # pymavlink found fastcrc: one CRC code everywhere
     rng = random.Random(2)
     for _ in range(500):
         data = bytes(rng.randrange(256) for _ in range(rng.randint(0, 100)))
-        assert wire.mcrf4xx(data) == mavlink.x25crc(data).crc
-        assert wire.mcrf4xx(data) == x25crc_slow(data).crc
+        assert mcrf4xx(data) == mavlink.x25crc(data).crc
+        assert mcrf4xx(data) == x25crc_slow(data).crc
         init = rng.randrange(0x10000)
         slow = x25crc_slow()
         slow.crc = init
         slow.accumulate(data)
-        assert wire.mcrf4xx(data, init) == slow.crc
+        assert mcrf4xx(data, init) == slow.crc
 
 
-def _actuator_frame(rng: random.Random, out: wire.Outbox, enc: mavlink.MAVLink) -> bytes:
+def _actuator_frame(rng: random.Random, out: Outbox, enc: mavlink.MAVLink) -> bytes:
     c = [rng.choice([0.0, rng.uniform(-2, 2), math.nan, math.inf, -math.inf]) for _ in range(16)]
     m = mavlink.MAVLink_hil_actuator_controls_message(rng.randint(0, 2**50), c, rng.choice([0, 1, 129]), 1)
     enc.send(m)
@@ -80,11 +82,11 @@ def _actuator_frame(rng: random.Random, out: wire.Outbox, enc: mavlink.MAVLink) 
 
 def test_actuator_frames_parse_like_pymavlink() -> None:
     rng = random.Random(3)
-    out = wire.Outbox()
+    out = Outbox()
     enc = mavlink.MAVLink(out, srcSystem=255, srcComponent=190)
     for _ in range(300):
         frame = _actuator_frame(rng, out, enc)
-        (fast,), used = wire.split_actuator_frames(frame)
+        (fast,), used = split_actuator_frames(frame)
         ref = mavlink.MAVLink(None).parse_buffer(frame)[0]
         assert used == len(frame)
         assert (fast.time_usec, fast.flags, fast.mode) == (ref.time_usec, ref.flags, ref.mode)
@@ -95,7 +97,7 @@ def test_actuator_frames_parse_like_pymavlink() -> None:
 @pytest.mark.parametrize("cut", ["corrupt", "partial", "other"])
 def test_actuator_fast_path_leaves_the_rest_to_pymavlink(cut: str) -> None:
     rng = random.Random(4)
-    out = wire.Outbox()
+    out = Outbox()
     enc = mavlink.MAVLink(out, srcSystem=255, srcComponent=190)
     good = _actuator_frame(rng, out, enc)
     tail = _actuator_frame(rng, out, enc)
@@ -106,7 +108,7 @@ def test_actuator_fast_path_leaves_the_rest_to_pymavlink(cut: str) -> None:
     else:
         enc.send(mavlink.MAVLink_heartbeat_message(2, 0, 0, 0, 4, 3))
         tail = bytes(out.buf)
-    msgs, used = wire.split_actuator_frames(good + tail)
+    msgs, used = split_actuator_frames(good + tail)
     assert len(msgs) == 1 and used == len(good)
 
 

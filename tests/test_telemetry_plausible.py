@@ -6,9 +6,9 @@ import math
 
 import pytest
 
-from tiltlink.link.mavlink.framing import mavlink
 from tiltlink.link.mavlink.telemetry import Telemetry
 from tiltlink.link.state import TelemetryLimits
+from tiltlink.wire.mavlink import mavlink
 
 
 def _att(ms: int, w: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> object:

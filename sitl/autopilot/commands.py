@@ -29,10 +29,10 @@ from sitl.autopilot.common import (
 )
 from sitl.autopilot.streams import Telemetry
 from sitl.dynamics import Vehicle
-from sitl.mav import mavlink
 from sitl.px4 import modes as pm
 from sitl.px4.control import RateControl, yaw_of
 from sitl.px4.navigator import Navigator
+from tiltlink.wire.mavlink import mavlink
 
 __all__ = ["HANDLERS", "CommandMessage", "CommandTarget", "handle_command", "send_autopilot_version"]
 

@@ -25,12 +25,12 @@ from sitl.autopilot.streams import Telemetry
 from sitl.autopilot.tuning import apply_params
 from sitl.config import VehicleParams
 from sitl.dynamics import Vehicle, thrust_from_command
-from sitl.mav import mavlink
 from sitl.px4 import modes as pm
 from sitl.px4.control import AttitudeControl, RateControl, scaled_rate_gains, yaw_of
 from sitl.px4.mixer import Px4Mixer, command_from_relative_thrust
 from sitl.px4.navigator import Navigator
 from sitl.px4.position import MPCParams, PositionControl, TrajectorySetpoint
+from tiltlink.wire.mavlink import mavlink
 
 __all__ = ["AutopilotCore"]
 

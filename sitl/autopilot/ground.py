@@ -14,7 +14,7 @@ MAVLink FTP, the mission protocol, and long STATUSTEXTs.
 
 from __future__ import annotations
 
-from sitl.mav import mavlink
+from tiltlink.wire.mavlink import mavlink
 
 __all__ = ["MISSION_MESSAGES", "StatusText", "answer_ftp", "answer_mission"]
 

@@ -22,9 +22,9 @@ import math
 
 import numpy as np
 
-from sitl.mav import mavlink
 from sitl.px4.control import quat_rotate
 from sitl.px4.position import TrajectorySetpoint
+from tiltlink.wire.mavlink import mavlink
 
 __all__ = ["FRAME_BODY_NED", "FRAME_LOCAL_NED", "decode_local_ned"]
 

@@ -14,7 +14,7 @@ INT32 values travel bytewise in the float field (sitl.autopilot.params.encode_va
 from __future__ import annotations
 
 from sitl.autopilot.params import HASH_CHECK, HASH_CHECK_INDEX, INT32, ParamTable, decode_value, encode_value
-from sitl.mav import mavlink
+from tiltlink.wire.mavlink import mavlink
 
 __all__ = ["PARAM_MESSAGES", "handle_param_message", "send_all", "send_one"]
 

@@ -22,8 +22,8 @@ from sitl.autopilot.config import PROFILES, load_vehicle_with_autopilot, with_ov
 from sitl.autopilot.core import AutopilotCore
 from sitl.autopilot.signing import KeyFileError, Signing, load_key
 from sitl.config import ConfigError
-from sitl.mav import mavlink
 from sitl.px4 import modes as pm
+from tiltlink.wire.mavlink import mavlink
 
 __all__ = ["build_parser", "main"]
 

@@ -24,7 +24,7 @@ import time
 
 from fastcrc.crc16 import mcrf4xx
 
-from sitl.mav import mavlink
+from tiltlink.wire.mavlink import mavlink
 
 EPOCH_OFFSET_S = 1420070400  # 2015-01-01 00:00:00 UTC in Unix seconds
 MAX_BEHIND = 6_000_000  # one minute in 10 µs units

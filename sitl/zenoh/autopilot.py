@@ -39,12 +39,12 @@ from sitl.autopilot.config import AutopilotConfig
 from sitl.autopilot.core import AutopilotCore
 from sitl.config import VehicleParams
 from sitl.dynamics import thrust_from_command
-from sitl.mav import mavlink
 from sitl.px4 import modes as pm
 from sitl.zenoh.cdr import CdrError
 from sitl.zenoh.messages import INPUTS, TOPICS, Topic
 from sitl.zenoh.telemetry import Publish, ZenohTelemetry
 from sitl.zenoh.tokens import key_expr
+from tiltlink.wire.mavlink import mavlink
 
 __all__ = ["COMMANDS", "ZenohAutopilot", "ZenohCommand"]
 

@@ -410,4 +410,3 @@ class Landing:
         z = max(self.ground - 0.1, self.p[2] - self.speed * (t - self.t0))
         vz = -self.speed if z > self.ground - 0.1 else 0.0
         return Reference((self.p[0], self.p[1], z), (0.0, 0.0, vz), ZERO, self.yaw, 0.0)
-

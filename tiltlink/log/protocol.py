@@ -13,7 +13,7 @@ a pymavlink message ``msg`` builds it as::
     WireRecord("mavlink", msg.get_msgId(), msg.get_type(), msg.get_srcSystem(), msg.get_srcComponent(),
                bytes(msg.get_msgbuf()), fields, field_types)
 
-with ``field_types`` the message's declared field types (``tiltlink.link.mavlink.framing.field_types``), or
+with ``field_types`` the message's declared field types (``tiltlink.wire.mavlink.field_types``), or
 None to type the fields from their values. It is recorded on ``/<protocol>/<direction>/<name>``
 (``/mavlink/in/ATTITUDE_QUATERNION``); see `tiltlink.log.wire_schema`.
 

@@ -235,8 +235,8 @@ def _frame_limits(log: LogFile, deferred: bool) -> list[int]:
 
 
 def _check_telemetry(log: LogFile, deferred: bool) -> tuple[int, Mismatch | None]:
-    from tiltlink.link.mavlink.framing import mavlink
     from tiltlink.link.mavlink.telemetry import Telemetry
+    from tiltlink.wire.mavlink import mavlink
 
     received = log.frames("mavlink", "in")
     frames = [f.msg for f in received]

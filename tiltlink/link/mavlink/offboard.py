@@ -13,8 +13,8 @@ from collections.abc import Callable
 from typing import Any
 
 from tiltlink.link.errors import CommandTimeout, OffboardError
-from tiltlink.link.mavlink.framing import PX4_CUSTOM_MODE_OFFBOARD, PX4_MAIN_MODE_OFFBOARD, mavlink, px4_main_mode
 from tiltlink.link.mavlink.transport import Link, result_name
+from tiltlink.wire.mavlink import PX4_CUSTOM_MODE_OFFBOARD, PX4_MAIN_MODE_OFFBOARD, mavlink, px4_main_mode
 
 MAV_CMD_DO_SET_MODE = mavlink.MAV_CMD_DO_SET_MODE  # 176
 MAV_CMD_COMPONENT_ARM_DISARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM  # 400

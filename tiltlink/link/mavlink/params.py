@@ -20,8 +20,8 @@ from collections.abc import Callable, Iterable
 from typing import Any, NamedTuple
 
 from tiltlink.link.errors import ParamError, ParamMissing
-from tiltlink.link.mavlink.framing import mavlink
 from tiltlink.link.mavlink.transport import Link
+from tiltlink.wire.mavlink import mavlink
 
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32  # 9
 INT32 = mavlink.MAV_PARAM_TYPE_INT32  # 6

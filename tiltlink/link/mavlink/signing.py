@@ -30,7 +30,7 @@ import struct
 import time
 from pathlib import Path
 
-from tiltlink.link.mavlink.framing import mavlink, mcrf4xx
+from tiltlink.wire.mavlink import mavlink, mcrf4xx
 
 #: seconds from the Unix epoch to the MAVLink signing epoch (2015-01-01 00:00:00 UTC)
 EPOCH_OFFSET_S = 1420070400

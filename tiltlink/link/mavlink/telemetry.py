@@ -14,8 +14,9 @@ import math
 from typing import Any
 
 from tiltlink.link.frames import rotate_frd_to_ned
-from tiltlink.link.mavlink.framing import RawMessage, mavlink
 from tiltlink.link.state import TelemetryLimits, TelemetryState
+from tiltlink.wire.mavlink import mavlink
+from tiltlink.wire.mavlink_framing import RawMessage
 
 EARTH_RADIUS = 6371000.0  # [m] mean radius, as PX4 map projection, for lat/lon -> north/east
 _DEG7 = math.pi / 180.0 * 1e-7

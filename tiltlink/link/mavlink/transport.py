@@ -28,9 +28,10 @@ from typing import Any
 
 from tiltlink.link.errors import BadAddress, CommandTimeout, HeartbeatTimeout, LinkError, PeerLost
 from tiltlink.link.mavlink.endpoint import Endpoint, parse_url
-from tiltlink.link.mavlink.framing import FramePacker, FrameParser, RawMessage, mavlink, new_parser
 from tiltlink.link.mavlink.signing import IFLAG_SIGNED, Signing
 from tiltlink.link.rates import RateMeter
+from tiltlink.wire.mavlink import mavlink, new_parser
+from tiltlink.wire.mavlink_framing import FramePacker, FrameParser, RawMessage
 
 HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 #: datagrams / stream reads handled per poll at most; the rest waits in the socket buffer for the next poll

@@ -14,7 +14,6 @@ from collections.abc import Callable, Sequence
 from tiltlink.control.controller import ControlOutput
 from tiltlink.control.geometry import Geometry
 from tiltlink.link.errors import PeerLost
-from tiltlink.link.mavlink.framing import RawMessage, field_types, mavlink
 from tiltlink.link.mavlink.offboard import Offboard, is_armed, is_offboard
 from tiltlink.link.mavlink.outputs import OutputEncoder
 from tiltlink.link.mavlink.params import ParamClient
@@ -24,6 +23,8 @@ from tiltlink.link.mavlink.transport import Link, LinkError, result_name
 from tiltlink.link.px4_units import AllocatorUnits
 from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.vehicle import Commands, Tick, WireItem
+from tiltlink.wire.mavlink import field_types, mavlink
+from tiltlink.wire.mavlink_framing import RawMessage
 
 #: where the vehicle usually is, per output mode
 DEFAULT_CONNECT = {

@@ -1,62 +1,18 @@
-"""The one place where tiltlink makes pymavlink's process-global choices: MAVLink 2, dialect ``common``.
+"""MAVLink 2 framing at C speed (struct packing + X.25 checksum, no message objects) for both sides' hot paths.
 
-Every tiltlink module imports ``mavutil`` and ``mavlink`` from here, never from ``pymavlink`` directly, so the
-environment variable is always set before pymavlink's first import.
+``FrameParser`` splits received bytes into checked frames and decodes only those a caller wants (tiltlink's
+link); ``FramePacker`` packs one message type from its payload values (the bridge's set points, the SITL's
+HIL_SENSOR / HIL_STATE_QUATERNION); ``split_actuator_frames`` reads the leading run of HIL_ACTUATOR_CONTROLS
+frames (the one message the SITL's simulator receives every step) and leaves the rest to pymavlink's parser.
+pymavlink (set up in ``tiltlink.wire.mavlink``) is the reference: every layout and CRC_EXTRA comes from its
+message classes, and the bytes equal its ``MAVLink.send`` (tested).
 """
 
 from __future__ import annotations
 
-import os
-
-os.environ["MAVLINK20"] = "1"  # must be set before pymavlink.mavutil is first imported
-
 from typing import Any
 
-# MAVLink's X.25 checksum (CRC-16/MCRF4XX) in C, ``mcrf4xx(data, initial=0xFFFF) -> int``: the same function
-# pymavlink itself uses whenever fastcrc is importable (a declared dependency), so packing, parsing and
-# pymavlink all run one CRC code in every environment. Equal to pymavlink's pure-Python x25crc (tested).
-from fastcrc.crc16 import mcrf4xx
-from pymavlink import mavutil
-
-mavutil.set_dialect("common")
-mavlink = mavutil.mavlink
-
-#: PX4 custom_mode value of OFFBOARD (main mode 6 in bits 16-23, sub mode 0).
-PX4_CUSTOM_MODE_OFFBOARD = 6 << 16
-#: PX4 main mode number of OFFBOARD, as DO_SET_MODE param2.
-PX4_MAIN_MODE_OFFBOARD = 6
-
-
-def px4_main_mode(custom_mode: int) -> int:
-    """PX4 main mode (1 MANUAL ... 6 OFFBOARD) from a HEARTBEAT custom_mode."""
-    return (int(custom_mode) >> 16) & 0xFF
-
-
-def new_parser(src_system: int = 255, src_component: int = 190) -> mavlink.MAVLink:
-    """A MAVLink 2 encoder/decoder that writes nowhere (use ``pack`` and send the bytes yourself) [-]."""
-    mav = mavlink.MAVLink(None, srcSystem=src_system, srcComponent=src_component)
-    mav.robust_parsing = True
-    return mav
-
-
-_FIELD_TYPES: dict[type, dict[str, str]] = {}
-
-
-def field_types(msg: Any) -> dict[str, str]:
-    """A pymavlink message's declared field types by name, as the MAVLink XML writes them (``"float"``,
-    ``"uint8_t[4]"``, ``"char[50]"``), from its class's field list; one dict per message class (cached)."""
-    cls = type(msg)
-    types = _FIELD_TYPES.get(cls)
-    if types is None:
-        # fieldtypes follow fieldnames (the XML order), array_lengths the wire order (ordered_fieldnames)
-        lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))
-        types = {
-            name: f"{t}[{lengths[name]}]" if lengths.get(name) else t
-            for name, t in zip(cls.fieldnames, cls.fieldtypes, strict=True)
-        }
-        _FIELD_TYPES[cls] = types
-    return types
-
+from tiltlink.wire.mavlink import mavlink, mcrf4xx
 
 _V1, _V2 = 0xFE, 0xFD
 
@@ -100,8 +56,7 @@ class FrameParser:
         carried into the next datagram.
 
         Works on one immutable ``bytes`` (the usual case: nothing left over, ``data`` itself) and keeps only the
-        unfinished tail in ``self.buf``; it appended to and trimmed a bytearray and copied each frame's header
-        and payload twice for the checksum.
+        unfinished tail in ``self.buf``, so no frame is copied before its checksum is checked.
         """
         own = self.buf
         if own:
@@ -221,27 +176,28 @@ class FrameParser:
 class FramePacker:
     """Pack one message type into a MAVLink 2 frame from its payload values in wire order, at C speed.
 
-    Wire order is pymavlink's ``ordered_fieldnames`` (fields sorted by size) with arrays flattened, e.g.
-    HIL_ACTUATOR_CONTROLS: (time_usec, flags, controls[0..15], mode). Trailing zero bytes of the payload are
-    truncated as MAVLink 2 requires; the result equals pymavlink's ``pack`` byte for byte (tested).
+    Replaces building a pymavlink message and ``MAVLink.send`` (generic ``_pack``: header object, bytearray,
+    Python CRC accumulate) on both sides' hot paths. Wire order is pymavlink's ``ordered_fieldnames`` (fields
+    sorted by size) with arrays flattened, e.g. HIL_ACTUATOR_CONTROLS: (time_usec, flags, controls[0..15], mode).
+    Trailing zero bytes of the payload are truncated (at least one kept) as MAVLink 2 requires; the result equals
+    pymavlink's ``MAVLink.send`` byte for byte (tested for every message packed this way).
     """
 
-    __slots__ = ("_crc_extra", "_id_bytes", "_struct", "msg_id")
+    __slots__ = ("_extra", "_id", "_pack", "msg_id")
 
     def __init__(self, msg_id: int) -> None:
         cls = mavlink.mavlink_map[msg_id]
         self.msg_id = msg_id
-        self._struct = cls.unpacker
-        self._crc_extra = bytes((cls.crc_extra,))
-        self._id_bytes = bytes((msg_id & 0xFF, (msg_id >> 8) & 0xFF, msg_id >> 16))
+        self._pack = cls.unpacker.pack
+        self._extra = bytes((cls.crc_extra,))
+        self._id = msg_id.to_bytes(3, "little")
 
     def pack(self, values: tuple, seq: int, src_system: int, src_component: int, incompat: int = 0) -> bytes:
         """The frame, without a signature block; ``incompat`` 0x01 (signed) sets the flag so that
-        ``Signing.sign`` can append the signature to it."""
-        payload = self._struct.pack(*values).rstrip(b"\x00") or b"\x00"
-        head = bytes((len(payload), incompat, 0, seq, src_system, src_component)) + self._id_bytes
-        body = head + payload
-        crc = mcrf4xx(body + self._crc_extra)
+        ``tiltlink.wire.signing.Signing.sign`` can append the signature to it."""
+        payload = self._pack(*values).rstrip(b"\x00") or b"\x00"
+        body = bytes((len(payload), incompat, 0, seq, src_system, src_component)) + self._id + payload
+        crc = mcrf4xx(body + self._extra)
         return b"\xfd" + body + bytes((crc & 0xFF, crc >> 8))
 
 
@@ -285,15 +241,59 @@ class RawMessage:
         return self._msg
 
 
-__all__ = [
-    "PX4_CUSTOM_MODE_OFFBOARD",
-    "PX4_MAIN_MODE_OFFBOARD",
-    "FramePacker",
-    "FrameParser",
-    "RawMessage",
-    "mavlink",
-    "mavutil",
-    "mcrf4xx",
-    "new_parser",
-    "px4_main_mode",
-]
+class ActuatorMessage:
+    """A HIL_ACTUATOR_CONTROLS read by ``split_actuator_frames``: what the SITL's simulator asks of a pymavlink
+    message."""
+
+    __slots__ = ("controls", "flags", "mode", "src_component", "src_system", "time_usec")
+
+    def __init__(self, values: tuple, src_system: int, src_component: int) -> None:
+        self.time_usec = values[0]
+        self.flags = values[1]
+        self.controls = values[2:18]
+        self.mode = values[18]
+        self.src_system = src_system
+        self.src_component = src_component
+
+    def get_type(self) -> str:
+        return "HIL_ACTUATOR_CONTROLS"
+
+    def get_srcSystem(self) -> int:
+        return self.src_system
+
+    def get_srcComponent(self) -> int:
+        return self.src_component
+
+
+_ACT = mavlink.mavlink_map[mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS]
+_ACT_UNPACK = _ACT.unpacker.unpack
+_ACT_SIZE = _ACT.unpacker.size  # 81: <QQ16fB
+_ACT_EXTRA = bytes((_ACT.crc_extra,))
+_ACT_ID = mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS.to_bytes(3, "little")
+
+
+def split_actuator_frames(data: bytes) -> tuple[list[ActuatorMessage], int]:
+    """The leading run of complete, valid, unsigned MAVLink 2 HIL_ACTUATOR_CONTROLS frames in ``data``.
+
+    Returns the messages and how many bytes they took; the rest (from the first byte that is not such a frame)
+    is for pymavlink's parser. Replaces ``MAVLink.parse_buffer`` (a per-byte state machine, a Python CRC and a
+    message object) for the one message the simulator receives every step; the checksum is checked the same.
+    """
+    out: list[ActuatorMessage] = []
+    i, n = 0, len(data)
+    while n - i >= 12 and data[i] == 0xFD and data[i + 2] == 0 and data[i + 7 : i + 10] == _ACT_ID:
+        plen = data[i + 1]
+        end = i + 10 + plen
+        if plen > _ACT_SIZE or end + 2 > n:
+            break
+        if mcrf4xx(data[i + 1 : end] + _ACT_EXTRA) != data[end] | (data[end + 1] << 8):
+            break
+        payload = data[i + 10 : end]
+        if plen < _ACT_SIZE:
+            payload += bytes(_ACT_SIZE - plen)
+        out.append(ActuatorMessage(_ACT_UNPACK(payload), data[i + 5], data[i + 6]))
+        i = end + 2
+    return out, i
+
+
+__all__ = ["ActuatorMessage", "FramePacker", "FrameParser", "RawMessage", "split_actuator_frames"]
