@@ -32,8 +32,8 @@ from typing import Any
 from pymavlink.generator.mavcrc import x25crc
 
 from tiltlink.experiments.faulty_flight import faulty_flight
-from tiltlink.link.mavlink.signing import Signing
 from tiltlink.wire.mavlink import mavlink, new_parser
+from tiltlink.wire.signing import Signing, wall_timestamp
 
 CONFIG = Path(__file__).resolve().parent.parent / "configs" / "hummingbird.toml"
 MAX_RATE = 30.0  # [rad/s] tiltlink run's default --max-rate
@@ -77,7 +77,7 @@ def make_pool(rng: random.Random, to_sitl: bool, n: int = 4000, signing: bool = 
     a key of its own)."""
     foreign = [new_parser(s, 1) for s in (2, 42, 200, 255)]
     vehicle = new_parser(1, 1)  # claims the vehicle's system id (the bridge's lock must keep it out)
-    forger = Signing(rng.randbytes(32))
+    forger = Signing(rng.randbytes(32), wall_timestamp(time.time()))
     pool: list[list[bytes]] = []
     kinds = ("random", "truncated", "oversized", "bad_crc", "unknown_id", "mavlink1", "foreign", "spoofed")
     if signing:
@@ -111,7 +111,7 @@ def make_pool(rng: random.Random, to_sitl: bool, n: int = 4000, signing: bool = 
                                                                     math.nan, math.nan)]  # fmt: skip
             frame = _v2(src, rng.choice(msgs))
             if kind == "forged":
-                frame = forger.sign_packed(frame)
+                frame = forger.sign_packed(frame, wall_timestamp(time.time()))
             if kind == "truncated":
                 frame = frame[: rng.randint(1, len(frame) - 1)]
             elif kind == "oversized":
@@ -328,9 +328,9 @@ def sitl_alone(frames: int, seconds: float, seed: int) -> dict[str, Any]:
 
     key = secrets.token_bytes(32)
     fuzz = Fuzzer(frames, seconds, seed, signing=True, targets=("sitl",))
-    gcs = Signing(key)
+    gcs = Signing(key, wall_timestamp(time.time()))
     request = mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)
-    genuine = gcs.sign_packed(request.pack(new_parser(255, 190)))
+    genuine = gcs.sign_packed(request.pack(new_parser(255, 190)), wall_timestamp(time.time()))
     fuzz.captured["sitl"].append(genuine)
     seen = {"acks": 0, "armed_heartbeats": 0, "frames": 0, "bad_signature": 0}
     with tempfile.TemporaryDirectory() as tmp, socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
@@ -340,7 +340,7 @@ def sitl_alone(frames: int, seconds: float, seed: int) -> dict[str, Any]:
         path.write_text(key.hex() + "\n")
         sitl = SitlProcess(["autopilot", "--config", str(CONFIG), "--port", "0", "--peer",
                             f"127.0.0.1:{sock.getsockname()[1]}", "--signing-key", str(path)])  # fmt: skip
-        check, parser = Signing(key), new_parser(0, 0)
+        check, parser = Signing(key, wall_timestamp(time.time())), new_parser(0, 0)
 
         def listen(until: float) -> None:
             while time.monotonic() < until:

@@ -25,9 +25,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from tiltlink.link.mavlink.signing import IFLAG_SIGNED, Signing
 from tiltlink.wire.mavlink import mavlink, new_parser
 from tiltlink.wire.mavlink_framing import FramePacker, FrameParser
+from tiltlink.wire.signing import IFLAG_SIGNED, Signing, wall_timestamp
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "hummingbird.toml"
@@ -48,17 +48,19 @@ def per_frame(n: int) -> dict[str, float]:
     packer = FramePacker(mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET)
     # wire order: time_boot_ms, q[4], body roll/pitch/yaw rate, thrust, target system, component, type_mask
     values = (1234, 1.0, 0.0, 0.0, 0.0, 0.1, -0.2, 0.3, 0.55, 1, 1, 0x80)
-    tx = Signing(KEY)
-    telemetry = Signing(KEY)
+    tx = Signing(KEY, wall_timestamp(time.time()))
+    telemetry = Signing(KEY, wall_timestamp(time.time()))
     msg = mavlink.MAVLink_attitude_quaternion_message(1000, 1.0, 0.0, 0.0, 0.0, 0.01, 0.02, 0.03, [0.0] * 4)
     plain = msg.pack(new_parser(1, 1))
-    frames = [telemetry.sign_packed(plain) for _ in range(5 * n + 10)]
-    rx = Signing(KEY)
+    frames = [telemetry.sign_packed(plain, wall_timestamp(time.time())) for _ in range(5 * n + 10)]
+    rx = Signing(KEY, wall_timestamp(time.time()))
     it = iter(frames)
     parser = FrameParser()
     out = {
         "pack_us": _best_us(lambda: packer.pack(values, 0, 255, 190), n),
-        "pack_signed_us": _best_us(lambda: tx.sign(packer.pack(values, 0, 255, 190, IFLAG_SIGNED)), n),
+        "pack_signed_us": _best_us(
+            lambda: tx.sign(packer.pack(values, 0, 255, 190, IFLAG_SIGNED), wall_timestamp(time.time())), n
+        ),
         "parse_us": _best_us(lambda: parser.feed(plain, keep_tail=False), n),
         "parse_checked_us": _best_us(
             lambda: [rx.check(f[0], f[2], f[3]) for f in parser.feed(next(it), keep_tail=False)], n

@@ -12,15 +12,14 @@ from pathlib import Path
 
 import pytest
 
-from sitl.autopilot.signing import Signing as SitlSigning
 from tiltlink.bridge import EXIT_NO_PEER, Bridge, BridgeError, BridgeOptions
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller
 from tiltlink.control.reference import Mission, make_scenario
 from tiltlink.experiments.sitl_process import SitlProcess, free_tcp_port, free_udp_port
 from tiltlink.link.factory import make_link
-from tiltlink.link.mavlink.signing import MAX_BEHIND, Signing
 from tiltlink.wire.mavlink import mavlink, new_parser
+from tiltlink.wire.signing import MAX_BEHIND, Signing, wall_timestamp
 
 pytestmark = pytest.mark.e2e
 
@@ -119,18 +118,18 @@ def test_frames_injected_into_the_sitl_that_are_not_correctly_signed_are_dropped
         try:
             port = p.wait_ready()
             to = ("127.0.0.1", port)
-            checker = Signing(KEY)
+            checker = Signing(KEY, wall_timestamp(time.time()))
             mav = new_parser(255, 190)
-            ours = SitlSigning(KEY)  # a key holder (the ground station)
-            forger = SitlSigning(hashlib.sha256(b"guess").digest())
+            ours = Signing(KEY, wall_timestamp(time.time()))  # a key holder (the ground station)
+            forger = Signing(hashlib.sha256(b"guess").digest(), wall_timestamp(time.time()))
             sock.sendto(_disarm(mav, 0), to)  # unsigned
             disarm = mavlink.MAVLink_command_long_message(
                 1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0
             )
             sock.sendto(disarm.pack(mav, force_mavlink1=True), to)
-            sock.sendto(forger.sign_packed(_disarm(mav, 0)), to)
+            sock.sendto(forger.sign_packed(_disarm(mav, 0), wall_timestamp(time.time())), to)
             assert _acks(sock, checker, 0.5) == []
-            good = ours.sign_packed(_disarm(mav, 0))
+            good = ours.sign_packed(_disarm(mav, 0), wall_timestamp(time.time()))
             sock.sendto(good, to)
             assert _acks(sock, checker, 1.0) == [mavlink.MAV_RESULT_ACCEPTED]  # the key holder is obeyed
             sock.sendto(good, to)  # replayed

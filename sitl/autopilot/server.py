@@ -20,10 +20,10 @@ from types import FrameType
 from sitl.autopilot.common import COMPID, SYSID
 from sitl.autopilot.config import PROFILES, load_vehicle_with_autopilot, with_overrides
 from sitl.autopilot.core import AutopilotCore
-from sitl.autopilot.signing import KeyFileError, Signing, load_key
 from sitl.config import ConfigError
 from sitl.px4 import modes as pm
 from tiltlink.wire.mavlink import mavlink
+from tiltlink.wire.signing import Signing, SigningKeyError, key_from_file, unreadable_key_file, wall_timestamp
 
 __all__ = ["build_parser", "main"]
 
@@ -38,7 +38,7 @@ class _UdpOut:
 
     def write(self, buf: bytes) -> None:
         if self.signing is not None:
-            buf = self.signing.sign_packed(buf)
+            buf = self.signing.sign_packed(buf, wall_timestamp(time.time()))
         try:
             self.sock.sendto(buf, self.peer)
         except OSError:
@@ -199,10 +199,15 @@ def main(argv: list[str]) -> int:
             print("sitl autopilot: --signing-key signs MAVLink (not --link zenoh)", file=sys.stderr)
             return 2
         try:
-            signing = Signing(load_key(args.signing_key))
-        except KeyFileError as exc:
+            with open(args.signing_key, "rb") as f:
+                key = key_from_file(f.read(), args.signing_key)
+        except OSError as exc:
+            print(f"sitl autopilot: {unreadable_key_file(args.signing_key, exc)}", file=sys.stderr)
+            return 2
+        except SigningKeyError as exc:
             print(f"sitl autopilot: {exc}", file=sys.stderr)
             return 2
+        signing = Signing(key, wall_timestamp(time.time()))
     if args.link == "zenoh":
         from sitl.zenoh.bridge import run as run_zenoh  # only this link needs the zenoh package
 

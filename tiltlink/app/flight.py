@@ -11,6 +11,7 @@ import json
 import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 from tiltlink.app.console import err
@@ -23,11 +24,11 @@ from tiltlink.control.controller import Controller, ControllerOptions
 from tiltlink.control.reference import Mission, make_scenario
 from tiltlink.link.errors import LinkError
 from tiltlink.link.factory import make_link
-from tiltlink.link.mavlink.signing import SigningKeyError, load_key
 from tiltlink.log import FlightRecorder, NullRecorder
 from tiltlink.log.live import LiveServer, LiveUnavailable
 from tiltlink.log.metadata import default_log_path, flight_metadata
 from tiltlink.log.recorder import Recorder
+from tiltlink.wire.signing import SigningKeyError, key_from_file, unreadable_key_file
 
 
 def scenario_options(items: Sequence[str]) -> dict[str, Any]:
@@ -97,7 +98,10 @@ def run_command(args: argparse.Namespace, argv: Sequence[str]) -> int:
     signing_key = None
     if args.signing_key is not None:
         try:
-            signing_key = load_key(args.signing_key)
+            signing_key = key_from_file(Path(args.signing_key).read_bytes(), args.signing_key)
+        except OSError as exc:
+            err(str(unreadable_key_file(args.signing_key, exc)))
+            return 2
         except SigningKeyError as exc:
             err(str(exc))
             return 2

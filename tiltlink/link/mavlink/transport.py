@@ -28,10 +28,10 @@ from typing import Any
 
 from tiltlink.link.errors import BadAddress, CommandTimeout, HeartbeatTimeout, LinkError, PeerLost
 from tiltlink.link.mavlink.endpoint import Endpoint, parse_url
-from tiltlink.link.mavlink.signing import IFLAG_SIGNED, Signing
 from tiltlink.link.rates import RateMeter
 from tiltlink.wire.mavlink import mavlink, new_parser
 from tiltlink.wire.mavlink_framing import FramePacker, FrameParser, RawMessage
+from tiltlink.wire.signing import IFLAG_SIGNED, Signing, wall_timestamp
 
 HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 #: datagrams / stream reads handled per poll at most; the rest waits in the socket buffer for the next poll
@@ -311,7 +311,7 @@ class Link:
         buf = msg.pack(mav)
         mav.seq = (mav.seq + 1) & 0xFF
         if self.signing is not None:
-            buf = self.signing.sign_packed(buf)
+            buf = self.signing.sign_packed(buf, wall_timestamp(time.time()))
         self.send_bytes(buf)
         if self.on_raw is not None:
             self.on_raw("out", msg)
@@ -324,7 +324,8 @@ class Link:
         if signing is None:
             buf = packer.pack(values, mav.seq, mav.srcSystem, mav.srcComponent)
         else:
-            buf = signing.sign(packer.pack(values, mav.seq, mav.srcSystem, mav.srcComponent, IFLAG_SIGNED))
+            frame = packer.pack(values, mav.seq, mav.srcSystem, mav.srcComponent, IFLAG_SIGNED)
+            buf = signing.sign(frame, wall_timestamp(time.time()))
         mav.seq = (mav.seq + 1) & 0xFF
         self.send_bytes(buf)
         if self.on_raw is not None:

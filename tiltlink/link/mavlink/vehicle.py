@@ -17,7 +17,6 @@ from tiltlink.link.errors import PeerLost
 from tiltlink.link.mavlink.offboard import Offboard, is_armed, is_offboard
 from tiltlink.link.mavlink.outputs import OutputEncoder
 from tiltlink.link.mavlink.params import ParamClient
-from tiltlink.link.mavlink.signing import Signing, strip_signature
 from tiltlink.link.mavlink.telemetry import RAW_IDS, Telemetry
 from tiltlink.link.mavlink.transport import Link, LinkError, result_name
 from tiltlink.link.px4_units import AllocatorUnits
@@ -25,6 +24,7 @@ from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.vehicle import Commands, Tick, WireItem
 from tiltlink.wire.mavlink import field_types, mavlink
 from tiltlink.wire.mavlink_framing import RawMessage
+from tiltlink.wire.signing import Signing, strip_signature, wall_timestamp
 
 #: where the vehicle usually is, per output mode
 DEFAULT_CONNECT = {
@@ -81,7 +81,7 @@ class MavlinkLink:
             raw_ids=RAW_IDS,
             skip_ids=SKIP_IDS,
             any_message_is_alive=self.simulator,
-            signing=Signing(signing_key) if signing_key is not None else None,
+            signing=Signing(signing_key, wall_timestamp(time.time())) if signing_key is not None else None,
         )
         self.url = self.conn.url
         self.target_system = int(target_system)

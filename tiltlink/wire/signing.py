@@ -1,5 +1,5 @@
-"""MAVLink 2 message signing (https://mavlink.io/en/guide/message_signing.html): the key file, signing outgoing
-frames, checking incoming ones.
+"""MAVLink 2 message signing (https://mavlink.io/en/guide/message_signing.html): the key file's text, signing
+outgoing frames, checking incoming ones. Pure: the wall clock comes in as a timestamp, a key file as its bytes.
 
 A signed frame has incompatibility flag 0x01 and 13 more bytes after the CRC: link id (1), timestamp (6, little
 endian, 10 µs units since 2015-01-01 00:00 UTC) and signature (6): the first 48 bits of
@@ -16,10 +16,7 @@ than the last, and never less than the wall clock.
 Deliberately unlike pymavlink's ``check_signature``: a stream's timestamp is updated only after the signature
 matched, so a forged frame with a far-future timestamp cannot lock the real sender out. No unsigned message is
 accepted (PX4 v1.18 lets HEARTBEAT, RADIO_STATUS, ADSB_VEHICLE and COLLISION in unsigned; a forged HEARTBEAT is
-exactly what the bridge must not believe).
-
-The SITL has its own copy of these rules (``sitl/autopilot/signing.py``: sitl imports nothing from tiltlink);
-tests hold the two to the same bytes.
+exactly what the bridge must not believe). Used by tiltlink's MAVLink link and by the SITL's autopilot role.
 """
 
 from __future__ import annotations
@@ -27,8 +24,6 @@ from __future__ import annotations
 import hashlib
 import re
 import struct
-import time
-from pathlib import Path
 
 from tiltlink.wire.mavlink import mavlink, mcrf4xx
 
@@ -44,7 +39,6 @@ REASONS = ("mavlink1", "unsigned", "bad signature", "replayed", "too old")
 
 _HEX64 = re.compile(r"[0-9a-fA-F]{64}")
 _BLOCK = struct.Struct("<BQ")  # link id + timestamp; the first 7 bytes are the block's (48-bit timestamp)
-_now = time.time
 
 
 class SigningKeyError(ValueError):
@@ -66,13 +60,9 @@ def key_from_text(text: str) -> bytes:
     return hashlib.sha256(s.encode("utf-8")).digest()
 
 
-def load_key(path: str | Path) -> bytes:
-    """The secret key in ``path`` (see ``key_from_text``); SigningKeyError with a one-line reason."""
-    p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except OSError as exc:
-        raise SigningKeyError(f"--signing-key {path}: cannot read it ({exc.strerror or exc})") from None
+def key_from_file(raw: bytes, path: str) -> bytes:
+    """The secret key from the bytes of key file ``path`` (see ``key_from_text``); SigningKeyError with a one-line
+    reason naming ``--signing-key PATH`` otherwise."""
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
@@ -87,10 +77,14 @@ def load_key(path: str | Path) -> bytes:
         raise SigningKeyError(f"--signing-key {path}: {exc}; write 64 hex digits or a passphrase") from None
 
 
-def wall_timestamp(now_s: float | None = None) -> int:
-    """The wall clock as a signing timestamp [10 µs since 2015-01-01 UTC]."""
-    t = time.time() if now_s is None else now_s
-    return max(0, int((t - EPOCH_OFFSET_S) * 100_000))
+def unreadable_key_file(path: str, exc: OSError) -> SigningKeyError:
+    """The error for a key file that cannot be read (the caller reads it)."""
+    return SigningKeyError(f"--signing-key {path}: cannot read it ({exc.strerror or exc})")
+
+
+def wall_timestamp(now_s: float) -> int:
+    """Unix time ``now_s`` [s] as a signing timestamp [10 µs since 2015-01-01 UTC]."""
+    return max(0, int((now_s - EPOCH_OFFSET_S) * 100_000))
 
 
 def _crc_extra(msg_id: int) -> int | None:
@@ -115,28 +109,29 @@ def strip_signature(frame: bytes) -> bytes:
 class Signing:
     """One link's signing state: the key, our link id, the timestamps, and the counts of rejected frames.
 
-    ``sign(frame)`` appends a signature to a frame packed with the signed flag already set (``FramePacker``
-    with ``signed=True``); ``sign_packed(frame)`` takes an unsigned MAVLink 2 frame (pymavlink's ``pack``), sets
-    the flag, recomputes the CRC and signs. ``check(frame, sysid, compid)`` is the receive rule (module doc).
+    ``timestamp`` is the local timestamp to start from: the wall clock (``wall_timestamp(time.time())``).
+    ``sign(frame, wall)`` appends a signature to a frame packed with the signed flag already set (``FramePacker``
+    with ``incompat=IFLAG_SIGNED``); ``sign_packed(frame, wall)`` takes an unsigned MAVLink 2 frame (pymavlink's
+    ``pack``), sets the flag, recomputes the CRC and signs; ``wall`` is the wall clock as a signing timestamp.
+    ``check(frame, sysid, compid)`` is the receive rule (module doc).
     """
 
     __slots__ = ("_keyed", "accepted", "link_id", "rejected", "streams", "timestamp")
 
-    def __init__(self, key: bytes, link_id: int = 0) -> None:
+    def __init__(self, key: bytes, timestamp: int, link_id: int = 0) -> None:
         if len(key) != 32:
             raise ValueError(f"a MAVLink signing key is 32 bytes, got {len(key)}")
         self._keyed = hashlib.sha256(key)  # the key hashed once; copied per frame
         self.link_id = int(link_id) & 0xFF
-        self.timestamp = wall_timestamp()  # the local timestamp (last sent or newest accepted)
+        self.timestamp = int(timestamp)  # the local timestamp (last sent or newest accepted)
         self.streams: dict[tuple[int, int, int], int] = {}  # (link id, system, component) -> last timestamp
         self.rejected: dict[str, int] = dict.fromkeys(REASONS, 0)
         self.accepted = 0
 
     # -- sending -----------------------------------------------------------------------------------------
-    def sign(self, frame: bytes) -> bytes:
+    def sign(self, frame: bytes, wall: int) -> bytes:
         """``frame`` (flag 0x01 set, CRC over it) with the 13-byte signature block appended."""
         ts = self.timestamp + 1
-        wall = int((_now() - EPOCH_OFFSET_S) * 100_000)
         if wall > ts:
             ts = wall
         if ts > MAX_TIMESTAMP:  # 48 bits (in the year 2104, or after a peer's far-future one): stay at the top
@@ -147,7 +142,7 @@ class Signing:
         h.update(signed)
         return signed + h.digest()[:6]
 
-    def sign_packed(self, frame: bytes) -> bytes:
+    def sign_packed(self, frame: bytes, wall: int) -> bytes:
         """An unsigned MAVLink 2 frame re-flagged as signed, its CRC recomputed, and signed."""
         if frame[0] != 0xFD:
             raise ValueError("only MAVLink 2 frames can be signed")
@@ -157,7 +152,7 @@ class Signing:
         body = bytearray(frame[: 10 + frame[1]])
         body[2] |= IFLAG_SIGNED
         crc = mcrf4xx(bytes(body[1:]) + bytes((extra,)))
-        return self.sign(bytes(body) + bytes((crc & 0xFF, crc >> 8)))
+        return self.sign(bytes(body) + bytes((crc & 0xFF, crc >> 8)), wall)
 
     # -- receiving ---------------------------------------------------------------------------------------
     def check(self, frame: bytes, sysid: int, compid: int) -> str | None:
@@ -206,12 +201,14 @@ __all__ = [
     "EPOCH_OFFSET_S",
     "IFLAG_SIGNED",
     "MAX_BEHIND",
+    "MAX_TIMESTAMP",
     "REASONS",
     "SIGNATURE_LEN",
     "Signing",
     "SigningKeyError",
+    "key_from_file",
     "key_from_text",
-    "load_key",
     "strip_signature",
+    "unreadable_key_file",
     "wall_timestamp",
 ]
