@@ -2,7 +2,7 @@
 
 It speaks as system 1 / component 1 to ``peer``: a HEARTBEAT every 0.1 s and ATTITUDE_QUATERNION every 10 ms
 (telemetry that must keep flowing while parameters are read), and answers as PX4 does
-(../shared/notes/px4-observed.md): PARAM_REQUEST_READ by name -> PARAM_VALUE (integers bytewise) or PARAM_ERROR
+(as observed on PX4): PARAM_REQUEST_READ by name -> PARAM_VALUE (integers bytewise) or PARAM_ERROR
 error 1 for an unknown name; PARAM_SET -> PARAM_VALUE with the new value. ``silent`` names are never answered;
 ``wrong_echo`` names are echoed with another value; ``drop_first`` requests of a name are ignored once each.
 """
@@ -10,16 +10,13 @@ error 1 for an unknown name; PARAM_SET -> PARAM_VALUE with the new value. ``sile
 from __future__ import annotations
 
 import socket
-import struct
 import threading
 import time
 from typing import Any
 
 from tiltlink.wire.mavlink import mavlink, new_parser
 from tiltlink.wire.mavlink_framing import FrameParser
-
-REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
-INT32 = mavlink.MAV_PARAM_TYPE_INT32
+from tiltlink.wire.params import INT32, REAL32, decode_value, encode_value, f32
 
 SIH_PARAMS: dict[str, tuple[float | int, int]] = {"CA_ROTOR_COUNT": (4, INT32), "NAV_RCL_ACT": (2, INT32)}
 for _i, (_px, _py, _km) in enumerate([(1.0, 1.0, 0.05), (-1.0, -1.0, 0.05), (1.0, -1.0, -0.05), (-1.0, 1.0, -0.05)]):
@@ -33,25 +30,9 @@ SIH_PARAMS.update({"MC_YAW_TQ_CUTOFF": (2.0, REAL32), "MPC_THR_HOVER": (0.5, REA
                    "COM_OF_LOSS_T": (1.0, REAL32)})  # fmt: skip
 
 
-def f32(x: float) -> float:
-    return float(struct.unpack("<f", struct.pack("<f", x))[0])
-
-
-def wire(value: float | int, ptype: int) -> float:
-    if ptype == INT32:
-        return float(struct.unpack("<f", struct.pack("<i", int(value)))[0])
-    return float(value)
-
-
-def unwire(value: float, ptype: int) -> float | int:
-    if ptype == INT32:
-        return int(struct.unpack("<i", struct.pack("<f", value))[0])
-    return f32(value)
-
-
 class FakePx4:
     def __init__(self, peer_port: int, params: dict[str, tuple[float | int, int]] | None = None) -> None:
-        self.params = {k: (unwire(wire(v, t), t), t) for k, (v, t) in (params or SIH_PARAMS).items()}
+        self.params = {k: (decode_value(encode_value(v, t), t), t) for k, (v, t) in (params or SIH_PARAMS).items()}
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.005)
@@ -85,7 +66,7 @@ class FakePx4:
     def _value(self, name: str) -> None:
         names = sorted(self.params)
         value, ptype = self.params[name]
-        self._send(mavlink.MAVLink_param_value_message(name.encode(), wire(value, ptype), ptype, len(names),
+        self._send(mavlink.MAVLink_param_value_message(name.encode(), encode_value(value, ptype), ptype, len(names),
                                                        names.index(name)))  # fmt: skip
 
     def _handle(self, m: Any) -> None:
@@ -104,7 +85,7 @@ class FakePx4:
             return
         if t == "PARAM_SET":
             ptype = self.params[name][1]
-            value = unwire(float(m.param_value), ptype)
+            value = decode_value(float(m.param_value), ptype)
             if name in self.wrong_echo:
                 value = value + 1 if ptype == INT32 else f32(float(value) + 0.5)
             self.params[name] = (value, ptype)
@@ -132,4 +113,4 @@ class FakePx4:
                 self._handle(self.frames.decode(frame, msg_id))
 
 
-__all__ = ["INT32", "REAL32", "SIH_PARAMS", "FakePx4", "f32"]
+__all__ = ["SIH_PARAMS", "FakePx4"]

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from px4_param_fake import INT32, REAL32, SIH_PARAMS, FakePx4, f32
+from px4_param_fake import SIH_PARAMS, FakePx4
 
 from tiltlink.app.cli import main
 from tiltlink.bridge.options import EXIT_USAGE, BridgeError, BridgeOptions
@@ -21,11 +21,12 @@ from tiltlink.bridge.vehicle_params import VehicleParams, read_params_file
 from tiltlink.control.config import load_config
 from tiltlink.experiments.sitl_process import free_udp_port
 from tiltlink.link.errors import ParamError, ParamMissing
-from tiltlink.link.mavlink.params import ParamClient, decode_value, encode_value
+from tiltlink.link.mavlink.params import ParamClient
 from tiltlink.link.mavlink.transport import Link
 from tiltlink.link.px4_units import allocator_units, rotors_of
 from tiltlink.link.px4_vehicle import Px4Vehicle, layout_mismatch, matched_rate_params, rate_loop_fractions
 from tiltlink.log import NullRecorder
+from tiltlink.wire.params import INT32, REAL32, decode_value, encode_value, f32
 
 ROOT = Path(__file__).resolve().parent.parent
 SIH = load_config(ROOT / "configs" / "sih_quadx.toml")

@@ -20,10 +20,11 @@ import pytest
 
 from sitl.autopilot.config import load_vehicle_with_autopilot
 from sitl.autopilot.core import AutopilotCore
-from sitl.autopilot.params import INT32, REAL32, Param, ParamTable, decode_value, encode_value
+from sitl.autopilot.params import Param, ParamTable
 from sitl.px4 import modes as pm
 from sitl.px4.control import RateControl, RateGains
 from tiltlink.wire.mavlink import mavlink
+from tiltlink.wire.params import INT32, REAL32, decode_value, encode_value
 
 ROOT = Path(__file__).resolve().parents[1]
 SIH = ROOT / "configs" / "sih_quadx.toml"
@@ -53,7 +54,7 @@ class Client:
 
     def param_set(self, name: str, value: float, ptype: int = REAL32) -> Any:
         (reply,) = [m for m in self.send(mavlink.MAVLink_param_set_message(1, 1, name.encode(),
-                                                                            encode_value(ptype, value), ptype))
+                                                                            encode_value(value, ptype), ptype))
                     if m.get_type() in ("PARAM_VALUE", "PARAM_ERROR")]  # fmt: skip
         return reply
 
@@ -63,7 +64,7 @@ class Client:
 
 
 def value_of(m: Any) -> float:
-    return decode_value(m.param_type, m.param_value)
+    return decode_value(m.param_value, m.param_type)
 
 
 def test_request_list_is_px4s_hash_first_then_alphabetical() -> None:
@@ -87,8 +88,8 @@ def test_int32_travels_bytewise_in_the_float_field() -> None:
     m = c.read("MAV_SYS_ID")
     assert m.param_type == INT32 and struct.pack("<f", m.param_value) == struct.pack("<i", 1)
     assert m.param_value < 1e-40  # 1 as bytes reads 1.4e-45 as a float (PX4: NAV_RCL_ACT 2 reads 2.8e-45)
-    assert encode_value(INT32, 2) == pytest.approx(2.8e-45, rel=0.01)
-    assert decode_value(INT32, encode_value(INT32, -7)) == -7
+    assert encode_value(2, INT32) == pytest.approx(2.8e-45, rel=0.01)
+    assert decode_value(encode_value(-7, INT32), INT32) == -7
 
 
 def test_sih_airframe_values_are_px4s() -> None:

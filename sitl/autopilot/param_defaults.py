@@ -16,10 +16,11 @@ from __future__ import annotations
 
 import math
 
-from sitl.autopilot.params import INT32, REAL32, Param, ParamTable
+from sitl.autopilot.params import Param, ParamTable
 from sitl.config import VehicleParams
 from sitl.px4 import modes as pm
 from sitl.px4.control import AttitudeGains, RateGains
+from tiltlink.wire.params import INT32, REAL32
 
 __all__ = ["COM_OBL_RC_ACT", "MPC_DEFAULTS", "build_params", "failsafe_from_obl_rc_act"]
 

@@ -7,14 +7,15 @@
 - PARAM_SET: PARAM_VALUE with the new value at once; an unknown name answers PARAM_ERROR 1, a value out of
   range, non-finite, fractional for an INT32 or of the wrong param_type PARAM_ERROR 2.
 
-INT32 values travel bytewise in the float field (sitl.autopilot.params.encode_value). Replies go to the peer
+INT32 values travel bytewise in the float field (tiltlink.wire.params.encode_value). Replies go to the peer
 (the sender); PARAM_ERROR names the requester in target_system / target_component.
 """
 
 from __future__ import annotations
 
-from sitl.autopilot.params import HASH_CHECK, HASH_CHECK_INDEX, INT32, ParamTable, decode_value, encode_value
+from sitl.autopilot.params import HASH_CHECK, HASH_CHECK_INDEX, ParamTable
 from tiltlink.wire.mavlink import mavlink
+from tiltlink.wire.params import INT32, decode_value, encode_value
 
 __all__ = ["PARAM_MESSAGES", "handle_param_message", "send_all", "send_one"]
 
@@ -30,12 +31,12 @@ def _name(raw: str | bytes) -> str:
 def send_one(mav: mavlink.MAVLink, table: ParamTable, name: str) -> None:
     """PARAM_VALUE for one parameter (or ``_HASH_CHECK``)."""
     if name == HASH_CHECK:
-        mav.param_value_send(HASH_CHECK.encode(), encode_value(INT32, table.hash_check()), INT32, len(table),
+        mav.param_value_send(HASH_CHECK.encode(), encode_value(table.hash_check(), INT32), INT32, len(table),
                              HASH_CHECK_INDEX)  # fmt: skip
         return
     p = table.param(name)
     assert p is not None
-    mav.param_value_send(name.encode(), encode_value(p.ptype, p.value), p.ptype, len(table), table.index(name))
+    mav.param_value_send(name.encode(), encode_value(p.value, p.ptype), p.ptype, len(table), table.index(name))
 
 
 def send_all(mav: mavlink.MAVLink, table: ParamTable) -> None:
@@ -77,7 +78,7 @@ def handle_param_message(mav: mavlink.MAVLink, table: ParamTable, msg: mavlink.M
         _error(mav, msg, name, -1, 1)
         return "set of an unknown name"
     ptype = int(msg.param_type)
-    error = table.set(name, decode_value(p.ptype, float(msg.param_value)), ptype)
+    error = table.set(name, decode_value(float(msg.param_value), p.ptype), ptype)
     if error:
         _error(mav, msg, name, table.index(name), error)
         return "set refused"

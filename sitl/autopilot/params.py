@@ -1,12 +1,10 @@
-"""PX4's parameters as the SITL's autopilot role keeps them: a pure table (names, types, ranges, values),
-PX4's bytewise encoding of integers in PARAM_VALUE's float field, and the ``_HASH_CHECK`` value.
+"""PX4's parameters as the SITL's autopilot role keeps them: a pure table (names, types, ranges, values) and the
+``_HASH_CHECK`` value. The value encoding in PARAM_VALUE's float field is ``tiltlink.wire.params``.
 
 No sockets, no clock: the MAVLink exchange is in sitl.autopilot.param_protocol, the defaults (from the vehicle
 file) in sitl.autopilot.param_defaults, and what a change does to the vehicle in sitl.autopilot.core.
 
-Types are MAV_PARAM_TYPE: INT32 (6) and REAL32 (9), the only two PX4 uses. PX4 announces
-MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE: an INT32 travels as its four bytes reinterpreted as a float
-(NAV_RCL_ACT = 2 reads 2.8e-45 when taken as a float; px4-observed.md).
+Types are MAV_PARAM_TYPE: INT32 (6) and REAL32 (9), the only two PX4 uses.
 
 Read-only parameters (``vehicle=True``: SIH_*, CA_ROTOR*, CA_METHOD, MAV_SYS_ID) accept a PARAM_SET and
 report the new value, as PX4 does, but the vehicle does not change: on PX4 these take effect after a reboot,
@@ -21,21 +19,15 @@ import zlib
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
+from tiltlink.wire.params import INT32, REAL32, f32
+
 __all__ = [
     "HASH_CHECK",
     "HASH_CHECK_INDEX",
-    "INT32",
-    "REAL32",
     "Param",
     "ParamTable",
-    "decode_value",
-    "encode_value",
 ]
 
-INT32 = 6
-"""MAV_PARAM_TYPE_INT32."""
-REAL32 = 9
-"""MAV_PARAM_TYPE_REAL32."""
 HASH_CHECK = "_HASH_CHECK"
 HASH_CHECK_INDEX = 65535
 """PARAM_VALUE.param_index of ``_HASH_CHECK`` (PX4 sends it first, outside the indexed list)."""
@@ -48,20 +40,6 @@ READ_ONLY 5), so it is reported as VALUE_OUT_OF_RANGE."""
 
 _F = struct.Struct("<f")
 _I = struct.Struct("<i")
-
-
-def encode_value(ptype: int, value: float) -> float:
-    """PARAM_VALUE.param_value for a value: REAL32 as is (rounded to float32), INT32 bytewise."""
-    if ptype == INT32:
-        return float(_F.unpack(_I.pack(int(value)))[0])
-    return float(_F.unpack(_F.pack(float(value)))[0])
-
-
-def decode_value(ptype: int, wire: float) -> float:
-    """Inverse of :func:`encode_value` (a PARAM_SET's param_value for ``ptype``)."""
-    if ptype == INT32:
-        return float(_I.unpack(_F.pack(wire))[0])
-    return float(wire)
 
 
 @dataclass
@@ -83,7 +61,7 @@ class Param:
         self.value = self._stored(self.value)
 
     def _stored(self, value: float) -> float:
-        return float(int(value)) if self.ptype == INT32 else float(_F.unpack(_F.pack(float(value)))[0])
+        return float(int(value)) if self.ptype == INT32 else f32(float(value))
 
 
 class ParamTable:

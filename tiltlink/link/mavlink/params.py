@@ -1,10 +1,10 @@
 """PX4's parameter protocol over MAVLink, as a client: PARAM_REQUEST_READ by name and PARAM_SET with its echo.
 
-What PX4 does (../shared/notes/px4-observed.md): PARAM_REQUEST_READ by name is answered with one PARAM_VALUE
+What PX4 does: PARAM_REQUEST_READ by name is answered with one PARAM_VALUE
 (with the index); an unknown name with PARAM_ERROR (error 1, MAV_PARAM_ERROR_DOES_NOT_EXIST); PARAM_SET with a
 PARAM_VALUE carrying the new value at once. Integer parameters (param_type INT8..INT32) travel **bytewise**: the
 integer's four bytes sit in the float field (PX4 advertises MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE:
-NAV_RCL_ACT = 2 arrives as the float 2.8e-45), so they are decoded with ``struct``, never by ``int(float)``.
+NAV_RCL_ACT = 2 arrives as the float 2.8e-45): the codec is ``tiltlink.wire.params``.
 
 The answers are routed by the connection (``transport.Link``: ``param_values`` / ``param_errors`` by name), so
 waiting for one never drops telemetry: the client waits through ``tick(timeout)``, the bridge's poll-and-stream
@@ -14,7 +14,6 @@ callback (or the link's own ``poll`` when nothing streams).
 from __future__ import annotations
 
 import math
-import struct
 import time
 from collections.abc import Callable, Iterable
 from typing import Any, NamedTuple
@@ -22,18 +21,8 @@ from typing import Any, NamedTuple
 from tiltlink.link.errors import ParamError, ParamMissing
 from tiltlink.link.mavlink.transport import Link
 from tiltlink.wire.mavlink import mavlink
+from tiltlink.wire.params import INT_FORMATS, REAL32, decode_value, encode_value, f32
 
-REAL32 = mavlink.MAV_PARAM_TYPE_REAL32  # 9
-INT32 = mavlink.MAV_PARAM_TYPE_INT32  # 6
-#: integer types PX4 may send bytewise (PX4 itself uses INT32 only)
-_INT_FORMATS = {
-    mavlink.MAV_PARAM_TYPE_UINT8: "<B",
-    mavlink.MAV_PARAM_TYPE_INT8: "<b",
-    mavlink.MAV_PARAM_TYPE_UINT16: "<H",
-    mavlink.MAV_PARAM_TYPE_INT16: "<h",
-    mavlink.MAV_PARAM_TYPE_UINT32: "<I",
-    INT32: "<i",
-}
 TRIES = 8
 """Requests per parameter (as the handshake's commands: tiltlink.link.mavlink.offboard): a read fails with
 probability ~(1 - (1 - L)**2) ** TRIES at a loss L each way; with 3 tries, 40 % loss on telemetry alone lost one
@@ -52,26 +41,6 @@ class ParamValue(NamedTuple):
     index: int
 
 
-def decode_value(wire: float, param_type: int) -> float | int:
-    """The parameter's value from PARAM_VALUE.param_value: integers bytewise (their bytes in the float field)."""
-    fmt = _INT_FORMATS.get(param_type)
-    if fmt is None:
-        return float(wire)
-    raw = struct.pack("<f", wire)
-    return int(struct.unpack(fmt, raw[: struct.calcsize(fmt)])[0])
-
-
-def encode_value(value: float | int, param_type: int) -> float:
-    """The float field carrying ``value`` for PARAM_SET: integers bytewise, REAL32 as itself."""
-    fmt = _INT_FORMATS.get(param_type)
-    if fmt is None:
-        return float(value)
-    if value != int(value):
-        raise ValueError(f"an integer parameter cannot be set to {value!r}")
-    raw = struct.pack(fmt, int(value)).ljust(4, b"\x00")
-    return float(struct.unpack("<f", raw)[0])
-
-
 def _error_name(error: int) -> str:
     entry = mavlink.enums["MAV_PARAM_ERROR"].get(error)
     why = entry.name.removeprefix("MAV_PARAM_ERROR_") if entry is not None else str(error)
@@ -79,9 +48,9 @@ def _error_name(error: int) -> str:
 
 
 def _same(a: float | int, b: float | int, param_type: int) -> bool:
-    if param_type in _INT_FORMATS:
+    if param_type in INT_FORMATS:
         return int(a) == int(b)
-    return struct.pack("<f", float(a)) == struct.pack("<f", float(b))  # equal as the float32 PX4 stores
+    return f32(float(a)) == f32(float(b))  # equal as the float32 PX4 stores
 
 
 class ParamClient:
@@ -226,4 +195,4 @@ class ParamClient:
         return echo
 
 
-__all__ = ["INT32", "REAL32", "ParamClient", "ParamValue", "decode_value", "encode_value"]
+__all__ = ["ParamClient", "ParamValue"]
