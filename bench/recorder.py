@@ -33,12 +33,12 @@ from tiltlink.control import quat
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller, ControllerOptions, VehicleState
 from tiltlink.control.reference import Mission, make_scenario
-from tiltlink.link.frames import body_flu_to_frd, quat_nwu_flu_to_ned_frd, vec_nwu_to_ned
 from tiltlink.link.mavlink.outputs import OutputEncoder
 from tiltlink.link.mavlink.telemetry import Telemetry
 from tiltlink.log import CycleTiming, FlightRecorder, NullRecorder, WireRecord
 from tiltlink.log.metadata import flight_metadata
 from tiltlink.log.recorder import Recorder
+from tiltlink.wire.frames import body_flu_to_frd, quat_nwu_flu_to_ned_frd, vec_nwu_to_ned
 from tiltlink.wire.mavlink import field_types, mavlink
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -10,9 +10,10 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from sitl import frames
+from sitl import sensors
 from sitl.config import VehicleParams
 from sitl.dynamics import Vehicle, thrust_from_command
+from tiltlink.wire.frames import geodetic_from_local_ned
 from tiltlink.wire.mavlink import mavlink
 from tiltlink.wire.mavlink_framing import FramePacker
 
@@ -64,8 +65,8 @@ def hil_sensor_values(vehicle: Vehicle, time_usec: int) -> tuple:
     acc, gyr = vehicle.imu_values()
     s = vehicle.values
     alt = vehicle.params.sim.home_alt_m + s[2]
-    mag = frames.rotate_to_body((s[6], s[7], -s[8], -s[9]), frames.MAG_FIELD_NED_GAUSS)  # q body FRD -> NED
-    pressure_hpa, temp_c = frames.baro_from_altitude(alt)
+    mag = sensors.rotate_to_body((s[6], s[7], -s[8], -s[9]), sensors.MAG_FIELD_NED_GAUSS)  # q body FRD -> NED
+    pressure_hpa, temp_c = sensors.baro_from_altitude(alt)
     return (
         time_usec, acc[0], -acc[1], -acc[2], gyr[0], -gyr[1], -gyr[2],
         mag[0], mag[1], mag[2], pressure_hpa, 0.0, alt, temp_c, SENSOR_FIELDS, 0,
@@ -86,11 +87,11 @@ def hil_state_values(vehicle: Vehicle, time_usec: int) -> tuple:
     sp = vehicle.params.sim
     q = (s[6], s[7], s[8], s[9])
     n, e, d = s[0], -s[1], -s[2]
-    lat, lon, alt = frames.geodetic_from_local_ned(n, e, d, sp.home_lat_deg, sp.home_lon_deg, sp.home_alt_m)
+    lat, lon, alt = geodetic_from_local_ned(n, e, d, sp.home_lat_deg, sp.home_lon_deg, sp.home_alt_m)
     vn, ve, vd = s[3], -s[4], -s[5]
     # kinematic acceleration in the body = specific force + gravity expressed in the body
     f_b = vehicle.true_specific_force()
-    g_b = frames.rotate_to_body(q, (0.0, 0.0, -vehicle.params.gravity))
+    g_b = sensors.rotate_to_body(q, (0.0, 0.0, -vehicle.params.gravity))
     acc_x, acc_y, acc_z = f_b[0] + g_b[0], -(f_b[1] + g_b[1]), -(f_b[2] + g_b[2])
     wx, wy, wz = vehicle.wind.at(vehicle.t)
     air = (vn - wx, ve + wy, vd + wz)

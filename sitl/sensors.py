@@ -1,17 +1,40 @@
-"""IMU noise and wind for the SITL vehicle: seeded, reproducible, off unless the vehicle's [sim] table sets them.
+"""IMU noise and wind for the SITL vehicle (seeded, reproducible, off unless the vehicle's [sim] table sets them),
+the magnetometer's earth field and the barometer's standard atmosphere.
 
-Frames are the paper's: body x forward, y left, z up; inertial x north, y west, z up.
+Frames are the paper's (body x forward, y left, z up; inertial x north, y west, z up) unless a name says NED.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
 from sitl.config import SimParams
 
-__all__ = ["ImuNoise", "Wind"]
+__all__ = ["MAG_FIELD_NED_GAUSS", "ImuNoise", "Wind", "baro_from_altitude", "rotate_to_body"]
+
+MAG_FIELD_NED_GAUSS = (0.2178, 0.0099, 0.4277)
+"""Approximate earth magnetic field at PX4's default home (Zurich) [gauss], NED: 0.48 G, 63 deg dip."""
+
+
+def rotate_to_body(q: Sequence[float], v: Sequence[float]) -> tuple[float, float, float]:
+    """R(q)^T v: a world vector expressed in the body frame, q = Hamilton (w, x, y, z) body -> world."""
+    qw, qx, qy, qz = (float(c) for c in q)
+    x, y, z = (float(c) for c in v)
+    return (
+        (1 - 2 * (qy * qy + qz * qz)) * x + 2 * (qx * qy + qw * qz) * y + 2 * (qx * qz - qw * qy) * z,
+        2 * (qx * qy - qw * qz) * x + (1 - 2 * (qx * qx + qz * qz)) * y + 2 * (qy * qz + qw * qx) * z,
+        2 * (qx * qz + qw * qy) * x + 2 * (qy * qz - qw * qx) * y + (1 - 2 * (qx * qx + qy * qy)) * z,
+    )
+
+
+def baro_from_altitude(alt_m: float) -> tuple[float, float]:
+    """International standard atmosphere: altitude above MSL [m] -> (pressure [hPa], temperature [degC])."""
+    t_k = 288.15 - 0.0065 * alt_m
+    pressure_pa = 101325.0 * (max(t_k, 1.0) / 288.15) ** 5.25588
+    return pressure_pa / 100.0, t_k - 273.15
 
 
 class Wind:

@@ -1,4 +1,4 @@
-"""tiltlink.link.frames against independent references (scipy's rotations, physically known attitudes).
+"""tiltlink.wire.frames against independent references (scipy's rotations, physically known attitudes).
 
 The change of basis NED -> NWU (and FRD -> FLU) is built here, not taken from the module: a 180 deg rotation
 about x, ``C = Rotation.from_rotvec([pi, 0, 0])``. Every conversion must agree with it: vectors are ``C v``, and
@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from tiltlink.control import quat as pq
-from tiltlink.link import frames
+from tiltlink.wire import frames
 
 C_ROT = Rotation.from_rotvec([math.pi, 0.0, 0.0])  # NED -> NWU and FRD -> FLU, built independently
 C = C_ROT.as_matrix()
@@ -191,3 +191,22 @@ def test_inertial_thrust_direction_agrees(q: tuple[float, ...], f: float) -> Non
     f_ned = _rot(q).apply([0.0, 0.0, -f])
     q_nwu = frames.quat_ned_frd_to_nwu_flu(q)
     np.testing.assert_allclose(pq.rotate_inv(q_nwu, (0.0, 0.0, f)), C @ f_ned, atol=_tol(f))
+
+
+# --- local NED <-> geodetic ---------------------------------------------------------------------------------
+@given(st.floats(-5000, 5000), st.floats(-5000, 5000), st.floats(-100, 100))
+@settings(max_examples=40, deadline=None)
+def test_geodetic_round_trip(n: float, e: float, d: float) -> None:
+    lat, lon, alt = frames.geodetic_from_local_ned(n, e, d, 47.397742, 8.545594, 488.0)
+    back = frames.local_ned_from_geodetic(lat, lon, alt, 47.397742, 8.545594, 488.0)
+    np.testing.assert_allclose(back, (n, e, d), atol=1e-6)
+
+
+def test_geodetic_scale() -> None:
+    """1 km north is 1 km of arc on PX4's sphere (radius 6371 km); 1 km east at 60 deg latitude is twice the
+    longitude of 1 km east at the equator; up is altitude."""
+    lat, lon, alt = frames.geodetic_from_local_ned(1000.0, 0.0, -5.0, 47.0, 8.0, 100.0)
+    assert lat - 47.0 == pytest.approx(math.degrees(1000.0 / 6371000.0), rel=1e-9) and lon == 8.0 and alt == 105.0
+    _, lon_60, _ = frames.geodetic_from_local_ned(0.0, 1000.0, 0.0, 60.0, 0.0, 0.0)
+    _, lon_0, _ = frames.geodetic_from_local_ned(0.0, 1000.0, 0.0, 0.0, 0.0, 0.0)
+    assert lon_60 == pytest.approx(2.0 * lon_0, rel=1e-6)

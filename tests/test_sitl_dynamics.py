@@ -12,11 +12,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from sitl import frames, hil
+from sitl import hil, sensors
+from sitl.autopilot.common import quat_ned, vec_ned
 from sitl.batch import BatchState, VehicleBatch
 from sitl.config import ConfigError, SimParams, VehicleParams, load_vehicle
 from sitl.dynamics import State, Vehicle, thrust_from_command
-from tiltlink.link import frames as tiltlink_frames
 
 ROOT = Path(__file__).resolve().parent.parent
 HUMMINGBIRD = ROOT / "configs" / "hummingbird.toml"
@@ -406,36 +406,19 @@ unit = st.floats(-1.0, 1.0, allow_nan=False)
 
 @given(st.tuples(unit, unit, unit, unit).filter(lambda q: sum(c * c for c in q) > 0.01), st.tuples(unit, unit, unit))
 @settings(max_examples=60, deadline=None)
-def test_ned_frd_round_trip_and_consistency(q: tuple[float, ...], v: tuple[float, ...]) -> None:
+def test_hil_frame_change_and_body_rotation(q: tuple[float, ...], v: tuple[float, ...]) -> None:
     qn = np.array(q) / np.linalg.norm(q)
     # against the change of basis built independently (180 deg about x), not the involution restated
     c = Rotation.from_rotvec([math.pi, 0.0, 0.0]).as_matrix()
-    np.testing.assert_allclose(frames.flip(v), c @ np.array(v), atol=1e-12)
-    np.testing.assert_allclose(rot(np.array(frames.flip_quat(qn))), c @ rot(qn) @ c.T, atol=1e-12)
-    # the SITL's conversion is the bridge's (they are written separately: sitl imports nothing from tiltlink)
-    assert frames.flip(v) == tiltlink_frames.vec_ned_to_nwu(v) == tiltlink_frames.body_frd_to_flu(v)
-    assert frames.flip_quat(qn) == tiltlink_frames.quat_ned_frd_to_nwu_flu(tuple(float(x) for x in qn))
-    # rotating a body vector into the world commutes with the frame change
-    lhs = frames.flip(rot(qn) @ np.array(v))
-    rhs = rot(np.array(frames.flip_quat(qn))) @ np.array(frames.flip(v))
-    np.testing.assert_allclose(lhs, rhs, atol=1e-12)
-    np.testing.assert_allclose(frames.rotate_to_body(qn, v), rot(qn).T @ np.array(v), atol=1e-12)
+    np.testing.assert_allclose(rot(quat_ned(qn)), c @ rot(qn) @ c.T, atol=1e-12)
+    np.testing.assert_allclose(vec_ned(np.array(v)), c @ np.array(v), atol=1e-12)
+    np.testing.assert_allclose(sensors.rotate_to_body(qn, v), rot(qn).T @ np.array(v), atol=1e-12)
 
 
-@given(st.floats(-5000, 5000), st.floats(-5000, 5000), st.floats(-100, 100))
-@settings(max_examples=40, deadline=None)
-def test_geodetic_round_trip(n: float, e: float, d: float) -> None:
-    lat, lon, alt = frames.geodetic_from_local_ned(n, e, d, 47.397742, 8.545594, 488.0)
-    back = frames.local_ned_from_geodetic(lat, lon, alt, 47.397742, 8.545594, 488.0)
-    np.testing.assert_allclose(back, (n, e, d), atol=1e-6)
-
-
-def test_geodetic_scale_and_baro() -> None:
-    lat, lon, _ = frames.geodetic_from_local_ned(1000.0, 0.0, 0.0, 47.0, 8.0, 0.0)
-    assert lat - 47.0 == pytest.approx(math.degrees(1000.0 / frames.EARTH_RADIUS_M), rel=1e-9) and lon == 8.0
-    p0, t0 = frames.baro_from_altitude(0.0)
+def test_baro_is_the_standard_atmosphere() -> None:
+    p0, t0 = sensors.baro_from_altitude(0.0)
     assert p0 == pytest.approx(1013.25) and t0 == pytest.approx(15.0)
-    assert frames.baro_from_altitude(1000.0)[0] == pytest.approx(898.75, abs=0.1)
+    assert sensors.baro_from_altitude(1000.0)[0] == pytest.approx(898.75, abs=0.1)
 
 
 def test_hil_messages_in_ned_frd(hb: VehicleParams) -> None:

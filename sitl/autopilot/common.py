@@ -1,5 +1,5 @@
 """What the autopilot's modules share: its MAVLink identity, the message and command ids it handles, the
-checks a number from a message must pass before it is used, and the one frame change (via sitl.frames)."""
+checks a number from a message must pass before it is used, and the frame change (via tiltlink.wire.frames)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from sitl.frames import flip, flip_quat
+from tiltlink.wire.frames import quat_nwu_flu_to_ned_frd, vec_nwu_to_ned
 
 SYSID, COMPID = 1, 1
 """The autopilot's MAVLink system and component id (PX4: 1, 1)."""
@@ -38,12 +38,12 @@ def msg_id(x: float) -> int | None:
     return int(x) if math.isfinite(x) and 0 <= x <= 0xFFFF else None
 
 
-# -- frames (paper/internal: world NWU, body FLU  <->  wire: NED, FRD), via sitl.frames -----------------
+# -- frames (paper/internal: world NWU, body FLU  <->  wire: NED, FRD), via tiltlink.wire.frames--------------
 def vec_ned(v: np.ndarray) -> np.ndarray:
     """A vector of the paper's frames (NWU/FLU) in PX4's (NED/FRD)."""
-    return np.array(flip(v))
+    return np.array(vec_nwu_to_ned((float(v[0]), float(v[1]), float(v[2]))))
 
 
 def quat_ned(q: np.ndarray) -> np.ndarray:
     """A body FLU -> NWU quaternion as body FRD -> NED."""
-    return np.array(flip_quat(q))
+    return np.array(quat_nwu_flu_to_ned_frd((float(q[0]), float(q[1]), float(q[2]), float(q[3]))))

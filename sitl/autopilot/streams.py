@@ -31,9 +31,10 @@ from sitl.autopilot.common import (
 )
 from sitl.config import VehicleParams
 from sitl.dynamics import Vehicle
-from sitl.frames import MAG_FIELD_NED_GAUSS, baro_from_altitude, geodetic_from_local_ned, rotate_to_body
 from sitl.px4 import modes as pm
 from sitl.px4.control import euler_of, yaw_of
+from sitl.sensors import MAG_FIELD_NED_GAUSS, baro_from_altitude, rotate_to_body
+from tiltlink.wire.frames import geodetic_from_local_ned
 from tiltlink.wire.mavlink import mavlink
 
 __all__ = ["DEFAULT_RATES_HZ", "STREAM_NAMES", "Stream", "Telemetry", "TelemetrySource"]

@@ -21,8 +21,8 @@ from typing import NamedTuple
 import numpy as np
 
 from tiltlink.control.geometry import Geometry
-from tiltlink.link.frames import Vec3, body_flu_to_frd
 from tiltlink.link.setpoints import clamp
+from tiltlink.wire.frames import Vec3, body_flu_to_frd
 
 
 class AllocatorUnits(NamedTuple):

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 from tiltlink.control.geometry import Geometry
 from tiltlink.control.laws import AttitudeGains as Gains
-from tiltlink.link.frames import body_flu_to_frd
 from tiltlink.link.px4_units import AllocatorUnits, Px4Rotor
+from tiltlink.wire.frames import body_flu_to_frd
 
 AXES = ("ROLL", "PITCH", "YAW")
 RATE_TERMS = ("P", "I", "D", "K", "FF")

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from tiltlink.link.frames import body_flu_to_frd
+from tiltlink.wire.frames import body_flu_to_frd
 
 
 def clamp(x: float, lo: float, hi: float) -> float:

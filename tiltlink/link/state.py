@@ -1,7 +1,7 @@
 """The vehicle's newest state as the bridge sees it, in the paper's frames, with staleness and validity checks.
 
 Link-neutral: a link's decoder (MAVLink: ``tiltlink.link.mavlink.telemetry``) feeds PX4's NED/FRD numbers into
-``attitude`` and ``position``, which convert them once through ``tiltlink.link.frames``. Each group keeps the
+``attitude`` and ``position``, which convert them once through ``tiltlink.wire.frames``. Each group keeps the
 message's own time [s] (the peer's clock; the flight clock in lockstep) and its arrival time [s, the link's
 monotonic clock].
 
@@ -20,7 +20,7 @@ import math
 from typing import NamedTuple
 
 from tiltlink.link.clock import ClockOffset
-from tiltlink.link.frames import Quat, Vec3, body_frd_to_flu, quat_ned_frd_to_nwu_flu, vec_ned_to_nwu
+from tiltlink.wire.frames import Quat, Vec3, body_frd_to_flu, quat_ned_frd_to_nwu_flu, vec_ned_to_nwu
 
 #: [s] a sample at most this much older than the newest was reordered on the way: dropped, not a problem
 REORDER_S = 0.1

@@ -33,8 +33,8 @@ from typing import Any
 import numpy as np
 
 from tiltlink.control.attitude_error import attitude_error, reduced_angle, yaw_angle
-from tiltlink.link.frames import quat_ned_frd_to_nwu_flu
 from tiltlink.log.read import LogFile
+from tiltlink.wire.frames import quat_ned_frd_to_nwu_flu
 
 TOPICS = (
     "vehicle_rates_setpoint",

@@ -40,9 +40,9 @@ import numpy as np
 
 from tiltlink.control.controller import ControlOutput
 from tiltlink.control.geometry import Geometry
-from tiltlink.link.frames import body_flu_to_frd
 from tiltlink.link.px4_units import AllocatorUnits, torque_thrust_setpoint
 from tiltlink.link.setpoints import clamp, motor_command, motor_thrust, rates_thrust
+from tiltlink.wire.frames import body_flu_to_frd
 from tiltlink.wire.mavlink import mavlink
 from tiltlink.wire.mavlink_framing import FramePacker
 

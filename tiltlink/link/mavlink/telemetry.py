@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from tiltlink.link.frames import rotate_frd_to_ned
 from tiltlink.link.state import TelemetryLimits, TelemetryState
+from tiltlink.wire.frames import rotate_frd_to_ned
 from tiltlink.wire.mavlink import mavlink
 from tiltlink.wire.mavlink_framing import RawMessage
 

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import math
 
-from tiltlink.link.frames import rotate_frd_to_ned
 from tiltlink.link.state import TelemetryLimits, TelemetryState
 from tiltlink.link.zenoh import messages as msg
+from tiltlink.wire.frames import rotate_frd_to_ned
 
 _POSE_NED = 1
 _VEL_NED = 1
