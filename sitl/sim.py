@@ -30,10 +30,11 @@ from collections import Counter
 from types import FrameType
 
 from sitl import hil
-from sitl.config import ConfigError, VehicleParams, load_vehicle
+from sitl.config import VehicleParams, load_vehicle
 from sitl.dynamics import Vehicle
 from sitl.hil_link import HilLink
 from tiltlink.wire.mavlink import Outbox, mavlink
+from tiltlink.wire.vehicle_config import ConfigError
 
 __all__ = ["Issues", "SimServer", "main"]
 

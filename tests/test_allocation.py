@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 from scipy.optimize import linprog
 
 from tiltlink.control.allocation import Clip, PlusPrioritized, Prioritized, SequentialDesaturation, make_allocator
-from tiltlink.control.geometry import Geometry, plus_layout, x_layout
+from tiltlink.control.geometry import Geometry
+from tiltlink.wire.vehicle_config import plus_layout, x_layout
 
 U_MIN, U_MAX, KAPPA, L = 0.2, 3.4, 0.016, 0.17
 PLUS = Geometry("plus", *plus_layout(L), L, U_MIN, U_MAX, KAPPA)

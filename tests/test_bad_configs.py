@@ -1,6 +1,7 @@
-"""Bad vehicle files, fed to both parsers (the SITL's sitl.config and the bridge's tiltlink.control.config): both
-reject each one with one line naming the file and the same key; both accept every shipped config; the three
-command lines (``tiltlink run``, ``python -m sitl sim``, ``python -m sitl autopilot``) exit 2 with one line.
+"""Bad vehicle files, fed to both readers (the SITL's sitl.config and the bridge's tiltlink.control.config, both
+over the one parser tiltlink.wire.vehicle_config): both reject each one with one line naming the file and the
+key; both accept every shipped config; the three command lines (``tiltlink run``, ``python -m sitl sim``,
+``python -m sitl autopilot``) exit 2 with one line.
 """
 
 from __future__ import annotations
@@ -12,11 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from sitl.config import LIMITS as SITL_LIMITS
-from sitl.config import ConfigError as SitlConfigError
-from sitl.config import load_vehicle
-from tiltlink.control.config import LIMITS as TILTLINK_LIMITS
-from tiltlink.control.config import ConfigError, load_config
+from sitl.config import load_vehicle, vehicle_from_file
+from tiltlink.control.config import config_from_file, load_config
+from tiltlink.wire.vehicle_config import ConfigError, parse_vehicle_text
 
 ROOT = Path(__file__).resolve().parent.parent
 HB = (ROOT / "configs" / "hummingbird.toml").read_text()
@@ -88,7 +87,7 @@ def test_both_parsers_reject_naming_the_file_and_the_same_key(
 ) -> None:
     path = tmp_path / "bad.toml"
     path.write_text(make())
-    for load, error in ((load_config, ConfigError), (load_vehicle, SitlConfigError)):
+    for load, error in ((load_config, ConfigError), (load_vehicle, ConfigError)):
         msg = _reject(load, error, path)
         assert msg.startswith(f"{path}: {key}:"), (load.__module__, msg)
         assert "\n" not in msg
@@ -106,7 +105,7 @@ def test_both_parsers_reject_naming_the_file_and_the_same_key(
 def test_both_parsers_reject_unreadable_files_in_one_line(tmp_path: Path, content: bytes, phrase: str) -> None:
     path = tmp_path / "bad.toml"
     path.write_bytes(content)
-    for load, error in ((load_config, ConfigError), (load_vehicle, SitlConfigError)):
+    for load, error in ((load_config, ConfigError), (load_vehicle, ConfigError)):
         msg = _reject(load, error, path)
         assert msg.startswith(f"{path}: ") and phrase in msg and "\n" not in msg, msg
 
@@ -117,8 +116,26 @@ def test_both_parsers_accept_every_shipped_config(path: Path) -> None:
     load_vehicle(path)
 
 
-def test_the_two_limit_tables_are_the_same() -> None:
-    assert {k: tuple(v) for k, v in SITL_LIMITS.items()} == {k: tuple(v) for k, v in TILTLINK_LIMITS.items()}
+@pytest.mark.parametrize(
+    ("old", "new", "line"),
+    [
+        ("mass = 0.523", "mass = 0.0", "vehicle.mass: the value must be within (0, 10000] kg, got 0.0"),
+        (
+            "kappa = 0.016",
+            "kappa = 0.016\nkapa = 1.0",
+            "rotors.kapa: unknown key (known: arm_length, kappa, "
+            "layout, positions, spin, thrust_model_factor, time_constant, u_max, u_min)",
+        ),
+        ("u_min = 0.2", "u_min = 3.4", "rotors.u_min: must be below rotors.u_max (3.4), got 3.4"),
+        ("[position]", "[positon]", "positon: unknown table (known: attitude, position, rotors, sim, vehicle)"),
+    ],
+)
+def test_the_error_line_is_file_key_why(old: str, new: str, line: str) -> None:
+    """One format for both sides, fixed here as text: ``FILE: table.key: why``."""
+    for build in (config_from_file, vehicle_from_file):
+        with pytest.raises(ConfigError) as err:
+            build(parse_vehicle_text(HB.replace(old, new), "v.toml"))
+        assert str(err.value) == f"v.toml: {line}"
 
 
 @pytest.mark.parametrize(

@@ -7,11 +7,12 @@ from __future__ import annotations
 import socket
 import time
 
-from tiltlink.control.geometry import Geometry, plus_layout
+from tiltlink.control.geometry import Geometry
 from tiltlink.link.clock import ClockOffset
 from tiltlink.link.mavlink.vehicle import MavlinkLink
 from tiltlink.link.state import TelemetryState
 from tiltlink.wire.mavlink import mavlink, new_parser
+from tiltlink.wire.vehicle_config import plus_layout
 
 
 def _answer(c: ClockOffset, sent: float, peer: float, recv: float) -> bool:

@@ -15,8 +15,9 @@ from scipy.spatial.transform import Rotation
 from sitl import hil, sensors
 from sitl.autopilot.common import quat_ned, vec_ned
 from sitl.batch import BatchState, VehicleBatch
-from sitl.config import ConfigError, SimParams, VehicleParams, load_vehicle
+from sitl.config import SimParams, VehicleParams, load_vehicle
 from sitl.dynamics import State, Vehicle, thrust_from_command
+from tiltlink.wire.vehicle_config import ConfigError
 
 ROOT = Path(__file__).resolve().parent.parent
 HUMMINGBIRD = ROOT / "configs" / "hummingbird.toml"

@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sitl.autopilot import AutopilotConfig, AutopilotCore, load_vehicle_with_autopilot, parse_autopilot_table
-from sitl.config import ConfigError, load_vehicle
+from sitl.config import load_vehicle
 from sitl.px4 import modes as pm
 from sitl.px4.control import (
     AttitudeControl,
@@ -28,6 +28,7 @@ from sitl.px4.control import (
 )
 from sitl.px4.mixer import Px4Mixer, command_from_relative_thrust
 from tiltlink.wire.mavlink import mavlink
+from tiltlink.wire.vehicle_config import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
 SIH = ROOT / "configs" / "sih_quadx.toml"

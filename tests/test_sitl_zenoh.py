@@ -15,7 +15,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from sitl.config import load_vehicle, rotor_geometry
+from sitl.config import load_vehicle
 from sitl.px4.mixer import Px4Mixer
 from sitl.zenoh.autopilot import ZenohAutopilot
 from sitl.zenoh.cdr import CdrError, Layout, parse_fields
@@ -29,6 +29,7 @@ from sitl.zenoh.tokens import (
     key_expr,
     node_token,
 )
+from tiltlink.wire.vehicle_config import rotor_layout
 
 ROOT = Path(__file__).resolve().parents[1]
 SIH = load_vehicle(ROOT / "configs" / "sih_quadx.toml")
@@ -176,7 +177,7 @@ def test_allocator_units_for_sih_quad_x_and_plus() -> None:
     m = Px4Mixer(SIH.positions, SIH.spin, SIH.kappa, SIH.u_max, normalization="allocator")
     assert m.torque_authority() == pytest.approx([2.828427, 2.828427, 0.4], abs=1e-5)
     assert m.u_max / m.scales[3] == pytest.approx(20.0)
-    pos, spin = rotor_geometry("plus", 0.2)
+    pos, spin = rotor_layout("plus", 0.2)
     plus = Px4Mixer(pos, spin, 0.02, 5.0, normalization="allocator")
     assert plus.torque_authority() == pytest.approx([math.sqrt(2.0), math.sqrt(2.0), 0.4], abs=1e-6)
     assert Px4Mixer(pos, spin, 0.02, 5.0).torque_authority()[0] == pytest.approx(2.0)  # v1.13 mixer: differs

@@ -11,9 +11,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from sitl.autopilot.streams import DEFAULT_RATES_HZ, STREAM_NAMES
-from sitl.config import ConfigError, VehicleParams, load_vehicle
+from sitl.config import VehicleParams, load_vehicle
 from sitl.px4 import modes as pm
 from sitl.px4.control import AttitudeGains, RateGains
+from tiltlink.wire.vehicle_config import ConfigError
 
 __all__ = [
     "PROFILES",

@@ -20,10 +20,10 @@ from types import FrameType
 from sitl.autopilot.common import COMPID, SYSID
 from sitl.autopilot.config import PROFILES, load_vehicle_with_autopilot, with_overrides
 from sitl.autopilot.core import AutopilotCore
-from sitl.config import ConfigError
 from sitl.px4 import modes as pm
 from tiltlink.wire.mavlink import mavlink
 from tiltlink.wire.signing import Signing, SigningKeyError, key_from_file, unreadable_key_file, wall_timestamp
+from tiltlink.wire.vehicle_config import ConfigError
 
 __all__ = ["build_parser", "main"]
 

@@ -8,26 +8,13 @@ eq. (9).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from tiltlink.wire.vehicle_config import plus_layout
+
 Mat4 = tuple[tuple[float, float, float, float], ...]
-
-LAYOUTS = ("plus", "x", "custom")
-
-
-def plus_layout(arm_length: float) -> tuple[tuple[tuple[float, float], ...], tuple[int, ...]]:
-    """The paper's plus layout (Fig. 2, eq. (9)): counter-clockwise from the front, rotors 1 and 3 cw."""
-    a = arm_length
-    return ((a, 0.0), (0.0, a), (-a, 0.0), (0.0, -a)), (1, -1, 1, -1)
-
-
-def x_layout(arm_length: float) -> tuple[tuple[tuple[float, float], ...], tuple[int, ...]]:
-    """PX4's quad_x in its output order: front-right ccw, rear-left ccw, front-left cw, rear-right cw."""
-    a = arm_length / math.sqrt(2.0)
-    return ((a, -a), (-a, a), (a, a), (-a, -a)), (-1, -1, 1, 1)
 
 
 @dataclass(frozen=True)

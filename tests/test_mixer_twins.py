@@ -1,9 +1,7 @@
-"""The two sides that were written twice agree: the vehicle-file parsers of the SITL (sitl.config) and the bridge
-(tiltlink.control.config), and PX4's sequential desaturation as tiltlink's baseline allocator
-(tiltlink.control.allocation.SequentialDesaturation) and as the SITL's v1.13 mixer (sitl.px4.mixer.Px4Mixer).
-
-The SITL imports nothing from tiltlink and tiltlink's control core imports nothing from the SITL, so only a
-test can hold the twins to each other.
+"""PX4's sequential desaturation twice, as tiltlink's baseline allocator
+(tiltlink.control.allocation.SequentialDesaturation) and as the SITL's v1.13 mixer (sitl.px4.mixer.Px4Mixer):
+the SITL models PX4's behaviour independently, so the two are cross-tested here. Both take their vehicle from
+the one vehicle-file parser (tiltlink.wire.vehicle_config).
 """
 
 from __future__ import annotations
@@ -29,51 +27,16 @@ def _both(path: Path) -> tuple[VehicleParams, VehicleConfig]:
     return load_vehicle(path), load_config(path)
 
 
-# -- the config parsers -------------------------------------------------------------------------------------
-def test_there_are_configs_of_both_layouts() -> None:
-    assert {load_vehicle(p).layout for p in CONFIGS} >= {"plus", "x"}
-
-
-@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
-def test_both_parsers_read_the_same_vehicle(path: Path) -> None:
-    """Every field both parsers have, parsed from the same text: exactly equal (no tolerance)."""
-    sim, cfg = _both(path)
-    g = cfg.geometry
-    assert sim.name == cfg.name
-    assert sim.mass == cfg.mass
-    assert sim.inertia == cfg.inertia
-    assert sim.gravity == cfg.gravity
-    assert sim.layout == g.layout
-    assert sim.arm_length == g.arm_length
-    assert sim.positions == g.positions
-    assert sim.spin == g.spin  # +1 cw seen from above in both
-    assert sim.n_rotors == g.n_rotors
-    assert (sim.u_min, sim.u_max) == (g.u_min, g.u_max)
-    assert sim.kappa == g.kappa  # thrust-to-torque ratio [N m/N]
-    assert sim.time_constant == g.time_constant
-    assert sim.thrust_model_factor == g.thrust_model_factor
-    # and the mixer B of eq. (8) that follows from them, in the paper's frame
-    np.testing.assert_array_equal(mixer_matrix(sim), np.array(g.B))
-
-
-def test_both_parsers_read_the_same_custom_layout(tmp_path: Path) -> None:
-    """``layout = "custom"``: positions and spins as given (arm_length differs by design: the SITL has no use
-    for it and keeps 0, the bridge takes the largest centre-to-rotor distance)."""
-    text = (ROOT / "configs" / "hummingbird.toml").read_text()
-    start, end = text.index("layout = "), text.index("u_min = ")
-    custom = (
-        'layout = "custom"\npositions = [[0.21, -0.06], [-0.12, 0.18], [0.15, 0.22], [-0.17, -0.14]]\n'
-        'spin = ["ccw", "ccw", "cw", "cw"]\n'
-    )
-    path = tmp_path / "asym.toml"
-    path.write_text(text[:start] + custom + text[end:])
-    sim, cfg = _both(path)
-    g = cfg.geometry
-    assert sim.positions == g.positions == ((0.21, -0.06), (-0.12, 0.18), (0.15, 0.22), (-0.17, -0.14))
-    assert sim.spin == g.spin == (-1, -1, 1, 1)
-    assert (sim.u_min, sim.u_max, sim.kappa) == (g.u_min, g.u_max, g.kappa)
-    assert (sim.layout, g.layout) == ("custom", "custom")
-    np.testing.assert_array_equal(mixer_matrix(sim), np.array(g.B))
+def test_the_plant_and_the_controller_come_from_one_parsed_file() -> None:
+    """The SITL's plant and tiltlink's geometry carry the same numbers (the mixer B of eq. (8) included)."""
+    for path in CONFIGS:
+        sim, cfg = _both(path)
+        g = cfg.geometry
+        assert (sim.mass, sim.inertia, sim.gravity) == (cfg.mass, cfg.inertia, cfg.gravity)
+        assert (sim.positions, sim.spin, sim.u_min, sim.u_max, sim.kappa) == (
+            g.positions, g.spin, g.u_min, g.u_max, g.kappa,
+        )  # fmt: skip
+        np.testing.assert_array_equal(mixer_matrix(sim), np.array(g.B))
 
 
 # -- PX4's sequential desaturation, twice ----------------------------------------------------------------------
