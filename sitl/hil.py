@@ -10,10 +10,12 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from sitl import frames, wire
+from sitl import sensors
 from sitl.config import VehicleParams
 from sitl.dynamics import Vehicle, thrust_from_command
-from sitl.mav import mavlink
+from tiltlink.wire.frames import geodetic_from_local_ned
+from tiltlink.wire.mavlink import mavlink
+from tiltlink.wire.mavlink_framing import FramePacker
 
 __all__ = [
     "SENSOR_FIELDS",
@@ -34,9 +36,9 @@ SIM_COMPONENT_ID = 200
 SENSOR_FIELDS = 0x7 | 0x38 | 0x1C0 | 0x1A00
 """HIL_SENSOR.fields_updated: accel, gyro, mag and baro (abs pressure, pressure alt, temperature)."""
 MAV_MODE_FLAG_SAFETY_ARMED = 128
-SENSOR_FRAME = wire.FrameEncoder(mavlink.MAVLINK_MSG_ID_HIL_SENSOR)
+SENSOR_FRAME = FramePacker(mavlink.MAVLINK_MSG_ID_HIL_SENSOR)
 """HIL_SENSOR framed from :func:`hil_sensor_values` (the simulator's hot path; the same bytes as pymavlink)."""
-STATE_FRAME = wire.FrameEncoder(mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION)
+STATE_FRAME = FramePacker(mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION)
 """HIL_STATE_QUATERNION framed from :func:`hil_state_values`."""
 
 
@@ -56,15 +58,15 @@ def _i32(x: float) -> int:
 
 
 def hil_sensor_values(vehicle: Vehicle, time_usec: int) -> tuple:
-    """HIL_SENSOR's payload in wire order (``<Q 13f I B``), for ``sitl.wire.FrameEncoder``: see ``hil_sensor_msg``.
+    """HIL_SENSOR's payload in wire order (``<Q 13f I B``), for ``FramePacker``: see ``hil_sensor_msg``.
 
     Reads the vehicle's flat state (``Vehicle.values``) instead of building ``Vehicle.state`` arrays.
     """
     acc, gyr = vehicle.imu_values()
     s = vehicle.values
     alt = vehicle.params.sim.home_alt_m + s[2]
-    mag = frames.rotate_to_body((s[6], s[7], -s[8], -s[9]), frames.MAG_FIELD_NED_GAUSS)  # q body FRD -> NED
-    pressure_hpa, temp_c = frames.baro_from_altitude(alt)
+    mag = sensors.rotate_to_body((s[6], s[7], -s[8], -s[9]), sensors.MAG_FIELD_NED_GAUSS)  # q body FRD -> NED
+    pressure_hpa, temp_c = sensors.baro_from_altitude(alt)
     return (
         time_usec, acc[0], -acc[1], -acc[2], gyr[0], -gyr[1], -gyr[2],
         mag[0], mag[1], mag[2], pressure_hpa, 0.0, alt, temp_c, SENSOR_FIELDS, 0,
@@ -85,11 +87,11 @@ def hil_state_values(vehicle: Vehicle, time_usec: int) -> tuple:
     sp = vehicle.params.sim
     q = (s[6], s[7], s[8], s[9])
     n, e, d = s[0], -s[1], -s[2]
-    lat, lon, alt = frames.geodetic_from_local_ned(n, e, d, sp.home_lat_deg, sp.home_lon_deg, sp.home_alt_m)
+    lat, lon, alt = geodetic_from_local_ned(n, e, d, sp.home_lat_deg, sp.home_lon_deg, sp.home_alt_m)
     vn, ve, vd = s[3], -s[4], -s[5]
     # kinematic acceleration in the body = specific force + gravity expressed in the body
     f_b = vehicle.true_specific_force()
-    g_b = frames.rotate_to_body(q, (0.0, 0.0, -vehicle.params.gravity))
+    g_b = sensors.rotate_to_body(q, (0.0, 0.0, -vehicle.params.gravity))
     acc_x, acc_y, acc_z = f_b[0] + g_b[0], -(f_b[1] + g_b[1]), -(f_b[2] + g_b[2])
     wx, wy, wz = vehicle.wind.at(vehicle.t)
     air = (vn - wx, ve + wy, vd + wz)

@@ -14,10 +14,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from sitl.config import load_vehicle, rotor_geometry
+from sitl.config import load_vehicle
 from sitl.px4.mixer import Px4Mixer
 from sitl.zenoh.autopilot import ZenohAutopilot
 from sitl.zenoh.session import locator_port, trailing_bytes
+from tiltlink.wire.vehicle_config import rotor_layout
 from tiltlink.wire.zenoh_names import ZENOH_INPUTS as INPUTS
 from tiltlink.wire.zenoh_names import ZENOH_TOPICS as TOPICS
 
@@ -45,7 +46,7 @@ def test_allocator_units_for_sih_quad_x_and_plus() -> None:
     m = Px4Mixer(SIH.positions, SIH.spin, SIH.kappa, SIH.u_max, normalization="allocator")
     assert m.torque_authority() == pytest.approx([2.828427, 2.828427, 0.4], abs=1e-5)
     assert m.u_max / m.scales[3] == pytest.approx(20.0)
-    pos, spin = rotor_geometry("plus", 0.2)
+    pos, spin = rotor_layout("plus", 0.2)
     plus = Px4Mixer(pos, spin, 0.02, 5.0, normalization="allocator")
     assert plus.torque_authority() == pytest.approx([math.sqrt(2.0), math.sqrt(2.0), 0.4], abs=1e-6)
     assert Px4Mixer(pos, spin, 0.02, 5.0).torque_authority()[0] == pytest.approx(2.0)  # v1.13 mixer: differs

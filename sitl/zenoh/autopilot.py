@@ -39,10 +39,10 @@ from sitl.autopilot.config import AutopilotConfig
 from sitl.autopilot.core import AutopilotCore
 from sitl.config import VehicleParams
 from sitl.dynamics import thrust_from_command
-from sitl.mav import mavlink
 from sitl.px4 import modes as pm
 from sitl.zenoh.telemetry import Publish, ZenohTelemetry
 from tiltlink.wire.cdr import CdrError
+from tiltlink.wire.mavlink import mavlink
 from tiltlink.wire.zenoh_names import ZENOH_INPUTS as INPUTS
 from tiltlink.wire.zenoh_names import ZENOH_TOPICS as TOPICS
 from tiltlink.wire.zenoh_names import ZenohTopic as Topic

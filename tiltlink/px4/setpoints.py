@@ -7,8 +7,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from tiltlink.link.frames import Vec3, body_flu_to_frd
 from tiltlink.px4.units import AllocatorUnits
+from tiltlink.wire.frames import Vec3, body_flu_to_frd
 
 
 def clamp(x: float, lo: float, hi: float) -> float:

@@ -22,7 +22,7 @@ from typing import NamedTuple
 import numpy as np
 
 from tiltlink.control.geometry import Geometry
-from tiltlink.link.frames import body_flu_to_frd
+from tiltlink.wire.frames import body_flu_to_frd
 
 
 class AllocatorUnits(NamedTuple):

@@ -40,10 +40,11 @@ import numpy as np
 
 from tiltlink.control.controller import ControlOutput
 from tiltlink.control.geometry import Geometry
-from tiltlink.link.frames import body_flu_to_frd
-from tiltlink.link.mavlink.framing import FramePacker, mavlink
 from tiltlink.px4.setpoints import clamp, motor_command, motor_thrust, rates_thrust, torque_thrust_setpoint
 from tiltlink.px4.units import AllocatorUnits
+from tiltlink.wire.frames import body_flu_to_frd
+from tiltlink.wire.mavlink import mavlink
+from tiltlink.wire.mavlink_framing import FramePacker
 
 MODES = ("motors", "torque-thrust", "rates")
 

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import math
 
-from tiltlink.link.frames import rotate_frd_to_ned
 from tiltlink.link.state import TelemetryLimits, TelemetryState
+from tiltlink.wire.frames import rotate_frd_to_ned
 from tiltlink.wire.uorb.values import NAV_STATE_NAMES
 
 _POSE_NED = 1
