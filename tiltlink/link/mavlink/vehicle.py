@@ -3,7 +3,7 @@
 
 Composed of the connection (``transport.Link``: sockets, frame splitting, target filtering), the telemetry
 decoder (``telemetry.Telemetry``, which converts NED/FRD once), the set-point encoder (``outputs.OutputEncoder``)
-and the handshake (``offboard.Offboard``).
+and the handshake's command channel (``offboard.MavlinkCommandChannel``, run by ``tiltlink.link.handshake_driver``).
 """
 
 from __future__ import annotations
@@ -14,8 +14,9 @@ from collections.abc import Callable, Sequence
 from tiltlink.control.controller import ControlOutput
 from tiltlink.control.geometry import Geometry
 from tiltlink.link.errors import PeerLost
+from tiltlink.link.handshake_driver import run_step
 from tiltlink.link.mavlink.framing import RawMessage, field_types, mavlink
-from tiltlink.link.mavlink.offboard import Offboard, is_armed, is_offboard
+from tiltlink.link.mavlink.offboard import MavlinkCommandChannel, is_armed, is_offboard
 from tiltlink.link.mavlink.outputs import OutputEncoder
 from tiltlink.link.mavlink.params import ParamClient
 from tiltlink.link.mavlink.signing import Signing, strip_signature
@@ -24,6 +25,7 @@ from tiltlink.link.mavlink.transport import Link, LinkError, result_name
 from tiltlink.link.px4_units import AllocatorUnits
 from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.vehicle import Commands, Tick, WireItem
+from tiltlink.px4.handshake import ARM, DISARM, OFFBOARD
 
 #: where the vehicle usually is, per output mode
 DEFAULT_CONNECT = {
@@ -93,6 +95,7 @@ class MavlinkLink:
             "HIL_STATE_QUATERNION from a simulator."
         )
         self._texts_seen = 0
+        self.setpoints_sent = 0  # the handshake's OFFBOARD waits for the stream
         self._conflicts_said: set[tuple[str, int]] = set()
 
     # -- connection ----------------------------------------------------------------------------------------
@@ -234,6 +237,7 @@ class MavlinkLink:
     def send_setpoint(self, commands: Commands, time_usec: int, armed: bool) -> None:
         enc = self.enc
         self.conn.send_frame(enc.packer, enc.wire(commands, time_usec, armed))
+        self.setpoints_sent += 1
 
     def keepalive(self) -> None:
         self.conn.send_heartbeat()
@@ -243,14 +247,18 @@ class MavlinkLink:
             self.conn.send(mavlink.MAVLink_timesync_message(0, t_ns))
 
     # -- handshake -----------------------------------------------------------------------------------------
+    def command_channel(self) -> MavlinkCommandChannel:
+        """PX4's commands (``tiltlink.px4.handshake``'s steps, e.g. LAND, run with ``run_step``) on this link."""
+        return MavlinkCommandChannel(self.conn, lambda: self.setpoints_sent)
+
     def start_offboard(self, tick: Tick) -> None:
-        Offboard(self.conn, tick).start_offboard()
+        run_step(self.command_channel(), OFFBOARD, tick)
 
     def arm(self, tick: Tick) -> None:
-        Offboard(self.conn, tick).arm()
+        run_step(self.command_channel(), ARM, tick)
 
     def disarm(self, tick: Tick) -> None:
-        Offboard(self.conn, tick).disarm()
+        run_step(self.command_channel(), DISARM, tick)
 
     # -- the autopilot's parameters -----------------------------------------------------------------------
     def parameters(self, tick: Tick | None) -> ParamClient | None:
