@@ -218,7 +218,11 @@ def test_setpoints_on_the_wire_are_pxs_layout_with_offboard_control_mode(px4: An
 
 def test_handshake_through_vehicle_command_and_ack(px4: Any) -> None:
     link, fake = px4("motors")
-    tick = link.poll
+
+    def tick(timeout: float) -> None:  # as the bridge's: poll and keep streaming (PX4 wants the stream first)
+        link.poll(timeout)
+        link.send_setpoint(link.idle(), 0, False)
+
     link.start_offboard(tick)
     link.arm(tick)
     assert link.offboard and link.armed and "OFFBOARD" in link.mode

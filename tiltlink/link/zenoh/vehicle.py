@@ -27,17 +27,19 @@ import zenoh
 from tiltlink.control.controller import ControlOutput
 from tiltlink.control.geometry import Geometry
 from tiltlink.link.errors import HeartbeatTimeout, LinkError, PeerLost
+from tiltlink.link.handshake_driver import run_step
 from tiltlink.link.px4_units import AllocatorUnits, allocator_units, torque_thrust_setpoint
 from tiltlink.link.rates import RateMeter
 from tiltlink.link.setpoints import motor_command, rates_thrust
 from tiltlink.link.state import TelemetryLimits
+from tiltlink.link.uorb_commands import SOURCE_SYSTEM, CommandFields, UorbCommandChannel
 from tiltlink.link.vehicle import Commands, Tick, WireItem
 from tiltlink.link.zenoh import messages as msg
 from tiltlink.link.zenoh.cdr import CdrError, MessageType
 from tiltlink.link.zenoh.discovery import Endpoint, parse_token, token_key
-from tiltlink.link.zenoh.handshake import Handshake
 from tiltlink.link.zenoh.session import open_session, parse_locator
 from tiltlink.link.zenoh.telemetry import NAV_STATE_NAMES, ZenohTelemetry
+from tiltlink.px4.handshake import ARM, DISARM, OFFBOARD
 
 SETPOINT_TOPICS = {
     "motors": ("/fmu/in/actuator_motors",),
@@ -48,7 +50,6 @@ REQUIRED_OUT = ("/fmu/out/vehicle_odometry", "/fmu/out/vehicle_status", "/fmu/ou
 #: offboard_control_mode goes out with every set point up to this rate, then decimated to it [Hz] (PX4: > 2 Hz)
 OCM_RATE = 50.0
 _ATTACHMENT = struct.Struct("<qqB16s")
-SOURCE_SYSTEM, SOURCE_COMPONENT = 255, 190  # as a ground station's, like the MAVLink link
 
 
 class ZenohLink:
@@ -361,24 +362,26 @@ class ZenohLink:
     def keepalive(self) -> None:
         """Nothing to send: PX4 sees us through the set-point stream (offboard_control_mode)."""
 
-    # -- handshake (tiltlink.link.zenoh.handshake) ---------------------------------------------------------
+    # -- handshake (tiltlink.px4.handshake over tiltlink.link.uorb_commands) --------------------------------
+    def command_channel(self) -> UorbCommandChannel:
+        """PX4's commands (``tiltlink.px4.handshake``'s steps, run with ``run_step``) on this link."""
+        peer = f"system {self.target_system} on {self.url}"
+        return UorbCommandChannel(
+            self._publish_command, self.telemetry, self.target_system, peer, lambda: self._sent, lambda: self.mode
+        )
+
     def start_offboard(self, tick: Tick) -> None:
-        Handshake(self, tick).start_offboard()
+        run_step(self.command_channel(), OFFBOARD, tick)
 
     def arm(self, tick: Tick) -> None:
-        Handshake(self, tick).arm()
+        run_step(self.command_channel(), ARM, tick)
 
     def disarm(self, tick: Tick) -> None:
-        Handshake(self, tick).disarm()
+        run_step(self.command_channel(), DISARM, tick)
 
-    def send_command(self, command: int, params: Sequence[float]) -> None:
-        """Publish one ``vehicle_command`` to the vehicle (acks arrive in ``telemetry.acks``)."""
-        p = [float(x) for x in params] + [0.0] * 7
-        payload = msg.VEHICLE_COMMAND.codec.pack(
-            0, p[0], p[1], p[2], p[3], p[4], p[5], p[6], command, self.target_system, 1,
-            SOURCE_SYSTEM, SOURCE_COMPONENT, 0, True,
-        )  # fmt: skip
-        self._put("/fmu/in/vehicle_command", payload, 0)
+    def _publish_command(self, fields: CommandFields) -> None:
+        """Publish one ``vehicle_command`` (its answer arrives in ``telemetry.acks``)."""
+        self._put("/fmu/in/vehicle_command", msg.VEHICLE_COMMAND.codec.pack(*fields), 0)
 
     # -- parameters: PX4's Zenoh bridge has no parameter service ------------------------------------------
     def parameters(self, tick: Tick | None) -> None:
