@@ -81,7 +81,7 @@ class UorbCommandChannel:
         self.mode = mode
         self.clock = clock
         self._n_status = state.n_status
-        self._t_status = -math.inf if state.n_status == 0 else clock()
+        self._t_status = -math.inf if state.n_status == 0 else clock()  # reports came before: count them fresh
 
     def send_command(self, command: int, params: Sequence[float], attempt: int) -> None:
         self.publish(vehicle_command_fields(command, params, self.target_system, attempt))

@@ -35,7 +35,7 @@ _INT_FORMATS = {
     INT32: "<i",
 }
 TRIES = 8
-"""Requests per parameter (as the handshake's commands: tiltlink.link.mavlink.offboard): a read fails with
+"""Requests per parameter (as the handshake's commands: tiltlink.px4.handshake.HandshakeTiming): a read fails with
 probability ~(1 - (1 - L)**2) ** TRIES at a loss L each way; with 3 tries, 40 % loss on telemetry alone lost one
 of the 30 connect-time reads in most flights (bench.faults), with 8 under 1 in 1 000 per read."""
 TRY_TIMEOUT = 0.5  # [s] per try
