@@ -2,7 +2,8 @@
 
 Frames (the paper's): world x north, y west, z up (gravity along -z); body x forward, y left, z up (thrust
 along +z). ``q`` is the Hamilton quaternion (w, x, y, z) rotating body vectors into the world frame, which is
-numerically the paper's attitude quaternion (see ../shared/notes/paper-notes.md).
+numerically the paper's attitude quaternion (the paper's product (3) is the reversed Hamilton product and its
+R(q) of (5) maps world to body coordinates; see docs/architecture.md#frames-and-conventions).
 
 Equations (with the optional [sim] terms, all zero by default):
 

@@ -2,7 +2,7 @@
 
 It speaks as system 1 / component 1 to ``peer``: a HEARTBEAT every 0.1 s and ATTITUDE_QUATERNION every 10 ms
 (telemetry that must keep flowing while parameters are read), and answers as PX4 does
-(../shared/notes/px4-observed.md): PARAM_REQUEST_READ by name -> PARAM_VALUE (integers bytewise) or PARAM_ERROR
+(docs/px4.md#parameters): PARAM_REQUEST_READ by name -> PARAM_VALUE (integers bytewise) or PARAM_ERROR
 error 1 for an unknown name; PARAM_SET -> PARAM_VALUE with the new value. ``silent`` names are never answered;
 ``wrong_echo`` names are echoed with another value; ``drop_first`` requests of a name are ignored once each.
 """

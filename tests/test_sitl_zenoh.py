@@ -1,4 +1,4 @@
-"""The SITL's Zenoh role without a network: its CDR codec against PX4's layouts (../shared/notes/px4-zenoh.md),
+"""The SITL's Zenoh role without a network: its CDR codec against PX4's layouts (docs/px4.md#zenoh-payloads),
 PX4's names (keys, liveliness tokens, GID, attachment), PX4's allocator units, and the autopilot driven sample by
 sample in process (OFFBOARD rules, the three set-point paths, commands, hostile input fuzzed with hypothesis).
 The same role over a real router is in tests/test_sitl_zenoh_e2e.py."""

@@ -29,7 +29,7 @@ the rotors with a non-zero entry (|M[i, j]| > 1e-3) and takes the yaw column's l
     s_t  = mean of |M[i,3]| over the non-zero entries.
 
 For the X quad both give the same numbers (SIH quad-x: 1 unit of roll or pitch = 2.828 N m, yaw 0.400 N m,
-thrust 20 N; ../shared/notes/px4-observed.md); for the plus quad the allocator's roll/pitch unit is sqrt(2)
+thrust 20 N; docs/px4.md#normalized-torque-and-thrust); for the plus quad the allocator's roll/pitch unit is sqrt(2)
 times smaller (two rotors per axis instead of four).
 
 For the plus and X quads s_rp = 1 / (2 L), s_y = 1 / (4 kappa), s_t = 1 / 4 (L = centre-to-rotor distance):

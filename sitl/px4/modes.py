@@ -2,7 +2,7 @@
 
 Pure: no sockets, no clock of its own. Every method that depends on time takes ``now`` [s] (simulated time),
 so tests drive it with plain numbers. Values reproduce what a real PX4 SITL reported on the offboard link
-(../shared/notes/px4-observed.md):
+(docs/px4.md#modes-and-heartbeat):
 
 - custom_mode = main << 16 | sub << 24 (px4_custom_mode.h), e.g. OFFBOARD 0x00060000, AUTO.LOITER 0x03040000.
 - base_mode = CUSTOM_MODE_ENABLED (1) + SAFETY_ARMED (128) when armed + the mode's flags: AUTO.* add
@@ -149,7 +149,7 @@ class CommanderParams:
     offboard_loss_switch_delay: float = 1.0
     """[s] how much longer a setpoint gap must last before the failsafe switches (not a PX4 parameter).
 
-    Observed on PX4 main with COM_OF_LOSS_T 1.0 (../shared/notes/px4-observed.md): the heartbeat changed once,
+    Observed on PX4 main with COM_OF_LOSS_T 1.0 (docs/px4.md#offboard-loss): the heartbeat changed once,
     1.7-2.03 s after the last setpoint; gaps of 1.5 s and 1.9 s left no trace. PX4's source has no latch here:
     OffboardChecks sets ``offboard_control_signal_lost`` from the setpoint age (COM_OF_LOSS_T) on every
     check, and the failsafe framework applies the mode fallback (COM_OBL_RC_ACT) while the flag is set, with

@@ -1,5 +1,5 @@
 """What the SITL publishes over Zenoh, when, and with which values, as PX4 SITL with SIH does
-(../shared/notes/px4-zenoh.md): vehicle_odometry 122 Hz, vehicle_attitude 244 Hz, vehicle_status 1.9 Hz
+(docs/px4.md#telemetry-rates): vehicle_odometry 122 Hz, vehicle_attitude 244 Hz, vehicle_status 1.9 Hz
 disarmed / 2.6 Hz armed and at once on every change, vehicle_land_detected 1 Hz and on change, and, only when
 asked (not in PX4's default topic list), vehicle_angular_velocity 244 Hz.
 

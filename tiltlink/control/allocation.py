@@ -10,7 +10,7 @@ Every allocator has the same signature, ``allocate(f, τx, τy, τz) -> Allocati
   elimination gives in closed form;
 * :class:`Clip` — the naive baseline: ``u = clip(B⁻¹ v)``;
 * :class:`SequentialDesaturation` — PX4's control_allocator strategy (MC_AIRMODE 0/1/2), written fresh from
-  its description in ``../shared/notes/px4-mavlink.md``.
+  its description in ``docs/px4.md#px4-baselines``.
 
 ``Allocation`` holds the applied virtual input v̂ = B u, the rotor thrusts, and which stage constrained what.
 """

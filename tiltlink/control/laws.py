@@ -4,7 +4,8 @@ Both take ``(q, ω, q_d, ω_d, ω̇_d)`` — attitude, body rate [rad/s], desire
 angular acceleration given in the desired frame B_d [rad/s, rad/s²] — and return the body torque [N m].
 Gains follow (37)-(38) or are given explicitly; Table I's values load as printed.
 
-``exact=True`` (default off: the printed law) adds two corrections from ``../shared/notes/paper-notes.md``:
+``exact=True`` (default off: the printed law) adds two corrections to the printed law (errata 3 and 5 in
+``docs/architecture.md#errata-and-choices``):
 
 * erratum 3: the feed-forward uses ``J dω̄_d/dt = J (ω_e × ω̄_d + R(q_e)⁻¹ ω̇_d)`` (the derivative in B the
   proof needs) instead of the printed ``J ω̇_d``; both coincide for set points;

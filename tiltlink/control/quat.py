@@ -2,7 +2,7 @@
 
 A quaternion is a plain tuple ``(q0, q1, q2, q3)`` of floats: scalar first, then the vector part.
 
-Convention (see ``../shared/notes/paper-notes.md``):
+Convention (checked numerically against the paper's own definitions; ``docs/architecture.md#frames-and-conventions``):
 
 * ``q`` is the attitude of the body frame B relative to the inertial frame I, eq. (1). Numerically it is the
   standard Hamilton body-to-world quaternion, so the coordinates convert unchanged (:func:`to_hamilton`,
