@@ -5,10 +5,10 @@ UDP proxy, which checks every set point the bridge sends (SET_ATTITUDE_TARGET: f
 rates within --max-rate). Once it flies, a fuzzer sends ``--frames`` frames (several per datagram) from its own
 address to each of the two ports, paced over ``--seconds``: random bytes, truncated and oversized frames, bad CRCs,
 unknown message ids, MAVLink 1, foreign system ids, and frames claiming the vehicle's system id (spoofed source)
-with NaN and 1e30 fields. To the SITL, frames addressed to system 1 carry only NaN (it obeys any sender: issue 14
-item 8; with ``--signing`` both sides have a key and system 1 gets real commands, unsigned, forged and replayed).
+with NaN and 1e30 fields. To the SITL, frames addressed to system 1 carry only NaN (it obeys any sender, as PX4
+v1.14 does; with ``--signing`` both sides have a key and system 1 gets real commands, unsigned, forged and replayed).
 ``--sitl-alone`` (with ``--signing``) floods the keyed SITL without a flight, so that every frame meets a live
-process however loaded the machine (a flood there ends the flight early: exit 6, see the README's "Floods").
+process however loaded the machine (a flood there ends the flight early: exit 6, see docs/reliability.md#floods).
 Prints one JSON object: frames sent, both processes' exits (a crash is a non-zero exit or a traceback),
 set points checked and bad, the bridge's final error and ignored-message count, the SITL's own counters.
 """

@@ -3,12 +3,12 @@
 Prints one JSON object, every figure measured in this one run on the same initial conditions (tilt-prioritized
 law (21) with the prioritized allocation (41)-(47), RK4 of (11)-(12) at 1 kHz, the 1° convergence tests):
 
-* ``numpy_vehicle_steps_per_s``: the NumPy batch path (``sweep.simulate_numpy``, the sweep before the kernel);
+* ``numpy_vehicle_steps_per_s``: the NumPy batch path (``sweep.simulate_numpy``, what the kernel is checked against);
 * ``fast_vehicle_steps_per_s``: the compiled kernel over all cores (``kernel.run_parallel``, the sweep's path),
   ``fast_serial_vehicle_steps_per_s`` on one core (``kernel.run_serial``, a Dask task's path);
 * ``scalar_vehicle_steps_per_s``: one vehicle at a time, ``Controller.step`` (law + allocation) and the SITL's
   ``Vehicle.advance`` (RK4 of (10)-(12)), the path a single flight takes;
-* ``speedup`` = fast / numpy (issue #16: >= 10 on this 2-core machine), ``speedup_one_core`` = the serial
+* ``speedup`` = fast / numpy (target: >= 10 on a 2-core machine), ``speedup_one_core`` = the serial
   kernel / numpy (both on one core), ``speedup_vs_scalar``;
 * ``compile_s``: the kernel's first call in a fresh process with an empty numba cache (both variants), and
   ``cache_load_s`` the same with the cache written (what every later process pays);
