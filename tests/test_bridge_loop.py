@@ -20,7 +20,8 @@ from tiltlink.control.controller import Controller, ControlOutput
 from tiltlink.control.reference import Mission, make_scenario
 from tiltlink.link.errors import OffboardError, PeerLost
 from tiltlink.link.state import TelemetryState
-from tiltlink.link.vehicle import Commands, Tick, VehicleLink, WireItem
+from tiltlink.link.vehicle import Commands, Tick, VehicleLink
+from tiltlink.wire.record import WireEvent
 
 CONFIG = load_config(Path(__file__).resolve().parents[1] / "configs" / "hummingbird.toml")
 DT = 0.004
@@ -39,7 +40,6 @@ class FakeLink:
 
     def __init__(self, nan_from_step: int | None = None, silent_from_step: int | None = None) -> None:
         self.telemetry = TelemetryState(max_age=0.05)
-        self.on_wire = None
         self.t = 0.0
         self.steps = 0
         self.pending = 1  # the first sample comes unasked
@@ -132,8 +132,13 @@ class FakeLink:
     def rates_report(self, requested_hz: float) -> str:
         return "fake rates"
 
-    def wire_item(self, item: object) -> WireItem:
+    def record_wire(self) -> None:
         raise AssertionError("not recording")
+
+    def drain_records(self) -> list[WireEvent]:
+        raise AssertionError("not recording")
+
+    wire_dropped = 0
 
     def parameters(self, tick: Tick | None) -> None:
         return None  # no parameter service: the vehicle check is skipped (said)

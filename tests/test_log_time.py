@@ -16,10 +16,10 @@ from tiltlink.control.controller import Controller
 from tiltlink.control.reference import Mission, make_scenario
 from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
 from tiltlink.link.factory import make_link
-from tiltlink.link.vehicle import WireItem
 from tiltlink.log.read import read_log
 from tiltlink.log.recorder import Recorder
 from tiltlink.review.replay import check_telemetry, replay
+from tiltlink.wire.record import WireEvent, WireRecord
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "hummingbird.toml"
@@ -40,20 +40,50 @@ class Capture:
         self.calls.append(("cycle", t_ns, args[-1]))
 
 
+class QueuedFrames:
+    """A link that queued frames (``WireSource``): one received 2 ms ago, and ``dropped`` it could not queue."""
+
+    def __init__(self, dropped: int = 0) -> None:
+        self.events = [WireEvent("in", time.monotonic_ns() - 2_000_000, WireRecord("mavlink", 0, "X", 1, 1, b"", {}))]
+        self.wire_dropped = dropped
+
+    def record_wire(self) -> None:
+        pass
+
+    def drain_records(self) -> list[WireEvent]:
+        out, self.events = self.events, []
+        return out
+
+
 @pytest.mark.parametrize("lockstep", [False, True])
 def test_flight_log_stamps_log_time_and_flight_clock(lockstep: bool) -> None:
     rec = Capture()
     log = FlightLog(rec, lambda: 7_000_000_000, lockstep, 0.004)  # type: ignore[arg-type]
     before = time.time_ns()
-    log.frame("in", object())
-    log.flush(lambda item: WireItem("mavlink", 0, "X", 1, 1, b"", {}))
+    log.frames(QueuedFrames())
     log.cycle(None, None, None, "hover", (), False, time.monotonic(), 1e-4, time.monotonic())  # type: ignore[arg-type]
     after = time.time_ns()
     assert [c[0] for c in rec.calls] == ["wire", "cycle"]
-    for _, t_log, t_flight in rec.calls:
-        assert t_flight == 7_000_000_000  # the messages' t: the flight clock
-        assert (t_log == t_flight) if lockstep else (before <= t_log <= after)  # MCAP log time
+    (_, wire_log, wire_flight), (_, cycle_log, cycle_flight) = rec.calls
+    assert cycle_flight == 7_000_000_000  # the messages' t: the flight clock
+    assert (cycle_log == cycle_flight) if lockstep else (before <= cycle_log <= after)  # MCAP log time
+    if lockstep:  # the peer's clock has no monotonic counterpart: the frame is logged at the flight clock now
+        assert wire_log == wire_flight == 7_000_000_000
+    else:  # the frame's own time, 2 ms before now, on both clocks (a second of slack for a loaded machine)
+        assert 2_000_000 <= 7_000_000_000 - wire_flight < 1_000_000_000
+        assert 1_000_000 <= before - wire_log < 1_000_000_000
     assert log.log_time == LOG_TIME[lockstep] == ("flight_clock" if lockstep else "unix")
+
+
+def test_frames_the_link_could_not_queue_are_said_once() -> None:
+    rec = Capture()
+    said: list[str] = []
+    rec.event = lambda t_ns, level, text: said.append(f"{level} {text}")  # type: ignore[attr-defined]
+    log = FlightLog(rec, lambda: 0, True, 0.004)  # type: ignore[arg-type]
+    link = QueuedFrames(dropped=3)
+    log.frames(link)
+    log.frames(link)
+    assert said == ["WARN 3 frames not recorded: the link's queue was full"]
 
 
 @pytest.mark.e2e

@@ -228,7 +228,7 @@ def test_sitl_autopilot_rejects_a_bad_key_file_with_one_line(tmp_path, capsys) -
 
 def test_without_a_key_signed_frames_are_accepted_unchecked_and_the_hint_names_the_option() -> None:
     from tiltlink.control.config import load_config
-    from tiltlink.link.mavlink.vehicle import MavlinkLink
+    from tiltlink.link.mavlink.vehicle import MavlinkLink, wire_record
 
     geometry = load_config("configs/hummingbird.toml").geometry
     link = MavlinkLink("rates", geometry, "udpin:127.0.0.1:0")
@@ -242,4 +242,4 @@ def test_without_a_key_signed_frames_are_accepted_unchecked_and_the_hint_names_t
     link.close()
     assert [m.get_type() for m in got] == ["HEARTBEAT"]  # as PX4 without a key: the signature is not checked
     assert link.signing is None and "--signing-key" in link.telemetry_needed
-    assert link.wire_item(got[0]).raw == heartbeat()  # what a log keeps: no signature block (the spec asks so)
+    assert wire_record(got[0]).raw == heartbeat()  # what a log keeps: no signature block (the spec asks so)

@@ -152,7 +152,8 @@ class Bridge(ControlLoop):
             except (Exception, KeyboardInterrupt) as exc:  # never mask the flight's own outcome
                 hint = f" (tiltlink px4-params restore {self.opts.params_file})" if self.opts.params_file else ""
                 self.say(f"restoring PX4's parameters failed: {type(exc).__name__}: {exc}{hint}", "ERROR")
-            self.log.flush(self.link.wire_item)
+            if self.rec.enabled:
+                self.log.frames(self.link)
             self.stats.wall_time = time.monotonic() - self.t_wall0
             self.link.close()
         if self.landing is not None:

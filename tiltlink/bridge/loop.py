@@ -123,7 +123,7 @@ class ControlLoop:
     def _new_link(self) -> VehicleLink:
         link = self.connect()
         if self.rec.enabled:
-            link.on_wire = self.log.frame
+            link.record_wire()
         return link
 
     # -- reporting ---------------------------------------------------------------------------------------
@@ -198,8 +198,8 @@ class ControlLoop:
         if now >= self.next_hello:
             self.next_hello = now + 1.0
             link.keepalive()
-        if self.log.queue:
-            self.log.flush(link.wire_item)
+        if self.rec.enabled:
+            self.log.frames(link)
         if self.stage is not Stage.LOST:  # lost: waiting for the vehicle, for as long as it takes
             link.check_alive(now, self.opts.peer_timeout)
 
@@ -286,8 +286,8 @@ class ControlLoop:
             stats.account(out, (rp[0] - p[0], rp[1] - p[1], rp[2] - p[2]), phase == "scenario")
             if self.rec.enabled:
                 self.log.cycle(state, ref, out, phase, cmds, late, t_send, stats.last_compute, tel.arr_att)
-        if self.log.queue:
-            self.log.flush(link.wire_item)
+        if self.rec.enabled:
+            self.log.frames(link)
 
     # -- the flight --------------------------------------------------------------------------------------
     def run_until(self, done: Callable[[], bool], timeout: float | None = None) -> bool:

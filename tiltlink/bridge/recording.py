@@ -1,5 +1,6 @@
-"""What the bridge writes to its flight log, kept off the set point's way: frames are queued while a cycle runs
-and written after the set point is out; each control cycle is recorded with its measured period.
+"""What the bridge writes to its flight log, kept off the set point's way: the link queues its frames while a cycle
+runs (``VehicleLink.record_wire``) and the bridge writes them after the set point is out; each control cycle is
+recorded with its measured period.
 
 Log time (the MCAP log_time of every message, ``log_ns``): in a real-time flight the Unix wall clock [ns], so
 Foxglove shows the real date and the log lines up with PX4's own ULog; in lockstep the flight clock (the peer's
@@ -13,8 +14,8 @@ from collections.abc import Callable
 
 from tiltlink.control.controller import ControlOutput, VehicleState
 from tiltlink.control.reference import Reference
-from tiltlink.link.vehicle import Commands, WireItem
-from tiltlink.log import CycleTiming, FlightRecorder, WireRecord
+from tiltlink.link.vehicle import Commands, WireSource
+from tiltlink.log import CycleTiming, FlightRecorder
 
 #: the metadata value ``log_time``: what the log times are, by lockstep
 LOG_TIME = {False: "unix", True: "flight_clock"}
@@ -24,7 +25,7 @@ class FlightLog:
     """The bridge's side of a ``FlightRecorder``. ``clock_ns()``: the flight clock now [ns]; ``log_ns()``: the
     log time now [ns] (module doc)."""
 
-    __slots__ = ("_prev", "clock_ns", "lockstep", "log_ns", "log_time", "period", "queue", "rec")
+    __slots__ = ("_prev", "clock_ns", "dropped", "lockstep", "log_ns", "log_time", "period", "rec")
 
     def __init__(self, rec: FlightRecorder, clock_ns: Callable[[], int], lockstep: bool, period: float) -> None:
         self.rec = rec
@@ -33,22 +34,31 @@ class FlightLog:
         self.log_ns: Callable[[], int] = clock_ns if lockstep else time.time_ns
         self.log_time = LOG_TIME[lockstep]
         self.period = period
-        self.queue: list[tuple[str, int, int, object]] = []  # (direction, log time, flight clock, frame)
+        self.dropped = 0  # the link's unrecorded frames, as last said
         self._prev: tuple[int | None, float] = (None, 0.0)  # (flight clock [ns], wall send time [s]) of the last cycle
 
-    def frame(self, direction: str, item: object) -> None:
-        """Queue a frame (``VehicleLink.on_wire``); written by ``flush`` after the set point is out."""
-        t_flight = self.clock_ns()
-        self.queue.append((direction, t_flight if self.lockstep else time.time_ns(), t_flight, item))
+    def frames(self, link: WireSource) -> None:
+        """Write the frames ``link`` queued since the last call (decoded now, after the set point is out).
 
-    def flush(self, item_of: Callable[[object], WireItem]) -> None:
-        q = self.queue
-        if not q:
+        Their times: in real time each frame's own (the link's monotonic stamp, shifted onto the Unix clock for
+        the log time and onto the flight clock); in lockstep the flight clock now, as the peer's clock has no
+        monotonic counterpart (it advances only with the peer's telemetry, drained after every poll)."""
+        events = link.drain_records()
+        if link.wire_dropped != self.dropped:
+            self.dropped = link.wire_dropped
+            self.rec.event(self.log_ns(), "WARN", f"{self.dropped} frames not recorded: the link's queue was full")
+        if not events:
             return
         log = self.rec.log_wire
-        for direction, t_log, t_flight, item in q:
-            log(direction, t_log, WireRecord(*item_of(item)), t_flight)
-        q.clear()
+        t_flight = self.clock_ns()
+        if self.lockstep:
+            for direction, _, record in events:
+                log(direction, t_flight, record, t_flight)
+            return
+        t_mono, t_unix = time.monotonic_ns(), time.time_ns()
+        for direction, t_ns, record in events:
+            age = t_mono - t_ns
+            log(direction, t_unix - age, record, max(0, t_flight - age))
 
     def cycle(
         self,

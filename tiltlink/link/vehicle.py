@@ -12,31 +12,18 @@ needs proof of life all the time.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping, Sequence
-from typing import Any, NamedTuple, Protocol
+from collections.abc import Callable, Iterable, Sequence
+from typing import Protocol
 
 from tiltlink.control.controller import ControlOutput
 from tiltlink.link.px4_units import AllocatorUnits
 from tiltlink.link.state import TelemetryState
+from tiltlink.wire.record import WireEvent
 
 #: the numbers one set point carries, in the output mode's own units (normalized, FRD where applicable)
 Commands = tuple[float, ...]
 #: the bridge's "poll the link for up to ``timeout`` [s] and keep streaming" callback
 Tick = Callable[[float], None]
-
-
-class WireItem(NamedTuple):
-    """One frame as received or sent, for the log: link-neutral fields (see ``tiltlink.log``'s WireRecord)."""
-
-    protocol: str  # "mavlink", ...
-    msgid: int
-    name: str
-    sysid: int
-    compid: int
-    raw: bytes
-    fields: dict[str, Any]
-    #: declared field types ("float", "uint8_t[4]", "char[50]") for the log's schema, or None (typed from values)
-    field_types: Mapping[str, str] | None = None
 
 
 class ParameterService(Protocol):
@@ -54,7 +41,25 @@ class ParameterService(Protocol):
         ...
 
 
-class VehicleLink(Protocol):
+class WireSource(Protocol):
+    """A link's frames for the flight log, one way: the link queues them (``tiltlink.link.wire_tap``), the bridge
+    drains them after each set point."""
+
+    def record_wire(self) -> None:
+        """From now on queue every frame received or sent, undecoded, for ``drain_records`` (``WireTap``)."""
+        ...
+
+    def drain_records(self) -> list[WireEvent]:
+        """The frames queued since the last call, decoded now (after the set point is out); [] when not recording."""
+        ...
+
+    @property
+    def wire_dropped(self) -> int:
+        """Frames not recorded because the queue was full (never while the bridge drains every poll)."""
+        ...
+
+
+class VehicleLink(WireSource, Protocol):
     """One vehicle (autopilot or simulator) on one connection. Times [s] on the monotonic clock."""
 
     url: str
@@ -72,8 +77,6 @@ class VehicleLink(Protocol):
     waiting_for: str
     #: every sample carries the peer's step time in ``telemetry.t_clock``: in lockstep one cycle per new step time
     lockstep_clock: bool
-    #: set by the bridge to record frames: ``on_wire(direction "in"/"out", item)``; call ``wire_item(item)`` later
-    on_wire: Callable[[str, object], None] | None
 
     def open(self, timeout: float) -> str:
         """Connect and wait for the vehicle; returns a line saying who answered. Raises LinkError/HeartbeatTimeout."""
@@ -152,10 +155,6 @@ class VehicleLink(Protocol):
         """One line: the telemetry the bridge uses, as received, against what was asked for."""
         ...
 
-    def wire_item(self, item: object) -> WireItem:
-        """The log record of something ``on_wire`` was given."""
-        ...
-
     def parameters(self, tick: Tick | None) -> ParameterService | None:
         """The autopilot's parameters (waiting through ``tick``), or None when this link has no parameter
         service (Zenoh, a simulator)."""
@@ -166,4 +165,4 @@ class VehicleLink(Protocol):
         ...
 
 
-__all__ = ["Commands", "ParameterService", "Tick", "VehicleLink", "WireItem"]
+__all__ = ["Commands", "ParameterService", "Tick", "VehicleLink", "WireSource"]

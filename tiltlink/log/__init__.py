@@ -4,6 +4,7 @@ What the bridge and the experiments record through is `FlightRecorder` (`tiltlin
 `tiltlink.log.recorder.Recorder` writes it to an MCAP file, `NullRecorder` records nothing.
 """
 
-from tiltlink.log.protocol import CycleTiming, FlightRecorder, NullRecorder, WireRecord
+from tiltlink.log.protocol import CycleTiming, FlightRecorder, NullRecorder
+from tiltlink.wire.record import WireRecord
 
 __all__ = ["CycleTiming", "FlightRecorder", "NullRecorder", "WireRecord"]

@@ -5,16 +5,8 @@ Implementations: `tiltlink.log.recorder.Recorder` (an MCAP file), `NullRecorder`
 `tiltlink.experiments.through_link.MemoryRecorder` (lists in memory). A caller checks ``rec.enabled``
 before building what only a log needs.
 
-`WireRecord` is one raw link frame, link-neutral: the log package knows no MAVLink library. A caller holding
-a pymavlink message ``msg`` builds it as::
-
-    fields = msg.to_dict()
-    fields.pop("mavpackettype", None)
-    WireRecord("mavlink", msg.get_msgId(), msg.get_type(), msg.get_srcSystem(), msg.get_srcComponent(),
-               bytes(msg.get_msgbuf()), fields, field_types)
-
-with ``field_types`` the message's declared field types (``tiltlink.link.mavlink.framing.field_types``), or
-None to type the fields from their values. It is recorded on ``/<protocol>/<direction>/<name>``
+`WireRecord` (``tiltlink.wire.record``) is one raw link frame, link-neutral: the log package knows no link
+library; the links build them. It is recorded on ``/<protocol>/<direction>/<name>``
 (``/mavlink/in/ATTITUDE_QUATERNION``); see `tiltlink.log.wire_schema`.
 
 Times: ``t_ns`` is a message's log time [ns] (MCAP log_time and the Foxglove timestamps): Unix wall-clock
@@ -25,26 +17,14 @@ messages' ``t`` field holds (what replay and review go by); None means the same 
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from types import TracebackType
-from typing import TYPE_CHECKING, Any, NamedTuple, Protocol, Self, TypedDict, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, Self, TypedDict, runtime_checkable
+
+from tiltlink.wire.record import WireRecord
 
 if TYPE_CHECKING:
     from tiltlink.control.controller import ControlOutput, Reference, VehicleState
-
-
-class WireRecord(NamedTuple):
-    """One frame as it went over a link (``raw``) and as the link library decoded it (``fields``)."""
-
-    protocol: str  # "mavlink", "zenoh": a key of tiltlink.log.wire_schema.WIRE_PROTOCOLS
-    msgid: int  # message id
-    name: str  # message name, e.g. "HIL_ACTUATOR_CONTROLS"
-    sysid: int  # sender's system id
-    compid: int  # sender's component id
-    raw: bytes  # the exact frame bytes
-    fields: dict[str, Any]  # decoded fields (JSON values)
-    #: declared type of each field ("float", "uint8_t[4]", "char[50]"), or None: typed from the values
-    field_types: Mapping[str, str] | None = None
 
 
 class CycleTiming(TypedDict):

@@ -1,6 +1,6 @@
 """Raw link frames on the log: one channel per message type, with a schema of that type's own fields.
 
-A frame (`tiltlink.log.protocol.WireRecord`) is recorded on ``/<protocol>/<direction>/<name>``: MAVLink as
+A frame (`tiltlink.wire.record.WireRecord`) is recorded on ``/<protocol>/<direction>/<name>``: MAVLink as
 ``/mavlink/in/ATTITUDE_QUATERNION``, Zenoh samples (name = the uORB topic) as
 ``/zenoh/in/fmu/out/vehicle_odometry``. Each channel's schema (`frame_schema`) is the frame envelope
 (``t``, ``msgid``, ``name``, ``sysid``, ``compid``, ``raw`` = the exact bytes, base64) and ``fields``, an object

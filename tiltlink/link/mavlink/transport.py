@@ -31,6 +31,7 @@ from tiltlink.link.mavlink.endpoint import Endpoint, parse_url
 from tiltlink.link.mavlink.framing import FramePacker, FrameParser, RawMessage, mavlink, new_parser
 from tiltlink.link.mavlink.signing import IFLAG_SIGNED, Signing
 from tiltlink.link.rates import RateMeter
+from tiltlink.link.wire_tap import WireTap
 
 HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 #: datagrams / stream reads handled per poll at most; the rest waits in the socket buffer for the next poll
@@ -62,9 +63,8 @@ class Link:
 
     ``poll(timeout)`` returns the accepted messages that arrived (waiting up to ``timeout`` [s] for the first
     byte); ``send(msg)`` packs and sends one message. ``last_heartbeat`` [s, time.monotonic] and
-    ``heartbeat`` (the last HEARTBEAT message) track the peer. ``on_raw(direction, msg)`` can be set to
-    record every accepted message ("in", a pymavlink message or a ``RawMessage``: call ``decoded()``) and every
-    sent message ("out").
+    ``heartbeat`` (the last HEARTBEAT message) track the peer. ``tap`` (a ``WireTap``) can be set to record every
+    accepted message ("in", a pymavlink message or a ``RawMessage``) and every sent message ("out").
     """
 
     def __init__(
@@ -108,7 +108,7 @@ class Link:
         self.param_errors: dict[str, int] = {}
         # simulators need not send HEARTBEAT (PX4's HIL protocol starts with HIL_SENSOR): their stream is the pulse
         self.any_message_is_alive = any_message_is_alive
-        self.on_raw: Callable[[str, Any], None] | None = None
+        self.tap: WireTap | None = None  # recording: every accepted and sent frame, undecoded
         self.sent = 0
 
     # -- connection --------------------------------------------------------------------------------------
@@ -248,7 +248,7 @@ class Link:
         now = time.monotonic()
         locked = self.locked
         ts, tc = self.target_system, self.target_component
-        raw_ids, skip_ids, on_raw = self.raw_ids, self.skip_ids, self.on_raw
+        raw_ids, skip_ids, tap = self.raw_ids, self.skip_ids, self.tap
         fp = self.frames
         for frame, msg_id, sysid, compid in frames:
             if sysid != ts or (tc and compid != tc):
@@ -268,8 +268,8 @@ class Link:
                 name = m.name
             elif msg_id in skip_ids:
                 self.meter.add(fp.name(msg_id), now)
-                if on_raw is not None:
-                    on_raw("in", RawMessage(fp, frame, msg_id, sysid, compid))
+                if tap is not None:
+                    tap.add("in", RawMessage(fp, frame, msg_id, sysid, compid))
                 continue
             else:
                 m = fp.decode(frame, msg_id)
@@ -299,8 +299,8 @@ class Link:
                     text = m.text.decode("utf-8", "replace") if isinstance(m.text, bytes) else str(m.text)
                     self.statustexts.append((int(m.severity), text.rstrip("\x00")))
             self.meter.add(name, now)
-            if on_raw is not None:
-                on_raw("in", m)
+            if tap is not None:
+                tap.add("in", m)
             out.append(m)
 
     # -- sending -----------------------------------------------------------------------------------------
@@ -312,8 +312,8 @@ class Link:
         if self.signing is not None:
             buf = self.signing.sign_packed(buf)
         self.send_bytes(buf)
-        if self.on_raw is not None:
-            self.on_raw("out", msg)
+        if self.tap is not None:
+            self.tap.add("out", msg)
         return buf
 
     def send_frame(self, packer: FramePacker, values: tuple) -> bytes:
@@ -326,8 +326,8 @@ class Link:
             buf = signing.sign(packer.pack(values, mav.seq, mav.srcSystem, mav.srcComponent, IFLAG_SIGNED))
         mav.seq = (mav.seq + 1) & 0xFF
         self.send_bytes(buf)
-        if self.on_raw is not None:
-            self.on_raw("out", RawMessage(self.frames, buf, packer.msg_id, mav.srcSystem, mav.srcComponent))
+        if self.tap is not None:
+            self.tap.add("out", RawMessage(self.frames, buf, packer.msg_id, mav.srcSystem, mav.srcComponent))
         return buf
 
     def send_bytes(self, buf: bytes) -> None:

@@ -9,7 +9,8 @@ and the handshake (``offboard.Offboard``).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from tiltlink.control.controller import ControlOutput
 from tiltlink.control.geometry import Geometry
@@ -23,7 +24,9 @@ from tiltlink.link.mavlink.telemetry import RAW_IDS, Telemetry
 from tiltlink.link.mavlink.transport import Link, LinkError, result_name
 from tiltlink.link.px4_units import AllocatorUnits
 from tiltlink.link.state import TelemetryLimits
-from tiltlink.link.vehicle import Commands, Tick, WireItem
+from tiltlink.link.vehicle import Commands, Tick
+from tiltlink.link.wire_tap import WireTap
+from tiltlink.wire.record import WireEvent, WireRecord
 
 #: where the vehicle usually is, per output mode
 DEFAULT_CONNECT = {
@@ -96,14 +99,6 @@ class MavlinkLink:
         self._conflicts_said: set[tuple[str, int]] = set()
 
     # -- connection ----------------------------------------------------------------------------------------
-    @property
-    def on_wire(self) -> Callable[[str, object], None] | None:
-        return self.conn.on_raw
-
-    @on_wire.setter
-    def on_wire(self, hook: Callable[[str, object], None] | None) -> None:
-        self.conn.on_raw = hook
-
     @property
     def ignored(self) -> int:
         return self.conn.ignored
@@ -279,20 +274,37 @@ class MavlinkLink:
             f"position {fr['position']:g} Hz of the peer's clock{sync}"
         )
 
-    def wire_item(self, item: object) -> WireItem:
-        m = item.decoded() if type(item) is RawMessage else item
-        fields = m.to_dict()  # type: ignore[attr-defined]
-        fields.pop("mavpackettype", None)
-        return WireItem(
-            "mavlink",
-            m.get_msgId(),  # type: ignore[attr-defined]
-            m.get_type(),  # type: ignore[attr-defined]
-            m.get_srcSystem(),  # type: ignore[attr-defined]
-            m.get_srcComponent(),  # type: ignore[attr-defined]
-            strip_signature(bytes(m.get_msgbuf())),  # type: ignore[attr-defined]  # no signatures in logs (spec)
-            fields,
-            field_types(m),
-        )
+    # -- recording -----------------------------------------------------------------------------------------
+    def record_wire(self) -> None:
+        if self.conn.tap is None:
+            self.conn.tap = WireTap(wire_record)
+
+    def drain_records(self) -> list[WireEvent]:
+        tap = self.conn.tap
+        return tap.drain() if tap is not None else []
+
+    @property
+    def wire_dropped(self) -> int:
+        tap = self.conn.tap
+        return tap.dropped if tap is not None else 0
 
 
-__all__ = ["DEFAULT_CONNECT", "SKIP_IDS", "MavlinkLink", "result_name"]
+def wire_record(item: object) -> WireRecord:
+    """The log record of a received or sent MAVLink message (a pymavlink message or a ``RawMessage``): its
+    bytes without a signature block (the MAVLink spec keeps signatures out of logs) and its decoded fields."""
+    m: Any = item.decoded() if type(item) is RawMessage else item
+    fields = m.to_dict()
+    fields.pop("mavpackettype", None)
+    return WireRecord(
+        "mavlink",
+        m.get_msgId(),
+        m.get_type(),
+        m.get_srcSystem(),
+        m.get_srcComponent(),
+        strip_signature(bytes(m.get_msgbuf())),
+        fields,
+        field_types(m),
+    )
+
+
+__all__ = ["DEFAULT_CONNECT", "SKIP_IDS", "MavlinkLink", "result_name", "wire_record"]

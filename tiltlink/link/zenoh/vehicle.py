@@ -31,13 +31,15 @@ from tiltlink.link.px4_units import AllocatorUnits, allocator_units, torque_thru
 from tiltlink.link.rates import RateMeter
 from tiltlink.link.setpoints import motor_command, rates_thrust
 from tiltlink.link.state import TelemetryLimits
-from tiltlink.link.vehicle import Commands, Tick, WireItem
+from tiltlink.link.vehicle import Commands, Tick
+from tiltlink.link.wire_tap import WireTap
 from tiltlink.link.zenoh import messages as msg
 from tiltlink.link.zenoh.cdr import CdrError, MessageType
 from tiltlink.link.zenoh.discovery import Endpoint, parse_token, token_key
 from tiltlink.link.zenoh.handshake import Handshake
 from tiltlink.link.zenoh.session import open_session, parse_locator
 from tiltlink.link.zenoh.telemetry import NAV_STATE_NAMES, ZenohTelemetry
+from tiltlink.wire.record import WireEvent, WireRecord
 
 SETPOINT_TOPICS = {
     "motors": ("/fmu/in/actuator_motors",),
@@ -99,7 +101,7 @@ class ZenohLink:
         self.meter = RateMeter()
         self.ignored = 0
         self.bad = 0  # payloads that did not decode
-        self.on_wire: Callable[[str, object], None] | None = None
+        self.tap: WireTap | None = None  # recording: every accepted and sent sample, undecoded
         self.session: zenoh.Session | None = None
         self.router = False
         self.endpoints: dict[str, Endpoint] = {}
@@ -220,7 +222,7 @@ class ZenohLink:
         n = 0
         now = time.monotonic()
         tel = self.telemetry
-        on_wire = self.on_wire
+        tap = self.tap
         while q:
             topic, payload, att = q.popleft()
             gid = att[17:33] if len(att) >= 33 else None
@@ -258,8 +260,8 @@ class ZenohLink:
                 continue
             self._last_alive = now
             self.meter.add(topic, now)
-            if on_wire is not None:
-                on_wire("in", (topic, payload))
+            if tap is not None:
+                tap.add("in", (topic, payload))
             n += 1
         return n
 
@@ -316,8 +318,8 @@ class ZenohLink:
             self._pubs[topic].put(payload, attachment=att)
         except zenoh.ZError as exc:
             raise PeerLost(f"{self.url}: cannot publish {topic}: {exc}") from None
-        if self.on_wire is not None:
-            self.on_wire("out", (topic, payload))
+        if self.tap is not None:
+            self.tap.add("out", (topic, payload))
 
     def commands(self, out: ControlOutput) -> Commands:
         if self.output == "motors":
@@ -401,7 +403,21 @@ class ZenohLink:
             f"{fr['attitude']:g} Hz, position {fr['position']:g} Hz of PX4's clock"
         )
 
-    def wire_item(self, item: object) -> WireItem:
+    # -- recording -----------------------------------------------------------------------------------------
+    def record_wire(self) -> None:
+        if self.tap is None:
+            self.tap = WireTap(self.wire_record)
+
+    def drain_records(self) -> list[WireEvent]:
+        return self.tap.drain() if self.tap is not None else []
+
+    @property
+    def wire_dropped(self) -> int:
+        return self.tap.dropped if self.tap is not None else 0
+
+    def wire_record(self, item: object) -> WireRecord:
+        """The log record of a ``(topic, payload)`` sample: the CDR bytes and the uORB fields (none when they
+        do not decode)."""
         topic, payload = item  # type: ignore[misc]
         m: MessageType | None = msg.OUT_TOPICS.get(topic) or msg.IN_TOPICS.get(topic)
         fields: dict[str, Any] = {}
@@ -410,7 +426,7 @@ class ZenohLink:
                 fields = m.codec.decode(payload)
             except CdrError:
                 fields = {}
-        return WireItem("zenoh", 0, topic, self.target_system, 0, bytes(payload), fields)
+        return WireRecord("zenoh", 0, topic, self.target_system, 0, bytes(payload), fields)
 
 
 __all__ = ["OCM_RATE", "SETPOINT_TOPICS", "ZenohLink"]
