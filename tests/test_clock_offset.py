@@ -101,7 +101,7 @@ def test_the_link_sends_timesync_with_its_keepalive_and_takes_the_answer() -> No
         link.conn.open()
         send(mavlink.MAVLink_heartbeat_message(2, 12, 1, 0, 3, 3))
         end = time.monotonic() + 1.0
-        while link.conn.locked is None and time.monotonic() < end:
+        while link.transport.locked is None and time.monotonic() < end:
             link.poll(0.01)
         link.keepalive()
         request = None

@@ -11,6 +11,7 @@ import pytest
 
 from tiltlink.link.errors import LinkError
 from tiltlink.link.mavlink.framing import mavlink, new_parser
+from tiltlink.link.mavlink.inbox import Connection
 from tiltlink.link.mavlink.transport import MAX_READS, Link
 
 
@@ -54,7 +55,7 @@ def link() -> Iterator[Link]:
     ln.close()
 
 
-def _poll(ln: Link, seconds: float = 0.1) -> list:
+def _poll(ln: Link | Connection, seconds: float = 0.1) -> list:
     out = []
     end = time.monotonic() + seconds
     while time.monotonic() < end:
@@ -64,13 +65,14 @@ def _poll(ln: Link, seconds: float = 0.1) -> list:
 
 def test_a_spoofed_heartbeat_from_another_address_is_a_conflict_not_the_peer(link: Link) -> None:
     px4, spoofer = Sender(link.endpoint.port), Sender(link.endpoint.port)
+    conn = Connection(link)  # what the vehicle says, above the transport's filters
     px4.heartbeat(armed=True)
-    _poll(link)
+    _poll(conn)
     assert link.locked == px4.addr and link.peer == px4.addr
     for _ in range(5):
         spoofer.heartbeat(armed=False)  # "the autopilot disarmed", from another port
-    _poll(link)
-    assert link.heartbeat.base_mode & 128, "the spoofed disarmed heartbeat must not replace the vehicle's"
+    _poll(conn)
+    assert conn.heartbeat.base_mode & 128, "the spoofed disarmed heartbeat must not replace the vehicle's"
     assert link.conflicts == {spoofer.addr: 5}
     link.send_heartbeat()  # set points and our heartbeat go to the locked address only
     assert px4.sock.recv(300) and _nothing(spoofer.sock)

@@ -21,8 +21,8 @@ from tiltlink.bridge.vehicle_params import VehicleParams, read_params_file
 from tiltlink.control.config import load_config
 from tiltlink.experiments.sitl_process import free_udp_port
 from tiltlink.link.errors import ParamError, ParamMissing
+from tiltlink.link.mavlink.inbox import Connection
 from tiltlink.link.mavlink.params import ParamClient, decode_value, encode_value
-from tiltlink.link.mavlink.transport import Link
 from tiltlink.link.px4_units import allocator_units, rotors_of
 from tiltlink.link.px4_vehicle import Px4Vehicle, layout_mismatch, matched_rate_params, rate_loop_fractions
 from tiltlink.log import NullRecorder
@@ -47,9 +47,9 @@ def test_int32_travels_bytewise_as_px4_sends_it() -> None:
 
 # -- the client against a fake PX4 ----------------------------------------------------------------------------
 @pytest.fixture
-def px4() -> Iterator[tuple[FakePx4, Link]]:
+def px4() -> Iterator[tuple[FakePx4, Connection]]:
     port = free_udp_port()
-    conn = Link(f"udpin:127.0.0.1:{port}", target_system=1)
+    conn = Connection.to(f"udpin:127.0.0.1:{port}", target_system=1)
     conn.open()
     with FakePx4(port) as fake:
         conn.wait_heartbeat(3.0)
@@ -57,7 +57,7 @@ def px4() -> Iterator[tuple[FakePx4, Link]]:
     conn.close()
 
 
-def test_read_by_name_decodes_floats_and_bytewise_integers_and_keeps_telemetry(px4: tuple[FakePx4, Link]) -> None:
+def test_read_by_name_decodes_floats_and_bytewise_integers_and_keeps_telemetry(px4: tuple[FakePx4, Connection]) -> None:
     _, conn = px4
     seen: list[str] = []
 
@@ -76,7 +76,7 @@ def test_read_by_name_decodes_floats_and_bytewise_integers_and_keeps_telemetry(p
     assert "PARAM_VALUE" in seen  # the answers themselves are returned too (and recorded), not swallowed
 
 
-def test_unknown_name_is_param_error_and_silence_a_timeout_with_a_clear_line(px4: tuple[FakePx4, Link]) -> None:
+def test_unknown_name_is_param_error_and_silence_a_timeout_with_a_clear_line(px4: tuple[FakePx4, Connection]) -> None:
     fake, conn = px4
     client = ParamClient(conn, tries=3, timeout=0.1)
     with pytest.raises(ParamMissing, match="PARAM_ERROR DOES_NOT_EXIST"):
@@ -88,7 +88,7 @@ def test_unknown_name_is_param_error_and_silence_a_timeout_with_a_clear_line(px4
     assert fake.requests.count(("READ", "MC_ROLLRATE_P")) == 3
 
 
-def test_a_lost_request_is_retried(px4: tuple[FakePx4, Link]) -> None:
+def test_a_lost_request_is_retried(px4: tuple[FakePx4, Connection]) -> None:
     fake, conn = px4
     fake.drop_first.add("MC_YAWRATE_P")
     assert ParamClient(conn, timeout=0.1).get("MC_YAWRATE_P") == pytest.approx(0.2)
@@ -96,7 +96,7 @@ def test_a_lost_request_is_retried(px4: tuple[FakePx4, Link]) -> None:
 
 
 def test_read_many_keeps_a_window_in_flight_retries_the_lost_and_names_what_is_missing(
-    px4: tuple[FakePx4, Link],
+    px4: tuple[FakePx4, Connection],
 ) -> None:
     fake, conn = px4
     names = ["CA_ROTOR_COUNT", "MC_ROLLRATE_P", "MC_YAWRATE_P", "COM_OF_LOSS_T", "NAV_RCL_ACT"] * 2  # repeats once
@@ -113,7 +113,7 @@ def test_read_many_keeps_a_window_in_flight_retries_the_lost_and_names_what_is_m
         ParamClient(conn, tries=2, timeout=0.1).get_many(["MC_PITCHRATE_P", "MC_PITCHRATE_I", "MC_ROLLRATE_P"])
 
 
-def test_set_checks_the_echo_value_and_type(px4: tuple[FakePx4, Link]) -> None:
+def test_set_checks_the_echo_value_and_type(px4: tuple[FakePx4, Connection]) -> None:
     fake, conn = px4
     client = ParamClient(conn, timeout=0.2)
     assert client.set("MC_YAWRATE_P", 0.5) == pytest.approx(0.5)

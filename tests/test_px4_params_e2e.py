@@ -24,8 +24,8 @@ from tiltlink.control.reference import Step
 from tiltlink.experiments.common import load
 from tiltlink.experiments.rate_gains import fly_through_sitl, in_process
 from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
+from tiltlink.link.mavlink.inbox import Connection
 from tiltlink.link.mavlink.params import ParamClient
-from tiltlink.link.mavlink.transport import Link
 from tiltlink.link.px4_vehicle import LOOP_PARAMS
 from tiltlink.log.read import read_log
 
@@ -40,7 +40,7 @@ SIH_RATE_LOOP = {"MC_ROLLRATE_P": 0.15, "MC_ROLLRATE_I": 0.2, "MC_ROLLRATE_D": 0
 
 def _read_params(peer: int, names: tuple[str, ...] = LOOP_PARAMS) -> dict[str, float | int]:
     """The SITL's values, read on the bridge's port once the bridge has let it go."""
-    conn = Link(f"udpin:127.0.0.1:{peer}", target_system=1)
+    conn = Connection.to(f"udpin:127.0.0.1:{peer}", target_system=1)
     conn.open()
     try:
         conn.wait_heartbeat(5.0)

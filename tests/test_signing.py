@@ -233,7 +233,7 @@ def test_without_a_key_signed_frames_are_accepted_unchecked_and_the_hint_names_t
     geometry = load_config("configs/hummingbird.toml").geometry
     link = MavlinkLink("rates", geometry, "udpin:127.0.0.1:0")
     link.conn.open()
-    port = link.conn.sock.getsockname()[1]  # type: ignore[union-attr]
+    port = link.transport.sock.getsockname()[1]  # type: ignore[union-attr]
     assert "--signing-key" not in link.telemetry_needed
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as autopilot:
         autopilot.bind(("127.0.0.1", 0))

@@ -12,8 +12,8 @@ import argparse
 from tiltlink.app.console import err
 from tiltlink.bridge.vehicle_params import read_params_file
 from tiltlink.link.errors import LinkError, ParamError
+from tiltlink.link.mavlink.inbox import Connection
 from tiltlink.link.mavlink.params import ParamClient
-from tiltlink.link.mavlink.transport import Link
 
 
 def restore_command(args: argparse.Namespace) -> int:
@@ -22,7 +22,7 @@ def restore_command(args: argparse.Namespace) -> int:
     except (OSError, ValueError) as exc:
         err(f"px4-params restore: {exc}")
         return 2
-    conn = Link(args.connect, args.target_system)
+    conn = Connection.to(args.connect, args.target_system)
     try:
         conn.open(timeout=args.heartbeat_timeout)
         hb = conn.wait_heartbeat(args.heartbeat_timeout)

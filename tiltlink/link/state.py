@@ -153,6 +153,8 @@ class TelemetryState:
             self._bad = f"attitude timestamp jumped by {t - self.t_att:+.3g} s"
         else:
             self.t_att, self.arr_att = t, now
+            if self.t_att_first != self.t_att_first:  # NaN: the first sample
+                self.t_att_first = t
 
     def stamp_position(self, t: float, now: float) -> None:
         """The position sample just taken has message time ``t`` [s] and arrived at ``now`` [s]."""
@@ -165,9 +167,12 @@ class TelemetryState:
             self._bad = f"position timestamp jumped by {t - self.t_pos:+.3g} s"
         else:
             self.t_pos, self.arr_pos = t, now
+            if self.t_pos_first != self.t_pos_first:
+                self.t_pos_first = t
 
     def note_first_samples(self) -> None:
-        """Remember the message time of the first attitude and position sample (for ``flight_rates``)."""
+        """Remember the message time of the first attitude and position sample (for ``flight_rates``); the
+        stamps do it, this is for a state fed without them."""
         if self.t_att_first != self.t_att_first and self.n_att:  # NaN: first sample
             self.t_att_first = self.t_att
         if self.t_pos_first != self.t_pos_first and self.n_pos:

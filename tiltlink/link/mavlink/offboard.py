@@ -14,7 +14,8 @@ from typing import Any
 
 from tiltlink.link.errors import CommandTimeout, OffboardError
 from tiltlink.link.mavlink.framing import PX4_CUSTOM_MODE_OFFBOARD, PX4_MAIN_MODE_OFFBOARD, mavlink, px4_main_mode
-from tiltlink.link.mavlink.transport import Link, result_name
+from tiltlink.link.mavlink.inbox import Connection
+from tiltlink.link.mavlink.transport import result_name
 
 MAV_CMD_DO_SET_MODE = mavlink.MAV_CMD_DO_SET_MODE  # 176
 MAV_CMD_COMPONENT_ARM_DISARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM  # 400
@@ -37,7 +38,7 @@ def is_offboard(heartbeat: Any) -> bool:
 class Offboard:
     """The handshake against one PX4 (or the SITL autopilot) on ``conn``, streaming through ``tick``."""
 
-    def __init__(self, conn: Link, tick: Callable[[float], None]) -> None:
+    def __init__(self, conn: Connection, tick: Callable[[float], None]) -> None:
         self.conn = conn
         self.tick = tick
 

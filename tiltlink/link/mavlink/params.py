@@ -6,7 +6,7 @@ PARAM_VALUE carrying the new value at once. Integer parameters (param_type INT8.
 integer's four bytes sit in the float field (PX4 advertises MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE:
 NAV_RCL_ACT = 2 arrives as the float 2.8e-45), so they are decoded with ``struct``, never by ``int(float)``.
 
-The answers are routed by the connection (``transport.Link``: ``param_values`` / ``param_errors`` by name), so
+The answers are routed by the connection (``inbox.Connection``: ``param_values`` / ``param_errors`` by name), so
 waiting for one never drops telemetry: the client waits through ``tick(timeout)``, the bridge's poll-and-stream
 callback (or the link's own ``poll`` when nothing streams).
 """
@@ -21,7 +21,7 @@ from typing import Any, NamedTuple
 
 from tiltlink.link.errors import ParamError, ParamMissing
 from tiltlink.link.mavlink.framing import mavlink
-from tiltlink.link.mavlink.transport import Link
+from tiltlink.link.mavlink.inbox import Connection
 
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32  # 9
 INT32 = mavlink.MAV_PARAM_TYPE_INT32  # 6
@@ -93,7 +93,7 @@ class ParamClient:
 
     def __init__(
         self,
-        conn: Link,
+        conn: Connection,
         tick: Callable[[float], None] | None = None,
         tries: int = TRIES,
         timeout: float = TRY_TIMEOUT,

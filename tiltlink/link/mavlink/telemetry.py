@@ -42,13 +42,11 @@ class Telemetry(TelemetryState):
     def update(self, m: Any, now: float) -> bool:
         """Take one message (any type); True when it carried attitude (the control trigger)."""
         if type(m) is RawMessage:
-            trig = self._update_raw(m.msg_id, m.values, now)
-        else:
-            trig = self._update_msg(m, now)
-        self.note_first_samples()
-        return trig
+            return self.update_raw(m.msg_id, m.values, now)
+        return self.update_message(m, now)
 
-    def _update_msg(self, m: Any, now: float) -> bool:
+    def update_message(self, m: Any, now: float) -> bool:
+        """Take one decoded pymavlink message; True when it carried attitude."""
         name = m.get_type()
         if name == "HIL_STATE_QUATERNION":
             self.attitude(tuple(m.attitude_quaternion), (m.rollspeed, m.pitchspeed, m.yawspeed))
@@ -86,8 +84,9 @@ class Telemetry(TelemetryState):
             return False
         return False
 
-    def _update_raw(self, msg_id: int, t: tuple, now: float) -> bool:
-        """Fast path: the payload in wire order (see pymavlink's unpacker formats in the comments)."""
+    def update_raw(self, msg_id: int, t: tuple, now: float) -> bool:
+        """Take one unpacked payload (``RawMessage.values``), in wire order: the fast path (pymavlink's unpacker
+        formats in the comments)."""
         if msg_id == _HIL_SENSOR:  # <Q fff fff fff ffff I B: only its time, the simulator's lockstep tick
             ts = t[0] * 1e-6
             if ts > self.t_clock:

@@ -1,10 +1,11 @@
-"""The MAVLink connection: sockets, parsing, target filtering, heartbeat watch, commands, measured rates.
+"""The MAVLink transport: sockets, framing, filtering, delivery, measured rates. What the delivered messages
+mean (heartbeat, acks, parameters, status texts, telemetry) is handled above it (``inbox.Connection``).
 
 Connection strings follow pymavlink's network forms: ``udpin:HOST:PORT`` (bind and answer whoever speaks
 first; ``udp:`` is the same), ``udpout:HOST:PORT`` (send to that address), ``tcp:HOST:PORT`` (connect),
 ``tcpin:HOST:PORT`` (listen for one client). The link uses its own non-blocking socket and a preconfigured
 pymavlink parser (``parse_buffer`` on raw bytes) rather than ``mavutil`` connections: one recv, one parse,
-no per-message bookkeeping beyond what is listed here.
+no per-message bookkeeping beyond the filters below.
 
 Only messages from the configured target system (and component, unless it is 0 = any) are returned; the rest
 are counted in ``ignored`` and dropped. Over UDP the link locks onto the address of the vehicle's first heartbeat:
@@ -23,10 +24,9 @@ import errno
 import select
 import socket
 import time
-from collections.abc import Callable, Iterable
 from typing import Any
 
-from tiltlink.link.errors import BadAddress, CommandTimeout, HeartbeatTimeout, LinkError, PeerLost
+from tiltlink.link.errors import BadAddress, LinkError, PeerLost
 from tiltlink.link.mavlink.endpoint import Endpoint, parse_url
 from tiltlink.link.mavlink.framing import FramePacker, FrameParser, RawMessage, mavlink, new_parser
 from tiltlink.link.mavlink.signing import IFLAG_SIGNED, Signing
@@ -36,9 +36,6 @@ from tiltlink.link.wire_tap import WireTap
 HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 #: datagrams / stream reads handled per poll at most; the rest waits in the socket buffer for the next poll
 MAX_READS = 64
-COMMAND_ACK_ID = mavlink.MAVLINK_MSG_ID_COMMAND_ACK
-PARAM_VALUE_ID = mavlink.MAVLINK_MSG_ID_PARAM_VALUE
-PARAM_ERROR_ID = mavlink.MAVLINK_MSG_ID_PARAM_ERROR
 
 #: HEARTBEAT.type values of components that are not the vehicle (their heartbeats are not tracked)
 _NOT_A_VEHICLE = frozenset(
@@ -62,9 +59,10 @@ class Link:
     """One MAVLink peer over UDP or TCP, listened to only for ``target_system``/``target_component``.
 
     ``poll(timeout)`` returns the accepted messages that arrived (waiting up to ``timeout`` [s] for the first
-    byte); ``send(msg)`` packs and sends one message. ``last_heartbeat`` [s, time.monotonic] and
-    ``heartbeat`` (the last HEARTBEAT message) track the peer. ``tap`` (a ``WireTap``) can be set to record every
-    accepted message ("in", a pymavlink message or a ``RawMessage``) and every sent message ("out").
+    byte); ``send(msg)`` packs and sends one message. ``last_heartbeat`` [s, time.monotonic]: the peer's last
+    proof of life; ``heartbeat_component``: the component whose heartbeats count (the vehicle's). ``tap`` (a
+    ``WireTap``) can be set to record every accepted message ("in", a pymavlink message or a ``RawMessage``) and
+    every sent message ("out").
     """
 
     def __init__(
@@ -97,15 +95,7 @@ class Link:
         self.ignored_from: dict[tuple[int, int], int] = {}
         self.meter = RateMeter()
         self.last_heartbeat = 0.0
-        self.heartbeat: Any = None
-        self.heartbeats = 0  # of the tracked component
-        self.landed_state: int | None = None  # EXTENDED_SYS_STATE.landed_state
         self.heartbeat_component: int | None = int(target_component) or None
-        self.statustexts: list[tuple[int, str]] = []  # (MAV_SEVERITY, text) as received
-        self.acks: dict[int, int] = {}  # command id -> MAV_RESULT of its newest COMMAND_ACK
-        # parameter answers (params.ParamClient): name -> newest PARAM_VALUE message / PARAM_ERROR error code
-        self.param_values: dict[str, Any] = {}
-        self.param_errors: dict[str, int] = {}
         # simulators need not send HEARTBEAT (PX4's HIL protocol starts with HIL_SENSOR): their stream is the pulse
         self.any_message_is_alive = any_message_is_alive
         self.tap: WireTap | None = None  # recording: every accepted and sent frame, undecoded
@@ -278,26 +268,13 @@ class Link:
                     self.heartbeat_component == compid
                     or (self.heartbeat_component is None and m.type not in _NOT_A_VEHICLE)
                 ):
-                    # track one component's heartbeat (the first seen, or the target component): a camera or
-                    # gimbal of the same system must not look like the autopilot changing mode
+                    # the vehicle's heartbeat (the first component seen, or the target component): proof of life,
+                    # and over UDP the address to lock onto; a camera's or gimbal's is neither
                     self.heartbeat_component = compid
                     self.last_heartbeat = now
-                    self.heartbeat = m
                     self.peer_signs = frame[0] == 0xFD and bool(frame[2] & IFLAG_SIGNED)
-                    self.heartbeats += 1
                     if locked is None and addr is not None:
                         self.locked = locked = self.peer = addr  # the vehicle: lock onto it
-                elif name == "EXTENDED_SYS_STATE":
-                    self.landed_state = int(m.landed_state)
-                elif msg_id == COMMAND_ACK_ID:
-                    self.acks[int(m.command)] = int(m.result)
-                elif msg_id == PARAM_VALUE_ID:
-                    self.param_values[str(m.param_id)] = m
-                elif msg_id == PARAM_ERROR_ID:
-                    self.param_errors[str(m.param_id)] = int(m.error)
-                elif name == "STATUSTEXT":
-                    text = m.text.decode("utf-8", "replace") if isinstance(m.text, bytes) else str(m.text)
-                    self.statustexts.append((int(m.severity), text.rstrip("\x00")))
             self.meter.add(name, now)
             if tap is not None:
                 tap.add("in", m)
@@ -354,88 +331,7 @@ class Link:
             )
         )
 
-    # -- higher level ------------------------------------------------------------------------------------
-    def wait_heartbeat(
-        self, timeout: float, on_message: Callable[[Any], None] | None = None, hello_period: float = 0.5
-    ) -> Any:
-        """Wait for the target's HEARTBEAT; sends ours every ``hello_period`` [s] so UDP peers learn us.
-
-        Raises HeartbeatTimeout naming the address when none comes within ``timeout`` [s].
-        """
-        deadline = time.monotonic() + timeout
-        next_hello = 0.0
-        while True:
-            now = time.monotonic()
-            if now >= next_hello:
-                self.send_heartbeat()
-                next_hello = now + hello_period
-            for m in self.poll(min(0.05, max(0.0, deadline - now))):
-                if on_message is not None:
-                    on_message(m)
-                if (m.get_msgId() == HEARTBEAT_ID and m is self.heartbeat) or self.any_message_is_alive:
-                    return m  # the vehicle's heartbeat (not a camera's), or any message from a simulator
-            if time.monotonic() >= deadline:
-                others = ""
-                sg = self.signing
-                if sg is not None and sg.rejected_total():
-                    why = ", ".join(f"{k} {v}" for k, v in sg.rejected.items() if v)
-                    raise HeartbeatTimeout(
-                        f"no signed heartbeat accepted from system {self.target_system} on {self.url} within "
-                        f"{timeout:g} s ({sg.rejected_total()} frames rejected: {why}): wrong --signing-key, or "
-                        "the autopilot does not sign?"
-                    )
-                if self.ignored_from:
-                    ids = ", ".join(f"{s}/{c}" for s, c in sorted(self.ignored_from))
-                    others = f" (messages did arrive from system/component {ids}: check --target-system)"
-                raise HeartbeatTimeout(
-                    f"no {'message' if self.any_message_is_alive else 'heartbeat'} from system "
-                    f"{self.target_system} on {self.url} within {timeout:g} s"
-                    f"{others}. Is the autopilot/simulator running and sending to this address?"
-                )
-
-    def command_long(
-        self,
-        command: int,
-        params: Iterable[float] = (),
-        timeout: float = 1.0,
-        retries: int = 3,
-        tick: Callable[[float], None] | None = None,
-    ) -> int:
-        """Send COMMAND_LONG and return the COMMAND_ACK result (MAV_RESULT) for it.
-
-        ``tick(timeout)`` is called instead of a plain ``poll`` while waiting, so the caller can keep streaming
-        setpoints and tracking telemetry (it must poll this link). Raises CommandTimeout after ``retries``
-        unanswered tries.
-        """
-        p = [float(x) for x in params] + [0.0] * 7
-        target_comp = self.target_component or 1
-        wait = tick if tick is not None else self.poll
-        for attempt in range(retries):
-            self.acks.pop(command, None)
-            self.send(
-                mavlink.MAVLink_command_long_message(
-                    self.target_system, target_comp, command, attempt, p[0], p[1], p[2], p[3], p[4], p[5], p[6]
-                )
-            )
-            deadline = time.monotonic() + timeout
-            while time.monotonic() < deadline:
-                wait(0.002)
-                result = self.acks.pop(command, None)
-                if result is not None and result != mavlink.MAV_RESULT_IN_PROGRESS:
-                    return result
-        name = mavlink.enums["MAV_CMD"][command].name if command in mavlink.enums["MAV_CMD"] else str(command)
-        raise CommandTimeout(
-            f"{name} got no COMMAND_ACK from system {self.target_system} on {self.url} "
-            f"after {retries} tries of {timeout:g} s"
-        )
-
-    def request_interval(self, msg_id: int, rate_hz: float, tick: Callable[[float], None] | None = None) -> int:
-        """MAV_CMD_SET_MESSAGE_INTERVAL for ``msg_id`` at ``rate_hz`` [Hz]; returns the MAV_RESULT."""
-        interval_us = 1e6 / rate_hz if rate_hz > 0 else -1.0
-        return self.command_long(
-            mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us), timeout=0.5, retries=2, tick=tick
-        )
-
+    # -- liveness ----------------------------------------------------------------------------------------
     def heartbeat_age(self, now: float | None = None) -> float:
         """Seconds since the target's last HEARTBEAT (inf before the first)."""
         if self.last_heartbeat == 0.0:
@@ -443,5 +339,5 @@ class Link:
         return (time.monotonic() if now is None else now) - self.last_heartbeat
 
 
-__all__ = ["CommandTimeout", "Endpoint", "HeartbeatTimeout", "Link", "LinkError", "PeerLost", "RateMeter",
-           "parse_url", "result_name"]  # fmt: skip
+__all__ = ["HEARTBEAT_ID", "MAX_READS", "Endpoint", "Link", "LinkError", "PeerLost", "RateMeter", "parse_url",
+           "result_name"]  # fmt: skip

@@ -1,9 +1,10 @@
 """``MavlinkLink``: the ``VehicleLink`` over MAVLink, to PX4 (offboard link, UDP 14540) or to a PX4 simulator
 (HIL over TCP 4560, where tiltlink plays the autopilot).
 
-Composed of the connection (``transport.Link``: sockets, frame splitting, target filtering), the telemetry
-decoder (``telemetry.Telemetry``, which converts NED/FRD once), the set-point encoder (``outputs.OutputEncoder``)
-and the handshake (``offboard.Offboard``).
+Composed of the transport (``transport.Link``: sockets, framing, filtering, delivery), the connection above it
+(``inbox.Connection``: routes what the vehicle says, runs COMMAND_LONG/ACK), the telemetry decoder
+(``telemetry.Telemetry``, which converts NED/FRD once), the set-point encoder (``outputs.OutputEncoder``) and the
+handshake (``offboard.Offboard``).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from tiltlink.control.controller import ControlOutput
 from tiltlink.control.geometry import Geometry
 from tiltlink.link.errors import PeerLost
 from tiltlink.link.mavlink.framing import RawMessage, field_types, mavlink
+from tiltlink.link.mavlink.inbox import Connection
 from tiltlink.link.mavlink.offboard import Offboard, is_armed, is_offboard
 from tiltlink.link.mavlink.outputs import OutputEncoder
 from tiltlink.link.mavlink.params import ParamClient
@@ -76,7 +78,7 @@ class MavlinkLink:
         self.lockstep_clock = self.simulator  # HIL_SENSOR / HIL_STATE_QUATERNION carry the step time
         self.timesync = not (self.simulator or lockstep)  # real time against an autopilot: its clock offset
         self.enc = OutputEncoder(output, geometry, target_system, target_component or 1, max_rate, lockstep)
-        self.conn = Link(
+        self.transport = Link(
             url or DEFAULT_CONNECT[output],
             target_system,
             target_component,
@@ -85,9 +87,10 @@ class MavlinkLink:
             any_message_is_alive=self.simulator,
             signing=Signing(signing_key) if signing_key is not None else None,
         )
-        self.url = self.conn.url
+        self.url = self.transport.url
         self.target_system = int(target_system)
         self.telemetry = Telemetry(max_age=max_age, limits=limits)
+        self.conn = Connection(self.transport, self.telemetry)
         self.waiting_for = (
             "the simulator's first message" if self.simulator else f"a heartbeat from system {target_system}"
         )
@@ -101,12 +104,12 @@ class MavlinkLink:
     # -- connection ----------------------------------------------------------------------------------------
     @property
     def ignored(self) -> int:
-        return self.conn.ignored
+        return self.transport.ignored
 
     @property
     def telemetry_needed(self) -> str:
         """What the bridge needs, and why it may not come (an autopilot that signs drops our unsigned frames)."""
-        if self.conn.signing is None and self.conn.peer_signs:
+        if self.transport.signing is None and self.transport.peer_signs:
             return (self._telemetry_needed + " The autopilot signs its frames and may drop our unsigned requests: "
                     "give tiltlink its key with --signing-key.")  # fmt: skip
         return self._telemetry_needed
@@ -114,24 +117,23 @@ class MavlinkLink:
     @property
     def signing(self) -> Signing | None:
         """The link's signing state (``--signing-key``): counts of accepted and rejected frames; None without."""
-        return self.conn.signing
+        return self.transport.signing
 
     @property
     def sent(self) -> int:
-        return self.conn.sent
+        return self.transport.sent
 
     @property
     def ignored_from(self) -> dict[tuple[int, int], int]:
-        return self.conn.ignored_from
+        return self.transport.ignored_from
 
     @property
     def heartbeat_component(self) -> int | None:
-        return self.conn.heartbeat_component
+        return self.transport.heartbeat_component
 
     def open(self, timeout: float) -> str:
         self.conn.open(timeout=timeout)
-        tel = self.telemetry
-        hb = self.conn.wait_heartbeat(timeout, on_message=lambda m: tel.update(m, time.monotonic()))
+        hb = self.conn.wait_heartbeat(timeout)
         return f"{hb.get_type()} from system {hb.get_srcSystem()}/{hb.get_srcComponent()} on {self.url}"
 
     def close(self) -> None:
@@ -162,16 +164,10 @@ class MavlinkLink:
 
     # -- receiving -----------------------------------------------------------------------------------------
     def poll(self, timeout: float) -> int:
-        msgs = self.conn.poll(timeout)
-        if msgs:
-            now = time.monotonic()
-            update = self.telemetry.update
-            for m in msgs:
-                update(m, now)
-        return len(msgs)
+        return len(self.conn.poll(timeout))  # the connection routes them, telemetry included
 
     def check_alive(self, now: float, timeout: float) -> None:
-        conn = self.conn
+        conn = self.transport
         if conn.last_heartbeat and conn.heartbeat_age(now) > timeout:
             raise PeerLost(
                 f"no {'message' if self.simulator else 'heartbeat'} from system {self.target_system} on "
@@ -179,7 +175,7 @@ class MavlinkLink:
             )
 
     def mark_alive(self, now: float) -> None:
-        self.conn.last_heartbeat = now
+        self.transport.last_heartbeat = now
 
     @property
     def armed(self) -> bool:
@@ -204,8 +200,8 @@ class MavlinkLink:
         return "no heartbeat" if hb is None else f"custom_mode 0x{hb.custom_mode:08x}"
 
     def status_texts(self) -> Sequence[tuple[str, str]]:
-        conn = self.conn
-        texts = conn.statustexts
+        texts = self.conn.statustexts
+        conn = self.transport
         if len(texts) <= self._texts_seen and len(conn.conflicts) <= len(self._conflicts_said):
             return ()
         new = texts[self._texts_seen :]
@@ -228,10 +224,10 @@ class MavlinkLink:
 
     def send_setpoint(self, commands: Commands, time_usec: int, armed: bool) -> None:
         enc = self.enc
-        self.conn.send_frame(enc.packer, enc.wire(commands, time_usec, armed))
+        self.transport.send_frame(enc.packer, enc.wire(commands, time_usec, armed))
 
     def keepalive(self) -> None:
-        self.conn.send_heartbeat()
+        self.transport.send_heartbeat()
         if self.timesync:  # about once a second: the autopilot's clock offset (TelemetryState.clock)
             t_ns = time.monotonic_ns()
             self.telemetry.clock.request(t_ns)
@@ -257,11 +253,11 @@ class MavlinkLink:
 
     # -- reporting -----------------------------------------------------------------------------------------
     def rates(self, min_count: int = 5) -> dict[str, float]:
-        return self.conn.meter.rates(min_count)
+        return self.transport.meter.rates(min_count)
 
     def rates_report(self, requested_hz: float) -> str:
         used = ("HIL_STATE_QUATERNION",) if self.simulator else ("ATTITUDE_QUATERNION", "LOCAL_POSITION_NED")
-        wall = self.conn.meter.rates(min_count=2)
+        wall = self.transport.meter.rates(min_count=2)
         got = ", ".join(f"{n} {wall.get(n, 0.0):g} Hz" for n in used)
         fr = self.telemetry.flight_rates()
         clock = self.telemetry.clock
@@ -276,16 +272,16 @@ class MavlinkLink:
 
     # -- recording -----------------------------------------------------------------------------------------
     def record_wire(self) -> None:
-        if self.conn.tap is None:
-            self.conn.tap = WireTap(wire_record)
+        if self.transport.tap is None:
+            self.transport.tap = WireTap(wire_record)
 
     def drain_records(self) -> list[WireEvent]:
-        tap = self.conn.tap
+        tap = self.transport.tap
         return tap.drain() if tap is not None else []
 
     @property
     def wire_dropped(self) -> int:
-        tap = self.conn.tap
+        tap = self.transport.tap
         return tap.dropped if tap is not None else 0
 
 
