@@ -78,6 +78,10 @@ class FakeLink:
             n += 2
         return n
 
+    @property
+    def encoder(self) -> FakeLink:  # the fake is its own encoder
+        return self
+
     def commands(self, out: ControlOutput) -> Commands:
         return (out.f, *out.tau)
 
@@ -143,7 +147,7 @@ class FakeLink:
     def parameters(self, tick: Tick | None) -> None:
         return None  # no parameter service: the vehicle check is skipped (said)
 
-    def use_allocator_units(self, units: object) -> None:
+    def use_units(self, units: object) -> None:
         raise AssertionError("no parameters, no PX4 units")
 
 
@@ -273,7 +277,7 @@ def _with_params(base: type[FakeLink]) -> type[FakeLink]:
         def parameters(self, tick: Tick | None) -> _Params:
             return self.svc
 
-        def use_allocator_units(self, units: object) -> None:
+        def use_units(self, units: object) -> None:
             self.units = units
 
         def arm(self, tick: Tick) -> None:

@@ -20,6 +20,8 @@ from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller, VehicleState, output_is_finite
 from tiltlink.control.quat import from_axis_angle
 from tiltlink.control.reference import Reference
+from tiltlink.link import encoder as normalizations
+from tiltlink.link import setpoints
 from tiltlink.link.mavlink import outputs
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -32,10 +34,10 @@ anything = st.floats(allow_nan=True, allow_infinity=True)
 def test_motor_command_inverts_the_sitl_thrust_curve(rel: float, fac: float) -> None:
     params = dataclasses.replace(load_vehicle(CONFIGS[0]), thrust_model_factor=fac)
     u = params.u_min + rel * (params.u_max - params.u_min)
-    c = outputs.motor_command(u, params.u_max, fac)
+    c = setpoints.motor_command(u, params.u_max, fac)
     assert 0.0 <= c <= 1.0
     assert thrust_from_command(c, params) == pytest.approx(u, rel=1e-9, abs=1e-12)
-    assert outputs.motor_thrust(c, params.u_min, params.u_max, fac) == pytest.approx(u, rel=1e-9, abs=1e-12)
+    assert setpoints.motor_thrust(c, params.u_min, params.u_max, fac) == pytest.approx(u, rel=1e-9, abs=1e-12)
 
 
 @pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
@@ -77,7 +79,7 @@ def test_torque_thrust_reproduces_rotor_thrusts_through_px4_mixer(path: Path) ->
     rel = mixer.mix(np.array(cmds), airmode=2)
     assert np.allclose(rel * g.u_max, out.u, rtol=1e-9, atol=1e-9)
     # and the SITL's physical <-> normalized formulas agree with ours
-    f, tau = outputs.torque_thrust_from_controls(cmds, enc.tt_scales, g.u_max)
+    f, tau = normalizations.torque_thrust_from_controls(cmds, enc.tt_scales, g.u_max)
     assert f == pytest.approx(out.f) and np.allclose(tau, out.tau)
     w = mixer.wrench_from_controls(np.array(cmds))  # FRD (tau_x, tau_y, tau_z, f)
     assert np.allclose(w, (out.tau[0], -out.tau[1], -out.tau[2], out.f))
@@ -175,7 +177,7 @@ def test_torque_thrust_scales_for_plus_x_and_a_custom_layout() -> None:
 
     for path in CONFIGS:
         g = load_config(path).geometry
-        assert outputs.px4_v113_scales(g) == pytest.approx((1 / (2 * g.arm_length), 1 / (4 * g.kappa), 0.25))
+        assert normalizations.px4_v113_scales(g) == pytest.approx((1 / (2 * g.arm_length), 1 / (4 * g.kappa), 0.25))
     text = CONFIGS[0].read_text().replace(
         'layout = "plus"',
         'layout = "custom"\npositions = [[0.19, 0.01], [0.0, 0.16], [-0.17, 0.0], [0.02, -0.18]]\n'

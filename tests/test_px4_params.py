@@ -203,7 +203,11 @@ class MemLink:
     def parameters(self, tick: Any) -> MemParams | None:
         return self.svc
 
-    def use_allocator_units(self, units: Any) -> None:
+    @property
+    def encoder(self) -> MemLink:  # only its use_units
+        return self
+
+    def use_units(self, units: Any) -> None:
         self.units = units
 
     def poll(self, timeout: float) -> int:

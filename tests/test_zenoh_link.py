@@ -200,7 +200,7 @@ def test_setpoints_on_the_wire_are_pxs_layout_with_offboard_control_mode(px4: An
     ctl = Controller(SIH)
     out = ctl.step(VehicleState(0.0, (0.0, 0.0, 1.0), (0.0,) * 3, (1.0, 0.0, 0.0, 0.0), (0.0,) * 3),
                    Reference((0.5, 0.0, 1.0)))  # fmt: skip
-    cmds = link.commands(out)
+    cmds = link.encoder.commands(out)
     for k in range(4):
         link.send_setpoint(cmds, 1000 + k, True)
     time.sleep(0.2)

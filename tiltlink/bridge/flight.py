@@ -186,7 +186,7 @@ class Bridge(ControlLoop):
                 self.say(f"{exc}; waiting to reconnect", "WARN")
                 self.link.close()
                 self.link = self._new_link()
-                self.gate.reset(self.link.idle())
+                self.gate.reset(self.link.encoder.idle())
                 self.stage, self.armed_local, self.t_arm = Stage.PRESTREAM, False, None
                 self.last_trigger_wall = self.last_telemetry_wall = 0.0
                 self._last_cycle_clock = -math.inf
@@ -201,7 +201,7 @@ class Bridge(ControlLoop):
             self.say(f"{exc}; lost control mid-flight: the autopilot's failsafe has the vehicle; waiting for its "
                      "telemetry to resume (Ctrl-C to stop)", "WARN")  # fmt: skip
         self.stage = Stage.LOST
-        self.gate.reset(self.link.idle())
+        self.gate.reset(self.link.encoder.idle())
 
     def _wait_for_vehicle(self) -> None:
         """Until the vehicle's telemetry is valid and fresh again (no timeout: the user stops with Ctrl-C)."""

@@ -96,7 +96,7 @@ class ControlLoop:
         self.event_driven = self.simulator or opts.lockstep
         self.steps_by_clock = self.simulator or (opts.lockstep and self.link.lockstep_clock)
         self.ticks = TimerTicks(self.period)
-        self.gate = SafetyGate(opts.grace, self.link.idle())
+        self.gate = SafetyGate(opts.grace, self.link.encoder.idle())
         self.stats = FlightStats()
         self.stage = Stage.PRESTREAM
         self.armed_local = False  # simulator: we are the autopilot
@@ -246,7 +246,7 @@ class ControlLoop:
         armed = self._armed()
         out: ControlOutput | None = None
         if not (self.stage in CONTROLLED and armed):
-            cmds = link.idle()
+            cmds = link.encoder.idle()
         else:
             clock = max(tel.t_att, tel.t_pos, tel.t_clock) if self.lockstep else now
             prob = tel.problem(clock, lockstep=self.lockstep)
@@ -258,7 +258,7 @@ class ControlLoop:
                 state = VehicleState(t_rel, tel.p, tel.v, tel.q, tel.w)
                 out = self.controller.step(state, ref)
                 if output_is_finite(out):
-                    cmds_new = link.commands(out)
+                    cmds_new = link.encoder.commands(out)
                 else:
                     prob = "controller output not finite"
                     out = None
@@ -333,7 +333,7 @@ class ControlLoop:
             if now - self.last_trigger_wall > 0.002:
                 self.last_trigger_wall = now
                 link = self.link
-                link.send_setpoint(link.idle(), 0, False)
+                link.send_setpoint(link.encoder.idle(), 0, False)
         elif now - self.last_trigger_wall > 0.05:
             if self.last_telemetry_wall and now - self.last_telemetry_wall > self.opts.peer_timeout:
                 raise PeerLost(

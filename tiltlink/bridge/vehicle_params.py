@@ -139,7 +139,7 @@ class VehicleParams:
             self.units = allocator_units(self.geometry)
             self.say(f"{units_line(self.units)} (the config's geometry: --skip-vehicle-check)", "INFO")
         self.vehicle = vehicle
-        link.use_allocator_units(self.units)
+        link.encoder.use_units(self.units)
         meta["units"] = self.units._asdict()
         fractions = rate_loop_fractions(vehicle, self.gains, self.units)
         meta["rate_loop_fraction_of_kd"] = dict(zip(("roll", "pitch", "yaw"), fractions, strict=True))

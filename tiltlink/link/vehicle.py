@@ -1,9 +1,11 @@
-"""``VehicleLink``: everything the bridge loop knows about a vehicle, whatever the wire (MAVLink, Zenoh).
+"""What the bridge knows about a vehicle, whatever the wire (MAVLink, Zenoh), as small parts.
 
-A link connects to one vehicle, keeps its newest state in the paper's frames (``telemetry``, a
-``TelemetryState``), turns the controller's output into the set points of its output mode and sends them, runs
-PX4's handshake steps (OFFBOARD, arm, disarm) and says whether the vehicle is still alive. Implementations:
-``tiltlink.link.mavlink.MavlinkLink``. The bridge, its safety gate and the recorder use only this interface.
+A link connects to one vehicle and says whether it is still alive (`VehicleConnection`), keeps its newest state in
+the paper's frames and what the autopilot reports of itself (`VehicleStatus`), carries the set points its pure
+encoder computes (`SetpointLink`, `Encoder`: ``tiltlink.link.encoder.SetpointEncoder``), runs PX4's handshake steps
+(`OffboardSteps`), offers the autopilot's parameters where the wire has them (`ParameterAccess`) and hands its
+frames to the flight log one way (`WireSource`). `VehicleLink` is all of them; code that needs one part takes
+that part. Implementations: ``tiltlink.link.mavlink.MavlinkLink``, ``tiltlink.link.zenoh.ZenohLink``.
 
 Waiting inside a link (for an acknowledgement, a mode change) never blocks the set-point stream: the link calls
 the bridge's ``tick(timeout)`` instead of sleeping; ``tick`` polls the link and sends set points when due, as PX4
@@ -16,67 +18,29 @@ from collections.abc import Callable, Iterable, Sequence
 from typing import Protocol
 
 from tiltlink.control.controller import ControlOutput
+from tiltlink.link.encoder import Commands
 from tiltlink.link.px4_units import AllocatorUnits
 from tiltlink.link.state import TelemetryState
 from tiltlink.wire.record import WireEvent
 
-#: the numbers one set point carries, in the output mode's own units (normalized, FRD where applicable)
-Commands = tuple[float, ...]
 #: the bridge's "poll the link for up to ``timeout`` [s] and keep streaming" callback
 Tick = Callable[[float], None]
 
 
-class ParameterService(Protocol):
-    """The autopilot's parameters by name: int for integer parameters, float else. Raises
-    ``tiltlink.link.errors.ParamMissing`` (no such parameter) or ``ParamError`` (no answer, bad echo)."""
-
-    def get(self, name: str) -> float | int: ...
-
-    def get_many(self, names: Iterable[str]) -> dict[str, float | int]:
-        """Several at once (pipelined where the protocol allows); the same errors as ``get``."""
-        ...
-
-    def set(self, name: str, value: float | int) -> float | int:
-        """Set and return the value the autopilot echoed (checked equal, same type)."""
-        ...
-
-
-class WireSource(Protocol):
-    """A link's frames for the flight log, one way: the link queues them (``tiltlink.link.wire_tap``), the bridge
-    drains them after each set point."""
-
-    def record_wire(self) -> None:
-        """From now on queue every frame received or sent, undecoded, for ``drain_records`` (``WireTap``)."""
-        ...
-
-    def drain_records(self) -> list[WireEvent]:
-        """The frames queued since the last call, decoded now (after the set point is out); [] when not recording."""
-        ...
-
-    @property
-    def wire_dropped(self) -> int:
-        """Frames not recorded because the queue was full (never while the bridge drains every poll)."""
-        ...
-
-
-class VehicleLink(WireSource, Protocol):
-    """One vehicle (autopilot or simulator) on one connection. Times [s] on the monotonic clock."""
+class VehicleConnection(Protocol):
+    """One vehicle (autopilot or simulator) on one connection, and its liveness. Times [s] on the monotonic clock."""
 
     url: str
     #: the peer is a simulator: the bridge is the autopilot (arms itself, one set point per simulator step)
     simulator: bool
-    #: the newest state, already in the paper's frames
-    telemetry: TelemetryState
-    #: messages from other systems, counted and dropped
-    ignored: int
-    #: messages sent so far (set points, commands, keep-alives)
-    sent: int
-    #: what telemetry the link needs from the vehicle, said when none arrives
-    telemetry_needed: str
-    #: what ``open`` waits for, said while it waits ("a heartbeat from system 1")
-    waiting_for: str
     #: every sample carries the peer's step time in ``telemetry.t_clock``: in lockstep one cycle per new step time
     lockstep_clock: bool
+    #: what ``open`` waits for, said while it waits ("a heartbeat from system 1")
+    waiting_for: str
+    #: what telemetry the link needs from the vehicle, said when none arrives
+    telemetry_needed: str
+    #: messages from other systems, counted and dropped
+    ignored: int
 
     def open(self, timeout: float) -> str:
         """Connect and wait for the vehicle; returns a line saying who answered. Raises LinkError/HeartbeatTimeout."""
@@ -84,24 +48,14 @@ class VehicleLink(WireSource, Protocol):
 
     def close(self) -> None: ...
 
-    def request_telemetry(self, rate_hz: float, tick: Tick) -> list[str]:
-        """Ask for attitude and position telemetry at ``rate_hz``; returns warnings (refused, unanswered)."""
-        ...
-
     def poll(self, timeout: float) -> int:
-        """Receive what is pending (waiting up to ``timeout`` for the first data), update ``telemetry``; returns
+        """Receive what is pending (waiting up to ``timeout`` for the first data), update the telemetry; returns
         the number of accepted messages."""
         ...
 
-    def commands(self, out: ControlOutput) -> Commands:
-        """The set point of this link's output mode for one controller output (finite, in range)."""
+    def request_telemetry(self, rate_hz: float, tick: Tick) -> list[str]:
+        """Ask for attitude and position telemetry at ``rate_hz``; returns warnings (refused, unanswered)."""
         ...
-
-    def idle(self) -> Commands:
-        """The set point on the ground / disarmed."""
-        ...
-
-    def send_setpoint(self, commands: Commands, time_usec: int, armed: bool) -> None: ...
 
     def keepalive(self) -> None:
         """Our own proof of life to the vehicle (called about once a second)."""
@@ -114,6 +68,20 @@ class VehicleLink(WireSource, Protocol):
     def mark_alive(self, now: float) -> None:
         """Count ``now`` as proof of life (after a connect)."""
         ...
+
+    def rates(self, min_count: int = 5) -> dict[str, float]:
+        """Measured arrival rates [Hz] per message name."""
+        ...
+
+    def rates_report(self, requested_hz: float) -> str:
+        """One line: the telemetry the bridge uses, as received, against what was asked for."""
+        ...
+
+
+class VehicleStatus(Protocol):
+    """The vehicle's newest state (``telemetry``, in the paper's frames) and what the autopilot says of itself."""
+
+    telemetry: TelemetryState
 
     @property
     def armed(self) -> bool: ...
@@ -141,28 +109,98 @@ class VehicleLink(WireSource, Protocol):
         """(level DEBUG/INFO/WARN/ERROR, text) the vehicle said since the last call."""
         ...
 
+
+class Encoder(Protocol):
+    """A controller output -> the set point of one output mode; pure (``tiltlink.link.encoder.SetpointEncoder``)."""
+
+    def commands(self, out: ControlOutput) -> Commands:
+        """The set point for one controller output (finite, in range)."""
+        ...
+
+    def idle(self) -> Commands:
+        """The set point on the ground / disarmed."""
+        ...
+
+    def use_units(self, units: AllocatorUnits) -> None:
+        """Normalize thrust (and torque-thrust's torques) with PX4's units from its own CA_ROTOR*."""
+        ...
+
+
+class SetpointLink(Protocol):
+    """Set points out: ``encoder`` computes them, ``send_setpoint`` packs and sends them."""
+
+    @property
+    def encoder(self) -> Encoder: ...
+
+    def send_setpoint(self, commands: Commands, time_usec: int, armed: bool) -> None: ...
+
+
+class OffboardSteps(Protocol):
+    """PX4's handshake steps, each waiting through the bridge's ``tick``; raise ``OffboardError``."""
+
     def start_offboard(self, tick: Tick) -> None: ...
 
     def arm(self, tick: Tick) -> None: ...
 
     def disarm(self, tick: Tick) -> None: ...
 
-    def rates(self, min_count: int = 5) -> dict[str, float]:
-        """Measured arrival rates [Hz] per message name."""
+
+class ParameterService(Protocol):
+    """The autopilot's parameters by name: int for integer parameters, float else. Raises
+    ``tiltlink.link.errors.ParamMissing`` (no such parameter) or ``ParamError`` (no answer, bad echo)."""
+
+    def get(self, name: str) -> float | int: ...
+
+    def get_many(self, names: Iterable[str]) -> dict[str, float | int]:
+        """Several at once (pipelined where the protocol allows); the same errors as ``get``."""
         ...
 
-    def rates_report(self, requested_hz: float) -> str:
-        """One line: the telemetry the bridge uses, as received, against what was asked for."""
+    def set(self, name: str, value: float | int) -> float | int:
+        """Set and return the value the autopilot echoed (checked equal, same type)."""
         ...
+
+
+class ParameterAccess(Protocol):
+    """The autopilot's parameters where the wire has them."""
 
     def parameters(self, tick: Tick | None) -> ParameterService | None:
         """The autopilot's parameters (waiting through ``tick``), or None when this link has no parameter
         service (Zenoh, a simulator)."""
         ...
 
-    def use_allocator_units(self, units: AllocatorUnits) -> None:
-        """Normalize thrust (and torque-thrust's torques) with PX4's units from its own CA_ROTOR*."""
+
+class WireSource(Protocol):
+    """A link's frames for the flight log, one way: the link queues them (``tiltlink.link.wire_tap``), the bridge
+    drains them after each set point."""
+
+    def record_wire(self) -> None:
+        """From now on queue every frame received or sent, undecoded, for ``drain_records`` (``WireTap``)."""
+        ...
+
+    def drain_records(self) -> list[WireEvent]:
+        """The frames queued since the last call, decoded now (after the set point is out); [] when not recording."""
+        ...
+
+    @property
+    def wire_dropped(self) -> int:
+        """Frames not recorded because the queue was full (never while the bridge drains every poll)."""
         ...
 
 
-__all__ = ["Commands", "ParameterService", "Tick", "VehicleLink", "WireSource"]
+class VehicleLink(VehicleConnection, VehicleStatus, SetpointLink, OffboardSteps, ParameterAccess, WireSource, Protocol):
+    """Every part: what the bridge's flight holds (``tiltlink.bridge``)."""
+
+
+__all__ = [
+    "Commands",
+    "Encoder",
+    "OffboardSteps",
+    "ParameterAccess",
+    "ParameterService",
+    "SetpointLink",
+    "Tick",
+    "VehicleConnection",
+    "VehicleLink",
+    "VehicleStatus",
+    "WireSource",
+]

@@ -13,7 +13,6 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from tiltlink.control.controller import ControlOutput
 from tiltlink.control.geometry import Geometry
 from tiltlink.link.errors import PeerLost
 from tiltlink.link.mavlink.framing import RawMessage, field_types, mavlink
@@ -24,7 +23,6 @@ from tiltlink.link.mavlink.params import ParamClient
 from tiltlink.link.mavlink.signing import Signing, strip_signature
 from tiltlink.link.mavlink.telemetry import RAW_IDS, Telemetry
 from tiltlink.link.mavlink.transport import Link, LinkError, result_name
-from tiltlink.link.px4_units import AllocatorUnits
 from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.vehicle import Commands, Tick
 from tiltlink.link.wire_tap import WireTap
@@ -77,7 +75,7 @@ class MavlinkLink:
         self.simulator = output == "motors"
         self.lockstep_clock = self.simulator  # HIL_SENSOR / HIL_STATE_QUATERNION carry the step time
         self.timesync = not (self.simulator or lockstep)  # real time against an autopilot: its clock offset
-        self.enc = OutputEncoder(output, geometry, target_system, target_component or 1, max_rate, lockstep)
+        self.encoder = OutputEncoder(output, geometry, target_system, target_component or 1, max_rate, lockstep)
         self.transport = Link(
             url or DEFAULT_CONNECT[output],
             target_system,
@@ -216,14 +214,8 @@ class MavlinkLink:
         return out
 
     # -- sending -------------------------------------------------------------------------------------------
-    def commands(self, out: ControlOutput) -> Commands:
-        return self.enc.commands(out)
-
-    def idle(self) -> Commands:
-        return self.enc.idle()
-
     def send_setpoint(self, commands: Commands, time_usec: int, armed: bool) -> None:
-        enc = self.enc
+        enc = self.encoder
         self.transport.send_frame(enc.packer, enc.wire(commands, time_usec, armed))
 
     def keepalive(self) -> None:
@@ -247,9 +239,6 @@ class MavlinkLink:
     def parameters(self, tick: Tick | None) -> ParamClient | None:
         """PX4's parameters over PARAM_REQUEST_READ / PARAM_SET (None against a simulator: we are its autopilot)."""
         return None if self.simulator else ParamClient(self.conn, tick)
-
-    def use_allocator_units(self, units: AllocatorUnits) -> None:
-        self.enc.use_units(units)
 
     # -- reporting -----------------------------------------------------------------------------------------
     def rates(self, min_count: int = 5) -> dict[str, float]:

@@ -1,9 +1,7 @@
 """``ZenohLink``: the ``VehicleLink`` to PX4 over its Zenoh uORB bridge (PX4 main; experimental since v1.16).
 
-Over Zenoh PX4 accepts what it refuses over MAVLink since v1.14: ``actuator_motors`` (``motors``: the
-prioritized allocation's rotor thrusts), ``vehicle_torque_setpoint`` + ``vehicle_thrust_setpoint``
-(``torque-thrust``, normalized as PX4's control allocator expects for this geometry), and
-``vehicle_rates_setpoint`` (``rates``), each with ``offboard_control_mode`` saying which. Mode and arming go as
+Set points go as PX4's uORB set-point topics with ``offboard_control_mode`` saying which
+(``tiltlink.link.zenoh.setpoints``). Mode and arming go as
 ``vehicle_command`` (176, 400) answered on ``vehicle_command_ack``.
 
 Samples arrive on Zenoh's threads: the callbacks only queue ``(topic, payload, attachment)``; ``poll`` decodes
@@ -24,12 +22,11 @@ from typing import Any
 
 import zenoh
 
-from tiltlink.control.controller import ControlOutput
 from tiltlink.control.geometry import Geometry
+from tiltlink.link.encoder import SetpointEncoder
 from tiltlink.link.errors import HeartbeatTimeout, LinkError, PeerLost
-from tiltlink.link.px4_units import AllocatorUnits, allocator_units, torque_thrust_setpoint
+from tiltlink.link.px4_units import allocator_units
 from tiltlink.link.rates import RateMeter
-from tiltlink.link.setpoints import motor_command, rates_thrust
 from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.vehicle import Commands, Tick
 from tiltlink.link.wire_tap import WireTap
@@ -38,14 +35,15 @@ from tiltlink.link.zenoh.cdr import CdrError, MessageType
 from tiltlink.link.zenoh.discovery import Endpoint, parse_token, token_key
 from tiltlink.link.zenoh.handshake import Handshake
 from tiltlink.link.zenoh.session import open_session, parse_locator
+from tiltlink.link.zenoh.setpoints import (
+    OFFBOARD_CONTROL_MODE,
+    SETPOINT_TOPICS,
+    offboard_control_mode,
+    setpoint_samples,
+)
 from tiltlink.link.zenoh.telemetry import NAV_STATE_NAMES, ZenohTelemetry
 from tiltlink.wire.record import WireEvent, WireRecord
 
-SETPOINT_TOPICS = {
-    "motors": ("/fmu/in/actuator_motors",),
-    "torque-thrust": ("/fmu/in/vehicle_torque_setpoint", "/fmu/in/vehicle_thrust_setpoint"),
-    "rates": ("/fmu/in/vehicle_rates_setpoint",),
-}
 REQUIRED_OUT = ("/fmu/out/vehicle_odometry", "/fmu/out/vehicle_status", "/fmu/out/vehicle_command_ack")
 #: offboard_control_mode goes out with every set point up to this rate, then decimated to it [Hz] (PX4: > 2 Hz)
 OCM_RATE = 50.0
@@ -91,11 +89,7 @@ class ZenohLink:
         # lockstep: a dropped set point is a step the SITL never simulates, so set points block instead (real time:
         # Zenoh's default, drop, so that a congested link never stalls the control loop)
         self.congestion = zenoh.CongestionControl.BLOCK if lockstep else zenoh.CongestionControl.DROP
-        self.n = int(geometry.n_rotors)
-        self.u_max = float(geometry.u_max)
-        self.fac = float(geometry.thrust_model_factor)
-        self.units = allocator_units(geometry)
-        self.max_rate = float(max_rate)
+        self.encoder = SetpointEncoder(output, geometry, max_rate, torque_units=allocator_units(geometry))
         self.waiting_for = f"PX4's topics and a vehicle_status from system {target_system}"
         self.telemetry = ZenohTelemetry(max_age=max_age, limits=limits)
         self.meter = RateMeter()
@@ -321,44 +315,12 @@ class ZenohLink:
         if self.tap is not None:
             self.tap.add("out", (topic, payload))
 
-    def commands(self, out: ControlOutput) -> Commands:
-        if self.output == "motors":
-            u_max, fac = self.u_max, self.fac
-            return tuple(motor_command(u, u_max, fac) for u in out.u)
-        if self.output == "torque-thrust":
-            return torque_thrust_setpoint(out.f, out.tau, self.units)
-        return rates_thrust(out.rates_sp, out.f_des, self.n, self.u_max, self.max_rate)
-
-    def idle(self) -> Commands:
-        return (0.0,) * self.n if self.output == "motors" else (0.0, 0.0, 0.0, 0.0)
-
     def send_setpoint(self, commands: Commands, time_usec: int, armed: bool) -> None:
-        ts = time_usec
         if self._sent % self.ocm_every == 0:
-            self._put(
-                "/fmu/in/offboard_control_mode",
-                msg.OFFBOARD_CONTROL_MODE.codec.pack(
-                    ts, False, False, False, False,
-                    self.output == "rates", self.output == "torque-thrust", self.output == "motors",
-                ),
-                ts,
-            )  # fmt: skip
+            self._put(OFFBOARD_CONTROL_MODE, offboard_control_mode(self.output, time_usec), time_usec)
         self._sent += 1
-        if self.output == "motors":
-            control = (*commands, *(math.nan,) * (12 - len(commands)))
-            self._put("/fmu/in/actuator_motors", msg.ACTUATOR_MOTORS.codec.pack(ts, ts, 0, *control), ts)
-        elif self.output == "torque-thrust":
-            # thrust first: PX4's control allocator runs when vehicle_torque_setpoint updates, with the newest
-            # thrust (a lockstep SITL steps on it too)
-            roll, pitch, yaw, thrust = commands
-            self._put("/fmu/in/vehicle_thrust_setpoint",
-                      msg.VEHICLE_THRUST_SETPOINT.codec.pack(ts, ts, 0.0, 0.0, -thrust), ts)  # fmt: skip
-            self._put("/fmu/in/vehicle_torque_setpoint",
-                      msg.VEHICLE_TORQUE_SETPOINT.codec.pack(ts, ts, roll, pitch, yaw), ts)  # fmt: skip
-        else:
-            p, q, r, thrust = commands
-            self._put("/fmu/in/vehicle_rates_setpoint",
-                      msg.VEHICLE_RATES_SETPOINT.codec.pack(ts, p, q, r, 0.0, 0.0, -thrust, False), ts)  # fmt: skip
+        for topic, payload in setpoint_samples(self.output, commands, time_usec):
+            self._put(topic, payload, time_usec)
 
     def keepalive(self) -> None:
         """Nothing to send: PX4 sees us through the set-point stream (offboard_control_mode)."""
@@ -385,9 +347,6 @@ class ZenohLink:
     # -- parameters: PX4's Zenoh bridge has no parameter service ------------------------------------------
     def parameters(self, tick: Tick | None) -> None:
         return None
-
-    def use_allocator_units(self, units: AllocatorUnits) -> None:
-        self.units = units
 
     # -- reporting -----------------------------------------------------------------------------------------
     def rates(self, min_count: int = 5) -> dict[str, float]:
@@ -429,4 +388,4 @@ class ZenohLink:
         return WireRecord("zenoh", 0, topic, self.target_system, 0, bytes(payload), fields)
 
 
-__all__ = ["OCM_RATE", "SETPOINT_TOPICS", "ZenohLink"]
+__all__ = ["OCM_RATE", "ZenohLink"]
