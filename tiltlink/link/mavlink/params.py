@@ -1,10 +1,11 @@
 """PX4's parameter protocol over MAVLink, as a client: PARAM_REQUEST_READ by name and PARAM_SET with its echo.
 
-What PX4 does (observed on PX4 v1.14+ and SIH): PARAM_REQUEST_READ by name is answered with one PARAM_VALUE
-(with the index); an unknown name with PARAM_ERROR (error 1, MAV_PARAM_ERROR_DOES_NOT_EXIST); PARAM_SET with a
-PARAM_VALUE carrying the new value at once. Integer parameters (param_type INT8..INT32) travel **bytewise**: the
-integer's four bytes sit in the float field (PX4 advertises MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE:
-NAV_RCL_ACT = 2 arrives as the float 2.8e-45), so they are decoded with ``struct``, never by ``int(float)``.
+What PX4 does (observed on a PX4 main SITL, about v1.17-dev, with SIH): PARAM_REQUEST_READ by name is answered
+with one PARAM_VALUE (with the index); an unknown name with PARAM_ERROR (error 1, MAV_PARAM_ERROR_DOES_NOT_EXIST);
+PARAM_SET with a PARAM_VALUE carrying the new value at once. Integer parameters (param_type INT8..INT32) travel
+**bytewise**: the integer's four bytes sit in the float field (PX4 advertises
+MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE: NAV_RCL_ACT = 2 arrives as the float 2.8e-45), so they are
+decoded with ``struct``, never by ``int(float)``.
 
 The answers are routed by the connection (``inbox.Connection``: ``param_values`` / ``param_errors`` by name), so
 waiting for one never drops telemetry: the client waits through ``tick(timeout)``, the bridge's poll-and-stream
