@@ -152,7 +152,8 @@ class Bridge(ControlLoop):
             except (Exception, KeyboardInterrupt) as exc:  # never mask the flight's own outcome
                 hint = f" (tiltlink px4-params restore {self.opts.params_file})" if self.opts.params_file else ""
                 self.say(f"restoring PX4's parameters failed: {type(exc).__name__}: {exc}{hint}", "ERROR")
-            self.log.flush(self.link.wire_item)
+            if self.rec.enabled:
+                self.log.frames(self.link)
             self.stats.wall_time = time.monotonic() - self.t_wall0
             self.link.close()
         if self.landing is not None:
@@ -185,7 +186,7 @@ class Bridge(ControlLoop):
                 self.say(f"{exc}; waiting to reconnect", "WARN")
                 self.link.close()
                 self.link = self._new_link()
-                self.gate.reset(self.link.idle())
+                self.gate.reset(self.link.encoder.idle())
                 self.stage, self.armed_local, self.t_arm = Stage.PRESTREAM, False, None
                 self.last_trigger_wall = self.last_telemetry_wall = 0.0
                 self._last_cycle_clock = -math.inf
@@ -200,7 +201,7 @@ class Bridge(ControlLoop):
             self.say(f"{exc}; lost control mid-flight: the autopilot's failsafe has the vehicle; waiting for its "
                      "telemetry to resume (Ctrl-C to stop)", "WARN")  # fmt: skip
         self.stage = Stage.LOST
-        self.gate.reset(self.link.idle())
+        self.gate.reset(self.link.encoder.idle())
 
     def _wait_for_vehicle(self) -> None:
         """Until the vehicle's telemetry is valid and fresh again (no timeout: the user stops with Ctrl-C)."""

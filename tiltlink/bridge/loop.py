@@ -96,7 +96,7 @@ class ControlLoop:
         self.event_driven = self.simulator or opts.lockstep
         self.steps_by_clock = self.simulator or (opts.lockstep and self.link.lockstep_clock)
         self.ticks = TimerTicks(self.period)
-        self.gate = SafetyGate(opts.grace, self.link.idle())
+        self.gate = SafetyGate(opts.grace, self.link.encoder.idle())
         self.stats = FlightStats()
         self.stage = Stage.PRESTREAM
         self.armed_local = False  # simulator: we are the autopilot
@@ -123,7 +123,7 @@ class ControlLoop:
     def _new_link(self) -> VehicleLink:
         link = self.connect()
         if self.rec.enabled:
-            link.on_wire = self.log.frame
+            link.record_wire()
         return link
 
     # -- reporting ---------------------------------------------------------------------------------------
@@ -198,8 +198,8 @@ class ControlLoop:
         if now >= self.next_hello:
             self.next_hello = now + 1.0
             link.keepalive()
-        if self.log.queue:
-            self.log.flush(link.wire_item)
+        if self.rec.enabled:
+            self.log.frames(link)
         if self.stage is not Stage.LOST:  # lost: waiting for the vehicle, for as long as it takes
             link.check_alive(now, self.opts.peer_timeout)
 
@@ -246,7 +246,7 @@ class ControlLoop:
         armed = self._armed()
         out: ControlOutput | None = None
         if not (self.stage in CONTROLLED and armed):
-            cmds = link.idle()
+            cmds = link.encoder.idle()
         else:
             clock = max(tel.t_att, tel.t_pos, tel.t_clock) if self.lockstep else now
             prob = tel.problem(clock, lockstep=self.lockstep)
@@ -258,7 +258,7 @@ class ControlLoop:
                 state = VehicleState(t_rel, tel.p, tel.v, tel.q, tel.w)
                 out = self.controller.step(state, ref)
                 if output_is_finite(out):
-                    cmds_new = link.commands(out)
+                    cmds_new = link.encoder.commands(out)
                 else:
                     prob = "controller output not finite"
                     out = None
@@ -286,8 +286,8 @@ class ControlLoop:
             stats.account(out, (rp[0] - p[0], rp[1] - p[1], rp[2] - p[2]), phase == "scenario")
             if self.rec.enabled:
                 self.log.cycle(state, ref, out, phase, cmds, late, t_send, stats.last_compute, tel.arr_att)
-        if self.log.queue:
-            self.log.flush(link.wire_item)
+        if self.rec.enabled:
+            self.log.frames(link)
 
     # -- the flight --------------------------------------------------------------------------------------
     def run_until(self, done: Callable[[], bool], timeout: float | None = None) -> bool:
@@ -333,7 +333,7 @@ class ControlLoop:
             if now - self.last_trigger_wall > 0.002:
                 self.last_trigger_wall = now
                 link = self.link
-                link.send_setpoint(link.idle(), 0, False)
+                link.send_setpoint(link.encoder.idle(), 0, False)
         elif now - self.last_trigger_wall > 0.05:
             if self.last_telemetry_wall and now - self.last_telemetry_wall > self.opts.peer_timeout:
                 raise PeerLost(

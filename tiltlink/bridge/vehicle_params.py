@@ -97,7 +97,7 @@ class VehicleParams:
             raise BridgeError(str(exc), EXIT_USAGE) from None
         self.units, self.vehicle = check.units, check.vehicle
         self.say(check.units_line, "INFO")
-        link.use_allocator_units(check.units)
+        link.encoder.use_units(check.units)
         self.say(check.rate_loop_line, "INFO" if self.match else "WARN")
         meta = check.metadata(opts.px4_rate_gains)
         if self.match:

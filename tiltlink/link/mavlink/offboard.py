@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from tiltlink.link.mavlink.transport import Link
+from tiltlink.link.mavlink.inbox import Connection
 from tiltlink.px4.handshake import CommandAck, VehicleReport
 from tiltlink.wire.mavlink import PX4_MAIN_MODE_OFFBOARD, mavlink, px4_main_mode
 
@@ -38,7 +38,7 @@ def is_landing(heartbeat: Any) -> bool:
 class MavlinkCommandChannel:
     """The command channel to the autopilot on ``conn``; ``setpoints()`` counts the set points the link sent."""
 
-    def __init__(self, conn: Link, setpoints: Callable[[], int]) -> None:
+    def __init__(self, conn: Connection, setpoints: Callable[[], int]) -> None:
         self.conn = conn
         self.setpoints = setpoints
         self.peer = f"system {conn.target_system} on {conn.url}"

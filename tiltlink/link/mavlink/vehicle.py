@@ -1,31 +1,34 @@
 """``MavlinkLink``: the ``VehicleLink`` over MAVLink, to PX4 (offboard link, UDP 14540) or to a PX4 simulator
 (HIL over TCP 4560, where tiltlink plays the autopilot).
 
-Composed of the connection (``transport.Link``: sockets, frame splitting, target filtering), the telemetry
-decoder (``telemetry.Telemetry``, which converts NED/FRD once), the set-point encoder (``outputs.OutputEncoder``)
-and the handshake's command channel (``offboard.MavlinkCommandChannel``, run by ``tiltlink.link.handshake_driver``).
+Composed of the transport (``transport.Link``: sockets, framing, filtering, delivery), the connection above it
+(``inbox.Connection``: routes what the vehicle says, runs COMMAND_LONG/ACK), the telemetry decoder
+(``telemetry.Telemetry``, which converts NED/FRD once), the set-point encoder (``outputs.OutputEncoder``) and the
+handshake's command channel (``offboard.MavlinkCommandChannel``, run by ``tiltlink.link.handshake_driver``).
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
+from typing import Any
 
-from tiltlink.control.controller import ControlOutput
 from tiltlink.control.geometry import Geometry
 from tiltlink.link.errors import PeerLost
 from tiltlink.link.handshake_driver import run_step
+from tiltlink.link.mavlink.inbox import Connection
 from tiltlink.link.mavlink.offboard import MavlinkCommandChannel, is_armed, is_offboard
 from tiltlink.link.mavlink.outputs import OutputEncoder
 from tiltlink.link.mavlink.params import ParamClient
 from tiltlink.link.mavlink.telemetry import RAW_IDS, Telemetry
 from tiltlink.link.mavlink.transport import Link, LinkError, result_name
 from tiltlink.link.state import TelemetryLimits
-from tiltlink.link.vehicle import Commands, Tick, WireItem
+from tiltlink.link.vehicle import Commands, Tick
+from tiltlink.link.wire_tap import WireTap
 from tiltlink.px4.handshake import ARM, DISARM, OFFBOARD
-from tiltlink.px4.units import AllocatorUnits
 from tiltlink.wire.mavlink import field_types, mavlink
 from tiltlink.wire.mavlink_framing import RawMessage
+from tiltlink.wire.record import WireEvent, WireRecord
 from tiltlink.wire.signing import Signing, strip_signature, wall_timestamp
 
 #: where the vehicle usually is, per output mode
@@ -75,8 +78,8 @@ class MavlinkLink:
         self.simulator = output == "motors"
         self.lockstep_clock = self.simulator  # HIL_SENSOR / HIL_STATE_QUATERNION carry the step time
         self.timesync = not (self.simulator or lockstep)  # real time against an autopilot: its clock offset
-        self.enc = OutputEncoder(output, geometry, target_system, target_component or 1, max_rate, lockstep)
-        self.conn = Link(
+        self.encoder = OutputEncoder(output, geometry, target_system, target_component or 1, max_rate, lockstep)
+        self.transport = Link(
             url or DEFAULT_CONNECT[output],
             target_system,
             target_component,
@@ -85,9 +88,10 @@ class MavlinkLink:
             any_message_is_alive=self.simulator,
             signing=Signing(signing_key, wall_timestamp(time.time())) if signing_key is not None else None,
         )
-        self.url = self.conn.url
+        self.url = self.transport.url
         self.target_system = int(target_system)
         self.telemetry = Telemetry(max_age=max_age, limits=limits)
+        self.conn = Connection(self.transport, self.telemetry)
         self.waiting_for = (
             "the simulator's first message" if self.simulator else f"a heartbeat from system {target_system}"
         )
@@ -101,21 +105,13 @@ class MavlinkLink:
 
     # -- connection ----------------------------------------------------------------------------------------
     @property
-    def on_wire(self) -> Callable[[str, object], None] | None:
-        return self.conn.on_raw
-
-    @on_wire.setter
-    def on_wire(self, hook: Callable[[str, object], None] | None) -> None:
-        self.conn.on_raw = hook
-
-    @property
     def ignored(self) -> int:
-        return self.conn.ignored
+        return self.transport.ignored
 
     @property
     def telemetry_needed(self) -> str:
         """What the bridge needs, and why it may not come (an autopilot that signs drops our unsigned frames)."""
-        if self.conn.signing is None and self.conn.peer_signs:
+        if self.transport.signing is None and self.transport.peer_signs:
             return (self._telemetry_needed + " The autopilot signs its frames and may drop our unsigned requests: "
                     "give tiltlink its key with --signing-key.")  # fmt: skip
         return self._telemetry_needed
@@ -123,24 +119,23 @@ class MavlinkLink:
     @property
     def signing(self) -> Signing | None:
         """The link's signing state (``--signing-key``): counts of accepted and rejected frames; None without."""
-        return self.conn.signing
+        return self.transport.signing
 
     @property
     def sent(self) -> int:
-        return self.conn.sent
+        return self.transport.sent
 
     @property
     def ignored_from(self) -> dict[tuple[int, int], int]:
-        return self.conn.ignored_from
+        return self.transport.ignored_from
 
     @property
     def heartbeat_component(self) -> int | None:
-        return self.conn.heartbeat_component
+        return self.transport.heartbeat_component
 
     def open(self, timeout: float) -> str:
         self.conn.open(timeout=timeout)
-        tel = self.telemetry
-        hb = self.conn.wait_heartbeat(timeout, on_message=lambda m: tel.update(m, time.monotonic()))
+        hb = self.conn.wait_heartbeat(timeout)
         return f"{hb.get_type()} from system {hb.get_srcSystem()}/{hb.get_srcComponent()} on {self.url}"
 
     def close(self) -> None:
@@ -171,16 +166,10 @@ class MavlinkLink:
 
     # -- receiving -----------------------------------------------------------------------------------------
     def poll(self, timeout: float) -> int:
-        msgs = self.conn.poll(timeout)
-        if msgs:
-            now = time.monotonic()
-            update = self.telemetry.update
-            for m in msgs:
-                update(m, now)
-        return len(msgs)
+        return len(self.conn.poll(timeout))  # the connection routes them, telemetry included
 
     def check_alive(self, now: float, timeout: float) -> None:
-        conn = self.conn
+        conn = self.transport
         if conn.last_heartbeat and conn.heartbeat_age(now) > timeout:
             raise PeerLost(
                 f"no {'message' if self.simulator else 'heartbeat'} from system {self.target_system} on "
@@ -188,7 +177,7 @@ class MavlinkLink:
             )
 
     def mark_alive(self, now: float) -> None:
-        self.conn.last_heartbeat = now
+        self.transport.last_heartbeat = now
 
     @property
     def armed(self) -> bool:
@@ -213,8 +202,8 @@ class MavlinkLink:
         return "no heartbeat" if hb is None else f"custom_mode 0x{hb.custom_mode:08x}"
 
     def status_texts(self) -> Sequence[tuple[str, str]]:
-        conn = self.conn
-        texts = conn.statustexts
+        texts = self.conn.statustexts
+        conn = self.transport
         if len(texts) <= self._texts_seen and len(conn.conflicts) <= len(self._conflicts_said):
             return ()
         new = texts[self._texts_seen :]
@@ -229,19 +218,13 @@ class MavlinkLink:
         return out
 
     # -- sending -------------------------------------------------------------------------------------------
-    def commands(self, out: ControlOutput) -> Commands:
-        return self.enc.commands(out)
-
-    def idle(self) -> Commands:
-        return self.enc.idle()
-
     def send_setpoint(self, commands: Commands, time_usec: int, armed: bool) -> None:
-        enc = self.enc
-        self.conn.send_frame(enc.packer, enc.wire(commands, time_usec, armed))
+        enc = self.encoder
+        self.transport.send_frame(enc.packer, enc.wire(commands, time_usec, armed))
         self.setpoints_sent += 1
 
     def keepalive(self) -> None:
-        self.conn.send_heartbeat()
+        self.transport.send_heartbeat()
         if self.timesync:  # about once a second: the autopilot's clock offset (TelemetryState.clock)
             t_ns = time.monotonic_ns()
             self.telemetry.clock.request(t_ns)
@@ -266,16 +249,13 @@ class MavlinkLink:
         """PX4's parameters over PARAM_REQUEST_READ / PARAM_SET (None against a simulator: we are its autopilot)."""
         return None if self.simulator else ParamClient(self.conn, tick)
 
-    def use_allocator_units(self, units: AllocatorUnits) -> None:
-        self.enc.use_units(units)
-
     # -- reporting -----------------------------------------------------------------------------------------
     def rates(self, min_count: int = 5) -> dict[str, float]:
-        return self.conn.meter.rates(min_count)
+        return self.transport.meter.rates(min_count)
 
     def rates_report(self, requested_hz: float) -> str:
         used = ("HIL_STATE_QUATERNION",) if self.simulator else ("ATTITUDE_QUATERNION", "LOCAL_POSITION_NED")
-        wall = self.conn.meter.rates(min_count=2)
+        wall = self.transport.meter.rates(min_count=2)
         got = ", ".join(f"{n} {wall.get(n, 0.0):g} Hz" for n in used)
         fr = self.telemetry.flight_rates()
         clock = self.telemetry.clock
@@ -288,20 +268,37 @@ class MavlinkLink:
             f"position {fr['position']:g} Hz of the peer's clock{sync}"
         )
 
-    def wire_item(self, item: object) -> WireItem:
-        m = item.decoded() if type(item) is RawMessage else item
-        fields = m.to_dict()  # type: ignore[attr-defined]
-        fields.pop("mavpackettype", None)
-        return WireItem(
-            "mavlink",
-            m.get_msgId(),  # type: ignore[attr-defined]
-            m.get_type(),  # type: ignore[attr-defined]
-            m.get_srcSystem(),  # type: ignore[attr-defined]
-            m.get_srcComponent(),  # type: ignore[attr-defined]
-            strip_signature(bytes(m.get_msgbuf())),  # type: ignore[attr-defined]  # no signatures in logs (spec)
-            fields,
-            field_types(m),
-        )
+    # -- recording -----------------------------------------------------------------------------------------
+    def record_wire(self) -> None:
+        if self.transport.tap is None:
+            self.transport.tap = WireTap(wire_record)
+
+    def drain_records(self) -> list[WireEvent]:
+        tap = self.transport.tap
+        return tap.drain() if tap is not None else []
+
+    @property
+    def wire_dropped(self) -> int:
+        tap = self.transport.tap
+        return tap.dropped if tap is not None else 0
 
 
-__all__ = ["DEFAULT_CONNECT", "SKIP_IDS", "MavlinkLink", "result_name"]
+def wire_record(item: object) -> WireRecord:
+    """The log record of a received or sent MAVLink message (a pymavlink message or a ``RawMessage``): its
+    bytes without a signature block (the MAVLink spec keeps signatures out of logs) and its decoded fields."""
+    m: Any = item.decoded() if type(item) is RawMessage else item
+    fields = m.to_dict()
+    fields.pop("mavpackettype", None)
+    return WireRecord(
+        "mavlink",
+        m.get_msgId(),
+        m.get_type(),
+        m.get_srcSystem(),
+        m.get_srcComponent(),
+        strip_signature(bytes(m.get_msgbuf())),
+        fields,
+        field_types(m),
+    )
+
+
+__all__ = ["DEFAULT_CONNECT", "SKIP_IDS", "MavlinkLink", "result_name", "wire_record"]

@@ -1,9 +1,7 @@
 """``ZenohLink``: the ``VehicleLink`` to PX4 over its Zenoh uORB bridge (PX4 main; experimental since v1.16).
 
-Over Zenoh PX4 accepts what it refuses over MAVLink since v1.14: ``actuator_motors`` (``motors``: the
-prioritized allocation's rotor thrusts), ``vehicle_torque_setpoint`` + ``vehicle_thrust_setpoint``
-(``torque-thrust``, normalized as PX4's control allocator expects for this geometry), and
-``vehicle_rates_setpoint`` (``rates``), each with ``offboard_control_mode`` saying which. Mode and arming go as
+Set points go as PX4's uORB set-point topics with ``offboard_control_mode`` saying which
+(``tiltlink.link.zenoh.setpoints``). Mode and arming go as
 ``vehicle_command`` (176, 400) answered on ``vehicle_command_ack``.
 
 Samples arrive on Zenoh's threads: the callbacks only queue ``(topic, payload, attachment)``; ``poll`` decodes
@@ -24,37 +22,34 @@ from typing import Any
 
 import zenoh
 
-from tiltlink.control.controller import ControlOutput
 from tiltlink.control.geometry import Geometry
+from tiltlink.link.encoder import SetpointEncoder
 from tiltlink.link.errors import HeartbeatTimeout, LinkError, PeerLost
 from tiltlink.link.handshake_driver import run_step
 from tiltlink.link.rates import RateMeter
 from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.uorb_commands import SOURCE_SYSTEM, CommandFields, UorbCommandChannel
-from tiltlink.link.vehicle import Commands, Tick, WireItem
+from tiltlink.link.vehicle import Commands, Tick
+from tiltlink.link.wire_tap import WireTap
 from tiltlink.link.zenoh.session import open_session, parse_locator
+from tiltlink.link.zenoh.setpoints import (
+    OFFBOARD_CONTROL_MODE,
+    SETPOINT_TOPICS,
+    offboard_control_mode,
+    setpoint_samples,
+)
 from tiltlink.link.zenoh.telemetry import NAV_STATE_NAMES, ZenohTelemetry
 from tiltlink.px4.handshake import ARM, DISARM, OFFBOARD
-from tiltlink.px4.setpoints import motor_command, rates_thrust, torque_thrust_setpoint
-from tiltlink.px4.units import AllocatorUnits, allocator_units
+from tiltlink.px4.units import allocator_units
 from tiltlink.wire.cdr import CdrError, Layout
+from tiltlink.wire.record import WireEvent, WireRecord
 from tiltlink.wire.uorb import values
 from tiltlink.wire.zenoh_names import ZENOH_TOPICS, Endpoint, parse_token, ros_type, token_key
 
 _LAYOUTS: dict[str, Layout] = {name: t.layout for name, t in ZENOH_TOPICS.items()}
 _OUT_TOPICS = tuple(t for t in ZENOH_TOPICS.values() if t.direction == "out")
-_OCM = _LAYOUTS["/fmu/in/offboard_control_mode"]
-_MOTORS = _LAYOUTS["/fmu/in/actuator_motors"]
-_THRUST = _LAYOUTS["/fmu/in/vehicle_thrust_setpoint"]
-_TORQUE = _LAYOUTS["/fmu/in/vehicle_torque_setpoint"]
-_RATES = _LAYOUTS["/fmu/in/vehicle_rates_setpoint"]
 _COMMAND = _LAYOUTS["/fmu/in/vehicle_command"]
 
-SETPOINT_TOPICS = {
-    "motors": ("/fmu/in/actuator_motors",),
-    "torque-thrust": ("/fmu/in/vehicle_torque_setpoint", "/fmu/in/vehicle_thrust_setpoint"),
-    "rates": ("/fmu/in/vehicle_rates_setpoint",),
-}
 REQUIRED_OUT = ("/fmu/out/vehicle_odometry", "/fmu/out/vehicle_status", "/fmu/out/vehicle_command_ack")
 #: offboard_control_mode goes out with every set point up to this rate, then decimated to it [Hz] (PX4: > 2 Hz)
 OCM_RATE = 50.0
@@ -99,17 +94,13 @@ class ZenohLink:
         # lockstep: a dropped set point is a step the SITL never simulates, so set points block instead (real time:
         # Zenoh's default, drop, so that a congested link never stalls the control loop)
         self.congestion = zenoh.CongestionControl.BLOCK if lockstep else zenoh.CongestionControl.DROP
-        self.n = int(geometry.n_rotors)
-        self.u_max = float(geometry.u_max)
-        self.fac = float(geometry.thrust_model_factor)
-        self.units = allocator_units(geometry)
-        self.max_rate = float(max_rate)
+        self.encoder = SetpointEncoder(output, geometry, max_rate, torque_units=allocator_units(geometry))
         self.waiting_for = f"PX4's topics and a vehicle_status from system {target_system}"
         self.telemetry = ZenohTelemetry(max_age=max_age, limits=limits)
         self.meter = RateMeter()
         self.ignored = 0
         self.bad = 0  # payloads that did not decode
-        self.on_wire: Callable[[str, object], None] | None = None
+        self.tap: WireTap | None = None  # recording: every accepted and sent sample, undecoded
         self.session: zenoh.Session | None = None
         self.router = False
         self.endpoints: dict[str, Endpoint] = {}
@@ -230,7 +221,7 @@ class ZenohLink:
         n = 0
         now = time.monotonic()
         tel = self.telemetry
-        on_wire = self.on_wire
+        tap = self.tap
         while q:
             topic, payload, att = q.popleft()
             gid = att[17:33] if len(att) >= 33 else None
@@ -268,8 +259,8 @@ class ZenohLink:
                 continue
             self._last_alive = now
             self.meter.add(topic, now)
-            if on_wire is not None:
-                on_wire("in", (topic, payload))
+            if tap is not None:
+                tap.add("in", (topic, payload))
             n += 1
         return n
 
@@ -326,47 +317,15 @@ class ZenohLink:
             self._pubs[topic].put(payload, attachment=att)
         except zenoh.ZError as exc:
             raise PeerLost(f"{self.url}: cannot publish {topic}: {exc}") from None
-        if self.on_wire is not None:
-            self.on_wire("out", (topic, payload))
-
-    def commands(self, out: ControlOutput) -> Commands:
-        if self.output == "motors":
-            u_max, fac = self.u_max, self.fac
-            return tuple(motor_command(u, u_max, fac) for u in out.u)
-        if self.output == "torque-thrust":
-            return torque_thrust_setpoint(out.f, out.tau, self.units)
-        return rates_thrust(out.rates_sp, out.f_des, self.n, self.u_max, self.max_rate)
-
-    def idle(self) -> Commands:
-        return (0.0,) * self.n if self.output == "motors" else (0.0, 0.0, 0.0, 0.0)
+        if self.tap is not None:
+            self.tap.add("out", (topic, payload))
 
     def send_setpoint(self, commands: Commands, time_usec: int, armed: bool) -> None:
-        ts = time_usec
         if self._sent % self.ocm_every == 0:
-            self._put(
-                "/fmu/in/offboard_control_mode",
-                _OCM.pack(
-                    ts, False, False, False, False,
-                    self.output == "rates", self.output == "torque-thrust", self.output == "motors",
-                ),
-                ts,
-            )  # fmt: skip
+            self._put(OFFBOARD_CONTROL_MODE, offboard_control_mode(self.output, time_usec), time_usec)
         self._sent += 1
-        if self.output == "motors":
-            control = (*commands, *(math.nan,) * (12 - len(commands)))
-            self._put("/fmu/in/actuator_motors", _MOTORS.pack(ts, ts, 0, *control), ts)
-        elif self.output == "torque-thrust":
-            # thrust first: PX4's control allocator runs when vehicle_torque_setpoint updates, with the newest
-            # thrust (a lockstep SITL steps on it too)
-            roll, pitch, yaw, thrust = commands
-            self._put("/fmu/in/vehicle_thrust_setpoint",
-                      _THRUST.pack(ts, ts, 0.0, 0.0, -thrust), ts)  # fmt: skip
-            self._put("/fmu/in/vehicle_torque_setpoint",
-                      _TORQUE.pack(ts, ts, roll, pitch, yaw), ts)  # fmt: skip
-        else:
-            p, q, r, thrust = commands
-            self._put("/fmu/in/vehicle_rates_setpoint",
-                      _RATES.pack(ts, p, q, r, 0.0, 0.0, -thrust, False), ts)  # fmt: skip
+        for topic, payload in setpoint_samples(self.output, commands, time_usec):
+            self._put(topic, payload, time_usec)
 
     def keepalive(self) -> None:
         """Nothing to send: PX4 sees us through the set-point stream (offboard_control_mode)."""
@@ -396,9 +355,6 @@ class ZenohLink:
     def parameters(self, tick: Tick | None) -> None:
         return None
 
-    def use_allocator_units(self, units: AllocatorUnits) -> None:
-        self.units = units
-
     # -- reporting -----------------------------------------------------------------------------------------
     def rates(self, min_count: int = 5) -> dict[str, float]:
         return self.meter.rates(min_count)
@@ -413,7 +369,21 @@ class ZenohLink:
             f"{fr['attitude']:g} Hz, position {fr['position']:g} Hz of PX4's clock"
         )
 
-    def wire_item(self, item: object) -> WireItem:
+    # -- recording -----------------------------------------------------------------------------------------
+    def record_wire(self) -> None:
+        if self.tap is None:
+            self.tap = WireTap(self.wire_record)
+
+    def drain_records(self) -> list[WireEvent]:
+        return self.tap.drain() if self.tap is not None else []
+
+    @property
+    def wire_dropped(self) -> int:
+        return self.tap.dropped if self.tap is not None else 0
+
+    def wire_record(self, item: object) -> WireRecord:
+        """The log record of a ``(topic, payload)`` sample: the CDR bytes and the uORB fields (none when they
+        do not decode)."""
         topic, payload = item  # type: ignore[misc]
         m = _LAYOUTS.get(topic)
         fields: dict[str, Any] = {}
@@ -422,7 +392,7 @@ class ZenohLink:
                 fields = m.decode(payload)
             except CdrError:
                 fields = {}
-        return WireItem("zenoh", 0, topic, self.target_system, 0, bytes(payload), fields)
+        return WireRecord("zenoh", 0, topic, self.target_system, 0, bytes(payload), fields)
 
 
-__all__ = ["OCM_RATE", "SETPOINT_TOPICS", "ZenohLink"]
+__all__ = ["OCM_RATE", "ZenohLink"]
