@@ -21,8 +21,8 @@ from tiltlink.control.controller import Controller, VehicleState, output_is_fini
 from tiltlink.control.quat import from_axis_angle
 from tiltlink.control.reference import Reference
 from tiltlink.link import encoder as normalizations
-from tiltlink.link import setpoints
 from tiltlink.link.mavlink import outputs
+from tiltlink.px4 import setpoints
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = [ROOT / "configs" / "hummingbird.toml", ROOT / "configs" / "sih_quadx.toml"]
