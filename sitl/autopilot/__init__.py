@@ -18,7 +18,8 @@ Telemetry follows simulated time; while the clock stands still a HEARTBEAT still
 ``--lockstep-idle S`` lets the clock run in real time after S wall seconds without a setpoint (until the next
 one), so a client that simply stops meets the offboard-loss failsafe as it would on PX4.
 
-``--link zenoh`` plays PX4's zenoh module instead (uORB topics over a Zenoh router; sitl.zenoh), with the
+``--link zenoh`` plays PX4's zenoh module instead (uORB topics over a Zenoh router; sitl.zenoh), ``--link xrce``
+PX4's uXRCE-DDS client (DDS-XRCE over UDP to an agent; sitl.xrce), both through sitl.uorb, with the
 same core, commander and timing.
 
 Ground stations (issue 12): PX4's parameter protocol over 102 PX4 parameters that act at once, the streams a

@@ -64,6 +64,10 @@ class CommandTarget(Protocol):
         """Count a refused input; the first of each kind is reported (stderr and STATUSTEXT)."""
         ...
 
+    def landed(self) -> bool:
+        """What the commander takes for landed."""
+        ...
+
 
 Handler: TypeAlias = Callable[[CommandTarget, CommandMessage, int, list[float]], None]
 """(autopilot, message, command id, [param1..param4]) -> None; sends the ACK itself."""
@@ -81,7 +85,7 @@ def handle_command(ap: CommandTarget, msg: CommandMessage) -> None:
 
 
 def _arm_disarm(ap: CommandTarget, msg: CommandMessage, cmd: int, p: list[float]) -> None:
-    landed = ap.vehicle.landed
+    landed = ap.landed()
     if p[0] == 1.0:
         result = ap.commander.arm(ap.t, landed)
         if result == pm.ACCEPTED:

@@ -109,6 +109,8 @@ class AutopilotCore:
         self._refused_at: dict[str, float] = {}
         self.rotor_thrust = np.zeros(n)
         self.u_rel = np.zeros(n)
+        self.collective = 0.0
+        """The normalized collective thrust [0, 1] PX4's controllers last commanded (vehicle_thrust_setpoint)."""
 
     # -- helpers ------------------------------------------------------------------------------------------
     def count(self, kind: str, detail: str = "") -> None:
@@ -291,7 +293,7 @@ class AutopilotCore:
         """One physics step of dt = 1/physics_rate_hz."""
         veh = self.vehicle
         cm = self.commander
-        cm.update(self.t, veh.landed)
+        cm.update(self.t, self.landed())
         st = veh.state
         q = quat_ned(st.q)
         w = vec_ned(st.w)
@@ -313,6 +315,7 @@ class AutopilotCore:
     def armed_thrusts(self, p: np.ndarray, v: np.ndarray, q: np.ndarray, w: np.ndarray, landed: bool) -> np.ndarray:
         """Rotor thrusts [N] while armed, from the state (NED/FRD): controls, mixer, thrust curve; sets u_rel."""
         controls = self._controls(p, v, q, w, landed)
+        self.collective = float(controls[3])
         self.u_rel = self.mixer.mix(controls, self.airmode)
         f = self.thr_mdl_fac
         # armed: a rotor never stops (PX4 idles at its minimum output)
@@ -361,6 +364,11 @@ class AutopilotCore:
         return np.array([*torque, thrust])
 
     # -- what the telemetry reports -------------------------------------------------------------------------
+    def landed(self) -> bool:
+        """What the commander takes for landed (auto-disarm, disarm refused in the air): here the vehicle's ground
+        contact; the uORB roles put PX4's land detector in between (sitl.px4.land_detector)."""
+        return self.vehicle.landed
+
     def landed_state(self) -> int:
         """MAV_LANDED_STATE: 1 on ground, 2 in air, 3 taking off, 4 landing."""
         if self.vehicle.landed:

@@ -24,6 +24,8 @@ from sitl.autopilot.signing import KeyFileError, Signing, load_key
 from sitl.config import ConfigError
 from sitl.mav import mavlink
 from sitl.px4 import modes as pm
+from sitl.px4.land_detector import LAND_DETECTORS
+from sitl.xrce.entities import PX4_VERSIONS as XRCE_VERSIONS
 
 __all__ = ["build_parser", "main"]
 
@@ -103,7 +105,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--max-sim-time", type=float, default=0.0, help="exit after this much simulated time [s]")
     ap.add_argument("--max-wall", type=float, default=0.0, help="exit after this many wall seconds (0: never)")
     z = ap.add_argument_group("Zenoh (--link zenoh: PX4's zenoh module, a client of a Zenoh router)")
-    z.add_argument("--link", choices=("mavlink", "zenoh"), default="mavlink", help="offboard link (default mavlink)")
+    z.add_argument(
+        "--link", choices=("mavlink", "zenoh", "xrce"), default="mavlink", help="offboard link (default mavlink)"
+    )
     z.add_argument("--connect", default="tcp/127.0.0.1:7447", metavar="LOCATOR", help="the router (PX4's default)")
     z.add_argument("--domain", type=int, default=0, help="ZENOH_DOMAIN_ID: the first key segment (default 0)")
     z.add_argument("--sysid", type=int, default=1, help="MAV_SYS_ID for vehicle_command / vehicle_status (1..255)")
@@ -111,15 +115,31 @@ def build_parser() -> argparse.ArgumentParser:
     z.add_argument(
         "--angular-velocity", action="store_true", help="also publish vehicle_angular_velocity (not in PX4's list)"
     )
+    z.add_argument(
+        "--land-detector", choices=LAND_DETECTORS,
+        help="landed for the commander: PX4's land detector (default with xrce) or ground contact (zenoh)",
+    )  # fmt: skip
+    z.add_argument("--distance-sensor", action="store_true", help="a valid distance to the ground (EKF2_RNG_CTRL on)")
+    x = ap.add_argument_group("XRCE (--link xrce: PX4's uXRCE-DDS client of an agent)")
+    x.add_argument("--agent", type=_parse_peer, default=("127.0.0.1", 8888), help="HOST:PORT (default 127.0.0.1:8888)")
+    x.add_argument("--px4-version", choices=XRCE_VERSIONS, default="main", help="the PX4 client to play")
+    x.add_argument("--instance", type=int, default=0, help="SITL instance: key instance+1, namespace px4_N (N>0)")
+    x.add_argument("--namespace", help="PX4_UXRCE_DDS_NS (default px4_<instance>, none for instance 0)")
+    x.add_argument(
+        "--xrce-seq-start", type=int, default=0, metavar="N",
+        help="fault: the best-effort output stream starts at N (e.g. 65530, to wrap at once)",
+    )  # fmt: skip
     return ap
 
 
 def _zenoh_args_error(args: argparse.Namespace) -> str | None:
     """Why the Zenoh options do not fit together (None if they do)."""
-    if args.link != "zenoh":
-        return "--sysid other than 1 needs --link zenoh" if args.sysid != 1 else None
+    if args.link == "mavlink":
+        return "--sysid other than 1 needs --link zenoh or xrce" if args.sysid != 1 else None
     if args.profile != "px4-1.14":
-        return "--link zenoh imitates PX4 v1.14 and later (no --profile px4-1.13)"
+        return f"--link {args.link} imitates PX4 v1.14 and later (no --profile px4-1.13)"
+    if args.link == "xrce" and not (0 <= args.instance <= 254 and 0 <= args.xrce_seq_start <= 0xFFFF):
+        return "--instance must be 0..254 and --xrce-seq-start 0..65535"
     if not 1 <= args.sysid <= 255:
         return "--sysid must be 1..255"
     if args.domain < 0:
@@ -195,8 +215,8 @@ def main(argv: list[str]) -> int:
         return 2
     signing = None
     if args.signing_key is not None:
-        if args.link == "zenoh":
-            print("sitl autopilot: --signing-key signs MAVLink (not --link zenoh)", file=sys.stderr)
+        if args.link != "mavlink":
+            print(f"sitl autopilot: --signing-key signs MAVLink (not --link {args.link})", file=sys.stderr)
             return 2
         try:
             signing = Signing(load_key(args.signing_key))
@@ -207,6 +227,10 @@ def main(argv: list[str]) -> int:
         from sitl.zenoh.bridge import run as run_zenoh  # only this link needs the zenoh package
 
         return run_zenoh(args, params, config)
+    if args.link == "xrce":
+        from sitl.xrce.role import run as run_xrce
+
+        return run_xrce(args, params, config)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         sock.bind((args.host, args.port))

@@ -1,252 +1,68 @@
-"""The autopilot as PX4 runs it behind its Zenoh bridge, without sockets: samples (key, payload) in, field dicts
-out through a ``publish`` callback.
+"""The autopilot behind PX4's Zenoh bridge: :class:`~sitl.uorb.autopilot.UorbAutopilot` with samples keyed by
+Zenoh data key and payloads with the CDR encapsulation header, in the layouts of
+:data:`tiltlink.wire.zenoh_names.ZENOH_PX4_VERSION`, published at :data:`~sitl.uorb.telemetry.ZENOH_RATES`.
 
-:class:`ZenohAutopilot` is the MAVLink role's :class:`~sitl.autopilot.core.AutopilotCore` (vehicle, commander,
-rate loop, mixer, built-in failsafe modes) with PX4's uORB inputs instead of MAVLink messages:
-
-- ``offboard_control_mode`` is the offboard proof of life (PX4 needs it faster than 2 Hz) and picks the set
-  point that is flown, by PX4's priority: body_rate > thrust_and_torque > direct_actuator. One asking for
-  position, velocity, acceleration or attitude control is counted and is no proof of life (not simulated).
-- ``vehicle_rates_setpoint`` [rad/s FRD, thrust_body z negative = up] feeds the PX4-like rate loop;
-  ``vehicle_thrust_setpoint`` + ``vehicle_torque_setpoint`` (normalized, FRD) go through PX4 v1.14+'s control
-  allocator (normalization and sequential desaturation: sitl.px4.mixer, ``normalization="allocator"``);
-  ``actuator_motors`` drives the rotors directly: motor i is rotor i of the vehicle file (PX4's actuator order),
-  thrust = u_max (f c^2 + (1 - f) c) for control c (the file's thrust curve), NaN = stopped.
-- ``vehicle_command`` (addressed to this system id or 0, component 1 or 0; anything else is dropped without an
-  ack, as PX4's commander does) is queued and handled by :meth:`process_commands`, which the bridge calls at
-  the commander's 100 Hz: COMPONENT_ARM_DISARM, DO_SET_MODE, NAV_LAND, NAV_RETURN_TO_LAUNCH by the MAVLink
-  role's handlers (the same rules), anything else UNSUPPORTED; each answered on ``vehicle_command_ack``.
-
-Bodies are read from the front (trailing bytes ignored); short or garbage payloads, non-finite set points and
-unknown keys are counted and reported once on stderr, never fatal. Set points with non-finite numbers are
-rejected (motor NaN excepted: it means stopped). :meth:`receive` returns True for a set point message
-(actuator_motors, vehicle_torque_setpoint, vehicle_rates_setpoint): a lockstep tick.
+The commander reads the vehicle's ground contact as landed by default (``land_detector="contact"``): the Zenoh
+link does not send the thrust hint beside ``actuator_motors`` yet, and PX4's land detector would disarm it in
+the air (``land_detector="px4"`` models that, as the XRCE role does by default).
 """
 
 from __future__ import annotations
 
-import math
-import sys
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
-from sitl.autopilot.commands import HANDLERS
-from sitl.autopilot.common import CMD_ARM_DISARM, CMD_DO_SET_MODE, CMD_NAV_LAND, CMD_NAV_RETURN_TO_LAUNCH, COMPID
 from sitl.autopilot.config import AutopilotConfig
-from sitl.autopilot.core import AutopilotCore
 from sitl.config import VehicleParams
-from sitl.dynamics import thrust_from_command
-from sitl.mav import mavlink
-from sitl.px4 import modes as pm
-from sitl.zenoh.telemetry import Publish, ZenohTelemetry
+from sitl.uorb.autopilot import UorbAutopilot
+from sitl.uorb.telemetry import ZENOH_RATES, UorbTelemetry
 from tiltlink.wire.cdr import CdrError
-from tiltlink.wire.zenoh_names import ZENOH_INPUTS as INPUTS
-from tiltlink.wire.zenoh_names import ZENOH_TOPICS as TOPICS
-from tiltlink.wire.zenoh_names import ZenohTopic as Topic
+from tiltlink.wire.zenoh_names import ZENOH_INPUTS, ZENOH_TOPICS, ZenohTopic
 
-__all__ = ["COMMANDS", "ZenohAutopilot", "ZenohCommand"]
+__all__ = ["ZenohAutopilot", "ZenohPublish"]
 
-COMMANDS = (CMD_ARM_DISARM, CMD_DO_SET_MODE, CMD_NAV_LAND, CMD_NAV_RETURN_TO_LAUNCH)
-"""The vehicle_command ids handled (by sitl.autopilot.commands); any other is answered UNSUPPORTED."""
-_ACK = TOPICS["/fmu/out/vehicle_command_ack"]
-_UNSUPPORTED_OCM = ("position", "velocity", "acceleration", "attitude")
+ZenohPublish = Callable[[ZenohTopic, dict[str, Any]], None]
+"""(topic, field values) -> None: the bridge encodes and puts it."""
 
 
-class _Discard:
-    """A file for pymavlink's encoder that drops everything (the core's MAVLink side has no peer here)."""
-
-    def write(self, buf: bytes) -> None:
-        pass
-
-
-@dataclass(frozen=True)
-class ZenohCommand:
-    """A vehicle_command as the MAVLink role's command handlers see it."""
-
-    command: int
-    param1: float
-    param2: float
-    param3: float
-    param4: float
-    source_system: int
-    source_component: int
-
-
-class ZenohAutopilot(AutopilotCore):
-    """AutopilotCore fed by PX4's uORB topics over Zenoh (see the module docstring)."""
+class ZenohAutopilot(UorbAutopilot):
+    """UorbAutopilot fed (Zenoh key, payload) samples; ``publish`` gets the Zenoh topic."""
 
     def __init__(
         self,
         params: VehicleParams,
-        publish: Publish,
+        publish: ZenohPublish,
         *,
         sysid: int = 1,
         domain: int = 0,
         config: AutopilotConfig | None = None,
         control_rate_hz: float = 250.0,
         angular_velocity: bool = False,
+        land_detector: str = "contact",
+        distance_sensor: bool = False,
         report: Callable[[str], None] | None = None,
     ) -> None:
         super().__init__(
-            params, mavlink.MAVLink(_Discard(), srcSystem=sysid, srcComponent=COMPID), "px4-1.14", config,
-            control_rate_hz, report, normalization="allocator",
+            params, lambda name, fields: publish(ZENOH_TOPICS[name], fields), ZENOH_RATES, sysid=sysid,
+            config=config, control_rate_hz=control_rate_hz, angular_velocity=angular_velocity,
+            land_detector=land_detector, distance_sensor=distance_sensor, report=report,
         )  # fmt: skip
-        self.sysid = sysid
         self.domain = domain
-        self.publish = publish
-        self.zenoh_telemetry = ZenohTelemetry(self, publish, angular_velocity)
-        self.sp_motors = [math.nan] * params.n_rotors
-        self.sp_controls = np.zeros(4)
-        self.pending: list[ZenohCommand] = []
-        self._say = report or (lambda s: print(s, file=sys.stderr, flush=True))
-        self._handlers: dict[str, tuple[Topic, Callable[[dict[str, Any]], bool]]] = {}
-        on = {
-            "/fmu/in/offboard_control_mode": self._on_offboard_control_mode,
-            "/fmu/in/actuator_motors": self._on_actuator_motors,
-            "/fmu/in/vehicle_thrust_setpoint": self._on_thrust,
-            "/fmu/in/vehicle_torque_setpoint": self._on_torque,
-            "/fmu/in/vehicle_rates_setpoint": self._on_rates,
-            "/fmu/in/vehicle_command": self._on_command,
-        }
-        for topic in INPUTS:
-            self._handlers[topic.key(domain)] = (topic, on[topic.name])
+        self._by_key = {topic.key(domain): topic for topic in ZENOH_INPUTS}
 
-    # -- input ----------------------------------------------------------------------------------------------
+    @property
+    def zenoh_telemetry(self) -> UorbTelemetry:
+        return self.uorb_telemetry
+
     def receive(self, key: str, payload: bytes) -> bool:
         """One sample; True if it was a set point message (a lockstep tick). Never raises."""
-        entry = self._handlers.get(key)
-        if entry is None:
+        topic = self._by_key.get(key)
+        if topic is None:
             self.count("sample on a key this autopilot does not subscribe to", key[:100])
             return False
-        topic, handler = entry
         try:
             fields = topic.layout.decode(payload)
         except CdrError as exc:
             self.count(f"payload that could not be decoded on {topic.name}", str(exc)[:80])
             return False
-        try:
-            return handler(fields)
-        except Exception as exc:  # a hostile message must never take the autopilot down
-            self.count(f"message that could not be handled ({topic.name})", repr(exc)[:80])
-            return False
-
-    def _on_offboard_control_mode(self, m: dict[str, Any]) -> bool:
-        wanted = [name for name in _UNSUPPORTED_OCM if m[name]]
-        if wanted:
-            self.count("offboard_control_mode for a control this SITL does not fly (no proof of life)",
-                       "+".join(wanted))  # fmt: skip
-            return False
-        if m["body_rate"]:
-            kind = "rates"
-        elif m["thrust_and_torque"]:
-            kind = "actuator"
-        elif m["direct_actuator"]:
-            kind = "motors"
-        else:
-            self.count("offboard_control_mode with no control selected (no proof of life)")
-            return False
-        if kind != self.sp_kind:
-            self.rate_ctrl.reset()
-        self.sp_kind = kind
-        self.commander.setpoint(self.t)
-        return False
-
-    def _on_actuator_motors(self, m: dict[str, Any]) -> bool:
-        c = [float(x) for x in m["control"][: self.params.n_rotors]]
-        if any(math.isinf(x) for x in c):
-            self.count("non-finite setpoint rejected", "actuator_motors (inf)")
-            return True
-        if m["reversible_flags"]:
-            self.count("reversible motors are not simulated (flags ignored)", f"flags {m['reversible_flags']:#x}")
-        self.sp_motors = c
-        return True
-
-    def _on_thrust(self, m: dict[str, Any]) -> bool:
-        xyz = [float(x) for x in m["xyz"]]
-        if not all(math.isfinite(x) for x in xyz):
-            self.count("non-finite setpoint rejected", "vehicle_thrust_setpoint")
-            return False
-        self.sp_controls[3] = min(max(-xyz[2], 0.0), 1.0)
-        return False
-
-    def _on_torque(self, m: dict[str, Any]) -> bool:
-        xyz = [float(x) for x in m["xyz"]]
-        if not all(math.isfinite(x) for x in xyz):
-            self.count("non-finite setpoint rejected", "vehicle_torque_setpoint")
-            return True
-        self.sp_controls[:3] = np.clip(xyz, -1.0, 1.0)
-        return True
-
-    def _on_rates(self, m: dict[str, Any]) -> bool:
-        r = [float(m["roll"]), float(m["pitch"]), float(m["yaw"])]
-        tb = [float(x) for x in m["thrust_body"]]
-        if not all(math.isfinite(x) for x in r + tb):
-            self.count("non-finite setpoint rejected", "vehicle_rates_setpoint")
-            return True
-        self.sp_rates = np.array(r)
-        self.sp_thrust = min(max(-tb[2], 0.0), 1.0)
-        if m["reset_integral"]:
-            self.rate_ctrl.reset()
-        return True
-
-    def _on_command(self, m: dict[str, Any]) -> bool:
-        if m["target_system"] not in (0, self.sysid) or m["target_component"] not in (0, COMPID):
-            self.count("vehicle_command for another system or component (dropped, no ack)",
-                       f"{m['command']} to {m['target_system']}/{m['target_component']}")  # fmt: skip
-            return False
-        cmd = ZenohCommand(int(m["command"]), m["param1"], m["param2"], m["param3"], m["param4"],
-                           int(m["source_system"]), int(m["source_component"]))  # fmt: skip
-        self.pending.append(cmd)
-        return False
-
-    # -- commands (the commander's 100 Hz cycle) ------------------------------------------------------------
-    def process_commands(self) -> int:
-        """Handle the queued vehicle_commands now (each answered); returns how many."""
-        cmds, self.pending = self.pending, []
-        for cmd in cmds:
-            try:
-                if cmd.command in COMMANDS:
-                    HANDLERS[cmd.command](self, cmd, cmd.command, [cmd.param1, cmd.param2, cmd.param3, cmd.param4])
-                else:
-                    self.counters["unsupported command"] = self.counters.get("unsupported command", 0) + 1
-                    self.ack(cmd, cmd.command, pm.UNSUPPORTED)
-            except Exception as exc:
-                self.count("vehicle_command that could not be handled", repr(exc)[:80])
-        self._flush_texts()
-        self.zenoh_telemetry.update_status()
-        return len(cmds)
-
-    def ack(self, msg: Any, command: int, result: int) -> None:
-        """vehicle_command_ack to the sender of ``msg`` (a :class:`ZenohCommand`), as PX4's commander fills it."""
-        self.publish(_ACK, {
-            "timestamp": round(self.t * 1e6), "command": command, "result": result, "result_param1": 0,
-            "result_param2": 0, "target_system": msg.source_system, "target_component": msg.source_component,
-            "from_external": False,
-        })  # fmt: skip
-
-    # -- time -----------------------------------------------------------------------------------------------
-    def armed_thrusts(self, p: np.ndarray, v: np.ndarray, q: np.ndarray, w: np.ndarray, landed: bool) -> np.ndarray:
-        cm = self.commander
-        if self.sp_kind == "motors" and cm.mode == pm.OFFBOARD and not cm.offboard_lost(self.t):
-            thrusts = np.array([thrust_from_command(c, self.params) for c in self.sp_motors])
-            self.u_rel = thrusts / self.params.u_max
-            return thrusts
-        return super().armed_thrusts(p, v, q, w, landed)
-
-    def publish_due(self) -> None:
-        self._flush_texts()
-        self.zenoh_telemetry.update()
-
-    def tick(self) -> None:
-        """One control period (lockstep), then the per-step telemetry."""
-        super().tick()
-        if self.zenoh_telemetry.per_step:
-            self.zenoh_telemetry.emit_step()
-
-    def _flush_texts(self) -> None:
-        for _severity, text in self.commander.texts:
-            self._say(f"sitl autopilot: {text}")
-        self.commander.texts.clear()
+        return self.receive_fields(topic.name, fields)

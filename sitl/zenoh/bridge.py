@@ -54,7 +54,9 @@ class Role:
             args.connect, args.domain, gid_for(args.sysid), outputs, ZENOH_INPUTS, args.retry, _err
         )
         self.core = ZenohAutopilot(params, self.publish, sysid=args.sysid, domain=args.domain, config=config,
-                                   control_rate_hz=args.rate, angular_velocity=args.angular_velocity)  # fmt: skip
+                                   control_rate_hz=args.rate, angular_velocity=args.angular_velocity,
+                                   land_detector=args.land_detector or "contact",
+                                   distance_sensor=args.distance_sensor)  # fmt: skip
         self.core.zenoh_telemetry.per_step = args.lockstep
         self.last_status_wall = 0.0
         self.next_command_wall = 0.0

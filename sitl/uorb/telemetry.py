@@ -1,7 +1,14 @@
-"""What the SITL publishes over Zenoh, when, and with which values, as PX4 SITL with SIH does
-(../shared/notes/px4-zenoh.md): vehicle_odometry 122 Hz, vehicle_attitude 244 Hz, vehicle_status 1.9 Hz
-disarmed / 2.6 Hz armed and at once on every change, vehicle_land_detected 1 Hz and on change, and, only when
-asked (not in PX4's default topic list), vehicle_angular_velocity 244 Hz.
+"""What the SITL publishes on PX4's uORB bridge (Zenoh or uXRCE-DDS), when, and with which values, as PX4 SITL
+with SIH does. The rates differ per bridge (:data:`ZENOH_RATES`, :data:`XRCE_RATES`, measured on PX4 main):
+
+- Zenoh: vehicle_odometry 122 Hz, vehicle_attitude 244 Hz, vehicle_status 1.9 Hz disarmed / 2.6 Hz armed,
+  vehicle_land_detected 1 Hz, and, only when asked (not in PX4's default topic list), vehicle_angular_velocity
+  244 Hz;
+- uXRCE-DDS: vehicle_odometry 99 Hz, vehicle_attitude and vehicle_local_position 50 Hz, vehicle_status 2 Hz,
+  vehicle_land_detected 1 Hz.
+
+vehicle_status and vehicle_land_detected also go out at once on every change; vehicle_command_ack on events (the
+autopilot). Topics are named by their ROS name (``/fmu/out/vehicle_status``); the bridge picks the layout.
 
 Streams run on the simulated clock; stamps (``timestamp`` = ``timestamp_sample``) are simulated time [us], as
 SIH's PX4 stamps them with the simulator's clock. In lockstep (``per_step``) vehicle_odometry and
@@ -12,7 +19,9 @@ set point. Frames are PX4's: earth NED (origin at the start point), body FRD.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any, Protocol
 
 import numpy as np
@@ -20,25 +29,46 @@ import numpy as np
 from sitl.autopilot.common import quat_ned, vec_ned
 from sitl.dynamics import Vehicle
 from sitl.px4 import modes as pm
+from sitl.px4.land_detector import LandState
 from tiltlink.wire.uorb import values
 from tiltlink.wire.uorb.values import ARMING_STATE_ARMED, ARMING_STATE_DISARMED
-from tiltlink.wire.zenoh_names import ZENOH_TOPICS as TOPICS
-from tiltlink.wire.zenoh_names import ZenohTopic as Topic
 
-__all__ = ["RATES_HZ", "Publish", "StatusSource", "ZenohTelemetry", "nav_state_of"]
+__all__ = ["XRCE_RATES", "ZENOH_RATES", "Publish", "Rates", "StatusSource", "UorbTelemetry", "nav_state_of"]
 
-Publish = Callable[[Topic, dict[str, Any]], None]
-"""(topic, field values) -> None: the bridge encodes and puts it."""
+Publish = Callable[[str, dict[str, Any]], None]
+"""(ROS topic name, field values) -> None: the bridge encodes and sends it."""
 
-RATES_HZ = {
-    "/fmu/out/vehicle_odometry": 122.0,
-    "/fmu/out/vehicle_attitude": 244.0,
-    "/fmu/out/vehicle_angular_velocity": 244.0,
-    "/fmu/out/vehicle_land_detected": 1.0,
-}
-"""PX4's rates [Hz] (SIH, observed) of the periodic streams; vehicle_status has two (see STATUS_HZ)."""
-STATUS_HZ = (1.9, 2.6)
-"""vehicle_status [Hz] disarmed, armed."""
+
+@dataclass(frozen=True)
+class Rates:
+    """One bridge's publication rates."""
+
+    periodic: Mapping[str, float]
+    """ROS topic -> [Hz] of the periodic streams (the ones published)."""
+    status_hz: tuple[float, float]
+    """vehicle_status [Hz] disarmed, armed."""
+
+
+ZENOH_RATES = Rates(
+    MappingProxyType({
+        "/fmu/out/vehicle_odometry": 122.0,
+        "/fmu/out/vehicle_attitude": 244.0,
+        "/fmu/out/vehicle_angular_velocity": 244.0,
+        "/fmu/out/vehicle_land_detected": 1.0,
+    }),
+    (1.9, 2.6),
+)  # fmt: skip
+"""PX4 main's Zenoh bridge (SIH, observed)."""
+XRCE_RATES = Rates(
+    MappingProxyType({
+        "/fmu/out/vehicle_odometry": 99.0,
+        "/fmu/out/vehicle_attitude": 50.0,
+        "/fmu/out/vehicle_local_position": 50.0,
+        "/fmu/out/vehicle_land_detected": 1.0,
+    }),
+    (2.0, 2.0),
+)  # fmt: skip
+"""PX4 main's uXRCE-DDS bridge (SITL, wall clock, observed)."""
 SETTLE_S = 0.2
 """[s] of simulated time after start before the vehicle counts as settled (pre_flight_checks_pass)."""
 NAV_STATE = {name: values.NAV_STATE[name] for name in ("POSCTL", "AUTO.LOITER", "AUTO.RTL", "OFFBOARD", "AUTO.LAND")}
@@ -46,8 +76,8 @@ NAV_STATE = {name: values.NAV_STATE[name] for name in ("POSCTL", "AUTO.LOITER", 
 _MASK = sum(1 << n for n in NAV_STATE.values())
 _ARM_REASON_EXTERNAL = 4
 _DISARM_REASONS = {"external command": 4, "landing": 7, "auto preflight disarming": 8, "failsafe": 3}
-# the land detector's thresholds (LNDMC_Z_VEL_MAX, LNDMC_XY_VEL_MAX [m/s], LNDMC_ROT_MAX [rad/s])
-_Z_VEL_MAX, _XY_VEL_MAX, _ROT_MAX = 0.5, 1.5, math.radians(20.0)
+_STATUS = "/fmu/out/vehicle_status"
+_LAND = "/fmu/out/vehicle_land_detected"
 
 
 def nav_state_of(mode: pm.Mode) -> int:
@@ -56,7 +86,7 @@ def nav_state_of(mode: pm.Mode) -> int:
 
 
 class StatusSource(Protocol):
-    """What the telemetry reads from the autopilot (``ZenohAutopilot``)."""
+    """What the telemetry reads from the autopilot (``UorbAutopilot``)."""
 
     t: float
     """Simulated time [s]."""
@@ -64,18 +94,26 @@ class StatusSource(Protocol):
     commander: pm.Commander
     sysid: int
 
+    @property
+    def land(self) -> LandState:
+        """The land detector's last verdict."""
 
-class ZenohTelemetry:
+    @property
+    def dist_bottom(self) -> float | None:
+        """[m] a valid distance to the ground (a distance sensor), or None."""
+
+
+class UorbTelemetry:
     """The streams of one autopilot, handed to ``publish`` as field dicts."""
 
-    def __init__(self, source: StatusSource, publish: Publish, angular_velocity: bool = False) -> None:
+    def __init__(self, source: StatusSource, publish: Publish, rates: Rates, angular_velocity: bool = False) -> None:
         self.source = source
         self.publish = publish
+        self.rates = rates
         self.per_step = False
         """Lockstep: odometry (and angular velocity) once per control period, not on their schedules."""
-        self.periodic = [TOPICS[name] for name in RATES_HZ if angular_velocity or "angular" not in name]
-        self._next: dict[str, float] = {t.name: 0.0 for t in self.periodic}
-        self._status_topic = TOPICS["/fmu/out/vehicle_status"]
+        self.periodic = [name for name in rates.periodic if angular_velocity or "angular" not in name]
+        self._next: dict[str, float] = dict.fromkeys(self.periodic, 0.0)
         self._next_status = 0.0
         self._last_status: tuple[Any, ...] | None = None
         self._last_landed: bool | None = None
@@ -93,12 +131,12 @@ class ZenohTelemetry:
         """Publish what is due at the source's simulated time and vehicle_status / land_detected on change."""
         t = self.source.t
         for topic in self.periodic:
-            if self.per_step and topic.name in _PER_STEP:
+            if self.per_step and topic in _PER_STEP:
                 continue
-            due = self._next[topic.name]
+            due = self._next[topic]
             if t + 1e-9 >= due:
-                interval = 1.0 / RATES_HZ[topic.name]
-                self._next[topic.name] = due + interval if due + interval > t else t + interval
+                interval = 1.0 / self.rates.periodic[topic]
+                self._next[topic] = due + interval if due + interval > t else t + interval
                 self.emit(topic)
         self.update_status()
 
@@ -109,31 +147,32 @@ class ZenohTelemetry:
         self._track()
         key = (cm.armed, cm.mode, cm.failsafe_active, self._preflight_ok())
         if key != self._last_status or t + 1e-9 >= self._next_status:
-            self._next_status = t + 1.0 / STATUS_HZ[cm.armed]
+            self._next_status = t + 1.0 / self.rates.status_hz[cm.armed]
             self._last_status = key
-            self.publish(self._status_topic, self.status_fields())
-        if self.source.vehicle.landed != self._last_landed:
-            self.emit(TOPICS["/fmu/out/vehicle_land_detected"])
+            self.publish(_STATUS, self.status_fields())
+        if self.source.land.landed != self._last_landed:
+            self.emit(_LAND)
 
     def emit_status(self) -> None:
         """Publish vehicle_status now (the lockstep keep-alive while the clock stands still)."""
-        self.publish(self._status_topic, self.status_fields())
+        self.publish(_STATUS, self.status_fields())
 
     def emit_step(self) -> None:
         """Lockstep: the per-step streams, once for the control period just simulated."""
         for topic in self.periodic:
-            if topic.name in _PER_STEP:
+            if topic in _PER_STEP:
                 self.emit(topic)
 
-    def emit(self, topic: Topic) -> None:
+    def emit(self, topic: str) -> None:
         """Publish one message of ``topic`` now."""
         build = {
             "/fmu/out/vehicle_odometry": self.odometry_fields,
             "/fmu/out/vehicle_attitude": self.attitude_fields,
             "/fmu/out/vehicle_angular_velocity": self.angular_velocity_fields,
+            "/fmu/out/vehicle_local_position": self.local_position_fields,
             "/fmu/out/vehicle_land_detected": self.land_detected_fields,
             "/fmu/out/vehicle_status": self.status_fields,
-        }[topic.name]
+        }[topic]
         self.publish(topic, build())
 
     # -- the messages ---------------------------------------------------------------------------------------
@@ -174,30 +213,44 @@ class ZenohTelemetry:
         t_us = self._stamp()
         return {"timestamp": t_us, "timestamp_sample": t_us, "xyz": tuple(w), "xyz_derivative": tuple(deriv)}
 
+    def local_position_fields(self) -> dict[str, Any]:
+        """vehicle_local_position as EKF2 fills it on SIH: all valid, the origin at the start point; the
+        distance to the ground valid only with a distance sensor (``source.dist_bottom``)."""
+        src = self.source
+        st = src.vehicle.state
+        t_us = self._stamp()
+        p, v = vec_ned(st.p), vec_ned(st.v)
+        q = quat_ned(st.q)
+        heading = math.atan2(2.0 * (q[0] * q[3] + q[1] * q[2]), 1.0 - 2.0 * (q[2] ** 2 + q[3] ** 2))
+        dist = src.dist_bottom
+        return {
+            "timestamp": t_us, "timestamp_sample": t_us, "xy_valid": True, "z_valid": True, "v_xy_valid": True,
+            "v_z_valid": True, "x": float(p[0]), "y": float(p[1]), "z": float(p[2]), "vx": float(v[0]),
+            "vy": float(v[1]), "vz": float(v[2]), "z_deriv": float(v[2]), "heading": heading,
+            "heading_good_for_control": True, "dist_bottom_valid": dist is not None,
+            "dist_bottom": 0.0 if dist is None else dist, "dist_bottom_sensor_bitfield": 0 if dist is None else 1,
+            "eph": 0.01, "epv": 0.01, "evh": 0.01, "evv": 0.01, "vxy_max": math.inf, "vz_max": math.inf,
+            "hagl_min": math.inf, "hagl_max": math.inf, "hagl_max_z": math.inf, "hagl_max_xy": math.inf,
+        }  # fmt: skip
+
     def land_detected_fields(self) -> dict[str, Any]:
-        veh = self.source.vehicle
-        landed = veh.landed
-        self._last_landed = landed
-        st = veh.state
-        v = vec_ned(st.v)
-        w = st.w
-        vertical = abs(float(v[2])) > _Z_VEL_MAX
-        horizontal = math.hypot(float(v[0]), float(v[1])) > _XY_VEL_MAX
-        rotational = math.hypot(float(w[0]), float(w[1])) > _ROT_MAX
+        """vehicle_land_detected from the autopilot's land detector (sitl.px4.land_detector)."""
+        s = self.source.land
+        self._last_landed = s.landed
         return {
             "timestamp": self._stamp(),
             "freefall": False,
-            "ground_contact": landed,
-            "maybe_landed": landed,
-            "landed": landed,
-            "in_ground_effect": False,
-            "in_descend": float(v[2]) > 1.1 * _Z_VEL_MAX,
-            "has_low_throttle": landed,
-            "vertical_movement": vertical,
-            "horizontal_movement": horizontal,
-            "rotational_movement": rotational,
-            "close_to_ground_or_skipped_check": True,  # no distance sensor: the check is skipped
-            "at_rest": landed and not (vertical or horizontal or rotational),
+            "ground_contact": s.ground_contact,
+            "maybe_landed": s.maybe_landed,
+            "landed": s.landed,
+            "in_ground_effect": s.in_descend,
+            "in_descend": s.in_descend,
+            "has_low_throttle": s.has_low_throttle,
+            "vertical_movement": s.vertical_movement,
+            "horizontal_movement": s.horizontal_movement,
+            "rotational_movement": s.rotational_movement,
+            "close_to_ground_or_skipped_check": s.close_to_ground_or_skipped_check,
+            "at_rest": s.landed and not (s.vertical_movement or s.horizontal_movement or s.rotational_movement),
         }
 
     def _preflight_ok(self) -> bool:
@@ -217,7 +270,7 @@ class ZenohTelemetry:
         if cm.armed and not self._armed_seen:
             self._armed_time, self._takeoff_time = t_us, 0
         self._armed_seen = cm.armed
-        landed = src.vehicle.landed
+        landed = src.land.landed
         if cm.armed and not landed and self._landed_seen:
             self._takeoff_time = t_us
         self._landed_seen = landed
