@@ -2,7 +2,7 @@
 
 Modules: ``entities`` (what PX4 creates, named and ordered per PX4 version), ``client``
 (:class:`~sitl.xrce.client.XrceClient`: the DDS-XRCE session as PX4's client runs it, pure), ``timesync`` and
-``liveness`` (its time sync and in-session pings, pure) and ``role`` (:class:`~sitl.xrce.role.XrceRole`: the
+``liveness`` (its time sync and in-session pings), ``samples`` (DATA routing, WRITE_DATA bodies, the service; all pure) and ``role`` (:class:`~sitl.xrce.role.XrceRole`: the
 UDP socket and the run loops around the client and sitl.uorb's autopilot). The protocol codec is tiltlink's
 (:mod:`tiltlink.wire.xrce`); its independent check is the datagrams PX4 sent and accepted (tests/xrce_golden.py).
 """

@@ -33,8 +33,8 @@ from typing import Any
 
 from sitl.xrce.entities import EntityPlan, entity_name
 from sitl.xrce.liveness import Liveness, Verdict
+from sitl.xrce.samples import SampleError, Samples
 from sitl.xrce.timesync import TimeSync
-from tiltlink.wire.cdr import CdrError
 from tiltlink.wire.xrce import MessageHeader, XrceError, decode_message, decode_payload, encode_datagram
 from tiltlink.wire.xrce.codec import Payload
 from tiltlink.wire.xrce.data_payloads import AckNack, Data, Heartbeat, WriteData
@@ -74,8 +74,6 @@ HISTORY = 4
 HEARTBEAT_PERIOD = 0.1
 PING_REQUEST = 10
 """The request id of PX4's pings (and its first CREATE)."""
-_IDENTITY = 24  # a service sample's identity: 16-byte writer GUID + 8-byte sequence number
-_STAMPS = ("timestamp", "timestamp_sample")
 
 
 class Phase(Enum):
@@ -132,9 +130,7 @@ class XrceClient:
         self._batches: list[list[Payload]] = []
         self._waiting: dict[int, str] = {}
         self._deadline = 0.0
-        self._reader_requests: dict[int, str] = {}
-        self._replier_request: int | None = None
-        self._service_pending: list[tuple[bytes, int]] = []
+        self.samples = Samples(self.plan)
         self.liveness = Liveness(now)
         self._unacked_since: float | None = None
         self._next_heartbeat = 0.0
@@ -336,7 +332,7 @@ class XrceClient:
                 self.phase = Phase.ENTITIES
                 plan = self.plan.batches(self._next_request)
                 self._batches = plan.datagrams
-                self._reader_requests, self._replier_request = plan.reader_requests, plan.replier_request
+                self.samples = Samples(self.plan, plan)
         elif isinstance(p, Data):
             self._on_data(p, header, now)
         else:
@@ -359,68 +355,34 @@ class XrceClient:
 
     def _on_data(self, p: Data, header: MessageHeader, now: float) -> None:
         self.liveness.data(now)
-        if p.request_id == self._replier_request and header.stream_id == STREAM_RELIABLE:
-            if self.plan.replier is None or len(p.body) < _IDENTITY:
-                self.count("service request shorter than its identity")
-                return
-            try:
-                fields = self.plan.replier.request_layout.decode_body(p.body, _IDENTITY)
-            except CdrError as exc:
-                self.count("service request that could not be decoded", str(exc)[:80])
-                return
-            self._service_pending.append((p.body[:_IDENTITY], int(fields["command"])))
-            self.on_sample("/fmu/in/vehicle_command", fields)
-            return
-        topic = self._reader_requests.get(p.request_id)
-        if topic is None:
-            self.count("DATA for no READ_DATA of this session (dropped)", f"request {p.request_id}")
-            return
-        layout = next(r.layout for r in self.plan.readers if r.topic == topic)
         try:
-            fields = layout.decode_body(p.body)
-        except CdrError as exc:
-            self.count(f"DATA that could not be decoded on {topic}", str(exc)[:80])
+            topic, fields = self.samples.decode(p, header.stream_id == STREAM_RELIABLE)
+        except SampleError as exc:
+            self.count(*exc.args)
             return
         self.on_sample(topic, fields)
 
     # -- telemetry ------------------------------------------------------------------------------------------
     def publish(self, topic: str, fields: dict[str, Any], now: float) -> list[bytes]:
         """A sample of ``topic`` (ROS name) as WRITE_DATA on stream 0x01, stamps in the agent's clock; nothing
-        before the session runs or while a ping waits."""
+        before the session runs or while a ping waits. A vehicle_command_ack also answers a service request."""
         if self.phase is not Phase.RUNNING:
             return []
         if self.liveness.waiting:
             self.count("sample not sent while a ping waits (as PX4's client blocks)")
             return []
-        writer = self.plan.writer(topic)
-        if writer is None:
-            self.count("sample of a topic this client does not publish", topic)
-            return []
-        shifted = dict(fields)
-        for stamp in _STAMPS:
-            if stamp in shifted:
-                shifted[stamp] = self.timesync.to_agent_us(int(shifted[stamp]))
         try:
-            body = writer.layout.encode_body(shifted)
-        except CdrError as exc:
-            self.count(f"sample that could not be encoded on {topic}", str(exc)[:80])
+            writer, body, sent = self.samples.write(topic, fields, self.timesync)
+        except SampleError as exc:
+            self.count(*exc.args)
             return []
         header = MessageHeader(SESSION_ID, STREAM_BEST_EFFORT, self.be_out.take())
-        out = [encode_datagram(header, [WriteData(self._next_request(), writer.endpoint_id, body)], pad_end=True)]
-        if topic == "/fmu/out/vehicle_command_ack":
-            out.extend(self._reply(shifted, now))
+        out = [encode_datagram(header, [WriteData(self._next_request(), writer, body)], pad_end=True)]
+        reply = self.samples.reply(sent) if topic == "/fmu/out/vehicle_command_ack" else None
+        if reply is not None:
+            datagram = self._reliable([WriteData(self._next_request(), *reply)], now)
+            if datagram is None:
+                self.count("service reply dropped (reliable history full)")
+            else:
+                out.append(datagram)
         return out
-
-    def _reply(self, ack: dict[str, Any], now: float) -> list[bytes]:
-        """The service reply for the oldest pending request with this command."""
-        replier = self.plan.replier
-        match = next((i for i, (_, cmd) in enumerate(self._service_pending) if cmd == ack["command"]), None)
-        if replier is None or match is None:
-            return []
-        identity, _ = self._service_pending.pop(match)
-        body = identity + replier.reply_layout.encode_body(ack)
-        datagram = self._reliable([WriteData(self._next_request(), replier.object_id, body)], now)
-        if datagram is None:
-            self.count("service reply dropped (reliable history full)")
-            return []
-        return [datagram]
