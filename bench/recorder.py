@@ -37,7 +37,7 @@ from tiltlink.link.frames import body_flu_to_frd, quat_nwu_flu_to_ned_frd, vec_n
 from tiltlink.link.mavlink.framing import field_types, mavlink
 from tiltlink.link.mavlink.outputs import OutputEncoder
 from tiltlink.link.mavlink.telemetry import Telemetry
-from tiltlink.log import CycleTiming, FlightRecorder, NullRecorder, WireRecord
+from tiltlink.log import CycleRecord, CycleTiming, FlightRecorder, NullRecorder, WireRecord
 from tiltlink.log.metadata import flight_metadata
 from tiltlink.log.recorder import Recorder
 
@@ -129,7 +129,7 @@ def demo_flight(
                 for msg_in in frames_in:
                     rec.log_wire("in", t_ns, wire_record(msg_in))
             timing: CycleTiming = {"period_s": dt, "compute_s": 1e-4, "telemetry_age_s": 2e-4, "late": False}
-            rec.cycle(t_ns, state, ref, out, phase, cmds, timing, exact_reference=exact_reference)
+            rec.cycle(CycleRecord(t_ns, state, ref, out, phase, cmds, timing, exact_reference))
             if frames_after_cycle:  # as tiltlink.bridge.loop does: received frames logged after the set point
                 for msg_in in frames_in:
                     rec.log_wire("in", t_ns, wire_record(msg_in))

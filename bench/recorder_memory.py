@@ -26,7 +26,7 @@ from typing import Any
 
 from bench.recorder import demo_flight, demo_metadata
 from bench.soak import rss_mb, slope_mb_per_hour
-from tiltlink.log import WireRecord
+from tiltlink.log import CycleRecord, WireRecord
 from tiltlink.log.recorder import Recorder
 
 
@@ -41,8 +41,8 @@ class _Shifted:
     def event(self, t_ns: int, level: str, text: str) -> None:
         self.rec.event(t_ns + self.offset_ns, level, text)
 
-    def cycle(self, t_ns: int, *args: Any, **kwargs: Any) -> None:
-        self.rec.cycle(t_ns + self.offset_ns, *args, **kwargs)
+    def cycle(self, cycle: CycleRecord) -> None:
+        self.rec.cycle(cycle._replace(t_ns=cycle.t_ns + self.offset_ns))
         self.n += 1
         if self.n % self.flush_cycles == 0:
             self.rec.flush()

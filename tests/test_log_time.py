@@ -17,6 +17,7 @@ from tiltlink.control.reference import Mission, make_scenario
 from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
 from tiltlink.link.factory import make_link
 from tiltlink.link.vehicle import WireItem
+from tiltlink.log import CycleRecord
 from tiltlink.log.read import read_log
 from tiltlink.log.recorder import Recorder
 from tiltlink.review.replay import check_telemetry, replay
@@ -36,8 +37,8 @@ class Capture:
     def log_wire(self, direction: str, t_ns: int, record: Any, t_flight_ns: int | None = None) -> None:
         self.calls.append(("wire", t_ns, t_flight_ns))
 
-    def cycle(self, t_ns: int, *args: Any) -> None:
-        self.calls.append(("cycle", t_ns, args[-1]))
+    def cycle(self, cycle: CycleRecord) -> None:
+        self.calls.append(("cycle", cycle.t_ns, cycle.t_flight_ns))
 
 
 @pytest.mark.parametrize("lockstep", [False, True])

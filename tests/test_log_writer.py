@@ -13,6 +13,7 @@ from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 
 from bench.recorder import demo_flight, demo_metadata
+from tiltlink.log import CycleRecord
 from tiltlink.log.read import read_log
 from tiltlink.log.recorder import Recorder
 from tiltlink.log.writer import ChunkedWriter
@@ -101,8 +102,8 @@ def test_a_long_recording_holds_no_more_summary_than_the_spool(tmp_path: Path, m
             def __getattr__(self, name: str):  # type: ignore[no-untyped-def]
                 return getattr(rec, name)
 
-            def cycle(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
-                rec.cycle(*args, **kwargs)
+            def cycle(self, cycle: CycleRecord) -> None:
+                rec.cycle(cycle)
                 rec.flush()
                 held.append(rec._writer.summary_bytes_in_memory())
 

@@ -14,6 +14,7 @@ from typing import Any
 import pytest
 
 from bench.recorder import demo_flight, demo_metadata
+from tiltlink.log import CycleRecord
 from tiltlink.log.read import read_log
 from tiltlink.log.recorder import Recorder
 from tiltlink.review.px4log import compare, read_ulog
@@ -38,9 +39,8 @@ class UnixLog:
     def event(self, t_ns: int, level: str, text: str) -> None:
         self.rec.event(t_ns + UNIX0_NS, level, text)
 
-    def cycle(self, t_ns: int, state: Any, ref: Any, out: Any, phase: str, cmds: Any, timing: Any,
-              exact_reference: bool = True) -> None:  # fmt: skip
-        self.rec.cycle(t_ns + UNIX0_NS, state, ref, out, phase, cmds, timing, exact_reference, t_ns)
+    def cycle(self, cycle: CycleRecord) -> None:
+        self.rec.cycle(cycle._replace(t_ns=cycle.t_ns + UNIX0_NS, t_flight_ns=cycle.t_ns))
 
     def log_wire(self, direction: str, t_ns: int, record: Any) -> None:
         self.rec.log_wire(direction, t_ns + UNIX0_NS, record, t_ns)

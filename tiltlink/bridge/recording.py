@@ -14,7 +14,7 @@ from collections.abc import Callable
 from tiltlink.control.controller import ControlOutput, VehicleState
 from tiltlink.control.reference import Reference
 from tiltlink.link.vehicle import Commands, WireItem
-from tiltlink.log import CycleTiming, FlightRecorder, WireRecord
+from tiltlink.log import CycleRecord, CycleTiming, FlightRecorder, WireRecord
 
 #: the metadata value ``log_time``: what the log times are, by lockstep
 LOG_TIME = {False: "unix", True: "flight_clock"}
@@ -77,7 +77,8 @@ class FlightLog:
             "telemetry_age_s": max(0.0, time.monotonic() - arrival),
             "late": bool(late),
         }
-        self.rec.cycle(t_ns if self.lockstep else time.time_ns(), state, ref, out, phase, cmds, timing, True, t_ns)
+        t_log = t_ns if self.lockstep else time.time_ns()
+        self.rec.cycle(CycleRecord(t_log, state, ref, out, phase, cmds, timing, True, t_ns))
 
 
 __all__ = ["LOG_TIME", "FlightLog"]

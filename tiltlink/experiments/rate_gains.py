@@ -23,13 +23,13 @@ import numpy as np
 
 from tiltlink.bridge import Bridge, BridgeOptions
 from tiltlink.control.config import VehicleConfig
-from tiltlink.control.controller import Controller, ControllerOptions, ControlOutput, VehicleState
-from tiltlink.control.reference import Mission, Reference, Step
+from tiltlink.control.controller import Controller, ControllerOptions
+from tiltlink.control.reference import Mission, Step
 from tiltlink.experiments.common import load
 from tiltlink.experiments.runner import run_vehicle
 from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
 from tiltlink.link.factory import make_link
-from tiltlink.log import NullRecorder
+from tiltlink.log import CycleRecord, NullRecorder
 
 ROOT = Path(__file__).resolve().parent.parent.parent
 CONFIG = ROOT / "configs" / "sih_quadx.toml"
@@ -69,11 +69,10 @@ class _Cycles(NullRecorder):
         super().__init__()
         self.rows: list[tuple[float, tuple[float, ...], float]] = []
 
-    def cycle(
-        self, t_ns: int, state: VehicleState, ref: Reference, out: ControlOutput, phase: str, *args: Any, **kw: Any
-    ) -> None:
-        if phase == "scenario":  # state.t: the mission time since arming
-            self.rows.append((state.t, tuple(state.q), out.red_err))
+    def cycle(self, cycle: CycleRecord) -> None:
+        if cycle.phase == "scenario":  # state.t: the mission time since arming
+            state = cycle.state
+            self.rows.append((state.t, tuple(state.q), cycle.out.red_err))
 
 
 def fly_through_sitl(config_path: Path, gains: str, step: Step, port: int | None = None) -> tuple[dict[str, Any], Any]:

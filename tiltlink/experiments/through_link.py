@@ -29,10 +29,10 @@ from typing import Any, Self
 import numpy as np
 
 from tiltlink.control.config import VehicleConfig
-from tiltlink.control.controller import Controller, ControllerOptions, ControlOutput, VehicleState
-from tiltlink.control.reference import Mission, Reference, Scenario
+from tiltlink.control.controller import Controller, ControllerOptions
+from tiltlink.control.reference import Mission, Scenario
 from tiltlink.experiments.runner import Trace, TraceLog
-from tiltlink.log import CycleTiming, WireRecord
+from tiltlink.log import CycleRecord, WireRecord
 from tiltlink.log.cycle import record_cycle
 from tiltlink.log.wire_schema import wire_prefix
 
@@ -69,19 +69,8 @@ class MemoryRecorder:
     ) -> None:
         pass
 
-    def cycle(
-        self,
-        t_ns: int,
-        state: VehicleState,
-        ref: Reference,
-        out: ControlOutput,
-        phase: str,
-        cmds: Sequence[float],
-        timing: CycleTiming,
-        exact_reference: bool = True,
-        t_flight_ns: int | None = None,
-    ) -> None:
-        record_cycle(self, t_ns, state, ref, out, phase, cmds, timing, exact_reference, t_flight_ns)
+    def cycle(self, cycle: CycleRecord) -> None:
+        record_cycle(self, cycle)
 
     def flush(self) -> None:
         pass

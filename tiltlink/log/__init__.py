@@ -1,9 +1,11 @@
 """log: flight recording (MCAP), reading and export.
 
-What the bridge and the experiments record through is `FlightRecorder` (`tiltlink.log.protocol`);
+What the bridge and the experiments record through is `FlightRecorder` (`tiltlink.log.protocol`), one
+`CycleRecord` per control cycle;
 `tiltlink.log.recorder.Recorder` writes it to an MCAP file, `NullRecorder` records nothing.
 """
 
-from tiltlink.log.protocol import CycleTiming, FlightRecorder, NullRecorder, WireRecord
+from tiltlink.log.cycle import CycleRecord, CycleTiming
+from tiltlink.log.protocol import FlightRecorder, NullRecorder, WireRecord
 
-__all__ = ["CycleTiming", "FlightRecorder", "NullRecorder", "WireRecord"]
+__all__ = ["CycleRecord", "CycleTiming", "FlightRecorder", "NullRecorder", "WireRecord"]

@@ -1,14 +1,43 @@
-"""What one control cycle writes, on which topic: `record_cycle` (on the 1 kHz control loop: keep it lean)."""
+"""What one control cycle writes, on which topic: the `CycleRecord` a caller hands a recorder, and
+`record_cycle`, which writes it (on the 1 kHz control loop: keep it lean)."""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol, TypedDict
 
 if TYPE_CHECKING:
     from tiltlink.control.controller import ControlOutput, Reference, VehicleState
-    from tiltlink.log.protocol import CycleTiming
+
+
+class CycleTiming(TypedDict):
+    """Control-loop timing of one cycle (/tiltlink/timing without ``t``)."""
+
+    period_s: float  # time since the previous cycle [s]
+    compute_s: float  # time spent computing this cycle [s]
+    telemetry_age_s: float  # age of the newest telemetry used [s]
+    late: bool  # the cycle missed its deadline
+
+
+class CycleRecord(NamedTuple):
+    """One control cycle as a recorder takes it (``FlightRecorder.cycle``).
+
+    A NamedTuple rather than a frozen dataclass: it is built once per cycle at up to 1 kHz, and on CPython 3.11
+    a 9-field frozen dataclass costs 2.6 us to build against 0.6 us for this.
+    """
+
+    t_ns: int  # log time [ns] (`tiltlink.log.protocol`)
+    state: VehicleState  # the state the controller saw
+    ref: Reference  # the reference it tracked
+    out: ControlOutput  # what it computed
+    phase: str  # the mission phase ("takeoff", "scenario", "land", ...)
+    cmds: Sequence[float]  # the commands as sent
+    timing: CycleTiming  # the /tiltlink/timing fields other than ``t``
+    #: True: the reference carries yaw_rate, override, f and has_f as well (``tiltlink replay`` rebuilds it
+    #: exactly); False leaves them out, as a producer that fills only the contract's fields would
+    exact_reference: bool = True
+    t_flight_ns: int | None = None  # the flight clock [ns] that the messages' ``t`` holds; None: ``t_ns``
 
 
 class TopicSink(Protocol):
@@ -26,26 +55,13 @@ class TopicSink(Protocol):
     ) -> None: ...
 
 
-def record_cycle(
-    rec: TopicSink,
-    t_ns: int,
-    state: VehicleState,
-    ref: Reference,
-    out: ControlOutput,
-    phase: str,
-    cmds: Sequence[float],
-    timing: CycleTiming,
-    exact_reference: bool = True,
-    t_flight_ns: int | None = None,
-) -> None:
-    """Record one control cycle on ``rec`` at log time ``t_ns`` [ns]: /tiltlink/state, reference, errors,
+def record_cycle(rec: TopicSink, cycle: CycleRecord) -> None:
+    """Record one control cycle on ``rec`` at its log time ``t_ns`` [ns]: /tiltlink/state, reference, errors,
     control, timing, and the pose (/tf, /setpoint at the reference position, /reference/path).
 
-    ``t`` in every message is the flight clock ``t_flight_ns`` [ns] (default ``t_ns``). ``cmds`` the commands
-    as sent, ``timing`` the /tiltlink/timing fields other than ``t``. The reference carries ``yaw_rate``,
-    ``override``, ``f`` and ``has_f`` as well, so that ``tiltlink replay`` rebuilds it exactly
-    (``exact_reference=False`` leaves them out, as a producer that fills only the contract's fields would).
+    ``t`` in every message is the flight clock ``t_flight_ns`` [ns] (default ``t_ns``); see `CycleRecord`.
     """
+    t_ns, state, ref, out, phase, cmds, timing, exact_reference, t_flight_ns = cycle
     t = (t_ns if t_flight_ns is None else t_flight_ns) * 1e-9
     p = state.p
     rp = ref.p

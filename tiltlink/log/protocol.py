@@ -27,10 +27,9 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping, Sequence
 from types import TracebackType
-from typing import TYPE_CHECKING, Any, NamedTuple, Protocol, Self, TypedDict, runtime_checkable
+from typing import Any, NamedTuple, Protocol, Self, runtime_checkable
 
-if TYPE_CHECKING:
-    from tiltlink.control.controller import ControlOutput, Reference, VehicleState
+from tiltlink.log.cycle import CycleRecord
 
 
 class WireRecord(NamedTuple):
@@ -47,15 +46,6 @@ class WireRecord(NamedTuple):
     field_types: Mapping[str, str] | None = None
 
 
-class CycleTiming(TypedDict):
-    """Control-loop timing of one cycle (/tiltlink/timing without ``t``)."""
-
-    period_s: float  # time since the previous cycle [s]
-    compute_s: float  # time spent computing this cycle [s]
-    telemetry_age_s: float  # age of the newest telemetry used [s]
-    late: bool  # the cycle missed its deadline
-
-
 @runtime_checkable
 class FlightRecorder(Protocol):
     """Where a flight is recorded. ``t_ns``: log time [ns]; ``t_flight_ns``: flight clock [ns] (module doc)."""
@@ -68,19 +58,8 @@ class FlightRecorder(Protocol):
         FATAL (ValueError otherwise)."""
         ...
 
-    def cycle(
-        self,
-        t_ns: int,
-        state: VehicleState,
-        ref: Reference,
-        out: ControlOutput,
-        phase: str,
-        cmds: Sequence[float],
-        timing: CycleTiming,
-        exact_reference: bool = True,
-        t_flight_ns: int | None = None,
-    ) -> None:
-        """One control cycle (see `tiltlink.log.cycle.record_cycle`): ``cmds`` the commands as sent."""
+    def cycle(self, cycle: CycleRecord) -> None:
+        """One control cycle (what is written: `tiltlink.log.cycle.record_cycle`)."""
         ...
 
     def log_wire(self, direction: str, t_ns: int, record: WireRecord, t_flight_ns: int | None = None) -> None:
@@ -139,18 +118,7 @@ class NullRecorder:
     def event(self, t_ns: int, level: str, text: str) -> None:
         """Do nothing."""
 
-    def cycle(
-        self,
-        t_ns: int,
-        state: VehicleState,
-        ref: Reference,
-        out: ControlOutput,
-        phase: str,
-        cmds: Sequence[float],
-        timing: CycleTiming,
-        exact_reference: bool = True,
-        t_flight_ns: int | None = None,
-    ) -> None:
+    def cycle(self, cycle: CycleRecord) -> None:
         """Do nothing."""
 
     def pose(

@@ -34,18 +34,16 @@ from types import TracebackType
 from typing import TYPE_CHECKING, Any
 
 from tiltlink import __version__
-from tiltlink.log.cycle import record_cycle
+from tiltlink.log.cycle import CycleRecord, record_cycle
 from tiltlink.log.encode import encode_slow, make_encoder, metadata_strings, stamp
 from tiltlink.log.metadata import METADATA_NAME
-from tiltlink.log.protocol import CycleTiming, MessageMirror, WireRecord
+from tiltlink.log.protocol import MessageMirror, WireRecord
 from tiltlink.log.schemas import LOG_LEVELS, TOPICS, Schema, schema_bytes
 from tiltlink.log.wire_schema import WIRE_DIRECTIONS, WIRE_PROTOCOLS, frame_schema, wire_channel
 from tiltlink.log.writer import ChunkedWriter
 
 if TYPE_CHECKING:
     from mcap.writer import Writer as McapWriter
-
-    from tiltlink.control.controller import ControlOutput, Reference, VehicleState
 
 PROFILE = ""  # no ROS profile: plain JSON channels
 LIBRARY = f"tiltlink {__version__}"
@@ -274,21 +272,10 @@ class Recorder:
         if lvl >= LOG_LEVELS["WARN"]:
             self.flush()  # warnings and failsafes reach the disk at once
 
-    def cycle(
-        self,
-        t_ns: int,
-        state: VehicleState,
-        ref: Reference,
-        out: ControlOutput,
-        phase: str,
-        cmds: Sequence[float],
-        timing: CycleTiming,
-        exact_reference: bool = True,
-        t_flight_ns: int | None = None,
-    ) -> None:
+    def cycle(self, cycle: CycleRecord) -> None:
         """Record one control cycle (see `tiltlink.log.cycle.record_cycle`)."""
         if not self._closed:
-            record_cycle(self, t_ns, state, ref, out, phase, cmds, timing, exact_reference, t_flight_ns)
+            record_cycle(self, cycle)
 
     def pose(self, t_ns: int, p: Vec, q: Vec, q_d: Vec, p_ref: Vec | None = None) -> None:
         """Record the vehicle pose as /tf (world -> base_link), where it should be as /setpoint (the reference
