@@ -8,7 +8,7 @@ import pytest
 
 from tiltlink.app.experiment import main
 from tiltlink.control.config import load_config
-from tiltlink.experiments import robustness, sweep
+from tiltlink.experiments import convergence, robustness, sweep
 from tiltlink.experiments.montecarlo import Plant
 
 CFG = load_config("configs/hummingbird.toml")
@@ -40,9 +40,9 @@ def test_map_cli_json_markdown_and_figure(tmp_path, capsys) -> None:
     assert all({"converged_fraction", "t_converge_p50_s", "t_converge_p95_s"} <= set(c) for c in grid["cells"])
     assert len(out["claims"]) == 4 and all(c["pass"] for c in out["claims"])  # the ideal cell x 2, Sec. IV-C x 2
     # the ideal cell is the plain sweep's numbers for the same runs
-    q0, w0 = sweep.initial_conditions(12, 0, 10.0)
+    q0, w0 = convergence.initial_conditions(12, 0, 10.0)
     ideal = next(c for c in grid["cells"] if c["case"] == "proposed_sat" and c["inertia"] == 1 and c["rotor_lag"] == 0)
-    plain = sweep.metrics(sweep.simulate("tilt", True, q0, w0, CFG, 4.0))
+    plain = convergence.metrics(sweep.simulate("tilt", True, q0, w0, CFG, 4.0))
     assert ideal["t_converge_p95_s"] == plain["t_converge_p95_s"]
     md, png = tmp_path / "map.md", tmp_path / "map.png"
     assert main([*args, "--markdown", str(md), "--plot", str(png)]) == 0

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from tiltlink.experiments import convergence
 from tiltlink.experiments.common import Result, load
 from tiltlink.experiments.montecarlo import DEFAULT_CHUNK, Case, Plant, make_model, run_cases
 from tiltlink.experiments.runner import claim
@@ -134,31 +135,29 @@ def run_map(
     timeout: float = 10.0,
 ) -> Result:
     """The map: every case of ``cases`` (default: the sweep's four) in every cell of the ``vary`` grid."""
-    from tiltlink.experiments import sweep
-
     axes = parse_vary(vary)
-    names = list(cases) if cases else list(sweep.CASES)
-    unknown = [c for c in names if c not in sweep.CASES]
+    names = list(cases) if cases else list(convergence.CASES)
+    unknown = [c for c in names if c not in convergence.CASES]
     if unknown:
-        raise ValueError(f"--cases {', '.join(unknown)}: unknown (choose from {', '.join(sweep.CASES)})")
+        raise ValueError(f"--cases {', '.join(unknown)}: unknown (choose from {', '.join(convergence.CASES)})")
     cfg, _params = load(config)
     n = n or (50 if quick else 1000)
     horizon = horizon or (4.0 if quick else 10.0)
-    q0, w0 = sweep.initial_conditions(n, seed, w_max)
+    q0, w0 = convergence.initial_conditions(n, seed, w_max)
     cells = [dict(zip(axes, values, strict=True)) for values in itertools.product(*axes.values())]
     jobs: dict[str, Case] = {}
     for cell in cells:
         for name in names:
-            law, sat = sweep.CASES[name]
+            law, sat = convergence.CASES[name]
             jobs[f"{name} | {_label(cell)}"] = Case(law, sat, plant_for(cell))
-    model = make_model(cfg, horizon, 1e-3, sweep.TOL_DEG)
+    model = make_model(cfg, horizon, 1e-3, convergence.TOL_DEG)
     raw = run_cases(model, jobs, q0, w0, chunk, scheduler, workers, progress, timeout)
     results: dict[str, dict[str, float]] = {}
     rows: list[dict[str, Any]] = []
     for cell in cells:
         for name in names:
             key = f"{name} | {_label(cell)}"
-            m = sweep.metrics(sweep.summarize(raw[key]))
+            m = convergence.metrics(convergence.summarize(raw[key]))
             results[key] = m
             rows.append({"case": name, **cell, **m})
     grid = {
