@@ -32,7 +32,8 @@ from typing import Any
 from tiltlink.control import quat
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller, ControllerOptions, VehicleState
-from tiltlink.control.reference import Mission, make_scenario
+from tiltlink.control.mission import Mission
+from tiltlink.control.scenarios import make_scenario
 from tiltlink.link.frames import body_flu_to_frd, quat_nwu_flu_to_ned_frd, vec_nwu_to_ned
 from tiltlink.link.mavlink.framing import field_types, mavlink
 from tiltlink.link.mavlink.outputs import OutputEncoder

@@ -17,7 +17,8 @@ import pytest
 from tiltlink.bridge import EXIT_HANDSHAKE, EXIT_PEER_LOST, EXIT_TELEMETRY, Bridge, BridgeError, BridgeOptions
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller, ControlOutput
-from tiltlink.control.reference import Mission, make_scenario
+from tiltlink.control.mission import Mission
+from tiltlink.control.scenarios import make_scenario
 from tiltlink.link.errors import OffboardError, PeerLost
 from tiltlink.link.state import TelemetryState
 from tiltlink.link.vehicle import Commands, Tick, VehicleLink, WireItem

@@ -28,7 +28,8 @@ from tiltlink.bridge import (
 )
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller
-from tiltlink.control.reference import Mission, make_scenario
+from tiltlink.control.mission import Mission
+from tiltlink.control.scenarios import make_scenario
 from tiltlink.link.factory import make_link
 from tiltlink.link.mavlink.framing import mavlink, new_parser
 

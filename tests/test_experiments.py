@@ -10,7 +10,7 @@ import pytest
 
 from tiltlink.app.experiment import main
 from tiltlink.control.config import load_config
-from tiltlink.control.reference import Flip
+from tiltlink.control.flip import Flip
 from tiltlink.experiments import run_experiment
 from tiltlink.experiments.common import Result
 from tiltlink.experiments.runner import time_below
@@ -154,7 +154,7 @@ def test_through_a_link_matches_in_process(link: str) -> None:
     """One short case through the bridge and the SITL (lockstep, 250 Hz) against the in-process loop: over MAVLink
     the simulator role, over Zenoh the autopilot role with PX4's Zenoh bridge (actuator_motors)."""
     from tiltlink.control.controller import ControllerOptions
-    from tiltlink.control.reference import Step
+    from tiltlink.control.scenarios import Step
     from tiltlink.experiments.common import DEFAULT_CONFIG, load
     from tiltlink.experiments.runner import run_vehicle
     from tiltlink.experiments.through_link import run_vehicle_through

@@ -13,7 +13,7 @@ from tiltlink.control import quat
 from tiltlink.control.attitude_error import attitude_error, reduced_angle, split, yaw_angle
 from tiltlink.control.config import load_config
 from tiltlink.control.laws import AttitudeGains, conventional, rate_setpoint, tilt_prioritized, tilt_prioritized_terms
-from tiltlink.control.reference import FIG4_ERROR
+from tiltlink.control.scenarios import FIG4_ERROR
 
 CFG = load_config("configs/hummingbird.toml")
 G, J = CFG.attitude, CFG.inertia

@@ -13,7 +13,8 @@ from tiltlink.bridge import Bridge, BridgeOptions
 from tiltlink.bridge.recording import LOG_TIME, FlightLog
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller
-from tiltlink.control.reference import Mission, make_scenario
+from tiltlink.control.mission import Mission
+from tiltlink.control.scenarios import make_scenario
 from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
 from tiltlink.link.factory import make_link
 from tiltlink.link.vehicle import WireItem

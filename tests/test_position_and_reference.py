@@ -17,8 +17,11 @@ from tiltlink.control.controller import (
     VehicleState,
     is_valid_state,
 )
+from tiltlink.control.flip import Flip
+from tiltlink.control.mission import Mission
 from tiltlink.control.position import collective_thrust, commanded_acceleration, desired_attitude
-from tiltlink.control.reference import FIG4_ERROR, Flip, Mission, Reference, make_scenario
+from tiltlink.control.reference import Reference
+from tiltlink.control.scenarios import FIG4_ERROR, make_scenario
 
 CFG = load_config("configs/hummingbird.toml")
 

@@ -20,7 +20,7 @@ import pytest
 from conftest import PYTHON, Proc
 
 from tiltlink.bridge.vehicle_params import read_params_file
-from tiltlink.control.reference import Step
+from tiltlink.control.scenarios import Step
 from tiltlink.experiments.common import load
 from tiltlink.experiments.rate_gains import fly_through_sitl, in_process
 from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port

@@ -7,8 +7,10 @@ import math
 
 import pytest
 
+from tiltlink.control.mission import Mission
 from tiltlink.control.reentry import MIN_DURATION, Reentry
-from tiltlink.control.reference import Mission, Reference, make_scenario
+from tiltlink.control.reference import Reference
+from tiltlink.control.scenarios import make_scenario
 
 MISSION = Mission(make_scenario("step", dx=2.0), takeoff=1.0)
 

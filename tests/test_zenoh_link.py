@@ -267,7 +267,8 @@ def test_no_router_and_no_embedding_is_a_clear_error() -> None:
 
 def _bridge_over(link: ZenohLink, **kw: Any) -> Any:
     from tiltlink.bridge import Bridge, BridgeOptions
-    from tiltlink.control.reference import Mission, make_scenario
+    from tiltlink.control.mission import Mission
+    from tiltlink.control.scenarios import make_scenario
 
     # the stand-in publishes from a thread of this process: under load its samples can come 0.2 s apart, and
     # these tests are about the handshake and the vehicle watch, not about staleness

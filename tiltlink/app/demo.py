@@ -26,7 +26,8 @@ from tiltlink.app.flight import fly
 from tiltlink.bridge.options import BridgeOptions
 from tiltlink.control.config import ConfigError, load_config
 from tiltlink.control.controller import Controller, ControllerOptions
-from tiltlink.control.reference import Mission, make_scenario
+from tiltlink.control.mission import Mission
+from tiltlink.control.scenarios import make_scenario
 from tiltlink.experiments.sitl_process import ROOT, SitlProcess, free_tcp_port, free_udp_port
 
 DEFAULT_CONFIG = ROOT / "configs" / "hummingbird.toml"

@@ -20,7 +20,8 @@ from tiltlink.bridge.options import BridgeError, BridgeOptions
 from tiltlink.bridge.recording import LOG_TIME
 from tiltlink.control.config import ConfigError, VehicleConfig, load_config
 from tiltlink.control.controller import Controller, ControllerOptions
-from tiltlink.control.reference import Mission, make_scenario
+from tiltlink.control.mission import Mission
+from tiltlink.control.scenarios import make_scenario
 from tiltlink.link.errors import LinkError
 from tiltlink.link.factory import make_link
 from tiltlink.link.mavlink.signing import SigningKeyError, load_key

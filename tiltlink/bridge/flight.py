@@ -32,8 +32,8 @@ from tiltlink.bridge.options import (
 )
 from tiltlink.bridge.stats import FlightStats
 from tiltlink.bridge.vehicle_params import VehicleParams
+from tiltlink.control.mission import Landing
 from tiltlink.control.reentry import Reentry
-from tiltlink.control.reference import Landing
 from tiltlink.link.errors import BadAddress, HeartbeatTimeout, LinkError, OffboardError, PeerLost
 
 

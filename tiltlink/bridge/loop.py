@@ -41,8 +41,9 @@ from tiltlink.bridge.safety import SafetyGate
 from tiltlink.bridge.scheduler import TimerTicks
 from tiltlink.bridge.stats import FlightStats
 from tiltlink.control.controller import Controller, ControlOutput, VehicleState, output_is_finite
+from tiltlink.control.mission import Landing, Mission
 from tiltlink.control.reentry import Reentry
-from tiltlink.control.reference import Landing, Mission, Reference
+from tiltlink.control.reference import Reference
 from tiltlink.link.errors import PeerLost
 from tiltlink.link.state import TelemetryState
 from tiltlink.link.vehicle import Commands, VehicleLink

@@ -1,6 +1,6 @@
 """Fig. 9-12: the six-step flip with a 180 deg yaw rotation (Sec. VI-B2), designed after [38].
 
-The manoeuvre is :class:`tiltlink.control.reference.Flip` with its defaults: nominally feasible for Table I but near
+The manoeuvre is :class:`tiltlink.control.flip.Flip` with its defaults: nominally feasible for Table I but near
 the rotor limits (nominal rotor thrusts 0.24 .. 3.07 N for u_min = 0.2, u_max = 3.4). Cases: ``a`` proposed
 law + prioritized allocation, ``b`` the same without the yaw rotation, ``c`` conventional law (35) + per-rotor
 clipping. ``a_fast``/``c_fast`` repeat (a)/(c) on a faster variant (rotation in 0.45 s at 4.5 N, yaw confined
@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from tiltlink.control.controller import ControllerOptions
-from tiltlink.control.reference import Flip
+from tiltlink.control.flip import Flip
 from tiltlink.experiments.common import Result, config_path, load
 from tiltlink.experiments.runner import claim, plant_params, run_vehicle
 from tiltlink.experiments.through_link import run_vehicle_through

@@ -24,7 +24,8 @@ import numpy as np
 from tiltlink.bridge import Bridge, BridgeOptions
 from tiltlink.control.config import VehicleConfig
 from tiltlink.control.controller import Controller, ControllerOptions
-from tiltlink.control.reference import Mission, Step
+from tiltlink.control.mission import Mission
+from tiltlink.control.scenarios import Step
 from tiltlink.experiments.common import load
 from tiltlink.experiments.runner import run_vehicle
 from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port

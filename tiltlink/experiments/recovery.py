@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from tiltlink.control.controller import ControllerOptions
-from tiltlink.control.reference import Step
+from tiltlink.control.scenarios import Step
 from tiltlink.experiments.common import Result, config_path, load
 from tiltlink.experiments.runner import active_time, claim, run_vehicle, time_below
 from tiltlink.experiments.through_link import run_vehicle_through

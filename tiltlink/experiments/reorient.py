@@ -14,7 +14,7 @@ import numpy as np
 
 from tiltlink.control import quat
 from tiltlink.control.controller import ControllerOptions
-from tiltlink.control.reference import FIG4_ERROR
+from tiltlink.control.scenarios import FIG4_ERROR
 from tiltlink.experiments.common import Result, load
 from tiltlink.experiments.runner import claim, run_attitude, time_below
 from tiltlink.progress import bar

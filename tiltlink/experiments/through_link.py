@@ -1,7 +1,7 @@
 """``--through mavlink|zenoh``: the same closed loop, but through the bridge against the SITL in lockstep.
 
 Each case starts a built-in SITL role as a child process on a free port and flies a
-:class:`tiltlink.control.reference.Mission` around the case's scenario with :class:`tiltlink.bridge.flight.Bridge`
+:class:`tiltlink.control.mission.Mission` around the case's scenario with :class:`tiltlink.bridge.flight.Bridge`
 in ``motors`` output mode at 1 kHz, keeping what the bridge logs (the recorder topics) in memory:
 
 - ``mavlink``: the simulator role (``python -m sitl sim``, PX4's HIL protocol on TCP, one physics step per
@@ -30,7 +30,8 @@ import numpy as np
 
 from tiltlink.control.config import VehicleConfig
 from tiltlink.control.controller import Controller, ControllerOptions
-from tiltlink.control.reference import Mission, Scenario
+from tiltlink.control.mission import Mission
+from tiltlink.control.reference import Scenario
 from tiltlink.experiments.runner import Trace, TraceLog
 from tiltlink.log import CycleRecord, WireRecord
 from tiltlink.log.cycle import record_cycle
