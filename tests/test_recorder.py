@@ -27,8 +27,9 @@ from tiltlink.link.mavlink.framing import mavlink
 from tiltlink.log import FlightRecorder, NullRecorder, WireRecord
 from tiltlink.log.metadata import default_log_path
 from tiltlink.log.read import LogError, read_log
-from tiltlink.log.recorder import TRAIL_PUBLISH_NS, Recorder
+from tiltlink.log.recorder import Recorder
 from tiltlink.log.schemas import FRAME_TRANSFORM, LOG, POSE_IN_FRAME, TOPICS
+from tiltlink.log.trail import TRAIL_PUBLISH_NS, ReferenceTrail
 
 ROOT = Path(__file__).resolve().parent.parent
 CYCLES = 600
@@ -569,3 +570,13 @@ def test_every_finite_float_reads_back_bit_for_bit(
     for key in ("p", "v", "q", "w"):
         assert [struct.pack("<d", x) for x in back[key]] == [struct.pack("<d", x) for x in msg[key]]
     assert struct.pack("<d", back["t"]) == struct.pack("<d", xs[0])
+
+
+def test_reference_trail_samples_publishes_and_restarts_when_the_log_clock_goes_back() -> None:
+    trail = ReferenceTrail(sample_ns=10, publish_ns=30, poses=3)
+    assert trail.add(0, {"k": 0}) == [{"k": 0}]  # the first sample is published at once
+    assert trail.add(5, {"k": 5}) is None  # within the sample period: not kept
+    assert trail.add(10, {"k": 10}) is None  # kept, not yet published
+    assert trail.add(20, {"k": 20}) is None
+    assert trail.add(30, {"k": 30}) == [{"k": 10}, {"k": 20}, {"k": 30}]  # the newest 3
+    assert trail.add(12, {"k": 12}) == [{"k": 12}]  # the clock went back: a new trail, published at once

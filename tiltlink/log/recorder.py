@@ -8,9 +8,9 @@ control cycle writes is `tiltlink.log.cycle.record_cycle`; `Recorder` implements
 `tiltlink.log.protocol.FlightRecorder`.
 
 Durability: chunks are kept small (``chunk_size`` bytes uncompressed) and the writer is flushed to the OS at
-least every ``flush_interval_s`` seconds (by the logging call itself, or by a background thread when the loop
-is idle), so after ``kill -9`` at most that much is missing; the same thread fsyncs the file about once a
-second (``os.fsync`` releases the GIL), so a power cut loses at most about one second more. The reader
+least every ``flush_interval_s`` seconds (by the logging call itself, or by `tiltlink.log.durability.FlushKeeper`
+when the loop is idle), so after ``kill -9`` at most that much is missing; the keeper fsyncs the file about once
+a second, so a power cut loses at most about one second more. The reader
 (`tiltlink.log.read`) needs no summary or index, so such a file is read up to its last complete chunk.
 `close` (or leaving the ``with`` block, including on KeyboardInterrupt / SystemExit) writes the summary and
 footer. A Recorder installs no signal handler: so that ``kill PID`` finishes the file too, the application
@@ -27,7 +27,6 @@ import os
 import sys
 import threading
 import time
-from collections import deque
 from collections.abc import Sequence
 from pathlib import Path
 from types import TracebackType
@@ -35,10 +34,12 @@ from typing import TYPE_CHECKING, Any
 
 from tiltlink import __version__
 from tiltlink.log.cycle import CycleRecord, record_cycle
+from tiltlink.log.durability import FlushKeeper
 from tiltlink.log.encode import encode_slow, make_encoder, metadata_strings, stamp
 from tiltlink.log.metadata import METADATA_NAME
 from tiltlink.log.protocol import MessageMirror, WireRecord
 from tiltlink.log.schemas import LOG_LEVELS, TOPICS, Schema, schema_bytes
+from tiltlink.log.trail import ReferenceTrail
 from tiltlink.log.wire_schema import WIRE_DIRECTIONS, WIRE_PROTOCOLS, frame_schema, wire_channel
 from tiltlink.log.writer import ChunkedWriter
 
@@ -47,43 +48,8 @@ if TYPE_CHECKING:
 
 PROFILE = ""  # no ROS profile: plain JSON channels
 LIBRARY = f"tiltlink {__version__}"
-#: /reference/path: one reference pose every TRAIL_SAMPLE_NS of log time, the newest TRAIL_POSES of them,
-#: published every TRAIL_PUBLISH_NS (a 60 s trail, 2 messages per second: a few us per second of flight)
-TRAIL_SAMPLE_NS = 100_000_000
-TRAIL_PUBLISH_NS = 500_000_000
-TRAIL_POSES = 600
 
 Vec = Sequence[float]
-
-
-class _Keeper(threading.Thread):
-    """Background durability: every ``flush_interval_s`` [s] flush the recorder if the control loop has not
-    (e.g. while it waits for telemetry), and every ``fsync_interval_s`` [s] fsync the file (releases the GIL)."""
-
-    def __init__(self, recorder: Recorder, flush_interval_s: float, fsync_interval_s: float) -> None:
-        super().__init__(name="tiltlink-recorder", daemon=True)
-        self._rec = recorder
-        self._flush_interval_s = flush_interval_s
-        self._fsync_interval_s = fsync_interval_s
-        self._stop_event = threading.Event()
-
-    def run(self) -> None:
-        rec = self._rec
-        last_sync = time.monotonic()
-        tick = min(self._flush_interval_s, self._fsync_interval_s or self._flush_interval_s) / 2.0
-        while not self._stop_event.wait(tick):
-            try:
-                rec._flush_if_stale()
-                now = time.monotonic()
-                if self._fsync_interval_s and now - last_sync >= self._fsync_interval_s:
-                    os.fsync(rec._fd)
-                    last_sync = now
-            except (OSError, ValueError):
-                return
-
-    def stop(self) -> None:
-        self._stop_event.set()
-        self.join(timeout=5.0)
 
 
 class Recorder:
@@ -149,9 +115,7 @@ class Recorder:
         self._cid_tf = self._channels["/tf"]
         self._cid_setpoint = self._channels["/setpoint"]
         self._cid_path = self._channels["/reference/path"]
-        self._trail: deque[dict[str, Any]] = deque(maxlen=TRAIL_POSES)
-        self._trail_sample_ns = -(2**62)  # log time of the last trail sample [ns]
-        self._trail_publish_ns = -(2**62)
+        self._trail = ReferenceTrail()
         meta = metadata_strings(metadata)
         meta.setdefault("version", __version__)
         self._writer.add_metadata(METADATA_NAME, meta)
@@ -163,8 +127,7 @@ class Recorder:
         self._last_flush_ns = time.monotonic_ns()
         self._closed = False  # True: messages are no longer accepted
         self._finished = False  # close() ran
-        self._fd = self._file.fileno()
-        self._keeper = _Keeper(self, flush_interval_s, fsync_interval_s)
+        self._keeper = FlushKeeper(self._flush_if_stale, self._file.fileno(), flush_interval_s, fsync_interval_s)
         self._keeper.start()
 
     # --- channels ------------------------------------------------------------------------------------------
@@ -279,8 +242,8 @@ class Recorder:
 
     def pose(self, t_ns: int, p: Vec, q: Vec, q_d: Vec, p_ref: Vec | None = None) -> None:
         """Record the vehicle pose as /tf (world -> base_link), where it should be as /setpoint (the reference
-        position ``p_ref``, else ``p``, with the desired attitude), and every TRAIL_SAMPLE_NS the trail of
-        those set points as /reference/path.
+        position ``p_ref``, else ``p``, with the desired attitude), and now and then the trail of those set
+        points as /reference/path (`tiltlink.log.trail`).
 
         ``p``, ``p_ref`` positions [m] (NWU), ``q`` and ``q_d`` quaternions (w, x, y, z) body -> world.
         """
@@ -304,18 +267,9 @@ class Recorder:
             "orientation": {"x": q_d[1], "y": q_d[2], "z": q_d[3], "w": q_d[0]},
         }
         self._write_cid(self._cid_setpoint, t_ns, {"timestamp": ts, "frame_id": "world", "pose": pose})
-        since = t_ns - self._trail_sample_ns
-        if since >= TRAIL_SAMPLE_NS or since < 0:  # (a log clock that went back, e.g. a reconnect, restarts it)
-            if since < 0:
-                self._trail.clear()
-                self._trail_publish_ns = -(2**62)
-            self._trail_sample_ns = t_ns
-            self._trail.append(pose)
-            if t_ns - self._trail_publish_ns >= TRAIL_PUBLISH_NS:
-                self._trail_publish_ns = t_ns
-                self._write_cid(
-                    self._cid_path, t_ns, {"timestamp": ts, "frame_id": "world", "poses": list(self._trail)}
-                )
+        trail = self._trail.add(t_ns, pose)
+        if trail is not None:
+            self._write_cid(self._cid_path, t_ns, {"timestamp": ts, "frame_id": "world", "poses": trail})
 
     # --- durability ----------------------------------------------------------------------------------------
     def _flush_locked(self) -> None:
