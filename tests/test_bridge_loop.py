@@ -14,7 +14,7 @@ from typing import ClassVar
 
 import pytest
 
-from tiltlink.bridge import EXIT_HANDSHAKE, EXIT_PEER_LOST, EXIT_TELEMETRY, Bridge, BridgeError, BridgeOptions
+from tiltlink.bridge import EXIT_HANDSHAKE, EXIT_PEER_LOST, EXIT_TELEMETRY, Bridge, BridgeError, BridgeOptions, Stage
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller, ControlOutput
 from tiltlink.control.mission import Mission
@@ -296,14 +296,14 @@ def test_match_is_set_before_arming_and_restored_on_every_exit_path(ending: str,
     link = cls()
     bridge = _bridge(link, px4_rate_gains="match", params_file=str(tmp_path / "p.json"))
     if ending == "interrupt":
-        orig_pump = bridge.pump
+        orig_pump = bridge.loop.pump
 
         def pump(received: int) -> None:
             orig_pump(received)
-            if bridge.stage.value == "flying" and bridge.interrupts == 0 and link.steps > 150:
+            if bridge.stage is Stage.FLYING and bridge.landing is None and link.steps > 150:
                 bridge.interrupt("SIGTERM")
 
-        bridge.pump = pump  # type: ignore[method-assign]
+        bridge.loop.pump = pump  # type: ignore[method-assign]
     if ending == "landing":
         bridge.run()
     else:

@@ -11,6 +11,7 @@ import math
 import socket
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -155,7 +156,7 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def _bridge(port: int, **kw: Any) -> Bridge:
+def _bridge(port: int, say: Callable[[str], None] = lambda s: None, **kw: Any) -> Bridge:
     opts = BridgeOptions(
         output="rates",
         connect=f"udpin:127.0.0.1:{port}",
@@ -167,7 +168,7 @@ def _bridge(port: int, **kw: Any) -> Bridge:
         **kw,
     )
     mission = Mission(make_scenario("hover", duration=0.5), takeoff=0.3, settle=0.1, land=0.3)
-    return Bridge(opts, lambda: make_link(opts, CONFIG.geometry), Controller(CONFIG), mission, say=lambda s: None)
+    return Bridge(opts, lambda: make_link(opts, CONFIG.geometry), Controller(CONFIG), mission, say=say)
 
 
 @pytest.fixture
@@ -271,8 +272,7 @@ def test_a_spoofed_disarmed_heartbeat_from_another_port_does_not_end_the_flight(
     against a real PX4) is a system id conflict: warned, counted, never the peer."""
     _px4, port = fake()
     said: list[str] = []
-    bridge = _bridge(port)
-    bridge._say = said.append
+    bridge = _bridge(port, say=said.append)
     spoof = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     enc = new_parser(1, 1)
 
@@ -326,8 +326,7 @@ def test_refused_arm_is_a_named_handshake_error(fake: Any) -> None:
 def test_reconnect_waits_for_the_peer_and_resumes(fake: Any) -> None:
     px4, port = fake()
     said: list[str] = []
-    bridge = _bridge(port, peer_timeout=0.4, reconnect=True)
-    bridge._say = said.append
+    bridge = _bridge(port, peer_timeout=0.4, reconnect=True, say=said.append)
 
     def blackout(p: FakePx4) -> None:
         p.landed_state = 2  # in the air (the fake does not fly: its land detector says so)
@@ -392,8 +391,7 @@ def test_a_far_future_timestamp_neither_ends_the_mission_nor_drops_the_vehicle(f
     (held over), the flight goes on and lands normally (it used to end the mission in the air, at idle thrust)."""
     px4, port = fake()
     said: list[str] = []
-    bridge = _bridge(port)
-    bridge._say = said.append
+    bridge = _bridge(port, say=said.append)
     threading.Thread(target=lambda: (_wait_flying(bridge), setattr(px4, "future_once", True)), daemon=True).start()
     stats = bridge.run()
     assert not px4.future_once  # the sample stamped an hour ahead went out mid-flight

@@ -1,8 +1,8 @@
 """The bridge: the control loop between a ``VehicleLink`` and the pure controller (``loop``), its safety gate
-(``safety``), when cycles run (``scheduler``), what happened (``stats``), and its options and exit codes."""
+(``safety``), the flight around it (``flight``) and its stages (``stages``), when cycles run (``scheduler``), what
+happened (``stats``), and its options and exit codes."""
 
 from tiltlink.bridge.flight import Bridge
-from tiltlink.bridge.loop import Stage
 from tiltlink.bridge.options import (
     EXIT_HANDSHAKE,
     EXIT_INTERRUPTED,
@@ -16,6 +16,7 @@ from tiltlink.bridge.options import (
     Interrupted,
     TelemetryLost,
 )
+from tiltlink.bridge.stages import Stage
 
 __all__ = [
     "EXIT_HANDSHAKE",

@@ -24,7 +24,6 @@ Every failure raises ``BridgeError`` with one message and an exit code (``EXIT_*
 
 from __future__ import annotations
 
-import enum
 import math
 import sys
 import time
@@ -39,6 +38,7 @@ from tiltlink.bridge.options import (
 from tiltlink.bridge.recording import FlightLog
 from tiltlink.bridge.safety import SafetyGate
 from tiltlink.bridge.scheduler import TimerTicks
+from tiltlink.bridge.stages import CONTROLLED, Event, Stage, advance, simulator_armed
 from tiltlink.bridge.stats import FlightStats
 from tiltlink.control.controller import Controller, ControlOutput, VehicleState, output_is_finite
 from tiltlink.control.mission import Landing, Mission
@@ -53,25 +53,14 @@ from tiltlink.log import FlightRecorder, NullRecorder
 LOCKSTEP_SPIN = 0.001
 
 
-class Stage(enum.StrEnum):
-    PRESTREAM = "prestream"  # set points streamed, not yet flying
-    FLYING = "flying"
-    LOST = "lost"  # --reconnect: control lost mid-flight; nothing is sent until the vehicle's telemetry is back
-    RESUME = "resume"  # --reconnect: holding where the vehicle is until OFFBOARD is back, then FLYING again
-    LANDED = "landed"
-    DONE = "done"
-
-
-#: the stages whose cycles compute control (others send the idle set point, LOST sends nothing)
-CONTROLLED = (Stage.FLYING, Stage.RESUME)
-
-
 class ControlLoop:
     """The per-cycle machinery of a flight: poll the link, run a control cycle when due, watch the vehicle.
 
     ``connect()`` makes a new, unopened ``VehicleLink`` (called again after a peer loss with ``reconnect``);
     ``controller``: the pure ``Controller``; ``mission``: the references from arming (t = 0) to landing. The
-    flight sequence around it (connect, handshake, land, disarm) is ``tiltlink.bridge.flight.Bridge``.
+    flight sequence around it (connect, handshake, land, disarm) is ``tiltlink.bridge.flight.Bridge``, which
+    moves ``stage`` on by `advance` (`tiltlink.bridge.stages`) and sets what the reference is built from:
+    ``t_arm`` and ``origin`` (at arming), ``landing`` (after an interrupt) and ``reentry`` (after a resume).
     """
 
     def __init__(
@@ -100,17 +89,13 @@ class ControlLoop:
         self.gate = SafetyGate(opts.grace, self.link.idle())
         self.stats = FlightStats()
         self.stage = Stage.PRESTREAM
-        self.armed_local = False  # simulator: we are the autopilot
         self.streamed = 0
         self.t_arm: float | None = None
         self.origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.landing: Landing | None = None
         self.reentry: Reentry | None = None  # the way back onto the mission after a loss (--reconnect)
-        self.interrupts = 0
-        self.reconnects = 0
         self._last_cycle_clock = -math.inf
         self._n_att_seen = 0
-        self.auto_disarmed = False
         self.next_hello = 0.0
         self.t_wall0 = time.monotonic()
         self.last_trigger_wall = 0.0
@@ -126,6 +111,38 @@ class ControlLoop:
         if self.rec.enabled:
             link.on_wire = self.log.frame
         return link
+
+    # -- what the flight sequence changes ----------------------------------------------------------------
+    def advance(self, event: Event) -> Stage:
+        """Move ``stage`` on by ``event`` (`tiltlink.bridge.stages.advance`: IllegalTransition if it cannot
+        happen now); returns the new stage."""
+        self.stage = advance(self.stage, event)
+        return self.stage
+
+    def opened(self) -> None:
+        """The link is open: the peer counts as alive from now, and its telemetry so far triggers no cycle."""
+        now = time.monotonic()
+        self.link.mark_alive(now)
+        self.last_telemetry_wall = now
+        self._n_att_seen = self.tel.n_att
+
+    def restart(self) -> None:
+        """Start over with a new, unopened link (``RESTART``: lost before flying, or a simulator lost)."""
+        self.advance(Event.RESTART)
+        self.link.close()
+        self.link = self._new_link()
+        self.gate.reset(self.link.idle())
+        self.t_arm = None
+        self.last_trigger_wall = self.last_telemetry_wall = 0.0
+        self._last_cycle_clock = -math.inf
+
+    def next_step_triggers(self) -> None:
+        """The peer's next step triggers a cycle even if its clock went back (after a loss)."""
+        self._last_cycle_clock = -math.inf
+
+    def announce(self, text: str) -> None:
+        """Say ``text`` without recording it (from a signal handler, which may run during a recorder write)."""
+        self._say(text)
 
     # -- reporting ---------------------------------------------------------------------------------------
     def say(self, text: str, level: str = "INFO") -> None:
@@ -180,14 +197,14 @@ class ControlLoop:
             self.cycle(now, now)
         for level, text in link.status_texts():  # first: what the autopilot said explains what follows
             self.say(f"autopilot: {text}", level)
-        if self.stage is Stage.FLYING and not self.simulator and not self.auto_disarmed:
+        if self.stage is Stage.FLYING and not self.simulator:
             landing = self.landing is not None or self.mission.phase(self.clock() - (self.t_arm or 0.0)) in (
                 "land",
                 "done",
             )
             armed = link.armed
             if landing and not armed:
-                self.auto_disarmed = True  # PX4's land detector disarmed it (COM_DISARM_LAND): a normal end
+                self.advance(Event.AUTOPILOT_DISARMED)  # PX4's land detector (COM_DISARM_LAND): a normal end
                 self.say("the autopilot disarmed after touchdown")
             elif not (armed and link.offboard):
                 what = "disarmed" if not armed else f"left OFFBOARD ({link.mode})"
@@ -205,7 +222,7 @@ class ControlLoop:
             link.check_alive(now, self.opts.peer_timeout)
 
     def _armed(self) -> bool:
-        return self.armed_local if self.simulator else self.link.armed
+        return simulator_armed(self.stage) if self.simulator else self.link.armed
 
     def reference(self, t: float) -> tuple[Reference, str]:
         """Reference at flight time t (since arming), shifted to where the vehicle was at arming; while resuming,
@@ -345,4 +362,4 @@ class ControlLoop:
             self.cycle(now, now)
 
 
-__all__ = ["CONTROLLED", "LOCKSTEP_SPIN", "ControlLoop", "Stage"]
+__all__ = ["LOCKSTEP_SPIN", "ControlLoop"]
