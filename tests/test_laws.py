@@ -153,6 +153,6 @@ def test_exact_option_decouples_the_reduced_attitude_from_the_yaw_torque():
     exact = np.max(np.abs(ref_x[:, 1] - tz0_x[:, 1]))
     conv = np.max(np.abs(simulate_attitude(conventional, FIG4_ERROR, T=0.6)[:, 1]
                          - simulate_attitude(conventional, FIG4_ERROR, T=0.6, tz0=True)[:, 1]))
-    assert math.degrees(printed) < 0.2  # about 0.02° (paper-notes)
+    assert math.degrees(printed) < 0.2  # about 0.02°: the printed law is not exactly decoupled
     assert math.degrees(exact) < 1e-6
     assert math.degrees(conv) > 2.0  # about 5° for the conventional law

@@ -188,7 +188,7 @@ def test_controller_options():
     state = VehicleState(0.0, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0), quat.IDENTITY, (0.0, 0.0, 0.0))
     ref = Reference((0.0, 0.0, 1.0), q_d=FIG4_ERROR)
     free = Controller(CFG, ControllerOptions(saturation=False)).step(state, ref)
-    assert max(abs(t) for t in free.tau) > 1.0  # about 1.6 N m demanded (paper-notes), nothing clipped
+    assert max(abs(t) for t in free.tau) > 1.0  # about 1.6 N m demanded, nothing clipped
     sat = Controller(CFG).step(state, ref)
     assert sat.tilt_limited and all(0.2 <= u <= 3.4 for u in sat.u)
     tz0 = Controller(CFG, ControllerOptions(yaw_torque_zero=True, saturation=False)).step(state, ref)

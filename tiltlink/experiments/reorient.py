@@ -3,7 +3,9 @@
 Plant: the attitude equations (11)-(12) with the desired torque applied directly (no rotors, so no clamping:
 the paper turns saturation off, and the demanded roll/pitch torque of about 1.6 N m needs negative rotor
 thrusts). Cases: ``proposed`` (21), ``conventional`` (35), their τz = 0 twins (Fig. 5), and the proposed law
-with the exact-decoupling option (paper-notes errata 3 + 5) with and without τz.
+with the exact-decoupling option (``ControllerOptions.exact_decoupling``: the feed-forward term of (23) taken
+through the error frame, and τ_xy -= J_xx ω_e,z (e_z × ω_e,xy), which makes the decoupling exact, where the printed
+law leaves about 0.02° of coupling in Fig. 5) with and without τz.
 """
 
 from __future__ import annotations
