@@ -32,10 +32,11 @@ from typing import Any
 from tiltlink.control import quat
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller, ControllerOptions, VehicleState
-from tiltlink.control.reference import Mission, make_scenario
+from tiltlink.control.mission import Mission
+from tiltlink.control.scenarios import make_scenario
 from tiltlink.link.mavlink.outputs import OutputEncoder
 from tiltlink.link.mavlink.telemetry import Telemetry
-from tiltlink.log import CycleTiming, FlightRecorder, NullRecorder, WireRecord
+from tiltlink.log import CycleRecord, CycleTiming, FlightRecorder, NullRecorder, WireRecord
 from tiltlink.log.metadata import flight_metadata
 from tiltlink.log.recorder import Recorder
 from tiltlink.wire.frames import body_flu_to_frd, quat_nwu_flu_to_ned_frd, vec_nwu_to_ned
@@ -129,7 +130,7 @@ def demo_flight(
                 for msg_in in frames_in:
                     rec.log_wire("in", t_ns, wire_record(msg_in))
             timing: CycleTiming = {"period_s": dt, "compute_s": 1e-4, "telemetry_age_s": 2e-4, "late": False}
-            rec.cycle(t_ns, state, ref, out, phase, cmds, timing, exact_reference=exact_reference)
+            rec.cycle(CycleRecord(t_ns, state, ref, out, phase, cmds, timing, exact_reference))
             if frames_after_cycle:  # as tiltlink.bridge.loop does: received frames logged after the set point
                 for msg_in in frames_in:
                     rec.log_wire("in", t_ns, wire_record(msg_in))

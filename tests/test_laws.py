@@ -13,7 +13,7 @@ from tiltlink.control import quat
 from tiltlink.control.attitude_error import attitude_error, reduced_angle, split, yaw_angle
 from tiltlink.control.config import load_config
 from tiltlink.control.laws import AttitudeGains, conventional, rate_setpoint, tilt_prioritized, tilt_prioritized_terms
-from tiltlink.control.reference import FIG4_ERROR
+from tiltlink.control.scenarios import FIG4_ERROR
 
 CFG = load_config("configs/hummingbird.toml")
 G, J = CFG.attitude, CFG.inertia
@@ -157,6 +157,6 @@ def test_exact_option_decouples_the_reduced_attitude_from_the_yaw_torque():
             - simulate_attitude(conventional, FIG4_ERROR, T=0.6, tz0=True)[:, 1]
         )
     )
-    assert math.degrees(printed) < 0.2  # about 0.02° (paper-notes)
+    assert math.degrees(printed) < 0.2  # about 0.02°: the printed law is not exactly decoupled
     assert math.degrees(exact) < 1e-6
     assert math.degrees(conv) > 2.0  # about 5° for the conventional law

@@ -19,7 +19,7 @@ from typing import Any
 import pytest
 from conftest import PYTHON, Proc
 
-from tiltlink.control.reference import Step
+from tiltlink.control.scenarios import Step
 from tiltlink.experiments.common import load
 from tiltlink.experiments.rate_gains import fly_through_sitl, in_process
 from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port

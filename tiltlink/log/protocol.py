@@ -19,21 +19,10 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from types import TracebackType
-from typing import TYPE_CHECKING, Any, Protocol, Self, TypedDict, runtime_checkable
+from typing import Any, Protocol, Self, runtime_checkable
 
+from tiltlink.log.cycle import CycleRecord
 from tiltlink.wire.record import WireRecord
-
-if TYPE_CHECKING:
-    from tiltlink.control.controller import ControlOutput, Reference, VehicleState
-
-
-class CycleTiming(TypedDict):
-    """Control-loop timing of one cycle (/tiltlink/timing without ``t``)."""
-
-    period_s: float  # time since the previous cycle [s]
-    compute_s: float  # time spent computing this cycle [s]
-    telemetry_age_s: float  # age of the newest telemetry used [s]
-    late: bool  # the cycle missed its deadline
 
 
 @runtime_checkable
@@ -48,19 +37,8 @@ class FlightRecorder(Protocol):
         FATAL (ValueError otherwise)."""
         ...
 
-    def cycle(
-        self,
-        t_ns: int,
-        state: VehicleState,
-        ref: Reference,
-        out: ControlOutput,
-        phase: str,
-        cmds: Sequence[float],
-        timing: CycleTiming,
-        exact_reference: bool = True,
-        t_flight_ns: int | None = None,
-    ) -> None:
-        """One control cycle (see `tiltlink.log.cycle.record_cycle`): ``cmds`` the commands as sent."""
+    def cycle(self, cycle: CycleRecord) -> None:
+        """One control cycle (what is written: `tiltlink.log.cycle.record_cycle`)."""
         ...
 
     def log_wire(self, direction: str, t_ns: int, record: WireRecord, t_flight_ns: int | None = None) -> None:
@@ -119,18 +97,7 @@ class NullRecorder:
     def event(self, t_ns: int, level: str, text: str) -> None:
         """Do nothing."""
 
-    def cycle(
-        self,
-        t_ns: int,
-        state: VehicleState,
-        ref: Reference,
-        out: ControlOutput,
-        phase: str,
-        cmds: Sequence[float],
-        timing: CycleTiming,
-        exact_reference: bool = True,
-        t_flight_ns: int | None = None,
-    ) -> None:
+    def cycle(self, cycle: CycleRecord) -> None:
         """Do nothing."""
 
     def pose(
