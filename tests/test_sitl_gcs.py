@@ -305,7 +305,7 @@ def test_ftp_is_refused_with_a_nak_at_once() -> None:
     (nak,) = [m for m in got if m.get_type() == "FILE_TRANSFER_PROTOCOL"]
     payload = bytes(nak.payload)
     assert int.from_bytes(payload[0:2], "little") == 8 and payload[3] == 129 and payload[5] == 4
-    assert payload[4] == 1 and payload[12] == 1  # one data byte: MAV_FTP_ERR_FAIL
+    assert payload[4] == 2 and payload[12:14] == bytes((2, 2))  # MAV_FTP_ERR_FAILERRNO, errno ENOENT (as PX4)
     assert (nak.target_system, nak.target_component) == (255, 190)
     assert any(m.get_type() == "STATUSTEXT" and "FTP" in m.text for m in got)
     req[3] = 2  # ResetSessions: ACK

@@ -223,7 +223,7 @@ def test_handshake_through_vehicle_command_and_ack(px4: Any) -> None:
 
     def tick(timeout: float) -> None:  # as the bridge's: poll and keep streaming (PX4 wants the stream first)
         link.poll(timeout)
-        link.send_setpoint(link.idle(), 0, False)
+        link.send_setpoint(link.encoder.idle(), 0, False)
 
     link.start_offboard(tick)
     link.arm(tick)

@@ -1,8 +1,11 @@
 """What a ground station asks for that this SITL does not have, answered at once so clients fail fast:
 MAVLink FTP, the mission protocol, and long STATUSTEXTs.
 
-- FILE_TRANSFER_PROTOCOL: every request is answered with a NAK (opcode 129) whose data[0] is
-  MAV_FTP_ERR_FAIL (1); TerminateSession and ResetSessions (1, 2) are ACKed (opcode 128; nothing is open).
+- FILE_TRANSFER_PROTOCOL: every request is answered with a NAK (opcode 129) of size 2 whose data[0] is
+  MAV_FTP_ERR_FAILERRNO (2) and data[1] the file-system errno ENOENT (2), as PX4's FTP server answers for a
+  file its SD card does not hold; TerminateSession and ResetSessions (1, 2) are ACKed (opcode 128; nothing is
+  open). A plain ERR_FAIL would not do: MAVProxy 1.8.75 reads ERR_FAIL to a retried OpenFileRO as "already
+  open" (an ArduPilot quirk) and goes on to read, delaying its fallback by seconds.
   The seq_number is the request's + 1 and req_opcode echoes it (mavlink.io/en/services/ftp.html). A client
   that tried PX4's parameter file (``@PARAM/param.pck``) falls back to PARAM_REQUEST_LIST.
 - MISSION_REQUEST_LIST: MISSION_COUNT 0 with the request's mission_type (PX4 at rest: no mission).
@@ -20,7 +23,7 @@ __all__ = ["MISSION_MESSAGES", "StatusText", "answer_ftp", "answer_mission"]
 
 FTP_ACK, FTP_NAK = 128, 129
 FTP_TERMINATE_SESSION, FTP_RESET_SESSIONS = 1, 2
-FTP_ERR_FAIL = 1
+FTP_ERR_FAILERRNO, ENOENT = 2, 2
 MISSION_ACCEPTED, MISSION_UNSUPPORTED = 0, 3
 MISSION_MESSAGES = frozenset({"MISSION_REQUEST_LIST", "MISSION_COUNT", "MISSION_CLEAR_ALL"})
 TEXT_LEN = 50
@@ -42,7 +45,7 @@ def answer_ftp(mav: mavlink.MAVLink, msg: mavlink.MAVLink_file_transfer_protocol
     if opcode in (FTP_TERMINATE_SESSION, FTP_RESET_SESSIONS):
         reply[3] = FTP_ACK
     else:
-        reply[3], reply[4], reply[12] = FTP_NAK, 1, FTP_ERR_FAIL
+        reply[3], reply[4], reply[12], reply[13] = FTP_NAK, 2, FTP_ERR_FAILERRNO, ENOENT
     mav.file_transfer_protocol_send(0, msg.get_srcSystem(), msg.get_srcComponent(), list(reply))
     return opcode
 
