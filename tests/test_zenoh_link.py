@@ -218,12 +218,30 @@ def test_setpoints_on_the_wire_are_pxs_layout_with_offboard_control_mode(px4: An
     assert n_ocm == 2  # at 100 Hz control: with every 2nd set point (50 Hz), never without set points
 
 
+def test_motors_go_with_the_collective_thrust_for_pxs_land_detector(px4: Any) -> None:
+    link, fake = px4("motors")
+    cmds = (0.5, 0.5, 0.5, 0.5)
+    for k in range(4):
+        link.send_setpoint(cmds, 1000 + k, True)
+    time.sleep(0.2)
+    topics = [t for t, _ in fake.received if t != "/fmu/in/offboard_control_mode"]
+    # one vehicle_thrust_setpoint with each actuator_motors: 4 set points, 8 samples
+    assert sorted(topics) == ["/fmu/in/actuator_motors"] * 4 + ["/fmu/in/vehicle_thrust_setpoint"] * 4
+    got = {t: p for t, p in fake.received}
+    fac = SIH.geometry.thrust_model_factor
+    thrust = L["/fmu/in/vehicle_thrust_setpoint"].decode(got["/fmu/in/vehicle_thrust_setpoint"])
+    assert thrust["xyz"] == pytest.approx([0.0, 0.0, -(fac * 0.25 + (1 - fac) * 0.5)], abs=1e-6)
+    assert thrust["timestamp_sample"] == 1003
+    ocm = L["/fmu/in/offboard_control_mode"].decode(got["/fmu/in/offboard_control_mode"])
+    assert ocm["direct_actuator"] and not ocm["thrust_and_torque"]
+
+
 def test_handshake_through_vehicle_command_and_ack(px4: Any) -> None:
     link, fake = px4("motors")
 
     def tick(timeout: float) -> None:  # as the bridge's: poll and keep streaming (PX4 wants the stream first)
         link.poll(timeout)
-        link.send_setpoint(link.idle(), 0, False)
+        link.send_setpoint(link.encoder.idle(), 0, False)
 
     link.start_offboard(tick)
     link.arm(tick)

@@ -64,6 +64,8 @@ class BridgeOptions:
     embed_router: bool = True  # Zenoh links: run the router in this process when none answers (--no-router: off)
     signing_key: bytes | None = field(default=None, repr=False)  # MAVLink 2 signing key (32 bytes); None: off
     zenoh_config: str | None = None  # Zenoh links: a Zenoh JSON5 config file for the session (TLS, access control)
+    px4_version: str | None = None  # uXRCE-DDS links: PX4's layouts of this version (None: from PX4's topic names)
+    thrust_hint: bool = True  # uORB links, motors: vehicle_thrust_setpoint beside actuator_motors (PX4's land detector)
     vehicle_check: bool = True  # read PX4's parameters at connect time; refuse a config PX4's CA_ROTOR* contradict
     px4_rate_gains: str = "keep"  # keep | match (PX4's rate loop set to the law's K_d, restored at the end)
     params_file: str | None = None  # where the originals go before any PARAM_SET (logs/<run>-px4-params.json)

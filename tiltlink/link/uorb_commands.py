@@ -42,7 +42,7 @@ class UorbStatus(Protocol):
 
 
 class UorbVehicleState(Protocol):
-    """What the wire's decoder keeps of PX4's reports (``tiltlink.link.zenoh.telemetry.ZenohTelemetry`` does)."""
+    """What the wire's decoder keeps of PX4's reports (``tiltlink.link.uorb_telemetry.UorbTelemetry`` does)."""
 
     status: UorbStatus
     #: vehicle_status messages received so far

@@ -29,6 +29,7 @@ from tiltlink.log.schemas import JSON_SCHEMA_DIALECT, Schema
 WIRE_PROTOCOLS: dict[str, str] = {
     "mavlink": "One MAVLink frame as received or sent: the exact bytes and the decoded fields.",
     "zenoh": "One Zenoh sample as received from PX4 or sent to it: the CDR payload and its decoded uORB fields.",
+    "xrce": "One uXRCE-DDS sample (WRITE_DATA from PX4, DATA to it): the CDR body and its decoded uORB fields.",
 }
 WIRE_DIRECTIONS = ("in", "out")
 

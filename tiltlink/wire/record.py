@@ -15,7 +15,7 @@ from typing import Any, NamedTuple
 class WireRecord(NamedTuple):
     """One frame as it went over a link (``raw``) and as the link's codec decoded it (``fields``)."""
 
-    protocol: str  # "mavlink", "zenoh": a key of tiltlink.log.wire_schema.WIRE_PROTOCOLS
+    protocol: str  # "mavlink", "zenoh", "xrce": a key of tiltlink.log.wire_schema.WIRE_PROTOCOLS
     msgid: int  # message id (0 for uORB topics)
     name: str  # message name or uORB topic, e.g. "HIL_ACTUATOR_CONTROLS", "/fmu/out/vehicle_odometry"
     sysid: int  # sender's system id

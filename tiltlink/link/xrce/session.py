@@ -8,8 +8,9 @@ What it answers, as the notes on PX4 observed it and the DDS-XRCE 1.0 standard s
 - every CREATE (participant by XML, reference or binary; topic, publisher, subscriber, data writer / reader,
   requester / replier): STATUS OK on the reliable stream, one reply message per request message;
 - DELETE of the client (0xFFFE): STATUS on the session-control stream, the session ends;
-- TIMESTAMP: TIMESTAMP_REPLY with the agent's time; reliable messages: ACKNACK at once, HEARTBEAT from PX4:
-  ACKNACK, ACKNACK from PX4: the messages it asks for again; FRAGMENTs reassembled (bounded);
+- TIMESTAMP: TIMESTAMP_REPLY with the agent's time (or the client's own, ``echo_client_clock``);
+- reliable messages: ACKNACK at once, HEARTBEAT from PX4: ACKNACK, ACKNACK from PX4: the messages it asks for
+  again; FRAGMENTs reassembled (bounded);
 - READ_DATA: remembered per topic, so that ``publish`` sends DATA with that request id on that stream;
 - WRITE_DATA: ``SampleReceived`` with the topic name found from PX4's CREATEs (ids are build-specific).
 
@@ -73,8 +74,11 @@ class SessionOutput:
 class AgentSession:
     """One PX4 client at a time. ``address``: whatever identifies the sender (e.g. a UDP (host, port))."""
 
-    def __init__(self, max_reassembled: int = 64 * 1024) -> None:
+    def __init__(self, max_reassembled: int = 64 * 1024, echo_client_clock: bool = False) -> None:
         self.max_reassembled = max_reassembled
+        #: answer TIMESTAMP with the client's own time (offset about -RTT/2): PX4's samples then keep PX4's clock
+        #: instead of moving with every re-sync of its filter
+        self.echo_client_clock = echo_client_clock
         self.address: Hashable | None = None
         self.client_key: bytes | None = None
         self.session_id = 0
@@ -219,7 +223,8 @@ class AgentSession:
             if payload.object_id == AGENT_OBJECT:
                 out.replies.append(self._control([Info(payload.request_id, implementation_status=1)]))
         elif isinstance(payload, Timestamp):
-            out.replies.append(self._control([timestamp_reply(payload, now_ns, now_ns)]))
+            t_ns = payload.transmit.to_ns() if self.echo_client_clock else now_ns
+            out.replies.append(self._control([timestamp_reply(payload, t_ns, t_ns)]))
         elif isinstance(payload, Create):
             replies.append(self._create(payload, out))
         elif isinstance(payload, ReadData):

@@ -1,7 +1,8 @@
 """``ZenohLink``: the ``VehicleLink`` to PX4 over its Zenoh uORB bridge (PX4 main; experimental since v1.16).
 
 Set points go as PX4's uORB set-point topics with ``offboard_control_mode`` saying which
-(``tiltlink.link.zenoh.setpoints``). Mode and arming go as
+(``tiltlink.link.uorb_setpoints``; ``motors`` with the collective thrust on ``vehicle_thrust_setpoint`` beside
+``actuator_motors``, for PX4's land detector). Mode and arming go as
 ``vehicle_command`` (176, 400) answered on ``vehicle_command_ack``.
 
 Samples arrive on Zenoh's threads: the callbacks only queue ``(topic, payload, attachment)``; ``poll`` decodes
@@ -29,19 +30,14 @@ from tiltlink.link.handshake_driver import run_step
 from tiltlink.link.rates import RateMeter
 from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.uorb_commands import SOURCE_SYSTEM, CommandFields, UorbCommandChannel
+from tiltlink.link.uorb_setpoints import OFFBOARD_CONTROL_MODE, UorbSetpoints, setpoint_topics
+from tiltlink.link.uorb_telemetry import NAV_STATE_NAMES, UorbTelemetry
 from tiltlink.link.vehicle import Commands, Tick
 from tiltlink.link.wire_tap import WireTap
 from tiltlink.link.zenoh.session import open_session, parse_locator
-from tiltlink.link.zenoh.setpoints import (
-    OFFBOARD_CONTROL_MODE,
-    SETPOINT_TOPICS,
-    offboard_control_mode,
-    setpoint_samples,
-)
-from tiltlink.link.zenoh.telemetry import NAV_STATE_NAMES, ZenohTelemetry
 from tiltlink.px4.handshake import ARM, DISARM, OFFBOARD
 from tiltlink.px4.units import allocator_units
-from tiltlink.wire.cdr import CdrError, Layout
+from tiltlink.wire.cdr import CDR_LE_HEADER, CdrError, Layout
 from tiltlink.wire.record import WireEvent, WireRecord
 from tiltlink.wire.uorb import values
 from tiltlink.wire.zenoh_names import ZENOH_TOPICS, Endpoint, parse_token, ros_type, token_key
@@ -81,9 +77,9 @@ class ZenohLink:
         control_rate: float = 250.0,
         lockstep: bool = False,
         config_file: str | None = None,
+        thrust_hint: bool = True,
     ) -> None:
-        if output not in SETPOINT_TOPICS:
-            raise ValueError(f"unknown output mode {output!r}; choose one of {', '.join(SETPOINT_TOPICS)}")
+        setpoint_topics(output)  # ValueError for an unknown output mode
         self.output = output
         self.url = url
         self.locator = parse_locator(url)
@@ -96,7 +92,8 @@ class ZenohLink:
         self.congestion = zenoh.CongestionControl.BLOCK if lockstep else zenoh.CongestionControl.DROP
         self.encoder = SetpointEncoder(output, geometry, max_rate, torque_units=allocator_units(geometry))
         self.waiting_for = f"PX4's topics and a vehicle_status from system {target_system}"
-        self.telemetry = ZenohTelemetry(max_age=max_age, limits=limits)
+        self.setpoints = UorbSetpoints(output, _LAYOUTS, geometry.thrust_model_factor, thrust_hint)
+        self.telemetry = UorbTelemetry(max_age=max_age, limits=limits)
         self.meter = RateMeter()
         self.ignored = 0
         self.bad = 0  # payloads that did not decode
@@ -132,7 +129,7 @@ class ZenohLink:
             self._subs.append(s.declare_subscriber(key, self._sample_handler(t.name)))
         deadline = time.monotonic() + timeout
         needed = (*REQUIRED_OUT, "/fmu/in/offboard_control_mode", "/fmu/in/vehicle_command",
-                  *SETPOINT_TOPICS[self.output])  # fmt: skip
+                  *self.setpoints.topics)  # fmt: skip
         where = f"{self.url} (domain {self.domain}{', tiltlink is the router' if self.router else ''})"
         while True:
             self.poll(0.01)
@@ -154,7 +151,7 @@ class ZenohLink:
                     )
                 others = f" (vehicle_status came from system {st.system_id}: check --target-system)" if st.t > 0 else ""
                 raise HeartbeatTimeout(f"no vehicle_status from system {self.target_system} on {where}{others}")
-        for topic in ("/fmu/in/offboard_control_mode", "/fmu/in/vehicle_command", *SETPOINT_TOPICS[self.output]):
+        for topic in ("/fmu/in/offboard_control_mode", "/fmu/in/vehicle_command", *self.setpoints.topics):
             self._pubs[topic] = s.declare_publisher(self.endpoints[topic].key, congestion_control=self.congestion)
         zid = self.endpoints["/fmu/out/vehicle_status"].zid
         return f"vehicle_status from system {self.target_system} (PX4 zid {zid}) on {where}"
@@ -233,30 +230,19 @@ class ZenohLink:
                     self.ignored += 1  # another PX4 on the domain
                     continue
             try:
-                if topic == "/fmu/out/vehicle_odometry":
-                    tel.odometry(self._codecs[topic].unpack(payload), now)
-                elif topic == "/fmu/out/vehicle_attitude":
-                    tel.attitude_sample(self._codecs[topic].unpack(payload), now)
-                elif topic == "/fmu/out/vehicle_angular_velocity":
-                    tel.angular_velocity(self._codecs[topic].unpack(payload), now)
-                elif topic == "/fmu/out/vehicle_status":
-                    d = self._codecs[topic].decode(payload)
-                    if int(d["system_id"]) != self.target_system:
-                        self.ignored += 1  # another vehicle on the same domain
-                        continue
-                    if self.gid is None and gid is not None:
-                        self.gid = gid
-                    tel.vehicle_status(d)
-                    self._watch_failsafe()
-                elif topic == "/fmu/out/vehicle_land_detected":
-                    tel.land_detected(self._codecs[topic].decode(payload))
-                elif topic == "/fmu/out/vehicle_command_ack":
-                    d = self._codecs[topic].decode(payload)
-                    if d["target_system"] in (SOURCE_SYSTEM, 0):
-                        tel.command_ack(d)
+                if payload[:2] != CDR_LE_HEADER[:2]:
+                    raise CdrError(f"{topic}: encapsulation {payload[:2].hex()} is not CDR little endian (0001)")
+                ours = tel.take(topic, self._codecs[topic], payload, now, self.target_system, offset=4)
             except CdrError:
                 self.bad += 1
                 continue
+            if topic == "/fmu/out/vehicle_status":
+                if not ours:
+                    self.ignored += 1  # another vehicle on the same domain
+                    continue
+                if self.gid is None and gid is not None:
+                    self.gid = gid
+                self._watch_failsafe()
             self._last_alive = now
             self.meter.add(topic, now)
             if tap is not None:
@@ -322,10 +308,10 @@ class ZenohLink:
 
     def send_setpoint(self, commands: Commands, time_usec: int, armed: bool) -> None:
         if self._sent % self.ocm_every == 0:
-            self._put(OFFBOARD_CONTROL_MODE, offboard_control_mode(self.output, time_usec), time_usec)
+            self._put(OFFBOARD_CONTROL_MODE, CDR_LE_HEADER + self.setpoints.offboard_control_mode(time_usec), time_usec)
         self._sent += 1
-        for topic, payload in setpoint_samples(self.output, commands, time_usec):
-            self._put(topic, payload, time_usec)
+        for topic, body in self.setpoints.samples(commands, time_usec):
+            self._put(topic, CDR_LE_HEADER + body, time_usec)
 
     def keepalive(self) -> None:
         """Nothing to send: PX4 sees us through the set-point stream (offboard_control_mode)."""

@@ -1,9 +1,12 @@
-"""PX4's uORB telemetry over Zenoh decoded into the link-neutral ``TelemetryState`` (NED/FRD converted there).
+"""PX4's uORB telemetry decoded into the link-neutral ``TelemetryState`` (NED/FRD converted there), for every
+wire that carries PX4's uORB messages (its Zenoh bridge, its uXRCE-DDS bridge): the links decode the bytes with
+their layouts, this module reads the values.
 
 Sources: ``vehicle_odometry`` (position, velocity, attitude, body rates: the pose of PX4's estimator), then
 ``vehicle_attitude`` when its sample is newer (PX4 publishes it twice as often), ``vehicle_angular_velocity``
-(body rates) when PX4 publishes it. Message time is each message's ``timestamp_sample`` [us] on PX4's clock.
-Also kept: ``vehicle_status`` (arming, nav_state, failsafe, pre-flight checks, system id),
+(body rates) when PX4 publishes it, ``vehicle_local_position`` (position and velocity) when its sample is newer
+than the odometry's and every part of it is valid. Message time is each message's ``timestamp_sample`` [us] on
+PX4's clock. Also kept: ``vehicle_status`` (arming, nav_state, failsafe, pre-flight checks, system id),
 ``vehicle_land_detected`` and ``vehicle_command_ack`` results.
 """
 
@@ -12,6 +15,8 @@ from __future__ import annotations
 import math
 
 from tiltlink.link.state import TelemetryLimits, TelemetryState
+from tiltlink.link.uorb_commands import SOURCE_SYSTEM
+from tiltlink.wire.cdr import Buffer, Layout
 from tiltlink.wire.frames import rotate_frd_to_ned
 from tiltlink.wire.uorb.values import NAV_STATE_NAMES
 
@@ -34,8 +39,9 @@ class VehicleStatus:
         self.system_id = 0
 
 
-class ZenohTelemetry(TelemetryState):
-    """A ``TelemetryState`` fed by PX4's uORB messages (flat CDR values, see ``cdr.Codec.unpack``)."""
+class UorbTelemetry(TelemetryState):
+    """A ``TelemetryState`` fed by PX4's uORB messages: flat values in field order (``cdr.Layout.unpack_body``)
+    for the pose messages, ``{field: value}`` dicts for the others."""
 
     def __init__(self, max_age: float = 0.05, unit_tol: float = 1e-3, limits: TelemetryLimits | None = None) -> None:
         super().__init__(max_age, unit_tol, limits)
@@ -45,6 +51,34 @@ class ZenohTelemetry(TelemetryState):
         self.acks: dict[int, int] = {}  # command -> newest result
         self._w_frd: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self._t_rates = -math.inf  # sample time of the rates in use [s]
+
+    def take(self, topic: str, layout: Layout, data: Buffer, now: float, target_system: int, offset: int = 0) -> bool:
+        """One sample of ROS topic ``topic`` whose body starts at ``offset`` of ``data``, decoded with ``layout``;
+        False when it is not ours (another system's vehicle_status, an ack for another source) or not a topic
+        read here. Raises CdrError for a body shorter than the layout."""
+        if topic == "/fmu/out/vehicle_odometry":
+            self.odometry(layout.unpack_body(data, offset), now)
+        elif topic == "/fmu/out/vehicle_attitude":
+            self.attitude_sample(layout.unpack_body(data, offset), now)
+        elif topic == "/fmu/out/vehicle_angular_velocity":
+            self.angular_velocity(layout.unpack_body(data, offset), now)
+        elif topic == "/fmu/out/vehicle_local_position":
+            self.local_position(layout.decode_body(data, offset), now)
+        elif topic == "/fmu/out/vehicle_status":
+            d = layout.decode_body(data, offset)
+            if int(d["system_id"]) != target_system:
+                return False
+            self.vehicle_status(d)
+        elif topic == "/fmu/out/vehicle_land_detected":
+            self.land_detected(layout.decode_body(data, offset))
+        elif topic == "/fmu/out/vehicle_command_ack":
+            d = layout.decode_body(data, offset)
+            if d["target_system"] not in (SOURCE_SYSTEM, 0):
+                return False
+            self.command_ack(d)
+        else:
+            return False
+        return True
 
     def odometry(self, v: tuple, now: float) -> bool:
         """VehicleOdometry; True when it gave a new attitude sample (the control trigger)."""
@@ -92,6 +126,18 @@ class ZenohTelemetry(TelemetryState):
             self._w_frd, self._t_rates = (v[2], v[3], v[4]), t
             self.rates(self._w_frd)
 
+    def local_position(self, d: dict, now: float) -> bool:
+        """VehicleLocalPosition: position and velocity (NED) when newer than the odometry's and all valid."""
+        t = d["timestamp_sample"] * 1e-6
+        if not (t > self.t_pos and d["xy_valid"] and d["z_valid"] and d["v_xy_valid"] and d["v_z_valid"]):
+            return False
+        self.position((d["x"], d["y"], d["z"]), (d["vx"], d["vy"], d["vz"]))
+        self.stamp_position(t, now)
+        if t > self.t_clock:
+            self.t_clock = t
+        self.note_first_samples()
+        return True
+
     def vehicle_status(self, d: dict) -> None:
         s = self.status
         self.n_status += 1
@@ -109,4 +155,4 @@ class ZenohTelemetry(TelemetryState):
         self.acks[int(d["command"])] = int(d["result"])
 
 
-__all__ = ["NAV_STATE_NAMES", "VehicleStatus", "ZenohTelemetry"]
+__all__ = ["NAV_STATE_NAMES", "UorbTelemetry", "VehicleStatus"]
