@@ -17,6 +17,7 @@ from tiltlink import __version__
 from tiltlink.app.console import err
 from tiltlink.app.signals import exit_on_sigterm
 from tiltlink.log.live import DEFAULT_PORT
+from tiltlink.wire.uorb import PX4_VERSIONS
 
 LAZY = {
     "review": "tiltlink.review.report",
@@ -102,8 +103,21 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="URL",
         default=None,
         help="pymavlink connection string (default udpin:127.0.0.1:14540 for PX4, "
-        "tcp:127.0.0.1:4560 for --output motors), or zenoh:LOCATOR for PX4's Zenoh bridge "
-        "(e.g. zenoh:tcp/127.0.0.1:7447)",
+        "tcp:127.0.0.1:4560 for --output motors), zenoh:LOCATOR for PX4's Zenoh bridge "
+        "(e.g. zenoh:tcp/127.0.0.1:7447), or xrce:udp:HOST:PORT to be the agent of PX4's uXRCE-DDS client "
+        "(e.g. xrce:udp:0.0.0.0:8888, PX4 v1.14+)",
+    )
+    run.add_argument(
+        "--px4-version",
+        choices=PX4_VERSIONS,
+        default=None,
+        help="uXRCE-DDS: PX4's message layouts of this version (default: from PX4's topic names and services)",
+    )
+    run.add_argument(
+        "--no-thrust-hint",
+        action="store_true",
+        help="Zenoh / uXRCE-DDS, --output motors: do not send vehicle_thrust_setpoint beside actuator_motors (PX4's "
+        "land detector then reads zero throttle and, without a distance sensor, disarms in the air)",
     )
     run.add_argument(
         "--zenoh-domain", type=int_in(0, 232), default=0, metavar="N", help="Zenoh: PX4's ZENOH_DOMAIN_ID (0)"
@@ -180,10 +194,10 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--realtime", action="store_true", help="pace by the wall clock instead of lockstep")
     demo.add_argument(
         "--link",
-        choices=("mavlink", "zenoh"),
+        choices=("mavlink", "zenoh", "xrce"),
         default="mavlink",
         help="mavlink (default): the SITL's HIL / MAVLink roles; zenoh: the SITL's PX4 Zenoh bridge and a router "
-        "in this process",
+        "in this process; xrce: the SITL's PX4 uXRCE-DDS client with this process as its agent",
     )
     demo.add_argument("--config", metavar="FILE", default=None, help="vehicle (default configs/hummingbird.toml)")
     demo.add_argument(

@@ -6,8 +6,10 @@ summary. Lockstep by default (``--realtime``: paced by the wall clock).
 ``python -m sitl autopilot`` with the px4-1.13 / px4-1.14 profile and fly through the offboard handshake.
 ``--link zenoh`` starts the autopilot role with its Zenoh bridge instead (PX4 main) and flies any of the three
 outputs to it as PX4 takes them over Zenoh (actuator_motors, thrust + torque, rates) through a Zenoh router that
-this process runs. ``--signing`` (rates, torque-thrust) signs the MAVLink link both ways with a fresh random key in
-a temporary file. The subprocess is always stopped by its PID.
+this process runs. ``--link xrce`` starts the autopilot role as PX4's uXRCE-DDS client of this process, the agent,
+on a free UDP port (the same three outputs; PX4's land detector runs in the SITL). ``--signing`` (rates,
+torque-thrust) signs the MAVLink link both ways with a fresh random key in a temporary file. The subprocess is
+always stopped by its PID.
 """
 
 from __future__ import annotations
@@ -41,10 +43,11 @@ def run_demo(args: argparse.Namespace, argv: Sequence[str]) -> int:
         return 2
     output = args.output or "motors"
     zenoh = args.link == "zenoh"
-    if args.signing and (zenoh or output == "motors"):
+    xrce = args.link == "xrce"
+    if args.signing and (zenoh or xrce or output == "motors"):
         err("--signing is MAVLink signing with the SITL's autopilot role: use --output rates or torque-thrust")
         return 2
-    rate = args.rate or (1000.0 if output == "motors" and not zenoh else 250.0)
+    rate = args.rate or (1000.0 if output == "motors" and not (zenoh or xrce) else 250.0)
     lockstep = not args.realtime
     if zenoh:
         # the SITL plays PX4 with its Zenoh bridge, a client of the router that this process embeds (as tiltlink
@@ -55,6 +58,14 @@ def run_demo(args: argparse.Namespace, argv: Sequence[str]) -> int:
         if lockstep:
             sitl_argv.append("--lockstep")
         connect = f"zenoh:tcp/127.0.0.1:{router_port}"
+    elif xrce:
+        # the SITL plays PX4's uXRCE-DDS client pinging this process, its agent, every 2 s until it answers
+        agent_port = free_udp_port()
+        sitl_argv = ["autopilot", "--link", "xrce", "--config", config_path, "--agent", f"127.0.0.1:{agent_port}",
+                     "--rate", f"{rate:g}"]  # fmt: skip
+        if lockstep:
+            sitl_argv.append("--lockstep")
+        connect = f"xrce:udp:127.0.0.1:{agent_port}"
     elif output == "motors":
         sitl_argv = ["sim", "--config", config_path, "--port", "0", "--rate", f"{rate:g}", "--max-wall", "120"]
         if args.realtime:
@@ -93,7 +104,7 @@ def run_demo(args: argparse.Namespace, argv: Sequence[str]) -> int:
         sitl_argv += ["--signing-key", key_file]
     sitl = SitlProcess(sitl_argv)
     try:
-        if not zenoh:  # over Zenoh the SITL reports ready only once our router runs: the bridge waits for it
+        if not (zenoh or xrce):  # the SITL's uORB roles need our router / agent first: the bridge waits for them
             try:
                 port = sitl.wait_ready()
             except RuntimeError as exc:
@@ -110,7 +121,7 @@ def run_demo(args: argparse.Namespace, argv: Sequence[str]) -> int:
             allocation=args.allocation,
             max_age=args.max_age,
             grace=args.grace,
-            heartbeat_timeout=10.0,
+            heartbeat_timeout=20.0 if xrce else 10.0,  # PX4's client syncs its clock for 6 s before its topics
             signing_key=signing_key,
         )
         extra: dict[str, Any] = {"sitl": " ".join(sitl_argv)}

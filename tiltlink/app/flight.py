@@ -64,10 +64,17 @@ def make_recorder(args: argparse.Namespace, scenario: str, meta: dict[str, str])
     return Recorder(path, meta, mirror=live), path
 
 
-def link_options_error(args: argparse.Namespace, zenoh: bool) -> str | None:
-    """Why ``--signing-key`` / ``--zenoh-config`` do not fit the chosen link (None if they do)."""
+def link_options_error(args: argparse.Namespace, zenoh: bool, xrce: bool = False) -> str | None:
+    """Why ``--signing-key`` / ``--zenoh-config`` / ``--px4-version`` / ``--no-thrust-hint`` do not fit the chosen
+    link (None if they do)."""
     if args.signing_key is not None and zenoh:
         return "--signing-key signs MAVLink; over Zenoh use --zenoh-config (TLS, access control)"
+    if args.signing_key is not None and xrce:
+        return "--signing-key signs MAVLink; PX4's uXRCE-DDS bridge has no signing"
+    if getattr(args, "px4_version", None) is not None and not xrce:
+        return "--px4-version picks uXRCE-DDS message layouts: it needs --connect xrce:udp:HOST:PORT"
+    if getattr(args, "no_thrust_hint", False) and not (zenoh or xrce):
+        return "--no-thrust-hint is for PX4's uORB bridges: it needs --connect zenoh:... or xrce:..."
     if args.signing_key is not None and args.output == "motors":
         return ("--signing-key is for the MAVLink link to an autopilot (--output rates or torque-thrust); "
                 "PX4's simulator link (--output motors) is not signed")  # fmt: skip
@@ -85,13 +92,14 @@ def params_file_for(log_path: str) -> str:
 def run_command(args: argparse.Namespace, argv: Sequence[str]) -> int:
     """``tiltlink run``: one mission through the bridge against PX4 or a simulator."""
     zenoh = bool(args.connect) and args.connect.startswith("zenoh:")
+    xrce = bool(args.connect) and args.connect.startswith("xrce:")
     if args.connect is not None and not args.connect.strip():
         err("--connect: empty connection string (give one, or leave the option out for the default)")
         return 2
     if args.lockstep and args.realtime:
         err("--lockstep and --realtime exclude each other")
         return 2
-    problem = link_options_error(args, zenoh)
+    problem = link_options_error(args, zenoh, xrce)
     if problem:
         err(problem)
         return 2
@@ -127,7 +135,7 @@ def run_command(args: argparse.Namespace, argv: Sequence[str]) -> int:
         output=args.output,
         connect=args.connect,
         rate=args.rate,
-        lockstep=args.lockstep or (args.output == "motors" and not args.realtime and not zenoh),
+        lockstep=args.lockstep or (args.output == "motors" and not args.realtime and not (zenoh or xrce)),
         law=args.law,
         allocation=args.allocation,
         max_age=args.max_age,
@@ -143,6 +151,8 @@ def run_command(args: argparse.Namespace, argv: Sequence[str]) -> int:
         embed_router=not args.no_router,
         signing_key=signing_key,
         zenoh_config=args.zenoh_config,
+        px4_version=args.px4_version,
+        thrust_hint=not args.no_thrust_hint,
         vehicle_check=not args.skip_vehicle_check,
         px4_rate_gains=args.px4_rate_gains,
     )

@@ -156,8 +156,8 @@ class XrceLink:
     def request_telemetry(self, rate_hz: float, tick: Tick) -> list[str]:
         if "/fmu/out/vehicle_angular_velocity" not in self.agent.topics.dds:
             return [
-                "PX4 does not bridge vehicle_angular_velocity over uXRCE-DDS: body rates come from vehicle_odometry "
-                f"({self.meter.rate('/fmu/out/vehicle_odometry'):.0f} Hz)"
+                "PX4 does not bridge vehicle_angular_velocity over uXRCE-DDS (not in its default topics): body "
+                "rates come from vehicle_odometry"
             ]
         return []
 
