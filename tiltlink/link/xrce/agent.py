@@ -75,7 +75,6 @@ class Agent:
             except (OSError, ValueError):
                 return []
         samples: list[tuple[str, Layout, bytes]] = []
-        session = self.session
         for _ in range(_DRAIN):
             try:
                 data, addr = sock.recvfrom(65535)
@@ -83,23 +82,30 @@ class Agent:
                 break
             except OSError:  # ICMP port unreachable from an earlier send
                 continue
-            self.datagrams_in += 1
-            ignored = session.ignored
-            out = session.receive(data, addr, time.monotonic_ns())
-            self.send(out.replies, addr)
-            if session.ignored != ignored:
-                self.ignored += session.ignored - ignored
-            elif session.connected and addr == session.address:
-                self.last_alive = time.monotonic()
-            for event in out.events:
-                if isinstance(event, SampleReceived):
-                    sample = self._sample(event.topic, event.body)
-                    if sample is not None:
-                        samples.append(sample)
-                else:
-                    self._event(event, addr)
-        if session.connected:
-            self.send(session.tick(time.monotonic_ns()), session.address)
+            samples += self.handle(data, addr)
+        if self.session.connected:
+            self.send(self.session.tick(time.monotonic_ns()), self.session.address)
+        return samples
+
+    def handle(self, data: bytes, addr: Hashable) -> list[tuple[str, Layout, bytes]]:
+        """One datagram from ``addr``: answered (``send``), its samples of ``needed`` topics returned."""
+        session = self.session
+        self.datagrams_in += 1
+        ignored = session.ignored
+        out = session.receive(data, addr, time.monotonic_ns())
+        self.send(out.replies, addr)
+        if session.ignored != ignored:
+            self.ignored += session.ignored - ignored
+        elif session.connected and addr == session.address:
+            self.last_alive = time.monotonic()
+        samples: list[tuple[str, Layout, bytes]] = []
+        for event in out.events:
+            if isinstance(event, SampleReceived):
+                sample = self._sample(event.topic, event.body)
+                if sample is not None:
+                    samples.append(sample)
+            else:
+                self._event(event, addr)
         return samples
 
     def _event(self, event: object, addr: Hashable) -> None:

@@ -39,7 +39,7 @@ from tiltlink.link.wire_tap import WireTap
 from tiltlink.link.xrce.agent import Agent
 from tiltlink.px4.handshake import ARM, DISARM, OFFBOARD
 from tiltlink.px4.units import allocator_units
-from tiltlink.wire.cdr import CdrError
+from tiltlink.wire.cdr import CdrError, Layout
 from tiltlink.wire.record import WireEvent, WireRecord
 from tiltlink.wire.uorb import values
 from tiltlink.wire.uorb.topics import TELEMETRY_TOPICS
@@ -163,9 +163,13 @@ class XrceLink:
 
     # -- receiving -------------------------------------------------------------------------------------------
     def poll(self, timeout: float) -> int:
+        return self.take_samples(self.agent.receive(timeout))
+
+    def take_samples(self, samples: Sequence[tuple[str, Layout, bytes]]) -> int:
+        """Decode PX4's samples (``Agent.receive`` / ``Agent.handle``) into the telemetry; returns those accepted."""
         now = time.monotonic()
         tel, tap, n = self.telemetry, self.tap, 0
-        for topic, layout, body in self.agent.receive(timeout):
+        for topic, layout, body in samples:
             try:
                 ours = tel.take(topic, layout, body, now, self.target_system)
             except CdrError:
