@@ -149,10 +149,10 @@ def test_trace_from_log_keeps_the_scenario_phase_only() -> None:
 
 
 @pytest.mark.e2e
-@pytest.mark.parametrize("link", ["mavlink", "zenoh"])
+@pytest.mark.parametrize("link", ["mavlink", "zenoh", "xrce"])
 def test_through_a_link_matches_in_process(link: str) -> None:
     """One short case through the bridge and the SITL (lockstep, 250 Hz) against the in-process loop: over MAVLink
-    the simulator role, over Zenoh the autopilot role with PX4's Zenoh bridge (actuator_motors)."""
+    the simulator role, over Zenoh and uXRCE-DDS the autopilot role with PX4's bridge (actuator_motors)."""
     from tiltlink.control.controller import ControllerOptions
     from tiltlink.control.reference import Step
     from tiltlink.experiments.common import DEFAULT_CONFIG, load

@@ -19,9 +19,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("name", choices=EXPERIMENTS)
     p.add_argument(
         "--through",
-        choices=("process", "mavlink", "zenoh"),
+        choices=("process", "mavlink", "zenoh", "xrce"),
         default="process",
-        help="process (default): core + SITL dynamics in one process; mavlink / zenoh: through the bridge against "
+        help="process (default): core + SITL dynamics in one process; mavlink / zenoh / xrce: through the bridge "
+        "against "
         "the SITL over that link (recovery and flip)",
     )
     p.add_argument("--plot", metavar="PNG", help="draw the paper-style figure (needs matplotlib)")

@@ -1,4 +1,4 @@
-"""``--through mavlink|zenoh``: the same closed loop, but through the bridge against the SITL in lockstep.
+"""``--through mavlink|zenoh|xrce``: the same closed loop, but through the bridge against the SITL in lockstep.
 
 Each case starts a built-in SITL role as a child process on a free port and flies a
 :class:`tiltlink.control.reference.Mission` around the case's scenario with :class:`tiltlink.bridge.flight.Bridge`
@@ -7,7 +7,9 @@ in ``motors`` output mode at 1 kHz, keeping what the bridge logs (the recorder t
 - ``mavlink``: the simulator role (``python -m sitl sim``, PX4's HIL protocol on TCP, one physics step per
   HIL_ACTUATOR_CONTROLS);
 - ``zenoh``: the autopilot role with PX4's Zenoh bridge (``python -m sitl autopilot --link zenoh --lockstep``,
-  actuator_motors in OFFBOARD, one physics step per set point), a client of the router the bridge embeds.
+  actuator_motors in OFFBOARD, one physics step per set point), a client of the router the bridge embeds;
+- ``xrce``: the autopilot role as PX4's uXRCE-DDS client (``python -m sitl autopilot --link xrce --lockstep``,
+  actuator_motors + the thrust hint in OFFBOARD, one physics step per set point) of the bridge, its agent.
 
 The scenario phase of that log becomes a :class:`~tiltlink.experiments.runner.Trace` with t = 0 at the
 scenario start, so the metrics and claims are computed by exactly the same code as in-process.
@@ -131,24 +133,31 @@ def run_vehicle_through(
     config_path: str | Path,
     rate: float = RATE,
 ) -> Trace:
-    """Fly ``scenario`` (inside a Mission) through the bridge over ``link`` ("mavlink" or "zenoh") in lockstep."""
+    """Fly ``scenario`` (inside a Mission) through the bridge over ``link`` ("mavlink", "zenoh", "xrce") in
+    lockstep."""
     from tiltlink.bridge.flight import Bridge
     from tiltlink.bridge.options import BridgeOptions
-    from tiltlink.experiments.sitl_process import SitlProcess, free_tcp_port
+    from tiltlink.experiments.sitl_process import SitlProcess, free_tcp_port, free_udp_port
     from tiltlink.link.factory import make_link
 
-    if link not in ("mavlink", "zenoh"):
-        raise ValueError(f"--through {link!r}: choose process, mavlink or zenoh")
+    if link not in ("mavlink", "zenoh", "xrce"):
+        raise ValueError(f"--through {link!r}: choose process, mavlink, zenoh or xrce")
     mission = Mission(scenario, takeoff=1.5, settle=1.0, land=1.5)
     rec = MemoryRecorder()
     if link == "mavlink":
         argv = ["sim", "--config", str(config_path), "--port", "0", "--rate", f"{rate:g}", "--max-wall", "300"]
+    elif link == "xrce":
+        port = free_udp_port()
+        argv = ["autopilot", "--link", "xrce", "--config", str(config_path), "--agent", f"127.0.0.1:{port}",
+                "--rate", f"{rate:g}", "--lockstep"]  # fmt: skip
     else:
         port = free_tcp_port()
         argv = ["autopilot", "--link", "zenoh", "--config", str(config_path), "--connect", f"tcp/127.0.0.1:{port}",
                 "--retry", "0.2", "--rate", f"{rate:g}", "--lockstep"]  # fmt: skip
     with SitlProcess(argv) as sitl:
-        url = f"tcp:127.0.0.1:{sitl.wait_ready()}" if link == "mavlink" else f"zenoh:tcp/127.0.0.1:{port}"
+        url = {"mavlink": "", "zenoh": f"zenoh:tcp/127.0.0.1:{port}", "xrce": f"xrce:udp:127.0.0.1:{port}"}[link]
+        if link == "mavlink":
+            url = f"tcp:127.0.0.1:{sitl.wait_ready()}"
         opts = BridgeOptions(output="motors", connect=url, rate=rate, lockstep=True, heartbeat_timeout=20.0)
         bridge = Bridge(opts, lambda: make_link(opts, config.geometry), Controller(config, options), mission,
                         recorder=rec, say=lambda s: None)  # fmt: skip
@@ -156,6 +165,7 @@ def run_vehicle_through(
     plant = {
         "mavlink": "python -m sitl sim (HIL over TCP, lockstep)",
         "zenoh": "python -m sitl autopilot --link zenoh (PX4's Zenoh bridge, actuator_motors, lockstep)",
+        "xrce": "python -m sitl autopilot --link xrce (PX4's uXRCE-DDS client, actuator_motors, lockstep)",
     }[link]
     meta = {"plant": plant, "through": link, "rate_hz": rate}
     # recorded times are on the flight clock, the mission's on the clock since arming
