@@ -23,7 +23,8 @@ from tests.conftest import PYTHON, Proc
 from tiltlink.bridge import EXIT_HANDSHAKE, EXIT_PEER_LOST, Bridge, BridgeError, BridgeOptions
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller
-from tiltlink.control.reference import Mission, make_scenario
+from tiltlink.control.mission import Mission
+from tiltlink.control.scenarios import make_scenario
 from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
 from tiltlink.link.factory import make_link
 
