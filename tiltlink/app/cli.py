@@ -16,6 +16,8 @@ from collections.abc import Callable, Sequence
 from tiltlink import __version__
 from tiltlink.app.console import err
 from tiltlink.app.signals import exit_on_sigterm
+from tiltlink.data import DEFAULT_CONFIG
+from tiltlink.extras import EXTRAS, installed_extras
 from tiltlink.log.live import DEFAULT_PORT
 
 LAZY = {
@@ -88,9 +90,18 @@ def add_flight_arguments(ap: argparse.ArgumentParser, output_default: str | None
     ap.add_argument("--json", action="store_true", help="also print the summary as one JSON line (last on stdout)")
 
 
+def version_line() -> str:
+    """``tiltlink 0.1.0 (extras: sweep, plot; not installed: live)``."""
+    have = installed_extras()
+    missing = [e for e in EXTRAS if e not in have]
+    return (
+        f"tiltlink {__version__} (extras: {', '.join(have) or 'none'}; not installed: {', '.join(missing) or 'none'})"
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="tiltlink", description="PX4/MAVLink offboard bridge, tilt-prioritized control")
-    ap.add_argument("--version", action="version", version=f"tiltlink {__version__}")
+    ap.add_argument("--version", action="version", version=version_line())
     sub = ap.add_subparsers(dest="command", metavar="COMMAND")
     fmt = argparse.ArgumentDefaultsHelpFormatter
     run = sub.add_parser(
@@ -127,7 +138,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="MAVLink 2 signing: sign every frame and accept only correctly signed ones (FILE: 64 hex digits, or a "
         "passphrase hashed with SHA-256 as MAVProxy's 'signing setup' does). PX4 before v1.18 does not sign",
     )
-    run.add_argument("--config", metavar="FILE", default="configs/hummingbird.toml", help="vehicle and gains (TOML)")
+    run.add_argument(
+        "--config", metavar="FILE|NAME", default=DEFAULT_CONFIG, help="vehicle and gains: a TOML file or the name of "
+        "a bundled config (tiltlink configs lists them)",
+    )  # fmt: skip
     run.add_argument("--scenario", default="hover", help="hover, step, flip, reorient, or a CSV file (t,x,y,z,yaw)")
     run.add_argument(
         "--scenario-option",
@@ -185,12 +199,17 @@ def build_parser() -> argparse.ArgumentParser:
         help="mavlink (default): the SITL's HIL / MAVLink roles; zenoh: the SITL's PX4 Zenoh bridge and a router "
         "in this process",
     )
-    demo.add_argument("--config", metavar="FILE", default=None, help="vehicle (default configs/hummingbird.toml)")
+    demo.add_argument(
+        "--config", metavar="FILE|NAME", default=DEFAULT_CONFIG, help="vehicle: a TOML file or a bundled config's name"
+    )
     demo.add_argument(
         "--signing",
         action="store_true",
         help="MAVLink 2 signing on both sides with a fresh random key (a temporary file given to the SITL too); "
         "needs --output rates or torque-thrust",
+    )
+    sub.add_parser(
+        "configs", help="list the bundled vehicle configs (--config NAME): mass, arm, rotors, thrust, airframe"
     )
     for name in LAZY:
         sub.add_parser(name, help=f"{LAZY_HELP[name]} (tiltlink {name} --help)", add_help=False)
@@ -232,6 +251,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from tiltlink.app.demo import run_demo
 
             return run_demo(args, args_list)
+        if args.command == "configs":
+            from tiltlink.app.configs import configs_command
+
+            return configs_command()
         if args.command == "px4-params":
             from tiltlink.app.px4_params import restore_command
 

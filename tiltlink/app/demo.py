@@ -27,18 +27,17 @@ from tiltlink.bridge.options import BridgeOptions
 from tiltlink.control.config import ConfigError, load_config
 from tiltlink.control.controller import Controller, ControllerOptions
 from tiltlink.control.reference import Mission, make_scenario
-from tiltlink.experiments.sitl_process import ROOT, SitlProcess, free_tcp_port, free_udp_port
-
-DEFAULT_CONFIG = ROOT / "configs" / "hummingbird.toml"
+from tiltlink.data import DEFAULT_CONFIG
+from tiltlink.experiments.sitl_process import SitlProcess, free_tcp_port, free_udp_port
 
 
 def run_demo(args: argparse.Namespace, argv: Sequence[str]) -> int:
-    config_path = args.config or str(DEFAULT_CONFIG)
     try:
-        config = load_config(config_path)
+        config = load_config(args.config or DEFAULT_CONFIG)
     except (ConfigError, OSError) as exc:
         err(f"config: {exc}")
         return 2
+    config_path = config.path  # absolute: the SITL runs in another directory
     output = args.output or "motors"
     zenoh = args.link == "zenoh"
     if args.signing and (zenoh or output == "motors"):

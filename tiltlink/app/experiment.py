@@ -34,7 +34,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--markdown", metavar="MD", help="also write the claims and metrics as a Markdown table")
     p.add_argument("--quick", action="store_true", help="the reduced form used by the tests")
-    p.add_argument("--config", metavar="TOML", help="vehicle file (default configs/hummingbird.toml)")
+    p.add_argument("--config", metavar="FILE|NAME", help="vehicle file or bundled config name (default hummingbird)")
     p.add_argument("--record", metavar="DIR", default="logs/experiments", help="MCAP output directory")
     p.add_argument("--no-record", action="store_true", help="do not write MCAP files")
     p.add_argument("--realistic", action="store_true", help="flip: plant with 15 ms rotor lag and +10 %% inertia")

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from tiltlink.control.geometry import Geometry
 from tiltlink.control.laws import AttitudeGains
 from tiltlink.control.quat import Vec3
+from tiltlink.data import UnknownConfig, resolve_config
 from tiltlink.wire.vehicle_config import (
     LIMITS,
     ConfigError,
@@ -112,6 +113,12 @@ def parse_config(text: str, where: str = "<config>") -> VehicleConfig:
 
 
 def load_config(path: str | os.PathLike[str]) -> VehicleConfig:
-    """Load a vehicle config file; raises :class:`ConfigError` naming the file and the offending key."""
-    cfg = config_from_file(load_vehicle_file(path))
-    return dataclasses.replace(cfg, path=os.fspath(path))
+    """Load a vehicle file given by path or as a bundled config's name (``sih_quadx``); raises
+    :class:`ConfigError` naming the file and the offending key, or the bundled names when neither fits. The
+    config's ``path`` is the absolute one (the SITL child runs in another directory)."""
+    try:
+        resolved = resolve_config(path)
+    except UnknownConfig as exc:
+        raise ConfigError(str(exc)) from None
+    cfg = config_from_file(load_vehicle_file(resolved))
+    return dataclasses.replace(cfg, path=os.fspath(resolved))

@@ -8,8 +8,10 @@ from pathlib import Path
 from typing import Any
 
 from tiltlink.control.config import VehicleConfig, load_config
+from tiltlink.data import DEFAULT_CONFIG as DEFAULT_NAME
+from tiltlink.data import resolve_config
 
-DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "hummingbird.toml"
+DEFAULT_CONFIG = resolve_config(DEFAULT_NAME)
 
 
 @dataclass
@@ -43,8 +45,9 @@ def _safe(x: Any) -> Any:
 
 
 def config_path(path: str | Path | None = None) -> Path:
-    """The vehicle file to use: ``path`` or ``configs/hummingbird.toml``."""
-    return Path(path) if path else DEFAULT_CONFIG
+    """The vehicle file to use: ``path`` (a file or a bundled config's name) or the bundled hummingbird; raises
+    UnknownConfig (a ValueError) listing the bundled ones."""
+    return resolve_config(path) if path else DEFAULT_CONFIG
 
 
 def load(path: str | Path | None = None) -> tuple[VehicleConfig, Any]:

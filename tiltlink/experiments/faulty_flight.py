@@ -21,13 +21,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from tiltlink.data import CONFIGS_DIR
 from tiltlink.experiments.fault_proxy import FaultProxy, Faults
 from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
 
 __all__ = ["FlightResult", "faulty_flight"]
 
 ROOT = Path(__file__).resolve().parents[2]
-CONFIG = ROOT / "configs" / "hummingbird.toml"
+CONFIG = CONFIGS_DIR / "hummingbird.toml"
 
 
 @dataclass

@@ -25,14 +25,14 @@ from tiltlink.bridge import Bridge, BridgeOptions
 from tiltlink.control.config import VehicleConfig
 from tiltlink.control.controller import Controller, ControllerOptions, ControlOutput, VehicleState
 from tiltlink.control.reference import Mission, Reference, Step
+from tiltlink.data import CONFIGS_DIR
 from tiltlink.experiments.common import load
 from tiltlink.experiments.runner import run_vehicle
 from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
 from tiltlink.link.factory import make_link
 from tiltlink.log import NullRecorder
 
-ROOT = Path(__file__).resolve().parent.parent.parent
-CONFIG = ROOT / "configs" / "sih_quadx.toml"
+CONFIG = CONFIGS_DIR / "sih_quadx.toml"
 RATE = 250.0
 YAW_BAND_DEG = 5.0
 

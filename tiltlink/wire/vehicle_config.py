@@ -1,10 +1,10 @@
 """The vehicle file (``configs/*.toml``): its schema, its limits and one parser, for tiltlink and the SITL.
 
-Tables: ``[vehicle]`` (name, mass, inertia, gravity), ``[rotors]`` (layout, geometry, thrust limits, κ, lag,
-thrust curve), ``[attitude]`` / ``[position]`` (tiltlink's controller gains: known keys and limits checked here,
-which keys are required is tiltlink.control's), ``[sim]`` (the SITL's: handed over as a table, parsed by the SITL
-with :class:`TableReader`). Any other table, an unknown key, a value beyond its limit raises :class:`ConfigError`
-with one line, ``FILE: table.key: why``.
+Tables: ``[vehicle]`` (name, mass, inertia, gravity, the PX4 airframe it stands for), ``[rotors]`` (layout,
+geometry, thrust limits, κ, lag, thrust curve), ``[attitude]`` / ``[position]`` (tiltlink's controller gains:
+known keys and limits checked here, which keys are required is tiltlink.control's), ``[sim]`` (the SITL's: handed
+over as a table, parsed by the SITL with :class:`TableReader`). Any other table, an unknown key, a value beyond
+its limit raises :class:`ConfigError` with one line, ``FILE: table.key: why``.
 
 Every number is checked against its physical sanity limit, one rule per key (``LIMITS``):
 
@@ -99,7 +99,7 @@ LIMITS: dict[str, Limit] = {
 """The physical sanity limit of every number of ``[vehicle]``, ``[rotors]``, ``[attitude]``, ``[position]``."""
 
 _KEYS: dict[str, set[str]] = {
-    "vehicle": {"name", "mass", "inertia", "gravity"},
+    "vehicle": {"name", "mass", "inertia", "gravity", "px4_airframe"},
     "rotors": {"layout", "arm_length", "u_min", "u_max", "kappa", "time_constant", "thrust_model_factor"}
     | {"positions", "spin"},
     "attitude": {"kp_xy", "kd_xy", "kp_z", "kd_z", "sigma_xy", "zeta_xy", "sigma_z", "zeta_z"},
@@ -234,6 +234,7 @@ class VehicleFile:
     attitude: dict[str, float]  # the [attitude] keys given, checked against LIMITS
     position: dict[str, float]  # the [position] keys given, checked against LIMITS
     sim: dict[str, Any]  # the [sim] table as written (the SITL's)
+    px4_airframe: str = ""  # the PX4 airframe this vehicle stands for ("" = none); shown by ``tiltlink configs``
 
     def reader(self, table: str, data: dict[str, Any], allowed: set[str]) -> TableReader:
         """A reader for another table of this file (the SITL's [sim]), with the same error format."""
@@ -310,6 +311,7 @@ def parse_vehicle_text(text: str, where: str = "<config>") -> VehicleFile:
         attitude={k: gains["attitude"].number(k) for k in gains["attitude"].data},
         position={k: gains["position"].number(k) for k in gains["position"].data},
         sim=dict(doc.get("sim", {})),
+        px4_airframe=veh.string("px4_airframe", ""),
     )
 
 
