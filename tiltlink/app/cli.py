@@ -17,7 +17,7 @@ from tiltlink import __version__
 from tiltlink.app.console import err
 from tiltlink.app.signals import exit_on_sigterm
 from tiltlink.data import DEFAULT_CONFIG
-from tiltlink.extras import EXTRAS, installed_extras
+from tiltlink.extras import EXTRAS, installed_extras, missing_extra
 from tiltlink.log.live import DEFAULT_PORT
 
 LAZY = {
@@ -240,6 +240,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(args_list)
     if args.command is None:
         ap.print_help()
+        return 2
+    if getattr(args, "live", None) is not None and "live" not in installed_extras():  # before a SITL starts
+        err(str(missing_extra("live", "--live")))
         return 2
     exit_on_sigterm()
     try:

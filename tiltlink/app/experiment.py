@@ -10,6 +10,7 @@ from typing import Any
 
 from tiltlink.experiments import EXPERIMENTS, run_experiment
 from tiltlink.experiments.common import Result, load
+from tiltlink.extras import installed_extras, missing_extra
 
 DESCRIPTION = "the paper's experiments (Fig. 4-12) and a convergence sweep, with claims as numbers"
 
@@ -111,6 +112,9 @@ def format_cases(result: Result) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    if args.plot and "plot" not in installed_extras():  # before the experiment, not after it
+        print(f"tiltlink experiment: {missing_extra('plot', '--plot')}", file=sys.stderr)
+        return 2
     # progress: None = a bar on stderr when it is a terminal (tiltlink.progress); never with -q or --json
     progress = False if args.quiet or args.json else None
     options: dict[str, Any] = {"config": args.config, "through": args.through, "progress": progress}
@@ -144,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
                 from tiltlink.experiments.plots import plot
             plot(result, args.plot)
         except ImportError as exc:
-            print(f"tiltlink experiment: --plot needs matplotlib ({exc}); pip install matplotlib", file=sys.stderr)
+            print(f"tiltlink experiment: {exc}", file=sys.stderr)
             return 2
         except ValueError as exc:
             print(f"tiltlink experiment: {exc}", file=sys.stderr)

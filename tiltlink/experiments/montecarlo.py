@@ -19,16 +19,31 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
+import sys
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
-import numba
 import numpy as np
 
-from tiltlink.control import kernel
+from tiltlink.control import batch as vz
 from tiltlink.control.config import VehicleConfig
-from tiltlink.progress import bar
+from tiltlink.control.laws import AttitudeGains
+from tiltlink.extras import missing_extra
+from tiltlink.progress import bar, wrap
+
+try:  # the [sweep] extra; without it every chunk takes the NumPy path (the same numbers, bit for bit)
+    import numba
+
+    from tiltlink.control import kernel
+except ImportError:
+    numba = None
+    kernel = None  # type: ignore[assignment]
+
+NO_NUMBA = (
+    "tiltlink: numba is not installed: the sweep runs on the NumPy path (the same numbers, about 12x slower on "
+    "two cores); pip install 'tiltlink[sweep]'"
+)
 
 __all__ = [
     "DEFAULT_CHUNK",
@@ -38,7 +53,9 @@ __all__ = [
     "Plant",
     "Raw",
     "collect",
+    "compiled",
     "connect",
+    "integrate_numpy",
     "make_model",
     "run_cases",
     "run_chunk",
@@ -131,8 +148,53 @@ def make_model(cfg: VehicleConfig, horizon: float, dt: float, tol_deg: float) ->
     )
 
 
+def compiled() -> bool:
+    """Whether the compiled kernel is there (numba installed); else :func:`run_chunk` takes the NumPy path."""
+    return kernel is not None
+
+
+def integrate_numpy(model: Model, case: Case, q0: np.ndarray, w0: np.ndarray, progress: bool | None = False) -> Raw:
+    """The NumPy batch path (:mod:`tiltlink.control.batch`, all runs one array step at a time) of one case: the
+    reference the compiled kernel is held to, bit for bit. ``progress``: a bar of the steps (None: on a terminal)."""
+    kp_xy, kd_xy, kp_z, kd_z, *_ = model.ctl
+    gains = AttitudeGains(kp_xy, kd_xy, kp_z, kd_z)
+    arm, kappa, _, four_u_min, four_u_max = model.alloc[:5]
+    u_min, u_max = four_u_min / 4.0, four_u_max / 4.0  # exact: the model holds 4 u
+    law = vz.tilt_prioritized if case.law == "tilt" else vz.conventional
+    row = case.plant.row(model.inertia, model.dt)
+    j_plant, scale, (a_half, a_one) = row[0:3], row[3:6], row[6:8]
+    q, w = q0.copy(), w0.copy()
+    n, dt = len(q), model.dt
+    q_d = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+    f = np.full(n, model.thrust)
+    last_out = np.zeros(n)  # last time the run was outside the tolerance
+    last_red = np.zeros(n)  # ... the reduced attitude alone
+    tau_plant = np.zeros((n, 3))  # the lagged plant torque (rotors at hover at t = 0)
+    label = f"NumPy sweep, {case.law}{' + sat' if case.saturation else ''}"
+    for k in wrap(range(model.steps), label, progress, unit="step", miniters=max(1, model.steps // 100)):
+        tau = law(q, w, q_d, gains, model.inertia)
+        if case.saturation:
+            _, tau, _ = vz.allocate_plus(f, tau, arm, kappa, u_min, u_max)
+        c = scale * tau  # the plant's l and κ (9)
+        if a_one != 0.0:  # first-order rotor lag, exact along the step (as sitl.dynamics)
+            d = tau_plant - c
+            t1, tau_plant = tau_plant, c + a_one * d
+            q, w = vz.rk4_attitude_staged(q, w, t1, c + a_half * d, tau_plant, j_plant, dt)
+        else:
+            q, w = vz.rk4_attitude(q, w, c, j_plant, dt)
+        q_e = vz.attitude_error(q, q_d)
+        red_out = vz.reduced_angle(q_e) >= model.tol
+        out = red_out | (vz.yaw_angle(q_e) >= model.tol)
+        last_out[out] = (k + 1) * dt
+        last_red[red_out] = (k + 1) * dt
+    return Raw(q, w, last_out, last_red)
+
+
 def run_chunk(model: Model, case: Case, q0: np.ndarray, w0: np.ndarray, parallel: bool = False) -> Raw:
-    """Integrate the runs (q0, w0) of one case over the horizon with the compiled kernel; set point q_d = I."""
+    """Integrate the runs (q0, w0) of one case over the horizon with the compiled kernel (the NumPy path without
+    numba); set point q_d = I."""
+    if kernel is None:
+        return integrate_numpy(model, case, q0, w0)
     n = len(q0)
     q_d = np.zeros((n, 4))
     q_d[:, 0] = 1.0
@@ -180,6 +242,8 @@ def run_cases(
     """Every case on every initial condition: in-process, on the Dask scheduler at ``scheduler``, or on a local
     cluster of ``workers`` processes. ``progress``: a bar of the chunks done on stderr (None: on a terminal only,
     :mod:`tiltlink.progress`), in-process and on Dask alike."""
+    if kernel is None:
+        print(NO_NUMBA, file=sys.stderr)
     if scheduler is None and workers is None:
         return _in_process(model, cases, q0, w0, chunk, progress)
     with connect(scheduler, workers, timeout) as client:
@@ -214,8 +278,8 @@ def connect(scheduler: str | None, workers: int | None, timeout: float = 10.0) -
     one-thread processes (closed on exit). Raises :class:`ClusterError` (one line) if it cannot be had."""
     try:
         from distributed import Client, LocalCluster
-    except ImportError as exc:  # pragma: no cover - a declared dependency
-        raise ClusterError(f"--scheduler / --workers need dask.distributed ({exc}); pip install distributed") from None
+    except ImportError as exc:  # the [sweep] extra
+        raise ClusterError(str(missing_extra("sweep", "--scheduler / --workers", exc))) from None
     cluster = None
     if scheduler is not None:
         quiet = logging.getLogger("distributed")

@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from tiltlink.extras import missing_extra
+
 try:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 except ImportError as exc:  # pragma: no cover - depends on the environment
-    raise ImportError("matplotlib is not installed (pip install matplotlib, or pip install tiltlink[plot])") from exc
+    raise missing_extra("plot", "--plot", exc) from exc
 
 from tiltlink.experiments.common import Result
 from tiltlink.experiments.runner import Trace

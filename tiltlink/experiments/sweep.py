@@ -22,9 +22,17 @@ import numpy as np
 
 from tiltlink.control import batch as vz
 from tiltlink.experiments.common import Result, load
-from tiltlink.experiments.montecarlo import DEFAULT_CHUNK, Case, Plant, Raw, make_model, run_cases, run_chunk
+from tiltlink.experiments.montecarlo import (
+    DEFAULT_CHUNK,
+    Case,
+    Plant,
+    Raw,
+    integrate_numpy,
+    make_model,
+    run_cases,
+    run_chunk,
+)
 from tiltlink.experiments.runner import claim
-from tiltlink.progress import wrap
 
 CASES = {  # name: (law, saturation)
     "proposed": ("tilt", False),
@@ -58,40 +66,11 @@ def simulate_numpy(
     progress: bool | None = False,
     plant: Plant | None = None,
 ) -> dict[str, np.ndarray]:
-    """The NumPy batch path (:mod:`tiltlink.control.batch`, all runs one array step at a time): the reference the
-    compiled kernel is held to, bit for bit. Returns :func:`summarize`'s per-run arrays. ``progress``: a bar of
-    the steps on stderr (None: on a terminal only)."""
-    g = cfg.geometry
-    batch = vz.tilt_prioritized if law == "tilt" else vz.conventional
-    row = (plant or Plant()).row(cfg.inertia, dt)
-    j_plant, scale, (a_half, a_one) = row[0:3], row[3:6], row[6:8]
-    q, w = q0.copy(), w0.copy()
-    n = len(q)
-    q_d = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
-    f = np.full(n, cfg.hover_thrust)
-    tol = np.radians(TOL_DEG)
-    last_out = np.zeros(n)  # last time the run was outside the tolerance
-    last_red = np.zeros(n)  # ... the reduced attitude alone
-    tau_plant = np.zeros((n, 3))  # the lagged plant torque (rotors at hover at t = 0)
-    steps = round(horizon / dt)
-    for k in wrap(range(steps), f"NumPy sweep, {law}{' + sat' if saturation else ''}", progress, unit="step",
-                  miniters=max(1, steps // 100)):  # fmt: skip
-        tau = batch(q, w, q_d, cfg.attitude, cfg.inertia)
-        if saturation:
-            _, tau, _ = vz.allocate_plus(f, tau, g.arm_length, g.kappa, g.u_min, g.u_max)
-        c = scale * tau  # the plant's l and κ (9)
-        if a_one != 0.0:  # first-order rotor lag, exact along the step (as sitl.dynamics)
-            d = tau_plant - c
-            t1, tau_plant = tau_plant, c + a_one * d
-            q, w = vz.rk4_attitude_staged(q, w, t1, c + a_half * d, tau_plant, j_plant, dt)
-        else:
-            q, w = vz.rk4_attitude(q, w, c, j_plant, dt)
-        q_e = vz.attitude_error(q, q_d)
-        red_out = vz.reduced_angle(q_e) >= tol
-        out = red_out | (vz.yaw_angle(q_e) >= tol)
-        last_out[out] = (k + 1) * dt
-        last_red[red_out] = (k + 1) * dt
-    return summarize(Raw(q, w, last_out, last_red))
+    """The NumPy batch path (:func:`tiltlink.experiments.montecarlo.integrate_numpy`): the reference the compiled
+    kernel is held to, bit for bit. Returns :func:`summarize`'s per-run arrays. ``progress``: a bar of the steps on
+    stderr (None: on a terminal only)."""
+    model = make_model(cfg, horizon, dt, TOL_DEG)
+    return summarize(integrate_numpy(model, Case(law, saturation, plant or Plant()), q0, w0, progress))
 
 
 def simulate(

@@ -32,6 +32,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, BinaryIO
 
+from tiltlink.extras import missing_extra
+
 DEFAULT_PORT = 8765
 #: [Hz] the most messages a second the live view serves per channel
 LIVE_HZ = 50.0
@@ -174,7 +176,7 @@ def serve(stream: BinaryIO, host: str, port: int, name: str) -> int:
     try:
         import foxglove
     except ImportError:
-        print("error: --live needs foxglove-sdk: pip install foxglove-sdk", flush=True)
+        print(f"error: {missing_extra('live', '--live')}", flush=True)
         return 2
     context = foxglove.Context()
     try:

@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from tiltlink.extras import missing_extra
 from tiltlink.log.read import LogFile
 from tiltlink.review.decimate import MinMax
 
@@ -53,9 +54,7 @@ def require_matplotlib() -> None:
     try:
         import matplotlib  # noqa: F401
     except ImportError as exc:
-        raise PlotUnavailable(
-            f"--plot needs matplotlib ({exc}): pip install 'tiltlink[plot]' (or pip install matplotlib)"
-        ) from None
+        raise PlotUnavailable(str(missing_extra("plot", "--plot", exc))) from None
 
 
 class PlotData:
@@ -113,9 +112,7 @@ def plot(logs: Sequence[PlotData | LogFile], png: str | Path) -> Path:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError as exc:
-        raise PlotUnavailable(
-            "--plot needs matplotlib, which is not installed: pip install 'tiltlink[plot]' (or pip install matplotlib)"
-        ) from exc
+        raise PlotUnavailable(str(missing_extra("plot", "--plot", exc))) from exc
     fig, axes = plt.subplots(5, 2, figsize=(13, 15), sharex=True, layout="constrained")
     styles = ("-", "--", ":")
     inputs = ((axes[2, 0], "f [N]"), (axes[2, 1], "τx [N m]"), (axes[3, 0], "τy [N m]"), (axes[3, 1], "τz [N m]"))

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tiltlink.extras import missing_extra
 from tiltlink.log.read import LogFile
 from tiltlink.review.plot import PlotUnavailable
 from tiltlink.review.px4log import Px4Comparison
@@ -30,7 +31,7 @@ def plot_px4(cmp: Px4Comparison, log: LogFile, png: str | Path) -> Path:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError as exc:
-        raise PlotUnavailable("--plot needs matplotlib: pip install 'tiltlink[plot]'") from exc
+        raise PlotUnavailable(str(missing_extra("plot", "--plot", exc))) from exc
     s = cmp.series
     fig, axes = plt.subplots(5, 1, figsize=(11, 15), sharex=True, layout="constrained")
     ax = axes[0]
