@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 
 from tiltlink import __version__
 from tiltlink.app.console import err
+from tiltlink.app.probe import add_probe_arguments
 from tiltlink.app.signals import exit_on_sigterm
 from tiltlink.data import DEFAULT_CONFIG
 from tiltlink.extras import EXTRAS, installed_extras, missing_extra
@@ -208,6 +209,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="MAVLink 2 signing on both sides with a fresh random key (a temporary file given to the SITL too); "
         "needs --output rates or torque-thrust",
     )
+    probe = sub.add_parser(
+        "probe", help="read-only: what answers at URL, its version, the vehicle check, the outputs it takes, a verdict",
+        formatter_class=fmt,
+    )  # fmt: skip
+    add_probe_arguments(probe)
     sub.add_parser(
         "configs", help="list the bundled vehicle configs (--config NAME): mass, arm, rotors, thrust, airframe"
     )
@@ -254,6 +260,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from tiltlink.app.demo import run_demo
 
             return run_demo(args, args_list)
+        if args.command == "probe":
+            from tiltlink.app.probe import probe_command
+
+            return probe_command(args)
         if args.command == "configs":
             from tiltlink.app.configs import configs_command
 

@@ -1,0 +1,116 @@
+"""``tiltlink probe``: the verdict from what PX4 said (pure), and the probe against the SITL's PX4 roles (MAVLink
+px4-1.13 / px4-1.14, Zenoh), a vehicle whose rotors contradict the config, and nothing at the address."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+
+import pytest
+
+from tiltlink.app.cli import main
+from tiltlink.experiments.sitl_process import SitlProcess, free_tcp_port, free_udp_port
+from tiltlink.px4.readiness import Readiness, mavlink_outputs, offboard_loss, px4_version
+
+
+def test_px4_version_decodes_flight_sw_version() -> None:
+    assert px4_version((1 << 24) | (14 << 16) | 0xFF) == ((1, 14, 0), "1.14.0")
+    assert px4_version((1 << 24) | (16 << 16) | (2 << 8) | 0) == ((1, 16, 2), "1.16.2-dev")
+    assert px4_version((1 << 24) | (15 << 16) | 192) == ((1, 15, 0), "1.15.0-rc")
+
+
+def test_mavlink_outputs_per_px4_version() -> None:
+    assert mavlink_outputs((1, 13, 0), 0) == ("torque-thrust", "rates")
+    assert mavlink_outputs((1, 14, 0), 0) == ("rates",)
+    assert mavlink_outputs((1, 14, 0), 1024) == ("torque-thrust", "rates")  # claims SET_ACTUATOR_TARGET
+    assert mavlink_outputs(None, None) == ("rates",)
+
+
+def test_offboard_loss_names_the_action_and_says_what_is_absent() -> None:
+    values, line = offboard_loss({"COM_OF_LOSS_T": 0.5, "COM_OBL_RC_ACT": 4})
+    assert values == {"COM_OF_LOSS_T": "0.5 s", "COM_OBL_RC_ACT": "land (4)", "COM_RC_IN_MODE": "absent"}
+    assert line == "after 0.5 s without set points: land (4); manual control: absent"
+
+
+def test_the_verdict_prefers_most_of_the_paper_and_blocks_on_any_problem() -> None:
+    r = Readiness(url="udpin:127.0.0.1:14540", config="sih_quadx", protocol="MAVLink", outputs=("rates",))
+    r.rate_gains_match = False
+    assert r.verdict() == (
+        "ready: tiltlink run --connect udpin:127.0.0.1:14540 --config sih_quadx --output rates --px4-rate-gains match"
+    )
+    r.outputs = ("torque-thrust", "rates")
+    assert r.ready and r.verdict().endswith("--output torque-thrust")
+    r.problems.append("rotor 0 disagrees")
+    assert not r.ready and r.verdict() == "not ready: rotor 0 disagrees"
+    assert not Readiness(url="u", config="c", protocol="Zenoh").ready  # no output PX4 takes
+
+
+@pytest.fixture
+def autopilot(request: pytest.FixtureRequest) -> Iterator[str]:
+    """The SITL's PX4 on MAVLink (``request.param``: its profile, sih_quadx); yields the URL to probe."""
+    port = free_udp_port()
+    sitl = SitlProcess(["autopilot", "--config", "configs/sih_quadx.toml", "--profile", request.param,
+                        "--port", "0", "--peer", f"127.0.0.1:{port}", "--max-wall", "60"])  # fmt: skip
+    try:
+        sitl.wait_ready()
+        yield f"udpin:127.0.0.1:{port}"
+    finally:
+        sitl.stop()
+
+
+@pytest.mark.e2e
+@pytest.mark.parametrize(
+    ("autopilot", "version", "output"), [("px4-1.13", "1.13.0", "torque-thrust"), ("px4-1.14", "1.14.0", "rates")],
+    indirect=["autopilot"],
+)  # fmt: skip
+def test_probe_over_mavlink_reads_version_check_loss_and_outputs(
+    autopilot: str, version: str, output: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["probe", "--connect", autopilot, "--config", "sih_quadx", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["protocol"] == "MAVLink" and doc["autopilot"] == "PX4" and doc["version"] == version
+    assert doc["vehicle_check"].startswith("4 rotors match the config")
+    assert doc["offboard_loss"]["COM_OF_LOSS_T"] == "1 s" and doc["offboard_loss"]["COM_OBL_RC_ACT"] == "position (0)"
+    assert doc["ready"] and doc["verdict"].startswith(f"ready: tiltlink run --connect {autopilot} --config sih_quadx")
+    assert f"--output {output}" in doc["verdict"]
+
+
+@pytest.mark.e2e
+@pytest.mark.parametrize("autopilot", ["px4-1.14"], indirect=True)
+def test_probe_refuses_a_config_whose_rotors_px4_contradicts(
+    autopilot: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["probe", "--connect", autopilot, "--config", "hummingbird"]) == 3  # plus layout against quad-x
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last.startswith("not ready: config against the vehicle: rotor 0 disagrees")
+
+
+@pytest.mark.e2e
+def test_probe_over_zenoh_reads_the_tokens(capsys: pytest.CaptureFixture[str]) -> None:
+    port = free_tcp_port()
+    sitl = SitlProcess(["autopilot", "--link", "zenoh", "--config", "configs/sih_quadx.toml", "--connect",
+                        f"tcp/127.0.0.1:{port}", "--retry", "0.2", "--max-wall", "60"])  # fmt: skip
+    try:
+        code = main(["probe", "--connect", f"zenoh:tcp/127.0.0.1:{port}", "--config", "sih_quadx", "--json"])
+    finally:
+        sitl.stop()
+    doc = json.loads(capsys.readouterr().out)
+    assert code == 0 and doc["protocol"] == "Zenoh", doc
+    assert doc["outputs"] == ["motors", "torque-thrust", "rates"] and doc["verdict"].endswith("--output motors")
+    assert "/fmu/in/actuator_motors" in doc["zenoh"]["subscribes"]
+
+
+@pytest.mark.e2e
+@pytest.mark.parametrize(
+    "url", ["udpin:127.0.0.1:{udp}", "zenoh:tcp/127.0.0.1:{tcp}"], ids=["mavlink-silent", "no-zenoh-router"]
+)
+def test_nothing_at_the_url_exits_2_naming_it(url: str, capsys: pytest.CaptureFixture[str]) -> None:
+    url = url.format(udp=free_udp_port(), tcp=free_tcp_port())
+    assert main(["probe", "--connect", url, "--timeout", "0.5", "--no-router"]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.startswith(f"tiltlink: error: probe: {url}: ") and err.count("\n") == 1
+
+
+def test_probe_with_an_unknown_config_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["probe", "--config", "quad9"]) == 2
+    assert "bundled: hummingbird, sih_quadx" in capsys.readouterr().err
