@@ -114,3 +114,16 @@ def test_nothing_at_the_url_exits_2_naming_it(url: str, capsys: pytest.CaptureFi
 def test_probe_with_an_unknown_config_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["probe", "--config", "quad9"]) == 2
     assert "bundled: hummingbird, sih_quadx" in capsys.readouterr().err
+
+
+@pytest.mark.e2e
+def test_probe_of_a_px4_simulator_recommends_motors(capsys: pytest.CaptureFixture[str]) -> None:
+    sitl = SitlProcess(["sim", "--config", "configs/hummingbird.toml", "--port", "0", "--max-wall", "60"])
+    try:
+        port = sitl.wait_ready()
+        code = main(["probe", "--connect", f"tcp:127.0.0.1:{port}", "--json"])
+    finally:
+        sitl.stop()
+    doc = json.loads(capsys.readouterr().out)
+    assert code == 0 and doc["outputs"] == ["motors"], doc
+    assert doc["verdict"] == f"ready: tiltlink run --connect tcp:127.0.0.1:{port} --config hummingbird --output motors"

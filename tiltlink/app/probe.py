@@ -62,6 +62,11 @@ def _probe_mavlink(args: argparse.Namespace, cfg: VehicleConfig, r: Readiness, f
         r.autopilot = autopilot.name.removeprefix("MAV_AUTOPILOT_") if autopilot else str(hb.autopilot)
         found["heartbeat"] = {"system": hb.get_srcSystem(), "component": hb.get_srcComponent(),
                               "type": vtype.name.removeprefix("MAV_TYPE_") if vtype else int(hb.type)}  # fmt: skip
+        if int(hb.autopilot) == mavlink.MAV_AUTOPILOT_INVALID:  # a simulator (PX4's HIL peer), no autopilot
+            r.autopilot = "a simulator (no autopilot: tiltlink plays it, HIL)"
+            r.outputs = ("motors",)
+            r.notes.append("vehicle check: a simulator has no PX4 parameters; the config is the vehicle")
+            return
         versions: list[Any] = []
 
         def tick(dt: float) -> None:
