@@ -184,4 +184,4 @@ def test_help_names_every_command_and_shows_defaults() -> None:
     top = " ".join(_tiltlink("--help").stdout.split())  # argparse wraps lines
     assert "see tiltlink" not in top and "bit for bit" in top and "claims as numbers" in top
     run = " ".join(_tiltlink("run", "--help").stdout.split())
-    assert "(default: 0.2)" in run and "(default: configs/hummingbird.toml)" in run
+    assert "(default: 0.2)" in run and "(default: hummingbird)" in run

@@ -8,10 +8,10 @@ from pathlib import Path
 from typing import Any
 
 from tiltlink.control.config import VehicleConfig, load_config
+from tiltlink.data import CONFIGS_DIR, resolve_config
 from tiltlink.data import DEFAULT_CONFIG as DEFAULT_NAME
-from tiltlink.data import resolve_config
 
-DEFAULT_CONFIG = resolve_config(DEFAULT_NAME)
+DEFAULT_CONFIG = CONFIGS_DIR / f"{DEFAULT_NAME}.toml"
 
 
 @dataclass
