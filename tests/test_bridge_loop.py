@@ -324,3 +324,50 @@ def test_match_is_set_before_arming_and_restored_on_every_exit_path(ending: str,
         assert cls.at_arm["MC_YAWRATE_P"] != svc.original["MC_YAWRATE_P"]  # matched before arming
         assert cls.at_arm["MC_YAWRATE_I"] == 0.0 and cls.at_arm["MC_YAW_TQ_CUTOFF"] == 0.0
     assert any("restored (16 values)" in s for s in bridge.said)  # type: ignore[attr-defined]
+
+
+# -- issue 26: an estimator blow-up of the position never reaches the law ------------------------------------------
+class BlowUp(FakeLink):
+    """Position first, then attitude, each stamped like a real link's; the position is 1e31 m (an estimator
+    blow-up, with the autopilot's own timestamps) on steps ``bad``."""
+
+    def __init__(self, bad: range) -> None:
+        super().__init__()
+        self.bad = bad
+
+    def poll(self, timeout: float) -> int:
+        n = 0
+        while self.pending:
+            self.pending -= 1
+            tel = self.telemetry
+            p = (1e31, 1e31, -1e31) if self.steps in self.bad else (0.0, 0.0, 0.0)
+            tel.position(p, (0.0, 0.0, 0.0))
+            tel.stamp_position(self.t, self.t)
+            tel.attitude((1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))  # good: must not make the bad position usable
+            tel.stamp_attitude(self.t, self.t)
+            n += 2
+        return n
+
+
+def test_a_short_position_blow_up_holds_the_last_safe_command_then_control_resumes():
+    link = BlowUp(bad=range(300, 320))  # 80 ms while flying, shorter than grace
+    bridge = _bridge(link, grace=0.2)
+    bridge.run()
+    before = link.setpoints[299][1]
+    during = [c for t, c in link.setpoints[300:320]]
+    assert during == [before] * 20, "every set point while the position is bad is the last safe one"
+    assert bridge.stats.held == 20
+    assert link.setpoints[320][1] != before, "control resumes with the first good position"
+    assert any("position beyond" in s for s in bridge.said)  # type: ignore[attr-defined]
+    assert "landed and disarmed" in bridge.said  # type: ignore[attr-defined]
+
+
+def test_a_long_position_blow_up_stops_streaming_after_grace():
+    link = BlowUp(bad=range(300, 550))  # 1 s, as an estimator blow-up seen on a real PX4
+    bridge = _bridge(link, grace=0.2)
+    with pytest.raises(BridgeError) as info:
+        bridge.run()
+    assert info.value.code == EXIT_TELEMETRY and "position beyond" in str(info.value)
+    after = [c for t, c in link.setpoints[300:]]
+    assert set(after) == {link.setpoints[299][1]}, "nothing computed from the bad position is ever sent"
+    assert len(after) == pytest.approx(0.2 / DT, abs=2)

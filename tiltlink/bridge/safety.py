@@ -4,9 +4,9 @@ Pure: no clock of its own (the caller passes ``clock``: the peer's flight clock 
 clock in real time), no I/O. Rules:
 
 - a good cycle (no ``problem``, finite ``commands``) sends its commands, which become the last safe command;
-- a bad cycle (stale / non-finite / non-unit telemetry, or a non-finite controller output: ``problem`` says
-  which) sends no new control: the last safe command is held, for at most ``grace`` seconds of ``clock`` since
-  the first bad cycle of the run of bad cycles;
+- a bad cycle (stale telemetry, a group whose newest sample was rejected as non-finite, implausible, non-unit or
+  time-jumped, or a non-finite controller output: ``problem`` says which) sends no new control: the last safe
+  command is held, for at most ``grace`` seconds of ``clock`` since the first bad cycle of the run of bad cycles;
 - after that (or if the elapsed time is not finite) ``judge`` returns None: stop streaming, so the autopilot's
   own offboard-loss failsafe takes over. The gate stays stopped until ``reset``.
 

@@ -11,7 +11,9 @@ monotonic clock].
 so a delayed link is flagged too), not finite, beyond the plausibility limits (``TelemetryLimits``), a
 quaternion that is not unit length, or a message time that jumped (backwards, or further ahead than the time since
 the previous sample plus ``JUMP_S``; a sample up to ``REORDER_S`` older than the newest one was merely
-reordered on the way and is dropped without a problem); a jumped time is not kept, so it cannot become anyone's clock.
+reordered on the way and is dropped without a problem). Neither a rejected value nor a jumped time is kept (so
+neither reaches the law or becomes anyone's clock), and the group it belongs to stays bad until a good sample of
+that same group arrives.
 """
 
 from __future__ import annotations
@@ -29,6 +31,8 @@ JUMP_S = 1.0
 
 
 _OK, _REORDERED, _JUMPED = "ok", "reordered", "jumped"
+#: the groups whose validity is judged separately, sample by sample (``TelemetryState.bad``)
+GROUPS = ("attitude", "rates", "position")
 
 
 def _time_verdict(t: float, prev: float, arr_prev: float, now: float) -> str:
@@ -59,6 +63,12 @@ class TelemetryState:
     """The newest attitude/rates and position/velocity of the vehicle, in the paper's frames (NWU/FLU).
 
     ``max_age`` [s]: older data is stale. ``unit_tol`` [-]: allowed | |q| - 1 |.
+
+    Validity is per group (attitude ``q``, body rates ``w``, position/velocity ``p``/``v``) and per sample: a
+    rejected sample is never stored (``q``, ``w``, ``p``, ``v`` keep the last good values), its reason stays in
+    ``bad`` under its group, and only a good sample of that same group clears it. So a good attitude sample
+    after an estimator blow-up of the position (1e31 m) does not make the state usable again: the position stays
+    bad, ``problem`` says so, and the bridge's safety gate holds the last safe command as for stale data.
     """
 
     def __init__(self, max_age: float = 0.05, unit_tol: float = 1e-3, limits: TelemetryLimits | None = None) -> None:
@@ -78,11 +88,13 @@ class TelemetryState:
         self.n_pos = 0
         self.t_att_first = math.nan  # message time of the first sample [s]
         self.t_pos_first = math.nan
-        self._bad = ""  # why the last sample was rejected ("" = fine)
-        self.clock = ClockOffset()
+        #: why the newest sample of each group was rejected ("" = fine), one entry per group in GROUPS
+        self.bad: dict[str, str] = dict.fromkeys(GROUPS, "")
+        self.clock = ClockOffset()  # the peer's clock against ours (real time; fed by the link)
         self.out_of_order = 0  # samples older than the newest (reordered on the way): dropped, not a problem
-        self._undo_att: tuple = (self.q, self.w, "")
-        self._undo_pos: tuple = (self.p, self.v, "")  # the peer's clock against ours (real time; fed by the link)
+        # what a reordered or jumped sample undoes: the group's values and flags before it was taken
+        self._undo_att: tuple = (self.q, self.w, "", "")
+        self._undo_pos: tuple = (self.p, self.v, "")
 
     @property
     def t_now(self) -> float:
@@ -97,78 +109,94 @@ class TelemetryState:
     def have_position(self) -> bool:
         return self.n_pos > 0
 
+    def _rates_verdict(self, w: Vec3) -> str:
+        """Why body rates ``w`` [rad/s] are rejected ("" = fine)."""
+        lim = self.limits.body_rate
+        if not finite(w):
+            return "body rates not finite"
+        if not (-lim <= w[0] <= lim and -lim <= w[1] <= lim and -lim <= w[2] <= lim):
+            return f"body rates beyond {lim:g} rad/s"
+        return ""
+
     def attitude(self, q_ned: Quat, w_frd: Vec3) -> None:
-        """Take an attitude quaternion (w, x, y, z; body FRD -> NED) and body rates FRD [rad/s]."""
+        """Take an attitude quaternion (w, x, y, z; body FRD -> NED) and body rates FRD [rad/s]; each part is
+        stored only when it is valid."""
         q = quat_ned_frd_to_nwu_flu(q_ned)
         w = body_frd_to_flu(w_frd)
-        self._undo_att = (self.q, self.w, self._bad)
-        lim = self.limits.body_rate
-        if not (finite(q) and finite(w)):
-            self._bad = "attitude or rates not finite"
-            self.q, self.w = (math.nan,) * 4, (math.nan,) * 3
-        elif not (-lim <= w[0] <= lim and -lim <= w[1] <= lim and -lim <= w[2] <= lim):
-            self._bad = f"body rates beyond {lim:g} rad/s"
-            self.q, self.w = q, w
+        bad = self.bad
+        self._undo_att = (self.q, self.w, bad["attitude"], bad["rates"])
+        if not finite(q):
+            why = "attitude not finite"
         else:
-            self.q, self.w = q, w
             n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-            self._bad = "" if abs(n - 1.0) <= self.unit_tol else f"attitude quaternion not unit (|q| = {n:.4g})"
+            why = "" if abs(n - 1.0) <= self.unit_tol else f"attitude quaternion not unit (|q| = {n:.4g})"
+        bad["attitude"] = why
+        if not why:
+            self.q = q
+        self._take_rates(w)
         self.n_att += 1
 
     def rates(self, w_frd: Vec3) -> None:
         """Take body rates FRD [rad/s] from a separate, faster source (not an attitude sample: no new cycle)."""
-        w = body_frd_to_flu(w_frd)
-        lim = self.limits.body_rate
-        if not finite(w):
-            self._bad = "attitude or rates not finite"
-            self.w = (math.nan,) * 3
-        elif not (-lim <= w[0] <= lim and -lim <= w[1] <= lim and -lim <= w[2] <= lim):
-            self._bad = f"body rates beyond {lim:g} rad/s"
-            self.w = w
-        else:
+        self._take_rates(body_frd_to_flu(w_frd))
+
+    def _take_rates(self, w: Vec3) -> None:
+        why = self.bad["rates"] = self._rates_verdict(w)
+        if not why:
             self.w = w
 
     def position(self, p_ned: Vec3, v_ned: Vec3) -> None:
-        """Take a position [m] and velocity [m/s], both NED."""
+        """Take a position [m] and velocity [m/s], both NED; stored only when both are valid."""
         p, v = vec_ned_to_nwu(p_ned), vec_ned_to_nwu(v_ned)
-        self._undo_pos = (self.p, self.v, self._bad)
+        self._undo_pos = (self.p, self.v, self.bad["position"])
         lp, lv = self.limits.position, self.limits.speed
         if not (finite(p) and finite(v)):
-            self._bad = "position or velocity not finite"
+            why = "position or velocity not finite"
         elif not (-lp <= p[0] <= lp and -lp <= p[1] <= lp and -lp <= p[2] <= lp):
-            self._bad = f"position beyond {lp:g} m"
+            why = f"position beyond {lp:g} m"
         elif not (-lv <= v[0] <= lv and -lv <= v[1] <= lv and -lv <= v[2] <= lv):
-            self._bad = f"velocity beyond {lv:g} m/s"
-        self.p, self.v = p, v
+            why = f"velocity beyond {lv:g} m/s"
+        else:
+            why = ""
+            self.p, self.v = p, v
+        self.bad["position"] = why
         self.n_pos += 1
+
+    def reject(self, group: str, why: str) -> None:
+        """Mark ``group`` (one of GROUPS) bad for a reason found outside this state (e.g. a frame the link
+        cannot convert); the next good sample of that group clears it."""
+        self.bad[group] = why
 
     def stamp_attitude(self, t: float, now: float) -> None:
         """The attitude sample just taken has message time ``t`` [s] and arrived at ``now`` [s]."""
         verdict = _time_verdict(t, self.t_att, self.arr_att, now)
-        if verdict is _REORDERED:  # a little older than the newest: reordered on the way, dropped
-            self.q, self.w, self._bad = self._undo_att
-            self.n_att -= 1
-            self.out_of_order += 1
-        elif verdict is _JUMPED:
-            self._bad = f"attitude timestamp jumped by {t - self.t_att:+.3g} s"
-        else:
+        if verdict is _OK:
             self.t_att, self.arr_att = t, now
             if self.t_att_first != self.t_att_first:  # NaN: the first sample
                 self.t_att_first = t
+            return
+        bad = self.bad
+        self.q, self.w, bad["attitude"], bad["rates"] = self._undo_att  # the sample is not kept
+        if verdict is _REORDERED:  # a little older than the newest: reordered on the way, dropped
+            self.n_att -= 1
+            self.out_of_order += 1
+        else:
+            bad["attitude"] = f"attitude timestamp jumped by {t - self.t_att:+.3g} s"
 
     def stamp_position(self, t: float, now: float) -> None:
         """The position sample just taken has message time ``t`` [s] and arrived at ``now`` [s]."""
         verdict = _time_verdict(t, self.t_pos, self.arr_pos, now)
-        if verdict is _REORDERED:
-            self.p, self.v, self._bad = self._undo_pos
-            self.n_pos -= 1
-            self.out_of_order += 1
-        elif verdict is _JUMPED:
-            self._bad = f"position timestamp jumped by {t - self.t_pos:+.3g} s"
-        else:
+        if verdict is _OK:
             self.t_pos, self.arr_pos = t, now
             if self.t_pos_first != self.t_pos_first:
                 self.t_pos_first = t
+            return
+        self.p, self.v, self.bad["position"] = self._undo_pos
+        if verdict is _REORDERED:
+            self.n_pos -= 1
+            self.out_of_order += 1
+        else:
+            self.bad["position"] = f"position timestamp jumped by {t - self.t_pos:+.3g} s"
 
     def note_first_samples(self) -> None:
         """Remember the message time of the first attitude and position sample (for ``flight_rates``); the
@@ -199,8 +227,10 @@ class TelemetryState:
             return "no attitude telemetry yet"
         if not self.n_pos:
             return "no position telemetry yet"
-        if self._bad:
-            return self._bad
+        bad = self.bad
+        why = bad["attitude"] or bad["rates"] or bad["position"]
+        if why:
+            return why
         if not (finite(self.q) and finite(self.w) and finite(self.p) and finite(self.v)):
             return "telemetry not finite"
         if lockstep:
@@ -234,4 +264,4 @@ class TelemetryState:
         return now - min(self.arr_att, self.arr_pos)
 
 
-__all__ = ["JUMP_S", "REORDER_S", "TelemetryLimits", "TelemetryState", "finite"]
+__all__ = ["GROUPS", "JUMP_S", "REORDER_S", "TelemetryLimits", "TelemetryState", "finite"]

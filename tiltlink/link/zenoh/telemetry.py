@@ -52,12 +52,12 @@ class ZenohTelemetry(TelemetryState):
         q = (v[6], v[7], v[8], v[9])
         vel = (v[11], v[12], v[13])
         if v[2] != _POSE_NED:
-            self._bad = f"vehicle_odometry pose_frame {v[2]} is not NED (1)"
+            self.reject("position", f"vehicle_odometry pose_frame {v[2]} is not NED (1)")
             return False
         if v[10] == _VEL_BODY_FRD:
             vel = rotate_frd_to_ned(q, vel)
         elif v[10] != _VEL_NED:
-            self._bad = f"vehicle_odometry velocity_frame {v[10]} is neither NED (1) nor body FRD (3)"
+            self.reject("position", f"vehicle_odometry velocity_frame {v[10]} is neither NED (1) nor body FRD (3)")
             return False
         self.position((v[3], v[4], v[5]), vel)
         self.stamp_position(t, now)
