@@ -5,7 +5,8 @@ For every recorded control cycle the recorded state (``/tiltlink/state``) and re
 ``config_toml``) and controller options (``controller_options``, else ``law`` / ``allocation``); the output
 must equal the recorded ``/tiltlink/control`` bit for bit: desired and applied virtual input, rotor thrusts,
 allocation flags, and the commands as sent (through the recorded output mode's encoder). JSON floats read back
-exactly, so any difference is a change in the control code or its configuration: a regression test.
+exactly, so any difference is a change in the control code or its configuration: a regression test. The
+encoder normalizes with PX4's allocator units when the flight read them (metadata record ``tiltlink.px4``).
 
 Reference reconstruction: the recorded reference holds p, v, a, yaw and the attitude reference actually tracked
 (q_d, w_d, dw_d). When the recorder also stored ``yaw_rate``, ``override`` and ``f`` the reference is rebuilt
@@ -39,6 +40,8 @@ from tiltlink.control.reference import Reference
 from tiltlink.link.mavlink.outputs import MODES, OutputEncoder
 from tiltlink.log.read import LogError, LogFile, read_log
 from tiltlink.progress import bar
+from tiltlink.px4.units import AllocatorUnits
+from tiltlink.px4.vehicle_check import METADATA as PX4_METADATA
 
 DEFAULT_MAX_RATE = 30.0  # [rad/s] the bridge's default rates-mode clamp, when the log does not say
 
@@ -102,13 +105,35 @@ def recorded_options(log: LogFile) -> ControllerOptions:
     return ControllerOptions(**kwargs)
 
 
+def recorded_units(log: LogFile) -> AllocatorUnits | None:
+    """PX4's allocator units the flight's encoder used (the ``tiltlink.px4`` metadata record's ``units``: the
+    bridge normalizes by them once it has read PX4's CA_ROTOR*), or None when the flight read no PX4 parameters."""
+    text = log.metadata.get(PX4_METADATA, {}).get("units")
+    if not text:
+        return None
+    try:
+        units = json.loads(text)
+        return AllocatorUnits(*(float(units[k]) for k in AllocatorUnits._fields))
+    except (ValueError, TypeError, KeyError) as exc:
+        raise ReplayError(f"{log.path}: unreadable {PX4_METADATA} units {text!r}: {exc}") from None
+
+
 def _encoder(log: LogFile, config: VehicleConfig) -> OutputEncoder | None:
+    """The flight's encoder: its output mode, rates clamp and (when the flight read PX4's parameters) PX4's units.
+
+    Without the recorded units the thrust of ``rates`` would be over n u_max, not PX4's thrust unit: the same
+    number to within a rounding (13.6 N vs 13.599999999999998 N from float32 CA_ROTORn_CT = 3.4), which is a
+    difference in the last bit of a command, so no cycle would reproduce."""
     meta = log.tiltlink_metadata
     mode = meta.get("output")
     if mode not in MODES:
         return None
     max_rate = float(meta.get("max_rate", DEFAULT_MAX_RATE))
-    return OutputEncoder(mode, config.geometry, max_rate=max_rate)
+    enc = OutputEncoder(mode, config.geometry, max_rate=max_rate)
+    units = recorded_units(log)
+    if units is not None:
+        enc.use_units(units)
+    return enc
 
 
 def _candidates(ref: dict[str, Any], ctl: dict[str, Any]) -> list[tuple[str, Reference]]:
