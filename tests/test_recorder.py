@@ -414,6 +414,25 @@ def test_sigterm_and_ctrl_c_finish_the_file(tmp_path: Path, sig: signal.Signals)
     assert log.counts()["/tiltlink/timing"] >= 300
 
 
+#: [s] of wall clock without a byte more in the log after which a bridge under test counts as hung (the machine
+#: may be loaded: lockstep then runs slower than real time, but it runs)
+STALL_S = 15.0
+
+
+def _wait_while_writing(proc: subprocess.Popen[str], path: Path) -> int | None:
+    """``proc``'s exit code once it exits, waiting as long as it keeps writing ``path``; None when it wrote
+    nothing for STALL_S."""
+    size, last = -1, time.monotonic()
+    while proc.poll() is None:
+        now_size = path.stat().st_size if path.exists() else 0
+        if now_size != size:
+            size, last = now_size, time.monotonic()
+        elif time.monotonic() - last > STALL_S:
+            return None
+        time.sleep(0.1)
+    return proc.returncode
+
+
 @pytest.mark.e2e
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
 def test_killed_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_path: Path, sig: signal.Signals) -> None:
@@ -425,7 +444,7 @@ def test_killed_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_path: Path
     env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     config = str(ROOT / "configs" / "hummingbird.toml")
     sim = subprocess.Popen(
-        [sys.executable, "-m", "sitl", "sim", "--config", config, "--port", "0", "--rate", "1000", "--max-wall", "60"],
+        [sys.executable, "-m", "sitl", "sim", "--config", config, "--port", "0", "--rate", "1000", "--max-wall", "600"],
         cwd=ROOT,
         env=env,
         stdin=subprocess.DEVNULL,
@@ -479,21 +498,24 @@ def test_killed_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_path: Path
             stdout=subprocess.DEVNULL,
             stderr=errors,
         )
-        deadline = time.monotonic() + 30.0
         n = 0
-        while time.monotonic() < deadline and bridge.poll() is None:
+        last_n, last_progress = -1, time.monotonic()
+        while bridge.poll() is None and time.monotonic() - last_progress < STALL_S:
             time.sleep(0.2)
             if path.exists() and path.stat().st_size > 8:
                 n = read_log(path).counts().get("/tiltlink/control", 0)
                 if n >= 2500:
                     break
+                if n > last_n:
+                    last_n, last_progress = n, time.monotonic()
         if n < 2500:
             errors.flush()
             tail = (tmp_path / "bridge.err").read_text()[-800:]
             pytest.fail(f"bridge recorded only {n} control cycles (rc={bridge.poll()}):\n{tail}")
         os.kill(bridge.pid, sig)
-        rc = bridge.wait(timeout=10)
-        # SIGKILL cannot be caught; SIGTERM lands, disarms and exits 130 like Ctrl-C (see test_bridge_cli)
+        # SIGKILL cannot be caught; SIGTERM lands (seconds of lockstep flight: on a loaded machine tens of wall
+        # seconds), disarms and exits 130 like Ctrl-C (see test_bridge_cli)
+        rc = _wait_while_writing(bridge, path)
         assert rc == (-signal.SIGKILL if sig == signal.SIGKILL else 130), (tmp_path / "bridge.err").read_text()[-800:]
     finally:
         for proc in (bridge, sim):
