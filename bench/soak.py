@@ -6,7 +6,8 @@ processes is read from /proc. Prints one JSON object: the samples, each process'
 warm-up (least squares, MB per hour), RSS at the start, after the warm-up and at the end, the machine's load
 average beside each sample (the machine is shared), the bridge's summary (late cycles = deadline misses, final
 error), and, with ``--record DIR``, the log's bytes per second and the peak RSS (ru_maxrss) and wall time of
-``tiltlink review LOG --json`` on it. ``--out FILE`` also writes the JSON there.
+``tiltlink review LOG --json`` on it. ``--out FILE`` also writes the JSON there. ``--tracemalloc DIR``: the
+bridge runs under tracemalloc (``bench.traced``), a heap snapshot a minute, and the JSON says what grew.
 """
 
 from __future__ import annotations
@@ -69,6 +70,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--warmup", type=float, default=60.0, help="samples before this [s] are left out of the slope")
     ap.add_argument("--record", metavar="DIR", help="record the flight's log into DIR (default: no log)")
     ap.add_argument("--out", metavar="FILE", help="also write the JSON object to FILE")
+    ap.add_argument("--tracemalloc", metavar="DIR", help="run the bridge under tracemalloc, a snapshot a minute "
+                    "into DIR; the JSON then says what grew between them (bench.traced)")  # fmt: skip
     ap.add_argument(
         "--bridge-args",
         default="",
@@ -92,7 +95,8 @@ def main(argv: list[str] | None = None) -> int:
             rec = ["--record", str(log_path)]
             log_path.parent.mkdir(parents=True, exist_ok=True)
             errors = (log_path.parent / "soak-bridge.err").open("w")  # the bridge's stderr, for diagnosis
-        argv2 = [sys.executable, "-m", "tiltlink.app.cli", "run", "--output", "rates", "--realtime", "--quiet",
+        traced = ["bench.traced", args.tracemalloc, "60"] if args.tracemalloc else []
+        argv2 = [sys.executable, "-m", *traced, "tiltlink.app.cli", "run", "--output", "rates", "--realtime", "--quiet",
                  "--json",
                  "--config", str(CONFIG), "--connect", f"udpin:127.0.0.1:{port}", "--scenario", "hover",
                  "--scenario-option", f"duration={args.minutes * 60.0}", "--takeoff", "1", *rec,
@@ -159,6 +163,10 @@ def main(argv: list[str] | None = None) -> int:
     if log_path is not None and log_path.exists() and summary.get("wall_time_s"):
         out["log_bytes_per_s"] = round(log_path.stat().st_size / summary["wall_time_s"])
         out["review"] = review_peak(log_path, env)
+    if args.tracemalloc:
+        from bench.traced import compare
+
+        out["tracemalloc"] = compare(args.tracemalloc)
     text = json.dumps(out)
     print(text)
     if args.out:
