@@ -10,8 +10,10 @@ import pytest
 
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller, ControllerOptions, VehicleState
-from tiltlink.control.reference import Mission, make_scenario
+from tiltlink.control.mission import Mission
+from tiltlink.control.scenarios import make_scenario
 from tiltlink.link.mavlink.outputs import OutputEncoder
+from tiltlink.log import CycleRecord
 from tiltlink.log.metadata import flight_metadata
 from tiltlink.log.read import read_log
 from tiltlink.log.recorder import Recorder
@@ -37,7 +39,7 @@ def _record(path: Path, mode: str, units: AllocatorUnits | None, units_text: str
             ref = mission.reference(t)
             out = ctl.step(state, ref)
             timing = {"period_s": 0.004, "compute_s": 1e-4, "telemetry_age_s": 2e-4, "late": False}
-            rec.cycle(round(t * 1e9), state, ref, out, "takeoff", enc.commands(out), timing)  # type: ignore[arg-type]
+            rec.cycle(CycleRecord(round(t * 1e9), state, ref, out, "takeoff", enc.commands(out), timing))  # type: ignore[arg-type]
     return path
 
 
