@@ -1,132 +1,35 @@
-"""Shared test helpers: the repository root, free TCP/UDP ports, and child processes that are always stopped.
+"""The suite's fixtures (one conftest for all of tests/): the repository root, free TCP/UDP ports, ``spawn`` for
+child processes that are always stopped by PID, and ``figures`` for the matplotlib figures the code closes. The
+helpers behind them are in tests/harness/.
 
-``spawn(args)`` starts a process (cwd = repository root, PYTHONPATH set so ``python -m sitl``/``tiltlink`` work),
-collects its stdout and stderr lines in the background, and is stopped by PID at teardown (SIGTERM, then
-SIGKILL after a grace period) even when the test fails.
+Every test under tests/e2e/ is marked ``e2e`` here (`pytest_collection_modifyitems`), so ``-m 'not e2e'``
+selects exactly tests/unit/ even when an e2e module forgets its ``pytestmark``.
 """
 
 from __future__ import annotations
 
-import os
-import re
-import signal
 import socket
-import subprocess
-import sys
-import threading
-import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 import pytest
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+from tests.harness.paths import ROOT
+from tests.harness.procs import Proc, free_port
+
+E2E_DIR = Path(__file__).resolve().parent / "e2e"
 
 
-def free_port(kind: int = socket.SOCK_STREAM) -> int:
-    """A port the OS just handed out for ``kind`` (SOCK_STREAM or SOCK_DGRAM) on 127.0.0.1."""
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-class Proc:
-    """A child process whose output lines are collected by reader threads."""
-
-    def __init__(self, args: Sequence[str], env: dict[str, str] | None = None, cwd: Path = REPO_ROOT) -> None:
-        full_env = dict(os.environ)
-        full_env["PYTHONPATH"] = os.pathsep.join([str(REPO_ROOT), full_env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-        full_env["PYTHONUNBUFFERED"] = "1"
-        full_env.update(env or {})
-        self.args = list(args)
-        self.popen = subprocess.Popen(
-            self.args,
-            cwd=cwd,
-            env=full_env,
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        self.pid = self.popen.pid
-        self.stdout_lines: list[str] = []
-        self.stderr_lines: list[str] = []
-        self._cond = threading.Condition()
-        self._readers = [
-            threading.Thread(target=self._read, args=(self.popen.stdout, self.stdout_lines), daemon=True),
-            threading.Thread(target=self._read, args=(self.popen.stderr, self.stderr_lines), daemon=True),
-        ]
-        for t in self._readers:
-            t.start()
-
-    def _read(self, stream: object, sink: list[str]) -> None:
-        for line in stream:  # type: ignore[attr-defined]
-            with self._cond:
-                sink.append(line.rstrip("\n"))
-                self._cond.notify_all()
-        with self._cond:
-            self._cond.notify_all()
-
-    @property
-    def stdout(self) -> str:
-        return "\n".join(self.stdout_lines)
-
-    @property
-    def stderr(self) -> str:
-        return "\n".join(self.stderr_lines)
-
-    def wait_for(self, pattern: str, timeout: float = 10.0, stream: str = "stderr") -> re.Match[str]:
-        """The first line of ``stream`` matching regex ``pattern``; fails the test after ``timeout`` [s]."""
-        sink = self.stderr_lines if stream == "stderr" else self.stdout_lines
-        rx = re.compile(pattern)
-        deadline = time.monotonic() + timeout
-        seen = 0
-        with self._cond:
-            while True:
-                for line in sink[seen:]:
-                    m = rx.search(line)
-                    if m:
-                        return m
-                seen = len(sink)
-                left = deadline - time.monotonic()
-                if left <= 0 or (self.popen.poll() is not None and not any(t.is_alive() for t in self._readers)):
-                    pytest.fail(f"no line matching {pattern!r} on {stream} of {self.args}:\n{self.stderr}")
-                self._cond.wait(min(left, 0.1))
-
-    def wait(self, timeout: float = 10.0) -> int:
-        """Exit code; fails the test if the process is still running after ``timeout`` [s]."""
-        try:
-            rc = self.popen.wait(timeout)
-        except subprocess.TimeoutExpired:
-            pytest.fail(f"{self.args} still running after {timeout} s:\n{self.stderr}")
-        for t in self._readers:
-            t.join(2.0)
-        return rc
-
-    def signal(self, signum: int) -> None:
-        """Send ``signum`` to this process (by its PID) if it is still running."""
-        if self.popen.poll() is None:
-            os.kill(self.pid, signum)
-
-    def stop(self, grace: float = 3.0) -> None:
-        """SIGTERM by PID, then SIGKILL by PID after ``grace`` [s]; reaps the child."""
-        if self.popen.poll() is None:
-            try:
-                os.kill(self.pid, signal.SIGTERM)
-                self.popen.wait(grace)
-            except subprocess.TimeoutExpired:
-                os.kill(self.pid, signal.SIGKILL)
-                self.popen.wait(grace)
-            except ProcessLookupError:
-                pass
-        for stream in (self.popen.stdout, self.popen.stderr):
-            if stream is not None:
-                stream.close()
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark every test collected from tests/e2e/ ``e2e``."""
+    for item in items:
+        if item.path.is_relative_to(E2E_DIR):
+            item.add_marker(pytest.mark.e2e)
 
 
 @pytest.fixture
 def repo_root() -> Path:
-    return REPO_ROOT
+    return ROOT
 
 
 @pytest.fixture
@@ -156,10 +59,6 @@ def spawn() -> Iterator[Callable[..., Proc]]:
     finally:
         for p in reversed(procs):
             p.stop()
-
-
-PYTHON = sys.executable
-"""The interpreter running the tests, for ``spawn([PYTHON, "-m", ...])``."""
 
 
 @pytest.fixture

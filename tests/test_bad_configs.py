@@ -14,10 +14,10 @@ from pathlib import Path
 import pytest
 
 from sitl.config import load_vehicle, vehicle_from_file
+from tests.harness.paths import ROOT
 from tiltlink.control.config import config_from_file, load_config
 from tiltlink.wire.vehicle_config import ConfigError, parse_vehicle_text
 
-ROOT = Path(__file__).resolve().parent.parent
 HB = (ROOT / "configs" / "hummingbird.toml").read_text()
 SIH = (ROOT / "configs" / "sih_quadx.toml").read_text()
 CUSTOM = HB.replace(

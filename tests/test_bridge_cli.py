@@ -13,11 +13,11 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
+from tests.harness.paths import ROOT
 from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
 
 pytestmark = pytest.mark.e2e  # every test runs `tiltlink` (and the SITL) as processes
 
-ROOT = Path(__file__).resolve().parent.parent
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
 
 

@@ -14,6 +14,7 @@ from typing import ClassVar
 
 import pytest
 
+from tests.harness.paths import CONFIGS
 from tiltlink.bridge import EXIT_HANDSHAKE, EXIT_PEER_LOST, EXIT_TELEMETRY, Bridge, BridgeError, BridgeOptions
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller, ControlOutput
@@ -23,7 +24,7 @@ from tiltlink.link.state import TelemetryState
 from tiltlink.link.vehicle import Commands, Tick, VehicleLink
 from tiltlink.wire.record import WireEvent
 
-CONFIG = load_config(Path(__file__).resolve().parents[1] / "configs" / "hummingbird.toml")
+CONFIG = load_config(CONFIGS / "hummingbird.toml")
 DT = 0.004
 
 

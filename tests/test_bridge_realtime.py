@@ -4,11 +4,11 @@ holds and the timer keeps (almost) every cycle on schedule."""
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import pytest
 
+from tests.harness.paths import ROOT
 from tiltlink.bridge import Bridge, BridgeOptions
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller
@@ -18,7 +18,6 @@ from tiltlink.link.factory import make_link
 
 pytestmark = pytest.mark.e2e  # SITL subprocesses, real-time flights
 
-ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "hummingbird.toml"
 
 

@@ -12,11 +12,11 @@ import socket
 import threading
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import pytest
 
+from tests.harness.paths import ROOT
 from tiltlink.bridge import (
     EXIT_HANDSHAKE,
     EXIT_NO_PEER,
@@ -34,7 +34,6 @@ from tiltlink.wire.mavlink import mavlink, new_parser
 
 pytestmark = pytest.mark.e2e  # the real bridge loop, in real time, against a fake PX4 over UDP (about 1 s each)
 
-ROOT = Path(__file__).resolve().parent.parent
 CONFIG = load_config(ROOT / "configs" / "hummingbird.toml")
 
 

@@ -18,6 +18,7 @@ from typing import Any
 
 import pytest
 
+from tests.harness.paths import ROOT
 from tiltlink.bridge import EXIT_HANDSHAKE, Bridge, BridgeError, BridgeOptions
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller
@@ -27,7 +28,6 @@ from tiltlink.link.factory import make_link
 
 pytestmark = pytest.mark.e2e  # SITL subprocesses and closed-loop flights through the bridge
 
-ROOT = Path(__file__).resolve().parent.parent
 HUMMINGBIRD = ROOT / "configs" / "hummingbird.toml"
 SIH = ROOT / "configs" / "sih_quadx.toml"
 RATE = 250.0

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from tests.harness.paths import ROOT
 from tiltlink.control.config import ConfigError, load_config, parse_config
 
-ROOT = Path(__file__).resolve().parents[1]
 GOOD = (ROOT / "configs" / "hummingbird.toml").read_text()
 
 

@@ -8,16 +8,15 @@ from __future__ import annotations
 
 import json
 import re
-from pathlib import Path
 from typing import Any
 
 import pytest
 
 from bench.recorder import demo_flight, demo_metadata
+from tests.harness.paths import ROOT
 from tiltlink.log.read import LogFile, read_log
 from tiltlink.log.recorder import Recorder
 
-ROOT = Path(__file__).resolve().parent.parent
 LAYOUT = ROOT / "layouts" / "tiltlink.json"
 PANEL_TYPES = {"3D", "Plot", "RosOut"}  # Foxglove's panel type ids: 3D, Plot, Log (RosOut)
 

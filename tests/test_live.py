@@ -21,11 +21,11 @@ import pytest
 
 from bench.foxglove_client import Received, collect
 from bench.recorder import demo_flight, demo_metadata
+from tests.harness.paths import ROOT
 from tiltlink.log.live import LiveServer, LiveUnavailable
 from tiltlink.log.read import read_log
 from tiltlink.log.recorder import Recorder
 
-ROOT = Path(__file__).resolve().parent.parent
 CYCLES = 1500  # 1.5 s of log time at 1 kHz: 75 messages per channel at the live view's 50 Hz
 # a frame channel is advertised at its first frame: the client subscribes a moment later (the flight runs unpaced)
 WANTED = {"/tiltlink/errors": 70, "/tf": 70, "/mavlink/in/ATTITUDE_QUATERNION": 30, "/events": 2}

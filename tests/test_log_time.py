@@ -9,6 +9,7 @@ from typing import Any
 
 import pytest
 
+from tests.harness.paths import ROOT
 from tiltlink.bridge import Bridge, BridgeOptions
 from tiltlink.bridge.recording import LOG_TIME, FlightLog
 from tiltlink.control.config import load_config
@@ -21,7 +22,6 @@ from tiltlink.log.recorder import Recorder
 from tiltlink.review.replay import check_telemetry, replay
 from tiltlink.wire.record import WireEvent, WireRecord
 
-ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "hummingbird.toml"
 
 

@@ -23,8 +23,8 @@ from typing import Any
 
 import pytest
 
-from tests.conftest import PYTHON, Proc, free_port
-from tests.mavsdk_run import load_example
+from tests.harness.mavsdk_run import load_example
+from tests.harness.procs import PYTHON, Proc, free_port
 
 mavsdk_grpc = pytest.importorskip("mavsdk_grpc")
 pytestmark = pytest.mark.e2e

@@ -16,10 +16,10 @@ import pytest
 from sitl.config import VehicleParams, load_vehicle
 from sitl.dynamics import mixer_matrix
 from sitl.px4.mixer import Px4Mixer
+from tests.harness.paths import ROOT
 from tiltlink.control.allocation import SequentialDesaturation
 from tiltlink.control.config import VehicleConfig, load_config
 
-ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = sorted((ROOT / "configs").glob("*.toml"))
 
 

@@ -16,6 +16,7 @@ from sitl.config import load_vehicle
 from sitl.dynamics import thrust_from_command
 from sitl.hil import decode_controls
 from sitl.px4.mixer import Px4Mixer
+from tests.harness.paths import ROOT
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller, VehicleState, output_is_finite
 from tiltlink.control.quat import from_axis_angle
@@ -24,7 +25,6 @@ from tiltlink.link import encoder as normalizations
 from tiltlink.link.mavlink import outputs
 from tiltlink.px4 import setpoints
 
-ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = [ROOT / "configs" / "hummingbird.toml", ROOT / "configs" / "sih_quadx.toml"]
 anything = st.floats(allow_nan=True, allow_infinity=True)
 

@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from bench.recorder import demo_flight, demo_metadata
+from tests.harness.paths import ROOT
 from tiltlink.app.experiment import main
 from tiltlink.experiments import run_experiment
 from tiltlink.log.export import repair
@@ -23,7 +24,6 @@ from tiltlink.log.read import read_log
 from tiltlink.log.recorder import Recorder
 from tiltlink.progress import bar
 
-ROOT = Path(__file__).resolve().parent.parent
 SWEEP = {"n": 8, "horizon": 0.05}  # 4 cases x 1 chunk of 8 runs, 50 steps each
 
 

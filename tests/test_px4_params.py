@@ -13,8 +13,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from px4_param_fake import SIH_PARAMS, FakePx4
 
+from tests.harness.fake_px4_params import SIH_PARAMS, FakePx4
+from tests.harness.paths import ROOT
 from tiltlink.app.cli import main
 from tiltlink.bridge.options import EXIT_USAGE, BridgeError, BridgeOptions
 from tiltlink.bridge.vehicle_params import VehicleParams
@@ -37,7 +38,6 @@ from tiltlink.px4.vehicle import (
 from tiltlink.px4.vehicle_check import VehicleMismatch, check_vehicle, read_vehicle_params
 from tiltlink.wire.params import INT32, REAL32, decode_value, encode_value, f32
 
-ROOT = Path(__file__).resolve().parent.parent
 SIH = load_config(ROOT / "configs" / "sih_quadx.toml")
 SIH_VALUES = {k: v for k, (v, _) in SIH_PARAMS.items()}
 

@@ -17,8 +17,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from conftest import PYTHON, Proc
 
+from tests.harness.paths import ROOT
+from tests.harness.procs import PYTHON, Proc
 from tiltlink.control.reference import Step
 from tiltlink.experiments.common import load
 from tiltlink.experiments.rate_gains import fly_through_sitl, in_process
@@ -31,7 +32,6 @@ from tiltlink.px4.vehicle import LOOP_PARAMS
 
 pytestmark = pytest.mark.e2e
 
-ROOT = Path(__file__).resolve().parent.parent
 SIH = ROOT / "configs" / "sih_quadx.toml"
 #: PX4's SIH airframe values as read from PX4 SITL, and as the built-in SITL reports them
 SIH_RATE_LOOP = {"MC_ROLLRATE_P": 0.15, "MC_ROLLRATE_I": 0.2, "MC_ROLLRATE_D": 0.003, "MC_YAWRATE_P": 0.2,

@@ -23,6 +23,7 @@ from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 
 from bench.recorder import demo_flight, demo_metadata, wire_record
+from tests.harness.paths import ROOT
 from tiltlink.log import FlightRecorder, NullRecorder, WireRecord
 from tiltlink.log.metadata import default_log_path
 from tiltlink.log.read import LogError, read_log
@@ -30,7 +31,6 @@ from tiltlink.log.recorder import TRAIL_PUBLISH_NS, Recorder
 from tiltlink.log.schemas import FRAME_TRANSFORM, LOG, POSE_IN_FRAME, TOPICS
 from tiltlink.wire.mavlink import mavlink
 
-ROOT = Path(__file__).resolve().parent.parent
 CYCLES = 600
 
 

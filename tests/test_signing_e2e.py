@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from tests.harness.paths import ROOT
 from tiltlink.bridge import EXIT_NO_PEER, Bridge, BridgeError, BridgeOptions
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller
@@ -23,7 +24,6 @@ from tiltlink.wire.signing import MAX_BEHIND, Signing, wall_timestamp
 
 pytestmark = pytest.mark.e2e
 
-ROOT = Path(__file__).resolve().parent.parent
 HUMMINGBIRD = ROOT / "configs" / "hummingbird.toml"
 PASS = "tiltlink e2e passphrase"
 KEY = hashlib.sha256(PASS.encode()).digest()

@@ -22,11 +22,11 @@ from typing import Any
 
 import pytest
 
+from tests.harness.paths import ROOT
 from tiltlink.wire.mavlink import mavlink
 
 pytestmark = pytest.mark.e2e  # every test starts `python -m sitl autopilot`
 
-ROOT = Path(__file__).resolve().parents[1]
 SIH = ROOT / "configs" / "sih_quadx.toml"
 PERIOD = 0.004  # default --rate 250 Hz
 HOVER = 1.0 * 9.81 / (4 * 5.0)  # SIH quad-x: m g / (n u_max)

@@ -17,9 +17,9 @@ from sitl.autopilot.common import quat_ned, vec_ned
 from sitl.batch import BatchState, VehicleBatch
 from sitl.config import SimParams, VehicleParams, load_vehicle
 from sitl.dynamics import State, Vehicle, thrust_from_command
+from tests.harness.paths import ROOT
 from tiltlink.wire.vehicle_config import ConfigError
 
-ROOT = Path(__file__).resolve().parent.parent
 HUMMINGBIRD = ROOT / "configs" / "hummingbird.toml"
 SIH = ROOT / "configs" / "sih_quadx.toml"
 

@@ -16,9 +16,9 @@ from sitl.autopilot.offboard_position import decode_local_ned
 from sitl.px4 import modes as pm
 from sitl.px4.control import dcm_z, yaw_of
 from sitl.px4.position import MPC_PARAM_NAMES, MPCParams, PositionControl, TrajectorySetpoint, constrain_xy
+from tests.harness.paths import ROOT
 from tiltlink.wire.mavlink import mavlink
 
-ROOT = Path(__file__).resolve().parents[1]
 SIH = ROOT / "configs" / "sih_quadx.toml"
 NAN = math.nan
 # MAVSDK's type masks (offboard_impl.cpp): position + yaw, velocity + yaw

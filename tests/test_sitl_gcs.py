@@ -23,10 +23,10 @@ from sitl.autopilot.core import AutopilotCore
 from sitl.autopilot.params import Param, ParamTable
 from sitl.px4 import modes as pm
 from sitl.px4.control import RateControl, RateGains
+from tests.harness.paths import ROOT
 from tiltlink.wire.mavlink import mavlink
 from tiltlink.wire.params import INT32, REAL32, decode_value, encode_value
 
-ROOT = Path(__file__).resolve().parents[1]
 SIH = ROOT / "configs" / "sih_quadx.toml"
 HB = ROOT / "configs" / "hummingbird.toml"
 

@@ -26,11 +26,11 @@ from typing import Any
 
 import pytest
 
+from tests.harness.paths import ROOT
 from tiltlink.wire.mavlink import mavlink
 
 pytestmark = pytest.mark.e2e
 
-ROOT = Path(__file__).resolve().parents[1]
 SIH = ROOT / "configs" / "sih_quadx.toml"
 ENV = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
 

@@ -27,10 +27,10 @@ from sitl.px4.control import (
     scaled_rate_gains,
 )
 from sitl.px4.mixer import Px4Mixer, command_from_relative_thrust
+from tests.harness.paths import ROOT
 from tiltlink.wire.mavlink import mavlink
 from tiltlink.wire.vehicle_config import ConfigError
 
-ROOT = Path(__file__).resolve().parents[1]
 SIH = ROOT / "configs" / "sih_quadx.toml"
 HB = ROOT / "configs" / "hummingbird.toml"
 

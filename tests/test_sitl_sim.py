@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.harness.paths import ROOT
 from tiltlink.wire.mavlink import mavlink, mavutil
 
 pytestmark = pytest.mark.e2e  # every test starts `python -m sitl sim`
 
-ROOT = Path(__file__).resolve().parent.parent
 HB = ROOT / "configs" / "hummingbird.toml"
 SIH = ROOT / "configs" / "sih_quadx.toml"
 MASS, G, U_MAX = 0.523, 9.81, 3.4  # Table I

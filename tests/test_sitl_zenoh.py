@@ -6,7 +6,6 @@ is in tests/test_sitl_zenoh_e2e.py."""
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -18,11 +17,11 @@ from sitl.config import load_vehicle
 from sitl.px4.mixer import Px4Mixer
 from sitl.zenoh.autopilot import ZenohAutopilot
 from sitl.zenoh.session import locator_port, trailing_bytes
+from tests.harness.paths import ROOT
 from tiltlink.wire.vehicle_config import rotor_layout
 from tiltlink.wire.zenoh_names import ZENOH_INPUTS as INPUTS
 from tiltlink.wire.zenoh_names import ZENOH_TOPICS as TOPICS
 
-ROOT = Path(__file__).resolve().parents[1]
 SIH = load_vehicle(ROOT / "configs" / "sih_quadx.toml")
 HOVER = 1.0 * 9.81 / (4 * 5.0)  # SIH: m g / (n T_max), linear thrust curve
 NAN = math.nan

@@ -15,13 +15,13 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import pytest
 import zenoh
-from conftest import PYTHON, Proc, free_port
 
+from tests.harness.paths import ROOT
+from tests.harness.procs import PYTHON, Proc, free_port
 from tiltlink.wire.zenoh_names import ZENOH_INPUTS as INPUTS
 from tiltlink.wire.zenoh_names import ZENOH_OUTPUTS as OUTPUTS
 from tiltlink.wire.zenoh_names import ZENOH_TOPICS as TOPICS
@@ -29,7 +29,6 @@ from tiltlink.wire.zenoh_names import decode_attachment, entity_token, node_toke
 
 pytestmark = pytest.mark.e2e
 
-ROOT = Path(__file__).resolve().parents[1]
 SIH = str(ROOT / "configs" / "sih_quadx.toml")
 PERIOD = 0.004  # --rate 250
 HOVER = 1.0 * 9.81 / (4 * 5.0)

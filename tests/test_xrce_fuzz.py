@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import pytest
-import xrce_golden as g
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests.harness import xrce_golden as g
 from tiltlink.wire.xrce import XrceError, decode_message, decode_payload
 from tiltlink.wire.xrce.entity_binary import (
     EndpointBinary,

@@ -3,10 +3,10 @@ consecutive reliable sequence numbers): every answer PX4 accepted is produced by
 
 from __future__ import annotations
 
-import xrce_golden as g
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests.harness import xrce_golden as g
 from tiltlink.link.xrce.events import ClientConnected, ClientDisconnected, EntityCreated, ReaderReady, SampleReceived
 from tiltlink.link.xrce.session import HEARTBEAT_INTERVAL_NS, AgentSession
 from tiltlink.wire.xrce import decode_message, decode_payload, encode_datagram

@@ -6,8 +6,8 @@ from __future__ import annotations
 import struct
 
 import pytest
-import xrce_golden as g
 
+from tests.harness import xrce_golden as g
 from tiltlink.wire.xrce import decode_message, decode_payload, encode_datagram
 from tiltlink.wire.xrce.data_payloads import AckNack, Data, Heartbeat, ReadData, WriteData
 from tiltlink.wire.xrce.entity_binary import EndpointBinary, GroupBinary, ServiceBinary, TopicBinary

@@ -4,12 +4,12 @@ its subscribers. The CDR codec and PX4's layouts are tested in tests/test_wire_c
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests.harness.paths import ROOT
 from tiltlink.control.config import load_config
 from tiltlink.link.errors import LinkError
 from tiltlink.link.zenoh.session import parse_locator
@@ -17,7 +17,6 @@ from tiltlink.px4.setpoints import torque_thrust_setpoint
 from tiltlink.px4.units import allocator_units
 from tiltlink.wire.zenoh_names import ZENOH_OUTPUTS, parse_token
 
-ROOT = Path(__file__).resolve().parents[1]
 HASH = "78573ab1d26b08f3f494a16476cc896af5f8dceb64f6f723b4a2533ff2fbd321"
 
 

@@ -12,12 +12,12 @@ import socket
 import struct
 import threading
 import time
-from pathlib import Path
 from typing import Any
 
 import pytest
 import zenoh
 
+from tests.harness.paths import ROOT
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller, VehicleState
 from tiltlink.control.reference import Reference
@@ -28,7 +28,6 @@ from tiltlink.wire.zenoh_names import ZENOH_TOPICS, ros_type
 
 pytestmark = pytest.mark.e2e  # real Zenoh sessions and a router: about 2 s per test
 
-ROOT = Path(__file__).resolve().parents[1]
 SIH = load_config(ROOT / "configs" / "sih_quadx.toml")
 ZID = "0123456789abcdef0123456789abcdef"
 L = {name: t.layout for name, t in ZENOH_TOPICS.items()}

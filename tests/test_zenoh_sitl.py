@@ -13,11 +13,11 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
-from pathlib import Path
 from typing import Any
 
 import pytest
 
+from tests.harness.paths import ROOT
 from tiltlink.bridge import EXIT_PEER_LOST, Bridge, BridgeError, BridgeOptions
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller
@@ -27,7 +27,6 @@ from tiltlink.link.factory import make_link
 
 pytestmark = pytest.mark.e2e
 
-ROOT = Path(__file__).resolve().parents[1]
 SIH = ROOT / "configs" / "sih_quadx.toml"
 RATE = 250.0
 ROUTER = """

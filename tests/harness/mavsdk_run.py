@@ -1,4 +1,4 @@
-"""Runs MAVSDK-Python's example scripts (tests/mavsdk_examples/) against a SITL, logic unchanged.
+"""Runs MAVSDK-Python's example scripts (tests/harness/mavsdk_examples/) against a SITL, logic unchanged.
 
 Each example is executed as written except for three things at load time: ``from mavsdk`` imports
 ``mavsdk_grpc`` (the gRPC API the examples are written for), ``System()`` connects to the test's own
