@@ -129,7 +129,8 @@ def main(argv: list[str] | None = None) -> int:
         times["fast"].append(best(lambda: montecarlo.run_chunk(model, case, q0, w0, parallel=True), 1))
         times["serial"].append(best(lambda: montecarlo.run_chunk(model, case, q0, w0, parallel=False), 1))
     t_np, t_fast, t_serial = (min(times[k]) for k in ("numpy", "fast", "serial"))
-    # the two paths agree on these runs (bit for bit; tests/test_kernel.py checks it on every case and plant)
+    # the two paths agree on these runs (bit for bit; tests/unit/experiments/test_sweep_kernel.py checks it on every
+    # case and plant)
     m_short = montecarlo.make_model(cfg, numpy_steps * 1e-3, 1e-3, sweep.TOL_DEG)
     ref = sweep.simulate_numpy("tilt", True, q0[:500], w0[:500], cfg, numpy_steps * 1e-3)
     got = sweep.summarize(montecarlo.run_chunk(m_short, case, q0[:500], w0[:500], parallel=True))

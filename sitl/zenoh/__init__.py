@@ -4,5 +4,5 @@ Modules: ``telemetry`` (what is published, when), ``autopilot`` (:class:`ZenohAu
 core fed by uORB topics; no sockets), ``session`` (the Zenoh client session) and ``bridge`` (the run loops).
 The wire formats (CDR codec, PX4's message layouts, keys, tokens, attachment) are tiltlink's, from
 :mod:`tiltlink.wire` (the one part of tiltlink the SITL imports); their independent check is the golden vectors
-PX4 sent and accepted (tests/test_wire_golden.py).
+PX4 sent and accepted (tests/unit/wire/test_uorb_golden.py).
 """

@@ -1,7 +1,7 @@
 """Golden DDS-XRCE datagrams: whole UDP payloads as PX4 main (March 2026, SITL, SIH quad-x, instance 3, client key
 4) sent them to a Python agent, or accepted them from it. Padding bytes PX4 sends are not zeroed (never compare
 them). Reader, writer and request ids are that build's; the decoded meaning of each is asserted in
-``test_xrce_wire_golden.py``.
+``tests/unit/wire/test_xrce_golden.py``.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 Every function takes arrays with a leading batch axis — quaternions ``(N, 4)`` as (q0, q1, q2, q3), vectors
 ``(N, 3)`` — and returns arrays of the same kind. Each one is the batch twin of a scalar function of the core
-(tested equal on random inputs in ``tests/test_vectorized.py``):
+(tested equal on random inputs in ``tests/unit/control/test_batch_equals_scalar.py``):
 
 * :func:`attitude_error` — eq. (13), :func:`tiltlink.control.attitude_error.attitude_error`;
 * :func:`split` — eqs. (18) and (20), :func:`tiltlink.control.attitude_error.split` (same singularity rule);

@@ -4,8 +4,8 @@ One call integrates N vehicles over a whole horizon; each vehicle runs its own l
 in registers, four vehicles interleaved (:func:`run_serial` on one core, :func:`run_parallel` over the cores
 with ``prange``). It is the same arithmetic as the NumPy batch path (:mod:`tiltlink.control.batch` as driven by
 :func:`tiltlink.experiments.sweep.simulate_numpy`), written out in the same operation order, so the two agree
-bit for bit (``tests/test_kernel.py``); the one libm call that may differ is ``atan2`` in the 1° test
-(NumPy uses its own SIMD arctan2, at most 1 ulp away), reached only within 1e-9 of the tolerance.
+bit for bit (``tests/unit/experiments/test_sweep_kernel.py``); the one libm call that may differ is ``atan2`` in the
+1° test (NumPy uses its own SIMD arctan2, at most 1 ulp away), reached only within 1e-9 of the tolerance.
 
 Per step, for a set point q_d with ω_d = ω̇_d = 0 (the sweep's case):
 

@@ -14,7 +14,7 @@ more; ``/events`` is never thinned); the MCAP file has every message.
 
 Viewers: foxglove-sdk's server accepts the WebSocket subprotocol ``foxglove.sdk.v1`` only (no option for the
 older name ``foxglove.websocket.v1``, same messages): current Foxglove and Lichtblick from v1.22.0 connect,
-Lichtblick v1.21 and older are refused with HTTP 400 (``tests/test_live.py``).
+Lichtblick v1.21 and older are refused with HTTP 400 (``tests/unit/log/test_live_view.py``).
 
 Pipe records: ``<B kind><I channel id><Q log time [ns]><I length>`` then the payload; kind 1 registers a
 channel (payload: topic, schema name and schema, NUL-separated), kind 2 is a message.

@@ -1,7 +1,7 @@
 """The SITL's Zenoh role without a network: PX4's trailing bytes and locators, PX4's allocator units, and the
 autopilot driven sample by sample in process (OFFBOARD rules, the three set-point paths, commands, hostile input
-fuzzed with hypothesis). The wire formats are tested in tests/test_wire_*.py. The same role over a real router
-is in tests/test_sitl_zenoh_e2e.py."""
+fuzzed with hypothesis). The wire formats are tested in tests/unit/wire/. The same role over a real router
+is in tests/e2e/test_sitl_zenoh_raw_client.py."""
 
 from __future__ import annotations
 

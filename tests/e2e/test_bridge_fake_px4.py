@@ -229,7 +229,8 @@ def _held_then_stopped(px4: FakePx4, t_fault: float, err: BridgeError, grace: fl
 
 def test_stale_telemetry_holds_then_stops_streaming(fake: Any) -> None:
     """End to end through the real MAVLink link; the gate's rules themselves (NaN, non-unit, grace, recovery)
-    are unit-tested without sockets or sleeps in test_bridge_gate.py and test_bridge_loop.py."""
+    are unit-tested without sockets or sleeps in
+    tests/unit/bridge/test_safety_gate.py and tests/unit/bridge/test_loop_fake_link.py."""
     px4, port = fake()
     bridge = _bridge(port, grace=0.2)
     t_fault: list[float] = []

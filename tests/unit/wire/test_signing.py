@@ -1,7 +1,7 @@
 """MAVLink 2 signing (tiltlink.wire.signing, used by both tiltlink's link and the SITL's autopilot): the key file,
 golden vectors from the spec's definition and from pymavlink's own signing, the receive rules, the link dropping
 and counting what is not correctly signed, and the command-line errors of both sides. No processes here; the
-flights are in test_signing_e2e.py."""
+flights are in tests/e2e/test_signing_bridge_sitl.py."""
 
 from __future__ import annotations
 

@@ -3,7 +3,7 @@
 The body sizes below were computed from the .msg texts of PX4/px4_msgs (tags v1.14.0, v1.15.4, v1.16.2,
 v1.17.0; main at 81c519a, March 2026) with C's natural alignment (struct's native mode, which XCDR1 matches
 when counted from the body start), independently of tiltlink.wire.cdr. The offsets are the ones observed on
-PX4 main's Zenoh bridge. Bodies PX4 sent and accepted are in tests/test_wire_golden.py.
+PX4 main's Zenoh bridge. Bodies PX4 sent and accepted are in tests/unit/wire/test_uorb_golden.py.
 """
 
 from __future__ import annotations

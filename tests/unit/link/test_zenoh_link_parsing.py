@@ -1,5 +1,6 @@
 """The Zenoh link's pure parts: token parsing, locators, PX4's allocator normalization, and hostile payloads at
-its subscribers. The CDR codec and PX4's layouts are tested in tests/test_wire_cdr.py and test_wire_uorb.py."""
+its subscribers. The CDR codec and PX4's layouts are tested in tests/unit/wire/test_cdr.py and
+tests/unit/wire/test_uorb_layouts.py."""
 
 from __future__ import annotations
 
