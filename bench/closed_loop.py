@@ -16,7 +16,7 @@ Prints one JSON object:
 plus the details (compute time of ``Controller.step``, cycle counts, the SITL command lines). Recording is off
 unless ``--record``, so the numbers are the loop's own. ``--live`` records and serves the live view as
 ``tiltlink run --live`` does (`tiltlink.log.live.LiveServer` on a free port), with a Foxglove-protocol client
-(``bench.foxglove_client``, its own process, as Foxglove would be) subscribed to every channel; compare it with
+(``tiltlink.log.live_client``, its own process, as Foxglove would be) subscribed to every channel; compare it with
 ``--record`` alone for what the live view costs the loop (``live.client_messages``: what the client received).
 
 ``--ab N`` measures that cost in one run: N pairs of real-time flights, live view off then on (ABAB), off
@@ -71,7 +71,7 @@ def fly(
             from tiltlink.log.live import LiveServer
 
             mirror = LiveServer(port=0)
-            client_argv = [sys.executable, "-m", "bench.foxglove_client", mirror.url, "--seconds", "600"]
+            client_argv = [sys.executable, "-m", "tiltlink.log.live_client", mirror.url, "--seconds", "600"]
             env = {**os.environ, "PYTHONPATH": str(ROOT)}
             client = subprocess.Popen(client_argv, cwd=ROOT, env=env, stdout=subprocess.PIPE, text=True,
                                       preexec_fn=(lambda: os.nice(client_nice)) if client_nice else None)  # fmt: skip

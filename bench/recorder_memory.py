@@ -1,8 +1,8 @@
 """``python -m bench.recorder_memory --minutes 30``: the recorder's memory over a long simulated flight.
 
-`bench.recorder.demo_flight` (what the bridge records per cycle: state, reference, errors, control, timing,
-pose, the link frames in and out) is fed at ``--rate`` Hz of flight time as fast as the machine goes, in
-one-minute pieces whose log time is shifted so the file is one continuous flight; the recorder is flushed
+`tiltlink.experiments.synthetic_flight.demo_flight` (what the bridge records per cycle: state, reference, errors,
+control, timing, pose, the link frames in and out) is fed at ``--rate`` Hz of flight time as fast as the machine goes,
+in one-minute pieces whose log time is shifted so the file is one continuous flight; the recorder is flushed
 every ``--flush`` seconds of flight time, as the real-time bridge's recorder is (its ``flush_interval_s``,
 0.5 s: that, not the chunk size, is what closes most chunks at 250 Hz). After every piece the resident set
 size (VmRSS) and, with ``--tracemalloc``, the Python heap are sampled. Prints one JSON object: samples, the
@@ -24,8 +24,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from bench.recorder import demo_flight, demo_metadata
 from bench.soak import rss_mb, slope_mb_per_hour
+from tiltlink.experiments.synthetic_flight import demo_flight, demo_metadata
 from tiltlink.log import WireRecord
 from tiltlink.log.recorder import Recorder
 

@@ -1,30 +1,17 @@
-"""Recording cost at 1 kHz: ``python -m bench.recorder`` prints one JSON object.
+"""A synthetic recorded flight without a vehicle: `demo_flight` flies a closed loop (the hummingbird of Table I,
+``step`` scenario, a rigid body integrated at the control rate by explicit Euler) through the work of one bridge
+cycle per step: telemetry packed and parsed as MAVLink (ATTITUDE_QUATERNION, LOCAL_POSITION_NED) into
+`Telemetry`, `Controller.step`, the set point encoded and packed; and records on a `FlightRecorder` exactly what
+the bridge records per cycle (state, reference, errors, control, timing, pose, two MAVLink frames in and one out).
 
-A closed-loop demo flight (the hummingbird of Table I, ``step`` scenario, rigid body integrated at the
-control rate) runs the work of one bridge cycle: pack and parse the telemetry frames (ATTITUDE_QUATERNION,
-LOCAL_POSITION_NED) into `Telemetry`, `Controller.step`, encode the commands, pack the set-point frame. It
-runs unpaced (as fast as possible), with `NullRecorder` and with `Recorder`, recording exactly what the bridge
-records per cycle (state, reference, errors, control, timing, pose, two MAVLink frames in and one out: 10
-messages).
-
-Printed: ``msgs_per_s`` (messages recorded per second of recording work), ``loop_overhead_fraction`` (added
-time per cycle / the 1 ms cycle period, with the default encoder: orjson when installed),
-``loop_overhead_fraction_stdlib_json`` (the same with the standard-library encoder),
-``loop_overhead_fraction_mcap_writer`` (default encoder, the mcap library's own ``Writer``), ``overhead_vs_work``
-(added time / the cycle's own work), the per-cycle times [us] and the file size per second of flight.
-Times are process CPU time (``time.process_time``: all threads, so the recorder's background flushes count),
-best of three interleaved runs, so other processes on a shared machine disturb them little.
-
-`demo_flight` is reused by the tests to produce a realistic log.
+It gives the tests a realistic log with known content in a fraction of a second and ``bench.recorder`` the
+recording cost per cycle; it lives here (not in tests/ or bench/) so both import it without importing each other,
+and in this layer because it drives the MAVLink link's telemetry parser and output encoder and the log together.
 """
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -33,32 +20,14 @@ from tiltlink.control import quat
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller, ControllerOptions, VehicleState
 from tiltlink.control.reference import Mission, make_scenario
+from tiltlink.experiments.common import DEFAULT_CONFIG
 from tiltlink.link.mavlink.outputs import OutputEncoder
 from tiltlink.link.mavlink.telemetry import Telemetry
-from tiltlink.log import CycleTiming, FlightRecorder, NullRecorder, WireRecord
+from tiltlink.link.mavlink.vehicle import wire_record
+from tiltlink.log import CycleTiming, FlightRecorder
 from tiltlink.log.metadata import flight_metadata
-from tiltlink.log.recorder import Recorder
 from tiltlink.wire.frames import body_flu_to_frd, quat_nwu_flu_to_ned_frd, vec_nwu_to_ned
-from tiltlink.wire.mavlink import field_types, mavlink
-
-ROOT = Path(__file__).resolve().parent.parent
-CONFIG = ROOT / "configs" / "hummingbird.toml"
-
-
-def wire_record(msg: Any) -> WireRecord:
-    """The log record of a pymavlink message (packed or parsed, so that ``get_msgbuf`` is its exact bytes)."""
-    fields = msg.to_dict()
-    fields.pop("mavpackettype", None)
-    return WireRecord(
-        "mavlink",
-        msg.get_msgId(),
-        msg.get_type(),
-        msg.get_srcSystem(),
-        msg.get_srcComponent(),
-        bytes(msg.get_msgbuf()),
-        fields,
-        field_types(msg),
-    )
+from tiltlink.wire.mavlink import mavlink
 
 
 def demo_flight(
@@ -67,7 +36,7 @@ def demo_flight(
     rate_hz: float = 1000.0,
     scenario: str = "step",
     options: ControllerOptions | None = None,
-    config_path: str | Path = CONFIG,
+    config_path: str | Path = DEFAULT_CONFIG,
     events: bool = True,
     exact_reference: bool = True,
     frames_after_cycle: bool = False,
@@ -162,63 +131,14 @@ def demo_flight(
 def demo_metadata(scenario: str = "step", options: ControllerOptions | None = None) -> dict[str, str]:
     """Metadata of a demo flight (as `tiltlink run` would write it)."""
     return flight_metadata(
-        load_config(CONFIG),
+        load_config(DEFAULT_CONFIG),
         options or ControllerOptions(),
         output="motors",
         scenario=scenario,
-        command_line=["bench.recorder", "demo"],
+        command_line=["tiltlink.experiments.synthetic_flight", "demo"],
         max_rate=30.0,
         control_rate=1000.0,
     )
 
 
-def main() -> int:
-    cycles = int(os.environ.get("BENCH_CYCLES", "3000"))
-    period = 1e-3
-    # warm-up (imports, caches)
-    demo_flight(NullRecorder(), cycles=200, events=False)
-    runs_null: list[float] = []
-    runs_rec: dict[str, list[float]] = {"auto": [], "json": [], "mcap-writer": []}
-    size = 0
-    messages = 0
-    encoder = ""
-    with tempfile.TemporaryDirectory() as tmp:
-        for i in range(3):  # interleaved, best of 3: the machine is shared
-            t0 = time.process_time()
-            demo_flight(NullRecorder(), cycles=cycles, events=False)
-            runs_null.append(time.process_time() - t0)
-            for kind, runs in runs_rec.items():
-                path = Path(tmp) / f"bench{i}{kind}.mcap"
-                t0 = time.process_time()
-                options: dict[str, str] = {"writer": "mcap"} if kind == "mcap-writer" else {"encoder": kind}
-                with Recorder(path, demo_metadata(), **options) as rec:  # type: ignore[arg-type]
-                    demo_flight(rec, cycles=cycles, events=False)
-                    messages = rec.messages
-                runs.append(time.process_time() - t0)
-                if kind == "auto":
-                    size = path.stat().st_size
-                    encoder = rec.encoder
-    t_null, t_rec = min(runs_null) / cycles, min(runs_rec["auto"]) / cycles
-    added = max(0.0, t_rec - t_null)
-    added_json = max(0.0, min(runs_rec["json"]) / cycles - t_null)
-    added_mcap = max(0.0, min(runs_rec["mcap-writer"]) / cycles - t_null)
-    result = {
-        "msgs_per_s": (messages / cycles) / added if added > 0 else math.inf,
-        "loop_overhead_fraction": added / period,
-        "overhead_vs_work": added / t_null,
-        "cycle_work_us": t_null * 1e6,
-        "cycle_recording_us": added * 1e6,
-        "msgs_per_cycle": messages / cycles,
-        "bytes_per_flight_s": size / (cycles * period),
-        "cycles": cycles,
-        "encoder": encoder,
-        "loop_overhead_fraction_stdlib_json": added_json / period,
-        "loop_overhead_fraction_mcap_writer": added_mcap / period,
-    }
-    json.dump(result, sys.stdout)
-    print()
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+__all__ = ["demo_flight", "demo_metadata"]

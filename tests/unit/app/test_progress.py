@@ -15,10 +15,10 @@ from pathlib import Path
 
 import pytest
 
-from bench.recorder import demo_flight, demo_metadata
 from tests.harness.paths import ROOT
 from tiltlink.app.experiment import main
 from tiltlink.experiments import run_experiment
+from tiltlink.experiments.synthetic_flight import demo_flight, demo_metadata
 from tiltlink.log.export import repair
 from tiltlink.log.read import read_log
 from tiltlink.log.recorder import Recorder

@@ -12,8 +12,8 @@ from typing import Any
 
 import pytest
 
-from bench.recorder import demo_flight, demo_metadata
 from tests.harness.paths import ROOT
+from tiltlink.experiments.synthetic_flight import demo_flight, demo_metadata
 from tiltlink.log.read import LogFile, read_log
 from tiltlink.log.recorder import Recorder
 

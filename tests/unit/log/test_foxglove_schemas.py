@@ -9,7 +9,7 @@ from pathlib import Path
 import jsonschema
 import pytest
 
-from bench.recorder import demo_flight, demo_metadata
+from tiltlink.experiments.synthetic_flight import demo_flight, demo_metadata
 from tiltlink.log import WireRecord
 from tiltlink.log.read import read_log
 from tiltlink.log.recorder import Recorder

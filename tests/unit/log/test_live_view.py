@@ -19,10 +19,10 @@ from typing import Any
 import jsonschema
 import pytest
 
-from bench.foxglove_client import Received, collect
-from bench.recorder import demo_flight, demo_metadata
 from tests.harness.paths import ROOT
+from tiltlink.experiments.synthetic_flight import demo_flight, demo_metadata
 from tiltlink.log.live import LiveServer, LiveUnavailable
+from tiltlink.log.live_client import Received, collect
 from tiltlink.log.read import read_log
 from tiltlink.log.recorder import Recorder
 

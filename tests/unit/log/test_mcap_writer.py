@@ -12,7 +12,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 
-from bench.recorder import demo_flight, demo_metadata
+from tiltlink.experiments.synthetic_flight import demo_flight, demo_metadata
 from tiltlink.log.read import read_log
 from tiltlink.log.recorder import Recorder
 from tiltlink.log.writer import ChunkedWriter

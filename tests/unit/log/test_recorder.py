@@ -22,8 +22,9 @@ from hypothesis import strategies as st
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 
-from bench.recorder import demo_flight, demo_metadata, wire_record
 from tests.harness.paths import ROOT
+from tiltlink.experiments.synthetic_flight import demo_flight, demo_metadata
+from tiltlink.link.mavlink.vehicle import wire_record
 from tiltlink.log import FlightRecorder, NullRecorder, WireRecord
 from tiltlink.log.metadata import default_log_path
 from tiltlink.log.read import LogError, read_log

@@ -9,8 +9,8 @@ from typing import Any
 
 import pytest
 
-from bench.recorder import demo_flight, demo_metadata
 from tiltlink.app.experiment import main as experiment
+from tiltlink.experiments.synthetic_flight import demo_flight, demo_metadata
 from tiltlink.log.recorder import Recorder
 from tiltlink.review.report import main as review
 

@@ -13,7 +13,7 @@ from typing import Any
 
 import pytest
 
-from bench.recorder import demo_flight, demo_metadata
+from tiltlink.experiments.synthetic_flight import demo_flight, demo_metadata
 from tiltlink.log.read import read_log
 from tiltlink.log.recorder import Recorder
 from tiltlink.review.px4log import compare, read_ulog

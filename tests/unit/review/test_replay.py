@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from bench.recorder import CONFIG, demo_flight, demo_metadata
+from tiltlink.experiments.common import DEFAULT_CONFIG as CONFIG
+from tiltlink.experiments.synthetic_flight import demo_flight, demo_metadata
 from tiltlink.log.recorder import Recorder
 from tiltlink.review.replay import main
 

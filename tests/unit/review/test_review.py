@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench.recorder import wire_record
+from tiltlink.link.mavlink.vehicle import wire_record
 from tiltlink.log.read import read_log
 from tiltlink.log.recorder import Recorder
 from tiltlink.review.report import main

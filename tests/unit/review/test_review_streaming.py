@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from bench.recorder import demo_flight, demo_metadata
+from tiltlink.experiments.synthetic_flight import demo_flight, demo_metadata
 from tiltlink.log.read import open_log, read_log
 from tiltlink.log.recorder import Recorder
 from tiltlink.log.stats import BoundedPercentiles, Moments, percentile

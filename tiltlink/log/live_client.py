@@ -1,6 +1,8 @@
-"""A minimal Foxglove WebSocket protocol client (``websockets``): what Foxglove does when it connects to the
-live view. ``python -m bench.foxglove_client ws://127.0.0.1:8765 --seconds 5`` subscribes to every channel
-and prints one JSON object (messages received per topic).
+"""A minimal Foxglove WebSocket protocol client: what Foxglove does when it connects to the live view
+(`tiltlink.log.live`). ``python -m tiltlink.log.live_client ws://127.0.0.1:8765 --seconds 5`` subscribes to every
+channel and prints one JSON object (messages received per topic): a check of ``--live`` without a viewer, used by
+the tests and by ``bench.closed_loop`` as the viewer. It needs ``websockets`` (the ``dev`` extra), imported when
+`collect` runs, so importing this module never fails.
 
 Protocol: offered as ``foxglove.sdk.v1`` (what foxglove-sdk's server accepts; current Foxglove offers it) and
 ``foxglove.websocket.v1`` (the older name, same messages). The server sends ``serverInfo`` then ``advertise``
@@ -19,8 +21,6 @@ import sys
 import time
 from dataclasses import dataclass, field
 from typing import Any
-
-import websockets
 
 SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
 MESSAGE_DATA = 0x01
@@ -42,6 +42,8 @@ async def collect(
     """Connect, subscribe to ``topics`` (every channel when None) as they are advertised, and receive for up
     to ``seconds`` [s], until ``until[topic]`` messages arrived on each of its topics, or until the server
     closes the connection."""
+    import websockets  # the dev extra's client; the live view itself serves through foxglove-sdk
+
     got = Received()
     by_sub: dict[int, str] = {}
     deadline = time.monotonic() + seconds
@@ -77,7 +79,7 @@ async def collect(
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m bench.foxglove_client", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m tiltlink.log.live_client", description=__doc__.split("\n")[0])
     ap.add_argument("url")
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--topic", action="append", help="subscribe to this topic only (repeatable; default: all)")
@@ -85,6 +87,9 @@ def main(argv: list[str] | None = None) -> int:
     got = asyncio.run(collect(args.url, args.seconds, set(args.topic) if args.topic else None))
     print(json.dumps({"channels": len(got.channels), "messages": {t: len(m) for t, m in got.messages.items()}}))
     return 0
+
+
+__all__ = ["Received", "collect", "main"]
 
 
 if __name__ == "__main__":

@@ -1,0 +1,85 @@
+"""Recording cost at 1 kHz: ``python -m bench.recorder`` prints one JSON object.
+
+A closed-loop demo flight (the hummingbird of Table I, ``step`` scenario, rigid body integrated at the
+control rate) runs the work of one bridge cycle: pack and parse the telemetry frames (ATTITUDE_QUATERNION,
+LOCAL_POSITION_NED) into `Telemetry`, `Controller.step`, encode the commands, pack the set-point frame. It
+runs unpaced (as fast as possible), with `NullRecorder` and with `Recorder`, recording exactly what the bridge
+records per cycle (state, reference, errors, control, timing, pose, two MAVLink frames in and one out: 10
+messages).
+
+Printed: ``msgs_per_s`` (messages recorded per second of recording work), ``loop_overhead_fraction`` (added
+time per cycle / the 1 ms cycle period, with the default encoder: orjson when installed),
+``loop_overhead_fraction_stdlib_json`` (the same with the standard-library encoder),
+``loop_overhead_fraction_mcap_writer`` (default encoder, the mcap library's own ``Writer``), ``overhead_vs_work``
+(added time / the cycle's own work), the per-cycle times [us] and the file size per second of flight.
+Times are process CPU time (``time.process_time``: all threads, so the recorder's background flushes count),
+best of three interleaved runs, so other processes on a shared machine disturb them little.
+
+The flight is `tiltlink.experiments.synthetic_flight.demo_flight` (the tests record it too).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from tiltlink.experiments.synthetic_flight import demo_flight, demo_metadata
+from tiltlink.log import NullRecorder
+from tiltlink.log.recorder import Recorder
+
+
+def main() -> int:
+    cycles = int(os.environ.get("BENCH_CYCLES", "3000"))
+    period = 1e-3
+    # warm-up (imports, caches)
+    demo_flight(NullRecorder(), cycles=200, events=False)
+    runs_null: list[float] = []
+    runs_rec: dict[str, list[float]] = {"auto": [], "json": [], "mcap-writer": []}
+    size = 0
+    messages = 0
+    encoder = ""
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(3):  # interleaved, best of 3: the machine is shared
+            t0 = time.process_time()
+            demo_flight(NullRecorder(), cycles=cycles, events=False)
+            runs_null.append(time.process_time() - t0)
+            for kind, runs in runs_rec.items():
+                path = Path(tmp) / f"bench{i}{kind}.mcap"
+                t0 = time.process_time()
+                options: dict[str, str] = {"writer": "mcap"} if kind == "mcap-writer" else {"encoder": kind}
+                with Recorder(path, demo_metadata(), **options) as rec:  # type: ignore[arg-type]
+                    demo_flight(rec, cycles=cycles, events=False)
+                    messages = rec.messages
+                runs.append(time.process_time() - t0)
+                if kind == "auto":
+                    size = path.stat().st_size
+                    encoder = rec.encoder
+    t_null, t_rec = min(runs_null) / cycles, min(runs_rec["auto"]) / cycles
+    added = max(0.0, t_rec - t_null)
+    added_json = max(0.0, min(runs_rec["json"]) / cycles - t_null)
+    added_mcap = max(0.0, min(runs_rec["mcap-writer"]) / cycles - t_null)
+    result = {
+        "msgs_per_s": (messages / cycles) / added if added > 0 else math.inf,
+        "loop_overhead_fraction": added / period,
+        "overhead_vs_work": added / t_null,
+        "cycle_work_us": t_null * 1e6,
+        "cycle_recording_us": added * 1e6,
+        "msgs_per_cycle": messages / cycles,
+        "bytes_per_flight_s": size / (cycles * period),
+        "cycles": cycles,
+        "encoder": encoder,
+        "loop_overhead_fraction_stdlib_json": added_json / period,
+        "loop_overhead_fraction_mcap_writer": added_mcap / period,
+    }
+    json.dump(result, sys.stdout)
+    print()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
