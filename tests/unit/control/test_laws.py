@@ -9,13 +9,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from tests.harness.attitude_sim import CFG, simulate_attitude
 from tiltlink.control import quat
-from tiltlink.control.attitude_error import attitude_error, reduced_angle, split, yaw_angle
-from tiltlink.control.config import load_config
+from tiltlink.control.attitude_error import attitude_error, split
 from tiltlink.control.laws import AttitudeGains, conventional, rate_setpoint, tilt_prioritized, tilt_prioritized_terms
-from tiltlink.control.reference import FIG4_ERROR
 
-CFG = load_config("configs/hummingbird.toml")
 G, J = CFG.attitude, CFG.inertia
 finite = st.floats(-1.0, 1.0, allow_nan=False)
 quats = st.tuples(finite, finite, finite, finite).filter(lambda q: quat.norm(q) > 1e-3).map(quat.normalize)
@@ -87,34 +85,6 @@ def test_rate_setpoint_reproduces_the_torque_through_a_kd_rate_loop():
     np.testing.assert_allclose(tau_rate_loop, res.tau, atol=1e-12)
 
 
-def simulate_attitude(law, q_e0, T=2.0, dt=5e-4, exact=False, tz0=False):
-    """Rest-to-rest reorientation with (11)-(12), no saturation (as Fig. 4/5); returns (t, red, yaw) series."""
-    q_d = quat.IDENTITY
-    q = quat.inv(q_e0)  # q_e = q_d ⊗ q⁻¹ = q_e0
-    w = np.zeros(3)
-    Jv = np.array(J)
-    out = []
-
-    def f(qq, ww):
-        tau = np.array(law(qq, tuple(ww), q_d, (0, 0, 0), (0, 0, 0), G, J, exact))
-        if tz0:
-            tau[2] = 0.0
-        dw = (np.cross(Jv * ww, ww) + tau) / Jv  # (12)
-        return np.array(quat.derivative(qq, tuple(ww))), dw
-
-    for i in range(int(T / dt)):
-        q_e = attitude_error(q, q_d)
-        out.append((i * dt, reduced_angle(q_e), yaw_angle(q_e)))
-        qa = np.array(q)
-        k1q, k1w = f(q, w)
-        k2q, k2w = f(tuple(qa + 0.5 * dt * k1q), w + 0.5 * dt * k1w)
-        k3q, k3w = f(tuple(qa + 0.5 * dt * k2q), w + 0.5 * dt * k2w)
-        k4q, k4w = f(tuple(qa + dt * k3q), w + dt * k3w)
-        q = quat.normalize(tuple(qa + dt / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)))
-        w = w + dt / 6 * (k1w + 2 * k2w + 2 * k3w + k4w)
-    return np.array(out)
-
-
 def test_small_error_response_is_the_second_order_design():
     """(36)-(38): a small tilt error about x decays like σ² φ̈ + 2ζσ φ̇ + φ = 0 (Table I: σ, ζ)."""
     phi0 = 1e-3
@@ -126,37 +96,3 @@ def test_small_error_response_is_the_second_order_design():
     t = run[:, 0]
     expected = phi0 * (l2 * np.exp(l1 * t) - l1 * np.exp(l2 * t)) / (l2 - l1)
     np.testing.assert_allclose(run[:, 1], expected, atol=2e-3 * phi0)
-
-
-@pytest.mark.e2e
-def test_fig4_reduced_attitude_converges_faster_with_the_tilt_law():
-    tilt = simulate_attitude(tilt_prioritized, FIG4_ERROR, T=1.5)
-    conv = simulate_attitude(conventional, FIG4_ERROR, T=1.5)
-
-    def settle(series, deg):
-        above = np.nonzero(series > math.radians(deg))[0]
-        return (above[-1] + 1) * 5e-4 if len(above) else 0.0
-
-    assert tilt[-1, 1] < math.radians(0.01)  # the reduced attitude error converges
-    assert settle(tilt[:, 1], 5.0) < settle(conv[:, 1], 5.0)  # ... faster (Fig. 4)
-    assert settle(tilt[:, 2], 5.0) > settle(conv[:, 2], 5.0)  # ... at the cost of a slower yaw
-
-
-@pytest.mark.e2e
-def test_exact_option_decouples_the_reduced_attitude_from_the_yaw_torque():
-    """Fig. 5 / erratum 5: with τz = 0 the printed law moves φ_red slightly; the exact option not at all."""
-    ref = simulate_attitude(tilt_prioritized, FIG4_ERROR, T=0.6)
-    tz0 = simulate_attitude(tilt_prioritized, FIG4_ERROR, T=0.6, tz0=True)
-    printed = np.max(np.abs(ref[:, 1] - tz0[:, 1]))
-    ref_x = simulate_attitude(tilt_prioritized, FIG4_ERROR, T=0.6, exact=True)
-    tz0_x = simulate_attitude(tilt_prioritized, FIG4_ERROR, T=0.6, exact=True, tz0=True)
-    exact = np.max(np.abs(ref_x[:, 1] - tz0_x[:, 1]))
-    conv = np.max(
-        np.abs(
-            simulate_attitude(conventional, FIG4_ERROR, T=0.6)[:, 1]
-            - simulate_attitude(conventional, FIG4_ERROR, T=0.6, tz0=True)[:, 1]
-        )
-    )
-    assert math.degrees(printed) < 0.2  # about 0.02° (paper-notes)
-    assert math.degrees(exact) < 1e-6
-    assert math.degrees(conv) > 2.0  # about 5° for the conventional law

@@ -7,10 +7,6 @@ from __future__ import annotations
 import asyncio
 import itertools
 import json
-import os
-import re
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -19,7 +15,6 @@ from typing import Any
 import jsonschema
 import pytest
 
-from tests.harness.paths import ROOT
 from tiltlink.experiments.synthetic_flight import demo_flight, demo_metadata
 from tiltlink.log.live import LiveServer, LiveUnavailable
 from tiltlink.log.live_client import Received, collect
@@ -110,20 +105,3 @@ def test_which_viewers_connect_lichtblick_from_1_22() -> None:
             asyncio.run(_handshake(live.url, LICHTBLICK_OLD))
     finally:
         live.close()
-
-
-def _tiltlink(*args: str) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    cmd = [sys.executable, "-m", "tiltlink.app.cli", *args]
-    return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
-
-
-@pytest.mark.e2e
-def test_demo_live_serves_while_flying_and_records(tmp_path: Path) -> None:
-    log = tmp_path / "demo.mcap"
-    r = _tiltlink("demo", "--live", "0", "--record", str(log), "-q")
-    assert r.returncode == 0, r.stderr
-    assert re.search(r"live view on ws://127\.0\.0\.1:\d+", r.stderr), r.stderr
-    assert read_log(log).complete
-    r = _tiltlink("demo", "--live", "--no-record")
-    assert r.returncode == 2 and "--live serves the recording's channels" in r.stderr
