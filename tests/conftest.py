@@ -1,6 +1,6 @@
 """The suite's fixtures (one conftest for all of tests/): the repository root, free TCP/UDP ports, ``spawn`` for
-child processes that are always stopped by PID, and ``figures`` for the matplotlib figures the code closes. The
-helpers behind them are in tests/harness/.
+child processes that are always stopped by PID, ``figures`` for the matplotlib figures the code closes, and the
+SITL's shipped vehicles ``hb`` and ``sih``. The helpers behind them are in tests/harness/.
 
 Every test under tests/e2e/ is marked ``e2e`` here (`pytest_collection_modifyitems`), so ``-m 'not e2e'``
 selects exactly tests/unit/ even when an e2e module forgets its ``pytestmark``.
@@ -14,8 +14,10 @@ from pathlib import Path
 
 import pytest
 
+from sitl.config import VehicleParams, load_vehicle
 from tests.harness.paths import ROOT
 from tests.harness.procs import Proc, free_port
+from tests.harness.sitl_vehicles import HUMMINGBIRD, SIH
 
 E2E_DIR = Path(__file__).resolve().parent / "e2e"
 
@@ -76,3 +78,15 @@ def figures(monkeypatch: pytest.MonkeyPatch) -> list[object]:
 
     monkeypatch.setattr(plt, "close", keep)
     return kept
+
+
+@pytest.fixture(scope="module")
+def hb() -> VehicleParams:
+    """The SITL's hummingbird (Table I), ``configs/hummingbird.toml``."""
+    return load_vehicle(HUMMINGBIRD)
+
+
+@pytest.fixture(scope="module")
+def sih() -> VehicleParams:
+    """The SITL's SIH quad-x, ``configs/sih_quadx.toml``."""
+    return load_vehicle(SIH)

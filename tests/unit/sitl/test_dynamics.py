@@ -1,185 +1,22 @@
-"""The SITL vehicle model: config loading, eqs. (9)-(12), ground, rotor lag, drag/wind, IMU, frames, batch form."""
+"""The SITL's rigid body: eqs. (9)-(12) (free fall, hover, torque steps, conservation, yaw reaction), commands
+clamped, substeps, ground contact, rotor lag, drag and wind, gusts, damping, determinism, RK4's order."""
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
-from scipy.spatial.transform import Rotation
 
-from sitl import hil, sensors
-from sitl.autopilot.common import quat_ned, vec_ned
-from sitl.batch import BatchState, VehicleBatch
-from sitl.config import SimParams, VehicleParams, load_vehicle
-from sitl.dynamics import State, Vehicle, thrust_from_command
-from tests.harness.paths import ROOT
-from tiltlink.wire.vehicle_config import ConfigError
-
-HUMMINGBIRD = ROOT / "configs" / "hummingbird.toml"
-SIH = ROOT / "configs" / "sih_quadx.toml"
-
-
-@pytest.fixture(scope="module")
-def hb() -> VehicleParams:
-    return load_vehicle(HUMMINGBIRD)
-
-
-@pytest.fixture(scope="module")
-def sih() -> VehicleParams:
-    return load_vehicle(SIH)
+from sitl.config import VehicleParams
+from sitl.dynamics import State, Vehicle
+from tests.harness.sitl_vehicles import airborne, hover_thrusts, rot
 
 
 def asymmetric(p: VehicleParams) -> VehicleParams:
     """A copy with three different principal moments, so the gyroscopic term matters on every axis."""
     return dataclasses.replace(p, inertia=(0.01, 0.02, 0.03))
-
-
-def airborne(p: VehicleParams, z: float = 100.0, **kw: object) -> Vehicle:
-    s = State(p=np.array([0.0, 0.0, z]), u=np.zeros(p.n_rotors))
-    for k, v in kw.items():
-        setattr(s, k, np.asarray(v, dtype=float))
-    return Vehicle(p, s)
-
-
-def hover_thrusts(v: Vehicle, tau: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> np.ndarray:
-    p = v.params
-    return np.linalg.solve(v.mixer(), [p.mass * p.gravity, *tau])
-
-
-def rot(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = q
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-# -- config --------------------------------------------------------------------------------------------------
-def test_configs_load_with_table_i_and_sih_values(hb: VehicleParams, sih: VehicleParams) -> None:
-    assert (hb.mass, hb.inertia, hb.kappa, hb.u_min, hb.u_max) == (0.523, (2.3e-3, 2.3e-3, 4.6e-3), 0.016, 0.2, 3.4)
-    assert hb.sim == SimParams()
-    assert (sih.time_constant, sih.sim.linear_drag, sih.sim.angular_damping) == (0.05, 1.0, 0.025)
-
-
-def test_plus_layout_is_paper_eq_9(hb: VehicleParams) -> None:
-    ell, k = 0.17, 0.016
-    expected = [[1, 1, 1, 1], [0, ell, 0, -ell], [-ell, 0, ell, 0], [k, -k, k, -k]]
-    np.testing.assert_allclose(Vehicle(hb).mixer(), expected, atol=1e-15)
-
-
-def test_x_layout_matches_px4_quad_x_in_frd(sih: VehicleParams) -> None:
-    # PX4 quad_x {roll, pitch, yaw} scales per output (FRD): FR ccw, RL ccw, FL cw, RR cw.
-    px4 = np.array([[-1, 1, 1], [1, -1, 1], [1, 1, -1], [-1, -1, -1]], dtype=float)
-    b = Vehicle(sih).mixer()
-    frd = np.stack([b[1], -b[2], -b[3]], axis=1)  # tau FLU -> FRD: (x, -y, -z)
-    np.testing.assert_allclose(np.sign(frd), px4)
-    d = 0.2  # SIH_L_ROLL = SIH_L_PITCH: the moment arm per axis
-    np.testing.assert_allclose(np.abs(frd[:, :2]), d)
-    np.testing.assert_allclose(np.abs(frd[:, 2]), 0.02)
-
-
-def write(tmp_path: Path, text: str) -> Path:
-    p = tmp_path / "v.toml"
-    p.write_text(text)
-    return p
-
-
-BASE = """
-[vehicle]
-mass = 1.0
-inertia = [0.01, 0.01, 0.02]
-[rotors]
-layout = "plus"
-arm_length = 0.2
-u_min = 0.0
-u_max = 5.0
-kappa = 0.02
-[attitude]
-kp_xy = 3.0
-[position]
-sigma_xy = 0.5
-"""
-
-
-@pytest.mark.parametrize(
-    ("table", "line"), [("vehicle", "colour = 1"), ("rotors", "prop_pitch = 4.5"), ("sim", "wnd = [1, 0, 0]")]
-)
-def test_unknown_key_fails_naming_file_and_key(tmp_path: Path, table: str, line: str) -> None:
-    header = f"[{table}]\n"
-    text = BASE.replace(header, header + line + "\n") if header in BASE else BASE + header + line + "\n"
-    path = write(tmp_path, text)
-    with pytest.raises(ConfigError) as err:
-        load_vehicle(path)
-    key = line.split(" =")[0]
-    assert str(path) in str(err.value)
-    assert key in str(err.value)
-    assert f"{table}.{key}" in str(err.value)
-
-
-def test_base_loads_and_checks_but_does_not_use_tiltlink_tables(tmp_path: Path) -> None:
-    p = load_vehicle(write(tmp_path, BASE))
-    assert p.name == "v" and p.n_rotors == 4 and p.gravity == 9.81
-    for bad, key in (("kp_xy = 3.0", "attitude.kp_xy"), ("sigma_xy = 0.5", "position.sigma_xy")):
-        with pytest.raises(ConfigError, match=key):
-            load_vehicle(write(tmp_path, BASE.replace(bad, bad.split(" =")[0] + " = 0.0")))
-    with pytest.raises(ConfigError, match=r"attitude\.anything"):
-        load_vehicle(write(tmp_path, BASE.replace("kp_xy = 3.0", "anything = 1")))
-
-
-def test_sim_autopilot_table_is_left_to_the_autopilot_role(tmp_path: Path) -> None:
-    text = BASE + "[sim]\nlinear_drag = 0.5\n[sim.autopilot]\nairmode = 2\n[sim.autopilot.rates]\nattitude = 50.0\n"
-    p = load_vehicle(write(tmp_path, text))
-    assert p.sim.linear_drag == 0.5
-    with pytest.raises(ConfigError, match="autopilot"):
-        load_vehicle(write(tmp_path, BASE + "[sim]\nautopilot = 3\n"))
-
-
-def test_bad_values_fail_clearly(tmp_path: Path) -> None:
-    for old, new, key in [
-        ("mass = 1.0", "mass = -1.0", "mass"),
-        ("u_max = 5.0", "u_max = 0.0", "u_max"),
-        ('layout = "plus"', 'layout = "hexa"', "layout"),
-        ("inertia = [0.01, 0.01, 0.02]", "inertia = [0.01, 0.01]", "inertia"),
-    ]:
-        with pytest.raises(ConfigError, match=key):
-            load_vehicle(write(tmp_path, BASE.replace(old, new)))
-    with pytest.raises(ConfigError, match="linear_drag"):
-        load_vehicle(write(tmp_path, BASE + "[sim]\nwind = [3.0, 0.0, 0.0]\n"))
-    with pytest.raises(ConfigError, match="gust_period"):
-        load_vehicle(write(tmp_path, BASE + "[sim]\nlinear_drag = 1.0\ngust_amplitude = 1.0\n"))
-    with pytest.raises(ConfigError, match="frobnicate"):
-        load_vehicle(write(tmp_path, BASE + "[frobnicate]\na = 1\n"))
-
-
-def test_custom_layout(tmp_path: Path) -> None:
-    custom = 'layout = "custom"\npositions = [[0.3, 0.0], [-0.15, 0.26], [-0.15, -0.26]]\nspin = ["cw", "ccw", "cw"]'
-    text = BASE.replace('layout = "plus"\narm_length = 0.2', custom)
-    p = load_vehicle(write(tmp_path, text))
-    assert p.n_rotors == 3 and p.spin == (1, -1, 1)
-    b = Vehicle(p).mixer()
-    np.testing.assert_allclose(b[:, 1], [1.0, 0.26, 0.15, -0.02])
-
-
-# -- thrust curve ---------------------------------------------------------------------------------------------
-def test_thrust_curve(hb: VehicleParams) -> None:
-    assert thrust_from_command(float("nan"), hb) == 0.0
-    assert thrust_from_command(0.0, hb) == 0.0
-    assert thrust_from_command(-0.5, hb) == 0.0
-    assert thrust_from_command(float("-inf"), hb) == 0.0
-    assert thrust_from_command(1.7, hb) == hb.u_max
-    assert thrust_from_command(float("inf"), hb) == hb.u_max
-    assert thrust_from_command(0.5, hb) == pytest.approx(0.5 * 3.4)
-    assert thrust_from_command(0.01, hb) == hb.u_min  # 0.034 N is below u_min: clamped up
-    quad = dataclasses.replace(hb, thrust_model_factor=0.5)
-    assert thrust_from_command(0.5, quad) == pytest.approx(3.4 * (0.5 * 0.25 + 0.5 * 0.5))
 
 
 # -- eqs. (10)-(12) ------------------------------------------------------------------------------------------
@@ -337,52 +174,6 @@ def test_angular_damping_decay(sih: VehicleParams) -> None:
     assert s.w[0] == pytest.approx(2.0 * math.exp(-d / jx * 1.0), rel=1e-9)
 
 
-# -- IMU ----------------------------------------------------------------------------------------------------
-def test_imu_at_rest_and_in_free_fall(hb: VehicleParams) -> None:
-    acc, gyr = Vehicle(hb).imu()
-    np.testing.assert_allclose(acc, [0.0, 0.0, hb.gravity])
-    np.testing.assert_allclose(gyr, 0.0)
-    veh = airborne(hb, 100.0, w=[0.1, 0.2, 0.3])
-    veh.step([0.0] * 4, 0.01)
-    acc, gyr = veh.imu()
-    np.testing.assert_allclose(acc, 0.0, atol=1e-12)  # free fall: weightless
-    np.testing.assert_allclose(gyr, veh.state.w)
-
-
-def test_imu_in_tilted_hover_reads_thrust_along_body_z(hb: VehicleParams) -> None:
-    a = 0.3
-    veh = airborne(hb, 100.0, q=[math.cos(a / 2), math.sin(a / 2), 0.0, 0.0])
-    u = hover_thrusts(veh)
-    veh.step(u, 0.001)
-    acc, _ = veh.imu()
-    np.testing.assert_allclose(acc, [0.0, 0.0, u.sum() / hb.mass], atol=1e-9)
-
-
-def test_imu_noise_and_bias_are_seeded_with_the_configured_size(hb: VehicleParams) -> None:
-    sim = dataclasses.replace(
-        hb.sim, gyro_noise_density=0.01, accel_noise_density=0.1, gyro_bias=(0.01, 0.0, -0.02), seed=3
-    )
-    p = dataclasses.replace(hb, sim=sim)
-
-    def record(seed: int | None) -> np.ndarray:
-        veh = Vehicle(p, seed=seed)
-        out = []
-        for _ in range(4000):
-            veh.step([0.0] * 4, 0.001)
-            acc, gyr = veh.imu()
-            out.append(np.concatenate([acc, gyr]))
-        return np.array(out)
-
-    a, b, c = record(None), record(None), record(4)
-    np.testing.assert_array_equal(a, b)
-    assert not np.array_equal(a, c)
-    sigma_g, sigma_a = 0.01 / math.sqrt(0.001), 0.1 / math.sqrt(0.001)
-    np.testing.assert_allclose(a[:, 3:].std(axis=0), sigma_g, rtol=0.08)
-    np.testing.assert_allclose(a[:, :3].std(axis=0), sigma_a, rtol=0.08)
-    np.testing.assert_allclose(a[:, 3:].mean(axis=0), [0.01, 0.0, -0.02], atol=4 * sigma_g / math.sqrt(4000))
-    np.testing.assert_allclose(a[:, :3].mean(axis=0), [0.0, 0.0, hb.gravity], atol=4 * sigma_a / math.sqrt(4000))
-
-
 # -- determinism ---------------------------------------------------------------------------------------------
 def test_same_commands_give_bit_identical_states(sih: VehicleParams) -> None:
     rng = np.random.default_rng(0)
@@ -399,103 +190,6 @@ def test_same_commands_give_bit_identical_states(sih: VehicleParams) -> None:
     a, b = run(), run()
     assert a == b
     assert any(x[0] != a[0][0] for x in a)  # it moved
-
-
-# -- frames and HIL messages -----------------------------------------------------------------------------
-unit = st.floats(-1.0, 1.0, allow_nan=False)
-
-
-@given(st.tuples(unit, unit, unit, unit).filter(lambda q: sum(c * c for c in q) > 0.01), st.tuples(unit, unit, unit))
-@settings(max_examples=60, deadline=None)
-def test_hil_frame_change_and_body_rotation(q: tuple[float, ...], v: tuple[float, ...]) -> None:
-    qn = np.array(q) / np.linalg.norm(q)
-    # against the change of basis built independently (180 deg about x), not the involution restated
-    c = Rotation.from_rotvec([math.pi, 0.0, 0.0]).as_matrix()
-    np.testing.assert_allclose(rot(quat_ned(qn)), c @ rot(qn) @ c.T, atol=1e-12)
-    np.testing.assert_allclose(vec_ned(np.array(v)), c @ np.array(v), atol=1e-12)
-    np.testing.assert_allclose(sensors.rotate_to_body(qn, v), rot(qn).T @ np.array(v), atol=1e-12)
-
-
-def test_baro_is_the_standard_atmosphere() -> None:
-    p0, t0 = sensors.baro_from_altitude(0.0)
-    assert p0 == pytest.approx(1013.25) and t0 == pytest.approx(15.0)
-    assert sensors.baro_from_altitude(1000.0)[0] == pytest.approx(898.75, abs=0.1)
-
-
-def test_hil_messages_in_ned_frd(hb: VehicleParams) -> None:
-    yaw = 0.7  # paper frame: counter-clockwise seen from above, i.e. towards west
-    veh = airborne(hb, 10.0, q=[math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)], v=[1.0, 2.0, -3.0])
-    veh.state = dataclasses.replace(veh.state, w=np.array([0.1, 0.2, 0.3]))
-    m = hil.hil_state_msg(veh, 123)
-    qw, qx, qy, qz = m.attitude_quaternion
-    ned_yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
-    assert ned_yaw == pytest.approx(-yaw, abs=1e-6)
-    assert (m.rollspeed, m.pitchspeed, m.yawspeed) == pytest.approx((0.1, -0.2, -0.3))
-    assert (m.vx, m.vy, m.vz) == (100, -200, 300)
-    assert m.alt == round((488.0 + 10.0) * 1000) and m.lat == round(47.397742e7)
-    assert m.zacc == pytest.approx(hb.gravity * 1000, abs=1)  # falling (rotors off): +g down in FRD
-    s = hil.hil_sensor_msg(Vehicle(hb), 0)
-    assert (s.xacc, s.yacc, s.zacc) == pytest.approx((0.0, 0.0, -hb.gravity))
-    assert s.fields_updated & 0x1FFF == hil.SENSOR_FIELDS
-    assert s.zmag > 0.3  # field points down in the northern hemisphere
-
-
-def test_decode_controls(hb: VehicleParams) -> None:
-    c = hil.decode_controls([0.5, float("nan"), 1.5, -0.2] + [0.0] * 12, 129, hb)
-    assert c.thrusts == pytest.approx((1.7, 0.0, 3.4, 0.0)) and c.armed
-    assert (c.non_finite, c.out_of_range) == (1, 2)
-    c = hil.decode_controls([0.5] * 16, 1, hb)
-    assert c.thrusts == (0.0,) * 4 and not c.armed
-
-
-# -- batch form ------------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("name", ["hb", "sih"])
-def test_batch_matches_single_vehicle(name: str, request: pytest.FixtureRequest) -> None:
-    p0 = request.getfixturevalue(name)
-    rng = np.random.default_rng(5)
-    params = [dataclasses.replace(p0, mass=p0.mass * (1 + 0.2 * rng.uniform(-1, 1))) for _ in range(6)]
-    n = len(params)
-    st0 = BatchState.hover_at(n, 4, 5.0)
-    st0.v = rng.normal(size=(n, 3))
-    st0.w = rng.normal(size=(n, 3))
-    q = rng.normal(size=(n, 4))
-    st0.q = q / np.linalg.norm(q, axis=1)[:, None]
-    st0.p[0, 2] = 0.0  # one on the ground
-    batch = VehicleBatch(params, state=st0)
-    singles = [Vehicle(params[i], State(st0.p[i], st0.v[i], st0.q[i], st0.w[i], st0.u[i])) for i in range(n)]
-    for _ in range(400):
-        u = rng.uniform(0.0, 1.1 * p0.u_max, (n, 4))
-        batch.advance(u, 0.002)
-        for i, v in enumerate(singles):
-            v.advance(u[i], 0.002)
-    bs = batch.state
-    for i, v in enumerate(singles):
-        s = v.state
-        np.testing.assert_allclose(bs.p[i], s.p, atol=1e-9)
-        np.testing.assert_allclose(bs.q[i], s.q, atol=1e-9)
-        np.testing.assert_allclose(bs.w[i], s.w, atol=1e-9)
-        np.testing.assert_allclose(bs.u[i], s.u, atol=1e-12)
-        assert bs.landed[i] == v.landed
-    acc, gyr = batch.imu()
-    for i, v in enumerate(singles):
-        a1, g1 = v.imu()
-        np.testing.assert_allclose(acc[i], a1, atol=1e-9)
-        np.testing.assert_allclose(gyr[i], g1, atol=1e-9)
-
-
-def test_batch_free_fall_hover_and_ground(hb: VehicleParams) -> None:
-    n = 3
-    st0 = BatchState.hover_at(n, 4, 10.0)
-    st0.p[2, 2] = 0.0
-    batch = VehicleBatch(hb, n, state=st0)
-    u_hover = hover_thrusts(Vehicle(hb))
-    cmds = np.stack([np.zeros(4), u_hover, u_hover])
-    st1 = batch.step(cmds, 1.0)
-    assert st1.p[0, 2] == pytest.approx(10.0 - 0.5 * hb.gravity, abs=1e-9)  # falling
-    assert st1.p[1, 2] == pytest.approx(10.0, abs=1e-9)  # hovering
-    assert st1.p[2, 2] == 0.0 and st1.landed[2]  # weight exactly balanced on the ground: stays
-    st2 = batch.step(cmds, 2.0)
-    assert st2.landed[0] and st2.p[0, 2] == 0.0 and np.all(st2.v[0] == 0.0)
 
 
 def test_rk4_converges_at_fourth_order_with_lag_drag_and_torques(sih: VehicleParams) -> None:
