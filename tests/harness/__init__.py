@@ -1,6 +1,12 @@
-"""What tests share and that is not a test: child processes stopped by PID and free ports (`procs`), the
-repository's paths (`paths`), a fake PX4 for the parameter protocol (`fake_px4_params`), MAVSDK-Python's examples
-and their runner (`mavsdk_run`, ``mavsdk_examples/``), PX4's golden DDS-XRCE datagrams (`xrce_golden`).
+"""What tests share and that is not a test, one module per thing:
+
+- `procs`: child processes stopped by PID (`Proc`), free ports, `PYTHON`; `paths`: `ROOT`, `CONFIGS`;
+- fake peers and the SITL in tests: `fake_px4_flight` (a fake PX4 on UDP for the bridge's handshake and safety
+  paths), `fake_px4_params` (PX4's parameter protocol), `autopilot_process` (``python -m sitl autopilot`` and a raw
+  pymavlink client), `autopilot_client` (the SITL's autopilot core in process), `failsafe_core`, `sitl_vehicles`;
+- MAVSDK-Python's examples (``mavsdk_examples/``, verbatim upstream) and their runner `mavsdk_run`;
+- data and checks: `xrce_golden` (PX4's DDS-XRCE datagrams), `hand_log` (a log with hand-computed review numbers),
+  `attitude_sim`, `figure_checks`, `schema_check`.
 
 Import as ``from tests.harness.procs import Proc`` (pytest puts the repository root on the path). The fixtures
 built on these are in tests/conftest.py. Nothing outside tests/ imports this package.
