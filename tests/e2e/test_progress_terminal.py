@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from tests.harness.paths import ROOT
+from tests.harness.synthetic_log import write_synthetic
 
 
 def _on_a_terminal(*args: str) -> tuple[str, str]:
@@ -54,8 +55,6 @@ def test_a_terminal_gets_the_bar_on_stderr_and_stdout_stays_clean() -> None:
 
 @pytest.mark.e2e  # two CLI processes on a pseudo-terminal (about 2 s)
 def test_review_repair_draws_its_bar_on_a_terminal_but_not_with_json(tmp_path: Path) -> None:
-    from tests.test_review import write_synthetic
-
     log = tmp_path / "flight.mcap"
     write_synthetic(log)
     _, err = _on_a_terminal("review", str(log), "--repair", str(tmp_path / "a.mcap"))
@@ -67,8 +66,6 @@ def test_review_repair_draws_its_bar_on_a_terminal_but_not_with_json(tmp_path: P
 
 @pytest.mark.e2e  # two CLI processes on a pseudo-terminal (about 2 s)
 def test_review_shows_the_bytes_read_on_a_terminal_and_stdout_stays_clean(tmp_path: Path) -> None:
-    from tests.test_review import write_synthetic
-
     log = tmp_path / "flight.mcap"
     write_synthetic(log)
     out, err = _on_a_terminal("review", str(log))

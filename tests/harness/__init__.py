@@ -6,6 +6,7 @@
   pymavlink client), `autopilot_client` (the SITL's autopilot core in process), `failsafe_core`, `sitl_vehicles`;
 - MAVSDK-Python's examples (``mavsdk_examples/``, verbatim upstream) and their runner `mavsdk_run`;
 - data and checks: `xrce_golden` (PX4's DDS-XRCE datagrams), `hand_log` (a log with hand-computed review numbers),
+  `synthetic_log` (a log known in closed form),
   `attitude_sim`, `figure_checks`, `schema_check`.
 
 Import as ``from tests.harness.procs import Proc`` (pytest puts the repository root on the path). The fixtures

@@ -12,123 +12,13 @@ import numpy as np
 import pytest
 
 from tests.harness.hand_log import (
-    EPOCH_NS,
     U_MAX,
-    U_MIN,
     write_hand_log,
 )
-from tiltlink.link.mavlink.vehicle import wire_record
+from tests.harness.synthetic_log import LATE, N, phase_of, pos_of, red_of, t_of, write_synthetic, yaw_of
 from tiltlink.log.read import read_log
-from tiltlink.log.recorder import Recorder
 from tiltlink.review.report import main
 from tiltlink.review.summary import summarize
-from tiltlink.wire.mavlink import mavlink
-
-N = 4000  # 4 s at 1 kHz
-LATE = (100, 2000, 3999)
-GAP = (2.0, 2.8)  # no set point sent in this interval [s]
-
-
-def _t(k: int) -> float:
-    return k / 1000.0
-
-
-def _phase(t: float) -> str:
-    return "takeoff" if t < 1.0 else ("scenario" if t < 3.0 else "land")
-
-
-def _red(t: float, scale: float) -> float:
-    return 20.0 if t < 1.0 else scale * 10.0 * math.exp(-(t - 1.0) / 0.2)
-
-
-def _yaw(t: float) -> float:
-    return 4.0 * math.cos(2.0 * math.pi * t)
-
-
-def _pos(t: float) -> tuple[float, float, float]:
-    return (0.1 * math.exp(-(t - 1.0)) if t >= 1.0 else 0.5, -0.02, 0.0)
-
-
-def _u(t: float) -> list[float]:
-    return [U_MAX if 1.0 <= t < 1.5 else 1.0, U_MIN if t < 0.25 else 1.0, 1.0, 1.0]
-
-
-def write_synthetic(path: Path, scale: float = 1.0) -> None:
-    mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
-    meta = {
-        "scenario": "step",
-        "law": "tilt",
-        "allocation": "prioritized",
-        "output": "rates",
-        "u_min": U_MIN,
-        "u_max": U_MAX,
-        "n_rotors": 4,
-    }
-    with Recorder(path, {k: str(v) for k, v in meta.items()}) as rec:
-        rec.event(EPOCH_NS, "INFO", "connected")
-        for k in range(N):
-            t = _t(k)
-            t_ns = EPOCH_NS + k * 1_000_000
-            if k == 500:
-                rec.event(t_ns, "INFO", "armed")
-            rec.log(
-                "/tiltlink/state", t_ns, {"t": t, "p": [0, 0, 1], "v": [0, 0, 0], "q": [1, 0, 0, 0], "w": [0, 0, 0]}
-            )
-            rec.log(
-                "/tiltlink/reference",
-                t_ns,
-                {
-                    "t": t,
-                    "phase": _phase(t),
-                    "p": [0, 0, 1],
-                    "v": [0, 0, 0],
-                    "a": [0, 0, 0],
-                    "yaw": 0.0,
-                    "q_d": [1, 0, 0, 0],
-                    "w_d": [0, 0, 0],
-                    "dw_d": [0, 0, 0],
-                },
-            )
-            e = _pos(t)
-            rec.log(
-                "/tiltlink/errors",
-                t_ns,
-                {"t": t, "red_deg": _red(t, scale), "yaw_deg": _yaw(t), "pos": e, "pos_norm": math.hypot(*e)},
-            )
-            rec.log(
-                "/tiltlink/control",
-                t_ns,
-                {
-                    "t": t,
-                    "v_des": [5, 0, 0, 0],
-                    "v_applied": [5, 0, 0, 0],
-                    "u": _u(t),
-                    "commands": [0, 0, 0, 0.5],
-                    "tilt_limited": k % 10 == 0,
-                    "thrust_limited": k < 400,
-                    "yaw_limited": False,
-                },
-            )
-            rec.log(
-                "/tiltlink/timing",
-                t_ns,
-                {
-                    "t": t,
-                    "period_s": 0.001 + 0.0001 * (-1) ** k,
-                    "compute_s": 1e-4 + 1e-6 * (k % 7),
-                    "telemetry_age_s": 2e-4,
-                    "late": k in LATE,
-                },
-            )
-            if k % 10 == 0:
-                m = mavlink.MAVLink_attitude_quaternion_message(k, 1, 0, 0, 0, 0, 0, 0, [0, 0, 0, 0])
-                m.pack(mav)
-                rec.log_wire("in", t_ns, wire_record(m))
-            if not GAP[0] < t < GAP[1]:
-                m = mavlink.MAVLink_set_attitude_target_message(k, 1, 1, 128, [1, 0, 0, 0], 0, 0, 0, 0.5)
-                m.pack(mav)
-                rec.log_wire("out", t_ns, wire_record(m))
-        rec.event(EPOCH_NS + 3_500_000_000, "WARN", "failsafe: offboard lost")
 
 
 @pytest.fixture(scope="module")
@@ -150,16 +40,16 @@ def hand_logs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
 
 
 def _window() -> np.ndarray:
-    return np.array([k for k in range(N) if _phase(_t(k)) == "scenario"])
+    return np.array([k for k in range(N) if phase_of(t_of(k)) == "scenario"])
 
 
 def test_error_statistics_match_direct_computation(logs: tuple[Path, Path]) -> None:
     s = summarize(read_log(logs[0]), settle_pos_m=0.05, settle_deg=2.0)
     ks = _window()
     ts = ks / 1000.0
-    red = np.array([_red(t, 1.0) for t in ts])
-    yaw = np.abs([_yaw(t) for t in ts])
-    pos = np.array([math.hypot(*_pos(t)) for t in ts])
+    red = np.array([red_of(t, 1.0) for t in ts])
+    yaw = np.abs([yaw_of(t) for t in ts])
+    pos = np.array([math.hypot(*pos_of(t)) for t in ts])
     err = s["errors"]
     assert err["window"] == "scenario" and err["window_s"] == [1.0, 2.999] and err["samples"] == len(ks)
     assert err["red_rms_deg"] == pytest.approx(math.sqrt(np.mean(red**2)), rel=1e-12)
