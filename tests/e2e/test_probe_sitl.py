@@ -1,0 +1,96 @@
+"""``tiltlink probe``: the verdict from what PX4 said (pure), and the probe against the SITL's PX4 roles (MAVLink
+px4-1.13 / px4-1.14, Zenoh), a vehicle whose rotors contradict the config, and nothing at the address."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+
+import pytest
+
+from tiltlink.app.cli import main
+from tiltlink.experiments.sitl_process import SitlProcess, free_tcp_port, free_udp_port
+
+
+@pytest.fixture
+def autopilot(request: pytest.FixtureRequest) -> Iterator[str]:
+    """The SITL's PX4 on MAVLink (``request.param``: its profile, sih_quadx); yields the URL to probe."""
+    port = free_udp_port()
+    sitl = SitlProcess(["autopilot", "--config", "configs/sih_quadx.toml", "--profile", request.param,
+                        "--port", "0", "--peer", f"127.0.0.1:{port}", "--max-wall", "60"])  # fmt: skip
+    try:
+        sitl.wait_ready()
+        yield f"udpin:127.0.0.1:{port}"
+    finally:
+        sitl.stop()
+
+
+@pytest.mark.e2e
+@pytest.mark.parametrize(
+    ("autopilot", "version", "output"), [("px4-1.13", "1.13.0", "torque-thrust"), ("px4-1.14", "1.14.0", "rates")],
+    indirect=["autopilot"],
+)  # fmt: skip
+def test_probe_over_mavlink_reads_version_check_loss_and_outputs(
+    autopilot: str, version: str, output: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["probe", "--connect", autopilot, "--config", "sih_quadx", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["protocol"] == "MAVLink" and doc["autopilot"] == "PX4" and doc["version"] == version
+    assert doc["vehicle_check"].startswith("4 rotors match the config")
+    assert doc["offboard_loss"]["COM_OF_LOSS_T"] == "1 s" and doc["offboard_loss"]["COM_OBL_RC_ACT"] == "position (0)"
+    assert doc["ready"] and doc["verdict"].startswith(f"ready: tiltlink run --connect {autopilot} --config sih_quadx")
+    assert f"--output {output}" in doc["verdict"]
+
+
+@pytest.mark.e2e
+@pytest.mark.parametrize("autopilot", ["px4-1.14"], indirect=True)
+def test_probe_refuses_a_config_whose_rotors_px4_contradicts(
+    autopilot: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["probe", "--connect", autopilot, "--config", "hummingbird"]) == 3  # plus layout against quad-x
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last.startswith("not ready: config against the vehicle: rotor 0 disagrees")
+
+
+@pytest.mark.e2e
+def test_probe_over_zenoh_reads_the_tokens(capsys: pytest.CaptureFixture[str]) -> None:
+    port = free_tcp_port()
+    sitl = SitlProcess(["autopilot", "--link", "zenoh", "--config", "configs/sih_quadx.toml", "--connect",
+                        f"tcp/127.0.0.1:{port}", "--retry", "0.2", "--max-wall", "60"])  # fmt: skip
+    try:
+        code = main(["probe", "--connect", f"zenoh:tcp/127.0.0.1:{port}", "--config", "sih_quadx", "--json"])
+    finally:
+        sitl.stop()
+    doc = json.loads(capsys.readouterr().out)
+    assert code == 0 and doc["protocol"] == "Zenoh", doc
+    assert doc["outputs"] == ["motors", "torque-thrust", "rates"] and doc["verdict"].endswith("--output motors")
+    assert "/fmu/in/actuator_motors" in doc["zenoh"]["subscribes"]
+
+
+@pytest.mark.e2e
+@pytest.mark.parametrize(
+    "url", ["udpin:127.0.0.1:{udp}", "zenoh:tcp/127.0.0.1:{tcp}"], ids=["mavlink-silent", "no-zenoh-router"]
+)
+def test_nothing_at_the_url_exits_2_naming_it(url: str, capsys: pytest.CaptureFixture[str]) -> None:
+    url = url.format(udp=free_udp_port(), tcp=free_tcp_port())
+    assert main(["probe", "--connect", url, "--timeout", "0.5", "--no-router"]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.startswith(f"tiltlink: error: probe: {url}: ") and err.count("\n") == 1
+
+
+def test_probe_with_an_unknown_config_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["probe", "--config", "quad9"]) == 2
+    assert "bundled: hummingbird, sih_quadx" in capsys.readouterr().err
+
+
+@pytest.mark.e2e
+def test_probe_of_a_px4_simulator_recommends_motors(capsys: pytest.CaptureFixture[str]) -> None:
+    sitl = SitlProcess(["sim", "--config", "configs/hummingbird.toml", "--port", "0", "--max-wall", "60"])
+    try:
+        port = sitl.wait_ready()
+        code = main(["probe", "--connect", f"tcp:127.0.0.1:{port}", "--json"])
+    finally:
+        sitl.stop()
+    doc = json.loads(capsys.readouterr().out)
+    assert code == 0 and doc["outputs"] == ["motors"], doc
+    assert doc["verdict"] == f"ready: tiltlink run --connect tcp:127.0.0.1:{port} --config hummingbird --output motors"
