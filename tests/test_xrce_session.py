@@ -183,3 +183,26 @@ def test_any_datagram_sequence_never_raises(datagrams: list[bytes], data: st.Dat
             datagram = datagram[: data.draw(st.integers(0, len(datagram)))]
         agent.receive(datagram, PX4, T0)
         agent.tick(T0 + HEARTBEAT_INTERVAL_NS)
+
+
+def _odometry_at(seq: int) -> bytes:
+    return encode_datagram(header(STREAM_BEST_EFFORT, seq), decode_message(g.WRITE_ODOMETRY).submessages)
+
+
+def test_a_best_effort_stream_starting_near_65535_wraps_without_losing_a_sample() -> None:
+    agent = connected()
+    agent.receive(odometry_entities(1), PX4, T0)
+    seqs = (65533, 65534, 65535, 0, 1, 2)
+    taken = [
+        s for s in seqs if any(isinstance(e, SampleReceived) for e in agent.receive(_odometry_at(s), PX4, T0).events)
+    ]
+    assert taken == [65533, 65534, 65535, 0, 1, 2] and agent.stale_samples == 0
+
+
+def test_older_best_effort_samples_across_the_wrap_are_dropped() -> None:
+    agent = connected()
+    agent.receive(odometry_entities(1), PX4, T0)
+    for seq in (65534, 1):
+        agent.receive(_odometry_at(seq), PX4, T0)
+    assert agent.receive(_odometry_at(65535), PX4, T0).events == []
+    assert agent.receive(_odometry_at(1), PX4, T0).events == [] and agent.stale_samples == 2

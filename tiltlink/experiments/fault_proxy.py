@@ -59,11 +59,13 @@ def _msgid(data: bytes) -> int | None:
 
 
 class FaultProxy:
-    """The proxy; ``vehicle_port`` and ``bridge_side_port`` are bound at construction (0: a free port)."""
+    """The proxy; ``vehicle_port`` and ``bridge_side_port`` are bound at construction (0: a free port).
+    ``autopilot`` None: the address the first datagram to ``vehicle_port`` came from (a client on an ephemeral
+    port, as PX4's uXRCE-DDS client)."""
 
     def __init__(
         self,
-        autopilot: tuple[str, int],
+        autopilot: tuple[str, int] | None,
         bridge_port: int,
         vehicle_port: int = 0,
         down: Faults | None = None,
@@ -165,7 +167,7 @@ class FaultProxy:
             try:
                 if direction == "down":
                     self.bridge_side.sendto(data, self.bridge)
-                else:
+                elif self.autopilot is not None:
                     self.vehicle_side.sendto(data, self.autopilot)
                 c.forwarded += 1
             except OSError:
@@ -185,11 +187,13 @@ class FaultProxy:
                 direction = "down" if s is self.vehicle_side else "up"
                 for _ in range(256):
                     try:
-                        data, _addr = s.recvfrom(65535)
+                        data, addr = s.recvfrom(65535)
                     except (BlockingIOError, InterruptedError):
                         break
                     except OSError:
                         break  # ICMP port unreachable for an earlier send
+                    if self.autopilot is None and direction == "down":
+                        self.autopilot = addr
                     self._take(direction, data, now)
             self._release(time.monotonic())
 

@@ -12,7 +12,9 @@ What it answers, as the notes on PX4 observed it and the DDS-XRCE 1.0 standard s
 - reliable messages: ACKNACK at once, HEARTBEAT from PX4: ACKNACK, ACKNACK from PX4: the messages it asks for
   again; FRAGMENTs reassembled (bounded);
 - READ_DATA: remembered per topic, so that ``publish`` sends DATA with that request id on that stream;
-- WRITE_DATA: ``SampleReceived`` with the topic name found from PX4's CREATEs (ids are build-specific).
+- WRITE_DATA: ``SampleReceived`` with the topic name found from PX4's CREATEs (ids are build-specific); a
+  best-effort stream starts at its first message's number (PX4 starts at 0; a client starting near 65535 would
+  otherwise lose every sample before its wrap), then takes only newer ones (16-bit serial-number arithmetic).
 
 One client at a time: datagrams from another address or key while a session is bound are ignored and counted
 (``ignored``). Decoding failures are counted (``bad_datagrams``, ``bad_submessages``) with ``last_error``.
@@ -144,7 +146,7 @@ class AgentSession:
                 self._handle_all(delivered, header, now_ns, out)
             out.replies.append(self._acknack())
         elif is_best_effort_stream(header.stream_id):
-            stream = self.best_effort_in.setdefault(header.stream_id, BestEffortInput())
+            stream = self.best_effort_in.setdefault(header.stream_id, BestEffortInput(adopt_first=True))
             if stream.accept(header.seq):
                 self._handle_all(subs, header, now_ns, out)
             else:
