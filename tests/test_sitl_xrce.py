@@ -1,6 +1,7 @@
 """The SITL's PX4 uXRCE-DDS client (sitl.xrce) driven by a scripted agent (tests/xrce_scripted_agent.py), in
-process with a scripted clock; PX4's land detector (sitl.px4.land_detector) in the uORB autopilot; and one e2e
-run of ``python -m sitl autopilot --link xrce``."""
+process with a scripted clock, and fuzzed with hypothesis (garbage, well-framed arbitrary submessages, mutated
+DATA: counted, never raised, the client carries on); PX4's land detector (sitl.px4.land_detector) in the uORB
+autopilot; and one e2e run of ``python -m sitl autopilot --link xrce``."""
 
 from __future__ import annotations
 
@@ -16,6 +17,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sitl.config import load_vehicle
 from sitl.uorb.autopilot import UorbAutopilot
@@ -356,3 +359,69 @@ def test_the_process_connects_and_streams_telemetry_to_a_scripted_agent() -> Non
             proc.wait()
         sock.close()
     assert "xrce: session with the agent at 127.0.0.1" in (proc.stderr.read() if proc.stderr else "")
+
+
+# -- fuzz: whatever the agent sends, the client counts it and carries on ------------------------------------
+def _running() -> Harness:
+    h = Harness(converged=5)
+    h.until(Phase.RUNNING)
+    return h
+
+
+def _still_serves(h: Harness) -> None:
+    """The client is (again, should the garbage have made a valid DELETE) in a session and publishes."""
+    h.until(Phase.RUNNING)
+    assert h.client.publish("/fmu/out/vehicle_attitude", {"timestamp": 1}, h.now)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.binary(max_size=120), max_size=8))
+def test_arbitrary_datagrams_in_session_never_raise(datagrams: list[bytes]) -> None:
+    h = _running()
+    for d in datagrams:
+        h.inject(d)
+    _still_serves(h)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.sampled_from([0x00, 0x01, 0x80]),
+    st.integers(0, 0xFFFF),
+    st.lists(st.tuples(st.integers(0, 20), st.integers(0, 255), st.binary(max_size=64)), min_size=1, max_size=4),
+)
+def test_well_framed_arbitrary_submessages_never_raise(
+    stream: int, seq: int, subs: list[tuple[int, int, bytes]]
+) -> None:
+    """A valid session header with submessages of any id, flags and payload (the framing right, the rest not)."""
+    h = _running()
+    body = b"".join(
+        bytes([sid, flags]) + len(payload).to_bytes(2, "little") + payload + bytes(-len(payload) % 4)
+        for sid, flags, payload in subs
+    )
+    h.inject(bytes([0x81, stream]) + seq.to_bytes(2, "little") + body)
+    _still_serves(h)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.data())
+def test_truncated_and_mutated_data_for_a_reader_never_raise(data: st.DataObject) -> None:
+    """DATA for PX4's actuator_motors reader with its body cut short or bytes changed: dropped and counted."""
+    h = _running()
+    motors = uorb.layout("ActuatorMotors", "main")
+    good = bytearray(h.agent.data("rt/fmu/in/actuator_motors", motors, {"control": [0.5] * 4 + [NAN] * 8}, seq=7))
+    cut = data.draw(st.integers(0, len(good)))
+    for i in data.draw(st.lists(st.integers(0, len(good) - 1), max_size=6)):
+        good[i] = data.draw(st.integers(0, 255))
+    n = len(h.samples)
+    h.inject(bytes(good[:cut]))
+    _still_serves(h)
+    if cut < 16:  # not even the DATA header and its ids: nothing can have been delivered
+        assert len(h.samples) == n
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.binary(max_size=80))
+def test_garbage_before_a_session_never_raises_and_it_still_connects(junk: bytes) -> None:
+    h = Harness(converged=5)
+    h.inject(junk)
+    h.until(Phase.RUNNING)
