@@ -130,8 +130,8 @@ def _probe_mavlink(args: argparse.Namespace, cfg: VehicleConfig, r: Readiness, f
 def _probe_zenoh(args: argparse.Namespace, r: Readiness, found: dict[str, Any]) -> None:
     import zenoh
 
+    from tiltlink.link.uorb_setpoints import OFFBOARD_CONTROL_MODE, SETPOINT_TOPICS
     from tiltlink.link.zenoh.session import open_session, parse_locator
-    from tiltlink.link.zenoh.setpoints import OFFBOARD_CONTROL_MODE, SETPOINT_TOPICS
     from tiltlink.wire.zenoh_names import ZENOH_TOPICS, parse_token, token_key
 
     opened = open_session(parse_locator(args.connect), embed_router=not args.no_router)

@@ -145,9 +145,10 @@ def run_vehicle_through(
         argv = ["autopilot", "--link", "zenoh", "--config", str(config_path), "--connect", f"tcp/127.0.0.1:{port}",
                 "--retry", "0.2", "--rate", f"{rate:g}", "--lockstep"]  # fmt: skip
     with SitlProcess(argv) as sitl:
-        url = {"mavlink": "", "zenoh": f"zenoh:tcp/127.0.0.1:{port}", "xrce": f"xrce:udp:127.0.0.1:{port}"}[link]
         if link == "mavlink":
             url = f"tcp:127.0.0.1:{sitl.wait_ready()}"
+        else:
+            url = f"zenoh:tcp/127.0.0.1:{port}" if link == "zenoh" else f"xrce:udp:127.0.0.1:{port}"
         opts = BridgeOptions(output="motors", connect=url, rate=rate, lockstep=True, heartbeat_timeout=20.0)
         bridge = Bridge(opts, lambda: make_link(opts, config.geometry), Controller(config, options), mission,
                         recorder=rec, say=lambda s: None)  # fmt: skip
