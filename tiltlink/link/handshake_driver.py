@@ -11,7 +11,18 @@ import time
 from collections.abc import Callable
 
 from tiltlink.link.errors import OffboardError
-from tiltlink.px4.handshake import TIMING, CommandChannel, Failed, Handshake, HandshakeTiming, SendCommand, Step
+from tiltlink.px4.handshake import (
+    ARM,
+    DISARM,
+    OFFBOARD,
+    TIMING,
+    CommandChannel,
+    Failed,
+    Handshake,
+    HandshakeTiming,
+    SendCommand,
+    Step,
+)
 
 
 def run_step(
@@ -38,4 +49,21 @@ def run_step(
         tick(timing.poll)
 
 
-__all__ = ["run_step"]
+class OffboardStepsOverChannel:
+    """The bridge's ``OffboardSteps`` (``tiltlink.link.vehicle``) for a link that has ``command_channel()``: each
+    step is the shared machine run through ``run_step``, so every link asks PX4 the same way."""
+
+    def command_channel(self) -> CommandChannel:
+        raise NotImplementedError
+
+    def start_offboard(self, tick: Callable[[float], None]) -> None:
+        run_step(self.command_channel(), OFFBOARD, tick)
+
+    def arm(self, tick: Callable[[float], None]) -> None:
+        run_step(self.command_channel(), ARM, tick)
+
+    def disarm(self, tick: Callable[[float], None]) -> None:
+        run_step(self.command_channel(), DISARM, tick)
+
+
+__all__ = ["OffboardStepsOverChannel", "run_step"]

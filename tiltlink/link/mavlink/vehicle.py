@@ -15,7 +15,7 @@ from typing import Any
 
 from tiltlink.control.geometry import Geometry
 from tiltlink.link.errors import PeerLost
-from tiltlink.link.handshake_driver import run_step
+from tiltlink.link.handshake_driver import OffboardStepsOverChannel
 from tiltlink.link.mavlink.inbox import Connection
 from tiltlink.link.mavlink.offboard import MavlinkCommandChannel, is_armed, is_offboard
 from tiltlink.link.mavlink.outputs import OutputEncoder
@@ -25,7 +25,6 @@ from tiltlink.link.mavlink.transport import Link, LinkError, result_name
 from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.vehicle import Commands, Tick
 from tiltlink.link.wire_tap import WireTap
-from tiltlink.px4.handshake import ARM, DISARM, OFFBOARD
 from tiltlink.wire.mavlink import field_types, mavlink
 from tiltlink.wire.mavlink_framing import RawMessage
 from tiltlink.wire.record import WireEvent, WireRecord
@@ -51,7 +50,7 @@ SKIP_IDS = frozenset(
 )
 
 
-class MavlinkLink:
+class MavlinkLink(OffboardStepsOverChannel):
     """One PX4 autopilot (``rates``, ``torque-thrust``) or simulator (``motors``) over MAVLink.
 
     ``output``: motors | torque-thrust | rates; ``geometry``: the vehicle's rotors (normalizations);
@@ -234,15 +233,6 @@ class MavlinkLink:
     def command_channel(self) -> MavlinkCommandChannel:
         """PX4's commands (``tiltlink.px4.handshake``'s steps, e.g. LAND, run with ``run_step``) on this link."""
         return MavlinkCommandChannel(self.conn, lambda: self.setpoints_sent)
-
-    def start_offboard(self, tick: Tick) -> None:
-        run_step(self.command_channel(), OFFBOARD, tick)
-
-    def arm(self, tick: Tick) -> None:
-        run_step(self.command_channel(), ARM, tick)
-
-    def disarm(self, tick: Tick) -> None:
-        run_step(self.command_channel(), DISARM, tick)
 
     # -- the autopilot's parameters -----------------------------------------------------------------------
     def parameters(self, tick: Tick | None) -> ParamClient | None:

@@ -28,7 +28,7 @@ from typing import Any
 from tiltlink.control.geometry import Geometry
 from tiltlink.link.encoder import SetpointEncoder
 from tiltlink.link.errors import HeartbeatTimeout, LinkError, PeerLost
-from tiltlink.link.handshake_driver import run_step
+from tiltlink.link.handshake_driver import OffboardStepsOverChannel
 from tiltlink.link.rates import RateMeter
 from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.uorb_commands import CommandFields, UorbCommandChannel
@@ -37,7 +37,6 @@ from tiltlink.link.uorb_telemetry import NAV_STATE_NAMES, UorbTelemetry
 from tiltlink.link.vehicle import Commands, Tick
 from tiltlink.link.wire_tap import WireTap
 from tiltlink.link.xrce.agent import Agent
-from tiltlink.px4.handshake import ARM, DISARM, OFFBOARD
 from tiltlink.px4.units import allocator_units
 from tiltlink.wire.cdr import CdrError, Layout
 from tiltlink.wire.record import WireEvent, WireRecord
@@ -51,7 +50,7 @@ OCM_RATE = 50.0
 _NEEDED = (*(t.name for t in TELEMETRY_TOPICS), *INPUT_TOPICS, COMMAND)
 
 
-class XrceLink:
+class XrceLink(OffboardStepsOverChannel):
     """One PX4 over uXRCE-DDS. ``url``: ``xrce:udp:HOST:PORT``; ``px4_version``: the layouts of that PX4
     version instead of the ones its topic names imply; ``thrust_hint``: ``motors`` also sends
     vehicle_thrust_setpoint (without it PX4's land detector sees zero throttle)."""
@@ -272,15 +271,6 @@ class XrceLink:
         return UorbCommandChannel(
             self._publish_command, self.telemetry, self.target_system, peer, lambda: self._sent, lambda: self.mode
         )
-
-    def start_offboard(self, tick: Tick) -> None:
-        run_step(self.command_channel(), OFFBOARD, tick)
-
-    def arm(self, tick: Tick) -> None:
-        run_step(self.command_channel(), ARM, tick)
-
-    def disarm(self, tick: Tick) -> None:
-        run_step(self.command_channel(), DISARM, tick)
 
     def _publish_command(self, fields: CommandFields) -> None:
         resolved = self.agent.resolved

@@ -26,7 +26,7 @@ import zenoh
 from tiltlink.control.geometry import Geometry
 from tiltlink.link.encoder import SetpointEncoder
 from tiltlink.link.errors import HeartbeatTimeout, LinkError, PeerLost
-from tiltlink.link.handshake_driver import run_step
+from tiltlink.link.handshake_driver import OffboardStepsOverChannel
 from tiltlink.link.rates import RateMeter
 from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.uorb_commands import SOURCE_SYSTEM, CommandFields, UorbCommandChannel
@@ -35,7 +35,6 @@ from tiltlink.link.uorb_telemetry import NAV_STATE_NAMES, UorbTelemetry
 from tiltlink.link.vehicle import Commands, Tick
 from tiltlink.link.wire_tap import WireTap
 from tiltlink.link.zenoh.session import open_session, parse_locator
-from tiltlink.px4.handshake import ARM, DISARM, OFFBOARD
 from tiltlink.px4.units import allocator_units
 from tiltlink.wire.cdr import CDR_LE_HEADER, CdrError, Layout
 from tiltlink.wire.record import WireEvent, WireRecord
@@ -52,7 +51,7 @@ OCM_RATE = 50.0
 _ATTACHMENT = struct.Struct("<qqB16s")
 
 
-class ZenohLink:
+class ZenohLink(OffboardStepsOverChannel):
     """One PX4 over Zenoh. ``url``: ``zenoh:tcp/HOST:PORT``; ``domain``: ZENOH_DOMAIN_ID; ``embed_router``:
     run the router in this process when nothing answers at the locator."""
 
@@ -323,15 +322,6 @@ class ZenohLink:
         return UorbCommandChannel(
             self._publish_command, self.telemetry, self.target_system, peer, lambda: self._sent, lambda: self.mode
         )
-
-    def start_offboard(self, tick: Tick) -> None:
-        run_step(self.command_channel(), OFFBOARD, tick)
-
-    def arm(self, tick: Tick) -> None:
-        run_step(self.command_channel(), ARM, tick)
-
-    def disarm(self, tick: Tick) -> None:
-        run_step(self.command_channel(), DISARM, tick)
 
     def _publish_command(self, fields: CommandFields) -> None:
         """Publish one ``vehicle_command`` (its answer arrives in ``telemetry.acks``)."""
