@@ -3,8 +3,8 @@
 One SITL (``--peer`` = a free UDP port) and one ``mavsdk_server`` listening there serve the whole module (both
 stopped by PID at its end). At the start the module sets, by PARAM_SET as a user would, PX4 parameters that make
 the slow phases short (:data:`FAST`: takeoff and landing speeds, the auto-disarm delay, the takeoff altitude).
-The examples in tests/harness/mavsdk_examples/ run with their logic unchanged (tests/harness/mavsdk_run.py), hold times scaled;
-an observer on the same mavsdk_server records what the vehicle did, then lands it if needed, waits for the
+The examples in tests/harness/mavsdk_examples/ run with their logic unchanged (tests/harness/mavsdk_run.py), hold
+times scaled; an observer on the same mavsdk_server records what the vehicle did, then lands it if needed, waits for the
 auto-disarm and selects HOLD (AUTO.LOITER): the reset between examples, checked before the next one. Where
 MAVSDK's health (global position, home) never becomes ok, the example runs without its health wait and the test
 ends XFAIL after checking the flight. Each test has a deadline (``pytest.mark.timeout`` and an asyncio

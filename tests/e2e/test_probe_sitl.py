@@ -1,5 +1,5 @@
 """``tiltlink probe``: the verdict from what PX4 said (pure), and the probe against the SITL's PX4 roles (MAVLink
-px4-1.13 / px4-1.14, Zenoh), a vehicle whose rotors contradict the config, and nothing at the address."""
+px4-1.13 / px4-1.14, Zenoh, XRCE-DDS), a vehicle whose rotors contradict the config, and nothing at the address."""
 
 from __future__ import annotations
 
@@ -69,7 +69,38 @@ def test_probe_over_zenoh_reads_the_tokens(capsys: pytest.CaptureFixture[str]) -
 
 @pytest.mark.e2e
 @pytest.mark.parametrize(
-    "url", ["udpin:127.0.0.1:{udp}", "zenoh:tcp/127.0.0.1:{tcp}"], ids=["mavlink-silent", "no-zenoh-router"]
+    ("px4", "version"),
+    [("v1.15", "PX4 v1.15 (no _vN names, a vehicle_command replier)"), ("main", "PX4 main (_vN topic names)")],
+)
+def test_probe_over_xrce_answers_the_client_and_reads_its_topics(
+    px4: str, version: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    port = free_udp_port()
+    sitl = SitlProcess(["autopilot", "--link", "xrce", "--config", "configs/sih_quadx.toml", "--agent",
+                        f"127.0.0.1:{port}", "--px4-version", px4, "--max-wall", "60"])  # fmt: skip
+    url = f"xrce:udp:127.0.0.1:{port}"
+    try:
+        code = main(["probe", "--connect", url, "--config", "sih_quadx", "--json"])
+    finally:
+        sitl.stop()
+    doc = json.loads(capsys.readouterr().out)
+    assert code == 0 and doc["protocol"] == "XRCE-DDS" and doc["version"] == version, doc
+    x = doc["xrce"]
+    assert x["client_key"] == "00000001" and x["participant"] == "/px4_micro_xrce_dds" and x["namespace"] == ""
+    assert {"/fmu/in/actuator_motors", "/fmu/in/offboard_control_mode", "/fmu/in/vehicle_command"} <= set(
+        x["subscribes"]
+    )
+    assert "/fmu/out/vehicle_odometry" in x["publishes"]
+    assert doc["outputs"] == ["motors", "torque-thrust", "rates"]
+    assert doc["verdict"] == f"ready: tiltlink run --connect {url} --config sih_quadx --output motors"
+    assert any(n.startswith("vehicle check:") and "over MAVLink" in n for n in doc["notes"])  # no parameters
+
+
+@pytest.mark.e2e
+@pytest.mark.parametrize(
+    "url",
+    ["udpin:127.0.0.1:{udp}", "zenoh:tcp/127.0.0.1:{tcp}", "xrce:udp:127.0.0.1:{udp}"],
+    ids=["mavlink-silent", "no-zenoh-router", "no-xrce-client"],
 )
 def test_nothing_at_the_url_exits_2_naming_it(url: str, capsys: pytest.CaptureFixture[str]) -> None:
     url = url.format(udp=free_udp_port(), tcp=free_tcp_port())

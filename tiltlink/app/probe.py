@@ -5,8 +5,12 @@ Over MAVLink: the heartbeat, AUTOPILOT_VERSION (MAV_CMD_REQUEST_MESSAGE, then th
 REQUEST_AUTOPILOT_CAPABILITIES), the parameters of the vehicle check (rotor geometry and rate loop, the check of
 ``tiltlink run``) and of an offboard loss. Over Zenoh (``zenoh:LOCATOR``): PX4's liveliness tokens, which tell
 its topics, their message type hashes and so which outputs it subscribes to; PX4's Zenoh bridge carries no
-parameters, so the vehicle check needs the MAVLink link. Exit 0 ready, 3 not ready, 2 bad input (a config that
-does not load, a URL where nothing answers).
+parameters, so the vehicle check needs the MAVLink link. Over uXRCE-DDS (``xrce:udp:HOST:PORT``): tiltlink binds
+the agent's port and answers PX4's client as its agent does (pings, CREATE_CLIENT, time sync, the CREATEs), so PX4
+announces its participant, topics and readers (after its time sync: about 6 s after CREATE_CLIENT, then all at
+once); their names tell the PX4 version and which outputs it takes. No sample is sent, and no parameter exists
+there either. Exit 0 ready, 3 not ready, 2 bad input (a config that does not load, a URL where nothing answers,
+an agent port already bound).
 """
 
 from __future__ import annotations
@@ -27,12 +31,16 @@ from tiltlink.px4.readiness import (
     mavlink_outputs,
     offboard_loss,
     px4_version,
+    uorb_missing,
+    xrce_px4_version,
 )
 from tiltlink.px4.vehicle_check import VehicleMismatch, check_vehicle, read_vehicle_params
 
 __all__ = ["add_probe_arguments", "probe_command"]
 
 VERSION_WAIT = 1.0  # [s] per AUTOPILOT_VERSION request
+XRCE_SETTLE = 0.5  # [s] without a new CREATE or READ_DATA after the first topic: PX4 has created them (66 in 20 ms)
+XRCE_ENTITY_WAIT = 10.0  # [s] at most, after CREATE_CLIENT, for the topics (PX4's time sync before them: 6 s)
 KD_TOLERANCE = 0.05  # PX4's rate P within 5 % of K_d counts as matched
 CAP_NAMES = {CAP_SET_ACTUATOR_TARGET: "SET_ACTUATOR_TARGET"}  # RESERVED3 in today's common.xml; PX4 v1.13 sets it
 
@@ -171,11 +179,72 @@ def _probe_zenoh(args: argparse.Namespace, r: Readiness, found: dict[str, Any]) 
         else f"message layouts other than PX4 main's: {', '.join(other)} (tiltlink speaks main's)"
     )  # fmt: skip
     subscribed = {t for k, t in endpoints if k == "MS"} - set(other)
-    needed = {OFFBOARD_CONTROL_MODE, "/fmu/in/vehicle_command"}
-    r.outputs = tuple(m for m, topics in SETPOINT_TOPICS.items() if needed | set(topics) <= subscribed)
+    needed = (OFFBOARD_CONTROL_MODE, "/fmu/in/vehicle_command")
+    r.outputs = tuple(m for m, gone in uorb_missing(subscribed, SETPOINT_TOPICS, needed).items() if not gone)
     if other:
         r.problems.append(f"PX4's {', '.join(other)} differ from the layouts tiltlink speaks")
     r.notes.append("vehicle check: PX4's Zenoh bridge carries no parameters; probe over MAVLink to check the rotors")
+
+
+def _probe_xrce(args: argparse.Namespace, r: Readiness, found: dict[str, Any]) -> None:
+    from tiltlink.link.errors import HeartbeatTimeout
+    from tiltlink.link.uorb_setpoints import OFFBOARD_CONTROL_MODE, SETPOINT_TOPICS
+    from tiltlink.link.xrce.agent import Agent
+    from tiltlink.link.xrce.topics import TopicError, candidates
+    from tiltlink.link.xrce.vehicle import COMMAND, REQUIRED_OUT
+
+    agent = Agent(args.connect, ())
+    agent.bind()  # LinkError: the port is taken (a MicroXRCEAgent on it?), BadAddress: an unknown host
+    try:
+        deadline = time.monotonic() + args.timeout
+        while not agent.sessions and time.monotonic() < deadline:
+            agent.receive(0.05)
+        if agent.sessions:  # participant, time sync (answered, not waited for), topics: until they stop coming
+            settle_by = time.monotonic() + XRCE_ENTITY_WAIT
+            while time.monotonic() < settle_by:
+                agent.receive(0.05)
+                announced = agent.topics.dds or agent.topics.others
+                if announced and time.monotonic() - agent.last_entity >= XRCE_SETTLE:
+                    break
+    finally:
+        agent.close()
+    if not agent.datagrams_in:
+        raise HeartbeatTimeout(
+            f"no PX4 client within {args.timeout:g} s: nothing arrived. Is PX4's uxrce_dds_client running and "
+            "pointed at this address (UXRCE_DDS_AG_IP / UXRCE_DDS_PRT; SITL: PX4_UXRCE_DDS_PORT)?"
+        )
+    r.protocol = "XRCE-DDS"
+    r.autopilot = "PX4 (uXRCE-DDS client)"
+    r.notes.append(
+        "vehicle check: PX4's uXRCE-DDS bridge carries no parameters; probe over MAVLink to check the rotors"
+    )
+    if not agent.sessions:
+        r.problems.append(f"PX4's client pinged but created no session within {args.timeout:g} s")
+        return
+    topics, routes = agent.topics, agent.session.routes
+    if not (topics.dds or topics.others):
+        r.problems.append(
+            f"PX4's client created its session (participant {agent.participant}) but no topic within "
+            f"{XRCE_ENTITY_WAIT:g} s (it creates them after its time sync, about 6 s)"
+        )
+        return
+    publishes = sorted(t for t in topics.dds if t.startswith("/fmu/out/"))
+    subscribes = sorted(t for t, dds in topics.dds.items() if dds in routes)
+    found["xrce"] = {
+        "client_key": (agent.session.client_key or b"").hex(), "participant": agent.participant,
+        "namespace": topics.namespace, "publishes": publishes, "subscribes": subscribes, "other_topics": topics.others,
+    }  # fmt: skip
+    try:
+        found["version"] = xrce_px4_version(candidates(topics), topics.versioned, topics.service)
+    except TopicError as exc:
+        found["version"] = xrce_px4_version((), topics.versioned, topics.service)
+        r.problems.append(str(exc))
+    missing = uorb_missing(subscribes, SETPOINT_TOPICS, (OFFBOARD_CONTROL_MODE, COMMAND))
+    r.outputs = tuple(m for m, gone in missing.items() if not gone)
+    found["xrce"]["missing_inputs"] = {m: list(gone) for m, gone in missing.items() if gone}
+    absent = [t for t in REQUIRED_OUT if t not in publishes]
+    if absent:
+        r.problems.append(f"PX4 does not publish {', '.join(absent)} over uXRCE-DDS (tiltlink run needs it)")
 
 
 def _print(r: Readiness, found: dict[str, Any]) -> None:
@@ -188,6 +257,12 @@ def _print(r: Readiness, found: dict[str, Any]) -> None:
     if "zenoh" in found:
         z = found["zenoh"]
         print(f"  Zenoh: PX4 {', '.join(z['zid'])}: {len(z['publishes'])} topics out, {len(z['subscribes'])} in")
+    if "xrce" in found:
+        x = found["xrce"]
+        print(f"  uXRCE-DDS: client key {x['client_key']}, participant {x['participant']}, namespace "
+              f"{x['namespace'] or 'none'}: {len(x['publishes'])} topics out, {len(x['subscribes'])} in")  # fmt: skip
+        for mode, gone in x["missing_inputs"].items():
+            print(f"  {mode}: PX4 reads no {', '.join(gone)}")
     for key in ("vehicle_check", "rate_loop", "offboard_loss_line"):
         if key in found:
             print(f"  {key.replace('_line', '').replace('_', ' ')}: {found[key]}")
@@ -209,6 +284,8 @@ def probe_command(args: argparse.Namespace) -> int:
     try:
         if args.connect.startswith("zenoh:"):
             _probe_zenoh(args, r, found)
+        elif args.connect.startswith("xrce:"):
+            _probe_xrce(args, r, found)
         else:
             _probe_mavlink(args, cfg, r, found)
     except LinkError as exc:

@@ -3,13 +3,15 @@ how an offboard loss ends, and the one-line verdict. Pure functions over decoded
 
 Outputs per link (README "Which output reaches which PX4"): over MAVLink PX4 v1.14 and later take body rates
 only (SET_ATTITUDE_TARGET); before v1.14, or when AUTOPILOT_VERSION claims SET_ACTUATOR_TARGET, also normalized
-torque and thrust (SET_ACTUATOR_CONTROL_TARGET). Over Zenoh an output is taken when PX4 subscribes to its topics.
+torque and thrust (SET_ACTUATOR_CONTROL_TARGET). Over Zenoh and uXRCE-DDS an output is taken when PX4 subscribes to
+its topics, ``offboard_control_mode`` and ``vehicle_command`` among them. Over uXRCE-DDS the PX4 version shows in
+the names PX4 announces: ``_vN`` suffixes from v1.16 on; without them, the vehicle_command replier from v1.15.
 The verdict recommends the output that runs most of the paper in tiltlink: motors, then torque-thrust, then rates.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 __all__ = [
@@ -23,6 +25,8 @@ __all__ = [
     "mavlink_outputs",
     "offboard_loss",
     "px4_version",
+    "uorb_missing",
+    "xrce_px4_version",
 ]
 
 CAP_SET_ATTITUDE_TARGET = 128  # MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
@@ -63,6 +67,29 @@ def mavlink_outputs(version: tuple[int, int, int] | None, capabilities: int | No
     return ("torque-thrust", "rates") if actuator else ("rates",)
 
 
+def uorb_missing(
+    subscribed: Iterable[str], setpoints: Mapping[str, Sequence[str]], always: Iterable[str]
+) -> dict[str, tuple[str, ...]]:
+    """Per output mode of ``setpoints`` (mode -> its set-point topics), the topics it needs (those and ``always``)
+    that PX4 does not subscribe to, in that order; an empty tuple: PX4 takes that output."""
+    have = set(subscribed)
+    base = tuple(always)
+    return {
+        mode: tuple(t for t in dict.fromkeys((*base, *topics)) if t not in have) for mode, topics in setpoints.items()
+    }
+
+
+def xrce_px4_version(candidates: Sequence[str], versioned: bool, service: bool) -> str:
+    """The PX4 versions consistent with what its uXRCE-DDS client announced, and why: ``PX4 v1.16, v1.17 or main
+    (_vN topic names)``, ``PX4 v1.15 (no _vN names, a vehicle_command replier)``."""
+    why = "_vN topic names" if versioned else f"no _vN names, {'a' if service else 'no'} vehicle_command replier"
+    if not candidates:
+        return f"no PX4 version tiltlink carries ({why})"
+    names = list(candidates)
+    text = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " or " + names[-1]
+    return f"PX4 {text} ({why})"
+
+
 def offboard_loss(values: Mapping[str, float | int]) -> tuple[dict[str, str], str]:
     """The offboard-loss parameters as text (absent ones say so) and a line: ``after 1 s without set points: return
     (COM_OBL_RC_ACT 3); manual control: RC only``."""
@@ -83,7 +110,7 @@ class Readiness:
 
     url: str
     config: str
-    protocol: str = ""  # "MAVLink" / "Zenoh"; "" = nothing answered
+    protocol: str = ""  # "MAVLink" / "Zenoh" / "XRCE-DDS"; "" = nothing answered
     autopilot: str = ""
     outputs: tuple[str, ...] = ()
     problems: list[str] = field(default_factory=list)  # each one makes it not ready

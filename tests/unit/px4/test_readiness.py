@@ -3,7 +3,14 @@ px4-1.13 / px4-1.14, Zenoh), a vehicle whose rotors contradict the config, and n
 
 from __future__ import annotations
 
-from tiltlink.px4.readiness import Readiness, mavlink_outputs, offboard_loss, px4_version
+from tiltlink.px4.readiness import (
+    Readiness,
+    mavlink_outputs,
+    offboard_loss,
+    px4_version,
+    uorb_missing,
+    xrce_px4_version,
+)
 
 
 def test_px4_version_decodes_flight_sw_version() -> None:
@@ -36,3 +43,21 @@ def test_the_verdict_prefers_most_of_the_paper_and_blocks_on_any_problem() -> No
     r.problems.append("rotor 0 disagrees")
     assert not r.ready and r.verdict() == "not ready: rotor 0 disagrees"
     assert not Readiness(url="u", config="c", protocol="Zenoh").ready  # no output PX4 takes
+
+
+SETPOINTS = {"motors": ("thrust", "motors"), "torque-thrust": ("thrust", "torque"), "rates": ("rates",)}
+
+
+def test_uorb_missing_names_per_output_what_px4_does_not_read() -> None:
+    got = uorb_missing({"ocm", "command", "thrust", "torque"}, SETPOINTS, ("ocm", "command"))
+    assert got == {"motors": ("motors",), "torque-thrust": (), "rates": ("rates",)}
+    assert uorb_missing({"thrust", "motors", "torque"}, SETPOINTS, ("ocm", "command"))["rates"] == (
+        "ocm", "command", "rates",
+    )  # fmt: skip
+
+
+def test_xrce_px4_version_says_which_versions_and_why() -> None:
+    assert xrce_px4_version(("v1.16", "v1.17", "main"), True, True) == "PX4 v1.16, v1.17 or main (_vN topic names)"
+    assert xrce_px4_version(("v1.15",), False, True) == "PX4 v1.15 (no _vN names, a vehicle_command replier)"
+    assert xrce_px4_version(("v1.14",), False, False) == "PX4 v1.14 (no _vN names, no vehicle_command replier)"
+    assert xrce_px4_version((), True, False) == "no PX4 version tiltlink carries (_vN topic names)"

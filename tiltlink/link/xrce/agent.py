@@ -16,7 +16,7 @@ from collections.abc import Hashable, Iterable, Sequence
 from typing import Any
 
 from tiltlink.link.xrce import endpoint
-from tiltlink.link.xrce.events import ClientConnected, ClientDisconnected, EntityCreated, SampleReceived
+from tiltlink.link.xrce.events import ClientConnected, ClientDisconnected, EntityCreated, ReaderReady, SampleReceived
 from tiltlink.link.xrce.session import AgentSession
 from tiltlink.link.xrce.topics import Resolved, TopicError, TopicMap, resolve
 from tiltlink.wire.cdr import Layout
@@ -46,6 +46,8 @@ class Agent:
         self.datagrams_out = 0
         self.unsent = 0  # samples PX4 had no reader for (yet), or no session was up
         self.last_alive = 0.0  # [s] monotonic: the last datagram of PX4's session
+        self.last_entity = 0.0  # [s] monotonic: the last CREATE or READ_DATA of PX4's session
+        self.participant: str | None = None  # the name PX4 gave its participant (``/px4_micro_xrce_dds``)
         self.texts: list[tuple[str, str]] = []
 
     def bind(self) -> None:
@@ -109,8 +111,12 @@ class Agent:
         return samples
 
     def _event(self, event: object, addr: Hashable) -> None:
+        if isinstance(event, (EntityCreated, ReaderReady)):
+            self.last_entity = time.monotonic()
         if isinstance(event, EntityCreated):
-            if event.kind == ObjectKind.TOPIC and event.name:
+            if event.kind == ObjectKind.PARTICIPANT:
+                self.participant = event.name
+            elif event.kind == ObjectKind.TOPIC and event.name:
                 self.topics.add_topic(event.name)
             elif event.kind in (ObjectKind.REPLIER, ObjectKind.REQUESTER):
                 self.topics.service = True
@@ -118,7 +124,8 @@ class Agent:
             self.sessions += 1
             if self.sessions > 1:
                 self.texts.append(("WARN", f"PX4 created a new uXRCE-DDS session (key {event.client_key.hex()})"))
-            self.topics, self.resolved, self.peer = TopicMap(), None, addr
+            self.topics, self.resolved, self.peer, self.participant = TopicMap(), None, addr, None
+            self.last_entity = time.monotonic()
         elif isinstance(event, ClientDisconnected):
             self.texts.append(("WARN", "PX4 deleted its uXRCE-DDS session (it got no answers to its pings)"))
 
