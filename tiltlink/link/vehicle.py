@@ -1,11 +1,12 @@
-"""What the bridge knows about a vehicle, whatever the wire (MAVLink, Zenoh), as small parts.
+"""What the bridge knows about a vehicle, whatever the wire (MAVLink, Zenoh, XRCE-DDS), as small parts.
 
 A link connects to one vehicle and says whether it is still alive (`VehicleConnection`), keeps its newest state in
 the paper's frames and what the autopilot reports of itself (`VehicleStatus`), carries the set points its pure
 encoder computes (`SetpointLink`, `Encoder`: ``tiltlink.link.encoder.SetpointEncoder``), runs PX4's handshake steps
 (`OffboardSteps`), offers the autopilot's parameters where the wire has them (`ParameterAccess`) and hands its
 frames to the flight log one way (`WireSource`). `VehicleLink` is all of them; code that needs one part takes
-that part. Implementations: ``tiltlink.link.mavlink.MavlinkLink``, ``tiltlink.link.zenoh.ZenohLink``.
+that part. Implementations: ``tiltlink.link.mavlink.MavlinkLink``, ``tiltlink.link.zenoh.vehicle.ZenohLink``,
+``tiltlink.link.xrce.vehicle.XrceLink``.
 
 Waiting inside a link (for an acknowledgement, a mode change) never blocks the set-point stream: the link calls
 the bridge's ``tick(timeout)`` instead of sleeping; ``tick`` polls the link and sends set points when due, as PX4

@@ -1,2 +1,3 @@
-"""The XRCE link: tiltlink as the DDS-XRCE agent of PX4's uXRCE-DDS client (``session``: one client session as a
-pure object; the socket shell and the vehicle link build on it)."""
+"""The XRCE-DDS link: tiltlink as the agent of PX4's uXRCE-DDS client. ``session`` (one client session as a pure
+object), ``agent`` (the UDP socket and the topics PX4 announced), ``topics`` (names and layouts per PX4
+version), ``endpoint`` (the ``xrce:udp:HOST:PORT`` URL), ``vehicle`` (``XrceLink``, the bridge's link)."""
