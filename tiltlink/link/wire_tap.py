@@ -46,4 +46,25 @@ class WireTap:
         return [WireEvent(direction, t_ns, decode(item)) for direction, t_ns, item in pending]
 
 
-__all__ = ["WIRE_QUEUE_LIMIT", "WireTap"]
+class TapRecording:
+    """``WireSource`` (``tiltlink.link.vehicle``) for a link that keeps its tap in ``self.tap`` (None until the
+    bridge asks it to record) and decodes a queued item with ``self.wire_record``."""
+
+    tap: WireTap | None
+
+    def wire_record(self, item: object) -> WireRecord:
+        raise NotImplementedError
+
+    def record_wire(self) -> None:
+        if self.tap is None:
+            self.tap = WireTap(self.wire_record)
+
+    def drain_records(self) -> list[WireEvent]:
+        return self.tap.drain() if self.tap is not None else []
+
+    @property
+    def wire_dropped(self) -> int:
+        return self.tap.dropped if self.tap is not None else 0
+
+
+__all__ = ["WIRE_QUEUE_LIMIT", "TapRecording", "WireTap"]

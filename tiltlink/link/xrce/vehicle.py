@@ -35,11 +35,11 @@ from tiltlink.link.uorb_commands import CommandFields, UorbCommandChannel
 from tiltlink.link.uorb_setpoints import INPUT_TOPICS, OFFBOARD_CONTROL_MODE, UorbSetpoints, setpoint_topics
 from tiltlink.link.uorb_telemetry import NAV_STATE_NAMES, UorbTelemetry
 from tiltlink.link.vehicle import Commands, Tick
-from tiltlink.link.wire_tap import WireTap
+from tiltlink.link.wire_tap import TapRecording, WireTap
 from tiltlink.link.xrce.agent import Agent
 from tiltlink.px4.units import allocator_units
 from tiltlink.wire.cdr import CdrError, Layout
-from tiltlink.wire.record import WireEvent, WireRecord
+from tiltlink.wire.record import WireRecord
 from tiltlink.wire.uorb import values
 from tiltlink.wire.uorb.topics import TELEMETRY_TOPICS
 
@@ -50,7 +50,7 @@ OCM_RATE = 50.0
 _NEEDED = (*(t.name for t in TELEMETRY_TOPICS), *INPUT_TOPICS, COMMAND)
 
 
-class XrceLink(OffboardStepsOverChannel):
+class XrceLink(OffboardStepsOverChannel, TapRecording):
     """One PX4 over uXRCE-DDS. ``url``: ``xrce:udp:HOST:PORT``; ``px4_version``: the layouts of that PX4
     version instead of the ones its topic names imply; ``thrust_hint``: ``motors`` also sends
     vehicle_thrust_setpoint (without it PX4's land detector sees zero throttle)."""
@@ -301,17 +301,6 @@ class XrceLink(OffboardStepsOverChannel):
         )
 
     # -- recording -----------------------------------------------------------------------------------------
-    def record_wire(self) -> None:
-        if self.tap is None:
-            self.tap = WireTap(self.wire_record)
-
-    def drain_records(self) -> list[WireEvent]:
-        return self.tap.drain() if self.tap is not None else []
-
-    @property
-    def wire_dropped(self) -> int:
-        return self.tap.dropped if self.tap is not None else 0
-
     def wire_record(self, item: object) -> WireRecord:
         """The log record of a ``(topic, body)`` sample: the CDR body and the uORB fields (none when they do not
         decode)."""

@@ -33,11 +33,11 @@ from tiltlink.link.uorb_commands import SOURCE_SYSTEM, CommandFields, UorbComman
 from tiltlink.link.uorb_setpoints import OFFBOARD_CONTROL_MODE, UorbSetpoints, setpoint_topics
 from tiltlink.link.uorb_telemetry import NAV_STATE_NAMES, UorbTelemetry
 from tiltlink.link.vehicle import Commands, Tick
-from tiltlink.link.wire_tap import WireTap
+from tiltlink.link.wire_tap import TapRecording, WireTap
 from tiltlink.link.zenoh.session import open_session, parse_locator
 from tiltlink.px4.units import allocator_units
 from tiltlink.wire.cdr import CDR_LE_HEADER, CdrError, Layout
-from tiltlink.wire.record import WireEvent, WireRecord
+from tiltlink.wire.record import WireRecord
 from tiltlink.wire.uorb import values
 from tiltlink.wire.zenoh_names import ZENOH_TOPICS, Endpoint, parse_token, ros_type, token_key
 
@@ -51,7 +51,7 @@ OCM_RATE = 50.0
 _ATTACHMENT = struct.Struct("<qqB16s")
 
 
-class ZenohLink(OffboardStepsOverChannel):
+class ZenohLink(OffboardStepsOverChannel, TapRecording):
     """One PX4 over Zenoh. ``url``: ``zenoh:tcp/HOST:PORT``; ``domain``: ZENOH_DOMAIN_ID; ``embed_router``:
     run the router in this process when nothing answers at the locator."""
 
@@ -346,17 +346,6 @@ class ZenohLink(OffboardStepsOverChannel):
         )
 
     # -- recording -----------------------------------------------------------------------------------------
-    def record_wire(self) -> None:
-        if self.tap is None:
-            self.tap = WireTap(self.wire_record)
-
-    def drain_records(self) -> list[WireEvent]:
-        return self.tap.drain() if self.tap is not None else []
-
-    @property
-    def wire_dropped(self) -> int:
-        return self.tap.dropped if self.tap is not None else 0
-
     def wire_record(self, item: object) -> WireRecord:
         """The log record of a ``(topic, payload)`` sample: the CDR bytes and the uORB fields (none when they
         do not decode)."""
