@@ -16,7 +16,7 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Protocol
 
-from tiltlink.px4.handshake import CommandAck, VehicleReport
+from tiltlink.px4.handshake import CommandAck, VehicleReport, take_acks
 from tiltlink.wire.uorb.values import ARMING_STATE_ARMED, NAV_STATE_AUTO_LAND, NAV_STATE_OFFBOARD
 
 #: our ids in vehicle_command's source fields, as a ground station's (as the MAVLink link's)
@@ -84,12 +84,7 @@ class UorbCommandChannel:
         self.publish(vehicle_command_fields(command, params, self.target_system, attempt))
 
     def receive_acks(self) -> Sequence[CommandAck]:
-        acks = self.state.acks
-        if not acks:
-            return ()
-        out = tuple(CommandAck(command, result) for command, result in acks.items())
-        acks.clear()
-        return out
+        return take_acks(self.state.acks)
 
     def report(self) -> VehicleReport:
         st = self.state

@@ -107,6 +107,15 @@ class CommandAck:
     result: int
 
 
+def take_acks(newest: dict[int, int]) -> tuple[CommandAck, ...]:
+    """The acknowledgements a wire collected (command -> newest result), emptying the store: each is reported once."""
+    if not newest:
+        return ()
+    out = tuple(CommandAck(command, result) for command, result in newest.items())
+    newest.clear()
+    return out
+
+
 class CommandChannel(Protocol):
     """What a wire gives the handshake: send a command, the acknowledgements since the last call, the report."""
 
@@ -376,4 +385,5 @@ __all__ = [
     "Succeeded",
     "VehicleReport",
     "result_name",
+    "take_acks",
 ]

@@ -12,7 +12,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from tiltlink.link.mavlink.inbox import Connection
-from tiltlink.px4.handshake import CommandAck, VehicleReport
+from tiltlink.px4.handshake import CommandAck, VehicleReport, take_acks
 from tiltlink.wire.mavlink import PX4_MAIN_MODE_OFFBOARD, mavlink, px4_main_mode
 
 ARMED_FLAG = mavlink.MAV_MODE_FLAG_SAFETY_ARMED  # 128
@@ -53,12 +53,7 @@ class MavlinkCommandChannel:
         )
 
     def receive_acks(self) -> Sequence[CommandAck]:
-        acks = self.conn.acks  # command -> newest COMMAND_ACK result
-        if not acks:
-            return ()
-        out = tuple(CommandAck(command, result) for command, result in acks.items())
-        acks.clear()
-        return out
+        return take_acks(self.conn.acks)
 
     def report(self) -> VehicleReport:
         conn = self.conn
