@@ -8,18 +8,50 @@ scout, and a lab network should not find our vehicle by accident.
 ``--zenoh-config FILE`` passes a Zenoh JSON5 config through as the base of both sessions: TLS (a ``tls/`` locator
 with certificates under ``transport/link/tls``), user/password authentication and ``access_control`` in Zenoh's own
 syntax. tiltlink still sets the mode and puts the ``--connect`` locator first in the endpoints.
+
+The transmit queue (``TRANSPORT``) is sized for PX4's zenoh-pico client, which negotiates 256-byte batches: every
+set point sample (about 140 bytes with its attachment and key) is then a batch of its own, so Zenoh's default of
+2 batches per priority, dropped after 1 ms, overflows on a burst of 3 puts. Against a client built as PX4 builds
+it, a router at those defaults stopped forwarding data to it for good within about 1 ms of such a burst (only
+keep-alives went on); with 16 batches and 10 ms before a drop it held for 90 s under the same bursts. Set points
+go with ``CongestionControl.BLOCK`` (``SETPOINT_QOS``; that too held 90 s, largest gap 13 ms), and
+``wait_before_close`` bounds how long a put blocks on a dead link: after 100 ms with the queue full the
+transport to that peer is closed and puts return at once (Zenoh's default, 5 s, would hold the control loop
+that long). A ``--zenoh-config`` file's own value for any of these keys is kept.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any
 
 import zenoh
 
 from tiltlink.link.errors import LinkError
 
 DEFAULT_LOCATOR = "tcp/127.0.0.1:7447"
+
+_TX = "transport/link/tx/queue"
+#: what tiltlink sets in both sessions' transmit queues (microseconds for the waits; see the module docstring)
+TRANSPORT: Mapping[str, int] = MappingProxyType(
+    {
+        f"{_TX}/size/data": 16,  # batches; the set points' priority (Priority.DATA)
+        f"{_TX}/congestion_control/drop/wait_before_drop": 10_000,  # what is still put with DROP
+        f"{_TX}/congestion_control/block/wait_before_close": 100_000,  # a BLOCK put on a dead link, at most
+    }
+)
+#: publisher options for set points, offboard_control_mode and vehicle_command: never dropped by the queue, sent
+#: without waiting to be batched with others, at the priority whose queue ``TRANSPORT`` sizes
+SETPOINT_QOS: Mapping[str, Any] = MappingProxyType(
+    {
+        "congestion_control": zenoh.CongestionControl.BLOCK,
+        "express": True,
+        "priority": zenoh.Priority.DATA,
+    }
+)
 
 
 def parse_locator(url: str) -> str:
@@ -63,7 +95,7 @@ def _endpoints(c: zenoh.Config, key: str) -> list[str]:
 def _config(mode: str, locator: str, base: str | None = None) -> zenoh.Config:
     """The session config: ``base`` (a ``--zenoh-config`` file) or Zenoh's defaults, then what tiltlink decides:
     ``mode``; the locator added to the client's connect endpoints or the router's listen endpoints (the file's
-    own endpoints stay); multicast scouting off unless the file says."""
+    own endpoints stay); multicast scouting off unless the file says; the transmit queue of ``TRANSPORT``."""
     c = zenoh.Config() if base is None else load_config_file(base)
     scouting_set = base is not None and json.loads(c.get_json("scouting/multicast/enabled")) is not None
     c.insert_json5("mode", json.dumps(mode))
@@ -74,6 +106,10 @@ def _config(mode: str, locator: str, base: str | None = None) -> zenoh.Config:
         c.insert_json5("connect/endpoints", "[]")
     if not scouting_set:
         c.insert_json5("scouting/multicast/enabled", "false")
+    defaults = zenoh.Config()
+    for k, v in TRANSPORT.items():
+        if base is None or c.get_json(k) == defaults.get_json(k):  # (a file's own value stays)
+            c.insert_json5(k, json.dumps(v))
     return c
 
 
@@ -105,4 +141,12 @@ def open_session(locator: str, embed_router: bool = True, config_file: str | Non
         ) from None
 
 
-__all__ = ["DEFAULT_LOCATOR", "Opened", "load_config_file", "open_session", "parse_locator"]
+__all__ = [
+    "DEFAULT_LOCATOR",
+    "SETPOINT_QOS",
+    "TRANSPORT",
+    "Opened",
+    "load_config_file",
+    "open_session",
+    "parse_locator",
+]
