@@ -27,14 +27,16 @@ from tiltlink.control.geometry import Geometry
 from tiltlink.link.encoder import SetpointEncoder
 from tiltlink.link.errors import HeartbeatTimeout, LinkError, PeerLost
 from tiltlink.link.handshake_driver import OffboardStepsOverChannel
+from tiltlink.link.offboard_stall import OffboardStallWatch
 from tiltlink.link.rates import RateMeter
+from tiltlink.link.setpoint_pacing import SPACING, NewestOnly
 from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.uorb_commands import SOURCE_SYSTEM, CommandFields, UorbCommandChannel
 from tiltlink.link.uorb_setpoints import OFFBOARD_CONTROL_MODE, UorbSetpoints, setpoint_topics
 from tiltlink.link.uorb_telemetry import NAV_STATE_NAMES, UorbTelemetry
 from tiltlink.link.vehicle import Commands, Tick
 from tiltlink.link.wire_tap import TapRecording, WireTap
-from tiltlink.link.zenoh.session import open_session, parse_locator
+from tiltlink.link.zenoh.session import SETPOINT_QOS, open_session, parse_locator
 from tiltlink.px4.units import allocator_units
 from tiltlink.wire.cdr import CDR_LE_HEADER, CdrError, Layout
 from tiltlink.wire.record import WireRecord
@@ -86,9 +88,10 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
         self.target_system = int(target_system)
         self.embed_router = embed_router
         self.config_file = config_file  # --zenoh-config: the session's base config (TLS, access control)
-        # lockstep: a dropped set point is a step the SITL never simulates, so set points block instead (real time:
-        # Zenoh's default, drop, so that a congested link never stalls the control loop)
-        self.congestion = zenoh.CongestionControl.BLOCK if lockstep else zenoh.CongestionControl.DROP
+        # set points block, boundedly (SETPOINT_QOS), and go one per SPACING control periods, the newest of any that
+        # come closer (lockstep: every one, each is a simulator step); PX4 in failsafe while we send: a stalled path
+        self.pacer: NewestOnly[tuple[Commands, int]] = NewestOnly(0.0 if lockstep else SPACING / control_rate)
+        self.stall = OffboardStallWatch()
         self.encoder = SetpointEncoder(output, geometry, max_rate, torque_units=allocator_units(geometry))
         self.waiting_for = f"PX4's topics and a vehicle_status from system {target_system}"
         self.setpoints = UorbSetpoints(output, _LAYOUTS, geometry.thrust_model_factor, thrust_hint)
@@ -151,7 +154,7 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
                 others = f" (vehicle_status came from system {st.system_id}: check --target-system)" if st.t > 0 else ""
                 raise HeartbeatTimeout(f"no vehicle_status from system {self.target_system} on {where}{others}")
         for topic in ("/fmu/in/offboard_control_mode", "/fmu/in/vehicle_command", *self.setpoints.topics):
-            self._pubs[topic] = s.declare_publisher(self.endpoints[topic].key, congestion_control=self.congestion)
+            self._pubs[topic] = s.declare_publisher(self.endpoints[topic].key, **SETPOINT_QOS)
         zid = self.endpoints["/fmu/out/vehicle_status"].zid
         return f"vehicle_status from system {self.target_system} (PX4 zid {zid}) on {where}"
 
@@ -209,8 +212,13 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
 
     def poll(self, timeout: float) -> int:
         q = self._queue
+        held = self.pacer.due_at()
+        if held is not None:  # a held set point goes out when due, also while no sample arrives
+            timeout = min(timeout, held - time.monotonic())
         if not q:
             if timeout <= 0.0:
+                if held is not None:
+                    self._send_due()
                 return 0
             self._event.wait(timeout)
         self._event.clear()
@@ -242,11 +250,16 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
                 if self.gid is None and gid is not None:
                     self.gid = gid
                 self._watch_failsafe()
+                stalled = self.stall.status(now, self.armed, self.offboard, tel.status.failsafe, self.mode)
+                if stalled is not None:
+                    raise PeerLost(f"{self.url}: {stalled}")
             self._last_alive = now
             self.meter.add(topic, now)
             if tap is not None:
                 tap.add("in", (topic, payload))
             n += 1
+        if held is not None:
+            self._send_due()
         return n
 
     def _watch_failsafe(self) -> None:
@@ -306,6 +319,18 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
             self.tap.add("out", (topic, payload))
 
     def send_setpoint(self, commands: Commands, time_usec: int, armed: bool) -> None:
+        """Put the set point now, or hold it as the newest until the pacing lets it go (``pacer``)."""
+        item = self.pacer.offer((commands, time_usec), time.monotonic())
+        if item is not None:
+            self._send(*item)
+
+    def _send_due(self) -> None:
+        item = self.pacer.due(time.monotonic())
+        if item is not None:
+            self._send(*item)
+
+    def _send(self, commands: Commands, time_usec: int) -> None:
+        self.stall.published(time.monotonic())
         if self._sent % self.ocm_every == 0:
             self._put(OFFBOARD_CONTROL_MODE, CDR_LE_HEADER + self.setpoints.offboard_control_mode(time_usec), time_usec)
         self._sent += 1
