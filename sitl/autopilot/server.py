@@ -120,6 +120,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="landed for the commander: PX4's land detector (default with xrce) or ground contact (zenoh)",
     )  # fmt: skip
     z.add_argument("--distance-sensor", action="store_true", help="a valid distance to the ground (EKF2_RNG_CTRL on)")
+    z.add_argument(
+        "--batch-size", type=int, metavar="BYTES",
+        help="the session's largest batch (transport/link/tx/batch_size; PX4's zenoh-pico: 256; Zenoh's: 65535)",
+    )  # fmt: skip
+    z.add_argument(
+        "--stall-after", type=float, default=0.0, metavar="S",
+        help="fault: S wall seconds after arming nothing more reaches the autopilot on /fmu/in (a stalled router)",
+    )  # fmt: skip
     x = ap.add_argument_group("XRCE (--link xrce: PX4's uXRCE-DDS client of an agent)")
     x.add_argument("--agent", type=_parse_peer, default=("127.0.0.1", 8888), help="HOST:PORT (default 127.0.0.1:8888)")
     x.add_argument("--px4-version", choices=XRCE_VERSIONS, default="main", help="the PX4 client to play")
@@ -146,6 +154,8 @@ def _zenoh_args_error(args: argparse.Namespace) -> str | None:
         return "--domain must be >= 0"
     if not (args.retry > 0 and math.isfinite(args.retry)):
         return "--retry must be > 0"
+    if args.batch_size is not None and not 64 <= args.batch_size <= 65535:
+        return "--batch-size must be 64..65535"
     return None
 
 

@@ -51,7 +51,7 @@ class Role:
         self.stop = threading.Event()
         outputs = [t for t in ZENOH_OUTPUTS if args.angular_velocity or t.name != "/fmu/out/vehicle_angular_velocity"]
         self.session = ZenohSession(
-            args.connect, args.domain, gid_for(args.sysid), outputs, ZENOH_INPUTS, args.retry, _err
+            args.connect, args.domain, gid_for(args.sysid), outputs, ZENOH_INPUTS, args.retry, _err, args.batch_size
         )
         self.core = ZenohAutopilot(params, self.publish, sysid=args.sysid, domain=args.domain, config=config,
                                    control_rate_hz=args.rate, angular_velocity=args.angular_velocity,
@@ -63,6 +63,10 @@ class Role:
         self.next_check_wall = 0.0
         self.lost_at: float | None = None
         self.deadline = time.monotonic() + args.max_wall if args.max_wall > 0 else None
+        self.setpoints = 0  # set point messages received (reported at exit)
+        self.stalled = 0  # --stall-after: samples dropped since the stall
+        self._stall_at: float | None = None  # wall time the --stall-after fault starts (set at the first arming)
+        self._stall_said = False
 
     # -- plumbing -------------------------------------------------------------------------------------------
     def publish(self, topic: Topic, fields: dict[str, Any]) -> None:
@@ -79,18 +83,38 @@ class Role:
         tick, already simulated when ``tick``)."""
         ticks = 0
         item = first
+        stalled = self.stall_started()
         for _ in range(_DRAIN):
             if item is None:
                 try:
                     item = self.session.samples.get_nowait()
                 except queue.Empty:
                     break
-            if self.core.receive(*item):
+            if stalled:
+                self.stalled += 1
+            elif self.core.receive(*item):
                 ticks += 1
                 if tick:
                     self.core.tick()
             item = None
+        self.setpoints += ticks
         return ticks
+
+    def stall_started(self) -> bool:
+        """--stall-after: whether nothing from /fmu/in reaches the autopilot any more (from S s after arming)."""
+        if self.args.stall_after <= 0:
+            return False
+        now = time.monotonic()
+        if self._stall_at is None:
+            if self.core.commander.armed:
+                self._stall_at = now + self.args.stall_after
+            return False
+        if now < self._stall_at:
+            return False
+        if not self._stall_said:
+            self._stall_said = True
+            _err("zenoh: --stall-after: from now on nothing on /fmu/in reaches the autopilot")
+        return True
 
     def housekeeping(self, now: float) -> None:
         """Commands at the commander's rate, and the router's presence."""
@@ -203,6 +227,9 @@ def run(args: argparse.Namespace, params: VehicleParams, config: AutopilotConfig
     finally:
         role.session.close()
         counters = dict(role.core.counters)
+        counters["set point messages received"] = role.setpoints
+        if role.stalled:
+            counters["samples dropped by --stall-after"] = role.stalled
         if role.session.put_errors:
             counters["samples not sent (no router)"] = role.session.put_errors
         if counters:

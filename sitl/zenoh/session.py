@@ -25,7 +25,7 @@ import zenoh
 from tiltlink.wire.zenoh_names import ZenohTopic as Topic
 from tiltlink.wire.zenoh_names import encode_attachment, entity_token, node_token
 
-__all__ = ["Sample", "ZenohSession", "locator_port", "trailing_bytes"]
+__all__ = ["Sample", "ZenohSession", "client_config", "locator_port", "trailing_bytes"]
 
 Sample = tuple[str, bytes]
 """(key expression, payload) as received."""
@@ -42,8 +42,12 @@ def trailing_bytes(body_size: int, rng: random.Random) -> bytes:
     return rng.randbytes(24 + (-(4 + body_size)) % 8)
 
 
-def _config(connect: str, retry: float) -> zenoh.Config:
+def client_config(connect: str, retry: float, batch_size: int | None = None) -> zenoh.Config:
+    """The client session of PX4's zenoh module: ``connect``, retried every ``retry`` s, no scouting; ``batch_size``
+    (bytes) for the largest batch it sends and accepts (PX4 builds zenoh-pico with 256)."""
     cfg = zenoh.Config()
+    if batch_size is not None:  # PX4 builds zenoh-pico with 256: every set point sample is a batch of its own
+        cfg.insert_json5("transport/link/tx/batch_size", json.dumps(batch_size))
     period_ms = max(1, round(retry * 1000.0))
     cfg.insert_json5("mode", json.dumps("client"))
     cfg.insert_json5("connect/endpoints", json.dumps([connect]))
@@ -65,6 +69,7 @@ class ZenohSession:
         inputs: Sequence[Topic],
         retry: float = 5.0,
         report: Callable[[str], None] = print,
+        batch_size: int | None = None,
     ) -> None:
         self.connect = connect
         self.domain = domain
@@ -73,6 +78,7 @@ class ZenohSession:
         self.inputs = list(inputs)
         self.retry = retry
         self.report = report
+        self.batch_size = batch_size  # None: Zenoh's default (64 KB); the link negotiates the smaller side's
         self.samples: queue.Queue[Sample] = queue.Queue()
         """Received samples, in order, for the main loop. (Not a SimpleQueue: on CPython 3.11 its get(timeout)
         never returns once a signal interrupted it, so SIGTERM would hang the main loop.)"""
@@ -91,7 +97,7 @@ class ZenohSession:
         said = False
         while stop is None or not stop.is_set():
             try:
-                self.session = zenoh.open(_config(self.connect, self.retry))
+                self.session = zenoh.open(client_config(self.connect, self.retry, self.batch_size))
                 break
             except zenoh.ZError as exc:
                 if not said:

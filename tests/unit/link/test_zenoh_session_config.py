@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from tiltlink.link.zenoh.session import SETPOINT_QOS, TRANSPORT, _config
+from tiltlink.link.zenoh.session import SETPOINT_QOS, TRANSPORT, session_config
 
 LOC = "tcp/127.0.0.1:7447"
 
@@ -21,7 +21,7 @@ def test_an_unknown_key_fails_so_a_misspelt_one_would_too() -> None:
 
 @pytest.mark.parametrize("mode", ["client", "router"])
 def test_the_transmit_queue_is_set_in_both_modes(mode: str) -> None:
-    c = _config(mode, LOC)
+    c = session_config(mode, LOC)
     for key, value in TRANSPORT.items():
         assert json.loads(c.get_json(key)) == value, key
     assert json.loads(c.get_json("transport/link/tx/queue/size/data")) > 2  # Zenoh's default: 2
@@ -31,7 +31,7 @@ def test_the_transmit_queue_is_set_in_both_modes(mode: str) -> None:
 def test_a_config_files_own_value_is_kept(tmp_path: Path) -> None:
     f = tmp_path / "z.json5"
     f.write_text("{transport: {link: {tx: {queue: {size: {data: 4}}}}}}")
-    c = _config("router", LOC, str(f))
+    c = session_config("router", LOC, str(f))
     assert json.loads(c.get_json("transport/link/tx/queue/size/data")) == 4
     key = "transport/link/tx/queue/congestion_control/drop/wait_before_drop"
     assert json.loads(c.get_json(key)) == TRANSPORT[key]
@@ -39,7 +39,7 @@ def test_a_config_files_own_value_is_kept(tmp_path: Path) -> None:
 
 def test_set_points_block_rather_than_drop_and_a_session_accepts_the_options() -> None:
     assert SETPOINT_QOS["congestion_control"] == zenoh.CongestionControl.BLOCK
-    c = _config("client", LOC)
+    c = session_config("client", LOC)
     c.insert_json5("connect/endpoints", "[]")  # no router needed to declare a publisher
     c.insert_json5("mode", '"peer"')
     c.insert_json5("listen/endpoints", "[]")

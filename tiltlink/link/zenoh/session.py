@@ -92,7 +92,7 @@ def _endpoints(c: zenoh.Config, key: str) -> list[str]:
     return [str(e) for e in value] if isinstance(value, list) else []
 
 
-def _config(mode: str, locator: str, base: str | None = None) -> zenoh.Config:
+def session_config(mode: str, locator: str, base: str | None = None) -> zenoh.Config:
     """The session config: ``base`` (a ``--zenoh-config`` file) or Zenoh's defaults, then what tiltlink decides:
     ``mode``; the locator added to the client's connect endpoints or the router's listen endpoints (the file's
     own endpoints stay); multicast scouting off unless the file says; the transmit queue of ``TRANSPORT``."""
@@ -124,7 +124,7 @@ def open_session(locator: str, embed_router: bool = True, config_file: str | Non
     listening on it instead; both on top of ``config_file`` (``--zenoh-config``) when given. Raises LinkError with
     the reason and the remedy."""
     try:
-        return Opened(zenoh.open(_config("client", locator, config_file)), router=False)
+        return Opened(zenoh.open(session_config("client", locator, config_file)), router=False)
     except zenoh.ZError as exc:
         client_error = str(exc).split(" at ")[0]
     if not embed_router:
@@ -133,7 +133,7 @@ def open_session(locator: str, embed_router: bool = True, config_file: str | Non
             "run there, or drop --no-router so tiltlink runs it."
         )
     try:
-        return Opened(zenoh.open(_config("router", locator, config_file)), router=True)
+        return Opened(zenoh.open(session_config("router", locator, config_file)), router=True)
     except zenoh.ZError as exc:
         raise LinkError(
             f"cannot run a Zenoh router on {locator}: {str(exc).split(' at ')[0]} (port in use by a process that is "
