@@ -50,3 +50,8 @@ def test_set_points_block_rather_than_drop_and_a_session_accepts_the_options() -
         pub.put(b"\x00\x01\x00\x00")
     finally:
         s.close()
+
+
+def test_a_client_retries_a_lost_router_within_a_second() -> None:
+    retry = json.loads(session_config("client", LOC).get_json("connect/retry"))
+    assert retry["period_init_ms"] <= 200 and retry["period_max_ms"] <= 1000

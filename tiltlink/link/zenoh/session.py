@@ -43,6 +43,11 @@ TRANSPORT: Mapping[str, int] = MappingProxyType(
         f"{_TX}/congestion_control/block/wait_before_close": 100_000,  # a BLOCK put on a dead link, at most
     }
 )
+#: a client that lost its router tries again after 0.2 s, then at most every 1 s (Zenoh's default goes up to 4 s:
+#: a router back after 3 s was answered 3.3 s later, with this within 0.2 s), so ``--reconnect`` resumes soon
+CLIENT_RETRY: Mapping[str, float] = MappingProxyType(
+    {"period_init_ms": 200, "period_max_ms": 1000, "period_increase_factor": 2.0}
+)
 #: publisher options for set points, offboard_control_mode and vehicle_command: never dropped by the queue, sent
 #: without waiting to be batched with others, at the priority whose queue ``TRANSPORT`` sizes
 SETPOINT_QOS: Mapping[str, Any] = MappingProxyType(
@@ -95,7 +100,8 @@ def _endpoints(c: zenoh.Config, key: str) -> list[str]:
 def session_config(mode: str, locator: str, base: str | None = None) -> zenoh.Config:
     """The session config: ``base`` (a ``--zenoh-config`` file) or Zenoh's defaults, then what tiltlink decides:
     ``mode``; the locator added to the client's connect endpoints or the router's listen endpoints (the file's
-    own endpoints stay); multicast scouting off unless the file says; the transmit queue of ``TRANSPORT``."""
+    own endpoints stay); multicast scouting off unless the file says; the transmit queue of ``TRANSPORT``; a client's
+    retries of a lost router (``CLIENT_RETRY``)."""
     c = zenoh.Config() if base is None else load_config_file(base)
     scouting_set = base is not None and json.loads(c.get_json("scouting/multicast/enabled")) is not None
     c.insert_json5("mode", json.dumps(mode))
@@ -106,6 +112,8 @@ def session_config(mode: str, locator: str, base: str | None = None) -> zenoh.Co
         c.insert_json5("connect/endpoints", "[]")
     if not scouting_set:
         c.insert_json5("scouting/multicast/enabled", "false")
+    if mode == "client" and json.loads(c.get_json("connect/retry")) is None:
+        c.insert_json5("connect/retry", json.dumps(dict(CLIENT_RETRY)))
     defaults = zenoh.Config()
     for k, v in TRANSPORT.items():
         if base is None or c.get_json(k) == defaults.get_json(k):  # (a file's own value stays)
