@@ -4,8 +4,8 @@ A set-point path can stall without an error on our side: every put returns, PX4 
 set point arrives (seen over Zenoh: the router stopped forwarding to PX4's client for good). What PX4 shows then
 is its offboard-loss failsafe: ``vehicle_status`` leaves OFFBOARD (nav_state) or disarms, with ``failsafe`` set, about
 COM_OF_LOSS_T after the last set point it received. When that happens while we were flying in OFFBOARD and our
-last set point went out less than ``quiet`` seconds before, the path is stalled: the flight ends as for a lost
-peer. Leaving OFFBOARD without a failsafe (a pilot's or a ground station's mode switch) is not a stall, and
+last set point went out less than ``quiet`` seconds before, with no pause longer than that since PX4 last said
+OFFBOARD, the path is stalled: the flight ends as for a lost peer. Leaving OFFBOARD without a failsafe (a pilot's or a ground station's mode switch) is not a stall, and
 neither is a failsafe after we stopped sending (then it is the expected one).
 
 Only ``vehicle_status`` is read: ``vehicle_control_mode`` says the same (``flag_control_offboard_enabled``) and
@@ -22,11 +22,14 @@ class OffboardStallWatch:
 
     def __init__(self, quiet: float = 0.5) -> None:
         self.quiet = float(quiet)  # [s] our last set point younger than this: we are still sending
-        self.flying_offboard = False  # armed in OFFBOARD since the last stall said (or the start)
+        self.flying_offboard = False  # PX4 said armed in OFFBOARD during our present, unbroken stream
         self.last_put: float | None = None
 
     def published(self, now: float) -> None:
-        """A set point went out at ``now`` [s]."""
+        """A set point went out at ``now`` [s]. After a pause longer than ``quiet`` the stream starts over: only an
+        OFFBOARD that PX4 reports during this stream counts (a failsafe left over from the pause is no stall)."""
+        if self.last_put is None or now - self.last_put > self.quiet:
+            self.flying_offboard = False
         self.last_put = now
 
     def status(self, now: float, armed: bool, offboard: bool, failsafe: bool, mode: str = "") -> str | None:
