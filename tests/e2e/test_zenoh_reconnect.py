@@ -1,5 +1,5 @@
 """End to end: ``--reconnect`` over Zenoh. The router (a process of its own; the bridge and the SITL's PX4 role
-are its clients) goes away mid-hover for 0.3, 1.5 or 3 s and comes back on the same port: both sessions
+are its clients) goes away 0.5 s into the hover for 0.3, 1.5 or 3 s and comes back on the same port: both sessions
 reconnect by themselves, and the flight resumes from where the vehicle is and finishes the mission, as over
 MAVLink (tests/e2e/test_fault_proxy_flight.py). The SITL's failsafe is ``hold`` (after COM_OF_LOSS_T, 1 s), so the
 vehicle is still in the air after 3 s. Every process on free ports, stopped by its PID.
@@ -87,7 +87,7 @@ def test_reconnect_resumes_after_the_router_was_gone(router: _Router, gap: float
         def take_the_router_away() -> None:
             while bridge.stage != "flying":
                 time.sleep(0.01)
-            time.sleep(0.5)
+            time.sleep(2.0)  # 0.5 s into the hover
             router.restart_after(gap)
             outage.set()
 

@@ -2,11 +2,12 @@
 
 A set-point path can stall without an error on our side: every put returns, PX4 still sends telemetry, but no
 set point arrives (seen over Zenoh: the router stopped forwarding to PX4's client for good). What PX4 shows then
-is its offboard-loss failsafe: ``vehicle_status`` leaves OFFBOARD (nav_state) or disarms, with ``failsafe`` set, about
-COM_OF_LOSS_T after the last set point it received. When that happens while we were flying in OFFBOARD and our
-last set point went out less than ``quiet`` seconds before, with no pause longer than that since PX4 last said
-OFFBOARD, the path is stalled: the flight ends as for a lost peer. Leaving OFFBOARD without a failsafe (a pilot's or a ground station's mode switch) is not a stall, and
-neither is a failsafe after we stopped sending (then it is the expected one).
+is its offboard-loss failsafe: ``vehicle_status`` leaves OFFBOARD (nav_state) or disarms, with ``failsafe`` set,
+about COM_OF_LOSS_T after the last set point it received. When that happens while PX4 had said OFFBOARD during
+our present stream (no pause in it longer than ``quiet``) and our last set point went out less than ``quiet``
+seconds before, the path is stalled: the flight ends as for a lost peer. Leaving OFFBOARD without a failsafe (a
+pilot's or a ground station's mode switch) is not a stall, and neither is a failsafe after we stopped sending
+(then it is the expected one).
 
 Only ``vehicle_status`` is read: ``vehicle_control_mode`` says the same (``flag_control_offboard_enabled``) and
 ``failsafe_flags.offboard_control_signal_lost`` would say why, but neither is among the topics the links decode.

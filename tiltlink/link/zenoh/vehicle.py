@@ -272,7 +272,8 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
         if self._last_alive and now - self._last_alive > timeout:
             raise PeerLost(
                 f"no message from PX4 (system {self.target_system}) on {self.url} for "
-                f"{now - self._last_alive:.1f} s (limit {timeout:g} s): PX4 or the router went away"
+                f"{now - self._last_alive:.1f} s (limit {timeout:g} s): "
+                + ("PX4 went silent (tiltlink is the router)" if self.router else "PX4 or the router went away")
             )
 
     def mark_alive(self, now: float) -> None:
