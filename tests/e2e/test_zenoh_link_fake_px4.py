@@ -204,6 +204,7 @@ def test_setpoints_on_the_wire_are_pxs_layout_with_offboard_control_mode(px4: An
     cmds = link.encoder.commands(out)
     for k in range(4):
         link.send_setpoint(cmds, 1000 + k, True)
+        time.sleep(link.pacer.spacing)  # one per cycle: closer ones are paced, the newest only
     time.sleep(0.2)
     got = {t: p for t, p in fake.received}
     ocm = L["/fmu/in/offboard_control_mode"].decode(got["/fmu/in/offboard_control_mode"])
@@ -222,6 +223,7 @@ def test_motors_go_with_the_collective_thrust_for_pxs_land_detector(px4: Any) ->
     cmds = (0.5, 0.5, 0.5, 0.5)
     for k in range(4):
         link.send_setpoint(cmds, 1000 + k, True)
+        time.sleep(link.pacer.spacing)
     time.sleep(0.2)
     topics = [t for t, _ in fake.received if t != "/fmu/in/offboard_control_mode"]
     # one vehicle_thrust_setpoint with each actuator_motors: 4 set points, 8 samples
@@ -303,27 +305,34 @@ def _bridge_over(link: ZenohLink, **kw: Any) -> Any:
     return bridge, said
 
 
-def test_px4_leaving_offboard_for_a_failsafe_ends_the_flight_with_its_reason(px4: Any) -> None:
-    from tiltlink.bridge import EXIT_HANDSHAKE, BridgeError
+@pytest.mark.parametrize("failsafe", [False, True])
+def test_px4_leaving_offboard_ends_the_flight_with_its_reason(px4: Any, failsafe: bool) -> None:
+    """A mode switch (no failsafe): a handshake error naming the mode. PX4's failsafe while our set points still go
+    out: they no longer reach it (a stalled path), a lost peer."""
+    from tiltlink.bridge import EXIT_HANDSHAKE, EXIT_PEER_LOST, BridgeError
 
     link, fake = px4("motors")
     link.close()  # the bridge opens it again (the fixture's open only proved the stand-in is up)
-    bridge, said = _bridge_over(link)
+    bridge, _ = _bridge_over(link)
 
-    def failsafe() -> None:
+    def leave() -> None:
         while bridge.stage != "flying":
             time.sleep(0.01)
         time.sleep(0.3)
-        fake.nav = v.NAV_STATE_AUTO_RTL  # PX4's offboard-loss fallback, announced in vehicle_status
-        fake.failsafe = True
+        fake.nav = v.NAV_STATE_AUTO_RTL  # PX4's offboard-loss fallback, or a pilot's switch to RTL
+        fake.failsafe = failsafe
         fake._status()
 
-    threading.Thread(target=failsafe, daemon=True).start()
+    threading.Thread(target=leave, daemon=True).start()
     with pytest.raises(BridgeError) as info:
         bridge.run()
-    assert info.value.code == EXIT_HANDSHAKE
-    assert "left OFFBOARD (nav_state 5 AUTO.RTL, failsafe)" in str(info.value), str(info.value)
-    assert any("PX4 reports a failsafe" in s for s in said)
+    if failsafe:
+        assert info.value.code == EXIT_PEER_LOST, str(info.value)
+        assert "offboard-loss failsafe (nav_state 5 AUTO.RTL, failsafe)" in str(info.value), str(info.value)
+        assert "stalled" in str(info.value)
+    else:
+        assert info.value.code == EXIT_HANDSHAKE
+        assert "left OFFBOARD (nav_state 5 AUTO.RTL)" in str(info.value), str(info.value)
 
 
 def test_a_refused_arm_ends_the_flight_as_a_handshake_error(px4: Any) -> None:
