@@ -1,7 +1,7 @@
 """One harness for the real-time link benchmarks: the bridge against one of the SITL's PX4 roles, one hover.
 
-``fly(link, rate, duration, output)`` starts the SITL's role for ``link`` on a free loopback port and flies one
-hover mission in real time (timer-driven, as against a real PX4):
+``fly(link, rate, duration, output, record=False)`` starts the SITL's role for ``link`` on a free loopback port
+and flies one hover mission in real time (timer-driven, as against a real PX4):
 
 - ``mavlink``: ``python -m sitl autopilot --profile px4-1.14`` on UDP;
 - ``zenoh``: ``python -m sitl autopilot --link zenoh``, a client of the router the bridge embeds;
@@ -17,9 +17,16 @@ It returns, per run:
   MAVLink messages), per s; over XRCE also ``datagrams_in_per_s`` / ``datagrams_out_per_s``
   (UDP datagrams both ways, session traffic included: time sync, acknowledgements, heartbeats);
 - ``bridge_cpu_percent`` / ``sitl_cpu_percent``: CPU time per wall time of each process;
+- ``cpu_us_per_cycle``: the bridge process's CPU time (all its threads: a Zenoh link's embedded router and the
+  recorder's writer count) per control cycle over the flight [us]; ``cycles`` the cycles it ran there;
+- ``skipped_deadlines``: timer deadlines that passed without a cycle of their own (0 where the code under test
+  does not count them);
 - ``connect_s``: the link's ``open`` (first contact to the vehicle_status it waits for) [s]; over XRCE also
   ``session_s`` (PX4's CREATE_CLIENT accepted) and ``first_sample_s`` (its first telemetry sample, after its
   500-sample time sync and its entities) from the start of ``open``.
+
+With ``record`` the flight is recorded as ``tiltlink run`` records it (a ``Recorder`` to a temporary MCAP file,
+removed afterwards); ``recorded_messages`` is what it wrote.
 
 Rates and CPU are taken over the flight (``flight_s``: from ``open`` returning to the landing), not the connect,
 so that XRCE's 6 s of time sync do not dilute them; ``msgs_in_per_s`` is the sum of the per-topic rates.
@@ -31,6 +38,7 @@ one run.
 from __future__ import annotations
 
 import os
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -42,6 +50,8 @@ from tiltlink.control.mission import Mission
 from tiltlink.control.scenarios import make_scenario
 from tiltlink.experiments.sitl_process import SitlProcess, free_tcp_port, free_udp_port
 from tiltlink.link.factory import make_link
+from tiltlink.log import FlightRecorder, NullRecorder
+from tiltlink.log.recorder import Recorder
 from tiltlink.log.stats import percentile
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -144,8 +154,21 @@ def _instrument(vehicle: Any, meter: Meter) -> Any:
     return vehicle
 
 
-def fly(link: str, rate: float, duration: float, output: str) -> dict[str, Any]:
-    """One real-time hover of ``duration`` [s] at ``rate`` [Hz] over ``link``; the figures of the module doc."""
+def fly(link: str, rate: float, duration: float, output: str, record: bool = False) -> dict[str, Any]:
+    """One real-time hover of ``duration`` [s] at ``rate`` [Hz] over ``link``, recorded when ``record``; the
+    figures of the module doc."""
+    with tempfile.TemporaryDirectory(prefix="tiltlink-bench-") as tmp:
+        rec: FlightRecorder = Recorder(Path(tmp) / "flight.mcap", {"bench": "link_loop"}) if record else NullRecorder()
+        try:
+            run = _fly(link, rate, duration, output, rec)
+        finally:
+            rec.close()
+        if record:
+            run["recorded_messages"] = getattr(rec, "messages", None)
+    return run
+
+
+def _fly(link: str, rate: float, duration: float, output: str, rec: FlightRecorder) -> dict[str, Any]:
     cfg = load_config(CONFIG)
     argv, url = sitl_for(link, rate)
     opts = BridgeOptions(output=output, connect=url, rate=rate, lockstep=False, heartbeat_timeout=20.0)
@@ -157,7 +180,7 @@ def fly(link: str, rate: float, duration: float, output: str) -> dict[str, Any]:
         if link == "mavlink":
             sitl.wait_ready()
         bridge = Bridge(opts, lambda: _instrument(make_link(opts, cfg.geometry), meter), Controller(cfg), mission,
-                        say=lambda s: None)  # fmt: skip
+                        recorder=rec, say=lambda s: None)  # fmt: skip
         stats = bridge.run()
         end = _counters(bridge.link, meter)
         received = sum(bridge.link.rates(min_count=2).values())
@@ -173,6 +196,9 @@ def fly(link: str, rate: float, duration: float, output: str) -> dict[str, Any]:
         "late_fraction": s["late_fraction"],
         "telemetry_age_us_p50": round((percentile(ages, 50) or 0.0) * 1e6, 1),
         "control_cycles": s["control_cycles"],
+        "cycles": s["cycles"],
+        "cpu_us_per_cycle": round(1e6 * flown["cpu"] / max(1, s["cycles"]), 1),
+        "skipped_deadlines": s.get("skipped_deadlines", 0),
         "msgs_in_per_s": round(received, 1),
         "msgs_out_per_s": round(flown["sent"] / wall, 1),
         "bridge_cpu_percent": round(100.0 * flown["cpu"] / wall, 1),
