@@ -8,7 +8,9 @@ one is due, then the vehicle watch:
   step, the peer's clock advancing one step per set point. For a simulator one cycle per simulator step (the
   link's ``t_clock``, PX4's HIL_SENSOR tick), never two. Staleness is judged on the peer's clock.
 - real time (``rates``/``torque-thrust`` by default, as against a real PX4): ``TimerTicks`` at ``rate`` using the
-  newest telemetry; staleness is judged on the wall clock.
+  newest telemetry; staleness is judged on the wall clock. The loop sleeps until the next deadline, the link
+  taking telemetry in meanwhile; a late cycle is one cycle, the deadlines it missed are skipped and counted
+  (``stats.skipped_deadlines``), never made up by set points sent back to back.
 
 Safety (``SafetyGate``): a cycle whose telemetry is stale, not finite or not unit, or whose controller output is
 not finite, sends no new control: the last safe command is held for ``grace`` seconds, then the stream stops
@@ -193,7 +195,7 @@ class ControlLoop:
                 self.cycle(now, now)
             else:
                 self._kick()
-        elif self.ticks.due(now):
+        elif self._deadline_due(now):
             self.cycle(now, now)
         for level, text in link.status_texts():  # first: what the autopilot said explains what follows
             self.say(f"autopilot: {text}", level)
@@ -313,12 +315,15 @@ class ControlLoop:
 
         Lockstep: up to ``LOCKSTEP_SPIN`` of non-blocking reads before sleeping in select(), because the peer's
         next step comes within tens of microseconds of our set point, and being woken from select() costs more
-        than that here (it was most of the lockstep cycle). Real time sleeps in select() unless ``busy_poll``.
+        than that here (it was most of the lockstep cycle). Real time sleeps until the next deadline
+        (``_run_timed``) unless ``busy_poll``.
         """
         deadline = None if timeout is None else time.monotonic() + timeout
-        busy, timer = self.opts.busy_poll, not self.event_driven
+        busy = self.opts.busy_poll
+        if not (self.event_driven or busy):
+            return self._run_timed(done, deadline)
         spin = LOCKSTEP_SPIN if self.lockstep and self.event_driven and not busy else 0.0
-        link, pump, ticks = self.link, self.pump, self.ticks
+        link, pump = self.link, self.pump
         clock = time.perf_counter
         while not done():
             now = time.monotonic()
@@ -326,8 +331,6 @@ class ControlLoop:
                 return False
             if busy:
                 wait = 0.0
-            elif timer:  # sleep until the next tick, waking for telemetry meanwhile
-                wait = ticks.wait(now)
             else:
                 wait = 0.002
             if spin:
@@ -339,6 +342,35 @@ class ControlLoop:
                 pump(n or poll(wait))
             else:
                 pump(link.poll(wait))
+        return True
+
+    # -- real time: one cycle per timer deadline -----------------------------------------------------------
+    def _deadline_due(self, now: float) -> bool:
+        """A timer deadline has passed (``TimerTicks.due``: one cycle however late; the deadlines missed are
+        skipped and counted in ``stats.skipped_deadlines``)."""
+        ticks = self.ticks
+        if not ticks.due(now):
+            return False
+        self.stats.skipped_deadlines = ticks.skipped
+        return True
+
+    def _run_timed(self, done: Callable[[], bool], deadline: float | None) -> bool:
+        """``run_until`` in real time: sleep until the next control deadline, taking telemetry in as it arrives
+        (the link's poll and nothing else: every sample is decoded, checked and kept by the link on arrival);
+        at the deadline one ``pump``: the cycle on the newest telemetry, then the vehicle watch and the log's
+        frames. Nothing runs between deadlines but the link, so the bridge's CPU between cycles is the link's
+        per-message work alone."""
+        link, ticks, pump = self.link, self.ticks, self.pump
+        poll, clock = link.poll, time.monotonic
+        while not done():
+            now = clock()
+            if deadline is not None and now >= deadline:
+                return False
+            end = ticks.next_tick if deadline is None else min(ticks.next_tick, deadline)
+            while now < end:
+                poll(end - now)
+                now = clock()
+            pump(0)
         return True
 
     def _kick(self) -> None:

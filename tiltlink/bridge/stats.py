@@ -33,6 +33,7 @@ class FlightStats:
     late: int = 0  # control cycles more than one period late (timer behind, or latency > period)
     reconnects: int = 0  # --reconnect: losses of control survived (or waited out)
     skipped: int = 0  # attitude samples that got no cycle of their own (a newer one came in the same batch)
+    skipped_deadlines: int = 0  # real time: timer deadlines that passed without a cycle of their own (late cycles)
     max_red_deg: float = 0.0
     max_yaw_deg: float = 0.0
     final_pos_err: float = math.nan
@@ -90,6 +91,7 @@ class FlightStats:
             "to_send_us_p99": _us(pre.percentile(99)),
             "late_fraction": round(self.late / max(1, self.control_cycles), 5),
             "skipped_telemetry": self.skipped,
+            "skipped_deadlines": self.skipped_deadlines,
             "reconnects": self.reconnects,
         }
 

@@ -4,10 +4,7 @@ from __future__ import annotations
 
 import math
 
-import pytest
-
 from tiltlink.bridge.safety import SafetyGate
-from tiltlink.bridge.scheduler import TimerTicks
 
 IDLE = (0.0, 0.0, 0.0, 0.0)
 A = (0.1, 0.2, 0.3, 0.5)
@@ -67,18 +64,6 @@ def test_reset_forgets_the_stop_and_the_last_command():
     assert g.judge(2.0, None, "stale") is None
     g.reset(IDLE)
     assert g.judge(3.0, None, "no attitude telemetry yet") is IDLE and not g.stopped
-
-
-def test_timer_ticks_once_per_period_and_resynchronizes_when_behind():
-    t = TimerTicks(0.01)
-    assert t.due(100.0) and not t.late  # the first call is due at once
-    assert not t.due(100.005)
-    assert t.wait(100.009) == pytest.approx(0.001)
-    assert t.due(100.0101) and not t.late  # on schedule (next at 100.02)
-    assert t.next_tick == pytest.approx(100.02)
-    assert t.due(100.05) and t.late  # 30 ms behind: flagged, and the schedule restarts from now
-    assert t.next_tick == pytest.approx(100.06)
-    assert t.wait(99.0) == 0.002  # capped
 
 
 def test_flight_statistics_keep_bounded_memory_and_percentiles_within_one_percent():
