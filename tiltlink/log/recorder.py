@@ -17,7 +17,11 @@ footer. A Recorder installs no signal handler: so that ``kill PID`` finishes the
 makes SIGTERM raise SystemExit (``tiltlink.app.signals.exit_on_sigterm``), which unwinds the ``with`` block.
 
 Cost: one JSON encode (``orjson`` when installed, else the standard library; both write floats that read
-back bit for bit) and one ``struct.pack`` per message; see ``python -m bench.recorder``.
+back bit for bit) and one ``struct.pack`` per message; see ``python -m bench.recorder``. A control cycle's
+messages are encoded one by one and written together (``ChunkedWriter.add_messages``: one lock, one flush
+check), about 4 us of a cycle's 35-40 us less than one write each. Encoding stays on the control thread, after
+the set point is out: on another Python thread it would cost the same CPU under the same GIL, and the
+interpreter's 5 ms switch interval would let that thread hold the GIL past the next deadline.
 """
 
 from __future__ import annotations
@@ -107,6 +111,7 @@ class Recorder:
         self._mirror = mirror
         self._channels: dict[str, int] = {}
         self._seq: dict[int, int] = {}
+        self._batch: list[tuple[int, int, bytes, int]] | None = None  # a cycle's messages while it is recorded
         self._schema_ids: dict[tuple[str, bytes], int] = {}
         #: direction -> protocol -> message name -> channel id; channels are registered at a type's first frame
         self._wire: dict[str, dict[str, dict[str, int]]] = {d: {p: {} for p in WIRE_PROTOCOLS} for d in WIRE_DIRECTIONS}
@@ -165,6 +170,10 @@ class Recorder:
         self._seq[cid] = seq
         if self._mirror is not None:
             self._mirror.add_message(cid, t_ns, data)
+        batch = self._batch
+        if batch is not None:
+            batch.append((cid, t_ns, data, seq))
+            return
         with self._lock:
             try:
                 self._writer.add_message(cid, t_ns, data, t_ns, seq)
@@ -173,6 +182,25 @@ class Recorder:
                 if time.monotonic_ns() - self._last_flush_ns >= self._flush_interval_ns:
                     self._flush_locked()
             except OSError as exc:  # disk full, file gone: stop recording, keep flying
+                self._fail(exc)
+
+    def _commit(self, batch: list[tuple[int, int, bytes, int]]) -> None:
+        """Write the messages one control cycle encoded (``cycle``): one lock and one flush check for all."""
+        if not batch:
+            return
+        with self._lock:
+            try:
+                writer = self._writer
+                if isinstance(writer, ChunkedWriter):
+                    writer.add_messages(batch)
+                else:  # the mcap library's Writer
+                    for cid, t_ns, data, seq in batch:
+                        writer.add_message(cid, t_ns, data, t_ns, seq)
+                self._dirty = True
+                self.messages += len(batch)
+                if time.monotonic_ns() - self._last_flush_ns >= self._flush_interval_ns:
+                    self._flush_locked()
+            except OSError as exc:
                 self._fail(exc)
 
     def _fail(self, exc: BaseException) -> None:
@@ -237,8 +265,14 @@ class Recorder:
 
     def cycle(self, cycle: CycleRecord) -> None:
         """Record one control cycle (see `tiltlink.log.cycle.record_cycle`)."""
-        if not self._closed:
+        if self._closed:
+            return
+        self._batch = batch = []  # its messages are written together (`_commit`)
+        try:
             record_cycle(self, cycle)
+        finally:
+            self._batch = None
+            self._commit(batch)
 
     def pose(self, t_ns: int, p: Vec, q: Vec, q_d: Vec, p_ref: Vec | None = None) -> None:
         """Record the vehicle pose as /tf (world -> base_link), where it should be as /setpoint (the reference

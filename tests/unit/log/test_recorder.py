@@ -9,11 +9,13 @@ import base64
 import json
 import os
 import signal
+import struct
 import time
 from pathlib import Path
 
 import jsonschema
 import pytest
+import zstandard
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 
@@ -242,3 +244,47 @@ def test_reference_trail_samples_publishes_and_restarts_when_the_log_clock_goes_
     assert trail.add(20, {"k": 20}) is None
     assert trail.add(30, {"k": 30}) == [{"k": 10}, {"k": 20}, {"k": 30}]  # the newest 3
     assert trail.add(12, {"k": 12}) == [{"k": 12}]  # the clock went back: a new trail, published at once
+
+
+def message_times(chunk: bytes) -> list[int]:
+    """The log times of the Message records in an uncompressed MCAP chunk (opcode 5)."""
+    times, at = [], 0
+    while at < len(chunk):
+        opcode, length = struct.unpack_from("<BQ", chunk, at)
+        if opcode == 5:  # channel id u16, sequence u32, log time u64, ...
+            times.append(struct.unpack_from("<Q", chunk, at + 9 + 6)[0])
+        at += 9 + length
+    return times
+
+
+def test_cycles_written_in_one_batch_each_lose_nothing_and_chunks_cover_their_messages(tmp_path: Path) -> None:
+    """``Recorder.cycle`` writes a cycle's messages together (``ChunkedWriter.add_messages``), the link frames
+    between cycles one by one; with small chunks of a few cycles each: every message is there, in order, with
+    contiguous sequence numbers, and every chunk's time range covers its messages."""
+    path = tmp_path / "small-chunks.mcap"
+    with Recorder(path, demo_metadata(), chunk_size=4096) as rec:
+        info = demo_flight(rec, cycles=300)
+        written = rec.messages
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        assert summary.statistics.message_count == written
+        assert len(summary.chunk_indexes) > 50
+        seqs: dict[str, list[int]] = {}
+        for _, channel, message in reader.iter_messages(log_time_order=False):
+            seqs.setdefault(channel.topic, []).append(message.sequence)
+    assert sum(len(s) for s in seqs.values()) == written
+    for topic, s in seqs.items():
+        assert s == list(range(1, len(s) + 1)), topic  # none lost, none repeated
+    with open(path, "rb") as f:  # each chunk's time range covers the messages in it
+        chunk_range = None
+        for record in StreamReader(f, emit_chunks=True, validate_crcs=True).records:
+            name = type(record).__name__
+            if name == "Chunk":
+                chunk_range = (record.message_start_time, record.message_end_time)
+                for log_time in message_times(zstandard.ZstdDecompressor().decompress(record.data, 1 << 24)):
+                    assert chunk_range[0] <= log_time <= chunk_range[1]
+    assert chunk_range is not None
+    assert len(seqs["/tiltlink/state"]) == len(seqs["/tiltlink/timing"]) == 300
+    assert len(seqs["/events"]) == info["events"]
