@@ -2,7 +2,10 @@
 
 ``zenoh:LOCATOR`` is PX4's Zenoh bridge (``ZenohLink``), ``xrce:udp:HOST:PORT`` PX4's uXRCE-DDS bridge with
 tiltlink as its agent (``XrceLink``); anything else is MAVLink (``MavlinkLink``; None: the
-output mode's default). ``make_link(settings, geometry)`` reads what it needs from ``settings`` (any object with
+output mode's default; ``serial:PATH[:BAUD][:crtscts]`` a UART, as is ``xrce:serial:...``). Over a serial port
+the link's bandwidth is budgeted first (``tiltlink.link.serial_budget``): a configuration that cannot fit is
+refused here with the rate that would, and one that fits says its share at connect (``connect_note``).
+``make_link(settings, geometry)`` reads what it needs from ``settings`` (any object with
 the attributes of ``tiltlink.bridge.options.BridgeOptions``), so the bridge's options pass straight through
 without this layer importing the bridge.
 """
@@ -12,6 +15,9 @@ from __future__ import annotations
 from typing import Protocol
 
 from tiltlink.control.geometry import Geometry
+from tiltlink.link.errors import BadAddress
+from tiltlink.link.serial_budget import Budget, mavlink_budget, xrce_budget
+from tiltlink.link.serial_port import SerialEndpoint
 from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.vehicle import VehicleLink
 
@@ -33,6 +39,7 @@ class LinkSettings(Protocol):
     zenoh_config: str | None
     px4_version: str | None
     thrust_hint: bool
+    telemetry_rate: float | None
 
     @property
     def control_rate(self) -> float: ...
@@ -45,7 +52,7 @@ def make_link(settings: LinkSettings, geometry: Geometry) -> VehicleLink:
     if s.connect is not None and s.connect.startswith("xrce:"):
         from tiltlink.link.xrce.vehicle import XrceLink
 
-        return XrceLink(
+        xrce = XrceLink(
             s.output,
             geometry,
             s.connect,
@@ -57,6 +64,7 @@ def make_link(settings: LinkSettings, geometry: Geometry) -> VehicleLink:
             px4_version=s.px4_version,
             thrust_hint=s.thrust_hint,
         )
+        return _budgeted(xrce, xrce_serial_budget(s, xrce.setpoint_topics, xrce.ocm_every))
     if s.connect is not None and s.connect.startswith("zenoh:"):
         from tiltlink.link.zenoh.vehicle import ZenohLink
 
@@ -77,7 +85,7 @@ def make_link(settings: LinkSettings, geometry: Geometry) -> VehicleLink:
         )
     from tiltlink.link.mavlink.vehicle import MavlinkLink
 
-    return MavlinkLink(
+    link = MavlinkLink(
         s.output,
         geometry,
         s.connect,
@@ -89,6 +97,36 @@ def make_link(settings: LinkSettings, geometry: Geometry) -> VehicleLink:
         limits=limits,
         signing_key=s.signing_key,
     )
+    ep = link.transport.endpoint
+    if not isinstance(ep, SerialEndpoint):
+        return link
+    tel = s.telemetry_rate or s.control_rate
+    return _budgeted(link, mavlink_budget(ep.baud, s.output, s.control_rate, tel, s.signing_key is not None))
 
 
-__all__ = ["LinkSettings", "make_link"]
+def xrce_serial_budget(s: LinkSettings, setpoint_topics: tuple[str, ...], ocm_every: int) -> Budget | None:
+    """The budget of an ``xrce:serial:`` link (None over UDP): PX4's fixed publications in, the set points out."""
+    from tiltlink.link.xrce.endpoint import parse_url
+
+    ep = parse_url(s.connect or "")
+    if not isinstance(ep, SerialEndpoint):
+        return None
+    return xrce_budget(ep.baud, setpoint_topics, s.control_rate, s.control_rate / ocm_every, s.px4_version or "main")
+
+
+def _budgeted(link: VehicleLink, budget: Budget | None) -> VehicleLink:
+    """``link`` with its serial budget's line to say at connect; BadAddress (one line, the rate that would fit)
+    when the budget does not fit."""
+    if budget is None:
+        return link
+    if not budget.fits:
+        raise BadAddress(budget.refusal())
+    note = f"; {budget.line()}"
+    fixed = sum(f.bytes_per_second for f in budget.flows if f.inbound and not f.per_cycle and f.rate_hz > 1.0)
+    if fixed:
+        note += f", of which PX4's fixed uXRCE-DDS publications {100 * fixed / budget.capacity:.0f} %"
+    link.connect_note = note  # type: ignore[attr-defined]
+    return link
+
+
+__all__ = ["LinkSettings", "make_link", "xrce_serial_budget"]

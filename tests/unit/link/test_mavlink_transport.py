@@ -139,7 +139,8 @@ def test_urls() -> None:
     assert parse_url("udpin:127.0.0.1:14540").url == "udpin:127.0.0.1:14540"
     assert parse_url("udp:0.0.0.0:14550").kind == "udpin"
     assert parse_url("tcp:localhost:4560").port == 4560
-    for bad in ("serial:/dev/ttyACM0", "udpin:127.0.0.1", "tcp:host:port", "udpin:1.2.3.4:70000"):
+    assert parse_url("serial:/dev/ttyACM0").url == "serial:/dev/ttyACM0:921600"
+    for bad in ("/dev/ttyACM0", "udpin:127.0.0.1", "tcp:host:port", "udpin:1.2.3.4:70000", "serial:/dev/x:12345"):
         with pytest.raises(LinkError):
             parse_url(bad)
 

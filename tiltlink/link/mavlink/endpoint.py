@@ -1,11 +1,13 @@
-"""MAVLink connection strings (pymavlink's network forms): ``udpin:HOST:PORT``, ``udpout:HOST:PORT``, ``tcp:HOST:PORT``,
-``tcpin:HOST:PORT``."""
+"""MAVLink connection strings: pymavlink's network forms ``udpin:HOST:PORT``, ``udpout:HOST:PORT``,
+``tcp:HOST:PORT``, ``tcpin:HOST:PORT``, and a serial device ``serial:PATH[:BAUD][:crtscts]``
+(``tiltlink.link.serial_port``: default 921600 baud, no flow control)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 from tiltlink.link.errors import LinkError
+from tiltlink.link.serial_port import SerialEndpoint, parse_serial
 
 
 @dataclass(frozen=True)
@@ -21,18 +23,22 @@ class Endpoint:
         return f"{self.kind}:{self.host}:{self.port}"
 
 
-def parse_url(url: str) -> Endpoint:
-    """Parse a pymavlink-style network connection string (see module docstring)."""
+def parse_url(url: str) -> Endpoint | SerialEndpoint:
+    """Parse a connection string (see module docstring)."""
+    if url.strip().startswith("serial:"):
+        return parse_serial(url.strip()[len("serial:") :], url)
+    if url.strip().startswith("/dev/"):
+        raise LinkError(f"cannot use connection string {url!r}: a serial device is serial:{url.strip()}[:BAUD]")
     parts = url.strip().split(":")
     if len(parts) != 3:
         raise LinkError(
             f"cannot use connection string {url!r}: expected udpin:HOST:PORT, udpout:HOST:PORT, "
-            "tcp:HOST:PORT or tcpin:HOST:PORT (serial links are not supported by the bridge)"
+            "tcp:HOST:PORT, tcpin:HOST:PORT or serial:PATH[:BAUD]"
         )
     kind, host, port_s = parts
     kind = {"udp": "udpin"}.get(kind, kind)
     if kind not in ("udpin", "udpout", "tcp", "tcpin"):
-        raise LinkError(f"unknown connection type {parts[0]!r} in {url!r}: use udpin, udpout, tcp or tcpin")
+        raise LinkError(f"unknown connection type {parts[0]!r} in {url!r}: use udpin, udpout, tcp, tcpin or serial")
     try:
         port = int(port_s)
     except ValueError:
@@ -42,4 +48,4 @@ def parse_url(url: str) -> Endpoint:
     return Endpoint(kind, host or "127.0.0.1", port)
 
 
-__all__ = ["Endpoint", "parse_url"]
+__all__ = ["Endpoint", "SerialEndpoint", "parse_url"]

@@ -3,9 +3,10 @@ mean (heartbeat, acks, parameters, status texts, telemetry) is handled above it 
 
 Connection strings follow pymavlink's network forms: ``udpin:HOST:PORT`` (bind and answer whoever speaks
 first; ``udp:`` is the same), ``udpout:HOST:PORT`` (send to that address), ``tcp:HOST:PORT`` (connect),
-``tcpin:HOST:PORT`` (listen for one client). The link uses its own non-blocking socket and a preconfigured
-pymavlink parser (``parse_buffer`` on raw bytes) rather than ``mavutil`` connections: one recv, one parse,
-no per-message bookkeeping beyond the filters below.
+``tcpin:HOST:PORT`` (listen for one client); ``serial:PATH[:BAUD][:crtscts]`` is a byte stream like TCP over
+``tiltlink.link.serial_port.SerialPort`` (socket-like, reopened after it went away). The link uses its own
+non-blocking socket and a preconfigured pymavlink parser (``parse_buffer`` on raw bytes) rather than ``mavutil``
+connections: one recv, one parse, no per-message bookkeeping beyond the filters below.
 
 Only messages from the configured target system (and component, unless it is 0 = any) are returned; the rest
 are counted in ``ignored`` and dropped. Over UDP the link locks onto the address of the vehicle's first heartbeat:
@@ -29,6 +30,7 @@ from typing import Any
 from tiltlink.link.errors import BadAddress, LinkError, PeerLost
 from tiltlink.link.mavlink.endpoint import Endpoint, parse_url
 from tiltlink.link.rates import RateMeter
+from tiltlink.link.serial_port import SerialEndpoint, SerialPort
 from tiltlink.link.wire_tap import WireTap
 from tiltlink.wire.mavlink import mavlink, new_parser
 from tiltlink.wire.mavlink_framing import FramePacker, FrameParser, RawMessage
@@ -108,8 +110,14 @@ class Link:
         return self.endpoint.url
 
     def open(self, timeout: float = 5.0) -> None:
-        """Open the socket (TCP: connect, retrying refused connections until ``timeout`` [s])."""
+        """Open the socket (TCP: connect, retrying refused connections until ``timeout`` [s]; serial: wait as
+        long for the device)."""
         ep = self.endpoint
+        if isinstance(ep, SerialEndpoint):
+            port = SerialPort(ep)
+            port.open(timeout)
+            self.sock = port  # type: ignore[assignment]  # socket-like: recv, sendall, fileno
+            return
         try:
             if ep.kind == "udpin":
                 s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -203,7 +211,7 @@ class Link:
 
     @property
     def stream(self) -> bool:
-        return self.endpoint.kind in ("tcp", "tcpin")
+        return self.endpoint.kind in ("tcp", "tcpin", "serial")
 
     def poll(self, timeout: float = 0.0) -> list[Any]:
         """The accepted messages now pending (at most ``MAX_READS`` reads), after waiting up to ``timeout`` [s]

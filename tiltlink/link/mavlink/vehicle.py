@@ -22,6 +22,7 @@ from tiltlink.link.mavlink.outputs import OutputEncoder
 from tiltlink.link.mavlink.params import ParamClient
 from tiltlink.link.mavlink.telemetry import RAW_IDS, Telemetry
 from tiltlink.link.mavlink.transport import Link, LinkError, result_name
+from tiltlink.link.serial_port import SerialPort
 from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.vehicle import Commands, Tick
 from tiltlink.link.wire_tap import WireTap
@@ -59,6 +60,8 @@ class MavlinkLink(OffboardStepsOverChannel):
     the peer's clock advances one step per set point; ``max_age`` [s]: telemetry staleness limit.
     ``signing_key`` (32 bytes): MAVLink 2 signing on this link (``signing``: what is checked and counted).
     """
+
+    connect_note = ""  # said after the open line (a serial port's bandwidth budget, set by the factory)
 
     def __init__(
         self,
@@ -135,7 +138,8 @@ class MavlinkLink(OffboardStepsOverChannel):
     def open(self, timeout: float) -> str:
         self.conn.open(timeout=timeout)
         hb = self.conn.wait_heartbeat(timeout)
-        return f"{hb.get_type()} from system {hb.get_srcSystem()}/{hb.get_srcComponent()} on {self.url}"
+        return (f"{hb.get_type()} from system {hb.get_srcSystem()}/{hb.get_srcComponent()} on {self.url}"
+                f"{self.connect_note}")  # fmt: skip
 
     def close(self) -> None:
         self.conn.close()
@@ -165,6 +169,9 @@ class MavlinkLink(OffboardStepsOverChannel):
 
     # -- receiving -----------------------------------------------------------------------------------------
     def poll(self, timeout: float) -> int:
+        sock = self.transport.sock
+        if type(sock) is SerialPort and sock.fd is None:
+            sock.revive()  # a serial port that went away: open it again when it is back (--reconnect)
         return len(self.conn.poll(timeout))  # the connection routes them, telemetry included
 
     def check_alive(self, now: float, timeout: float) -> None:

@@ -56,6 +56,7 @@ class XrceLink(OffboardStepsOverChannel, TapRecording):
     vehicle_thrust_setpoint (without it PX4's land detector sees zero throttle)."""
 
     simulator = False
+    connect_note = ""  # said after the open line (a serial port's bandwidth budget, set by the factory)
     lockstep_clock = True  # every telemetry sample's timestamp_sample is the step time in a lockstep SITL
     telemetry_needed = (
         "The bridge needs fmu/out/vehicle_odometry from PX4's uXRCE-DDS client (is uxrce_dds_client running and "
@@ -125,7 +126,7 @@ class XrceLink(OffboardStepsOverChannel, TapRecording):
         ns = agent.topics.namespace or "none"
         return (
             f"vehicle_status from system {self.target_system} over uXRCE-DDS on {self.url} (PX4's client at "
-            f"{_address(agent.peer)}, {agent.resolved.describe()}, namespace {ns})"
+            f"{_address(agent.peer)}, {agent.resolved.describe()}, namespace {ns}){self.connect_note}"
         )
 
     def _open_failure(self, timeout: float, missing: list[str]) -> LinkError:
