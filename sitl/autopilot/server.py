@@ -16,12 +16,14 @@ import time
 import tomllib
 from dataclasses import dataclass
 from types import FrameType
+from typing import Any
 
 from sitl.autopilot.common import COMPID, SYSID
 from sitl.autopilot.config import PROFILES, load_vehicle_with_autopilot, with_overrides
 from sitl.autopilot.core import AutopilotCore
 from sitl.px4 import modes as pm
 from sitl.px4.land_detector import LAND_DETECTORS
+from sitl.serial_line import SerialLine, parse_serial, parse_unplug
 from sitl.xrce.entities import PX4_VERSIONS as XRCE_VERSIONS
 from tiltlink.wire.mavlink import mavlink
 from tiltlink.wire.signing import Signing, SigningKeyError, key_from_file, unreadable_key_file, wall_timestamp
@@ -56,6 +58,8 @@ class _LinkState:
     """time.monotonic() of the last datagram batch that held a setpoint [s]."""
     peer_learned: bool = False
     """Whether replies go to where the first valid message came from (instead of ``--peer``)."""
+    stream: bool = False
+    """A serial line: bytes, not datagrams (a frame may span reads)."""
 
 
 @dataclass
@@ -102,6 +106,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="MAVLink 2 signing (as ArduPilot; PX4 v1.14 has none): sign every frame, drop unsigned, MAVLink 1, "
         "forged and replayed ones (FILE: 64 hex digits or a passphrase, SHA-256 as MAVProxy)",
     )
+    ap.add_argument(
+        "--serial",
+        metavar="PATH[:BAUD]",
+        help="the link on a serial line instead of UDP (MAVLink, or --link xrce): a device, or pty:LINK (a "
+        "pseudo-terminal whose other end is the symlink LINK); output paced at BAUD (default 921600)",
+    )
+    ap.add_argument("--serial-unplug", metavar="AT:FOR", help="fault, pty only: the line goes away AT s after the "
+                    "start and comes back (same LINK) FOR s later")  # fmt: skip
     ap.add_argument("--max-sim-time", type=float, default=0.0, help="exit after this much simulated time [s]")
     ap.add_argument("--max-wall", type=float, default=0.0, help="exit after this many wall seconds (0: never)")
     z = ap.add_argument_group("Zenoh (--link zenoh: PX4's zenoh module, a client of a Zenoh router)")
@@ -166,9 +178,10 @@ def _recv_all(
         except Exception as exc:
             core.count("bad data (garbage, truncated or bad CRC)", repr(exc)[:60])
             msgs = []
-        if parser.buf_len() > 0:  # a datagram carries whole packets: leftover bytes are a truncated one
-            core.count("bad data (garbage, truncated or bad CRC)", f"{parser.buf_len()} trailing bytes")
-        _reset_parser(parser)
+        if not state.stream:
+            if parser.buf_len() > 0:  # a datagram carries whole packets: leftover bytes are a truncated one
+                core.count("bad data (garbage, truncated or bad CRC)", f"{parser.buf_len()} trailing bytes")
+            _reset_parser(parser)
         signing = out.signing
         for msg in msgs:
             if signing is not None and msg.get_type() != "BAD_DATA":
@@ -232,17 +245,35 @@ def main(argv: list[str]) -> int:
         from sitl.zenoh.bridge import run as run_zenoh  # only this link needs the zenoh package
 
         return run_zenoh(args, params, config)
+    line = None
+    if args.serial and args.link == "zenoh":
+        print("sitl autopilot: --serial carries MAVLink or --link xrce, not zenoh", file=sys.stderr)
+        return 2
+    if args.serial:
+        try:
+            path, baud = parse_serial(args.serial)
+            line = SerialLine(path, baud, parse_unplug(args.serial_unplug) if args.serial_unplug else None)
+        except (ValueError, OSError) as exc:
+            print(f"sitl autopilot: --serial {args.serial}: {exc}", file=sys.stderr)
+            return 2
+    elif args.serial_unplug:
+        print("sitl autopilot: --serial-unplug needs --serial pty:LINK", file=sys.stderr)
+        return 2
     if args.link == "xrce":
         from sitl.xrce.role import run as run_xrce
 
-        return run_xrce(args, params, config)
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    try:
-        sock.bind((args.host, args.port))
-    except OSError as exc:
-        print(f"sitl autopilot: cannot bind {args.host}:{args.port}: {exc}", file=sys.stderr)
-        return 2
-    sock.setblocking(False)
+        return run_xrce(args, params, config, line)
+    sock: Any
+    if line is not None:
+        sock = line
+    else:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            sock.bind((args.host, args.port))
+        except OSError as exc:
+            print(f"sitl autopilot: cannot bind {args.host}:{args.port}: {exc}", file=sys.stderr)
+            return 2
+        sock.setblocking(False)
     out = _UdpOut(sock, args.peer, signing)
     mav = mavlink.MAVLink(out, srcSystem=SYSID, srcComponent=COMPID)
     parser = mavlink.MAVLink(None, srcSystem=0, srcComponent=0)
@@ -255,14 +286,14 @@ def main(argv: list[str]) -> int:
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
-    port = sock.getsockname()[1]
+    where = f"serial={line.name}:{line.baud}" if line is not None else f"port={sock.getsockname()[1]}"
     print(
-        f"sitl autopilot ready port={port} peer={args.peer[0]}:{args.peer[1]} profile={args.profile} "
+        f"sitl autopilot ready {where} peer={args.peer[0]}:{args.peer[1]} profile={args.profile} "
         f"vehicle={params.name} {'lockstep' if args.lockstep else 'realtime'}{' signed' if signing else ''}",
         file=sys.stderr,
         flush=True,
     )
-    state = _LinkState(lockstep=args.lockstep, last_tick_wall=time.monotonic())
+    state = _LinkState(lockstep=args.lockstep, last_tick_wall=time.monotonic(), stream=line is not None)
     if args.max_wall > 0:
         stop.deadline = time.monotonic() + args.max_wall
     core.telemetry.start()
@@ -276,6 +307,9 @@ def main(argv: list[str]) -> int:
         if core.counters:
             summary = ", ".join(f"{k}: {v}" for k, v in sorted(core.counters.items()))
             print(f"sitl autopilot: counted {summary}", file=sys.stderr, flush=True)
+        if line is not None and line.dropped_frames:
+            print(f"sitl autopilot: serial: {line.dropped_frames} frames dropped (the line at {line.baud} baud was "
+                  "full)", file=sys.stderr, flush=True)  # fmt: skip
         if signing is not None:
             print(f"sitl autopilot: signing accepted {signing.accepted} frames", file=sys.stderr, flush=True)
     return 0

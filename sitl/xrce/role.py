@@ -2,7 +2,8 @@
 
 The shell around :class:`~sitl.xrce.client.XrceClient` (the protocol) and
 :class:`~sitl.uorb.autopilot.UorbAutopilot` (PX4's behaviour): one UDP socket on an ephemeral port sending to
-the agent (``--agent``, default 127.0.0.1:8888 as PX4 SITL), the run loops and the ready line. Each time a
+the agent (``--agent``, default 127.0.0.1:8888 as PX4 SITL), or with ``--serial`` a serial line in Micro
+XRCE-DDS's serial framing (sitl.serial_line), the run loops and the ready line. Each time a
 session runs it prints one line, e.g. ``xrce: session with the agent at 127.0.0.1:8888 (key 1, PX4 main,
 namespace none), system 1, ...``. PX4's clock is the simulated one; its samples reach the agent in the
 agent's clock through time sync.
@@ -28,6 +29,7 @@ from typing import Any
 
 from sitl.autopilot.config import AutopilotConfig
 from sitl.config import VehicleParams
+from sitl.serial_line import FramedLine, SerialLine
 from sitl.uorb.autopilot import UorbAutopilot
 from sitl.uorb.telemetry import XRCE_RATES
 from sitl.xrce.client import Phase, XrceClient
@@ -48,13 +50,20 @@ def _err(text: str) -> None:
 class XrceRole:
     """The autopilot, its client and its socket (one per process); also usable in-process by tests."""
 
-    def __init__(self, args: argparse.Namespace, params: VehicleParams, config: AutopilotConfig) -> None:
+    def __init__(
+        self, args: argparse.Namespace, params: VehicleParams, config: AutopilotConfig, line: SerialLine | None = None
+    ) -> None:
         self.args = args
-        self.agent: tuple[str, int] = args.agent
         self.stop = threading.Event()
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("0.0.0.0" if args.agent[0] not in ("127.0.0.1", "localhost") else "127.0.0.1", 0))
-        self.sock.setblocking(False)
+        self.sock: Any
+        if line is not None:  # --serial: Micro XRCE-DDS's serial framing to the agent on the other end
+            self.sock = FramedLine(line)
+            self.agent: tuple[str, int] = (line.name, line.baud)
+        else:
+            self.agent = args.agent
+            self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            self.sock.bind(("0.0.0.0" if args.agent[0] not in ("127.0.0.1", "localhost") else "127.0.0.1", 0))
+            self.sock.setblocking(False)
         self.core = UorbAutopilot(
             params, self.publish, XRCE_RATES, sysid=args.sysid, config=config, control_rate_hz=args.rate,
             land_detector=args.land_detector or "px4", distance_sensor=args.distance_sensor,
@@ -186,16 +195,18 @@ class XrceRole:
         self.sock.close()
 
 
-def run(args: argparse.Namespace, params: VehicleParams, config: AutopilotConfig) -> int:
-    """``--link xrce``: ping the agent, connect, fly until SIGTERM/SIGINT or a limit."""
-    role = XrceRole(args, params, config)
+def run(
+    args: argparse.Namespace, params: VehicleParams, config: AutopilotConfig, line: SerialLine | None = None
+) -> int:
+    """``--link xrce``: ping the agent (over UDP, or on ``line``), connect, fly until SIGTERM/SIGINT or a limit."""
+    role = XrceRole(args, params, config, line)
 
     def _stop(_signum: int, _frame: FrameType | None) -> None:
         role.stop.set()
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
-    _err(f"xrce: pinging the agent at {args.agent[0]}:{args.agent[1]} (PX4 {args.px4_version} client, "
+    _err(f"xrce: pinging the agent at {role.agent[0]}:{role.agent[1]} (PX4 {args.px4_version} client, "
          f"key {args.instance + 1})")  # fmt: skip
     try:
         if args.lockstep:
@@ -207,6 +218,8 @@ def run(args: argparse.Namespace, params: VehicleParams, config: AutopilotConfig
         counters = {**role.core.counters, **role.client.counters}
         if role.send_errors:
             counters["datagrams not sent"] = role.send_errors
+        if line is not None and line.dropped_frames:
+            counters["serial frames dropped (line full)"] = line.dropped_frames
         if counters:
             _err("sitl autopilot: counted " + ", ".join(f"{k}: {v}" for k, v in sorted(counters.items())))
     return 0
