@@ -117,7 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="pymavlink connection string (default udpin:127.0.0.1:14540 for PX4, "
         "tcp:127.0.0.1:4560 for --output motors), zenoh:LOCATOR for PX4's Zenoh bridge "
         "(e.g. zenoh:tcp/127.0.0.1:7447), or xrce:udp:HOST:PORT to be the agent of PX4's uXRCE-DDS client "
-        "(e.g. xrce:udp:0.0.0.0:8888, PX4 v1.14+)",
+        "(e.g. xrce:udp:0.0.0.0:8888, PX4 v1.14+); serial:PATH[:BAUD][:crtscts] or xrce:serial:... on a UART",
     )
     run.add_argument(
         "--px4-version",
