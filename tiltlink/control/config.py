@@ -3,7 +3,9 @@ limits shared with the SITL) turned into the frozen :class:`VehicleConfig` the c
 
 What tiltlink needs beyond the file's schema: four rotors and a non-singular mixer, ``[attitude]`` either as
 gains (kp_xy, kd_xy, kp_z, kd_z) or as time constants and damping ratios for (37)-(38) (not both), the four
-``[position]`` shaping keys of (48), and 4 u_max > m g. Errors are the schema's: one line, ``FILE: table.key: why``.
+``[position]`` shaping keys of (48) (and, optionally, the integral's ``integral_time``, ``integral_zone``,
+``integral_limit``, ``integral_speed``, ``integral_bias_time``: :class:`IntegralGains`), and 4 u_max > m g.
+Errors are the schema's: one line, ``FILE: table.key: why``.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from dataclasses import dataclass
 
 from tiltlink.control.geometry import Geometry
 from tiltlink.control.laws import AttitudeGains
+from tiltlink.control.position_integral import IntegralGains
 from tiltlink.control.quat import Vec3
 from tiltlink.data import UnknownConfig, resolve_config
 from tiltlink.wire.vehicle_config import (
@@ -30,6 +33,7 @@ __all__ = [
     "AttitudeGains",
     "ConfigError",
     "Geometry",
+    "IntegralGains",
     "Limit",
     "PositionGains",
     "VehicleConfig",
@@ -40,16 +44,19 @@ __all__ = [
 
 _SHAPE_KEYS = ("sigma_xy", "zeta_xy", "sigma_z", "zeta_z")
 _GAIN_KEYS = ("kp_xy", "kd_xy", "kp_z", "kd_z")
+_INTEGRAL_KEYS = ("time", "zone", "limit", "speed", "bias_time")
 
 
 @dataclass(frozen=True)
 class PositionGains:
-    """Second-order error shaping (48) per axis: time constants σ [s] and damping ratios ζ [-]."""
+    """Second-order error shaping (48) per axis: time constants σ [s] and damping ratios ζ [-]; and the integral
+    action's tuning, used only with ``ControllerOptions(position_integral=True)`` (beyond the paper)."""
 
     sigma_xy: float
     zeta_xy: float
     sigma_z: float
     zeta_z: float
+    integral: IntegralGains = dataclasses.field(default_factory=IntegralGains)
 
 
 @dataclass(frozen=True)
@@ -101,7 +108,10 @@ def config_from_file(vf: VehicleFile) -> VehicleConfig:
     except ValueError as exc:
         raise ConfigError(f"{vf.where}: rotors: {exc}") from None
     attitude = _attitude(vf)
-    position = PositionGains(*_required(vf, "position", _SHAPE_KEYS))
+    integral = IntegralGains(
+        **{k: vf.position[f"integral_{k}"] for k in _INTEGRAL_KEYS if f"integral_{k}" in vf.position}
+    )
+    position = PositionGains(*_required(vf, "position", _SHAPE_KEYS), integral)
     if 4 * geometry.u_max <= vf.mass * vf.gravity:
         raise ConfigError(f"{vf.where}: rotors.u_max: four rotors at {geometry.u_max} N cannot lift {vf.mass} kg")
     return VehicleConfig(vf.name, vf.mass, vf.inertia, vf.gravity, geometry, attitude, position, "", vf.text)

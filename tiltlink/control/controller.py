@@ -1,7 +1,11 @@
 """One control step, the cascade of Fig. 1: reference -> position loop -> attitude law -> allocation.
 
-:meth:`Controller.step` is pure: the same state and reference give the same output, bit for bit (``tiltlink
-replay`` relies on it). Everything is in the paper's frames (inertial z up, body z along the thrust).
+:meth:`Controller.step` is pure: the same state, reference and integrator state give the same output, bit for
+bit (``tiltlink replay`` relies on it). With ``ControllerOptions(position_integral=True)`` (beyond the paper:
+:mod:`tiltlink.control.position_integral`) the position loop's integrator state goes in as ``integral`` and
+comes back in ``ControlOutput.integral``, for the caller to pass into the next step; off (the default, the
+paper's PD loop) it is ``None`` and the step is the paper's cascade unchanged. Everything is in the paper's
+frames (inertial z up, body z along the thrust).
 """
 
 from __future__ import annotations
@@ -15,10 +19,11 @@ from tiltlink.control.attitude_error import reduced_angle, yaw_angle
 from tiltlink.control.config import VehicleConfig
 from tiltlink.control.laws import conventional_terms, rate_setpoint, tilt_prioritized_terms
 from tiltlink.control.position import collective_thrust, commanded_acceleration, desired_attitude
+from tiltlink.control.position_integral import PositionIntegral, update_integral
 from tiltlink.control.quat import Quat, Vec3
 from tiltlink.control.reference import Reference
 
-__all__ = ["ControlOutput", "Controller", "ControllerOptions", "Reference", "VehicleState"]
+__all__ = ["ControlOutput", "Controller", "ControllerOptions", "PositionIntegral", "Reference", "VehicleState"]
 
 LAWS = ("tilt", "conventional")
 
@@ -31,6 +36,7 @@ class ControllerOptions:
     exact_decoupling: bool = False  # paper-notes errata 3 and 5 (default: the printed law)
     yaw_torque_zero: bool = False  # force τz = 0 before allocation (Fig. 5)
     saturation: bool = True  # False: no rotor limits at all, u = B⁻¹ v (Fig. 4/5 as in the paper)
+    position_integral: bool = False  # integral action in (48), beyond the paper (on for flights, off for Fig. 4-12)
 
     def __post_init__(self) -> None:
         if self.law not in LAWS:
@@ -62,29 +68,43 @@ class ControlOutput(NamedTuple):
     red_err: float  # [rad] reduced-attitude error angle
     yaw_err: float  # [rad] yaw error angle
     rates_sp: Vec3  # [rad/s] body: the rate set point that reproduces the law through a K_d rate loop
+    integral: PositionIntegral | None = None  # the position integrator after this step (None: integral off)
 
 
 class Controller:
     """Position loop (48)-(52), the chosen attitude law, and the chosen allocation, for one vehicle config."""
 
-    __slots__ = ("allocate", "config", "gains", "inertia", "law", "options", "pos")
+    __slots__ = ("allocate", "config", "gains", "horizon", "inertia", "law", "options", "pos")
 
     def __init__(self, config: VehicleConfig, options: ControllerOptions | None = None) -> None:
         self.config = config
         self.options = options or ControllerOptions()
         self.gains = config.attitude
         self.inertia = config.inertia
-        self.pos = config.position
+        self.pos = pg = config.position
+        h_xy, h_z = pg.sigma_xy / pg.zeta_xy, pg.sigma_z / pg.zeta_z
+        self.horizon = (h_xy, h_xy, h_z)  # [s] (48)'s envelope time constants, the integral's look-ahead
         self.law = tilt_prioritized_terms if self.options.law == "tilt" else conventional_terms
         self.allocate = make_allocator(config.geometry, self.options.allocation, self.options.airmode)
 
-    def step(self, state: VehicleState, ref: Reference) -> ControlOutput:
+    def step(self, state: VehicleState, ref: Reference, integral: PositionIntegral | None = None) -> ControlOutput:
+        """One cycle. ``integral``: the previous step's ``ControlOutput.integral`` (None: a fresh integrator);
+        ignored unless ``options.position_integral``."""
         cfg = self.config
         q, w = state.q, state.w
+        integ = None
+        if self.options.position_integral:
+            integ = integral if integral is not None else PositionIntegral()
         if ref.q_d is None:
             pg = self.pos
+            p_d, v = ref.p, state.v
+            if integ is not None:
+                integ = update_integral(integ, pg.integral, self.horizon, state.t, state.p, v, p_d, ref.v, ref.a)
+                i, b = integ.i, integ.bias
+                p_d = (p_d[0] + i[0], p_d[1] + i[1], p_d[2] + i[2])  # the integral as a set-point shift
+                v = (v[0] - b[0], v[1] - b[1], v[2] - b[2])  # the velocity estimate less its estimated bias
             acc = commanded_acceleration(
-                state.p, state.v, ref.p, ref.v, ref.a, pg.sigma_xy, pg.zeta_xy, pg.sigma_z, pg.zeta_z
+                state.p, v, p_d, ref.v, ref.a, pg.sigma_xy, pg.zeta_xy, pg.sigma_z, pg.zeta_z
             )  # (48)
             q_d = desired_attitude(acc, ref.yaw, cfg.gravity)  # (50)-(52)
             w_d: Vec3 = (0.0, 0.0, ref.yaw_rate)
@@ -92,6 +112,8 @@ class Controller:
             f = collective_thrust(q, acc, cfg.mass, cfg.gravity)  # (49)
         else:
             q_d, w_d, dw_d = ref.q_d, ref.w_d, ref.dw_d
+            if integ is not None:  # attitude-level reference: the integrator holds, re-anchored at this state
+                integ = PositionIntegral(integ.i, integ.bias, integ.rate, state.p, state.t)
             if ref.f is None:
                 pg = self.pos
                 az = ref.a[2] + 2.0 * pg.zeta_z / pg.sigma_z * (ref.v[2] - state.v[2])
@@ -127,6 +149,7 @@ class Controller:
             reduced_angle(q_e),
             yaw_angle(q_e),
             rate_setpoint(res, w, self.gains),
+            integ,
         )
 
 

@@ -25,6 +25,10 @@ attitude.kp_xy, kp_z              (0, 1e4]            N m / rad
 attitude.kd_xy, kd_z              (0, 1e4]            N m / (rad/s)
 attitude/position.sigma_*         (0, 10]             s
 attitude/position.zeta_*          (0, 10]             -
+position.integral_time            (0, 100]            s
+position.integral_zone, _limit    (0, 100]            m
+position.integral_speed           (0, 100]            m/s
+position.integral_bias_time       [0, 100]            s (0: no velocity-bias observer)
 ================================  ==================  =========================================
 
 ``layout = "custom"`` takes any number of rotors (the SITL flies them; tiltlink allocates four and says so).
@@ -95,6 +99,11 @@ LIMITS: dict[str, Limit] = {
     "attitude.kd_z": _DAMP,
     **{f"{t}.sigma_{a}": _SIGMA for t in ("attitude", "position") for a in ("xy", "z")},
     **{f"{t}.zeta_{a}": _ZETA for t in ("attitude", "position") for a in ("xy", "z")},
+    "position.integral_time": Limit(0.0, 100.0, True, "s"),
+    "position.integral_zone": Limit(0.0, 100.0, True, "m"),
+    "position.integral_limit": Limit(0.0, 100.0, True, "m"),
+    "position.integral_speed": Limit(0.0, 100.0, True, "m/s"),
+    "position.integral_bias_time": Limit(0.0, 100.0, False, "s"),
 }
 """The physical sanity limit of every number of ``[vehicle]``, ``[rotors]``, ``[attitude]``, ``[position]``."""
 
@@ -103,7 +112,8 @@ _KEYS: dict[str, set[str]] = {
     "rotors": {"layout", "arm_length", "u_min", "u_max", "kappa", "time_constant", "thrust_model_factor"}
     | {"positions", "spin"},
     "attitude": {"kp_xy", "kd_xy", "kp_z", "kd_z", "sigma_xy", "zeta_xy", "sigma_z", "zeta_z"},
-    "position": {"sigma_xy", "zeta_xy", "sigma_z", "zeta_z"},
+    "position": {"sigma_xy", "zeta_xy", "sigma_z", "zeta_z"}
+    | {"integral_time", "integral_zone", "integral_limit", "integral_speed", "integral_bias_time"},
 }
 _TABLES = (*_KEYS, "sim")
 
