@@ -73,6 +73,13 @@ def add_flight_arguments(ap: argparse.ArgumentParser, output_default: str | None
     ap.add_argument(
         "--allocation", choices=("prioritized", "clip", "px4"), default="prioritized", help="rotor allocation"
     )
+    ap.add_argument(
+        "--position-integral",
+        choices=("on", "off"),
+        default="on",
+        help="integral action in the position loop (beyond the paper's PD loop (48)): removes the hold's offset "
+        "that an estimator's velocity bias or tilt error leaves (docs/results.md#the-hold-under-an-erring-estimator)",
+    )
     ap.add_argument("--rate", type=positive, default=None, help="control rate [Hz] (default 1000 motors, 250 else)")
     ap.add_argument("--record", metavar="PATH", default=None, help="MCAP log path (default logs/<scenario>-<UTC>.mcap)")
     ap.add_argument("--no-record", action="store_true", help="do not record a log")

@@ -92,7 +92,10 @@ def run_demo(args: argparse.Namespace, argv: Sequence[str]) -> int:
         connect = f"udpin:127.0.0.1:{bridge_port}"
     scenario = make_scenario("step")
     mission = Mission(scenario)
-    controller = Controller(config, ControllerOptions(law=args.law, allocation=args.allocation))
+    options = ControllerOptions(
+        law=args.law, allocation=args.allocation, position_integral=args.position_integral == "on"
+    )
+    controller = Controller(config, options)
     t0 = time.monotonic()
     key_file = None
     signing_key = None

@@ -40,6 +40,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--record", metavar="DIR", default="logs/experiments", help="MCAP output directory")
     p.add_argument("--no-record", action="store_true", help="do not write MCAP files")
     p.add_argument("--realistic", action="store_true", help="flip: plant with 15 ms rotor lag and +10 %% inertia")
+    p.add_argument(
+        "--position-integral",
+        choices=("on", "off"),
+        default="off",
+        help="recovery, flip: integral action in the position loop, beyond the paper (default off: the paper's PD "
+        "loop (48), so the numbers are the paper's experiment)",
+    )
     p.add_argument("-n", type=int, help="sweep: number of initial conditions (default 10000; 200 with --quick)")
     p.add_argument("--seed", type=int, default=0, help="sweep: random seed")
     p.add_argument("--horizon", type=float, metavar="S", help="sweep: simulated time per run (default 10 s)")
@@ -119,6 +126,8 @@ def main(argv: list[str] | None = None) -> int:
     # progress: None = a bar on stderr when it is a terminal (tiltlink.progress); never with -q or --json
     progress = False if args.quiet or args.json else None
     options: dict[str, Any] = {"config": args.config, "through": args.through, "progress": progress}
+    if args.name in ("recovery", "flip"):
+        options["position_integral"] = args.position_integral == "on"
     if args.name == "flip":
         options["realistic"] = args.realistic
     if args.name == "sweep":

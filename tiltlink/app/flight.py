@@ -158,7 +158,10 @@ def run_command(args: argparse.Namespace, argv: Sequence[str]) -> int:
         px4_rate_gains=args.px4_rate_gains,
     )
     try:
-        controller = Controller(config, ControllerOptions(law=args.law, allocation=args.allocation))
+        options = ControllerOptions(
+            law=args.law, allocation=args.allocation, position_integral=args.position_integral == "on"
+        )
+        controller = Controller(config, options)
     except ValueError as exc:
         err(str(exc))
         return 2

@@ -40,7 +40,7 @@ from tiltlink.bridge.safety import SafetyGate
 from tiltlink.bridge.scheduler import TimerTicks
 from tiltlink.bridge.stages import CONTROLLED, Event, Stage, advance, simulator_armed
 from tiltlink.bridge.stats import FlightStats
-from tiltlink.control.controller import Controller, ControlOutput, VehicleState, output_is_finite
+from tiltlink.control.controller import Controller, ControlOutput, PositionIntegral, VehicleState, output_is_finite
 from tiltlink.control.mission import Landing, Mission
 from tiltlink.control.reentry import Reentry
 from tiltlink.control.reference import Reference
@@ -94,6 +94,7 @@ class ControlLoop:
         self.origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.landing: Landing | None = None
         self.reentry: Reentry | None = None  # the way back onto the mission after a loss (--reconnect)
+        self.integral: PositionIntegral | None = None  # the position loop's integrator, carried cycle to cycle
         self._last_cycle_clock = -math.inf
         self._n_att_seen = 0
         self.next_hello = 0.0
@@ -274,8 +275,9 @@ class ControlLoop:
                 t_rel = t_flight - (self.t_arm or 0.0)
                 ref, phase = self.reference(t_rel)
                 state = VehicleState(t_rel, tel.p, tel.v, tel.q, tel.w)
-                out = self.controller.step(state, ref)
+                out = self.controller.step(state, ref, self.integral)
                 if output_is_finite(out):
+                    self.integral = out.integral
                     cmds_new = link.encoder.commands(out)
                 else:
                     prob = "controller output not finite"

@@ -38,6 +38,7 @@ def run(
     realistic: bool = False,
     through: str = "process",
     progress: bool | None = None,
+    position_integral: bool = False,
     **_: object,
 ) -> Result:
     cfg, params = load(config)
@@ -51,7 +52,7 @@ def run(
         for name, (law, alloc, yaw, extra) in CASES.items():
             shown.set_postfix_str(name)
             sc = Flip(yaw_deg=yaw, duration=2.5 if quick else 3.0, **extra)  # type: ignore[arg-type]
-            opts = ControllerOptions(law=law, allocation=alloc)
+            opts = ControllerOptions(law=law, allocation=alloc, position_integral=position_integral)
             if through != "process":
                 tr = run_vehicle_through(through, name, cfg, opts, sc, config_path(config))
             else:

@@ -25,7 +25,12 @@ CASES = {  # name: (law, yaw step [deg], allocation)
 
 
 def run(
-    quick: bool = False, config: str | None = None, through: str = "process", progress: bool | None = None, **_: object
+    quick: bool = False,
+    config: str | None = None,
+    through: str = "process",
+    progress: bool | None = None,
+    position_integral: bool = False,
+    **_: object,
 ) -> Result:
     cfg, params = load(config)
     duration = 3.0 if quick else 6.0
@@ -34,7 +39,7 @@ def run(
         for name, (law, yaw, alloc) in CASES.items():
             shown.set_postfix_str(name)
             sc = Step(yaw_deg=yaw)
-            opts = ControllerOptions(law=law, allocation=alloc)
+            opts = ControllerOptions(law=law, allocation=alloc, position_integral=position_integral)
             if through != "process":
                 traces[name] = run_vehicle_through(
                     through, name, cfg, opts, Step(yaw_deg=yaw, duration=duration), config_path(config)

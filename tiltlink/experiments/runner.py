@@ -133,11 +133,13 @@ def run_vehicle(
     veh = Vehicle(params, State(p=np.array(p0), q=np.array(quat.from_yaw(yaw0)), u=np.full(params.n_rotors, hover_u)))
     n = round(duration / dt) + 1
     log = TraceLog(n)
+    integral = None  # the position integrator when options.position_integral
     for i in range(n):
         st = veh.state
         s = VehicleState(i * dt, tuple(st.p), tuple(st.v), tuple(st.q), tuple(st.w))  # type: ignore[arg-type]
         ref = reference(s.t)
-        out = ctrl.step(s, ref)
+        out = ctrl.step(s, ref, integral)
+        integral = out.integral
         log.put(i, s, ref, out)
         veh.advance(out.u, dt)
     meta = {"plant": "sitl.dynamics.Vehicle", "options": dataclasses.asdict(options), "dt": dt,

@@ -69,6 +69,7 @@ def demo_flight(
         n_events = 2
     work = 0.0
     recording = rec.enabled
+    integral = None  # the position integrator when options.position_integral
     for k in range(cycles):
         t = k * dt
         t_ns = round(t * 1e9)
@@ -88,7 +89,8 @@ def demo_flight(
         state = VehicleState(t, tel.p, tel.v, tel.q, tel.w)
         ref = mission.reference(t)
         phase = mission.phase(t)
-        out = ctl.step(state, ref)
+        out = ctl.step(state, ref, integral)
+        integral = out.integral
         cmds = enc.commands(out)
         msg_out = enc.message(cmds, int(t * 1e6))
         msg_out.pack(parser)

@@ -5,8 +5,10 @@ For every recorded control cycle the recorded state (``/tiltlink/state``) and re
 ``config_toml``) and controller options (``controller_options``, else ``law`` / ``allocation``); the output
 must equal the recorded ``/tiltlink/control`` bit for bit: desired and applied virtual input, rotor thrusts,
 allocation flags, and the commands as sent (through the recorded output mode's encoder). JSON floats read back
-exactly, so any difference is a change in the control code or its configuration: a regression test. The
-encoder normalizes with PX4's allocator units when the flight read them (metadata record ``tiltlink.px4``).
+exactly, so any difference is a change in the control code or its configuration: a regression test. With the
+position integral on (``position_integral`` in the options) its state is carried from cycle to cycle from the
+first recorded one, as the bridge carries it. The encoder normalizes with PX4's allocator units when the flight
+read them (metadata record ``tiltlink.px4``).
 
 Reference reconstruction: the recorded reference holds p, v, a, yaw and the attitude reference actually tracked
 (q_d, w_d, dw_d). When the recorder also stored ``yaw_rate``, ``override`` and ``f`` the reference is rebuilt
@@ -194,6 +196,7 @@ def replay(
     if n == 0:
         raise ReplayError(f"{log.path}: no recorded control cycles to replay")
     modes: dict[str, int] = {}
+    integral = None  # the position integrator (ControllerOptions.position_integral), carried as the bridge does
     with bar(n, f"replay {Path(log.path).name}", progress, unit="cycle", miniters=max(1, n // 200)) as shown:
         for i in range(n):
             st, ref, ctl = states[i], refs[i], ctls[i]
@@ -202,11 +205,12 @@ def replay(
             state = VehicleState(float(st["t"]), _tuple(st["p"]), _tuple(st["v"]), _tuple(st["q"]), _tuple(st["w"]))
             first: tuple[str, Any, Any] | None = None
             for mode, reference in _candidates(ref, ctl):
-                out = controller.step(state, reference)
+                out = controller.step(state, reference, integral)
                 cmds = enc.commands(out) if enc is not None else None
                 diff = _compare(out, cmds, ctl)
                 if diff is None:
                     modes[mode] = modes.get(mode, 0) + 1
+                    integral = out.integral
                     break
                 first = first or diff
             else:
