@@ -81,17 +81,20 @@ class StepHold:
     yaw_settle: float
 
 
-def fly_step(config: VehicleConfig, params: object, gains: IntegralGains | None, error: EstimatorError) -> StepHold:
-    """Fly the mission with ``gains`` (None: no integral) against the plant, the controller seeing ``error``."""
+def fly_step(
+    config: VehicleConfig, params: object, gains: IntegralGains | None, error: EstimatorError, hold: float = HOLD
+) -> StepHold:
+    """Fly the mission with ``gains`` (None: no integral) against the plant, the controller seeing ``error``;
+    ``hold`` [s] after the step (the offset "at 7 s" is the last one's when the hold is shorter)."""
     from sitl.dynamics import Vehicle
 
     if gains is not None:
         config = dataclasses.replace(config, position=dataclasses.replace(config.position, integral=gains))
     ctrl = Controller(config, ControllerOptions(position_integral=gains is not None))
-    step = Step(dx=2.0, yaw_deg=135.0, duration=HOLD)
+    step = Step(dx=2.0, yaw_deg=135.0, duration=hold)
     mission = Mission(step)
     veh = Vehicle(params)  # type: ignore[arg-type]
-    n = round((mission.t_scenario + HOLD) / DT)
+    n = round((mission.t_scenario + hold) / DT)
     integ: PositionIntegral | None = None
     t_arr, x, y, yaw = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
     for k in range(n):
@@ -108,10 +111,10 @@ def fly_step(config: VehicleConfig, params: object, gains: IntegralGains | None,
     reached = np.nonzero(xs - x0 >= 0.95 * step.dx)[0]
     yaw_err = np.degrees(np.abs(np.angle(np.exp(1j * (yaw[after] - math.radians(step.yaw_deg))))))
     return StepHold(
-        offset_7s=float(x_d - xs[np.searchsorted(ts, 7.0)]),
+        offset_7s=float(x_d - xs[min(int(np.searchsorted(ts, 7.0)), len(xs) - 1)]),
         overshoot=max(0.0, float(xs.max() - x_d)),
         t95=float(ts[reached[0]]) if len(reached) else math.inf,
-        hold_error=float(np.mean(np.abs(x_d - xs[ts >= HOLD - 2.0]))),
+        hold_error=float(np.mean(np.abs(x_d - xs[ts >= hold - 2.0]))),
         max_y=float(np.abs(ys).max()),
         yaw_settle=time_below(ts, yaw_err, 5.0),
     )

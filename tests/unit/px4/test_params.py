@@ -169,10 +169,10 @@ def test_a_swapped_rotor_or_spin_or_count_is_refused_naming_the_rotor() -> None:
 def test_rate_gains_against_kd_and_the_matched_values() -> None:
     units = allocator_units(SIH.geometry, _vehicle().rotors)
     fr = rate_loop_fractions(_vehicle(), SIH.attitude, units)
-    assert [round(100 * f) for f in fr] == [94, 94, 40]  # the numbers: 0.424 vs 0.45, 0.080 vs 0.200
+    assert [round(100 * f) for f in fr] == [94, 94, 33]  # PX4 0.424 vs K_d 0.45, 0.080 vs 0.240
     m = matched_rate_params(SIH.attitude, units)
     assert m["MC_ROLLRATE_P"] * units.roll == pytest.approx(SIH.attitude.kd_xy)
-    assert m["MC_YAWRATE_P"] * units.yaw == pytest.approx(SIH.attitude.kd_z) and m["MC_YAWRATE_P"] == pytest.approx(0.5)
+    assert m["MC_YAWRATE_P"] * units.yaw == pytest.approx(SIH.attitude.kd_z) and m["MC_YAWRATE_P"] == pytest.approx(0.6)
     assert all(m[f"MC_{a}RATE_{t}"] == 0.0 for a in ("ROLL", "PITCH", "YAW") for t in ("I", "D", "FF"))
     assert all(m[f"MC_{a}RATE_K"] == 1.0 for a in ("ROLL", "PITCH", "YAW")) and m["MC_YAW_TQ_CUTOFF"] == 0.0
     matched = _vehicle(**m)
@@ -189,8 +189,8 @@ def test_the_check_reads_the_count_then_its_rotors_then_the_rate_loop() -> None:
     values = read_vehicle_params(get_many, with_geometry=True)
     assert asked[0] == ("CA_ROTOR_COUNT",) and asked[1] == rotor_params(4) and asked[2] == LOOP_PARAMS
     check = check_vehicle(values, SIH.geometry, SIH.attitude, with_geometry=True)
-    assert check.units.thrust == pytest.approx(20.0) and [round(100 * f) for f in check.fractions] == [94, 94, 40]
-    assert check.metadata("keep")["rate_loop_fraction_of_kd"]["yaw"] == pytest.approx(0.4, abs=5e-3)
+    assert check.units.thrust == pytest.approx(20.0) and [round(100 * f) for f in check.fractions] == [94, 94, 33]
+    assert check.metadata("keep")["rate_loop_fraction_of_kd"]["yaw"] == pytest.approx(0.08 / 0.24, abs=5e-3)
     asked.clear()
     loop_only = read_vehicle_params(get_many, with_geometry=False)
     assert asked == [LOOP_PARAMS]
@@ -269,7 +269,7 @@ def test_keep_reports_and_changes_nothing(tmp_path: Path) -> None:
     vp.connect(link, lambda dt: None)  # type: ignore[arg-type]
     text = "\n".join(t for _, t in said)
     assert "1 normalized roll torque = 2.83 N m, pitch 2.83 N m, yaw 0.40 N m, thrust 20.0 N" in text
-    assert "roll 94 %, pitch 94 %, yaw 40 %" in text and "yaw torque low-pass 2 Hz" in text
+    assert "roll 94 %, pitch 94 %, yaw 33 %" in text and "yaw torque low-pass 2 Hz" in text
     assert svc.log == [] and link.units.thrust == pytest.approx(20.0)
     assert rec.meta["tiltlink.px4"]["units"]["yaw"] == pytest.approx(0.4)
     assert not (tmp_path / "run-px4-params.json").exists()
@@ -281,7 +281,7 @@ def test_match_saves_originals_first_sets_kd_and_restores_everything(tmp_path: P
     vp.connect(MemLink(svc), lambda dt: None)  # type: ignore[arg-type]
     saved = read_params_file(str(tmp_path / "run-px4-params.json"))
     assert saved["MC_YAWRATE_P"] == pytest.approx(0.2) and saved["MC_YAW_TQ_CUTOFF"] == 2.0 and len(saved) == 16
-    assert svc.values["MC_YAWRATE_P"] == pytest.approx(0.5) and svc.values["MC_ROLLRATE_I"] == 0.0
+    assert svc.values["MC_YAWRATE_P"] == pytest.approx(0.6) and svc.values["MC_ROLLRATE_I"] == 0.0
     assert rec.meta["tiltlink.px4"]["originals"] == saved
     assert vp.restore() is True
     assert {k: svc.values[k] for k in saved} == saved
