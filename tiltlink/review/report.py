@@ -85,6 +85,7 @@ def _rows(s: Summary) -> list[tuple[str, str]]:
         (f"settle: position ({st['pos_band_m']} m) [s]", _fmt(st["pos_s"])),
         (f"settle: reduced att. ({st['att_band_deg']} deg) [s]", _fmt(st["red_s"])),
         (f"settle: yaw ({st['att_band_deg']} deg) [s]", _fmt(st["yaw_s"])),
+        *_hold_rows(s.get("hold")),
         (
             "tilt / thrust / yaw limited [% cycles]",
             " / ".join(_fmt(alloc[f"{k}_limited_fraction"], 100, 1) for k in ("tilt", "thrust", "yaw")),
@@ -95,6 +96,23 @@ def _rows(s: Summary) -> list[tuple[str, str]]:
     if s.get("px4"):
         rows += _px4_rows(s["px4"])
     return rows
+
+
+def _hold_rows(h: dict[str, Any] | None) -> list[tuple[str, str]]:
+    """The hold's rows: its steady-state error and what the estimator reports while the vehicle should be still."""
+    h = h or {}
+    w = h.get("window_s")
+    over = f"{w[1] - w[0]:.1f} s" if w else "-"
+    still = h.get("still_but_reports_speed")
+    note = "-" if still is None else ("STILL BUT REPORTS SPEED (a velocity-estimate bias)" if still else "consistent")
+    return [
+        ("hold [s] / averaged over its last", f"{_fmt(h.get('hold_s'), digits=2)} / {over}"),
+        ("hold: steady-state error [m]", _fmt(h.get("pos_error_mean_m"))),
+        ("hold: steady-state error x / y / z [m]", _triple(h.get("pos_error_mean_xyz_m"))),
+        ("hold: reported velocity / position rate [m/s]",
+         f"{_fmt(h.get('velocity_mean_m_s'))} / {_fmt(h.get('position_rate_m_s'))}"),
+        ("hold: estimator at rest", note),
+    ]  # fmt: skip
 
 
 def _triple(xs: Sequence[Any] | None, scale: float = 1.0, digits: int = 3) -> str:

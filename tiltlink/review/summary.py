@@ -12,6 +12,8 @@ The summary reads only what the log says (channels, schemas, metadata; `tiltlink
   ``scenario`` phase of the mission (the whole log when the reference has no such phase);
 - time to settle [s]: from the start of that window until the error stays inside its band
   (``--settle-pos`` [m], ``--settle-deg`` [deg]); null when it never does;
+- the hold (`tiltlink.review.hold`): the steady-state position error over the hold's last part, and the velocity
+  the estimator reports there against the rate its position moves (a still vehicle that reports speed);
 - fraction of control cycles in which each allocation stage (tilt, thrust, yaw) constrained its input;
 - per-motor time at u_min and at u_max [s];
 - events (connect, arm, mode changes, failsafes, STATUSTEXT, warnings).
@@ -36,6 +38,7 @@ from tiltlink.log.read import LogFile, Record, loads, open_log
 from tiltlink.log.schemas import LEVEL_NAMES
 from tiltlink.log.stats import BoundedPercentiles, Moments
 from tiltlink.log.wire_schema import WIRE_DIRECTIONS, WIRE_PROTOCOLS, split_wire_topic
+from tiltlink.review.hold import HoldTracker
 from tiltlink.review.streams import Errors, ErrorWindow, Gaps, SortedGaps
 
 #: MAVLink messages that keep PX4's offboard mode alive (proof of life) or drive the simulator.
@@ -105,6 +108,7 @@ class Review:
         self.ctl_gaps = BoundedPercentiles()
         self.ctl_total = Moments()
         self.events: list[tuple[int, dict[str, Any]]] = []
+        self.hold = HoldTracker()
 
     def feed(self, topic: str, t_ns: int, data: bytes) -> None:
         """One message of ``topic`` at log time ``t_ns`` [ns] with its JSON payload."""
@@ -132,6 +136,9 @@ class Review:
             self.ref_last = t
             if msg.get("phase") == "scenario":
                 self.window.reference(t)
+            self.hold.reference(t, msg.get("phase"), msg["p"], msg["v"])
+        elif topic == "/tiltlink/state":
+            self.hold.state(msg["t"], msg["p"], msg["v"])
         elif topic == "/tiltlink/errors":
             self._errors(msg)
         elif topic == "/tiltlink/control":
@@ -169,6 +176,7 @@ class Review:
         args = (t, m["red_deg"], m["yaw_deg"], m["pos_norm"], m["pos"])
         self.all_errors.add(*args)
         self.window.add(*args)
+        self.hold.error(t, m["pos"])
 
     def _control(self, m: dict[str, Any]) -> None:
         self.ctl_n += 1
@@ -269,6 +277,7 @@ class Review:
             "telemetry_age_max_s": self.ages.max,
         }
         out["errors"], out["settle"] = self._error_tables()
+        out["hold"] = self.hold.summary()
         nc = self.ctl_n
         out["allocation"] = {
             "cycles": nc,
