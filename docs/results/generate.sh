@@ -22,6 +22,8 @@ exp flip --through mavlink --markdown $out/flip-mavlink.md --no-record > $out/fl
 exp sweep --plot $out/sweep.png --markdown $out/sweep.md > $out/sweep.txt
 exp sweep --vary inertia=0.7:1.3:7 --vary rotor_lag=0:0.05:6 --cases proposed_sat,conventional_sat -n 2000 \
     --plot $out/sweep-map.png --markdown $out/sweep-map.md --json > $out/sweep-map.json
+python3 -m tiltlink.experiments.step_hold --config sih_quadx > $out/step-hold.md || failed=$((failed + 1))
+python3 -m tiltlink.experiments.step_hold --config hummingbird >> $out/step-hold.md || failed=$((failed + 1))
 cat $out/reorient.md $out/recovery.md $out/recovery-mavlink.md $out/flip.md $out/flip-realistic.md \
-    $out/flip-mavlink.md $out/sweep.md $out/sweep-map.md > $out/claims.md
+    $out/flip-mavlink.md $out/sweep.md $out/sweep-map.md $out/step-hold.md > $out/claims.md
 exit $failed

@@ -15,7 +15,8 @@ Each runs with the errors and with a perfect state. Numbers in truth, measured f
 x_d - x at 7 s, the overshoot beyond the set point, the time to 95 % of the step, the hold's mean |e| over its
 last 2 s, max |y|, and the time after which the yaw stays within 5°.
 
-``python -m tiltlink.experiments.step_hold [--config NAME] [--markdown]`` prints the table.
+``python -m tiltlink.experiments.step_hold [--config NAME]`` prints the table as Markdown
+(``docs/results/step-hold.md``).
 """
 
 from __future__ import annotations
@@ -147,7 +148,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m tiltlink.experiments.step_hold", description=__doc__.split("\n")[0])
     ap.add_argument("--config", default="sih_quadx", help="vehicle file or bundled config name")
     args = ap.parse_args(argv)
-    sys.stdout.write(markdown(table(args.config)))
+    cfg, _ = load(args.config)
+    sys.stdout.write(f"### {cfg.name}\n\n`python -m tiltlink.experiments.step_hold --config {args.config}`\n\n")
+    sys.stdout.write(markdown(table(args.config)) + "\n")
     return 0
 
 
