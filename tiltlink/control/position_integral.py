@@ -10,13 +10,18 @@ velocity estimate biased by ``b`` while the vehicle is still, and a thrust axis 
   with ``bias_time``: ``db̂/dt = (v - ṗ - b̂)/T_b``, computed from position *differences* (``Δp``), so telemetry
   held over several cycles does no harm. (48) then damps ``v - b̂``. On a consistent estimate (``v = ṗ``, the
   built-in SITL's ideal state) ``b̂`` stays zero and the loop is the paper's PD exactly.
-* **gated integral** ``i`` [m] of the position error, ``di/dt = e/T_i`` per axis, added to the error of (48)
+* **gated integral** ``i`` [m] of the position error, ``di/dt = ẽ/T_i`` per axis, added to the error of (48)
   (a set-point shift: ``p̈ = p̈_d + (2ζ/σ)(v_d - v + b̂) + (e + i)/σ²``). It removes what is left: force-like
   disturbances (a tilted thrust axis, a hover-thrust error). Anti-windup: an axis integrates only while the
   reference is at rest (``|v_d| < speed`` and ``p̈_d = 0``), its error is within ``zone`` and the position
   estimate moves slower than ``speed`` (its low-passed rate, again from differences, so a biased velocity
   estimate cannot hold the gate shut); ``i`` is clamped to ``±limit``. The speed gate is what keeps a step's
-  approach out of the integral: integrating the approach's error is what makes a plain PI overshoot.
+  approach out of the integral: integrating the approach's error is what makes a plain PI overshoot. The
+  integrand is the error predicted ``lead · σ/ζ`` ahead, ``e - lead (σ/ζ) ṗ`` (σ/ζ: the envelope time constant
+  of (48)'s decay), so a loop still converging adds nothing and one that is stuck adds all of its error; on the
+  SIH quad-x this took the step's overshoot on a perfect state from 0.13 m (T_i = 2 s, |e| < 0.5 m gate alone)
+  to 0.007 m. A reference jump does not reset it: what it learned (a tilt bias, a hover-thrust error) is still
+  there after the step.
 
 Time is the state's own clock (``VehicleState.t``): a step whose time went backwards or jumped by more than
 ``max_gap`` only re-anchors the differences, so a telemetry gap or a restarted flight clock integrates nothing.
