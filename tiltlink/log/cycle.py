@@ -67,7 +67,7 @@ def record_cycle(rec: TopicSink, cycle: CycleRecord) -> None:
     rp = ref.p
     e = (rp[0] - p[0], rp[1] - p[1], rp[2] - p[2])
     log = rec.log
-    log("/tiltlink/state", t_ns, {"t": t, "p": p, "v": state.v, "q": state.q, "w": state.w})
+    log("/tiltlink/state", t_ns, {"t": t, "p": p, "v": state.v, "q": state.q, "w": state.w, "t_control": state.t})
     reference = {
         "t": t,
         "phase": phase,

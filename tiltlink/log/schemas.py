@@ -66,6 +66,7 @@ STATE = _obj(
         "q": _vec(4, "attitude quaternion (w, x, y, z), body FLU -> inertial NWU"),
         "w": _vec(3, "angular velocity, body FLU [rad/s]"),
     },
+    {"t_control": _num("the state's time as the controller saw it [s] (from arming; its position integral's clock)")},
 )
 
 REFERENCE = _obj(

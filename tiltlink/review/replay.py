@@ -7,8 +7,8 @@ must equal the recorded ``/tiltlink/control`` bit for bit: desired and applied v
 allocation flags, and the commands as sent (through the recorded output mode's encoder). JSON floats read back
 exactly, so any difference is a change in the control code or its configuration: a regression test. With the
 position integral on (``position_integral`` in the options) its state is carried from cycle to cycle from the
-first recorded one, as the bridge carries it. The encoder normalizes with PX4's allocator units when the flight
-read them (metadata record ``tiltlink.px4``).
+first recorded one, as the bridge carries it, on the state's recorded ``t_control`` (the controller's clock).
+The encoder normalizes with PX4's allocator units when the flight read them (metadata record ``tiltlink.px4``).
 
 Reference reconstruction: the recorded reference holds p, v, a, yaw and the attitude reference actually tracked
 (q_d, w_d, dw_d). When the recorder also stored ``yaw_rate``, ``override`` and ``f`` the reference is rebuilt
@@ -202,7 +202,8 @@ def replay(
             st, ref, ctl = states[i], refs[i], ctls[i]
             if not (st["t"] == ref["t"] == ctl["t"]):
                 raise ReplayError(f"{log.path}: state/reference/control out of step at cycle {i} (t = {st['t']})")
-            state = VehicleState(float(st["t"]), _tuple(st["p"]), _tuple(st["v"]), _tuple(st["q"]), _tuple(st["w"]))
+            t_state = float(st.get("t_control", st["t"]))  # the controller's clock (older logs: the flight clock)
+            state = VehicleState(t_state, _tuple(st["p"]), _tuple(st["v"]), _tuple(st["q"]), _tuple(st["w"]))
             first: tuple[str, Any, Any] | None = None
             for mode, reference in _candidates(ref, ctl):
                 out = controller.step(state, reference, integral)
