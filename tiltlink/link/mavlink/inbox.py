@@ -33,6 +33,10 @@ PARAM_VALUE_ID = mavlink.MAVLINK_MSG_ID_PARAM_VALUE
 PARAM_ERROR_ID = mavlink.MAVLINK_MSG_ID_PARAM_ERROR
 EXTENDED_SYS_STATE_ID = mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
 STATUSTEXT_ID = mavlink.MAVLINK_MSG_ID_STATUSTEXT
+#: the messages ``Connection`` routes (``poll``); with the telemetry's (``telemetry.RAW_IDS``) all the bridge reads
+ROUTED_IDS = frozenset(
+    (HEARTBEAT_ID, EXTENDED_SYS_STATE_ID, COMMAND_ACK_ID, PARAM_VALUE_ID, PARAM_ERROR_ID, STATUSTEXT_ID)
+)
 
 
 class Connection:
@@ -221,4 +225,4 @@ class Connection:
         )
 
 
-__all__ = ["Connection"]
+__all__ = ["ROUTED_IDS", "Connection"]

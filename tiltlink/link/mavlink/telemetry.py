@@ -25,8 +25,25 @@ _HIL_STATE_QUATERNION = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
 _ATTITUDE_QUATERNION = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
 _LOCAL_POSITION_NED = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 _HIL_SENSOR = mavlink.MAVLINK_MSG_ID_HIL_SENSOR
+_ODOMETRY = mavlink.MAVLINK_MSG_ID_ODOMETRY
+_TIMESYNC = mavlink.MAVLINK_MSG_ID_TIMESYNC
 #: messages the telemetry reads straight from the unpacked payload (Link(raw_ids=RAW_IDS))
-RAW_IDS = frozenset((_HIL_STATE_QUATERNION, _ATTITUDE_QUATERNION, _LOCAL_POSITION_NED, _HIL_SENSOR))
+RAW_IDS = frozenset((_HIL_STATE_QUATERNION, _ATTITUDE_QUATERNION, _LOCAL_POSITION_NED, _HIL_SENSOR, _ODOMETRY,
+                     _TIMESYNC))  # fmt: skip
+
+
+def wire_index(msg_id: int, field: str) -> int:
+    """Where ``field`` of ``msg_id`` starts in the unpacked payload tuple (wire order, arrays flattened, a char
+    array one item), from pymavlink's class: the raw path's indices are not written by hand."""
+    cls = mavlink.mavlink_map[msg_id]
+    k = cls.ordered_fieldnames.index(field)
+    return sum(cls.lengths[:k])
+
+
+# ODOMETRY: <Q fff 4f fff fff 21f 21f BBBBb (time_usec, x y z, q, vx vy vz, rates, covariances, frame ids, ...)
+_ODO_T, _ODO_X, _ODO_Q = wire_index(_ODOMETRY, "time_usec"), wire_index(_ODOMETRY, "x"), wire_index(_ODOMETRY, "q")
+_ODO_VX, _ODO_CHILD = wire_index(_ODOMETRY, "vx"), wire_index(_ODOMETRY, "child_frame_id")
+_TS_TC1, _TS_TS1 = wire_index(_TIMESYNC, "tc1"), wire_index(_TIMESYNC, "ts1")
 
 
 class Telemetry(TelemetryState):
@@ -117,7 +134,21 @@ class Telemetry(TelemetryState):
             self.position((t[1], t[2], t[3]), (t[4], t[5], t[6]))
             self.stamp_position(t[0] * 1e-3, now)
             return False
+        if msg_id == _TIMESYNC:  # <qq: tc1, ts1 (then the MAVLink 2 targets)
+            tc1 = t[_TS_TC1]
+            if tc1 != 0:  # an answer to one of our requests (tc1 = 0 is the autopilot's own request)
+                self.clock.answer(int(t[_TS_TS1]), int(tc1), now)
+            return False
+        if msg_id == _ODOMETRY and not self._lpn_seen:  # fallback only: never mix two position sources
+            i, j = _ODO_X, _ODO_VX
+            vel = (t[j], t[j + 1], t[j + 2])
+            if t[_ODO_CHILD] == _MAV_FRAME_BODY_FRD:
+                q = _ODO_Q
+                vel = rotate_frd_to_ned((t[q], t[q + 1], t[q + 2], t[q + 3]), vel)
+            self.position((t[i], t[i + 1], t[i + 2]), vel)
+            self.stamp_position(t[_ODO_T] * 1e-6, now)
+            return False
         return False
 
 
-__all__ = ["EARTH_RADIUS", "RAW_IDS", "Telemetry"]
+__all__ = ["EARTH_RADIUS", "RAW_IDS", "Telemetry", "wire_index"]

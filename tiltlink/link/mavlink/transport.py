@@ -63,7 +63,9 @@ class Link:
     byte); ``send(msg)`` packs and sends one message. ``last_heartbeat`` [s, time.monotonic]: the peer's last
     proof of life; ``heartbeat_component``: the component whose heartbeats count (the vehicle's). ``tap`` (a
     ``WireTap``) can be set to record every accepted message ("in", a pymavlink message or a ``RawMessage``) and
-    every sent message ("out").
+    every sent message ("out"). Accepted frames are returned as ``RawMessage`` (``raw_ids``: unpacked only),
+    skipped (``skip_ids``, or every id outside ``decode_ids`` when that is given: counted in ``meter`` and
+    recorded, never decoded nor returned) or decoded into pymavlink messages (the rest).
     """
 
     def __init__(
@@ -75,6 +77,7 @@ class Link:
         src_component: int = 190,
         raw_ids: frozenset[int] = frozenset(),
         skip_ids: frozenset[int] = frozenset(),
+        decode_ids: frozenset[int] | None = None,
         any_message_is_alive: bool = False,
         signing: Signing | None = None,
     ) -> None:
@@ -87,6 +90,9 @@ class Link:
         self.frames = FrameParser()
         self.raw_ids = frozenset(raw_ids)  # returned as RawMessage (unpacked, decoded only on demand)
         self.skip_ids = frozenset(skip_ids)  # counted, not returned (unless recording)
+        # when given: the only ids decoded into pymavlink messages (HEARTBEAT always); the rest not in raw_ids
+        # is skipped like skip_ids, so a stream nobody reads costs a frame check and a count, not a decode
+        self.decode_ids = None if decode_ids is None else frozenset(decode_ids) | {HEARTBEAT_ID}
         self.sock: socket.socket | None = None
         self._listen: socket.socket | None = None
         self.peer: tuple[str, int] | None = None  # where we send
@@ -239,7 +245,7 @@ class Link:
         now = time.monotonic()
         locked = self.locked
         ts, tc = self.target_system, self.target_component
-        raw_ids, skip_ids, tap = self.raw_ids, self.skip_ids, self.tap
+        raw_ids, skip_ids, decode_ids, tap = self.raw_ids, self.skip_ids, self.decode_ids, self.tap
         fp = self.frames
         for frame, msg_id, sysid, compid in frames:
             if sysid != ts or (tc and compid != tc):
@@ -257,7 +263,7 @@ class Link:
             if msg_id in raw_ids:
                 m: Any = RawMessage(fp, frame, msg_id, sysid, compid)
                 name = m.name
-            elif msg_id in skip_ids:
+            elif msg_id in skip_ids or (decode_ids is not None and msg_id not in decode_ids):
                 self.meter.add(fp.name(msg_id), now)
                 if tap is not None:
                     tap.add("in", RawMessage(fp, frame, msg_id, sysid, compid))

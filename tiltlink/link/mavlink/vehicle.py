@@ -11,24 +11,23 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from typing import Any
 
 from tiltlink.control.geometry import Geometry
 from tiltlink.link.errors import PeerLost
 from tiltlink.link.handshake_driver import OffboardStepsOverChannel
-from tiltlink.link.mavlink.inbox import Connection
+from tiltlink.link.mavlink.inbox import ROUTED_IDS, Connection
 from tiltlink.link.mavlink.offboard import MavlinkCommandChannel, is_armed, is_offboard
 from tiltlink.link.mavlink.outputs import OutputEncoder
 from tiltlink.link.mavlink.params import ParamClient
+from tiltlink.link.mavlink.records import RecordBuilder, wire_record
 from tiltlink.link.mavlink.telemetry import RAW_IDS, Telemetry
 from tiltlink.link.mavlink.transport import Link, LinkError, result_name
 from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.vehicle import Commands, Tick
 from tiltlink.link.wire_tap import WireTap
-from tiltlink.wire.mavlink import field_types, mavlink
-from tiltlink.wire.mavlink_framing import RawMessage
-from tiltlink.wire.record import WireEvent, WireRecord
-from tiltlink.wire.signing import Signing, strip_signature, wall_timestamp
+from tiltlink.wire.mavlink import mavlink
+from tiltlink.wire.record import WireEvent
+from tiltlink.wire.signing import Signing, wall_timestamp
 
 #: where the vehicle usually is, per output mode
 DEFAULT_CONNECT = {
@@ -36,18 +35,6 @@ DEFAULT_CONNECT = {
     "torque-thrust": "udpin:127.0.0.1:14540",
     "rates": "udpin:127.0.0.1:14540",
 }
-#: received but not needed by the loop: counted only (decoded when recording)
-SKIP_IDS = frozenset(
-    (
-        mavlink.MAVLINK_MSG_ID_ATTITUDE,
-        mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
-        mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
-        mavlink.MAVLINK_MSG_ID_ALTITUDE,
-        mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW,
-        mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET,
-        mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED,
-    )
-)
 
 
 class MavlinkLink(OffboardStepsOverChannel):
@@ -83,7 +70,7 @@ class MavlinkLink(OffboardStepsOverChannel):
             target_system,
             target_component,
             raw_ids=RAW_IDS,
-            skip_ids=SKIP_IDS,
+            decode_ids=ROUTED_IDS,
             any_message_is_alive=self.simulator,
             signing=Signing(signing_key, wall_timestamp(time.time())) if signing_key is not None else None,
         )
@@ -261,7 +248,7 @@ class MavlinkLink(OffboardStepsOverChannel):
     # -- recording -----------------------------------------------------------------------------------------
     def record_wire(self) -> None:
         if self.transport.tap is None:
-            self.transport.tap = WireTap(wire_record)
+            self.transport.tap = WireTap(RecordBuilder().record)
 
     def drain_records(self) -> list[WireEvent]:
         tap = self.transport.tap
@@ -273,22 +260,4 @@ class MavlinkLink(OffboardStepsOverChannel):
         return tap.dropped if tap is not None else 0
 
 
-def wire_record(item: object) -> WireRecord:
-    """The log record of a received or sent MAVLink message (a pymavlink message or a ``RawMessage``): its
-    bytes without a signature block (the MAVLink spec keeps signatures out of logs) and its decoded fields."""
-    m: Any = item.decoded() if type(item) is RawMessage else item
-    fields = m.to_dict()
-    fields.pop("mavpackettype", None)
-    return WireRecord(
-        "mavlink",
-        m.get_msgId(),
-        m.get_type(),
-        m.get_srcSystem(),
-        m.get_srcComponent(),
-        strip_signature(bytes(m.get_msgbuf())),
-        fields,
-        field_types(m),
-    )
-
-
-__all__ = ["DEFAULT_CONNECT", "SKIP_IDS", "MavlinkLink", "result_name", "wire_record"]
+__all__ = ["DEFAULT_CONNECT", "MavlinkLink", "result_name", "wire_record"]
