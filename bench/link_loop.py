@@ -22,7 +22,9 @@ It returns, per run:
   500-sample time sync and its entities) from the start of ``open``.
 
 Rates and CPU are taken over the flight (``flight_s``: from ``open`` returning to the landing), not the connect,
-so that XRCE's 6 s of time sync do not dilute them; ``msgs_in_per_s`` is the sum of the per-topic rates.
+so that XRCE's 6 s of time sync do not dilute them; ``msgs_in_per_s`` counts every message received in that
+window (``msgs_in_by_name_per_s`` per name), not the mean rates per name of the whole run (a burst of 30
+PARAM_VALUE answers at connect made those sum to 8 000/s where 800/s arrived).
 
 ``ratios(a, b)``: run ``a``'s figures divided by run ``b``'s. The machine's load matters: compare only within
 one run.
@@ -87,12 +89,21 @@ class Meter:
         self.samples_out = 0  # XRCE: samples given to PX4's readers
         self.sitl_pid = 0
         self.opened: dict[str, float] = {}  # counters when open returned: the flight window starts there
+        self.opened_by_name: dict[str, int] = {}  # messages received per name when open returned
+
+
+def _messages_in(vehicle: Any) -> dict[str, int]:
+    """Messages received so far per name (the link's rate meter: MAVLink ``transport.meter``, else ``meter``)."""
+    rates = getattr(vehicle, "meter", None) or getattr(getattr(vehicle, "transport", None), "meter", None)
+    return dict(rates.counts) if rates is not None else {}
 
 
 def _counters(vehicle: Any, meter: Meter) -> dict[str, float]:
-    """The cumulative figures a rate is taken of: wall, both processes' CPU, samples sent, datagrams."""
+    """The cumulative figures a rate is taken of: wall, both processes' CPU, samples sent, datagrams, messages
+    received."""
     agent = getattr(vehicle, "agent", None)
     return {
+        "msgs_in": float(sum(_messages_in(vehicle).values())),
         "wall": time.monotonic(),
         "cpu": time.process_time(),
         "sitl_cpu": _cpu_seconds(meter.sitl_pid),
@@ -115,6 +126,7 @@ def _instrument(vehicle: Any, meter: Meter) -> Any:
         said = open_(timeout)
         meter.connect_s = time.monotonic() - meter.open_start
         meter.opened = _counters(vehicle, meter)
+        meter.opened_by_name = _messages_in(vehicle)
         return said
 
     vehicle.send_setpoint = counted
@@ -160,7 +172,7 @@ def fly(link: str, rate: float, duration: float, output: str) -> dict[str, Any]:
                         say=lambda s: None)  # fmt: skip
         stats = bridge.run()
         end = _counters(bridge.link, meter)
-        received = sum(bridge.link.rates(min_count=2).values())
+        by_name = _messages_in(bridge.link)
     finally:
         sitl.stop()
     s = stats.summary()
@@ -173,7 +185,12 @@ def fly(link: str, rate: float, duration: float, output: str) -> dict[str, Any]:
         "late_fraction": s["late_fraction"],
         "telemetry_age_us_p50": round((percentile(ages, 50) or 0.0) * 1e6, 1),
         "control_cycles": s["control_cycles"],
-        "msgs_in_per_s": round(received, 1),
+        "msgs_in_per_s": round(flown["msgs_in"] / wall, 1),
+        "msgs_in_by_name_per_s": {
+            n: round((c - meter.opened_by_name.get(n, 0)) / wall, 1)
+            for n, c in sorted(by_name.items(), key=lambda kv: -kv[1])
+            if c > meter.opened_by_name.get(n, 0)
+        },
         "msgs_out_per_s": round(flown["sent"] / wall, 1),
         "bridge_cpu_percent": round(100.0 * flown["cpu"] / wall, 1),
         "sitl_cpu_percent": round(100.0 * flown["sitl_cpu"] / wall, 1),

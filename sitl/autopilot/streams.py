@@ -29,6 +29,7 @@ from sitl.autopilot.common import (
     quat_ned,
     vec_ned,
 )
+from sitl.autopilot.onboard_streams import ONBOARD_RATES_HZ, ONBOARD_STREAM_NAMES, emit_onboard
 from sitl.config import VehicleParams
 from sitl.dynamics import Vehicle
 from sitl.px4 import modes as pm
@@ -53,9 +54,11 @@ DEFAULT_RATES_HZ: dict[int, float] = {
     VFR_HUD: 10.0,
     HOME_POSITION: 0.5,
     BATTERY_STATUS: 0.5,
+    **ONBOARD_RATES_HZ,
 }
 """PX4's onboard-link defaults [Hz] for the streams this SITL emits (observed on PX4 main: ATTITUDE 98,
-GLOBAL_POSITION_INT 49, GPS_RAW_INT 7.8, VFR_HUD 10, SYS_STATUS 5, HOME_POSITION and BATTERY_STATUS 0.4)."""
+GLOBAL_POSITION_INT 49, GPS_RAW_INT 7.8, VFR_HUD 10, SYS_STATUS 5, HOME_POSITION and BATTERY_STATUS 0.4), with
+the rest of PX4's onboard set (``sitl.autopilot.onboard_streams``): about 400 messages/s before a client asks."""
 STREAM_NAMES = {
     "heartbeat": HEARTBEAT,
     "sys_status": SYS_STATUS,
@@ -70,6 +73,7 @@ STREAM_NAMES = {
     "vfr_hud": VFR_HUD,
     "home_position": HOME_POSITION,
     "battery_status": BATTERY_STATUS,
+    **ONBOARD_STREAM_NAMES,
 }
 """The stream names of ``[sim.autopilot.rates]``."""
 
@@ -213,6 +217,8 @@ class Telemetry:
             )
         elif mid == EXTENDED_SYS_STATE:
             mav.extended_sys_state_send(0, src.landed_state())
+        elif mid in ONBOARD_RATES_HZ:
+            emit_onboard(mav, src, mid, t_ms, t_us)  # type: ignore[arg-type]  # AutopilotCore: an OnboardSource
         else:
             self._emit_ground(mid, t_ms, t_us)
 

@@ -15,11 +15,13 @@ from collections.abc import Sequence
 from tiltlink.control.geometry import Geometry
 from tiltlink.link.errors import PeerLost
 from tiltlink.link.handshake_driver import OffboardStepsOverChannel
+from tiltlink.link.mavlink import streams
 from tiltlink.link.mavlink.inbox import ROUTED_IDS, Connection
 from tiltlink.link.mavlink.offboard import MavlinkCommandChannel, is_armed, is_offboard
 from tiltlink.link.mavlink.outputs import OutputEncoder
 from tiltlink.link.mavlink.params import ParamClient
 from tiltlink.link.mavlink.records import RecordBuilder, wire_record
+from tiltlink.link.mavlink.streams import telemetry_plan
 from tiltlink.link.mavlink.telemetry import RAW_IDS, Telemetry
 from tiltlink.link.mavlink.transport import Link, LinkError, result_name
 from tiltlink.link.state import TelemetryLimits
@@ -88,6 +90,7 @@ class MavlinkLink(OffboardStepsOverChannel):
         self._texts_seen = 0
         self.setpoints_sent = 0  # the handshake's OFFBOARD waits for the stream
         self._conflicts_said: set[tuple[str, int]] = set()
+        self._streams_changed: list[int] = []  # ids whose SET_MESSAGE_INTERVAL PX4 accepted (restored at close)
 
     # -- connection ----------------------------------------------------------------------------------------
     @property
@@ -125,6 +128,8 @@ class MavlinkLink(OffboardStepsOverChannel):
         return f"{hb.get_type()} from system {hb.get_srcSystem()}/{hb.get_srcComponent()} on {self.url}"
 
     def close(self) -> None:
+        if self.conn.transport.sock is not None:
+            self._restore_streams()
         self.conn.close()
 
     def request_telemetry(self, rate_hz: float, tick: Tick) -> list[str]:
@@ -139,16 +144,37 @@ class MavlinkLink(OffboardStepsOverChannel):
                 )
             )  # fmt: skip
             return warnings
-        for msg_id in (mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED):
+        for msg_id, hz in telemetry_plan(rate_hz).items():
+            if msg_id == streams.ODOMETRY and streams.LOCAL_POSITION_NED not in self._streams_changed:
+                continue  # LOCAL_POSITION_NED was refused: ODOMETRY is the position source, keep it
             name = mavlink.mavlink_map[msg_id].msgname
+            what = f"{name} at {hz:g} Hz" if hz > 0 else f"{name} off"
             try:
-                result = conn.request_interval(msg_id, rate_hz, tick=tick)
+                result = conn.request_interval(msg_id, hz, tick=tick)
             except LinkError:
-                warnings.append(f"SET_MESSAGE_INTERVAL {name} at {rate_hz:g} Hz: no answer")
-                continue
+                result = None
             if result != mavlink.MAV_RESULT_ACCEPTED:
-                warnings.append(f"SET_MESSAGE_INTERVAL {name} at {rate_hz:g} Hz refused (result {result})")
+                if hz > 0:  # a stream left on costs CPU, not safety: no warning for those
+                    why = "no answer" if result is None else f"refused (result {result})"
+                    warnings.append(f"SET_MESSAGE_INTERVAL {what}: {why}")
+                continue
+            self._streams_changed.append(msg_id)
         return warnings
+
+    def _restore_streams(self) -> None:
+        """PX4's default rate (interval 0) for every stream ``request_telemetry`` changed; not waited for."""
+        conn = self.conn
+        for msg_id in self._streams_changed:
+            try:
+                conn.send(
+                    mavlink.MAVLink_command_long_message(
+                        self.target_system, conn.target_component or 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                        msg_id, streams.RESTORE_INTERVAL_US, 0, 0, 0, 0, 0,
+                    )
+                )  # fmt: skip
+            except (OSError, LinkError):
+                break  # the peer is gone: nothing to restore
+        self._streams_changed = []
 
     # -- receiving -----------------------------------------------------------------------------------------
     def poll(self, timeout: float) -> int:
