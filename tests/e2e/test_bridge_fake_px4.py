@@ -78,9 +78,16 @@ def fake() -> Any:
 def test_handshake_order_and_clean_landing(fake: Any) -> None:
     px4, port = fake()
     stats = _bridge(port).run()
+    deadline = time.monotonic() + 2.0  # the restores at close are sent, not waited for: let them arrive
+    while time.monotonic() < deadline and sum(n == "COMMAND_LONG" and m.param2 == 0 and m.command == 511
+                                              for _, n, m in list(px4.received)) < 6:  # fmt: skip
+        time.sleep(0.01)
     names = px4.names()
     cmds = [(i, m.command, m.param1) for i, (_, n, m) in enumerate(px4.received) if n == "COMMAND_LONG"]
-    intervals = [i for i, c, _ in cmds if c == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL]
+    longs = {i: m for i, (_, n, m) in enumerate(px4.received) if n == "COMMAND_LONG"}
+    # the stream plan (interval > 0 or -1 off) comes before the handshake; the restores (0: PX4's default) at close
+    intervals = [i for i, m in longs.items() if m.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL and m.param2]
+    restored = [i for i, m in longs.items() if m.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL and not m.param2]
     (mode_i,) = [i for i, c, _ in cmds if c == mavlink.MAV_CMD_DO_SET_MODE]
     arm_i = [i for i, c, p in cmds if c == mavlink.MAV_CMD_COMPONENT_ARM_DISARM and p == 1.0]
     disarm_i = [i for i, c, p in cmds if c == mavlink.MAV_CMD_COMPONENT_ARM_DISARM and p == 0.0]
@@ -93,8 +100,12 @@ def test_handshake_order_and_clean_landing(fake: Any) -> None:
     for _, m in px4.setpoints():
         vals = (m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate, m.thrust)
         assert all(math.isfinite(v) for v in vals) and 0.0 <= m.thrust <= 1.0
-    requested = {int(m.param1) for _, n, m in px4.received if n == "COMMAND_LONG" and m.command == 511}
-    assert {mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED} <= requested
+    plan = {int(longs[i].param1): longs[i].param2 for i in intervals}
+    assert plan[mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION] == pytest.approx(1e6 / 100.0)
+    assert plan[mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED] == pytest.approx(1e6 / 100.0)
+    off = {mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, mavlink.MAVLINK_MSG_ID_ODOMETRY}
+    assert all(plan[k] == -1.0 for k in off)  # streams the bridge does not read: off
+    assert restored and min(restored) > disarm_i[0] and {int(longs[i].param1) for i in restored} == set(plan)
 
 
 def _fly_then(px4: FakePx4, bridge: Bridge, action: Any, after: float = 0.3) -> BridgeError:
