@@ -11,25 +11,26 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from typing import Any
 
 from tiltlink.control.geometry import Geometry
 from tiltlink.link.errors import PeerLost
 from tiltlink.link.handshake_driver import OffboardStepsOverChannel
-from tiltlink.link.mavlink.inbox import Connection
+from tiltlink.link.mavlink import streams
+from tiltlink.link.mavlink.inbox import ROUTED_IDS, Connection
 from tiltlink.link.mavlink.offboard import MavlinkCommandChannel, is_armed, is_offboard
 from tiltlink.link.mavlink.outputs import OutputEncoder
 from tiltlink.link.mavlink.params import ParamClient
+from tiltlink.link.mavlink.records import RecordBuilder, wire_record
+from tiltlink.link.mavlink.streams import telemetry_plan
 from tiltlink.link.mavlink.telemetry import RAW_IDS, Telemetry
 from tiltlink.link.mavlink.transport import Link, LinkError, result_name
 from tiltlink.link.serial_port import SerialPort
 from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.vehicle import Commands, Tick
 from tiltlink.link.wire_tap import WireTap
-from tiltlink.wire.mavlink import field_types, mavlink
-from tiltlink.wire.mavlink_framing import RawMessage
-from tiltlink.wire.record import WireEvent, WireRecord
-from tiltlink.wire.signing import Signing, strip_signature, wall_timestamp
+from tiltlink.wire.mavlink import mavlink
+from tiltlink.wire.record import WireEvent
+from tiltlink.wire.signing import Signing, wall_timestamp
 
 #: where the vehicle usually is, per output mode
 DEFAULT_CONNECT = {
@@ -37,18 +38,6 @@ DEFAULT_CONNECT = {
     "torque-thrust": "udpin:127.0.0.1:14540",
     "rates": "udpin:127.0.0.1:14540",
 }
-#: received but not needed by the loop: counted only (decoded when recording)
-SKIP_IDS = frozenset(
-    (
-        mavlink.MAVLINK_MSG_ID_ATTITUDE,
-        mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
-        mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
-        mavlink.MAVLINK_MSG_ID_ALTITUDE,
-        mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW,
-        mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET,
-        mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED,
-    )
-)
 
 
 class MavlinkLink(OffboardStepsOverChannel):
@@ -86,7 +75,7 @@ class MavlinkLink(OffboardStepsOverChannel):
             target_system,
             target_component,
             raw_ids=RAW_IDS,
-            skip_ids=SKIP_IDS,
+            decode_ids=ROUTED_IDS,
             any_message_is_alive=self.simulator,
             signing=Signing(signing_key, wall_timestamp(time.time())) if signing_key is not None else None,
         )
@@ -104,6 +93,7 @@ class MavlinkLink(OffboardStepsOverChannel):
         self._texts_seen = 0
         self.setpoints_sent = 0  # the handshake's OFFBOARD waits for the stream
         self._conflicts_said: set[tuple[str, int]] = set()
+        self._streams_changed: list[int] = []  # ids whose SET_MESSAGE_INTERVAL PX4 accepted (restored at close)
 
     # -- connection ----------------------------------------------------------------------------------------
     @property
@@ -142,6 +132,8 @@ class MavlinkLink(OffboardStepsOverChannel):
                 f"{self.connect_note}")  # fmt: skip
 
     def close(self) -> None:
+        if self.conn.transport.sock is not None:
+            self._restore_streams()
         self.conn.close()
 
     def request_telemetry(self, rate_hz: float, tick: Tick) -> list[str]:
@@ -156,16 +148,37 @@ class MavlinkLink(OffboardStepsOverChannel):
                 )
             )  # fmt: skip
             return warnings
-        for msg_id in (mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED):
+        for msg_id, hz in telemetry_plan(rate_hz).items():
+            if msg_id == streams.ODOMETRY and streams.LOCAL_POSITION_NED not in self._streams_changed:
+                continue  # LOCAL_POSITION_NED was refused: ODOMETRY is the position source, keep it
             name = mavlink.mavlink_map[msg_id].msgname
+            what = f"{name} at {hz:g} Hz" if hz > 0 else f"{name} off"
             try:
-                result = conn.request_interval(msg_id, rate_hz, tick=tick)
+                result = conn.request_interval(msg_id, hz, tick=tick)
             except LinkError:
-                warnings.append(f"SET_MESSAGE_INTERVAL {name} at {rate_hz:g} Hz: no answer")
-                continue
+                result = None
             if result != mavlink.MAV_RESULT_ACCEPTED:
-                warnings.append(f"SET_MESSAGE_INTERVAL {name} at {rate_hz:g} Hz refused (result {result})")
+                if hz > 0:  # a stream left on costs CPU, not safety: no warning for those
+                    why = "no answer" if result is None else f"refused (result {result})"
+                    warnings.append(f"SET_MESSAGE_INTERVAL {what}: {why}")
+                continue
+            self._streams_changed.append(msg_id)
         return warnings
+
+    def _restore_streams(self) -> None:
+        """PX4's default rate (interval 0) for every stream ``request_telemetry`` changed; not waited for."""
+        conn = self.conn
+        for msg_id in self._streams_changed:
+            try:
+                conn.send(
+                    mavlink.MAVLink_command_long_message(
+                        self.target_system, conn.target_component or 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                        msg_id, streams.RESTORE_INTERVAL_US, 0, 0, 0, 0, 0,
+                    )
+                )  # fmt: skip
+            except (OSError, LinkError):
+                break  # the peer is gone: nothing to restore
+        self._streams_changed = []
 
     # -- receiving -----------------------------------------------------------------------------------------
     def poll(self, timeout: float) -> int:
@@ -268,7 +281,7 @@ class MavlinkLink(OffboardStepsOverChannel):
     # -- recording -----------------------------------------------------------------------------------------
     def record_wire(self) -> None:
         if self.transport.tap is None:
-            self.transport.tap = WireTap(wire_record)
+            self.transport.tap = WireTap(RecordBuilder().record)
 
     def drain_records(self) -> list[WireEvent]:
         tap = self.transport.tap
@@ -280,22 +293,4 @@ class MavlinkLink(OffboardStepsOverChannel):
         return tap.dropped if tap is not None else 0
 
 
-def wire_record(item: object) -> WireRecord:
-    """The log record of a received or sent MAVLink message (a pymavlink message or a ``RawMessage``): its
-    bytes without a signature block (the MAVLink spec keeps signatures out of logs) and its decoded fields."""
-    m: Any = item.decoded() if type(item) is RawMessage else item
-    fields = m.to_dict()
-    fields.pop("mavpackettype", None)
-    return WireRecord(
-        "mavlink",
-        m.get_msgId(),
-        m.get_type(),
-        m.get_srcSystem(),
-        m.get_srcComponent(),
-        strip_signature(bytes(m.get_msgbuf())),
-        fields,
-        field_types(m),
-    )
-
-
-__all__ = ["DEFAULT_CONNECT", "SKIP_IDS", "MavlinkLink", "result_name", "wire_record"]
+__all__ = ["DEFAULT_CONNECT", "MavlinkLink", "result_name", "wire_record"]
