@@ -25,7 +25,7 @@ from typing import NamedTuple
 
 from tiltlink.wire import uorb
 from tiltlink.wire.cdr import Layout
-from tiltlink.wire.uorb.topics import TOPICS
+from tiltlink.wire.uorb.topics import BRIDGED_TOPICS
 
 __all__ = [
     "ATTACHMENT_SIZE",
@@ -70,6 +70,11 @@ RIHS01_HASHES: dict[str, str] = {
     "/fmu/out/vehicle_angular_velocity": "a9085b1ed1b428c4e7a6c7f5564f3c0b026de1c5791c3362dd1982092a7699da",
     "/fmu/out/vehicle_status": "b98c704379561e2bfa2a83902bea00bb14357240659617df3a8be1e209747e97",
     "/fmu/out/vehicle_land_detected": "ced22fc1699e2a3746a1fa86aa4b5463b42f5b9c97e7913063365a04d8324901",
+    "/fmu/out/vehicle_local_position": "690ad535169297241c696494adbd98bbdc45566645026fe7963513a29a1bf144",
+    "/fmu/out/sensor_combined": "e8bb561edb3106315085519255a844e4420677c58bb5dece8f7e3005f9e91d4c",
+    "/fmu/out/battery_status": "92fd1f3af4149312736945b5a3537b61e5268fca090d27abbb3b8ba243a5df8e",
+    "/fmu/out/mode_completed": "9b2bbfcc9a544dd64c8e534a342c6b4567c8486c376e724453d0f4b86f3ee21d",
+    "/fmu/in/mode_completed": "9b2bbfcc9a544dd64c8e534a342c6b4567c8486c376e724453d0f4b86f3ee21d",
 }
 """ROS topic -> the RIHS01 type hash PX4 main (March 2026, SITL) put in its keys: what the SITL sends as PX4.
 Hashes are computed from the message definitions at PX4's build, so tiltlink reads them from PX4's tokens."""
@@ -113,12 +118,14 @@ class ZenohTopic:
 
 
 ZENOH_TOPICS: dict[str, ZenohTopic] = {
-    name: ZenohTopic(name, TOPICS[name].message, uorb.layout(TOPICS[name].message, ZENOH_PX4_VERSION), h)
+    name: ZenohTopic(
+        name, BRIDGED_TOPICS[name].message, uorb.layout(BRIDGED_TOPICS[name].message, ZENOH_PX4_VERSION), h
+    )
     for name, h in RIHS01_HASHES.items()
 }
 """ROS name -> topic, for every topic the Zenoh link and the SITL's Zenoh role may bridge."""
 ZENOH_INPUTS: tuple[ZenohTopic, ...] = tuple(t for t in ZENOH_TOPICS.values() if t.direction == "in")
-"""What PX4 subscribes to (set points, offboard_control_mode, vehicle_command)."""
+"""What PX4 subscribes to (set points, offboard_control_mode, vehicle_command, mode_completed)."""
 ZENOH_OUTPUTS: tuple[ZenohTopic, ...] = tuple(t for t in ZENOH_TOPICS.values() if t.direction == "out")
 """Everything PX4 may publish of these (vehicle_angular_velocity only when added to its list)."""
 

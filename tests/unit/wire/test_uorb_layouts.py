@@ -22,8 +22,10 @@ from tiltlink.wire.uorb.topics import TOPICS
 
 SIZES = {  # [bytes] v1.14, v1.15, v1.16, v1.17, main
     "ActuatorMotors": (68, 68, 68, 68, 68),
+    "BatteryStatus": (176, 176, 180, 176, 176),
     "ModeCompleted": (10, 10, 10, 10, 10),
     "OffboardControlMode": (14, 15, 15, 15, 15),
+    "SensorCombined": (48, 48, 48, 48, 48),
     "VehicleAngularVelocity": (40, 40, 40, 40, 40),
     "VehicleAttitude": (49, 49, 49, 49, 49),
     "VehicleCommand": (54, 56, 56, 56, 56),
@@ -40,6 +42,7 @@ VERSIONS = {  # MESSAGE_VERSION per PX4 version, where not 0 (the _vN of the uXR
     "VehicleStatus": {"v1.16": 1, "v1.17": 1, "main": 2},
     "VehicleLocalPosition": {"v1.17": 1, "main": 1},
     "VehicleCommandAck": {"main": 1},
+    "BatteryStatus": {"v1.17": 1, "main": 1},
 }
 OFFSETS_MAIN = {
     "OffboardControlMode": {"timestamp": 0, "position": 8, "body_rate": 12, "thrust_and_torque": 13,

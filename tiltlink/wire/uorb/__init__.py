@@ -18,7 +18,8 @@ came from (:data:`SOURCES`):
 
 Between v1.14 and main, of the messages here, OffboardControlMode (``actuator`` split into ``thrust_and_torque``
 and ``direct_actuator``), VehicleCommand (``source_component`` u8 -> u16), VehicleCommandAck
-(``target_component`` u8 -> u16), VehicleLocalPosition and VehicleStatus changed; the others did not.
+(``target_component`` u8 -> u16), VehicleLocalPosition, VehicleStatus and BatteryStatus changed; the others did
+not.
 """
 
 from __future__ import annotations
@@ -28,8 +29,10 @@ from types import MappingProxyType
 from tiltlink.wire.cdr import Layout
 from tiltlink.wire.uorb import (
     actuator_motors,
+    battery_status,
     mode_completed,
     offboard_control_mode,
+    sensor_combined,
     vehicle_angular_velocity,
     vehicle_attitude,
     vehicle_command,
@@ -73,8 +76,10 @@ SOURCES = MappingProxyType(
 _REVISIONS: MappingProxyType[str, tuple[Revision, ...]] = MappingProxyType(
     {
         "ActuatorMotors": actuator_motors.REVISIONS,
+        "BatteryStatus": battery_status.REVISIONS,
         "ModeCompleted": mode_completed.REVISIONS,
         "OffboardControlMode": offboard_control_mode.REVISIONS,
+        "SensorCombined": sensor_combined.REVISIONS,
         "VehicleAngularVelocity": vehicle_angular_velocity.REVISIONS,
         "VehicleAttitude": vehicle_attitude.REVISIONS,
         "VehicleCommand": vehicle_command.REVISIONS,

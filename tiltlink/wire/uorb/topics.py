@@ -4,7 +4,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["OPTIONAL_TOPICS", "SETPOINT_TOPICS", "TELEMETRY_TOPICS", "TOPICS", "Topic"]
+__all__ = [
+    "BRIDGED_TOPICS",
+    "OPTIONAL_TOPICS",
+    "OTHER_TOPICS",
+    "SETPOINT_TOPICS",
+    "TELEMETRY_TOPICS",
+    "TOPICS",
+    "Topic",
+]
 
 
 @dataclass(frozen=True)
@@ -46,7 +54,18 @@ SETPOINT_TOPICS: tuple[Topic, ...] = (
     Topic("/fmu/in/vehicle_command", "VehicleCommand"),
 )
 """What PX4 subscribes to that tiltlink sends."""
+OTHER_TOPICS: tuple[Topic, ...] = (
+    Topic("/fmu/out/sensor_combined", "SensorCombined"),
+    Topic("/fmu/out/battery_status", "BatteryStatus"),
+    Topic("/fmu/out/mode_completed", "ModeCompleted"),
+    Topic("/fmu/in/mode_completed", "ModeCompleted"),
+)
+"""In PX4's default Zenoh topic list, neither read nor sent by tiltlink: the SITL offers them for other clients
+(px4_ros_com-style nodes). Both mode_completed topics are the one uORB topic ``mode_completed``: PX4 publishes its
+modes' completions on /fmu/out and takes an external mode's on /fmu/in, so what comes in goes out again."""
 TOPICS: dict[str, Topic] = {t.name: t for t in TELEMETRY_TOPICS + SETPOINT_TOPICS}
-"""ROS name -> topic."""
+"""ROS name -> topic, for what tiltlink reads or sends."""
+BRIDGED_TOPICS: dict[str, Topic] = {t.name: t for t in TELEMETRY_TOPICS + SETPOINT_TOPICS + OTHER_TOPICS}
+"""ROS name -> topic, for everything the SITL's Zenoh role bridges (``TOPICS`` and ``OTHER_TOPICS``)."""
 OPTIONAL_TOPICS = frozenset(("/fmu/out/vehicle_angular_velocity", "/fmu/out/vehicle_attitude"))
 """Published by PX4 only when added to its topic list (vehicle_odometry carries the body rates otherwise)."""
