@@ -23,6 +23,7 @@ from sitl.autopilot.core import AutopilotCore
 from sitl.px4 import modes as pm
 from sitl.px4.land_detector import LAND_DETECTORS
 from sitl.xrce.entities import PX4_VERSIONS as XRCE_VERSIONS
+from sitl.zenoh.autopilot import FAULTS as ZENOH_FAULTS
 from tiltlink.wire.mavlink import mavlink
 from tiltlink.wire.signing import Signing, SigningKeyError, key_from_file, unreadable_key_file, wall_timestamp
 from tiltlink.wire.vehicle_config import ConfigError
@@ -113,6 +114,10 @@ def build_parser() -> argparse.ArgumentParser:
     z.add_argument("--sysid", type=int, default=1, help="MAV_SYS_ID for vehicle_command / vehicle_status (1..255)")
     z.add_argument("--retry", type=float, default=5.0, metavar="S", help="seconds between router attempts (PX4: 5)")
     z.add_argument(
+        "--fault", action="append", choices=sorted(ZENOH_FAULTS), default=[],
+        help="silent-odometry: vehicle_odometry's token declared, no sample (PX4 main's startup race)",
+    )  # fmt: skip
+    z.add_argument(
         "--angular-velocity", action="store_true", help="also publish vehicle_angular_velocity (not in PX4's list)"
     )
     z.add_argument(
@@ -134,6 +139,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _zenoh_args_error(args: argparse.Namespace) -> str | None:
     """Why the Zenoh options do not fit together (None if they do)."""
+    if args.fault and args.link != "zenoh":
+        return "--fault needs --link zenoh"
     if args.link == "mavlink":
         return "--sysid other than 1 needs --link zenoh or xrce" if args.sysid != 1 else None
     if args.profile != "px4-1.14":

@@ -13,6 +13,8 @@ rate loop, mixer, built-in failsafe modes) with PX4's uORB inputs instead of MAV
   ``actuator_motors`` drives the rotors directly: motor i is rotor i of the vehicle file (PX4's actuator order),
   thrust = u_max (f c^2 + (1 - f) c) for control c (the file's thrust curve), NaN = stopped. PX4 v1.14's
   ``actuator`` flag (before the split into thrust_and_torque / direct_actuator) is direct actuator control.
+- ``/fmu/in/mode_completed`` (an external mode's completion) goes out again on ``/fmu/out/mode_completed``, as
+  both are PX4's one uORB topic ``mode_completed``.
 - ``vehicle_command`` (addressed to this system id or 0, component 1 or 0; anything else is dropped without an
   ack, as PX4's commander does) is queued and handled by :meth:`process_commands`, which the bridge calls at
   the commander's 100 Hz: COMPONENT_ARM_DISARM, DO_SET_MODE, NAV_LAND, NAV_RETURN_TO_LAUNCH by the MAVLink
@@ -62,6 +64,7 @@ __all__ = ["COMMANDS", "INPUT_TOPICS", "LAND_DETECTORS", "UorbAutopilot", "UorbC
 COMMANDS = (CMD_ARM_DISARM, CMD_DO_SET_MODE, CMD_NAV_LAND, CMD_NAV_RETURN_TO_LAUNCH)
 """The vehicle_command ids handled (by sitl.autopilot.commands); any other is answered UNSUPPORTED."""
 _ACK = "/fmu/out/vehicle_command_ack"
+_MODE_COMPLETED = "/fmu/out/mode_completed"
 INPUT_TOPICS = (
     "/fmu/in/offboard_control_mode",
     "/fmu/in/actuator_motors",
@@ -69,6 +72,7 @@ INPUT_TOPICS = (
     "/fmu/in/vehicle_torque_setpoint",
     "/fmu/in/vehicle_rates_setpoint",
     "/fmu/in/vehicle_command",
+    "/fmu/in/mode_completed",
 )
 """The /fmu/in topics this autopilot reads."""
 _UNSUPPORTED_OCM = ("position", "velocity", "acceleration", "attitude")
@@ -109,6 +113,7 @@ class UorbAutopilot(AutopilotCore):
         angular_velocity: bool = False,
         land_detector: str = "px4",
         distance_sensor: bool = False,
+        silent: frozenset[str] = frozenset(),
         report: Callable[[str], None] | None = None,
     ) -> None:
         super().__init__(
@@ -119,7 +124,7 @@ class UorbAutopilot(AutopilotCore):
             raise ValueError(f"land_detector must be one of {LAND_DETECTORS}, got {land_detector!r}")
         self.sysid = sysid
         self.publish = publish
-        self.uorb_telemetry = UorbTelemetry(self, publish, rates, angular_velocity)
+        self.uorb_telemetry = UorbTelemetry(self, publish, rates, angular_velocity, silent)
         self.land_detector = LandDetector(distance_sensor=distance_sensor) if land_detector == "px4" else None
         self.distance_sensor = distance_sensor
         self.thrust_in = 0.0
@@ -135,6 +140,7 @@ class UorbAutopilot(AutopilotCore):
             "/fmu/in/vehicle_torque_setpoint": self._on_torque,
             "/fmu/in/vehicle_rates_setpoint": self._on_rates,
             "/fmu/in/vehicle_command": self._on_command,
+            "/fmu/in/mode_completed": self._on_mode_completed,
         }
         self._handlers = on
 
@@ -219,6 +225,13 @@ class UorbAutopilot(AutopilotCore):
         cmd = UorbCommand(int(m["command"]), m["param1"], m["param2"], m["param3"], m["param4"],
                            int(m["source_system"]), int(m["source_component"]))  # fmt: skip
         self.pending.append(cmd)
+        return False
+
+    def _on_mode_completed(self, m: dict[str, Any]) -> bool:
+        """An external mode's completion: on PX4 both bridged mode_completed topics are the one uORB topic, so it
+        goes out again on /fmu/out/mode_completed, stamped on arrival."""
+        self.publish(_MODE_COMPLETED, {"timestamp": round(self.t * 1e6), "result": int(m["result"]),
+                                       "nav_state": int(m["nav_state"])})  # fmt: skip
         return False
 
     # -- commands (the commander's 100 Hz cycle) ------------------------------------------------------------

@@ -1,9 +1,9 @@
 """What the SITL publishes on PX4's uORB bridge (Zenoh or uXRCE-DDS), when, and with which values, as PX4 SITL
 with SIH does. The rates differ per bridge (:data:`ZENOH_RATES`, :data:`XRCE_RATES`, measured on PX4 main):
 
-- Zenoh: vehicle_odometry 122 Hz, vehicle_attitude 244 Hz, vehicle_status 1.9 Hz disarmed / 2.6 Hz armed,
-  vehicle_land_detected 1 Hz, and, only when asked (not in PX4's default topic list), vehicle_angular_velocity
-  244 Hz;
+- Zenoh: vehicle_odometry and vehicle_local_position 122 Hz, vehicle_attitude and sensor_combined 244 Hz,
+  battery_status 97 Hz, vehicle_status 1.9 Hz disarmed / 2.6 Hz armed, vehicle_land_detected 1 Hz, and, only
+  when asked (not in PX4's default topic list), vehicle_angular_velocity 244 Hz;
 - uXRCE-DDS: vehicle_odometry 99 Hz, vehicle_attitude and vehicle_local_position 50 Hz, vehicle_status 2 Hz,
   vehicle_land_detected 1 Hz.
 
@@ -14,6 +14,11 @@ Streams run on the simulated clock; stamps (``timestamp`` = ``timestamp_sample``
 SIH's PX4 stamps them with the simulator's clock. In lockstep (``per_step``) vehicle_odometry and
 vehicle_angular_velocity go out once per control period instead, so a lockstep client gets one new sample per
 set point. Frames are PX4's: earth NED (origin at the start point), body FRD.
+
+``silent`` topics are never published (their liveliness tokens are the bridge's business): ``vehicle_odometry``
+silent is PX4 main's startup race on Zenoh, where the estimator's odometry lands on a uORB instance the bridge
+does not read while vehicle_attitude and vehicle_local_position go on; vehicle_attitude then takes odometry's
+place in the lockstep per-step streams.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from sitl.autopilot.battery import Battery
 from sitl.autopilot.common import quat_ned, vec_ned
 from sitl.dynamics import Vehicle
 from sitl.px4 import modes as pm
@@ -54,6 +60,9 @@ ZENOH_RATES = Rates(
         "/fmu/out/vehicle_odometry": 122.0,
         "/fmu/out/vehicle_attitude": 244.0,
         "/fmu/out/vehicle_angular_velocity": 244.0,
+        "/fmu/out/vehicle_local_position": 122.0,
+        "/fmu/out/sensor_combined": 244.0,
+        "/fmu/out/battery_status": 97.0,
         "/fmu/out/vehicle_land_detected": 1.0,
     }),
     (1.9, 2.6),
@@ -93,6 +102,8 @@ class StatusSource(Protocol):
     vehicle: Vehicle
     commander: pm.Commander
     sysid: int
+    u_rel: np.ndarray
+    """Relative rotor thrusts [0..1] of the last step (the battery's load)."""
 
     @property
     def land(self) -> LandState:
@@ -106,13 +117,24 @@ class StatusSource(Protocol):
 class UorbTelemetry:
     """The streams of one autopilot, handed to ``publish`` as field dicts."""
 
-    def __init__(self, source: StatusSource, publish: Publish, rates: Rates, angular_velocity: bool = False) -> None:
+    def __init__(
+        self,
+        source: StatusSource,
+        publish: Publish,
+        rates: Rates,
+        angular_velocity: bool = False,
+        silent: frozenset[str] = frozenset(),
+    ) -> None:
         self.source = source
         self.publish = publish
         self.rates = rates
+        self.silent = silent
+        """Topics never published (a fault: their tokens declared, no sample)."""
         self.per_step = False
         """Lockstep: odometry (and angular velocity) once per control period, not on their schedules."""
+        self.per_step_topics = _per_step_topics(silent)
         self.periodic = [name for name in rates.periodic if angular_velocity or "angular" not in name]
+        self.battery = Battery()
         self._next: dict[str, float] = dict.fromkeys(self.periodic, 0.0)
         self._next_status = 0.0
         self._last_status: tuple[Any, ...] | None = None
@@ -131,7 +153,7 @@ class UorbTelemetry:
         """Publish what is due at the source's simulated time and vehicle_status / land_detected on change."""
         t = self.source.t
         for topic in self.periodic:
-            if self.per_step and topic in _PER_STEP:
+            if self.per_step and topic in self.per_step_topics:
                 continue
             due = self._next[topic]
             if t + 1e-9 >= due:
@@ -160,11 +182,13 @@ class UorbTelemetry:
     def emit_step(self) -> None:
         """Lockstep: the per-step streams, once for the control period just simulated."""
         for topic in self.periodic:
-            if topic in _PER_STEP:
+            if topic in self.per_step_topics:
                 self.emit(topic)
 
     def emit(self, topic: str) -> None:
-        """Publish one message of ``topic`` now."""
+        """Publish one message of ``topic`` now (nothing for a silent one)."""
+        if topic in self.silent:
+            return
         build = {
             "/fmu/out/vehicle_odometry": self.odometry_fields,
             "/fmu/out/vehicle_attitude": self.attitude_fields,
@@ -172,6 +196,8 @@ class UorbTelemetry:
             "/fmu/out/vehicle_local_position": self.local_position_fields,
             "/fmu/out/vehicle_land_detected": self.land_detected_fields,
             "/fmu/out/vehicle_status": self.status_fields,
+            "/fmu/out/sensor_combined": self.sensor_combined_fields,
+            "/fmu/out/battery_status": self.battery_status_fields,
         }[topic]
         self.publish(topic, build())
 
@@ -231,6 +257,34 @@ class UorbTelemetry:
             "dist_bottom": 0.0 if dist is None else dist, "dist_bottom_sensor_bitfield": 0 if dist is None else 1,
             "eph": 0.01, "epv": 0.01, "evh": 0.01, "evv": 0.01, "vxy_max": math.inf, "vz_max": math.inf,
             "hagl_min": math.inf, "hagl_max": math.inf, "hagl_max_z": math.inf, "hagl_max_xy": math.inf,
+        }  # fmt: skip
+
+    def sensor_combined_fields(self) -> dict[str, Any]:
+        """sensor_combined: the ideal IMU (body rates and specific force, FRD) over one sample period."""
+        src = self.source
+        interval_us = round(1e6 / self.rates.periodic["/fmu/out/sensor_combined"])
+        gyro = vec_ned(src.vehicle.state.w)
+        accel = vec_ned(np.asarray(src.vehicle.true_specific_force()))
+        return {
+            "timestamp": self._stamp(), "gyro_rad": tuple(float(x) for x in gyro), "gyro_integral_dt": interval_us,
+            "accelerometer_timestamp_relative": 0, "accelerometer_m_s2": tuple(float(x) for x in accel),
+            "accelerometer_integral_dt": interval_us,
+        }  # fmt: skip
+
+    def battery_status_fields(self) -> dict[str, Any]:
+        """battery_status as SIH's simulated battery fills it (sitl.autopilot.battery: 4S, 16.2 V full, current
+        not measured), drained by the mean rotor thrust while armed."""
+        src = self.source
+        u_rel = src.u_rel
+        load = float(np.mean(u_rel)) if src.commander.armed and len(u_rel) else 0.0
+        b = self.battery
+        b.update(src.t, load)
+        volts = b.voltage_mv * 1e-3
+        return {
+            "timestamp": self._stamp(), "connected": True, "voltage_v": volts, "current_a": -1.0,
+            "current_average_a": -1.0, "discharged_mah": -1.0, "remaining": b.charge, "scale": 1.0,
+            "time_remaining_s": math.nan, "temperature": math.nan, "cell_count": 4, "source": 0, "id": 1,
+            "voltage_cell_v": (volts / 4,) * 4 + (0.0,) * 10, "nominal_voltage": 14.8, "warning": 0,
         }  # fmt: skip
 
     def land_detected_fields(self) -> dict[str, Any]:
@@ -318,4 +372,12 @@ class UorbTelemetry:
         }
 
 
-_PER_STEP = {"/fmu/out/vehicle_odometry", "/fmu/out/vehicle_angular_velocity"}
+_PER_STEP = frozenset(("/fmu/out/vehicle_odometry", "/fmu/out/vehicle_angular_velocity"))
+
+
+def _per_step_topics(silent: frozenset[str]) -> frozenset[str]:
+    """The lockstep per-step streams: odometry and angular velocity, vehicle_attitude in a silent odometry's
+    place (so a lockstep client still gets one pose sample per set point)."""
+    if "/fmu/out/vehicle_odometry" in silent:
+        return (_PER_STEP | {"/fmu/out/vehicle_attitude"}) - silent
+    return _PER_STEP

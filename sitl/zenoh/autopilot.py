@@ -19,7 +19,19 @@ from sitl.uorb.telemetry import ZENOH_RATES, UorbTelemetry
 from tiltlink.wire.cdr import CdrError
 from tiltlink.wire.zenoh_names import ZENOH_INPUTS, ZENOH_TOPICS, ZenohTopic
 
-__all__ = ["ZenohAutopilot", "ZenohPublish"]
+__all__ = ["FAULTS", "ZenohAutopilot", "ZenohPublish", "silent_topics"]
+
+FAULTS: dict[str, frozenset[str]] = {"silent-odometry": frozenset({"/fmu/out/vehicle_odometry"})}
+"""``--fault`` name -> the topics it silences (token and publisher declared, no sample): ``silent-odometry`` is
+PX4 main's startup race (its zenoh module takes uORB instance 0 of vehicle_odometry before the estimator when the
+router is up first, so /fmu/out/vehicle_odometry never sends while vehicle_attitude and vehicle_local_position
+do)."""
+
+
+def silent_topics(faults: list[str] | tuple[str, ...]) -> frozenset[str]:
+    """The topics the ``--fault`` names silence together."""
+    return frozenset().union(*(FAULTS[f] for f in faults))
+
 
 ZenohPublish = Callable[[ZenohTopic, dict[str, Any]], None]
 """(topic, field values) -> None: the bridge encodes and puts it."""
@@ -40,12 +52,13 @@ class ZenohAutopilot(UorbAutopilot):
         angular_velocity: bool = False,
         land_detector: str = "contact",
         distance_sensor: bool = False,
+        silent: frozenset[str] = frozenset(),
         report: Callable[[str], None] | None = None,
     ) -> None:
         super().__init__(
             params, lambda name, fields: publish(ZENOH_TOPICS[name], fields), ZENOH_RATES, sysid=sysid,
             config=config, control_rate_hz=control_rate_hz, angular_velocity=angular_velocity,
-            land_detector=land_detector, distance_sensor=distance_sensor, report=report,
+            land_detector=land_detector, distance_sensor=distance_sensor, silent=silent, report=report,
         )  # fmt: skip
         self.domain = domain
         self._by_key = {topic.key(domain): topic for topic in ZENOH_INPUTS}

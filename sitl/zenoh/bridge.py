@@ -5,6 +5,9 @@ run loops and the ready line. Once the router answers it prints one line with th
 ``zenoh: client of the router at tcp/127.0.0.1:7447 (port 7447), domain 0, system 1``; the simulated clock
 starts then.
 
+``--fault silent-odometry``: vehicle_odometry's token and publisher are declared but no sample goes out, as on
+PX4 main when its zenoh module starts before the estimator (sitl.zenoh.autopilot.FAULTS).
+
 Time: real time by default (physics at physics_rate_hz paced by the wall clock). With ``--lockstep`` the clock
 advances one control period (1/--rate) per received set point message (actuator_motors,
 vehicle_torque_setpoint, vehicle_rates_setpoint), vehicle_odometry goes out once per period, and while the clock
@@ -26,7 +29,7 @@ from typing import Any
 
 from sitl.autopilot.config import AutopilotConfig
 from sitl.config import VehicleParams
-from sitl.zenoh.autopilot import ZenohAutopilot
+from sitl.zenoh.autopilot import ZenohAutopilot, silent_topics
 from sitl.zenoh.session import ZenohSession, locator_port
 from tiltlink.wire.zenoh_names import ZENOH_INPUTS, ZENOH_OUTPUTS, gid_for
 from tiltlink.wire.zenoh_names import ZenohTopic as Topic
@@ -56,7 +59,8 @@ class Role:
         self.core = ZenohAutopilot(params, self.publish, sysid=args.sysid, domain=args.domain, config=config,
                                    control_rate_hz=args.rate, angular_velocity=args.angular_velocity,
                                    land_detector=args.land_detector or "contact",
-                                   distance_sensor=args.distance_sensor)  # fmt: skip
+                                   distance_sensor=args.distance_sensor,
+                                   silent=silent_topics(args.fault))  # fmt: skip
         self.core.zenoh_telemetry.per_step = args.lockstep
         self.last_status_wall = 0.0
         self.next_command_wall = 0.0
