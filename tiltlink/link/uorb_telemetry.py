@@ -2,27 +2,34 @@
 wire that carries PX4's uORB messages (its Zenoh bridge, its uXRCE-DDS bridge): the links decode the bytes with
 their layouts, this module reads the values.
 
-Sources: ``vehicle_odometry`` (position, velocity, attitude, body rates: the pose of PX4's estimator), then
-``vehicle_attitude`` when its sample is newer (PX4 publishes it twice as often), ``vehicle_angular_velocity``
-(body rates) when PX4 publishes it, ``vehicle_local_position`` (position and velocity) when its sample is newer
-than the odometry's and every part of it is valid. Message time is each message's ``timestamp_sample`` [us] on
-PX4's clock. Also kept: ``vehicle_status`` (arming, nav_state, failsafe, pre-flight checks, system id),
-``vehicle_land_detected`` and ``vehicle_command_ack`` results.
+Sources (priorities in ``tiltlink.link.uorb_sources``): ``vehicle_odometry`` (position, velocity, attitude, body
+rates: the pose of PX4's estimator), ``vehicle_attitude`` when its sample is newer (PX4 publishes it twice as
+often), ``vehicle_angular_velocity`` (body rates) when PX4 publishes it, ``vehicle_local_position`` (position and
+velocity) when its sample is newer than the odometry's and every part of it is valid. When neither
+vehicle_angular_velocity nor vehicle_odometry gave rates within ``MEASURED_RATES_FRESH_S`` of a vehicle_attitude
+sample, that sample flies with rates differenced from the attitude samples (``tiltlink.link.attitude_rates``;
+counted in ``n_differenced``), so a silent vehicle_odometry costs no damping. Message time is each message's
+``timestamp_sample`` [us] on PX4's clock. Also kept: ``vehicle_status`` (arming, nav_state, failsafe, pre-flight
+checks, system id), ``vehicle_land_detected`` and ``vehicle_command_ack`` results.
 """
 
 from __future__ import annotations
 
 import math
 
+from tiltlink.link.attitude_rates import DifferencedRates
 from tiltlink.link.state import TelemetryLimits, TelemetryState
 from tiltlink.link.uorb_commands import SOURCE_SYSTEM
 from tiltlink.wire.cdr import Buffer, Layout
-from tiltlink.wire.frames import rotate_frd_to_ned
+from tiltlink.wire.frames import Vec3, rotate_frd_to_ned
 from tiltlink.wire.uorb.values import NAV_STATE_NAMES
 
 _POSE_NED = 1
 _VEL_NED = 1
 _VEL_BODY_FRD = 3
+MEASURED_RATES_FRESH_S = 0.025
+"""[s] measured body rates (vehicle_angular_velocity, vehicle_odometry) older than this, by PX4's clock, give way
+to differenced attitude (3 periods of odometry's 122 Hz)."""
 
 
 class VehicleStatus:
@@ -51,6 +58,8 @@ class UorbTelemetry(TelemetryState):
         self.acks: dict[int, int] = {}  # command -> newest result
         self._w_frd: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self._t_rates = -math.inf  # sample time of the rates in use [s]
+        self.differenced = DifferencedRates()  # body rates FRD from successive vehicle_attitude samples
+        self.n_differenced = 0  # attitude samples taken with differenced rates
 
     def take(self, topic: str, layout: Layout, data: Buffer, now: float, target_system: int, offset: int = 0) -> bool:
         """One sample of ROS topic ``topic`` whose body starts at ``offset`` of ``data``, decoded with ``layout``;
@@ -110,14 +119,25 @@ class UorbTelemetry(TelemetryState):
     def attitude_sample(self, v: tuple, now: float) -> bool:
         """VehicleAttitude (used when newer than the odometry's attitude)."""
         t = v[1] * 1e-6
+        w = self._rates_for_attitude(t, v)
         if not t > self.t_att:
             return False
-        self.attitude((v[2], v[3], v[4], v[5]), self._w_frd)
+        self.attitude((v[2], v[3], v[4], v[5]), w)
         self.stamp_attitude(t, now)
         if t > self.t_clock:
             self.t_clock = t
         self.note_first_samples()
         return True
+
+    def _rates_for_attitude(self, t: float, v: tuple) -> Vec3:
+        """The body rates [rad/s, FRD] to take with VehicleAttitude sample ``v`` at ``t`` [s]: the measured ones
+        while fresh (``MEASURED_RATES_FRESH_S``), else the differenced ones (every sample feeds the differencer,
+        so it is ready when the measured rates stop)."""
+        d = self.differenced.update(t, (v[2], v[3], v[4], v[5]), v[10])
+        if d is None or t - self._t_rates <= MEASURED_RATES_FRESH_S:
+            return self._w_frd
+        self.n_differenced += 1
+        return d
 
     def angular_velocity(self, v: tuple, now: float) -> None:
         """VehicleAngularVelocity: body rates FRD, used when newer."""
@@ -155,4 +175,4 @@ class UorbTelemetry(TelemetryState):
         self.acks[int(d["command"])] = int(d["result"])
 
 
-__all__ = ["NAV_STATE_NAMES", "UorbTelemetry", "VehicleStatus"]
+__all__ = ["MEASURED_RATES_FRESH_S", "NAV_STATE_NAMES", "UorbTelemetry", "VehicleStatus"]

@@ -9,6 +9,11 @@ Samples arrive on Zenoh's threads: the callbacks only queue ``(topic, payload, a
 them on the bridge's thread. The vehicle is the PX4 whose ``vehicle_status.system_id`` is ``target_system``:
 its samples' publisher GID (the attachment's last 16 bytes) is locked at ``open``; samples from any other GID
 are counted in ``ignored`` and dropped.
+
+The vehicle's state comes from whichever of PX4's pose topics send (``tiltlink.link.uorb_sources``): PX4 main may
+declare vehicle_odometry and never send it. After the lock ``open`` waits up to ``SOURCE_WAIT_S`` for a sample of
+every pose topic PX4 offers, says in its line which sources it uses, and ``request_telemetry`` names the offered
+ones that stayed silent (and differenced rates, when no topic carries rates) instead of waiting on them.
 """
 
 from __future__ import annotations
@@ -31,6 +36,17 @@ from tiltlink.link.rates import RateMeter
 from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.uorb_commands import SOURCE_SYSTEM, CommandFields, UorbCommandChannel
 from tiltlink.link.uorb_setpoints import OFFBOARD_CONTROL_MODE, UorbSetpoints, setpoint_topics
+from tiltlink.link.uorb_sources import (
+    ANGULAR_VELOCITY,
+    ATTITUDE,
+    DIFFERENCED,
+    LOCAL_POSITION,
+    ODOMETRY,
+    POSE_TOPICS,
+    Sources,
+    choose_sources,
+    silent_topics,
+)
 from tiltlink.link.uorb_telemetry import NAV_STATE_NAMES, UorbTelemetry
 from tiltlink.link.vehicle import Commands, Tick
 from tiltlink.link.wire_tap import TapRecording, WireTap
@@ -39,13 +55,18 @@ from tiltlink.px4.units import allocator_units
 from tiltlink.wire.cdr import CDR_LE_HEADER, CdrError, Layout
 from tiltlink.wire.record import WireRecord
 from tiltlink.wire.uorb import values
+from tiltlink.wire.uorb.topics import TELEMETRY_TOPICS
 from tiltlink.wire.zenoh_names import ZENOH_TOPICS, Endpoint, parse_token, ros_type, token_key
 
 _LAYOUTS: dict[str, Layout] = {name: t.layout for name, t in ZENOH_TOPICS.items()}
-_OUT_TOPICS = tuple(t for t in ZENOH_TOPICS.values() if t.direction == "out")
+_OUT_TOPICS = tuple(ZENOH_TOPICS[t.name] for t in TELEMETRY_TOPICS)  # what UorbTelemetry reads: subscribed
 _COMMAND = _LAYOUTS["/fmu/in/vehicle_command"]
 
-REQUIRED_OUT = ("/fmu/out/vehicle_odometry", "/fmu/out/vehicle_status", "/fmu/out/vehicle_command_ack")
+REQUIRED_OUT = ("/fmu/out/vehicle_status", "/fmu/out/vehicle_command_ack")
+#: one of each group must be offered: the attitude and the position source (rates can be differenced)
+REQUIRED_ONE_OF = ((ATTITUDE, ODOMETRY), (LOCAL_POSITION, ODOMETRY))
+SOURCE_WAIT_S = 1.0
+"""[s] how long ``open`` waits for a first sample of each offered pose topic (PX4 sends them at 122-244 Hz)."""
 #: offboard_control_mode goes out with every set point up to this rate, then decimated to it [Hz] (PX4: > 2 Hz)
 OCM_RATE = 50.0
 _ATTACHMENT = struct.Struct("<qqB16s")
@@ -58,8 +79,9 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
     simulator = False
     lockstep_clock = True  # every telemetry sample's timestamp_sample is the step time in a lockstep SITL
     telemetry_needed = (
-        "The bridge needs /fmu/out/vehicle_odometry from PX4's Zenoh bridge (is PX4's zenoh module running with "
-        "ZENOH_ENABLE=1 and connected to this router?)."
+        "The bridge needs /fmu/out/vehicle_attitude or vehicle_odometry, and vehicle_local_position or "
+        "vehicle_odometry, from PX4's Zenoh bridge (is PX4's zenoh module running with ZENOH_ENABLE=1 and "
+        "connected to this router?)."
     )
 
     def __init__(
@@ -114,6 +136,8 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
         self._failsafe_said = False
         self._codecs = {t.name: t.layout for t in _OUT_TOPICS}
         self._gid_out = bytes((0x74, 0x6C, SOURCE_SYSTEM)) + bytes(13)  # ours, in our attachments
+        self.sources: Sources | None = None  # where the state comes from (None: no pose sample yet at open)
+        self.silent: list[str] = []  # pose topics PX4 offers that sent nothing within SOURCE_WAIT_S of the lock
 
     # -- connection ----------------------------------------------------------------------------------------
     def open(self, timeout: float) -> str:
@@ -133,7 +157,9 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
         while True:
             self.poll(0.01)
             st = self.telemetry.status
-            missing = [t for t in needed if t not in self.endpoints]
+            missing = [t for t in needed if t not in self.endpoints] + [
+                " or ".join(group) for group in REQUIRED_ONE_OF if not any(t in self.endpoints for t in group)
+            ]
             if not missing and st.system_id == self.target_system and self.gid is not None:
                 break
             if time.monotonic() >= deadline:
@@ -153,7 +179,23 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
         for topic in ("/fmu/in/offboard_control_mode", "/fmu/in/vehicle_command", *self.setpoints.topics):
             self._pubs[topic] = s.declare_publisher(self.endpoints[topic].key, congestion_control=self.congestion)
         zid = self.endpoints["/fmu/out/vehicle_status"].zid
-        return f"vehicle_status from system {self.target_system} (PX4 zid {zid}) on {where}"
+        said = self._await_sources(max(0.0, min(SOURCE_WAIT_S, deadline - time.monotonic())))
+        return f"vehicle_status from system {self.target_system} (PX4 zid {zid}) on {where}; {said}"
+
+    def _await_sources(self, wait: float) -> str:
+        """Poll up to ``wait`` [s] until every offered pose topic has sent; choose the sources from what did.
+        Returns what to say: the sources, or that none sent yet (a lockstep SITL waits for our set points)."""
+        offered = [t for t in POSE_TOPICS if t in self.endpoints]
+        counts = self.meter.counts
+        end = time.monotonic() + wait
+        while any(t not in counts for t in offered) and time.monotonic() < end:
+            self.poll(0.01)
+        sending = [t for t in offered if t in counts]
+        if not sending:
+            return f"no pose sample yet within {wait:g} s (sources chosen when they come)"
+        self.silent = silent_topics(offered, sending)
+        self.sources = choose_sources(sending)
+        return f"telemetry sources: {self.sources.line()}"
 
     def close(self) -> None:
         for sub in self._subs:
@@ -177,12 +219,24 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
             self.session = None
 
     def request_telemetry(self, rate_hz: float, tick: Tick) -> list[str]:
-        if "/fmu/out/vehicle_angular_velocity" not in self.endpoints:
-            return [
+        """Nothing to request (PX4 sends at its own rates); the warnings about the sources ``open`` found."""
+        out = [
+            f"PX4 offers {t} but sent no sample within {SOURCE_WAIT_S:g} s of the connection (PX4 main over Zenoh "
+            "leaves vehicle_odometry silent when its zenoh module starts before the estimator); flying without it"
+            for t in self.silent
+        ]
+        src = self.sources
+        if src is not None and src.rates == DIFFERENCED:
+            out.append(
+                f"no topic carries body rates: they are {DIFFERENCED}, a few ms behind a gyro; add "
+                "vehicle_angular_velocity to PX4's Zenoh topics (see docs/px4.md)"
+            )
+        elif src is not None and ANGULAR_VELOCITY not in self.endpoints:
+            out.append(
                 "PX4 does not publish vehicle_angular_velocity: body rates come from vehicle_odometry "
-                f"({self.meter.rate('/fmu/out/vehicle_odometry'):.0f} Hz); see the README to add it"
-            ]
-        return []
+                f"({self.meter.rate(ODOMETRY):.0f} Hz); see the README to add it"
+            )
+        return out
 
     # -- receiving (Zenoh threads: queue only) ----------------------------------------------------------------
     def _on_token(self, sample: zenoh.Sample) -> None:
@@ -228,10 +282,13 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
                 elif gid != self.gid:
                     self.ignored += 1  # another PX4 on the domain
                     continue
+            codec = self._codecs.get(topic)
+            if codec is None:
+                continue  # a topic the link does not read (fed by a tool or test)
             try:
                 if payload[:2] != CDR_LE_HEADER[:2]:
                     raise CdrError(f"{topic}: encapsulation {payload[:2].hex()} is not CDR little endian (0001)")
-                ours = tel.take(topic, self._codecs[topic], payload, now, self.target_system, offset=4)
+                ours = tel.take(topic, codec, payload, now, self.target_system, offset=4)
             except CdrError:
                 self.bad += 1
                 continue
@@ -337,12 +394,17 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
 
     def rates_report(self, requested_hz: float) -> str:
         wall = self.meter.rates(min_count=2)
-        used = [t for t in ("/fmu/out/vehicle_odometry", "/fmu/out/vehicle_attitude") if t in wall]
+        used = [t for t in POSE_TOPICS if t in wall]
         got = ", ".join(f"{t.rsplit('/', 1)[1]} {wall[t]:g} Hz" for t in used) or "nothing"
         fr = self.telemetry.flight_rates()
+        tel = self.telemetry
+        differenced = (
+            f"; {tel.n_differenced} of {tel.n_att} attitude samples with differenced rates" if tel.n_differenced else ""
+        )
         return (
             f"telemetry (PX4's own rates over Zenoh; {requested_hz:g} Hz control): {got} wall clock; attitude "
-            f"{fr['attitude']:g} Hz, position {fr['position']:g} Hz of PX4's clock"
+            f"{fr['attitude']:g} Hz, position {fr['position']:g} Hz of PX4's clock; sources: "
+            f"{choose_sources(used).line()}{differenced}"
         )
 
     # -- recording -----------------------------------------------------------------------------------------
