@@ -39,6 +39,10 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
+_PUBLISHED = ("/fmu/out/vehicle_odometry", "/fmu/out/vehicle_status", "/fmu/out/vehicle_command_ack")
+"""What the stand-in publishes (and so declares: an offered topic that never sends is named by the link)."""
+
+
 def _hash(topic: str) -> str:
     return "RIHS01_" + (topic.encode().hex() * 8)[:64]  # per-build values: the link must read them from tokens
 
@@ -47,7 +51,7 @@ class FakePx4:
     """PX4's Zenoh bridge, reduced to what ZenohLink needs; ``gid_byte`` tells two instances apart."""
 
     def __init__(self, locator: str, sysid: int = 1, gid_byte: int = 0, omit: tuple[str, ...] = (),
-                 refuse_arm: bool = False) -> None:  # fmt: skip
+                 refuse_arm: bool = False, silent: tuple[str, ...] = ()) -> None:  # fmt: skip
         c = zenoh.Config()
         c.insert_json5("mode", '"client"')
         c.insert_json5("connect/endpoints", f'["{locator}"]')
@@ -69,7 +73,7 @@ class FakePx4:
         self.pubs: dict[str, Any] = {}
         node = f"px4_{self.gid.hex()}"
         for topic, t in ZENOH_TOPICS.items():
-            if topic in omit:
+            if topic in omit or (topic.startswith("/fmu/out/") and topic not in _PUBLISHED + silent):
                 continue
             kind = "MP" if topic.startswith("/fmu/out/") else "MS"
             key = f"0/{topic[1:]}/{ros_type(t.type_name)}/{_hash(topic)}"
@@ -271,6 +275,18 @@ def test_a_second_vehicle_on_the_domain_is_ignored_and_counted(px4: Any) -> None
 def test_a_missing_topic_is_named(px4: Any) -> None:
     with pytest.raises(LinkError, match="does not offer /fmu/in/actuator_motors"):
         px4("motors", omit=("/fmu/in/actuator_motors",))
+
+
+def test_an_offered_topic_that_never_sends_is_named_not_waited_on(px4: Any) -> None:
+    """vehicle_attitude and vehicle_local_position declared, never sent: open() waits about SOURCE_WAIT_S for
+    them, flies from vehicle_odometry and names both."""
+    quiet = ("/fmu/out/vehicle_attitude", "/fmu/out/vehicle_local_position")
+    link, _ = px4(silent=quiet)
+    assert link.silent == list(quiet)
+    assert link.sources is not None
+    assert link.sources.line() == "attitude: vehicle_odometry, rates: vehicle_odometry, position: vehicle_odometry"
+    warnings = link.request_telemetry(100.0, lambda timeout: None)
+    assert all(any(t in w and "sent no sample" in w for w in warnings) for t in quiet), warnings
 
 
 def test_no_px4_is_a_clear_error() -> None:
