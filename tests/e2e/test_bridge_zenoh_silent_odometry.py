@@ -33,7 +33,8 @@ def sitl() -> Iterator[Callable[..., SitlProcess]]:
 
     def start(port: int, *extra: str) -> SitlProcess:
         argv = ["autopilot", "--link", "zenoh", "--config", str(SIH), "--connect", f"tcp/127.0.0.1:{port}",
-                "--retry", "0.2", "--rate", f"{RATE:g}", "--lockstep", "--fault", "silent-odometry", *extra]  # fmt: skip
+                "--retry", "0.2", "--rate", f"{RATE:g}", "--lockstep", "--fault", "silent-odometry",
+                *extra]  # fmt: skip
         p = SitlProcess(argv)
         made.append(p)
         return p

@@ -27,9 +27,11 @@ __all__ = [
     "LOCAL_POSITION",
     "ODOMETRY",
     "POSE_TOPICS",
+    "SOURCE_WAIT_S",
     "Sources",
     "choose_sources",
     "silent_topics",
+    "source_warnings",
 ]
 
 ODOMETRY = "/fmu/out/vehicle_odometry"
@@ -41,6 +43,9 @@ POSE_TOPICS = (ATTITUDE, ANGULAR_VELOCITY, LOCAL_POSITION, ODOMETRY)
 DIFFERENCED = f"vehicle_attitude differenced (low-pass {DEFAULT_CUTOFF_HZ:g} Hz)"
 """The rates source when no topic carries body rates."""
 NONE = "none"
+SOURCE_WAIT_S = 1.0
+"""[s] how long a link waits after connecting for a first sample of each offered pose topic (PX4 sends them at
+122-244 Hz) before it names the silent ones."""
 
 
 def _short(topic: str) -> str:
@@ -79,3 +84,25 @@ def choose_sources(sending: Collection[str]) -> Sources:
 def silent_topics(offered: Iterable[str], sending: Collection[str]) -> list[str]:
     """The pose topics PX4 offers (declared a token for) that have not sent a sample."""
     return [t for t in POSE_TOPICS if t in offered and t not in sending]
+
+
+def source_warnings(
+    sources: Sources, silent: Iterable[str], angular_velocity_offered: bool, odometry_hz: float
+) -> list[str]:
+    """What to warn about the sources: each silent topic, differenced rates, rates without vehicle_angular_velocity."""
+    out = [
+        f"PX4 offers {t} but sent no sample within {SOURCE_WAIT_S:g} s of the connection (PX4 main over Zenoh leaves "
+        "vehicle_odometry silent when its zenoh module starts before the estimator); flying without it"
+        for t in silent
+    ]
+    if sources.rates == DIFFERENCED:
+        out.append(
+            f"no topic carries body rates: they are {DIFFERENCED}, a few ms behind a gyro; add "
+            "vehicle_angular_velocity to PX4's Zenoh topics (see docs/px4.md)"
+        )
+    elif not angular_velocity_offered:
+        out.append(
+            f"PX4 does not publish vehicle_angular_velocity: body rates come from vehicle_odometry ({odometry_hz:.0f} "
+            "Hz); see the README to add it"
+        )
+    return out

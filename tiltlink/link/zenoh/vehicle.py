@@ -39,13 +39,14 @@ from tiltlink.link.uorb_setpoints import OFFBOARD_CONTROL_MODE, UorbSetpoints, s
 from tiltlink.link.uorb_sources import (
     ANGULAR_VELOCITY,
     ATTITUDE,
-    DIFFERENCED,
     LOCAL_POSITION,
     ODOMETRY,
     POSE_TOPICS,
+    SOURCE_WAIT_S,
     Sources,
     choose_sources,
     silent_topics,
+    source_warnings,
 )
 from tiltlink.link.uorb_telemetry import NAV_STATE_NAMES, UorbTelemetry
 from tiltlink.link.vehicle import Commands, Tick
@@ -65,8 +66,7 @@ _COMMAND = _LAYOUTS["/fmu/in/vehicle_command"]
 REQUIRED_OUT = ("/fmu/out/vehicle_status", "/fmu/out/vehicle_command_ack")
 #: one of each group must be offered: the attitude and the position source (rates can be differenced)
 REQUIRED_ONE_OF = ((ATTITUDE, ODOMETRY), (LOCAL_POSITION, ODOMETRY))
-SOURCE_WAIT_S = 1.0
-"""[s] how long ``open`` waits for a first sample of each offered pose topic (PX4 sends them at 122-244 Hz)."""
+
 #: offboard_control_mode goes out with every set point up to this rate, then decimated to it [Hz] (PX4: > 2 Hz)
 OCM_RATE = 50.0
 _ATTACHMENT = struct.Struct("<qqB16s")
@@ -220,23 +220,10 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
 
     def request_telemetry(self, rate_hz: float, tick: Tick) -> list[str]:
         """Nothing to request (PX4 sends at its own rates); the warnings about the sources ``open`` found."""
-        out = [
-            f"PX4 offers {t} but sent no sample within {SOURCE_WAIT_S:g} s of the connection (PX4 main over Zenoh "
-            "leaves vehicle_odometry silent when its zenoh module starts before the estimator); flying without it"
-            for t in self.silent
-        ]
-        src = self.sources
-        if src is not None and src.rates == DIFFERENCED:
-            out.append(
-                f"no topic carries body rates: they are {DIFFERENCED}, a few ms behind a gyro; add "
-                "vehicle_angular_velocity to PX4's Zenoh topics (see docs/px4.md)"
-            )
-        elif src is not None and ANGULAR_VELOCITY not in self.endpoints:
-            out.append(
-                "PX4 does not publish vehicle_angular_velocity: body rates come from vehicle_odometry "
-                f"({self.meter.rate(ODOMETRY):.0f} Hz); see the README to add it"
-            )
-        return out
+        if self.sources is None:
+            return []
+        odometry_hz = self.meter.rate(ODOMETRY)
+        return source_warnings(self.sources, self.silent, ANGULAR_VELOCITY in self.endpoints, odometry_hz)
 
     # -- receiving (Zenoh threads: queue only) ----------------------------------------------------------------
     def _on_token(self, sample: zenoh.Sample) -> None:
