@@ -282,9 +282,11 @@ def test_an_offered_topic_that_never_sends_is_named_not_waited_on(px4: Any) -> N
     them, flies from vehicle_odometry and names both."""
     quiet = ("/fmu/out/vehicle_attitude", "/fmu/out/vehicle_local_position")
     link, _ = px4(silent=quiet)
-    assert link.silent == list(quiet)
-    assert link.sources is not None
-    assert link.sources.line() == "attitude: vehicle_odometry, rates: vehicle_odometry, position: vehicle_odometry"
+    assert link.watch.silent == list(quiet)
+    assert link.watch.sources is not None
+    assert (
+        link.watch.sources.line() == "attitude: vehicle_odometry, rates: vehicle_odometry, position: vehicle_odometry"
+    )
     warnings = link.request_telemetry(100.0, lambda timeout: None)
     assert all(any(t in w and "sent no sample" in w for w in warnings) for t in quiet), warnings
 

@@ -15,7 +15,7 @@ Where both send, the newer sample of the two is taken (PX4 fills both from the s
 
 from __future__ import annotations
 
-from collections.abc import Collection, Iterable
+from collections.abc import Collection, Iterable, Mapping
 from typing import NamedTuple
 
 from tiltlink.link.attitude_rates import DEFAULT_CUTOFF_HZ
@@ -25,11 +25,14 @@ __all__ = [
     "ATTITUDE",
     "DIFFERENCED",
     "LOCAL_POSITION",
+    "MIN_EVIDENCE",
     "ODOMETRY",
     "POSE_TOPICS",
     "SOURCE_WAIT_S",
+    "SourceWatch",
     "Sources",
     "choose_sources",
+    "judge_sources",
     "silent_topics",
     "source_warnings",
 ]
@@ -46,6 +49,9 @@ NONE = "none"
 SOURCE_WAIT_S = 1.0
 """[s] how long a link waits after connecting for a first sample of each offered pose topic (PX4 sends them at
 122-244 Hz) before it names the silent ones."""
+MIN_EVIDENCE = 25
+"""Samples another pose topic must have sent before a topic without any counts as silent (0.1 s of
+vehicle_attitude): a lockstep vehicle sends nothing until it is streamed to, which is no verdict on any topic."""
 
 
 def _short(topic: str) -> str:
@@ -86,6 +92,19 @@ def silent_topics(offered: Iterable[str], sending: Collection[str]) -> list[str]
     return [t for t in POSE_TOPICS if t in offered and t not in sending]
 
 
+def judge_sources(offered: Collection[str], counts: Mapping[str, int]) -> tuple[Sources, list[str]] | None:
+    """(sources, silent topics) from the samples ``counts`` of each topic since the connection, or None while
+    that cannot be told: no pose sample yet, or an offered topic without one while no other has sent
+    :data:`MIN_EVIDENCE`."""
+    sending = [t for t in POSE_TOPICS if t in offered and counts.get(t, 0) > 0]
+    if not sending:
+        return None
+    silent = silent_topics(offered, sending)
+    if silent and max(counts[t] for t in sending) < MIN_EVIDENCE:
+        return None
+    return choose_sources(sending), silent
+
+
 def source_warnings(
     sources: Sources, silent: Iterable[str], angular_velocity_offered: bool, odometry_hz: float
 ) -> list[str]:
@@ -106,3 +125,30 @@ def source_warnings(
             "Hz); see the README to add it"
         )
     return out
+
+
+class SourceWatch:
+    """The sources of one connection: judged (:func:`judge_sources`) from the sample counts once they tell."""
+
+    def __init__(self, offered: Iterable[str], angular_velocity_offered: bool) -> None:
+        self.offered = [t for t in POSE_TOPICS if t in set(offered)]
+        self.angular_velocity_offered = angular_velocity_offered
+        self.sources: Sources | None = None
+        """None until judged."""
+        self.silent: list[str] = []
+
+    def judge(self, counts: Mapping[str, int]) -> bool:
+        """Decide ``sources`` and ``silent`` if ``counts`` (samples per topic since the connection) tell; True
+        once decided."""
+        if self.sources is not None:
+            return True
+        judged = judge_sources(self.offered, counts) if self.offered else None
+        if judged is not None:
+            self.sources, self.silent = judged
+        return judged is not None
+
+    def warnings(self, odometry_hz: float) -> list[str]:
+        """:func:`source_warnings` once judged, else none."""
+        if self.sources is None:
+            return []
+        return source_warnings(self.sources, self.silent, self.angular_velocity_offered, odometry_hz)

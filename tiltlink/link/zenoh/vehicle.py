@@ -10,10 +10,9 @@ them on the bridge's thread. The vehicle is the PX4 whose ``vehicle_status.syste
 its samples' publisher GID (the attachment's last 16 bytes) is locked at ``open``; samples from any other GID
 are counted in ``ignored`` and dropped.
 
-The vehicle's state comes from whichever of PX4's pose topics send (``tiltlink.link.uorb_sources``): PX4 main may
-declare vehicle_odometry and never send it. After the lock ``open`` waits up to ``SOURCE_WAIT_S`` for a sample of
-every pose topic PX4 offers, says in its line which sources it uses, and ``request_telemetry`` names the offered
-ones that stayed silent (and differenced rates, when no topic carries rates) instead of waiting on them.
+The state comes from whichever of PX4's pose topics send (``tiltlink.link.uorb_sources``; PX4 main may declare
+vehicle_odometry and never send it): ``open`` waits up to ``SOURCE_WAIT_S`` for each, says the sources, and
+``request_telemetry`` names the silent ones (``status_texts`` both, when only the flight's samples tell).
 """
 
 from __future__ import annotations
@@ -43,10 +42,8 @@ from tiltlink.link.uorb_sources import (
     ODOMETRY,
     POSE_TOPICS,
     SOURCE_WAIT_S,
-    Sources,
+    SourceWatch,
     choose_sources,
-    silent_topics,
-    source_warnings,
 )
 from tiltlink.link.uorb_telemetry import NAV_STATE_NAMES, UorbTelemetry
 from tiltlink.link.vehicle import Commands, Tick
@@ -136,8 +133,7 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
         self._failsafe_said = False
         self._codecs = {t.name: t.layout for t in _OUT_TOPICS}
         self._gid_out = bytes((0x74, 0x6C, SOURCE_SYSTEM)) + bytes(13)  # ours, in our attachments
-        self.sources: Sources | None = None  # where the state comes from (None: no pose sample yet at open)
-        self.silent: list[str] = []  # pose topics PX4 offers that sent nothing within SOURCE_WAIT_S of the lock
+        self.watch = SourceWatch((), False)  # the sources of the state (judged at open, or once samples tell)
 
     # -- connection ----------------------------------------------------------------------------------------
     def open(self, timeout: float) -> str:
@@ -183,19 +179,17 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
         return f"vehicle_status from system {self.target_system} (PX4 zid {zid}) on {where}; {said}"
 
     def _await_sources(self, wait: float) -> str:
-        """Poll up to ``wait`` [s] until every offered pose topic has sent; choose the sources from what did.
-        Returns what to say: the sources, or that none sent yet (a lockstep SITL waits for our set points)."""
-        offered = [t for t in POSE_TOPICS if t in self.endpoints]
-        counts = self.meter.counts
+        """Poll up to ``wait`` [s] until every offered pose topic has sent, then judge the sources. Returns what
+        to say: the sources, or that they are not known yet (a lockstep vehicle sends only once streamed to;
+        ``status_texts`` says them when they are)."""
+        watch = self.watch = SourceWatch(self.endpoints, ANGULAR_VELOCITY in self.endpoints)
+        counts = self.meter.counts  # since the lock: before it only vehicle_status is taken
         end = time.monotonic() + wait
-        while any(t not in counts for t in offered) and time.monotonic() < end:
+        while any(t not in counts for t in watch.offered) and time.monotonic() < end:
             self.poll(0.01)
-        sending = [t for t in offered if t in counts]
-        if not sending:
-            return f"no pose sample yet within {wait:g} s (sources chosen when they come)"
-        self.silent = silent_topics(offered, sending)
-        self.sources = choose_sources(sending)
-        return f"telemetry sources: {self.sources.line()}"
+        if not watch.judge(counts) or watch.sources is None:
+            return f"telemetry sources not known yet (too few pose samples within {wait:g} s)"
+        return f"telemetry sources: {watch.sources.line()}"
 
     def close(self) -> None:
         for sub in self._subs:
@@ -220,10 +214,7 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
 
     def request_telemetry(self, rate_hz: float, tick: Tick) -> list[str]:
         """Nothing to request (PX4 sends at its own rates); the warnings about the sources ``open`` found."""
-        if self.sources is None:
-            return []
-        odometry_hz = self.meter.rate(ODOMETRY)
-        return source_warnings(self.sources, self.silent, ANGULAR_VELOCITY in self.endpoints, odometry_hz)
+        return self.watch.warnings(self.meter.rate(ODOMETRY))
 
     # -- receiving (Zenoh threads: queue only) ----------------------------------------------------------------
     def _on_token(self, sample: zenoh.Sample) -> None:
@@ -333,6 +324,10 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
         return f"nav_state {st.nav_state} {name}" + (", failsafe" if st.failsafe else "")
 
     def status_texts(self) -> Sequence[tuple[str, str]]:
+        watch = self.watch
+        if watch.sources is None and watch.judge(self.meter.counts) and watch.sources is not None:
+            self._texts.append(("INFO", f"PX4's pose topics are sending; telemetry sources: {watch.sources.line()}"))
+            self._texts.extend(("WARN", text) for text in watch.warnings(self.meter.rate(ODOMETRY)))
         if not self._texts:
             return ()
         out, self._texts = self._texts, []

@@ -1,5 +1,6 @@
-"""Body rates differenced from attitude samples (tiltlink.link.attitude_rates) and the choice of PX4's pose topics
-(tiltlink.link.uorb_sources), checked against rotations known in closed form."""
+"""The vehicle state's sources over PX4's uORB bridges: body rates differenced from attitude samples
+(tiltlink.link.attitude_rates, checked against rotations known in closed form) and the choice of PX4's pose topics
+(tiltlink.link.uorb_sources)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import math
 import pytest
 
 from tiltlink.link.attitude_rates import DifferencedRates, rates_between
-from tiltlink.link.uorb_sources import DIFFERENCED, choose_sources, silent_topics
+from tiltlink.link.uorb_sources import DIFFERENCED, MIN_EVIDENCE, SourceWatch, choose_sources, silent_topics
 from tiltlink.link.uorb_telemetry import UorbTelemetry
 from tiltlink.wire.frames import Quat, Vec3
 from tiltlink.wire.uorb import layout
@@ -92,6 +93,20 @@ def test_sources_by_priority_and_silent_topics_named() -> None:
     )
     assert not choose_sources({AV}).complete
     assert silent_topics([ODO, ATT, LP, "/fmu/out/vehicle_status"], {ATT, LP}) == [ODO]
+
+
+def test_a_topic_is_silent_only_once_another_has_sent_enough() -> None:
+    """A lockstep vehicle sends one burst, then waits to be streamed to: one sample each is no verdict; once
+    vehicle_attitude has sent MIN_EVIDENCE samples and vehicle_odometry none, odometry is silent."""
+    watch = SourceWatch([ODO, ATT, LP, "/fmu/out/vehicle_status"], angular_velocity_offered=False)
+    assert not watch.judge({ATT: 1, LP: 1}) and watch.sources is None and watch.warnings(0.0) == []
+    assert watch.judge({ATT: MIN_EVIDENCE, LP: 12})
+    assert watch.silent == [ODO] and watch.sources is not None and watch.sources.rates == DIFFERENCED
+    warnings = watch.warnings(0.0)
+    assert ODO in warnings[0] and "sent no sample" in warnings[0] and "differenced" in warnings[1]
+    every = SourceWatch([ODO, ATT, LP], angular_velocity_offered=False)
+    assert every.judge({ODO: 1, ATT: 1, LP: 1}) and every.silent == []  # all sent: decided at once
+    assert "vehicle_angular_velocity" in every.warnings(122.0)[0]
 
 
 def _attitude(t: float, q: Quat, reset: int = 0) -> tuple:
