@@ -110,7 +110,7 @@ def source_warnings(
 ) -> list[str]:
     """What to warn about the sources: each silent topic, differenced rates, rates without vehicle_angular_velocity."""
     out = [
-        f"PX4 offers {t} but sent no sample within {SOURCE_WAIT_S:g} s of the connection (PX4 main over Zenoh leaves "
+        f"PX4 offers {t} but sent no sample while its other pose topics did (PX4 main over Zenoh leaves "
         "vehicle_odometry silent when its zenoh module starts before the estimator); flying without it"
         for t in silent
     ]

@@ -66,6 +66,7 @@ REQUIRED_ONE_OF = ((ATTITUDE, ODOMETRY), (LOCAL_POSITION, ODOMETRY))
 
 #: offboard_control_mode goes out with every set point up to this rate, then decimated to it [Hz] (PX4: > 2 Hz)
 OCM_RATE = 50.0
+QUIET_S = 0.25  # [s] no pose sample for this long while waiting for the sources: the vehicle waits for us
 _ATTACHMENT = struct.Struct("<qqB16s")
 
 
@@ -184,11 +185,16 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
         ``status_texts`` says them when they are)."""
         watch = self.watch = SourceWatch(self.endpoints, ANGULAR_VELOCITY in self.endpoints)
         counts = self.meter.counts  # since the lock: before it only vehicle_status is taken
-        end = time.monotonic() + wait
-        while any(t not in counts for t in watch.offered) and time.monotonic() < end:
+        now = last = time.monotonic()
+        end, seen = now + wait, 0
+        # until all sent, the wait is over, or no pose sample for QUIET_S (a lockstep clock waiting for us)
+        while any(t not in counts for t in watch.offered) and now < end and now - last < QUIET_S:
             self.poll(0.01)
+            now, n = time.monotonic(), sum(counts.get(t, 0) for t in watch.offered)
+            if n > seen:
+                last, seen = now, n
         if not watch.judge(counts) or watch.sources is None:
-            return f"telemetry sources not known yet (too few pose samples within {wait:g} s)"
+            return "telemetry sources not known yet (too few pose samples so far)"
         return f"telemetry sources: {watch.sources.line()}"
 
     def close(self) -> None:
