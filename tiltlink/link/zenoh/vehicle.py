@@ -9,6 +9,10 @@ Samples arrive on Zenoh's threads: the callbacks only queue ``(topic, payload, a
 them on the bridge's thread. The vehicle is the PX4 whose ``vehicle_status.system_id`` is ``target_system``:
 its samples' publisher GID (the attachment's last 16 bytes) is locked at ``open``; samples from any other GID
 are counted in ``ignored`` and dropped.
+
+The state comes from whichever of PX4's pose topics send (``tiltlink.link.uorb_sources``; PX4 main may declare
+vehicle_odometry and never send it): ``open`` waits up to ``SOURCE_WAIT_S`` for each, says the sources, and
+``request_telemetry`` names the silent ones (``status_texts`` both, when only the flight's samples tell).
 """
 
 from __future__ import annotations
@@ -33,6 +37,16 @@ from tiltlink.link.setpoint_pacing import SPACING, NewestOnly
 from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.uorb_commands import SOURCE_SYSTEM, CommandFields, UorbCommandChannel
 from tiltlink.link.uorb_setpoints import OFFBOARD_CONTROL_MODE, UorbSetpoints, setpoint_topics
+from tiltlink.link.uorb_sources import (
+    ANGULAR_VELOCITY,
+    ATTITUDE,
+    LOCAL_POSITION,
+    ODOMETRY,
+    POSE_TOPICS,
+    SOURCE_WAIT_S,
+    SourceWatch,
+    choose_sources,
+)
 from tiltlink.link.uorb_telemetry import NAV_STATE_NAMES, UorbTelemetry
 from tiltlink.link.vehicle import Commands, Tick
 from tiltlink.link.wire_tap import TapRecording, WireTap
@@ -41,15 +55,20 @@ from tiltlink.px4.units import allocator_units
 from tiltlink.wire.cdr import CDR_LE_HEADER, CdrError, Layout
 from tiltlink.wire.record import WireRecord
 from tiltlink.wire.uorb import values
+from tiltlink.wire.uorb.topics import TELEMETRY_TOPICS
 from tiltlink.wire.zenoh_names import ZENOH_TOPICS, Endpoint, parse_token, ros_type, token_key
 
 _LAYOUTS: dict[str, Layout] = {name: t.layout for name, t in ZENOH_TOPICS.items()}
-_OUT_TOPICS = tuple(t for t in ZENOH_TOPICS.values() if t.direction == "out")
+_OUT_TOPICS = tuple(ZENOH_TOPICS[t.name] for t in TELEMETRY_TOPICS)  # what UorbTelemetry reads: subscribed
 _COMMAND = _LAYOUTS["/fmu/in/vehicle_command"]
 
-REQUIRED_OUT = ("/fmu/out/vehicle_odometry", "/fmu/out/vehicle_status", "/fmu/out/vehicle_command_ack")
+REQUIRED_OUT = ("/fmu/out/vehicle_status", "/fmu/out/vehicle_command_ack")
+#: one of each group must be offered: the attitude and the position source (rates can be differenced)
+REQUIRED_ONE_OF = ((ATTITUDE, ODOMETRY), (LOCAL_POSITION, ODOMETRY))
+
 #: offboard_control_mode goes out with every set point up to this rate, then decimated to it [Hz] (PX4: > 2 Hz)
 OCM_RATE = 50.0
+QUIET_S = 0.25  # [s] no pose sample for this long while waiting for the sources: the vehicle waits for us
 _ATTACHMENT = struct.Struct("<qqB16s")
 
 
@@ -60,8 +79,9 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
     simulator = False
     lockstep_clock = True  # every telemetry sample's timestamp_sample is the step time in a lockstep SITL
     telemetry_needed = (
-        "The bridge needs /fmu/out/vehicle_odometry from PX4's Zenoh bridge (is PX4's zenoh module running with "
-        "ZENOH_ENABLE=1 and connected to this router?)."
+        "The bridge needs /fmu/out/vehicle_attitude or vehicle_odometry, and vehicle_local_position or "
+        "vehicle_odometry, from PX4's Zenoh bridge (is PX4's zenoh module running with ZENOH_ENABLE=1 and "
+        "connected to this router?)."
     )
 
     def __init__(
@@ -117,6 +137,7 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
         self._failsafe_said = False
         self._codecs = {t.name: t.layout for t in _OUT_TOPICS}
         self._gid_out = bytes((0x74, 0x6C, SOURCE_SYSTEM)) + bytes(13)  # ours, in our attachments
+        self.watch = SourceWatch((), False)  # the sources of the state (judged at open, or once samples tell)
 
     # -- connection ----------------------------------------------------------------------------------------
     def open(self, timeout: float) -> str:
@@ -136,7 +157,9 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
         while True:
             self.poll(0.01)
             st = self.telemetry.status
-            missing = [t for t in needed if t not in self.endpoints]
+            missing = [t for t in needed if t not in self.endpoints] + [
+                " or ".join(group) for group in REQUIRED_ONE_OF if not any(t in self.endpoints for t in group)
+            ]
             if not missing and st.system_id == self.target_system and self.gid is not None:
                 break
             if time.monotonic() >= deadline:
@@ -156,7 +179,26 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
         for topic in ("/fmu/in/offboard_control_mode", "/fmu/in/vehicle_command", *self.setpoints.topics):
             self._pubs[topic] = s.declare_publisher(self.endpoints[topic].key, **SETPOINT_QOS)
         zid = self.endpoints["/fmu/out/vehicle_status"].zid
-        return f"vehicle_status from system {self.target_system} (PX4 zid {zid}) on {where}"
+        said = self._await_sources(max(0.0, min(SOURCE_WAIT_S, deadline - time.monotonic())))
+        return f"vehicle_status from system {self.target_system} (PX4 zid {zid}) on {where}; {said}"
+
+    def _await_sources(self, wait: float) -> str:
+        """Poll up to ``wait`` [s] until every offered pose topic has sent, then judge the sources. Returns what
+        to say: the sources, or that they are not known yet (a lockstep vehicle sends only once streamed to;
+        ``status_texts`` says them when they are)."""
+        watch = self.watch = SourceWatch(self.endpoints, ANGULAR_VELOCITY in self.endpoints)
+        counts = self.meter.counts  # since the lock: before it only vehicle_status is taken
+        now = last = time.monotonic()
+        end, seen = now + wait, 0
+        # until all sent, the wait is over, or no pose sample for QUIET_S (a lockstep clock waiting for us)
+        while any(t not in counts for t in watch.offered) and now < end and now - last < QUIET_S:
+            self.poll(0.01)
+            now, n = time.monotonic(), sum(counts.get(t, 0) for t in watch.offered)
+            if n > seen:
+                last, seen = now, n
+        if not watch.judge(counts) or watch.sources is None:
+            return "telemetry sources not known yet (too few pose samples so far)"
+        return f"telemetry sources: {watch.sources.line()}"
 
     def close(self) -> None:
         for sub in self._subs:
@@ -180,12 +222,8 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
             self.session = None
 
     def request_telemetry(self, rate_hz: float, tick: Tick) -> list[str]:
-        if "/fmu/out/vehicle_angular_velocity" not in self.endpoints:
-            return [
-                "PX4 does not publish vehicle_angular_velocity: body rates come from vehicle_odometry "
-                f"({self.meter.rate('/fmu/out/vehicle_odometry'):.0f} Hz); see the README to add it"
-            ]
-        return []
+        """Nothing to request (PX4 sends at its own rates); the warnings about the sources ``open`` found."""
+        return self.watch.warnings(self.meter.rate(ODOMETRY))
 
     # -- receiving (Zenoh threads: queue only) ----------------------------------------------------------------
     def _on_token(self, sample: zenoh.Sample) -> None:
@@ -236,10 +274,13 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
                 elif gid != self.gid:
                     self.ignored += 1  # another PX4 on the domain
                     continue
+            codec = self._codecs.get(topic)
+            if codec is None:
+                continue  # a topic the link does not read (fed by a tool or test)
             try:
                 if payload[:2] != CDR_LE_HEADER[:2]:
                     raise CdrError(f"{topic}: encapsulation {payload[:2].hex()} is not CDR little endian (0001)")
-                ours = tel.take(topic, self._codecs[topic], payload, now, self.target_system, offset=4)
+                ours = tel.take(topic, codec, payload, now, self.target_system, offset=4)
             except CdrError:
                 self.bad += 1
                 continue
@@ -303,6 +344,10 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
         return f"nav_state {st.nav_state} {name}" + (", failsafe" if st.failsafe else "")
 
     def status_texts(self) -> Sequence[tuple[str, str]]:
+        watch = self.watch
+        if watch.sources is None and watch.judge(self.meter.counts) and watch.sources is not None:
+            self._texts.append(("INFO", f"PX4's pose topics are sending; telemetry sources: {watch.sources.line()}"))
+            self._texts.extend(("WARN", text) for text in watch.warnings(self.meter.rate(ODOMETRY)))
         if not self._texts:
             return ()
         out, self._texts = self._texts, []
@@ -363,12 +408,17 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
 
     def rates_report(self, requested_hz: float) -> str:
         wall = self.meter.rates(min_count=2)
-        used = [t for t in ("/fmu/out/vehicle_odometry", "/fmu/out/vehicle_attitude") if t in wall]
+        used = [t for t in POSE_TOPICS if t in wall]
         got = ", ".join(f"{t.rsplit('/', 1)[1]} {wall[t]:g} Hz" for t in used) or "nothing"
         fr = self.telemetry.flight_rates()
+        tel = self.telemetry
+        differenced = (
+            f"; {tel.n_differenced} of {tel.n_att} attitude samples with differenced rates" if tel.n_differenced else ""
+        )
         return (
             f"telemetry (PX4's own rates over Zenoh; {requested_hz:g} Hz control): {got} wall clock; attitude "
-            f"{fr['attitude']:g} Hz, position {fr['position']:g} Hz of PX4's clock"
+            f"{fr['attitude']:g} Hz, position {fr['position']:g} Hz of PX4's clock; sources: "
+            f"{choose_sources(used).line()}{differenced}"
         )
 
     # -- recording -----------------------------------------------------------------------------------------
