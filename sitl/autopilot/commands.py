@@ -28,7 +28,7 @@ from sitl.autopilot.common import (
     vec_ned,
 )
 from sitl.autopilot.streams import Telemetry
-from sitl.dynamics import Vehicle
+from sitl.dynamics import State, Vehicle
 from sitl.px4 import modes as pm
 from sitl.px4.control import RateControl, yaw_of
 from sitl.px4.navigator import Navigator
@@ -55,6 +55,11 @@ class CommandTarget(Protocol):
     navigator: Navigator
     telemetry: Telemetry
     counters: dict[str, int]
+
+    @property
+    def estimate(self) -> State:
+        """The state PX4's estimator reports (the navigator plans from it)."""
+        ...
 
     def ack(self, msg: CommandMessage, command: int, result: int) -> None:
         """COMMAND_ACK to the sender of ``msg``."""
@@ -119,7 +124,7 @@ def _nav_takeoff(ap: CommandTarget, msg: CommandMessage, cmd: int, p: list[float
     result = ap.commander.set_mode(pm.AUTO_TAKEOFF, ap.t)
     ap.ack(msg, cmd, result)
     if again and result == pm.ACCEPTED:  # a new takeoff while taking off: plan it from here
-        st = ap.vehicle.state
+        st = ap.estimate
         ap.navigator.enter(pm.AUTO_TAKEOFF, vec_ned(st.p), vec_ned(st.v), yaw_of(quat_ned(st.q)))
 
 

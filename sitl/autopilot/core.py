@@ -24,12 +24,14 @@ from sitl.autopilot.param_protocol import PARAM_MESSAGES, handle_param_message
 from sitl.autopilot.streams import Telemetry
 from sitl.autopilot.tuning import apply_params
 from sitl.config import VehicleParams
-from sitl.dynamics import Vehicle, thrust_from_command
+from sitl.dynamics import State, Vehicle, thrust_from_command
+from sitl.estimator import Estimator, EstimatorParams
 from sitl.px4 import modes as pm
 from sitl.px4.control import AttitudeControl, RateControl, scaled_rate_gains, yaw_of
 from sitl.px4.mixer import Px4Mixer, command_from_relative_thrust
 from sitl.px4.navigator import Navigator
 from sitl.px4.position import MPCParams, PositionControl, TrajectorySetpoint
+from sitl.truth_log import TruthLog
 from tiltlink.wire.mavlink import mavlink
 
 __all__ = ["AutopilotCore"]
@@ -44,6 +46,11 @@ class AutopilotCore:
     """Commander + controllers + vehicle + telemetry, driven by decoded MAVLink messages and time steps.
 
     ``mav`` is a pymavlink ``MAVLink`` encoder (srcSystem 1, srcComponent 1) whose file sends to the peer.
+
+    The vehicle (the plant) moves on the true state; PX4's controllers, modes, land detector and telemetry read
+    :attr:`estimate`, the state PX4's estimator reports: the truth until :meth:`use_estimator` gives it an
+    estimator's errors (sitl.estimator; the command line does by default). ``truth_log`` (sitl.truth_log), when
+    set, records the truth and the estimate as the physics steps.
     """
 
     def __init__(
@@ -111,6 +118,27 @@ class AutopilotCore:
         self.u_rel = np.zeros(n)
         self.collective = 0.0
         """The normalized collective thrust [0, 1] PX4's controllers last commanded (vehicle_thrust_setpoint)."""
+        self.estimator: Estimator | None = None
+        """PX4's estimator errors (None: the true state is reported)."""
+        self.truth_log: TruthLog | None = None
+        self._estimate = self.vehicle.state
+        self._estimate_of: tuple[float, ...] | None = self.vehicle.values
+
+    # -- the state estimate ---------------------------------------------------------------------------------
+    def use_estimator(self, params: EstimatorParams | None, seed: int = 0) -> None:
+        """Report the truth with the errors of an estimator of ``params`` seeded with ``seed`` (None: the truth)."""
+        self.estimator = None if params is None else Estimator(params, seed)
+        self._estimate_of = None
+
+    @property
+    def estimate(self) -> State:
+        """The state PX4's estimator reports now, in the paper's frames (computed once per physics step)."""
+        values = self.vehicle.values
+        if values is not self._estimate_of:
+            truth = self.vehicle.state
+            self._estimate = truth if self.estimator is None else self.estimator.estimate(truth)
+            self._estimate_of = values
+        return self._estimate
 
     # -- helpers ------------------------------------------------------------------------------------------
     def count(self, kind: str, detail: str = "") -> None:
@@ -253,7 +281,7 @@ class AutopilotCore:
         self.commander.setpoint(self.t)
 
     def _on_position_target(self, msg: mavlink.MAVLink_set_position_target_local_ned_message) -> None:
-        sp = decode_local_ned(msg, quat_ned(self.vehicle.state.q))
+        sp = decode_local_ned(msg, quat_ned(self.estimate.q))
         if isinstance(sp, str):
             self.refuse(sp)
             return
@@ -294,7 +322,7 @@ class AutopilotCore:
         veh = self.vehicle
         cm = self.commander
         cm.update(self.t, self.landed())
-        st = veh.state
+        st = self.estimate  # PX4's controllers fly on the estimator's output
         q = quat_ned(st.q)
         w = vec_ned(st.w)
         p = vec_ned(st.p)
@@ -310,6 +338,12 @@ class AutopilotCore:
         self.rotor_thrust = thrusts
         veh.advance(thrusts, self.dt)
         self.t += self.dt
+        if self.estimator is not None:
+            self.estimator.step(self.dt)
+            self._estimate_of = None
+        log = self.truth_log
+        if log is not None and log.due(self.t):
+            log.write(self.t, veh.state, self.estimate)
         self.publish_due()
 
     def armed_thrusts(self, p: np.ndarray, v: np.ndarray, q: np.ndarray, w: np.ndarray, landed: bool) -> np.ndarray:

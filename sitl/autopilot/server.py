@@ -20,6 +20,7 @@ from types import FrameType
 from sitl.autopilot.common import COMPID, SYSID
 from sitl.autopilot.config import PROFILES, load_vehicle_with_autopilot, with_overrides
 from sitl.autopilot.core import AutopilotCore
+from sitl.autopilot.estimation import add_estimator_arguments, attach_estimator
 from sitl.px4 import modes as pm
 from sitl.px4.land_detector import LAND_DETECTORS
 from sitl.xrce.entities import PX4_VERSIONS as XRCE_VERSIONS
@@ -104,6 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ap.add_argument("--max-sim-time", type=float, default=0.0, help="exit after this much simulated time [s]")
     ap.add_argument("--max-wall", type=float, default=0.0, help="exit after this many wall seconds (0: never)")
+    add_estimator_arguments(ap)
     z = ap.add_argument_group("Zenoh (--link zenoh: PX4's zenoh module, a client of a Zenoh router)")
     z.add_argument(
         "--link", choices=("mavlink", "zenoh", "xrce"), default="mavlink", help="offboard link (default mavlink)"
@@ -209,6 +211,15 @@ def main(argv: list[str]) -> int:
     if not (args.rate > 0 and math.isfinite(args.rate)):
         print("sitl autopilot: --rate must be > 0", file=sys.stderr)
         return 2
+    if not (args.truth_rate > 0 and math.isfinite(args.truth_rate)):
+        print("sitl autopilot: --truth-rate must be > 0", file=sys.stderr)
+        return 2
+    if args.truth_log is not None:
+        try:
+            open(args.truth_log, "w").close()  # fail here, before any link, if it cannot be written
+        except OSError as exc:
+            print(f"sitl autopilot: cannot write --truth-log {args.truth_log}: {exc.strerror or exc}", file=sys.stderr)
+            return 2
     problem = _zenoh_args_error(args)
     if problem:
         print(f"sitl autopilot: {problem}", file=sys.stderr)
@@ -248,6 +259,7 @@ def main(argv: list[str]) -> int:
     parser = mavlink.MAVLink(None, srcSystem=0, srcComponent=0)
     parser.robust_parsing = True
     core = AutopilotCore(params, mav, args.profile, config, args.rate)
+    truth_log = attach_estimator(core, args)
     stop = _StopFlag()
 
     def _stop(_signum: int, _frame: FrameType | None) -> None:
@@ -273,6 +285,8 @@ def main(argv: list[str]) -> int:
             _run_realtime(sock, parser, core, out, state, stop, args.max_sim_time)
     finally:
         sock.close()
+        if truth_log is not None:
+            truth_log.close()
         if core.counters:
             summary = ", ".join(f"{k}: {v}" for k, v in sorted(core.counters.items()))
             print(f"sitl autopilot: counted {summary}", file=sys.stderr, flush=True)

@@ -30,7 +30,7 @@ from sitl.autopilot.common import (
     vec_ned,
 )
 from sitl.config import VehicleParams
-from sitl.dynamics import Vehicle
+from sitl.dynamics import State, Vehicle
 from sitl.px4 import modes as pm
 from sitl.px4.control import euler_of, yaw_of
 from sitl.sensors import MAG_FIELD_NED_GAUSS, baro_from_altitude, rotate_to_body
@@ -91,6 +91,11 @@ class TelemetrySource(Protocol):
     commander: pm.Commander
     u_rel: np.ndarray
     """Relative rotor thrusts [0..1] of the last step (the throttle, the battery load)."""
+
+    @property
+    def estimate(self) -> State:
+        """The state PX4's estimator reports (every stream but the sensors' HIGHRES_IMU reads it)."""
+        ...
 
     def landed_state(self) -> int:
         """MAV_LANDED_STATE."""
@@ -185,7 +190,7 @@ class Telemetry:
         src = self.source
         t_ms = int(src.t * 1000.0) & 0xFFFFFFFF
         t_us = int(src.t * 1e6)
-        st = src.vehicle.state
+        st = src.estimate
         q = quat_ned(st.q)
         w = vec_ned(st.w)
         if mid == ATTITUDE:
@@ -203,10 +208,11 @@ class Telemetry:
                 t_us, 1, 1, p[0], p[1], p[2], list(q), v[0], v[1], v[2], w[0], w[1], w[2], nan21, nan21, 0, 2, 100
             )
         elif mid == HIGHRES_IMU:
-            sf, gyro = src.vehicle.imu()
+            sf, gyro = src.vehicle.imu()  # the sensors: the true state, the IMU model's noise
             a, g = vec_ned(sf), vec_ned(gyro)
-            mag = rotate_to_body(q, MAG_FIELD_NED_GAUSS)
-            alt = src.params.sim.home_alt_m + float(st.p[2])
+            truth = src.vehicle.values
+            mag = rotate_to_body(quat_ned(np.array(truth[6:10])), MAG_FIELD_NED_GAUSS)
+            alt = src.params.sim.home_alt_m + truth[2]
             pressure, temperature = baro_from_altitude(alt)
             mav.highres_imu_send(
                 t_us, a[0], a[1], a[2], g[0], g[1], g[2], mag[0], mag[1], mag[2], pressure, 0.0, alt, temperature, 63, 0
@@ -243,7 +249,7 @@ class Telemetry:
             mav.home_position_send(round(lat0 * 1e7), round(lon0 * 1e7), round(alt0 * 1000.0), 0.0, 0.0, 0.0,
                                    [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, t_us)  # fmt: skip
             return
-        st = src.vehicle.state
+        st = src.estimate
         p, v = vec_ned(st.p), vec_ned(st.v)
         lat, lon, alt = geodetic_from_local_ned(float(p[0]), float(p[1]), float(p[2]), lat0, lon0, alt0)
         ground = math.hypot(float(v[0]), float(v[1]))

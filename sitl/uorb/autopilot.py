@@ -271,7 +271,7 @@ class UorbAutopilot(AutopilotCore):
         if self.land_detector is None:
             return
         cm = self.commander
-        st = self.vehicle.state
+        st = self.estimate  # PX4's land detector reads the estimator's velocities and rates
         v = vec_ned(st.v)
         offboard = cm.mode == pm.OFFBOARD and not cm.offboard_lost(self.t) and self.sp_kind is not None
         landing = cm.mode == pm.AUTO_LAND or (cm.mode == pm.AUTO_RTL and self.navigator.rtl_landing)

@@ -27,7 +27,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from sitl.autopilot.common import quat_ned, vec_ned
-from sitl.dynamics import Vehicle
+from sitl.dynamics import State, Vehicle
 from sitl.px4 import modes as pm
 from sitl.px4.land_detector import LandState
 from tiltlink.wire.uorb import values
@@ -93,6 +93,10 @@ class StatusSource(Protocol):
     vehicle: Vehicle
     commander: pm.Commander
     sysid: int
+
+    @property
+    def estimate(self) -> State:
+        """The state PX4's estimator reports (what vehicle_odometry, _attitude and _local_position carry)."""
 
     @property
     def land(self) -> LandState:
@@ -180,7 +184,7 @@ class UorbTelemetry:
         return round(self.source.t * 1e6)
 
     def odometry_fields(self) -> dict[str, Any]:
-        st = self.source.vehicle.state
+        st = self.source.estimate
         t_us = self._stamp()
         return {
             "timestamp": t_us,
@@ -200,13 +204,13 @@ class UorbTelemetry:
 
     def attitude_fields(self) -> dict[str, Any]:
         t_us = self._stamp()
-        q = quat_ned(self.source.vehicle.state.q)
+        q = quat_ned(self.source.estimate.q)
         return {"timestamp": t_us, "timestamp_sample": t_us, "q": tuple(q), "delta_q_reset": (0.0,) * 4,
                 "quat_reset_counter": 0}  # fmt: skip
 
     def angular_velocity_fields(self) -> dict[str, Any]:
         t = self.source.t
-        w = vec_ned(self.source.vehicle.state.w)
+        w = vec_ned(self.source.estimate.w)
         last = self._last_w
         deriv = (w - last[1]) / (t - last[0]) if last is not None and t > last[0] else np.zeros(3)
         self._last_w = (t, w)
@@ -217,7 +221,7 @@ class UorbTelemetry:
         """vehicle_local_position as EKF2 fills it on SIH: all valid, the origin at the start point; the
         distance to the ground valid only with a distance sensor (``source.dist_bottom``)."""
         src = self.source
-        st = src.vehicle.state
+        st = src.estimate
         t_us = self._stamp()
         p, v = vec_ned(st.p), vec_ned(st.v)
         q = quat_ned(st.q)

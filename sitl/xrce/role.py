@@ -27,6 +27,7 @@ from types import FrameType
 from typing import Any
 
 from sitl.autopilot.config import AutopilotConfig
+from sitl.autopilot.estimation import attach_estimator
 from sitl.config import VehicleParams
 from sitl.uorb.autopilot import UorbAutopilot
 from sitl.uorb.telemetry import XRCE_RATES
@@ -60,6 +61,7 @@ class XrceRole:
             land_detector=args.land_detector or "px4", distance_sensor=args.distance_sensor,
         )  # fmt: skip
         self.core.uorb_telemetry.per_step = args.lockstep
+        self.truth_log = attach_estimator(self.core, args)
         entities = plan(args.px4_version, args.instance, args.namespace)
         self.client = XrceClient(entities, self.on_sample, client_key=args.instance + 1,
                                  seq_start=args.xrce_seq_start, report=_err)  # fmt: skip
@@ -204,6 +206,8 @@ def run(args: argparse.Namespace, params: VehicleParams, config: AutopilotConfig
             role.run_realtime()
     finally:
         role.close()
+        if role.truth_log is not None:
+            role.truth_log.close()
         counters = {**role.core.counters, **role.client.counters}
         if role.send_errors:
             counters["datagrams not sent"] = role.send_errors

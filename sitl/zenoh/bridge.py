@@ -25,6 +25,7 @@ from types import FrameType
 from typing import Any
 
 from sitl.autopilot.config import AutopilotConfig
+from sitl.autopilot.estimation import attach_estimator
 from sitl.config import VehicleParams
 from sitl.zenoh.autopilot import ZenohAutopilot
 from sitl.zenoh.session import ZenohSession, locator_port
@@ -58,6 +59,7 @@ class Role:
                                    land_detector=args.land_detector or "contact",
                                    distance_sensor=args.distance_sensor)  # fmt: skip
         self.core.zenoh_telemetry.per_step = args.lockstep
+        self.truth_log = attach_estimator(self.core, args)
         self.last_status_wall = 0.0
         self.next_command_wall = 0.0
         self.next_check_wall = 0.0
@@ -202,6 +204,8 @@ def run(args: argparse.Namespace, params: VehicleParams, config: AutopilotConfig
             role.run_realtime()
     finally:
         role.session.close()
+        if role.truth_log is not None:
+            role.truth_log.close()
         counters = dict(role.core.counters)
         if role.session.put_errors:
             counters["samples not sent (no router)"] = role.session.put_errors
