@@ -34,7 +34,8 @@ Modules: ``config`` (profiles, the ``[sim.autopilot]`` tunables), ``core`` (:cla
 commander, controllers, setpoints; no sockets), ``commands`` (COMMAND_LONG/INT, a table of handlers),
 ``streams`` (telemetry and its rates), ``battery`` (the simulated pack), ``params`` (the parameter table and
 its encoding), ``param_defaults`` (the table from the vehicle file), ``param_protocol`` (PARAM_*), ``tuning``
-(what a parameter does to the running autopilot), ``ground`` (FTP, missions, chunked STATUSTEXT), ``server``
+(what a parameter does to the running autopilot), ``ground`` (FTP, missions, chunked STATUSTEXT),
+``estimation`` (``--estimator``, ``--seed``, ``--truth-log``: sitl.estimator and sitl.truth_log), ``server``
 (the UDP socket, the run loops, the command line) and ``common`` (ids and checks they share). The commander's
 state machine and the controllers are in sitl.px4.
 """
