@@ -84,7 +84,7 @@ def test_motors_without_the_thrust_hint_are_disarmed_in_the_air(px4: Any) -> Non
 
 def test_garbage_and_a_second_client_during_a_flight_are_counted(px4: Any) -> None:
     port = free_udp_port()
-    px4(port, lockstep=False)
+    px4(port, "--estimator", "ideal", lockstep=False)  # about the session, not the estimator: the true state
     bridge = _bridge(port, "rates", lockstep=False)
     stop = threading.Event()
 

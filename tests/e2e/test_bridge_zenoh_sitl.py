@@ -90,7 +90,7 @@ def test_the_step_converges_over_zenoh(procs: Any, output: str, lockstep: bool) 
 
 def test_a_second_vehicle_on_the_domain_is_ignored(procs: Any) -> None:
     port = _free_port()
-    procs(port)
+    procs(port, "--estimator", "ideal")  # about which vehicle is heard, not the estimator: the true state
     procs(port, "--sysid", "2", lockstep=False)  # another PX4 on the same router and domain
     bridge = _bridge(port, "motors")
     stats = bridge.run()

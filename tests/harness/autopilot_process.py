@@ -1,6 +1,10 @@
 """A running ``python -m sitl autopilot --lockstep`` (started on a free port, ``--port 0``) and a raw pymavlink UDP
 client talking to it, with the steps its tests share (`last_of`, `arm_offboard`); ``stop()`` stops the process by
-its PID (SIGTERM, then SIGKILL) and returns its stderr."""
+its PID (SIGTERM, then SIGKILL) and returns its stderr.
+
+Its tests are about the protocol and the SITL's own behaviour (streams, modes, its rate loop) and compare the
+telemetry with exact values, so the SITL reports the true state (``--estimator ideal``) unless ``extra`` names
+an estimator."""
 
 from __future__ import annotations
 
@@ -34,6 +38,8 @@ class AutopilotProcess:
         client_port = self.sock.getsockname()[1]
         cmd = [sys.executable, "-m", "sitl", "autopilot", "--config", str(SIH), "--port", "0",
                "--peer", f"127.0.0.1:{client_port}", "--lockstep", *extra]  # fmt: skip
+        if "--estimator" not in extra:
+            cmd += ["--estimator", "ideal"]
         env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
         self.proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
         assert self.proc.stderr is not None
