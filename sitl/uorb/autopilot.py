@@ -27,6 +27,19 @@ to the ground. With ``"contact"`` landed is the vehicle's ground contact.
 Non-finite set points and unknown topics are counted and reported once on stderr, never fatal. Set points with
 non-finite numbers are rejected (motor NaN excepted: it means stopped). :meth:`receive` returns True for a set
 point message (actuator_motors, vehicle_torque_setpoint, vehicle_rates_setpoint): a lockstep tick.
+
+Lockstep is a handshake: the autopilot publishes one step's state, the client answers it with one set point,
+the autopilot simulates one control period with it (:meth:`lockstep_tick`) and publishes the next step.
+
+- A step's telemetry is published once the period is simulated, the per-step streams (vehicle_odometry, the
+  whole state) first, then the periodic ones due at that time, all stamped with the step's time. A sample
+  stamped with a physics substep's time, or an attitude ahead of the odometry of its step, would make a client
+  that steps on its telemetry's clock answer one step twice, and every extra answer in flight delays each set
+  point by one more period (the divergence seen over Zenoh).
+- A set point stamped (``timestamp_sample``; ``timestamp`` for vehicle_rates_setpoint) with the time of an
+  earlier step is a repeat: the client's resend after a wait, or an answer overtaken by one for a later step.
+  It replaces the set point but simulates nothing, and the step's per-step telemetry goes out again, so a
+  client that lost it gets it; a set point stamped 0 (a client that does not stamp) steps every time.
 """
 
 from __future__ import annotations
@@ -57,7 +70,7 @@ from sitl.px4.land_detector import LAND_DETECTORS, LandDetector, LandDetectorInp
 from sitl.uorb.telemetry import Publish, Rates, UorbTelemetry
 from tiltlink.wire.mavlink import mavlink
 
-__all__ = ["COMMANDS", "INPUT_TOPICS", "LAND_DETECTORS", "UorbAutopilot", "UorbCommand"]
+__all__ = ["COMMANDS", "INPUT_TOPICS", "LAND_DETECTORS", "UorbAutopilot", "UorbCommand", "is_repeat"]
 
 COMMANDS = (CMD_ARM_DISARM, CMD_DO_SET_MODE, CMD_NAV_LAND, CMD_NAV_RETURN_TO_LAUNCH)
 """The vehicle_command ids handled (by sitl.autopilot.commands); any other is answered UNSUPPORTED."""
@@ -72,6 +85,18 @@ INPUT_TOPICS = (
 )
 """The /fmu/in topics this autopilot reads."""
 _UNSUPPORTED_OCM = ("position", "velocity", "acceleration", "attitude")
+
+
+def is_repeat(stamp_us: int, t: float, period: float) -> bool:
+    """Whether a set point stamped ``stamp_us`` [us] answers a step before the one at ``t`` [s] (steps
+    ``period`` [s] apart; half a period of tolerance for the client's rounding). Stamp 0: unstamped, never a
+    repeat."""
+    return 0 < stamp_us < round((t - 0.5 * period) * 1e6)
+
+
+def _answered_stamp(m: dict[str, Any]) -> int:
+    """The step a set point answers: its timestamp_sample, or its timestamp where it has none [us]."""
+    return int(m.get("timestamp_sample", m["timestamp"]))
 
 
 class _Discard:
@@ -127,6 +152,8 @@ class UorbAutopilot(AutopilotCore):
         self.sp_motors = [math.nan] * params.n_rotors
         self.sp_controls = np.zeros(4)
         self.pending: list[UorbCommand] = []
+        self.sp_stamp_us = 0
+        """The step the last set point message answers [us] (0: unstamped); see :meth:`lockstep_tick`."""
         self._say = report or (lambda s: print(s, file=sys.stderr, flush=True))
         on: dict[str, Callable[[dict[str, Any]], bool]] = {
             "/fmu/in/offboard_control_mode": self._on_offboard_control_mode,
@@ -174,6 +201,7 @@ class UorbAutopilot(AutopilotCore):
         return False
 
     def _on_actuator_motors(self, m: dict[str, Any]) -> bool:
+        self.sp_stamp_us = _answered_stamp(m)
         c = [float(x) for x in m["control"][: self.params.n_rotors]]
         if any(math.isinf(x) for x in c):
             self.count("non-finite setpoint rejected", "actuator_motors (inf)")
@@ -192,6 +220,7 @@ class UorbAutopilot(AutopilotCore):
         return False
 
     def _on_torque(self, m: dict[str, Any]) -> bool:
+        self.sp_stamp_us = _answered_stamp(m)
         xyz = [float(x) for x in m["xyz"]]
         if not all(math.isfinite(x) for x in xyz):
             self.count("non-finite setpoint rejected", "vehicle_torque_setpoint")
@@ -200,6 +229,7 @@ class UorbAutopilot(AutopilotCore):
         return True
 
     def _on_rates(self, m: dict[str, Any]) -> bool:
+        self.sp_stamp_us = _answered_stamp(m)
         r = [float(m["roll"]), float(m["pitch"]), float(m["yaw"])]
         tb = [float(x) for x in m["thrust_body"]]
         if not all(math.isfinite(x) for x in r + tb):
@@ -294,13 +324,27 @@ class UorbAutopilot(AutopilotCore):
     def publish_due(self) -> None:
         self._detect_landing()
         self._flush_texts()
-        self.uorb_telemetry.update()
+        if not self.uorb_telemetry.per_step:  # lockstep: the step's telemetry goes out after the period (tick)
+            self.uorb_telemetry.update()
 
     def tick(self) -> None:
-        """One control period (lockstep), then the per-step telemetry."""
+        """One control period (lockstep), then its telemetry: the per-step streams first, then the periodic
+        ones due, all stamped with the step's time (the module docstring says why)."""
         super().tick()
-        if self.uorb_telemetry.per_step:
+        tel = self.uorb_telemetry
+        if tel.per_step:
+            tel.emit_step()
+            tel.update()
+
+    def lockstep_tick(self) -> bool:
+        """Lockstep, after a set point message: one control period (:meth:`tick`) when it answers the current
+        step; for a repeat (stamped with an earlier step's time) only the step's per-step telemetry again.
+        True when the clock advanced."""
+        if is_repeat(self.sp_stamp_us, self.t, self.control_period):
             self.uorb_telemetry.emit_step()
+            return False
+        self.tick()
+        return True
 
     def _flush_texts(self) -> None:
         for _severity, text in self.commander.texts:

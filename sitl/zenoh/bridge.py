@@ -7,7 +7,9 @@ starts then.
 
 Time: real time by default (physics at physics_rate_hz paced by the wall clock). With ``--lockstep`` the clock
 advances one control period (1/--rate) per received set point message (actuator_motors,
-vehicle_torque_setpoint, vehicle_rates_setpoint), vehicle_odometry goes out once per period, and while the clock
+vehicle_torque_setpoint, vehicle_rates_setpoint) that answers the current step (a repeat, stamped with an
+earlier step, only sends the step's odometry again: :meth:`~sitl.uorb.autopilot.UorbAutopilot.lockstep_tick`),
+vehicle_odometry goes out once per period, and while the clock
 stands still vehicle_status still goes out every wall second; ``--lockstep-idle S`` lets the clock run in real
 time after S wall seconds without a set point, as over MAVLink. vehicle_command is handled at the commander's
 100 Hz on the wall clock in both modes (acknowledged within about 10 ms).
@@ -88,7 +90,7 @@ class Role:
             if self.core.receive(*item):
                 ticks += 1
                 if tick:
-                    self.core.tick()
+                    self.core.lockstep_tick()
             item = None
         return ticks
 
@@ -195,8 +197,8 @@ def run(args: argparse.Namespace, params: VehicleParams, config: AutopilotConfig
         _err(f"zenoh: client of the router at {args.connect} (port {port}), domain {args.domain}, "
              f"system {args.sysid}, vehicle {params.name}, {'lockstep' if args.lockstep else 'realtime'}")  # fmt: skip
         if args.lockstep:
-            role.core.zenoh_telemetry.update()  # the state at t = 0 for a client that waits before streaming
-            role.core.zenoh_telemetry.emit_step()
+            role.core.zenoh_telemetry.emit_step()  # the state at t = 0 for a client that waits before streaming
+            role.core.zenoh_telemetry.update()
             role.run_lockstep()
         else:
             role.run_realtime()

@@ -76,16 +76,24 @@ def _bridge(port: int, output: str, scenario: str = "hover", lockstep: bool = Tr
     return Bridge(opts, lambda: make_link(opts, cfg.geometry), Controller(cfg), mission, say=lambda s: None)
 
 
-@pytest.mark.parametrize(("output", "lockstep"), [("motors", True), ("torque-thrust", True), ("rates", False)])
+@pytest.mark.parametrize(
+    ("output", "lockstep"),
+    [("motors", True), ("torque-thrust", True), ("rates", True), ("rates", False)],
+)
 def test_the_step_converges_over_zenoh(procs: Any, output: str, lockstep: bool) -> None:
-    """rates flies in real time: in lockstep the SITL's rate loop over Zenoh missed the step now and then (final
-    error up to 1.9 m, 2 of 6 runs; not understood yet), while in real time, as against PX4, it converges."""
+    """In lockstep one cycle per SITL step, each on that step's whole state, so the same flight every time; rates
+    also in real time, as against PX4. ``skipped`` counts steps that got no cycle of their own: a few at start-up
+    (the bridge's unstamped start set points each step the clock), about 600 per flight when the link queued
+    topics out of order and the SITL stamped attitude at physics substeps (a step answered twice, the set
+    points in flight piling up: the divergence CI saw)."""
     port = _free_port()
     procs(port, lockstep=lockstep)
     stats = _bridge(port, output, "step", lockstep=lockstep).run()
     s = stats.summary()
     assert stats.max_yaw_deg > 120.0 and stats.max_red_deg > 10.0, s  # flew the 2 m / 135 deg step
     assert stats.final_pos_err < 0.1 and abs(stats.final_yaw_deg) < 5.0, s
+    if lockstep:
+        assert stats.skipped < 50, s
 
 
 def test_a_second_vehicle_on_the_domain_is_ignored(procs: Any) -> None:

@@ -5,8 +5,12 @@ Set points go as PX4's uORB set-point topics with ``offboard_control_mode`` sayi
 ``actuator_motors``, for PX4's land detector). Mode and arming go as
 ``vehicle_command`` (176, 400) answered on ``vehicle_command_ack``.
 
-Samples arrive on Zenoh's threads: the callbacks only queue ``(topic, payload, attachment)``; ``poll`` decodes
-them on the bridge's thread. The vehicle is the PX4 whose ``vehicle_status.system_id`` is ``target_system``:
+Samples arrive on Zenoh's threads: the callback only queues ``(topic, payload, attachment)``; ``poll`` decodes
+them on the bridge's thread. All of PX4's topics come through one subscriber (``<domain>/fmu/out/**``, the topic
+looked up by key), because zenoh-python runs each subscriber's callback on a thread of its own: with one
+subscriber per topic, samples of different topics were queued in an order of their threads' making (about one
+in ten odometry/attitude pairs swapped), so a lockstep cycle could run on a step's attitude with the previous
+step's position, or twice for one step. The vehicle is the PX4 whose ``vehicle_status.system_id`` is ``target_system``:
 its samples' publisher GID (the attachment's last 16 bytes) is locked at ``open``; samples from any other GID
 are counted in ``ignored`` and dropped.
 """
@@ -123,9 +127,7 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
         self.session, self.router = opened.session, opened.router
         s = self.session
         self._token_sub = s.liveliness().declare_subscriber(token_key(self.domain), self._on_token, history=True)
-        for t in _OUT_TOPICS:
-            key = f"{self.domain}/{t.name.lstrip('/')}/{ros_type(t.type_name)}/**"
-            self._subs.append(s.declare_subscriber(key, self._sample_handler(t.name)))
+        self._subs.append(s.declare_subscriber(f"{self.domain}/fmu/out/**", self._sample_handler()))
         deadline = time.monotonic() + timeout
         needed = (*REQUIRED_OUT, "/fmu/in/offboard_control_mode", "/fmu/in/vehicle_command",
                   *self.setpoints.topics)  # fmt: skip
@@ -192,10 +194,16 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
         if ep is not None and ep.domain == self.domain:
             self.endpoints.setdefault(ep.topic, ep)
 
-    def _sample_handler(self, topic: str) -> Callable[[zenoh.Sample], None]:
+    def _sample_handler(self) -> Callable[[zenoh.Sample], None]:
+        """The one callback of every PX4 topic: the topic by the key's ``<domain>/fmu/out/<name>/<type>`` head
+        (any other key, e.g. a topic under another message type, is dropped)."""
         queue, event = self._queue, self._event
+        by_head = {f"{self.domain}/{t.name.lstrip('/')}/{ros_type(t.type_name)}": t.name for t in _OUT_TOPICS}
 
         def on_sample(sample: zenoh.Sample) -> None:
+            topic = by_head.get("/".join(str(sample.key_expr).split("/", 5)[:5]))
+            if topic is None:
+                return
             att = sample.attachment
             queue.append((topic, sample.payload.to_bytes(), att.to_bytes() if att is not None else b""))
             event.set()
