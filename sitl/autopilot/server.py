@@ -129,6 +129,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--xrce-seq-start", type=int, default=0, metavar="N",
         help="fault: the best-effort output stream starts at N (e.g. 65530, to wrap at once)",
     )  # fmt: skip
+    x.add_argument(
+        "--xrce-sync-samples", type=int, default=500, metavar="N",
+        help="time sync: good samples before the topics are created (default 500, PX4's: about 6 s at 83 Hz)",
+    )  # fmt: skip
     return ap
 
 
@@ -140,6 +144,8 @@ def _zenoh_args_error(args: argparse.Namespace) -> str | None:
         return f"--link {args.link} imitates PX4 v1.14 and later (no --profile px4-1.13)"
     if args.link == "xrce" and not (0 <= args.instance <= 254 and 0 <= args.xrce_seq_start <= 0xFFFF):
         return "--instance must be 0..254 and --xrce-seq-start 0..65535"
+    if args.link == "xrce" and args.xrce_sync_samples < 1:
+        return "--xrce-sync-samples must be >= 1"
     if not 1 <= args.sysid <= 255:
         return "--sysid must be 1..255"
     if args.domain < 0:

@@ -62,7 +62,8 @@ class XrceRole:
         self.core.uorb_telemetry.per_step = args.lockstep
         entities = plan(args.px4_version, args.instance, args.namespace)
         self.client = XrceClient(entities, self.on_sample, client_key=args.instance + 1,
-                                 seq_start=args.xrce_seq_start, report=_err)  # fmt: skip
+                                 seq_start=args.xrce_seq_start, converged_samples=args.xrce_sync_samples,
+                                 report=_err)  # fmt: skip
         self.ticks = 0
         self.send_errors = 0
         self.last_status_wall = 0.0

@@ -2,8 +2,9 @@
 xrce``): the three outputs, motors without the thrust hint (PX4's land detector disarms in the air), garbage and a
 second client during a flight, PX4 going silent, and the agent's port already taken.
 
-Every process is started here on a free UDP port and stopped by its PID. Each session spends about 6 s in PX4's
-time sync before its topics exist, so the flights are short.
+Every process is started here on a free UDP port and stopped by its PID. The SITL's time sync ends after
+``SYNC_SAMPLES`` good samples (PX4 takes 500, about 6 s): the offset it finds is the same on loopback, and
+tests/unit/sitl/test_xrce_client.py checks PX4's 500.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ pytestmark = pytest.mark.e2e
 
 SIH = ROOT / "configs" / "sih_quadx.toml"
 RATE = 250.0
+SYNC_SAMPLES = 25  # good time-sync samples before the topics (PX4: 500)
 
 
 @pytest.fixture
@@ -40,7 +42,7 @@ def px4() -> Iterator[Callable[..., SitlProcess]]:
 
     def start(port: int, *extra: str, lockstep: bool = True) -> SitlProcess:
         argv = ["autopilot", "--link", "xrce", "--config", str(SIH), "--agent", f"127.0.0.1:{port}",
-                "--rate", f"{RATE:g}", *extra]  # fmt: skip
+                "--rate", f"{RATE:g}", "--xrce-sync-samples", str(SYNC_SAMPLES), *extra]  # fmt: skip
         if lockstep:
             argv.append("--lockstep")
         p = SitlProcess(argv)

@@ -76,8 +76,10 @@ def test_probe_over_xrce_answers_the_client_and_reads_its_topics(
     px4: str, version: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
     port = free_udp_port()
+    # not about time sync: 25 samples instead of PX4's 500 (6 s)
     sitl = SitlProcess(["autopilot", "--link", "xrce", "--config", "configs/sih_quadx.toml", "--agent",
-                        f"127.0.0.1:{port}", "--px4-version", px4, "--max-wall", "60"])  # fmt: skip
+                        f"127.0.0.1:{port}", "--px4-version", px4, "--max-wall", "60",
+                        "--xrce-sync-samples", "25"])  # fmt: skip
     url = f"xrce:udp:127.0.0.1:{port}"
     try:
         code = main(["probe", "--connect", url, "--config", "sih_quadx", "--json"])

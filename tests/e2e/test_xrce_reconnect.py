@@ -7,8 +7,8 @@
 - The SITL's best-effort output stream starting at 65500 (``--xrce-seq-start``): its sequence numbers wrap to 0
   within the first second of telemetry, and not one sample is dropped as stale.
 
-Every process is started here on free UDP ports and stopped by its PID. Each session spends about 6 s in PX4's
-time sync before its topics exist, so the re-created one adds that to the blackout.
+Every process is started here on free UDP ports and stopped by its PID. Each session's time sync ends after
+``SYNC_SAMPLES`` good samples (PX4 takes 500, about 6 s, which would add to the blackout).
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ pytestmark = pytest.mark.e2e
 
 SIH = ROOT / "configs" / "sih_quadx.toml"
 RATE = 250.0
+SYNC_SAMPLES = 25  # good time-sync samples before the topics (PX4: 500)
 BLACKOUT = 7.5  # [s] longer than PX4's four unanswered in-session pings (about 6 s)
 
 
@@ -44,7 +45,7 @@ def px4() -> Iterator[Callable[..., SitlProcess]]:
 
     def start(port: int, *extra: str) -> SitlProcess:
         argv = ["autopilot", "--link", "xrce", "--config", str(SIH), "--agent", f"127.0.0.1:{port}",
-                "--rate", f"{RATE:g}", *extra]  # fmt: skip
+                "--rate", f"{RATE:g}", "--xrce-sync-samples", str(SYNC_SAMPLES), *extra]  # fmt: skip
         p = SitlProcess(argv)
         made.append(p)
         return p
