@@ -229,10 +229,12 @@ def run_serial(q_init, w_init, q_d, law, sat, ctl, alloc, plant, f, dt, steps, t
 
 @njit(parallel=True, **_OPTS)
 def run_parallel(q_init, w_init, q_d, law, sat, ctl, alloc, plant, f, dt, steps, tol, lim2, q_out, w_out, t_out, t_red):  # type: ignore[no-untyped-def]
-    """All vehicles over numba's threads (``prange``; each vehicle is independent, so the result is the same)."""
+    """All vehicles over numba's threads (``prange``; each vehicle is independent, so the result is the same).
+    The index goes to ``_run_quad`` as int64, as from ``run_serial``: prange's is uint64, and a second type
+    would compile the whole fused loop a second time (as long as the first compile)."""
     for j in prange((q_init.shape[0] + 3) // 4):
-        _run_quad(j, q_init, w_init, q_d, law, sat, ctl, alloc, plant, f, dt, steps, tol, lim2, q_out, w_out, t_out,
-                  t_red)  # fmt: skip
+        _run_quad(np.int64(j), q_init, w_init, q_d, law, sat, ctl, alloc, plant, f, dt, steps, tol, lim2, q_out, w_out,
+                  t_out, t_red)  # fmt: skip
 
 
 def empty_outputs(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
