@@ -1,5 +1,6 @@
-"""What one control cycle writes, on which topic: the `CycleRecord` a caller hands a recorder, and
-`record_cycle`, which writes it (on the 1 kHz control loop: keep it lean)."""
+"""What one control cycle writes, on which topic: the `CycleRecord` a caller hands a recorder, `cycle_messages`
+(its messages, built once: the recorder encodes them, a recorder that keeps messages keeps them) and
+`record_cycle`, which writes them to a `TopicSink` (on the 1 kHz control loop: keep it lean)."""
 
 from __future__ import annotations
 
@@ -55,19 +56,18 @@ class TopicSink(Protocol):
     ) -> None: ...
 
 
-def record_cycle(rec: TopicSink, cycle: CycleRecord) -> None:
-    """Record one control cycle on ``rec`` at its log time ``t_ns`` [ns]: /tiltlink/state, reference, errors,
-    control, timing, and the pose (/tf, /setpoint at the reference position, /reference/path).
+#: the topics of `cycle_messages`, in its order
+CYCLE_TOPICS = ("/tiltlink/state", "/tiltlink/reference", "/tiltlink/errors", "/tiltlink/control", "/tiltlink/timing")
 
-    ``t`` in every message is the flight clock ``t_flight_ns`` [ns] (default ``t_ns``); see `CycleRecord`.
-    """
+
+def cycle_messages(cycle: CycleRecord) -> tuple[dict[str, Any], ...]:
+    """The messages of one control cycle on `CYCLE_TOPICS` (state, reference, errors, control, timing), in that
+    order; ``t`` in each is the flight clock ``t_flight_ns`` [s] (default ``t_ns``, see `CycleRecord`)."""
     t_ns, state, ref, out, phase, cmds, timing, exact_reference, t_flight_ns = cycle
     t = (t_ns if t_flight_ns is None else t_flight_ns) * 1e-9
     p = state.p
     rp = ref.p
-    e = (rp[0] - p[0], rp[1] - p[1], rp[2] - p[2])
-    log = rec.log
-    log("/tiltlink/state", t_ns, {"t": t, "p": p, "v": state.v, "q": state.q, "w": state.w})
+    e0, e1, e2 = rp[0] - p[0], rp[1] - p[1], rp[2] - p[2]
     reference = {
         "t": t,
         "phase": phase,
@@ -81,28 +81,25 @@ def record_cycle(rec: TopicSink, cycle: CycleRecord) -> None:
     }
     if exact_reference:
         f = ref.f
-        reference.update(
-            yaw_rate=ref.yaw_rate, override=ref.q_d is not None, f=0.0 if f is None else f, has_f=f is not None
-        )
-    log("/tiltlink/reference", t_ns, reference)
-    log(
-        "/tiltlink/errors",
-        t_ns,
+        reference["yaw_rate"] = ref.yaw_rate
+        reference["override"] = ref.q_d is not None
+        reference["f"] = 0.0 if f is None else f
+        reference["has_f"] = f is not None
+    tau_des, tau = out.tau_des, out.tau
+    return (
+        {"t": t, "p": p, "v": state.v, "q": state.q, "w": state.w},
+        reference,
         {
             "t": t,
             "red_deg": math.degrees(out.red_err),
             "yaw_deg": math.degrees(out.yaw_err),
-            "pos": e,
-            "pos_norm": math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]),
+            "pos": (e0, e1, e2),
+            "pos_norm": math.sqrt(e0 * e0 + e1 * e1 + e2 * e2),
         },
-    )
-    log(
-        "/tiltlink/control",
-        t_ns,
         {
             "t": t,
-            "v_des": (out.f_des, *out.tau_des),
-            "v_applied": (out.f, *out.tau),
+            "v_des": (out.f_des, *tau_des),
+            "v_applied": (out.f, *tau),
             "u": out.u,
             "commands": cmds,
             "tilt_limited": bool(out.tilt_limited),
@@ -110,6 +107,15 @@ def record_cycle(rec: TopicSink, cycle: CycleRecord) -> None:
             "yaw_limited": bool(out.yaw_limited),
             "rates_sp": out.rates_sp,
         },
+        {"t": t, **timing},
     )
-    log("/tiltlink/timing", t_ns, {"t": t, **timing})
-    rec.pose(t_ns, p, state.q, out.q_d, rp)
+
+
+def record_cycle(rec: TopicSink, cycle: CycleRecord) -> None:
+    """Record one control cycle on ``rec`` at its log time ``t_ns`` [ns]: `cycle_messages` on `CYCLE_TOPICS`,
+    and the pose (/tf, /setpoint at the reference position, /reference/path)."""
+    t_ns = cycle.t_ns
+    log = rec.log
+    for topic, msg in zip(CYCLE_TOPICS, cycle_messages(cycle), strict=True):
+        log(topic, t_ns, msg)
+    rec.pose(t_ns, cycle.state.p, cycle.state.q, cycle.out.q_d, cycle.ref.p)

@@ -7,7 +7,6 @@ null, bytes as base64, numpy arrays and scalars as plain numbers (`finite`, `enc
 from __future__ import annotations
 
 import base64
-import functools
 import json
 import math
 from collections.abc import Callable, Mapping
@@ -64,18 +63,28 @@ def encode_slow(msg: Any) -> bytes:
         return json.dumps(finite(msg), separators=(",", ":"), allow_nan=False, default=str).encode()
 
 
-def make_encoder(encoder: str) -> tuple[str, Encode]:
-    """(name, encode) for ``encoder`` "auto" (orjson when installed, else json), "json" or "orjson".
+def _orjson_numpy(msg: Any) -> bytes:
+    """orjson with numpy arrays and scalars (float32 written as float32), else `encode_slow`."""
+    try:
+        return _orjson.dumps(msg, option=_orjson.OPT_SERIALIZE_NUMPY)  # type: ignore[union-attr]
+    except (ValueError, TypeError):
+        return encode_slow(msg)
 
-    The fast encoder may raise ValueError/TypeError (NaN, bytes, ...): then use `encode_slow` for that message.
+
+def make_encoder(encoder: str) -> tuple[str, Encode, Encode]:
+    """(name, encode, fallback) for ``encoder`` "auto" (orjson when installed, else json), "json" or "orjson".
+
+    ``encode`` may raise ValueError/TypeError (bytes, numpy values, ...): then ``fallback`` encodes that message
+    (it never raises). orjson's plain call is the fast one: with its numpy option, through a partial, it costs
+    about 0.25 us more per message; orjson writes NaN and Infinity as null itself.
     """
     if encoder not in ENCODERS:
         raise ValueError(f"encoder must be auto, json or orjson, got {encoder!r}")
     if encoder == "orjson" and _orjson is None:
         raise ValueError("encoder 'orjson' requested but orjson is not installed (pip install orjson)")
     if _orjson is not None and encoder != "json":
-        return "orjson", functools.partial(_orjson.dumps, option=_orjson.OPT_SERIALIZE_NUMPY)
-    return "json", encode_slow
+        return "orjson", _orjson.dumps, _orjson_numpy
+    return "json", encode_slow, encode_slow
 
 
 def metadata_strings(meta: Mapping[str, Any]) -> dict[str, str]:

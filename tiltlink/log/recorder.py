@@ -4,7 +4,7 @@ can open.
 Format: MCAP (``mcap`` records, written by `tiltlink.log.writer`), JSON message encoding, one JSON Schema
 per channel (see `tiltlink.log.schemas`), zstd-compressed chunks, publish_time = log_time [ns]. A metadata record
 named ``tiltlink`` holds the version, command line, vehicle config and gains (`tiltlink.log.metadata`). What a
-control cycle writes is `tiltlink.log.cycle.record_cycle`; `Recorder` implements
+control cycle writes is `tiltlink.log.cycle.cycle_messages` and the pose; `Recorder` implements
 `tiltlink.log.protocol.FlightRecorder`.
 
 Durability: chunks are kept small (``chunk_size`` bytes uncompressed) and the writer is flushed to the OS at
@@ -26,20 +26,21 @@ interpreter's 5 ms switch interval would let that thread hold the GIL past the n
 
 from __future__ import annotations
 
-import base64
 import os
 import sys
 import threading
 import time
+from binascii import b2a_base64
 from collections.abc import Sequence
 from pathlib import Path
 from types import TracebackType
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from tiltlink import __version__
-from tiltlink.log.cycle import CycleRecord, record_cycle
+from tiltlink.log.cycle import CYCLE_TOPICS, CycleRecord, cycle_messages
 from tiltlink.log.durability import FlushKeeper
 from tiltlink.log.encode import encode_slow, make_encoder, metadata_strings, stamp
+from tiltlink.log.library_writer import LibraryWriter
 from tiltlink.log.metadata import METADATA_NAME
 from tiltlink.log.protocol import MessageMirror, WireRecord
 from tiltlink.log.schemas import LOG_LEVELS, TOPICS, Schema, schema_bytes
@@ -47,13 +48,12 @@ from tiltlink.log.trail import ReferenceTrail
 from tiltlink.log.wire_schema import WIRE_DIRECTIONS, WIRE_PROTOCOLS, frame_schema, wire_channel
 from tiltlink.log.writer import ChunkedWriter
 
-if TYPE_CHECKING:
-    from mcap.writer import Writer as McapWriter
-
 PROFILE = ""  # no ROS profile: plain JSON channels
 LIBRARY = f"tiltlink {__version__}"
 
 Vec = Sequence[float]
+#: at most this many frame envelopes (channel and encoded header per type and sender) are kept
+FRAME_HEADS = 4096
 
 
 class Recorder:
@@ -94,33 +94,31 @@ class Recorder:
     ) -> None:
         if writer not in ("lean", "mcap"):
             raise ValueError(f"writer must be 'lean' or 'mcap', got {writer!r}")
-        self.encoder, self._encode = make_encoder(encoder)
+        self.encoder, self._fast, self._safe = make_encoder(encoder)
         self.clock_origin_ns = int(clock_origin_ns)
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.path, "wb")  # closed in close()
-        self._writer: ChunkedWriter | McapWriter
+        self._writer: ChunkedWriter | LibraryWriter
         if writer == "lean":
             self._writer = ChunkedWriter(self._file, chunk_size=chunk_size, spool_dir=self.path.parent)
         else:  # the mcap library's own Writer: same file format, slower per message
-            from mcap.writer import CompressionType, Writer
-
-            self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+            self._writer = LibraryWriter(self._file, chunk_size=chunk_size)
         self._writer.start(profile=PROFILE, library=LIBRARY)
         self._lock = threading.Lock()
         self._mirror = mirror
         self._channels: dict[str, int] = {}
-        self._seq: dict[int, int] = {}
-        self._batch: list[tuple[int, int, bytes, int]] | None = None  # a cycle's messages while it is recorded
         self._schema_ids: dict[tuple[str, bytes], int] = {}
         #: direction -> protocol -> message name -> channel id; channels are registered at a type's first frame
         self._wire: dict[str, dict[str, dict[str, int]]] = {d: {p: {} for p in WIRE_PROTOCOLS} for d in WIRE_DIRECTIONS}
+        #: (direction, protocol, name, msgid, sysid, compid) -> (channel id, the frame's JSON from msgid to raw)
+        self._frame_heads: dict[tuple[str, str, str, int, int, int], tuple[int, bytes]] = {}
         for topic, schema in TOPICS.items():
             self._register(topic, schema)
-        self._cid_tf = self._channels["/tf"]
-        self._cid_setpoint = self._channels["/setpoint"]
-        self._cid_path = self._channels["/reference/path"]
-        self._trail = ReferenceTrail()
+        pose_cids = (self._channels["/tf"], self._channels["/setpoint"])
+        self._cycle_cids = (*(self._channels[t] for t in CYCLE_TOPICS), *pose_cids)
+        self._cycle_cids_path = (*self._cycle_cids, self._channels["/reference/path"])
+        self._trail: ReferenceTrail[bytes] = ReferenceTrail()
         meta = metadata_strings(metadata)
         meta.setdefault("version", __version__)
         self._writer.add_metadata(METADATA_NAME, meta)
@@ -145,7 +143,6 @@ class Recorder:
                 sid = self._schema_ids[(name, data)] = self._writer.register_schema(name, "jsonschema", data)
             cid = self._writer.register_channel(topic, "json", sid)
         self._channels[topic] = cid
-        self._seq[cid] = 0
         if self._mirror is not None:
             self._mirror.add_channel(cid, topic, name, data)
         return cid
@@ -161,22 +158,19 @@ class Recorder:
         return cid
 
     # --- writing -------------------------------------------------------------------------------------------
-    def _write_cid(self, cid: int, t_ns: int, msg: dict[str, Any]) -> None:
+    def _encode(self, msg: Any) -> bytes:
         try:
-            data = self._encode(msg)
-        except (ValueError, TypeError):  # NaN / Infinity (stored as null), bytes, numpy scalars, ...
-            data = encode_slow(msg)
-        seq = self._seq[cid] + 1
-        self._seq[cid] = seq
+            return self._fast(msg)
+        except (ValueError, TypeError):  # bytes, numpy values, unknown objects
+            return self._safe(msg)
+
+    def _emit(self, cid: int, t_ns: int, data: bytes) -> None:
+        """Write one encoded message; a write error stops recording (`_fail`), never the flight."""
         if self._mirror is not None:
             self._mirror.add_message(cid, t_ns, data)
-        batch = self._batch
-        if batch is not None:
-            batch.append((cid, t_ns, data, seq))
-            return
         with self._lock:
             try:
-                self._writer.add_message(cid, t_ns, data, t_ns, seq)
+                self._writer.add(cid, t_ns, data)
                 self._dirty = True
                 self.messages += 1
                 if time.monotonic_ns() - self._last_flush_ns >= self._flush_interval_ns:
@@ -184,20 +178,17 @@ class Recorder:
             except OSError as exc:  # disk full, file gone: stop recording, keep flying
                 self._fail(exc)
 
-    def _commit(self, batch: list[tuple[int, int, bytes, int]]) -> None:
-        """Write the messages one control cycle encoded (``cycle``): one lock and one flush check for all."""
-        if not batch:
-            return
+    def _emit_batch(self, t_ns: int, cids: Sequence[int], datas: list[bytes]) -> None:
+        """`_emit` for messages of one log time: one lock and one flush check for all."""
+        mirror = self._mirror
+        if mirror is not None:
+            for cid, data in zip(cids, datas, strict=True):
+                mirror.add_message(cid, t_ns, data)
         with self._lock:
             try:
-                writer = self._writer
-                if isinstance(writer, ChunkedWriter):
-                    writer.add_messages(batch)
-                else:  # the mcap library's Writer
-                    for cid, t_ns, data, seq in batch:
-                        writer.add_message(cid, t_ns, data, t_ns, seq)
+                self._writer.add_batch(t_ns, cids, datas)
                 self._dirty = True
-                self.messages += len(batch)
+                self.messages += len(datas)
                 if time.monotonic_ns() - self._last_flush_ns >= self._flush_interval_ns:
                     self._flush_locked()
             except OSError as exc:
@@ -217,32 +208,48 @@ class Recorder:
         cid = self._channels.get(topic)
         if cid is None or topic not in TOPICS:
             raise ValueError(f"unknown topic {topic!r}; expected one of {sorted(TOPICS)}")
-        self._write_cid(cid, t_ns, msg)
+        self._emit(cid, t_ns, self._encode(msg))
 
     def log_wire(self, direction: str, t_ns: int, record: WireRecord, t_flight_ns: int | None = None) -> None:
         """Record one raw link frame on ``/<protocol>/<direction>/<name>`` at log time ``t_ns`` [ns]; its ``t``
         is ``t_flight_ns`` [ns] when given, else ``t_ns - clock_origin_ns``. ``direction`` is ``"in"``
-        (received) or ``"out"`` (sent). ValueError for an unknown direction or protocol."""
+        (received) or ``"out"`` (sent). ValueError for an unknown direction or protocol.
+
+        The message is ``{"t", "msgid", "name", "sysid", "compid", "raw" (base64), "fields"}``; what lies between
+        ``t`` and ``raw`` is the same for every frame of a type and sender, so it is encoded once."""
         if self._closed:
             return
         protocol, msgid, name, sysid, compid, raw, fields, _ = record
+        key = (direction, protocol, name, msgid, sysid, compid)
+        head = self._frame_heads.get(key)
+        if head is None:
+            head = self._frame_head(key, record)
+        cid, envelope = head
+        t = (t_ns - self.clock_origin_ns if t_flight_ns is None else t_flight_ns) * 1e-9
+        encode = self._fast
+        try:
+            data = b"".join((b'{"t":', encode(t), envelope, b2a_base64(raw, newline=False), b'","fields":',
+                             encode(fields), b"}"))  # fmt: skip
+        except (ValueError, TypeError):  # a field the fast encoder does not take (bytes, numpy values, ...)
+            msg = {"t": t, "msgid": msgid, "name": name, "sysid": sysid, "compid": compid}
+            msg["raw"], msg["fields"] = b2a_base64(raw, newline=False).decode("ascii"), fields
+            data = self._safe(msg)
+        self._emit(cid, t_ns, data)
+
+    def _frame_head(self, key: tuple[str, str, str, int, int, int], record: WireRecord) -> tuple[int, bytes]:
+        """The channel of a frame's type (registered at its first frame) and its envelope's JSON from ``msgid``
+        to the opening quote of ``raw``, kept for the next frames of this type and sender."""
+        direction, protocol, name, msgid, sysid, compid = key
         try:
             cid = self._wire[direction][protocol][name]
         except KeyError:
             cid = self._wire_channel(direction, record)
-        self._write_cid(
-            cid,
-            t_ns,
-            {
-                "t": (t_ns - self.clock_origin_ns if t_flight_ns is None else t_flight_ns) * 1e-9,
-                "msgid": msgid,
-                "name": name,
-                "sysid": sysid,
-                "compid": compid,
-                "raw": base64.b64encode(raw).decode("ascii"),
-                "fields": fields,
-            },
-        )
+        envelope = encode_slow({"msgid": msgid, "name": name, "sysid": sysid, "compid": compid})
+        head = (cid, b"," + envelope[1:-1] + b',"raw":"')
+        if len(self._frame_heads) >= FRAME_HEADS:  # senders without end (a spoofer): start over
+            self._frame_heads.clear()
+        self._frame_heads[key] = head
+        return head
 
     def event(self, t_ns: int, level: str, text: str) -> None:
         """Record an event (connect, arm, mode change, failsafe, STATUSTEXT, warning) as foxglove.Log.
@@ -255,24 +262,30 @@ class Recorder:
             lvl = LOG_LEVELS[level.upper()]
         except KeyError:
             raise ValueError(f"unknown log level {level!r}; expected one of {sorted(LOG_LEVELS)}") from None
-        self._write_cid(
-            self._channels["/events"],
-            t_ns,
-            {"timestamp": stamp(t_ns), "level": lvl, "message": str(text), "name": "tiltlink", "file": "", "line": 0},
-        )
+        msg = {"timestamp": stamp(t_ns), "level": lvl, "message": str(text), "name": "tiltlink", "file": "", "line": 0}
+        self._emit(self._channels["/events"], t_ns, self._encode(msg))
         if lvl >= LOG_LEVELS["WARN"]:
             self.flush()  # warnings and failsafes reach the disk at once
 
     def cycle(self, cycle: CycleRecord) -> None:
-        """Record one control cycle (see `tiltlink.log.cycle.record_cycle`)."""
+        """Record one control cycle: `tiltlink.log.cycle.cycle_messages` and the pose (`pose`), written
+        together (one lock, one flush check)."""
         if self._closed:
             return
-        self._batch = batch = []  # its messages are written together (`_commit`)
+        encode = self._fast
         try:
-            record_cycle(self, cycle)
-        finally:
-            self._batch = None
-            self._commit(batch)
+            datas = [encode(m) for m in cycle_messages(cycle)]
+        except (ValueError, TypeError):
+            datas = [self._safe(m) for m in cycle_messages(cycle)]
+        t_ns, state = cycle.t_ns, cycle.state
+        tf, setpoint, path = self._pose_messages(t_ns, state.p, state.q, cycle.out.q_d, cycle.ref.p)
+        datas.append(tf)
+        datas.append(setpoint)
+        if path is None:
+            self._emit_batch(t_ns, self._cycle_cids, datas)
+        else:
+            datas.append(path)
+            self._emit_batch(t_ns, self._cycle_cids_path, datas)
 
     def pose(self, t_ns: int, p: Vec, q: Vec, q_d: Vec, p_ref: Vec | None = None) -> None:
         """Record the vehicle pose as /tf (world -> base_link), where it should be as /setpoint (the reference
@@ -283,27 +296,32 @@ class Recorder:
         """
         if self._closed:
             return
+        tf, setpoint, path = self._pose_messages(t_ns, p, q, q_d, p if p_ref is None else p_ref)
+        if path is None:
+            self._emit_batch(t_ns, self._cycle_cids[-2:], [tf, setpoint])
+        else:
+            self._emit_batch(t_ns, self._cycle_cids_path[-3:], [tf, setpoint, path])
+
+    def _pose_messages(self, t_ns: int, p: Vec, q: Vec, q_d: Vec, r: Vec) -> tuple[bytes, bytes, bytes | None]:
+        """/tf, /setpoint and /reference/path (None when not due) encoded; the set-point pose is encoded once,
+        and the trail keeps its JSON."""
         ts = stamp(t_ns)
-        self._write_cid(
-            self._cid_tf,
-            t_ns,
-            {
-                "timestamp": ts,
-                "parent_frame_id": "world",
-                "child_frame_id": "base_link",
-                "translation": {"x": p[0], "y": p[1], "z": p[2]},
-                "rotation": {"x": q[1], "y": q[2], "z": q[3], "w": q[0]},
-            },
-        )
-        r = p if p_ref is None else p_ref
+        tf = {
+            "timestamp": ts,
+            "parent_frame_id": "world",
+            "child_frame_id": "base_link",
+            "translation": {"x": p[0], "y": p[1], "z": p[2]},
+            "rotation": {"x": q[1], "y": q[2], "z": q[3], "w": q[0]},
+        }
         pose = {
             "position": {"x": r[0], "y": r[1], "z": r[2]},
             "orientation": {"x": q_d[1], "y": q_d[2], "z": q_d[3], "w": q_d[0]},
         }
-        self._write_cid(self._cid_setpoint, t_ns, {"timestamp": ts, "frame_id": "world", "pose": pose})
-        trail = self._trail.add(t_ns, pose)
-        if trail is not None:
-            self._write_cid(self._cid_path, t_ns, {"timestamp": ts, "frame_id": "world", "poses": trail})
+        encode = self._encode
+        pose_data, head = encode(pose), b'{"timestamp":' + encode(ts) + b',"frame_id":"world","pose'
+        trail = self._trail.add(t_ns, pose_data)
+        path = None if trail is None else b"".join((head, b's":[', b",".join(trail), b"]}"))
+        return encode(tf), b"".join((head, b'":', pose_data, b"}")), path
 
     # --- durability ----------------------------------------------------------------------------------------
     def _flush_locked(self) -> None:

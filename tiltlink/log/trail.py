@@ -7,7 +7,9 @@ One pose every ``TRAIL_SAMPLE_NS`` of log time, the newest ``TRAIL_POSES`` of th
 from __future__ import annotations
 
 from collections import deque
-from typing import Any
+from typing import Generic, TypeVar
+
+Pose = TypeVar("Pose")  # what one pose is to the caller: a dict, or its encoded JSON (the recorder)
 
 TRAIL_SAMPLE_NS = 100_000_000
 TRAIL_PUBLISH_NS = 500_000_000
@@ -15,9 +17,9 @@ TRAIL_POSES = 600
 _NEVER = -(2**62)  # [ns] a log time before any
 
 
-class ReferenceTrail:
-    """The trail's poses (``geometry_msgs/Pose``-shaped dicts) by log time; no I/O. A log clock that went back
-    (a reconnect in lockstep restarts the peer's clock) starts the trail over."""
+class ReferenceTrail(Generic[Pose]):
+    """The trail's poses (``geometry_msgs/Pose``-shaped, as dicts or their JSON) by log time; no I/O. A log
+    clock that went back (a reconnect in lockstep restarts the peer's clock) starts the trail over."""
 
     __slots__ = ("_poses", "_publish_ns", "_sample_ns", "poses", "publish_ns", "sample_ns")
 
@@ -27,11 +29,11 @@ class ReferenceTrail:
         self.sample_ns = sample_ns
         self.publish_ns = publish_ns
         self.poses = poses
-        self._poses: deque[dict[str, Any]] = deque(maxlen=poses)
+        self._poses: deque[Pose] = deque(maxlen=poses)
         self._sample_ns = _NEVER  # log time of the last sample [ns]
         self._publish_ns = _NEVER  # log time of the last publication [ns]
 
-    def add(self, t_ns: int, pose: dict[str, Any]) -> list[dict[str, Any]] | None:
+    def add(self, t_ns: int, pose: Pose) -> list[Pose] | None:
         """Offer the set-point ``pose`` at log time ``t_ns`` [ns]; returns the trail to publish now, else None."""
         since = t_ns - self._sample_ns
         if 0 <= since < self.sample_ns:

@@ -56,6 +56,7 @@ from mcap.records import (
 MAGIC = b"\x89MCAP0\r\n"
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel id, sequence, log time, publish time
 _INDEX_HEAD = struct.Struct("<BQHI")  # opcode, record length, channel id, entries byte length
+_OP_MESSAGE = int(Opcode.MESSAGE)
 
 
 class _Spool:
@@ -107,7 +108,8 @@ class ChunkedWriter:
     Args:
         stream: a binary file object opened for writing at offset 0.
         chunk_size: uncompressed bytes after which a chunk is closed [bytes].
-        zstd_level: zstd compression level (3 is zstd's default).
+        zstd_level: zstd compression level; 1 compresses a flight log as well as zstd's default 3 (ratio 9.2
+            against 9.1) in three quarters of the CPU.
         background: compress and write chunks on a worker thread (all file writes then happen there).
         spool_memory: chunk-index bytes kept in memory before they go to a temporary file [bytes].
         spool_dir: the temporary file's directory (None: the system's temporary directory).
@@ -117,7 +119,7 @@ class ChunkedWriter:
         self,
         stream: BinaryIO,
         chunk_size: int = 64 * 1024,
-        zstd_level: int = 3,
+        zstd_level: int = 1,
         background: bool = True,
         spool_memory: int = 256 * 1024,
         spool_dir: str | os.PathLike[str] | None = None,
@@ -233,12 +235,40 @@ class ChunkedWriter:
         self._submit(job)
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int) -> None:
-        """Append one message to the chunk in progress [times in ns]; closes the chunk when it is full."""
+        """Append one message to the chunk in progress [times in ns] with its own ``sequence`` (a copy of another
+        file's messages); closes the chunk when it is full. A recorder uses `add` and `add_batch`."""
         chunk = self._chunk
         self._index[channel_id] += (log_time, len(chunk))
         chunk += _MESSAGE_HEAD.pack(Opcode.MESSAGE, 22 + len(data), channel_id, sequence, log_time, publish_time)
         chunk += data
         self._counts[channel_id] += 1
+        self._extend_range(log_time, 1)
+
+    def add(self, channel_id: int, log_time: int, data: bytes) -> None:
+        """Append one message (publish time = log time [ns]); its sequence is its number on its channel in this
+        file (1, 2, ...), so a reader sees a gap as a lost message."""
+        chunk, counts = self._chunk, self._counts
+        n = counts[channel_id] + 1
+        counts[channel_id] = n
+        self._index[channel_id] += (log_time, len(chunk))
+        chunk += _MESSAGE_HEAD.pack(_OP_MESSAGE, 22 + len(data), channel_id, n, log_time, log_time)
+        chunk += data
+        self._extend_range(log_time, 1)
+
+    def add_batch(self, log_time: int, channel_ids: Sequence[int], datas: Sequence[bytes]) -> None:
+        """`add` for messages of one log time [ns]: ``datas[k]`` on channel ``channel_ids[k]`` (a control
+        cycle's messages in one call: one range update and one fullness check for all)."""
+        chunk, counts, index, pack = self._chunk, self._counts, self._index, _MESSAGE_HEAD.pack
+        for cid, data in zip(channel_ids, datas, strict=True):
+            n = counts[cid] + 1
+            counts[cid] = n
+            index[cid] += (log_time, len(chunk))
+            chunk += pack(_OP_MESSAGE, 22 + len(data), cid, n, log_time, log_time)
+            chunk += data
+        self._extend_range(log_time, len(datas))
+
+    def _extend_range(self, log_time: int, added: int) -> None:
+        """Count ``added`` messages at ``log_time`` [ns] into the chunk's time range; close a full chunk."""
         if self._chunk_messages:
             if log_time < self._chunk_start:
                 self._chunk_start = log_time
@@ -246,30 +276,8 @@ class ChunkedWriter:
                 self._chunk_end = log_time
         else:
             self._chunk_start = self._chunk_end = log_time
-        self._chunk_messages += 1
-        if len(chunk) >= self._chunk_size:
-            self.finalize_chunk()
-
-    def add_messages(self, messages: Sequence[tuple[int, int, bytes, int]]) -> None:
-        """``add_message`` for each ``(channel_id, log_time, data, sequence)`` (publish time = log time [ns]):
-        one control cycle's messages in one call, about a third cheaper per message than one call each."""
-        if not messages:
-            return
-        chunk, index, counts = self._chunk, self._index, self._counts
-        pack, opcode = _MESSAGE_HEAD.pack, Opcode.MESSAGE
-        start, end = (self._chunk_start, self._chunk_end) if self._chunk_messages else (messages[0][1],) * 2
-        for cid, log_time, data, seq in messages:
-            index[cid] += (log_time, len(chunk))
-            chunk += pack(opcode, 22 + len(data), cid, seq, log_time, log_time)
-            chunk += data
-            counts[cid] += 1
-            if log_time < start:
-                start = log_time
-            elif log_time > end:
-                end = log_time
-        self._chunk_start, self._chunk_end = start, end
-        self._chunk_messages += len(messages)
-        if len(chunk) >= self._chunk_size:
+        self._chunk_messages += added
+        if len(self._chunk) >= self._chunk_size:
             self.finalize_chunk()
 
     def finalize_chunk(self) -> None:
