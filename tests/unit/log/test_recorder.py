@@ -171,8 +171,10 @@ def test_reader_refuses_non_mcap(tmp_path: Path) -> None:
         read_log(tmp_path / "missing.mcap")
 
 
-def test_truncated_and_damaged_files_read_up_to_the_damage(demo_log: tuple[Path, dict], tmp_path: Path) -> None:
-    path, _ = demo_log
+def test_truncated_and_damaged_files_read_up_to_the_damage(tmp_path: Path) -> None:
+    path = tmp_path / "small-chunks.mcap"
+    with Recorder(path, demo_metadata(), chunk_size=64 * 1024) as rec:  # several chunks, one of them damaged
+        demo_flight(rec, cycles=CYCLES)
     data = path.read_bytes()
     full = read_log(path).message_count
     cut = tmp_path / "cut.mcap"
