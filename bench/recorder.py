@@ -12,6 +12,8 @@ time per cycle / the 1 ms cycle period, with the default encoder: orjson when in
 ``loop_overhead_fraction_stdlib_json`` (the same with the standard-library encoder),
 ``loop_overhead_fraction_mcap_writer`` (default encoder, the mcap library's own ``Writer``), ``overhead_vs_work``
 (added time / the cycle's own work), the per-cycle times [us] and the file size per second of flight.
+``recorder_only_us``: the `Recorder`'s own share of ``cycle_recording_us``, its calls replayed with the frames'
+records built beforehand (what the link's tap does when it drains: building them is the link's cost).
 Times are process CPU time (``time.process_time``: all threads, so the recorder's background flushes count),
 best of three interleaved runs, so other processes on a shared machine disturb them little.
 
@@ -27,10 +29,43 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 from tiltlink.experiments.synthetic_flight import demo_flight, demo_metadata
 from tiltlink.log import NullRecorder
 from tiltlink.log.recorder import Recorder
+
+
+class CallLog:
+    """A recorder that keeps its calls, to replay them into a `Recorder` (``recorder_only_us``)."""
+
+    enabled = True
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[str, tuple[Any, ...]]] = []
+
+    def log_wire(self, *args: Any) -> None:
+        self.calls.append(("log_wire", args))
+
+    def cycle(self, *args: Any) -> None:
+        self.calls.append(("cycle", args))
+
+    def event(self, *args: Any) -> None:
+        self.calls.append(("event", args))
+
+
+def recorder_only(tmp: str, cycles: int, runs: int = 3) -> float:
+    """The best of ``runs`` replays of a demo flight's recorder calls into a `Recorder` [s per cycle]."""
+    calls = CallLog()
+    demo_flight(calls, cycles=cycles, events=False)  # type: ignore[arg-type]
+    best = math.inf
+    for i in range(runs):
+        t0 = time.process_time()
+        with Recorder(Path(tmp) / f"replay{i}.mcap", demo_metadata()) as rec:
+            for name, args in calls.calls:
+                getattr(rec, name)(*args)
+        best = min(best, time.process_time() - t0)
+    return best / cycles
 
 
 def main() -> int:
@@ -59,6 +94,7 @@ def main() -> int:
                 if kind == "auto":
                     size = path.stat().st_size
                     encoder = rec.encoder
+        replay = recorder_only(tmp, cycles)
     t_null, t_rec = min(runs_null) / cycles, min(runs_rec["auto"]) / cycles
     added = max(0.0, t_rec - t_null)
     added_json = max(0.0, min(runs_rec["json"]) / cycles - t_null)
@@ -69,6 +105,7 @@ def main() -> int:
         "overhead_vs_work": added / t_null,
         "cycle_work_us": t_null * 1e6,
         "cycle_recording_us": added * 1e6,
+        "recorder_only_us": replay * 1e6,
         "msgs_per_cycle": messages / cycles,
         "bytes_per_flight_s": size / (cycles * period),
         "cycles": cycles,
