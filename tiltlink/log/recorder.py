@@ -16,10 +16,12 @@ or index, so such a file is read up to its last complete chunk.
 footer. A Recorder installs no signal handler: so that ``kill PID`` finishes the file too, the application
 makes SIGTERM raise SystemExit (``tiltlink.app.signals.exit_on_sigterm``), which unwinds the ``with`` block.
 
-Cost: one JSON encode (``orjson`` when installed, else the standard library; both write floats that read
-back bit for bit) and one ``struct.pack`` per message; see ``python -m bench.recorder``. A control cycle's
-messages are encoded one by one and written together (``ChunkedWriter.add_messages``: one lock, one flush
-check), about 4 us of a cycle's 35-40 us less than one write each. Encoding stays on the control thread, after
+Cost: a control cycle's 7-8 messages are built once (`tiltlink.log.cycle.cycle_messages`), encoded by one
+plain ``orjson.dumps`` each (the standard library when orjson is missing; both write floats that read back bit
+for bit) and written in one batch (``ChunkedWriter.add_batch``: one lock, one flush check); the set-point pose
+is encoded once for /setpoint and the trail, and a frame's envelope between ``t`` and ``raw`` once per type and
+sender. About 38 us per cycle of a demo flight with 3 frames (``python -m bench.recorder``, recorder_only_us,
+load 2-6), against 53 us for one dict and one write per message. Encoding stays on the control thread, after
 the set point is out: on another Python thread it would cost the same CPU under the same GIL, and the
 interpreter's 5 ms switch interval would let that thread hold the GIL past the next deadline.
 """
