@@ -321,11 +321,14 @@ class Recorder:
             "position": {"x": r[0], "y": r[1], "z": r[2]},
             "orientation": {"x": q_d[1], "y": q_d[2], "z": q_d[3], "w": q_d[0]},
         }
-        encode = self._encode
-        pose_data, head = encode(pose), b'{"timestamp":' + encode(ts) + b',"frame_id":"world","pose'
+        try:
+            tf_data, pose_data = self._fast(tf), self._fast(pose)
+        except (ValueError, TypeError):  # numpy values, ...
+            tf_data, pose_data = self._safe(tf), self._safe(pose)
+        head = b'{"timestamp":{"sec":%d,"nsec":%d},"frame_id":"world","pose' % (ts["sec"], ts["nsec"])
         trail = self._trail.add(t_ns, pose_data)
         path = None if trail is None else b"".join((head, b's":[', b",".join(trail), b"]}"))
-        return encode(tf), b"".join((head, b'":', pose_data, b"}")), path
+        return tf_data, b"".join((head, b'":', pose_data, b"}")), path
 
     # --- durability ----------------------------------------------------------------------------------------
     def _flush_locked(self) -> None:
