@@ -4,13 +4,13 @@ tests/e2e/test_bridge_zenoh_sitl.py and tests/e2e/test_sitl_zenoh_raw_client.py.
 
 from __future__ import annotations
 
-import argparse
 import math
 from typing import Any
 
 import numpy as np
 
 from sitl.autopilot.config import AutopilotConfig
+from sitl.autopilot.server import build_parser
 from sitl.config import load_vehicle
 from sitl.uorb.autopilot import is_repeat
 from sitl.zenoh.bridge import Role
@@ -24,9 +24,9 @@ PERIOD_US = 4000  # --rate 250
 
 def _role(angular_velocity: bool = True) -> tuple[Role, list[tuple[str, dict[str, Any]]]]:
     """The role as ``--link zenoh --lockstep`` builds it (its session never opened), and what it publishes."""
-    args = argparse.Namespace(connect="tcp/127.0.0.1:7447", domain=0, sysid=1, angular_velocity=angular_velocity,
-                              retry=0.2, rate=250.0, land_detector=None, distance_sensor=False, lockstep=True,
-                              lockstep_idle=0.0, max_wall=0.0, max_sim_time=0.0)  # fmt: skip
+    argv = ["--link", "zenoh", "--connect", "tcp/127.0.0.1:7447", "--rate", "250", "--lockstep",
+            "--estimator", "ideal"] + (["--angular-velocity"] if angular_velocity else [])  # fmt: skip
+    args = build_parser().parse_args(argv)
     role = Role(args, SIH, AutopilotConfig())
     out: list[tuple[str, dict[str, Any]]] = []
     role.session.put = lambda topic, payload, time_us: out.append((topic.name, topic.layout.decode(payload)))
