@@ -83,7 +83,13 @@ def add_flight_arguments(ap: argparse.ArgumentParser, output_default: str | None
     ap.add_argument("--rate", type=positive, default=None, help="control rate [Hz] (default 1000 motors, 250 else)")
     ap.add_argument("--record", metavar="PATH", default=None, help="MCAP log path (default logs/<scenario>-<UTC>.mcap)")
     ap.add_argument("--no-record", action="store_true", help="do not record a log")
-    ap.add_argument("--max-age", type=positive, default=0.05, help="telemetry older than this is stale [s]")
+    ap.add_argument("--max-age", type=positive, default=0.05, help="attitude/rates older than this are stale [s]")
+    ap.add_argument(
+        "--max-position-age",
+        type=positive,
+        default=0.1,
+        help="position/velocity older than this is stale (at least --max-age) [s]",
+    )
     ap.add_argument("--grace", type=positive, default=0.2, help="hold the last command this long on bad telemetry [s]")
     ap.add_argument(
         "--live",

@@ -123,6 +123,7 @@ def run_demo(args: argparse.Namespace, argv: Sequence[str]) -> int:
             law=args.law,
             allocation=args.allocation,
             max_age=args.max_age,
+            max_position_age=args.max_position_age,
             grace=args.grace,
             heartbeat_timeout=20.0 if xrce else 10.0,  # PX4's client syncs its clock for 6 s before its topics
             signing_key=signing_key,

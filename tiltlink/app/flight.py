@@ -140,6 +140,7 @@ def run_command(args: argparse.Namespace, argv: Sequence[str]) -> int:
         law=args.law,
         allocation=args.allocation,
         max_age=args.max_age,
+        max_position_age=args.max_position_age,
         grace=args.grace,
         peer_timeout=args.peer_timeout,
         heartbeat_timeout=args.heartbeat_timeout,

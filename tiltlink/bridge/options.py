@@ -45,7 +45,8 @@ class BridgeOptions:
     lockstep: bool = True  # peer advances one step per setpoint (False: real time, timer-driven)
     law: str = "tilt"
     allocation: str = "prioritized"
-    max_age: float = 0.05
+    max_age: float = 0.05  # attitude/rates staleness [s]
+    max_position_age: float = 0.1  # position/velocity staleness [s] (never below max_age)
     max_position: float = 1.0e4  # telemetry plausibility: |x|, |y|, |z| [m]
     max_speed: float = 100.0  # [m/s] per axis
     max_body_rate: float = 35.0  # [rad/s] per axis

@@ -30,6 +30,7 @@ class LinkSettings(Protocol):
     max_rate: float
     lockstep: bool
     max_age: float
+    max_position_age: float
     max_position: float
     max_speed: float
     max_body_rate: float
@@ -59,6 +60,7 @@ def make_link(settings: LinkSettings, geometry: Geometry) -> VehicleLink:
             target_system=s.target_system,
             max_rate=s.max_rate,
             max_age=s.max_age,
+            max_position_age=s.max_position_age,
             limits=limits,
             control_rate=s.control_rate,
             px4_version=s.px4_version,
@@ -76,6 +78,7 @@ def make_link(settings: LinkSettings, geometry: Geometry) -> VehicleLink:
             domain=s.zenoh_domain,
             max_rate=s.max_rate,
             max_age=s.max_age,
+            max_position_age=s.max_position_age,
             limits=limits,
             embed_router=s.embed_router,
             control_rate=s.control_rate,
@@ -94,6 +97,7 @@ def make_link(settings: LinkSettings, geometry: Geometry) -> VehicleLink:
         max_rate=s.max_rate,
         lockstep=s.lockstep,
         max_age=s.max_age,
+        max_position_age=s.max_position_age,
         limits=limits,
         signing_key=s.signing_key,
     )

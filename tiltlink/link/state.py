@@ -62,7 +62,10 @@ def finite(xs: tuple[float, ...]) -> bool:
 class TelemetryState:
     """The newest attitude/rates and position/velocity of the vehicle, in the paper's frames (NWU/FLU).
 
-    ``max_age`` [s]: older data is stale. ``unit_tol`` [-]: allowed | |q| - 1 |.
+    ``max_age`` [s]: older attitude/rates are stale. ``max_position_age`` [s]: older position/velocity is stale,
+    never a tighter limit than ``max_age``: the position loop's time scale is about a second and PX4's estimator
+    publishes the position at up to ~120 Hz, so a position sample may be older than an attitude one (a loaded
+    autopilot sent LOCAL_POSITION_NED at 60 Hz with gaps past 50 ms). ``unit_tol`` [-]: allowed | |q| - 1 |.
 
     Validity is per group (attitude ``q``, body rates ``w``, position/velocity ``p``/``v``) and per sample: a
     rejected sample is never stored (``q``, ``w``, ``p``, ``v`` keep the last good values), its reason stays in
@@ -71,8 +74,15 @@ class TelemetryState:
     bad, ``problem`` says so, and the bridge's safety gate holds the last safe command as for stale data.
     """
 
-    def __init__(self, max_age: float = 0.05, unit_tol: float = 1e-3, limits: TelemetryLimits | None = None) -> None:
+    def __init__(
+        self,
+        max_age: float = 0.05,
+        unit_tol: float = 1e-3,
+        limits: TelemetryLimits | None = None,
+        max_position_age: float = 0.1,
+    ) -> None:
         self.max_age = float(max_age)
+        self.max_position_age = max(self.max_age, float(max_position_age))
         self.unit_tol = float(unit_tol)
         self.limits = limits or TelemetryLimits()
         self.q: Quat = (1.0, 0.0, 0.0, 0.0)
@@ -220,8 +230,9 @@ class TelemetryState:
     def problem(self, now: float, lockstep: bool = False) -> str | None:
         """Why the newest telemetry must not be used for control at ``now``, or None.
 
-        Real time: ``now`` is on the arrival clock and both groups must be younger than ``max_age``.
-        Lockstep: ``now`` is the newest message time and the older group must lag it by at most ``max_age``.
+        Real time: ``now`` is on the arrival clock and each group must be younger than its limit (attitude
+        ``max_age``, position ``max_position_age``). Lockstep: ``now`` is the newest message time and each group
+        must lag it by at most its limit.
         """
         if not self.n_att:
             return "no attitude telemetry yet"
@@ -233,25 +244,29 @@ class TelemetryState:
             return why
         if not (finite(self.q) and finite(self.w) and finite(self.p) and finite(self.v)):
             return "telemetry not finite"
-        if lockstep:
-            age = now - min(self.t_att, self.t_pos)
-            older_att = self.t_att <= self.t_pos
-        else:
-            age = now - min(self.arr_att, self.arr_pos)
-            older_att = self.arr_att <= self.arr_pos
-        if not age <= self.max_age:
-            which = "attitude" if older_att else "position"
-            return f"{which} telemetry stale ({age * 1e3:.0f} ms old, limit {self.max_age * 1e3:.0f} ms)"
+        t_att, t_pos = (self.t_att, self.t_pos) if lockstep else (self.arr_att, self.arr_pos)
+        stale = self._stale(now - t_att, now - t_pos)
+        if stale:
+            which, age, limit = stale
+            return f"{which} telemetry stale ({age * 1e3:.0f} ms old, limit {limit * 1e3:.0f} ms)"
         offset = self.clock.offset
         if offset is not None and not lockstep:
-            age = now - (min(self.t_att, self.t_pos) + offset)
-            if not age <= self.max_age:
-                which = "attitude" if self.t_att <= self.t_pos else "position"
+            stale = self._stale(now - (self.t_att + offset), now - (self.t_pos + offset))
+            if stale:
+                which, age, limit = stale
                 hint = " (is the autopilot's TIMESYNC clock its telemetry clock?)" if age > 10.0 else ""
                 return (
                     f"{which} telemetry stale by its sample time ({age * 1e3:.0f} ms old on the autopilot's clock, "
-                    f"limit {self.max_age * 1e3:.0f} ms: a delayed link){hint}"
+                    f"limit {limit * 1e3:.0f} ms: a delayed link){hint}"
                 )
+        return None
+
+    def _stale(self, att_age: float, pos_age: float) -> tuple[str, float, float] | None:
+        """The group past its limit (the attitude first), its age [s] and limit [s]; None when both are fresh."""
+        if not att_age <= self.max_age:
+            return "attitude", att_age, self.max_age
+        if not pos_age <= self.max_position_age:
+            return "position", pos_age, self.max_position_age
         return None
 
     def sample_age(self, now: float) -> float:

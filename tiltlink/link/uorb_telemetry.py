@@ -50,8 +50,14 @@ class UorbTelemetry(TelemetryState):
     """A ``TelemetryState`` fed by PX4's uORB messages: flat values in field order (``cdr.Layout.unpack_body``)
     for the pose messages, ``{field: value}`` dicts for the others."""
 
-    def __init__(self, max_age: float = 0.05, unit_tol: float = 1e-3, limits: TelemetryLimits | None = None) -> None:
-        super().__init__(max_age, unit_tol, limits)
+    def __init__(
+        self,
+        max_age: float = 0.05,
+        unit_tol: float = 1e-3,
+        limits: TelemetryLimits | None = None,
+        max_position_age: float = 0.1,
+    ) -> None:
+        super().__init__(max_age, unit_tol, limits, max_position_age)
         self.status = VehicleStatus()
         self.n_status = 0  # vehicle_status messages received
         self.landed: bool | None = None

@@ -163,6 +163,7 @@ class _Settings:
     max_rate: float = 30.0
     lockstep: bool = False
     max_age: float = 0.05
+    max_position_age: float = 0.1
     max_position: float = 1e3
     max_speed: float = 50.0
     max_body_rate: float = 50.0

@@ -135,3 +135,42 @@ def test_no_interleaving_of_good_and_bad_samples_exposes_a_rejected_value(sample
         assert (prob is None) == model.usable(), prob
         if prob is None:  # what the controller would read: all from good samples
             assert _good_quat(s.q) and _good_vec(s.w, 35.0) and _good_vec(s.p, 1e4) and _good_vec(s.v, 100.0)
+
+
+def _fresh(max_age: float, max_position_age: float, t_att: float, t_pos: float) -> TelemetryState:
+    s = TelemetryState(max_age=max_age, max_position_age=max_position_age)
+    s.attitude(LEVEL, ZERO)
+    s.stamp_attitude(t_att, t_att)
+    s.position(ZERO, ZERO)
+    s.stamp_position(t_pos, t_pos)
+    return s
+
+
+def test_the_position_group_has_its_own_staleness_limit() -> None:
+    """A loaded autopilot sent LOCAL_POSITION_NED at 60 Hz with gaps past 50 ms: a 54 ms old position is used,
+    a 54 ms old attitude is not, and a position past its own 100 ms limit is stale."""
+    s = _fresh(0.05, 0.1, t_att=1.054, t_pos=1.0)
+    assert s.problem(1.054) is None
+    assert s.problem(1.054, lockstep=True) is None  # lockstep: the position group lags the newest by 54 ms
+    prob = s.problem(1.101)
+    assert prob is not None and "position telemetry stale" in prob and "limit 100 ms" in prob
+    assert "position telemetry stale" in (s.problem(1.101, lockstep=True) or "")
+    s = _fresh(0.05, 0.1, t_att=1.0, t_pos=1.054)
+    prob = s.problem(1.054)
+    assert prob is not None and "attitude telemetry stale" in prob and "limit 50 ms" in prob
+    assert "attitude telemetry stale" in (s.problem(1.054, lockstep=True) or "")
+
+
+def test_the_position_limit_is_never_tighter_than_the_attitude_limit() -> None:
+    s = _fresh(0.25, 0.1, t_att=1.2, t_pos=1.0)
+    assert s.max_position_age == 0.25 and s.problem(1.2) is None
+    assert "position telemetry stale" in (s.problem(1.26) or "")
+
+
+def test_a_delayed_position_is_judged_by_its_own_limit_on_the_sample_clock() -> None:
+    s = _fresh(0.05, 0.1, t_att=1.0, t_pos=1.0)
+    s.clock.offset = 0.0  # the autopilot's clock is ours
+    s.stamp_attitude(1.09, 1.1)  # arrived now, sampled 10 ms ago
+    s.stamp_position(1.02, 1.1)  # arrived now, sampled 80 ms ago
+    assert s.problem(1.1) is None
+    assert "position telemetry stale by its sample time" in (s.problem(1.125) or "")

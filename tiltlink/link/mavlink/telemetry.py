@@ -49,11 +49,17 @@ _TS_TC1, _TS_TS1 = wire_index(_TIMESYNC, "tc1"), wire_index(_TIMESYNC, "ts1")
 class Telemetry(TelemetryState):
     """A ``TelemetryState`` fed by MAVLink messages: ``update(message, arrival time)``.
 
-    ``max_age`` [s]: older data is stale. ``unit_tol`` [-]: allowed | |q| - 1 |.
+    ``max_age``, ``max_position_age`` [s]: staleness limits (``TelemetryState``). ``unit_tol`` [-]: allowed | |q| - 1 |.
     """
 
-    def __init__(self, max_age: float = 0.05, unit_tol: float = 1e-3, limits: TelemetryLimits | None = None) -> None:
-        super().__init__(max_age, unit_tol, limits)
+    def __init__(
+        self,
+        max_age: float = 0.05,
+        unit_tol: float = 1e-3,
+        limits: TelemetryLimits | None = None,
+        max_position_age: float = 0.1,
+    ) -> None:
+        super().__init__(max_age, unit_tol, limits, max_position_age)
         self.origin: tuple[float, float, float] | None = None  # lat [rad], lon [rad], alt [m] of first fix
         self._lpn_seen = False  # LOCAL_POSITION_NED arrives: ODOMETRY is then ignored
 

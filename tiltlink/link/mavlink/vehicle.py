@@ -46,7 +46,7 @@ class MavlinkLink(OffboardStepsOverChannel):
     ``output``: motors | torque-thrust | rates; ``geometry``: the vehicle's rotors (normalizations);
     ``url``: pymavlink-style connection string (``DEFAULT_CONNECT`` when None); ``target_system`` /
     ``target_component`` (0 = any): whom to listen to; ``max_rate`` [rad/s]: rates-mode clamp; ``lockstep``:
-    the peer's clock advances one step per set point; ``max_age`` [s]: telemetry staleness limit.
+    the peer's clock advances one step per set point; ``max_age`` / ``max_position_age`` [s]: attitude / position staleness limits.
     ``signing_key`` (32 bytes): MAVLink 2 signing on this link (``signing``: what is checked and counted).
     """
 
@@ -62,6 +62,7 @@ class MavlinkLink(OffboardStepsOverChannel):
         max_rate: float = 30.0,
         lockstep: bool = True,
         max_age: float = 0.05,
+        max_position_age: float = 0.1,
         limits: TelemetryLimits | None = None,
         signing_key: bytes | None = None,
     ) -> None:
@@ -81,7 +82,7 @@ class MavlinkLink(OffboardStepsOverChannel):
         )
         self.url = self.transport.url
         self.target_system = int(target_system)
-        self.telemetry = Telemetry(max_age=max_age, limits=limits)
+        self.telemetry = Telemetry(max_age=max_age, limits=limits, max_position_age=max_position_age)
         self.conn = Connection(self.transport, self.telemetry)
         self.waiting_for = (
             "the simulator's first message" if self.simulator else f"a heartbeat from system {target_system}"

@@ -71,6 +71,7 @@ class XrceLink(OffboardStepsOverChannel, TapRecording):
         target_system: int = 1,
         max_rate: float = 30.0,
         max_age: float = 0.05,
+        max_position_age: float = 0.1,
         limits: TelemetryLimits | None = None,
         control_rate: float = 250.0,
         px4_version: str | None = None,
@@ -85,7 +86,7 @@ class XrceLink(OffboardStepsOverChannel, TapRecording):
         self.thrust_hint = thrust_hint
         self.encoder = SetpointEncoder(output, geometry, max_rate, torque_units=allocator_units(geometry))
         self.waiting_for = f"PX4's uXRCE-DDS client and a vehicle_status from system {target_system}"
-        self.telemetry = UorbTelemetry(max_age=max_age, limits=limits)
+        self.telemetry = UorbTelemetry(max_age=max_age, limits=limits, max_position_age=max_position_age)
         self.meter = RateMeter()
         self.setpoints: UorbSetpoints | None = None  # packed with the layouts of the session's PX4 version
         self._setpoints_for: object = None  # the agent's Resolved they were made for

@@ -97,6 +97,7 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
         domain: int = 0,
         max_rate: float = 30.0,
         max_age: float = 0.05,
+        max_position_age: float = 0.1,
         limits: TelemetryLimits | None = None,
         embed_router: bool = True,
         control_rate: float = 250.0,
@@ -119,7 +120,7 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
         self.encoder = SetpointEncoder(output, geometry, max_rate, torque_units=allocator_units(geometry))
         self.waiting_for = f"PX4's topics and a vehicle_status from system {target_system}"
         self.setpoints = UorbSetpoints(output, _LAYOUTS, geometry.thrust_model_factor, thrust_hint)
-        self.telemetry = UorbTelemetry(max_age=max_age, limits=limits)
+        self.telemetry = UorbTelemetry(max_age=max_age, limits=limits, max_position_age=max_position_age)
         self.meter = RateMeter()
         self.ignored = 0
         self.bad = 0  # payloads that did not decode
