@@ -46,7 +46,8 @@ class MavlinkLink(OffboardStepsOverChannel):
     ``output``: motors | torque-thrust | rates; ``geometry``: the vehicle's rotors (normalizations);
     ``url``: pymavlink-style connection string (``DEFAULT_CONNECT`` when None); ``target_system`` /
     ``target_component`` (0 = any): whom to listen to; ``max_rate`` [rad/s]: rates-mode clamp; ``lockstep``:
-    the peer's clock advances one step per set point; ``max_age`` / ``max_position_age`` [s]: attitude / position staleness limits.
+    the peer's clock advances one step per set point; ``max_age`` / ``max_position_age`` [s]: attitude /
+    position staleness limits.
     ``signing_key`` (32 bytes): MAVLink 2 signing on this link (``signing``: what is checked and counted).
     """
 
