@@ -158,7 +158,8 @@ def test_bad_config_and_bad_url_are_usage_errors(tmp_path: Path) -> None:
     bad.write_text("[vehicle]\nmass = -1\n")
     r = _tiltlink("run", "--config", str(bad), "--no-record")
     assert r.returncode == 2 and "tiltlink: error: config" in r.stderr and "Traceback" not in r.stderr
-    r = _tiltlink("run", "--connect", "serial:/dev/ttyS0", "--no-record", "--heartbeat-timeout", "0.2")
+    # a scheme no link speaks (serial: is one now: it would wait for a heartbeat, exit 3)
+    r = _tiltlink("run", "--connect", "bogus:/dev/ttyS0", "--no-record", "--heartbeat-timeout", "0.2")
     assert r.returncode == 2 and "connection" in r.stderr and "Traceback" not in r.stderr
     r = _tiltlink("run", "--scenario", "loop-the-loop", "--no-record")
     assert r.returncode == 2 and "scenario" in r.stderr
