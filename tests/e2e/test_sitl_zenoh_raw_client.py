@@ -1,7 +1,8 @@
 """End to end: ``python -m sitl autopilot --link zenoh`` as a client of a Zenoh router opened here, on a free port,
 against a raw eclipse-zenoh client (the router's own session). Every SITL is started by the ``spawn`` fixture and
 stopped by its PID. Lockstep runs do not depend on the machine's speed; the real-time ones (rates, command
-latency, reconnection) allow for two busy cores.
+latency, reconnection) allow for two busy cores. A protocol test: the SITL reports its true state
+(``--estimator ideal``), so a level vehicle's odometry quaternion is exactly (1, 0, 0, 0).
 """
 
 from __future__ import annotations
@@ -178,7 +179,7 @@ def router() -> Iterator[Router]:
 
 def start(spawn: Callable[..., Proc], router: Router, *extra: str) -> Proc:
     proc = spawn([PYTHON, "-m", "sitl", "autopilot", "--link", "zenoh", "--config", SIH,
-                  "--connect", f"tcp/127.0.0.1:{router.port}", "--retry", "0.2", *extra])  # fmt: skip
+                  "--connect", f"tcp/127.0.0.1:{router.port}", "--retry", "0.2", "--estimator", "ideal", *extra])  # fmt: skip
     m = proc.wait_for(r"(?:listening on|bound to|port)[^0-9]*(?:[\d.]+:)?(\d{2,5})", timeout=20)
     assert int(m.group(1)) == router.port
     wait_for_subscriber(router, proc)
@@ -309,7 +310,7 @@ def test_other_system_ids_and_command_latency(spawn: Callable[..., Proc], router
 def test_reconnects_after_the_router_restarts(spawn: Callable[..., Proc]) -> None:
     port = free_port()
     proc = spawn([PYTHON, "-m", "sitl", "autopilot", "--link", "zenoh", "--config", SIH,
-                  "--connect", f"tcp/127.0.0.1:{port}", "--retry", "0.2"])  # fmt: skip
+                  "--connect", f"tcp/127.0.0.1:{port}", "--retry", "0.2", "--estimator", "ideal"])  # fmt: skip
     proc.wait_for("no router at", timeout=20)
     time.sleep(0.5)
     router = Router(port)
