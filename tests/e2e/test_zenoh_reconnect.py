@@ -2,7 +2,9 @@
 are its clients) goes away 0.5 s into the hover for 0.3, 1.5 or 3 s and comes back on the same port: both sessions
 reconnect by themselves, and the flight resumes from where the vehicle is and finishes the mission, as over
 MAVLink (tests/e2e/test_fault_proxy_flight.py). The SITL's failsafe is ``hold`` (after COM_OF_LOSS_T, 1 s), so the
-vehicle is still in the air after 3 s. Every process on free ports, stopped by its PID.
+vehicle is still in the air after 3 s. A reconnect test, not a flight-quality one: the SITL reports its true state
+(``--estimator ideal``; PX4's estimator errors leave a steady ~0.2 m position error in a hover this short).
+Every process on free ports, stopped by its PID.
 """
 
 from __future__ import annotations
@@ -74,7 +76,7 @@ def router() -> Iterator[_Router]:
 @pytest.mark.parametrize("gap", [0.3, 1.5, 3.0])
 def test_reconnect_resumes_after_the_router_was_gone(router: _Router, gap: float) -> None:
     sitl = SitlProcess(["autopilot", "--link", "zenoh", "--config", str(SIH), "--connect", router.locator,
-                        "--retry", "0.2", "--rate", "250", "--failsafe", "hold"])  # fmt: skip
+                        "--retry", "0.2", "--rate", "250", "--failsafe", "hold", "--estimator", "ideal"])  # fmt: skip
     try:
         cfg = load_config(SIH)
         opts = BridgeOptions(output="rates", connect=f"zenoh:{router.locator}", rate=250.0, lockstep=False,
