@@ -7,7 +7,8 @@
 - The SITL's best-effort output stream starting at 65500 (``--xrce-seq-start``): its sequence numbers wrap to 0
   within the first second of telemetry, and not one sample is dropped as stale.
 
-Every process is started here on free UDP ports and stopped by its PID. Each session's time sync ends after
+Protocol tests: the SITL reports its true state (``--estimator ideal``; with PX4's estimator errors the resumed
+hover ends about 0.2 m off). Every process is started here on free UDP ports and stopped by its PID. Each session's time sync ends after
 ``SYNC_SAMPLES`` good samples (PX4 takes 500, about 6 s, which would add to the blackout).
 """
 
@@ -45,7 +46,7 @@ def px4() -> Iterator[Callable[..., SitlProcess]]:
 
     def start(port: int, *extra: str) -> SitlProcess:
         argv = ["autopilot", "--link", "xrce", "--config", str(SIH), "--agent", f"127.0.0.1:{port}",
-                "--rate", f"{RATE:g}", "--xrce-sync-samples", str(SYNC_SAMPLES), *extra]  # fmt: skip
+                "--rate", f"{RATE:g}", "--xrce-sync-samples", str(SYNC_SAMPLES), "--estimator", "ideal", *extra]  # fmt: skip
         p = SitlProcess(argv)
         made.append(p)
         return p
