@@ -34,6 +34,7 @@ def _autopilot(tmp_path: Path, peer: int, *extra: str) -> SitlProcess:
     key = tmp_path / "key.txt"
     key.write_text(PASS + "\n")
     argv = ["autopilot", "--config", str(HUMMINGBIRD), "--port", "0", "--peer", f"127.0.0.1:{peer}"]
+    argv += ["--estimator", "ideal"]  # a protocol test: the true state, not PX4's estimator errors
     return SitlProcess([*argv, "--signing-key", str(key), *extra])
 
 
