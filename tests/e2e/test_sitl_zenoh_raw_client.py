@@ -179,7 +179,8 @@ def router() -> Iterator[Router]:
 
 def start(spawn: Callable[..., Proc], router: Router, *extra: str) -> Proc:
     proc = spawn([PYTHON, "-m", "sitl", "autopilot", "--link", "zenoh", "--config", SIH,
-                  "--connect", f"tcp/127.0.0.1:{router.port}", "--retry", "0.2", "--estimator", "ideal", *extra])  # fmt: skip
+                  "--connect", f"tcp/127.0.0.1:{router.port}", "--retry", "0.2", "--estimator", "ideal",
+                  *extra])  # fmt: skip
     m = proc.wait_for(r"(?:listening on|bound to|port)[^0-9]*(?:[\d.]+:)?(\d{2,5})", timeout=20)
     assert int(m.group(1)) == router.port
     wait_for_subscriber(router, proc)

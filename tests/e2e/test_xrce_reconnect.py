@@ -8,8 +8,9 @@
   within the first second of telemetry, and not one sample is dropped as stale.
 
 Protocol tests: the SITL reports its true state (``--estimator ideal``; with PX4's estimator errors the resumed
-hover ends about 0.2 m off). Every process is started here on free UDP ports and stopped by its PID. Each session's time sync ends after
-``SYNC_SAMPLES`` good samples (PX4 takes 500, about 6 s, which would add to the blackout).
+hover ends about 0.2 m off). Every process is started here on free UDP ports and stopped by its PID. Each
+session's time sync ends after ``SYNC_SAMPLES`` good samples (PX4 takes 500, about 6 s, which would add to the
+blackout).
 """
 
 from __future__ import annotations
@@ -46,7 +47,8 @@ def px4() -> Iterator[Callable[..., SitlProcess]]:
 
     def start(port: int, *extra: str) -> SitlProcess:
         argv = ["autopilot", "--link", "xrce", "--config", str(SIH), "--agent", f"127.0.0.1:{port}",
-                "--rate", f"{RATE:g}", "--xrce-sync-samples", str(SYNC_SAMPLES), "--estimator", "ideal", *extra]  # fmt: skip
+                "--rate", f"{RATE:g}", "--xrce-sync-samples", str(SYNC_SAMPLES), "--estimator", "ideal",
+                *extra]  # fmt: skip
         p = SitlProcess(argv)
         made.append(p)
         return p

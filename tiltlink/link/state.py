@@ -82,7 +82,7 @@ class TelemetryState:
         max_position_age: float = 0.1,
     ) -> None:
         self.max_age = float(max_age)
-        self.max_position_age = max(self.max_age, float(max_position_age))
+        self.max_position_age = float(max_position_age)
         self.unit_tol = float(unit_tol)
         self.limits = limits or TelemetryLimits()
         self.q: Quat = (1.0, 0.0, 0.0, 0.0)
@@ -265,8 +265,9 @@ class TelemetryState:
         """The group past its limit (the attitude first), its age [s] and limit [s]; None when both are fresh."""
         if not att_age <= self.max_age:
             return "attitude", att_age, self.max_age
-        if not pos_age <= self.max_position_age:
-            return "position", pos_age, self.max_position_age
+        limit = max(self.max_age, self.max_position_age)  # (max_age may be widened after construction)
+        if not pos_age <= limit:
+            return "position", pos_age, limit
         return None
 
     def sample_age(self, now: float) -> float:

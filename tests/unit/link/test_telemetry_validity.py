@@ -163,8 +163,10 @@ def test_the_position_group_has_its_own_staleness_limit() -> None:
 
 def test_the_position_limit_is_never_tighter_than_the_attitude_limit() -> None:
     s = _fresh(0.25, 0.1, t_att=1.2, t_pos=1.0)
-    assert s.max_position_age == 0.25 and s.problem(1.2) is None
-    assert "position telemetry stale" in (s.problem(1.26) or "")
+    assert s.problem(1.2) is None
+    assert "position telemetry stale (260 ms old, limit 250 ms)" in (s.problem(1.26) or "")
+    s.max_age = 1.0  # widened later (as a test of a slow fake PX4 does)
+    assert s.problem(1.26) is None
 
 
 def test_a_delayed_position_is_judged_by_its_own_limit_on_the_sample_clock() -> None:
