@@ -173,6 +173,7 @@ def test_bad_numbers_and_scenario_options_are_one_line_usage_errors() -> None:
     for args, why in [
         (("--rate", "-5"), "--rate: must be a positive number"),
         (("--max-age", "nan"), "--max-age: must be a positive number"),
+        (("--max-position-age", "0"), "--max-position-age: must be a positive number"),
         (("--grace", "x"), "--grace: must be a number"),
         (("--target-system", "0"), "--target-system: must be within 1..255"),
         (("--scenario", "step", "--scenario-option", "dxx=2"), "unknown option dxx (known: duration, dx, yaw_deg)"),
