@@ -3,8 +3,10 @@
 ``faulty_flight(down=Faults(...), up=Faults(...), blackout=(after_s, duration_s))`` starts the SITL autopilot (a
 free port, sending to the proxy), the proxy (in this process, on a thread) and ``tiltlink run --output rates
 --realtime`` listening behind the proxy; a blackout starts ``after_s`` seconds after the bridge says it is
-flying. Both processes are stopped by their PID whatever happens. Returns a ``FlightResult``: exit code, the
-bridge's summary (its JSON line), its stderr lines, and the proxy's counts.
+flying. The SITL reports the true state (``--estimator ideal``, as the paper's motion-capture state), so a
+flight's numbers show the faults, not an estimator's errors. Both processes are stopped by their PID whatever
+happens. Returns a ``FlightResult``: exit code, the bridge's summary (its JSON line), its stderr lines, and the
+proxy's counts.
 """
 
 from __future__ import annotations
@@ -69,7 +71,8 @@ def faulty_flight(
     bridge_port = free_udp_port()
     proxy = FaultProxy(("127.0.0.1", 0), bridge_port, 0, down, up, seed)
     sitl = SitlProcess(["autopilot", "--config", str(CONFIG), "--port", "0", "--peer",
-                        f"127.0.0.1:{proxy.vehicle_port}", "--rate", "250", *sitl_args])  # fmt: skip
+                        f"127.0.0.1:{proxy.vehicle_port}", "--rate", "250", "--estimator", "ideal",
+                        *sitl_args])  # fmt: skip
     bridge: subprocess.Popen[str] | None = None
     lines: list[str] = []
     try:

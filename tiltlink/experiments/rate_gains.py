@@ -6,8 +6,10 @@ in-process simulation of law (21) on the same vehicle (issue 13).
 Flies the step (2 m along x, 0 -> 135 deg yaw) through the bridge against the SITL's PX4 role
 (``python -m sitl autopilot``, lockstep, 250 Hz) twice, with ``--px4-rate-gains keep`` and ``match``, and the
 same step in process (``runner.run_vehicle``: the controller's rotor thrusts straight into the SITL's rigid body,
-1 kHz). Per run, from the step on: the time until the yaw error is first below 5 deg [s], the yaw overshoot past
-135 deg [deg], and the largest reduced-attitude (tilt) error [deg].
+1 kHz). The SITL reports the true state (``--estimator ideal``), as the paper flew on a motion-capture state: the
+comparison is of the rate loops, not of an estimator's errors. Per run, from the step on: the time until the yaw
+error is first below 5 deg [s], the yaw overshoot past 135 deg [deg], and the largest reduced-attitude (tilt)
+error [deg].
 """
 
 from __future__ import annotations
@@ -81,7 +83,8 @@ def fly_through_sitl(config_path: Path, gains: str, step: Step, port: int | None
     cfg, _ = load(config_path)
     peer = port or free_udp_port()
     sitl = SitlProcess(["autopilot", "--config", str(config_path), "--profile", "px4-1.14", "--port", "0",
-                        "--peer", f"127.0.0.1:{peer}", "--rate", f"{RATE:g}", "--lockstep"])  # fmt: skip
+                        "--peer", f"127.0.0.1:{peer}", "--rate", f"{RATE:g}", "--lockstep",
+                        "--estimator", "ideal"])  # fmt: skip
     try:
         sitl.wait_ready()
         opts = BridgeOptions(output="rates", connect=f"udpin:127.0.0.1:{peer}", rate=RATE, lockstep=True,

@@ -14,6 +14,10 @@ in ``motors`` output mode at 1 kHz, keeping what the bridge logs (the recorder t
 The scenario phase of that log becomes a :class:`~tiltlink.experiments.runner.Trace` with t = 0 at the
 scenario start, so the metrics and claims are computed by exactly the same code as in-process.
 
+The autopilot roles run with ``--estimator ideal``: they report the true state, as the paper's flights had a
+motion-capture state, so the comparison with the in-process simulation measures the link, not an estimator's
+errors (the ``sim`` role always sends the truth).
+
 What differs from in-process: the state comes back over the link (MAVLink HIL_STATE_QUATERNION: float32
 attitude and rates, position as lat/lon in 1e-7 deg, i.e. about 1 cm, velocity in cm/s; Zenoh
 vehicle_odometry: float32 throughout), the vehicle takes off from the ground first, and the plant is the
@@ -139,11 +143,11 @@ def run_vehicle_through(
     elif link == "xrce":
         port = free_udp_port()
         argv = ["autopilot", "--link", "xrce", "--config", str(config_path), "--agent", f"127.0.0.1:{port}",
-                "--rate", f"{rate:g}", "--lockstep"]  # fmt: skip
+                "--rate", f"{rate:g}", "--lockstep", "--estimator", "ideal"]  # fmt: skip
     else:
         port = free_tcp_port()
         argv = ["autopilot", "--link", "zenoh", "--config", str(config_path), "--connect", f"tcp/127.0.0.1:{port}",
-                "--retry", "0.2", "--rate", f"{rate:g}", "--lockstep"]  # fmt: skip
+                "--retry", "0.2", "--rate", f"{rate:g}", "--lockstep", "--estimator", "ideal"]  # fmt: skip
     with SitlProcess(argv) as sitl:
         if link == "mavlink":
             url = f"tcp:127.0.0.1:{sitl.wait_ready()}"
