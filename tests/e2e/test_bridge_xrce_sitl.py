@@ -23,7 +23,7 @@ from tests.harness.paths import ROOT
 from tests.harness.procs import PYTHON, Proc
 from tiltlink.bridge import EXIT_HANDSHAKE, EXIT_PEER_LOST, Bridge, BridgeError, BridgeOptions
 from tiltlink.control.config import load_config
-from tiltlink.control.controller import Controller
+from tiltlink.control.controller import Controller, ControllerOptions
 from tiltlink.control.mission import Mission
 from tiltlink.control.scenarios import make_scenario
 from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
@@ -59,11 +59,14 @@ def _bridge(port: int, output: str, hover: float = 1.0, lockstep: bool = True, *
     opts = BridgeOptions(output=output, connect=f"xrce:udp:127.0.0.1:{port}", rate=RATE, lockstep=lockstep,
                          heartbeat_timeout=20.0, **kw)  # fmt: skip
     mission = Mission(make_scenario("hover", duration=hover), takeoff=1.0, settle=0.5, land=1.0)
-    return Bridge(opts, lambda: make_link(opts, cfg.geometry), Controller(cfg), mission, say=lambda *a: None)
+    ctrl = Controller(cfg, ControllerOptions(position_integral=True))  # the flight default of `tiltlink run`
+    return Bridge(opts, lambda: make_link(opts, cfg.geometry), ctrl, mission, say=lambda *a: None)
 
 
 @pytest.mark.parametrize(("output", "lockstep"), [("motors", True), ("torque-thrust", True), ("rates", False)])
 def test_hover_over_xrce(px4: Any, output: str, lockstep: bool) -> None:
+    """Flown as ``tiltlink run`` flies: PX4's erring estimate (the SITL's default) and the position integral on,
+    which takes the 0.1 m the PD loop (48) alone missed by (0.114 m, rates) out of the estimate's error."""
     port = free_udp_port()
     px4(port, lockstep=lockstep)
     bridge = _bridge(port, output, lockstep=lockstep)
