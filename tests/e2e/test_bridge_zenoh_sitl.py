@@ -20,7 +20,7 @@ import pytest
 from tests.harness.paths import ROOT
 from tiltlink.bridge import EXIT_PEER_LOST, Bridge, BridgeError, BridgeOptions
 from tiltlink.control.config import load_config
-from tiltlink.control.controller import Controller
+from tiltlink.control.controller import Controller, ControllerOptions
 from tiltlink.control.mission import Mission
 from tiltlink.control.scenarios import make_scenario
 from tiltlink.experiments.sitl_process import SitlProcess
@@ -73,7 +73,8 @@ def _bridge(port: int, output: str, scenario: str = "hover", lockstep: bool = Tr
                          heartbeat_timeout=20.0, **kw)  # fmt: skip
     duration = {"hover": 1.0, "step": 4.0}[scenario]
     mission = Mission(make_scenario(scenario, duration=duration), takeoff=1.0, settle=0.5, land=1.0)
-    return Bridge(opts, lambda: make_link(opts, cfg.geometry), Controller(cfg), mission, say=lambda s: None)
+    ctrl = Controller(cfg, ControllerOptions(position_integral=True))  # the flight default of `tiltlink run`
+    return Bridge(opts, lambda: make_link(opts, cfg.geometry), ctrl, mission, say=lambda s: None)
 
 
 @pytest.mark.parametrize(
@@ -85,7 +86,8 @@ def test_the_step_converges_over_zenoh(procs: Any, output: str, lockstep: bool) 
     also in real time, as against PX4. ``skipped`` counts steps that got no cycle of their own: a few at start-up
     (the bridge's unstamped start set points each step the clock), about 600 per flight when the link queued
     topics out of order and the SITL stamped attitude at physics substeps (a step answered twice, the set
-    points in flight piling up: the divergence CI saw)."""
+    points in flight piling up: the divergence CI saw). Flown as ``tiltlink run`` flies, on PX4's erring estimate
+    (the SITL's default) with the position integral on: (48) alone stopped 0.15 m short (torque-thrust)."""
     port = _free_port()
     procs(port, lockstep=lockstep)
     stats = _bridge(port, output, "step", lockstep=lockstep).run()
