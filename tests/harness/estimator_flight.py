@@ -21,7 +21,7 @@ from sitl.truth_log import TruthTrajectory, read_truth_log
 from tests.harness.paths import CONFIGS
 from tiltlink.bridge import Bridge, BridgeOptions
 from tiltlink.control.config import load_config
-from tiltlink.control.controller import Controller
+from tiltlink.control.controller import Controller, ControllerOptions
 from tiltlink.control.mission import Mission
 from tiltlink.control.scenarios import make_scenario
 from tiltlink.experiments.sitl_process import SitlProcess, free_udp_port
@@ -83,9 +83,12 @@ def fly_step(
     seed: int = 0,
     hold: float = 8.0,
     extra_sitl: Sequence[str] = (),
+    position_integral: bool = False,
 ) -> StepFlight:
-    """Fly take-off, the step (held ``hold`` s), return and landing against the MAVLink autopilot in lockstep."""
-    log = tmp_path / f"truth_{estimator}_{seed}.csv"
+    """Fly take-off, the step (held ``hold`` s), return and landing against the MAVLink autopilot in lockstep;
+    ``position_integral``: the controller's integral action in (48) (``tiltlink run``'s default; off: the paper's
+    PD loop)."""
+    log = tmp_path / f"truth_{estimator}_{seed}_{'pi' if position_integral else 'pd'}.csv"
     peer = free_udp_port()
     argv = ["autopilot", "--config", str(SIH), "--port", "0", "--peer", f"127.0.0.1:{peer}", "--rate", f"{RATE:g}",
             "--lockstep", "--estimator", estimator, "--seed", str(seed), "--truth-log", str(log),
@@ -100,7 +103,8 @@ def fly_step(
                              heartbeat_timeout=10.0)  # fmt: skip
         scenario = make_scenario("step", dx=STEP_DX, yaw_deg=YAW_DEG, duration=hold)
         mission = Mission(scenario, takeoff=1.5, settle=1.0, land=1.5)
-        bridge = Bridge(opts, lambda: make_link(opts, cfg.geometry), Controller(cfg), mission, say=lambda s: None)
+        ctrl = Controller(cfg, ControllerOptions(position_integral=position_integral))
+        bridge = Bridge(opts, lambda: make_link(opts, cfg.geometry), ctrl, mission, say=lambda s: None)
         stats = bridge.run()
         t_arm = bridge.t_arm
     finally:
