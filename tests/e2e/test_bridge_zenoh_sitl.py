@@ -7,9 +7,7 @@ every process is started here on free ports and stopped by its PID.
 
 from __future__ import annotations
 
-import signal
 import socket
-import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -18,6 +16,7 @@ from typing import Any
 import pytest
 
 from tests.harness.paths import ROOT
+from tests.harness.zenoh_router import ZenohRouter
 from tiltlink.bridge import EXIT_PEER_LOST, Bridge, BridgeError, BridgeOptions
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller, ControllerOptions
@@ -30,17 +29,6 @@ pytestmark = pytest.mark.e2e
 
 SIH = ROOT / "configs" / "sih_quadx.toml"
 RATE = 250.0
-ROUTER = """
-import json, sys, time, zenoh
-c = zenoh.Config()
-c.insert_json5("mode", '"router"')
-c.insert_json5("listen/endpoints", json.dumps([sys.argv[1]]))
-c.insert_json5("scouting/multicast/enabled", "false")
-s = zenoh.open(c)
-print("router up", flush=True)
-while True:
-    time.sleep(1)
-"""
 
 
 def _free_port() -> int:
@@ -110,22 +98,16 @@ def test_a_second_vehicle_on_the_domain_is_ignored(procs: Any) -> None:
 
 def test_the_router_going_away_mid_flight_is_a_lost_peer(procs: Any) -> None:
     port = _free_port()
-    router = SitlProcess.__new__(SitlProcess)  # a plain child process: the router, stopped by PID below
-    import subprocess
-
-    proc = subprocess.Popen([sys.executable, "-c", ROUTER, f"tcp/127.0.0.1:{port}"], stdout=subprocess.PIPE,
-                            stderr=subprocess.DEVNULL, text=True, start_new_session=True)  # fmt: skip
+    router = ZenohRouter(f"tcp/127.0.0.1:{port}")  # stopped by PID below, even on failure
     try:
-        assert proc.stdout is not None and "router up" in proc.stdout.readline()
         procs(port, lockstep=False)
         bridge = _bridge(port, "rates", lockstep=False, peer_timeout=0.5, grace=2.0, max_age=0.2)
-        assert router is not None
 
         def kill_router() -> None:
             while bridge.stage != "flying":
                 time.sleep(0.01)
             time.sleep(0.5)
-            proc.send_signal(signal.SIGKILL)
+            router.kill()
 
         threading.Thread(target=kill_router, daemon=True).start()
         t0 = time.monotonic()
@@ -134,6 +116,4 @@ def test_the_router_going_away_mid_flight_is_a_lost_peer(procs: Any) -> None:
         assert info.value.code == EXIT_PEER_LOST and "PX4 or the router went away" in str(info.value)
         assert not bridge.link.router and time.monotonic() - t0 < 30.0  # the bridge was a client of it
     finally:
-        if proc.poll() is None:
-            proc.kill()
-        proc.wait(5.0)
+        router.stop()

@@ -9,7 +9,6 @@ Every process on free ports, stopped by its PID.
 
 from __future__ import annotations
 
-import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -17,7 +16,8 @@ from collections.abc import Iterator
 import pytest
 
 from tests.harness.paths import ROOT
-from tests.harness.procs import Proc, free_port
+from tests.harness.procs import free_port
+from tests.harness.zenoh_router import ZenohRouter
 from tiltlink.bridge import Bridge, BridgeOptions
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller
@@ -29,52 +29,17 @@ from tiltlink.link.factory import make_link
 pytestmark = pytest.mark.e2e
 
 SIH = ROOT / "configs" / "sih_quadx.toml"
-ROUTER = """
-import json, sys, time, zenoh
-c = zenoh.Config()
-c.insert_json5("mode", '"router"')
-c.insert_json5("listen/endpoints", json.dumps([sys.argv[1]]))
-c.insert_json5("scouting/multicast/enabled", "false")
-s = zenoh.open(c)
-print("router up", flush=True)
-while True:
-    time.sleep(1)
-"""
-
-
-class _Router:
-    """The router process at ``locator``; ``restart_after(s)`` stops it by PID and starts it again ``s`` later."""
-
-    def __init__(self, locator: str) -> None:
-        self.locator = locator
-        self.made: list[Proc] = []
-        self.start()
-
-    def start(self) -> None:
-        p = Proc([sys.executable, "-c", ROUTER, self.locator])
-        self.made.append(p)
-        p.wait_for("router up", stream="stdout")
-
-    def restart_after(self, seconds: float) -> None:
-        self.made[-1].signal(9)  # gone at once, as a crashed router
-        self.made[-1].wait(5.0)
-        time.sleep(seconds)
-        self.start()
-
-    def stop(self) -> None:
-        for p in self.made:
-            p.stop()
 
 
 @pytest.fixture
-def router() -> Iterator[_Router]:
-    r = _Router(f"tcp/127.0.0.1:{free_port()}")
+def router() -> Iterator[ZenohRouter]:
+    r = ZenohRouter(f"tcp/127.0.0.1:{free_port()}")
     yield r
     r.stop()
 
 
 @pytest.mark.parametrize("gap", [0.3, 1.5, 3.0])
-def test_reconnect_resumes_after_the_router_was_gone(router: _Router, gap: float) -> None:
+def test_reconnect_resumes_after_the_router_was_gone(router: ZenohRouter, gap: float) -> None:
     sitl = SitlProcess(["autopilot", "--link", "zenoh", "--config", str(SIH), "--connect", router.locator,
                         "--retry", "0.2", "--rate", "250", "--failsafe", "hold", "--estimator", "ideal"])  # fmt: skip
     try:
