@@ -44,6 +44,7 @@ from tiltlink.bridge.stages import CONTROLLED, Event, Stage, advance, simulator_
 from tiltlink.bridge.stats import FlightStats
 from tiltlink.control.controller import Controller, ControlOutput, PositionIntegral, VehicleState, output_is_finite
 from tiltlink.control.mission import Landing, Mission
+from tiltlink.control.prediction import predict_translation, thrust_acceleration
 from tiltlink.control.reentry import Reentry
 from tiltlink.control.reference import Reference
 from tiltlink.link.errors import PeerLost
@@ -97,6 +98,7 @@ class ControlLoop:
         self.landing: Landing | None = None
         self.reentry: Reentry | None = None  # the way back onto the mission after a loss (--reconnect)
         self.integral: PositionIntegral | None = None  # the position loop's integrator, carried cycle to cycle
+        self.thrust: float | None = None  # [N] the last applied collective thrust (None: idle or none yet)
         self._last_cycle_clock = -math.inf
         self._n_att_seen = 0
         self.next_hello = 0.0
@@ -136,6 +138,7 @@ class ControlLoop:
         self.link = self._new_link()
         self.gate.reset(self.link.encoder.idle())
         self.t_arm = None
+        self.thrust = None
         self.last_trigger_wall = self.last_telemetry_wall = 0.0
         self._last_cycle_clock = -math.inf
 
@@ -268,6 +271,7 @@ class ControlLoop:
         out: ControlOutput | None = None
         if not (self.stage in CONTROLLED and armed):
             cmds = link.encoder.idle()
+            self.thrust = None
         else:
             clock = max(tel.t_att, tel.t_pos, tel.t_clock) if self.lockstep else now
             prob = tel.problem(clock, lockstep=self.lockstep)
@@ -276,10 +280,12 @@ class ControlLoop:
                 t0 = time.perf_counter()
                 t_rel = t_flight - (self.t_arm or 0.0)
                 ref, phase = self.reference(t_rel)
-                state = VehicleState(t_rel, tel.p, tel.v, tel.q, tel.w)
+                p, v = self.position_now()
+                state = VehicleState(t_rel, p, v, tel.q, tel.w)
                 out = self.controller.step(state, ref, self.integral)
                 if output_is_finite(out):
                     self.integral = out.integral
+                    self.thrust = out.f
                     cmds_new = link.encoder.commands(out)
                 else:
                     prob = "controller output not finite"
@@ -310,6 +316,18 @@ class ControlLoop:
                 self.log.cycle(state, ref, out, phase, cmds, late, t_send, stats.last_compute, tel.arr_att)
         if self.rec.enabled:
             self.log.frames(link)
+
+    def position_now(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """Position and velocity at the attitude sample's time: the newest position sample brought forward over
+        its lag behind the attitude (message times, at most the position age limit) by the last applied thrust
+        (``tiltlink.control.prediction``); as sampled when there is no lag or no thrust applied yet."""
+        tel = self.tel
+        lag = tel.t_att - tel.t_pos
+        f = self.thrust
+        if f is None or not 0.0 < lag <= max(tel.max_age, tel.max_position_age):
+            return tel.p, tel.v
+        cfg = self.controller.config
+        return predict_translation(tel.p, tel.v, thrust_acceleration(tel.q, f, cfg.mass, cfg.gravity), lag)
 
     # -- the flight --------------------------------------------------------------------------------------
     def run_until(self, done: Callable[[], bool], timeout: float | None = None) -> bool:
