@@ -146,16 +146,7 @@ def test_hover_holds(sitl: Any, output: str) -> None:
     assert bridge.link.ignored == 0
 
 
-_RATES_LIMIT_CYCLE = pytest.mark.xfail(
-    strict=False,
-    reason="Hummingbird, rates: since the stream plan (ef4b128) caps LOCAL_POSITION_NED at 100 Hz under the 250 Hz "
-    "loop, the step falls into a ~1 Hz limit cycle (true tilt 50-80 deg, tilt-limited ~2350 of 3000 cycles, final "
-    "0.36-0.86 m) in most flights, on the truth (--estimator ideal) as on the estimate, with or without the "
-    "position integral; ef4b128~1 and POSITION_MAX_HZ = 250 converge to 1 mm. Open: the integrator decides.",
-)
-
-
-@pytest.mark.parametrize("output", ["motors", pytest.param("rates", marks=_RATES_LIMIT_CYCLE), "torque-thrust"])
+@pytest.mark.parametrize("output", ["motors", "rates", "torque-thrust"])
 def test_step_converges(sitl: Any, output: str) -> None:
     url = sitl(output, HUMMINGBIRD)
     # rates: the autopilot's own rate PID (PX4's SIH gains scaled to this vehicle, about 6x weaker than the law's

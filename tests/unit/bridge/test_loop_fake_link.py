@@ -17,8 +17,9 @@ import pytest
 from tests.harness.paths import CONFIGS
 from tiltlink.bridge import EXIT_HANDSHAKE, EXIT_PEER_LOST, EXIT_TELEMETRY, Bridge, BridgeError, BridgeOptions, Stage
 from tiltlink.control.config import load_config
-from tiltlink.control.controller import Controller, ControlOutput
+from tiltlink.control.controller import Controller, ControlOutput, PositionIntegral, VehicleState
 from tiltlink.control.mission import Mission
+from tiltlink.control.reference import Reference
 from tiltlink.control.scenarios import make_scenario
 from tiltlink.link.errors import OffboardError, PeerLost
 from tiltlink.link.state import TelemetryState
@@ -373,3 +374,57 @@ def test_a_long_position_blow_up_stops_streaming_after_grace():
     after = [c for t, c in link.setpoints[300:]]
     assert set(after) == {link.setpoints[299][1]}, "nothing computed from the bad position is ever sent"
     assert len(after) == pytest.approx(0.2 / DT, abs=2)
+
+
+# -- a position sample older than the attitude is flown at the attitude's time -------------------------------------
+class SlowPosition(FakeLink):
+    """Attitude (level) every step, position only every third step (as PX4's 100 Hz or slower local position under
+    a 250 Hz loop), of a vehicle moving north at 1 m/s: the newest position lags the attitude by 0, 1 or 2 steps."""
+
+    def poll(self, timeout: float) -> int:
+        n = 0
+        while self.pending:
+            self.pending -= 1
+            tel = self.telemetry
+            if self.steps % 3 == 0:
+                tel.position((self.t, 0.0, 0.0), (1.0, 0.0, 0.0))
+                tel.stamp_position(self.t, self.t)
+                n += 1
+            tel.attitude((1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+            tel.stamp_attitude(self.t, self.t)
+            n += 1
+        return n
+
+
+class Recording(Controller):
+    """The controller, keeping every state it was given and the collective thrust it applied."""
+
+    def __init__(self) -> None:
+        super().__init__(CONFIG)
+        self.seen: list[tuple[VehicleState, float, float, float]] = []  # (state, t_att [s], position lag [s], f [N])
+        self.link: SlowPosition | None = None
+        self.f: float | None = None
+
+    def step(self, state: VehicleState, ref: Reference, integral: PositionIntegral | None = None) -> ControlOutput:
+        assert self.link is not None
+        tel = self.link.telemetry
+        if self.f is not None:
+            self.seen.append((state, tel.t_att, tel.t_att - tel.t_pos, self.f))
+        out = super().step(state, ref, integral)
+        self.f = out.f
+        return out
+
+
+def test_a_position_older_than_the_attitude_is_brought_forward_by_the_last_thrust():
+    link = SlowPosition()
+    ctrl = Recording()
+    ctrl.link = link
+    opts = BridgeOptions(output="rates", rate=1.0 / DT, lockstep=True, prestream=0.2)
+    mission = Mission(make_scenario("hover", duration=0.5), takeoff=0.3, settle=0.1, land=0.3)
+    Bridge(opts, lambda: link, ctrl, mission, say=lambda s: None).run()
+    assert {round(lag / DT) for _, _, lag, _ in ctrl.seen} == {0, 1, 2}
+    for state, t_att, lag, f in ctrl.seen:
+        assert state.p[0] == pytest.approx(t_att, abs=1e-9)  # where it is at the attitude's time (1 m/s from 0)
+        a_z = f / CONFIG.mass - CONFIG.gravity  # level: the thrust acts straight up (NWU z)
+        assert state.v == pytest.approx((1.0, 0.0, a_z * lag), abs=1e-9)
+        assert state.p[2] == pytest.approx(0.5 * a_z * lag * lag, abs=1e-12)
