@@ -38,7 +38,15 @@ from sitl.sensors import MAG_FIELD_NED_GAUSS, baro_from_altitude, rotate_to_body
 from tiltlink.wire.frames import geodetic_from_local_ned
 from tiltlink.wire.mavlink import mavlink
 
-__all__ = ["DEFAULT_RATES_HZ", "STREAM_NAMES", "Stream", "Telemetry", "TelemetrySource"]
+__all__ = [
+    "DEFAULT_RATES_HZ",
+    "ESTIMATOR_MAX_HZ",
+    "MAX_RATES_HZ",
+    "STREAM_NAMES",
+    "Stream",
+    "Telemetry",
+    "TelemetrySource",
+]
 
 DEFAULT_RATES_HZ: dict[int, float] = {
     HEARTBEAT: 1.0,
@@ -59,6 +67,12 @@ DEFAULT_RATES_HZ: dict[int, float] = {
 """PX4's onboard-link defaults [Hz] for the streams this SITL emits (observed on PX4 main: ATTITUDE 98,
 GLOBAL_POSITION_INT 49, GPS_RAW_INT 7.8, VFR_HUD 10, SYS_STATUS 5, HOME_POSITION and BATTERY_STATUS 0.4), with
 the rest of PX4's onboard set (``sitl.autopilot.onboard_streams``): about 400 messages/s before a client asks."""
+ESTIMATOR_MAX_HZ = 120.0
+"""[Hz] the most of the estimator's position PX4 sends: EKF2 publishes vehicle_local_position and vehicle_odometry at
+about 120 Hz (122 Hz observed on PX4 main), so LOCAL_POSITION_NED or ODOMETRY asked faster (250 Hz) comes no
+faster, and a client flying on it must cope with a position older than the attitude (up to one 8 ms interval)."""
+MAX_RATES_HZ: dict[int, float] = {LOCAL_POSITION_NED: ESTIMATOR_MAX_HZ, ODOMETRY: ESTIMATOR_MAX_HZ}
+"""The streams PX4 cannot send at any asked rate [Hz]: a SET_MESSAGE_INTERVAL or configured rate above is capped."""
 STREAM_NAMES = {
     "heartbeat": HEARTBEAT,
     "sys_status": SYS_STATUS,
@@ -123,7 +137,7 @@ class Telemetry:
         self.mav = mav
         self.source = source
         self.dt = dt
-        self.streams = {mid: Stream(self._interval(hz), self._interval(hz)) for mid, hz in rates_hz.items()}
+        self.streams = {mid: Stream(self._interval(mid, hz), self._interval(mid, hz)) for mid, hz in rates_hz.items()}
         self._next_due = 0.0
         """The earliest next_t over the streams [s]: ``update`` does nothing before it (the per-step cost)."""
         self.battery = Battery()
@@ -133,8 +147,9 @@ class Telemetry:
         self.last_heartbeat_wall = -math.inf
         """time.monotonic() of the last HEARTBEAT sent [s] (the server keeps one going every wall second)."""
 
-    def _interval(self, hz: float) -> float:
-        return 0.0 if hz <= 0.0 else max(1.0 / hz, self.dt)
+    def _interval(self, mid: int, hz: float) -> float:
+        """The stream's interval [s] at ``hz`` (<= 0: off, 0.0), no shorter than the physics step or PX4's cap."""
+        return 0.0 if hz <= 0.0 else max(1.0 / min(hz, MAX_RATES_HZ.get(mid, hz)), self.dt)
 
     # -- schedule -------------------------------------------------------------------------------------------
     def start(self) -> None:
@@ -167,7 +182,7 @@ class Telemetry:
         elif interval_us == 0:
             s.interval = s.default
         else:
-            s.interval = max(interval_us * 1e-6, self.dt)  # at most the physics rate
+            s.interval = self._interval(int(mid_f), 1e6 / interval_us)  # at most the physics rate and PX4's cap
         s.next_t = self.source.t
         self._next_due = min(self._next_due, s.next_t)
         return pm.ACCEPTED

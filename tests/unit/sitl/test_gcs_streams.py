@@ -367,3 +367,18 @@ def test_refusals_reach_the_client_once_per_kind() -> None:
     got = c.send(mavlink.MAVLink_command_long_message(1, 1, 31999, 0, 0, 0, 0, 0, 0, 0, 0))
     assert got[0].get_type() == "COMMAND_ACK" and got[0].result == 3
     assert "unsupported command" in _reassemble(got[1:])[0] and "31999" in _reassemble(got[1:])[0]
+
+
+@pytest.mark.parametrize("stream", ["LOCAL_POSITION_NED", "ODOMETRY"])
+def test_the_estimators_position_comes_no_faster_than_px4s_ekf_publishes_it(stream: str) -> None:
+    """Asked for 250 Hz, as the bridge's control rate, PX4 sends its estimator's position at about 120 Hz."""
+    c = Client()
+    mid = getattr(mavlink, f"MAVLINK_MSG_ID_{stream}")
+    (ack,) = [m for m in c.send(mavlink.MAVLink_command_long_message(1, 1, 511, 0, mid, 4000, 0, 0, 0, 0, 0))
+              if m.get_type() == "COMMAND_ACK"]  # fmt: skip
+    assert ack.result == 0
+    got = [m for m in _stream(c, 1.0) if m.get_type() == stream]
+    assert 110 <= len(got) <= 121
+    (ack,) = [m for m in c.send(mavlink.MAVLink_command_long_message(1, 1, 511, 0, mid, 20000, 0, 0, 0, 0, 0))
+              if m.get_type() == "COMMAND_ACK"]  # fmt: skip
+    assert len([m for m in _stream(c, 1.0) if m.get_type() == stream]) == pytest.approx(50, abs=1)  # slower: as asked
