@@ -313,9 +313,13 @@ class AutopilotCore:
             self.step()
 
     def tick(self) -> None:
-        """One control period (lockstep)."""
+        """One control period (lockstep), then the streams that go out per step (``telemetry.step_period``): a
+        client's cycle, which runs on the attitude, then always finds the same step's position before it instead
+        of whichever sub-step datagram it happened to read first."""
         for _ in range(self.substeps):
             self.step()
+        if self.telemetry.step_period > 0.0:
+            self.telemetry.update(step_end=True)
 
     def step(self) -> None:
         """One physics step of dt = 1/physics_rate_hz."""

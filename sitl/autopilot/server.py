@@ -331,6 +331,7 @@ def main(argv: list[str]) -> int:
     state = _LinkState(lockstep=args.lockstep, last_tick_wall=time.monotonic(), stream=line is not None)
     if args.max_wall > 0:
         stop.deadline = time.monotonic() + args.max_wall
+    core.telemetry.step_period = core.control_period if args.lockstep else 0.0
     core.telemetry.start()
     try:
         if args.lockstep:

@@ -120,6 +120,12 @@ class TelemetrySource(Protocol):
         ...
 
 
+#: the order of streams due at the same instant: the estimator's position first, the attitude (what a client's
+#: control cycle runs on) last, so a client reading the datagrams in order has that instant's position when its
+#: cycle starts (in lockstep, streams no faster than the control rate go out at each period's end: `step_period`)
+EMIT_ORDER = {LOCAL_POSITION_NED: 0, ODOMETRY: 0, ATTITUDE: 2, ATTITUDE_QUATERNION: 2}
+
+
 @dataclass
 class Stream:
     """One telemetry stream's schedule."""
@@ -137,7 +143,14 @@ class Telemetry:
         self.mav = mav
         self.source = source
         self.dt = dt
-        self.streams = {mid: Stream(self._interval(mid, hz), self._interval(mid, hz)) for mid, hz in rates_hz.items()}
+        self.step_period = 0.0
+        """Lockstep: the control period [s] (0: real time). A stream no faster than it goes out once at the end of
+        each period (``update(step_end=True)``, in `EMIT_ORDER`) with the state after the step, instead of at the
+        physics sub-step it fell due in; faster streams keep their sub-step times."""
+        order = sorted(rates_hz, key=lambda mid: EMIT_ORDER.get(mid, 1))  # due together: position first
+        self.streams = {
+            mid: Stream(self._interval(mid, rates_hz[mid]), self._interval(mid, rates_hz[mid])) for mid in order
+        }
         self._next_due = 0.0
         """The earliest next_t over the streams [s]: ``update`` does nothing before it (the per-step cost)."""
         self.battery = Battery()
@@ -157,19 +170,27 @@ class Telemetry:
         self.send_heartbeat()
         self.streams[HEARTBEAT].next_t = self.streams[HEARTBEAT].interval
 
-    def update(self) -> None:
-        """Send every stream that is due at the source's simulated time."""
+    def update(self, step_end: bool = False) -> None:
+        """Send every stream that is due at the source's simulated time: after a physics sub-step the fast
+        streams, at the end of a lockstep period (``step_end``) the per-step ones (``step_period``)."""
         t = self.source.t
-        if t + 1e-9 < self._next_due:
+        if not step_end and t + 1e-9 < self._next_due:
             return
+        period = self.step_period
         due = math.inf
         for mid, s in self.streams.items():
             if s.interval <= 0.0:
                 continue
+            per_step = period > 0.0 and s.interval + 1e-9 >= period
+            if per_step != step_end:
+                if not per_step:
+                    due = min(due, s.next_t)
+                continue
             if t + 1e-9 >= s.next_t:
                 s.next_t = s.next_t + s.interval if s.next_t + s.interval > t else t + s.interval
                 self.emit(mid)
-            due = min(due, s.next_t)
+            if not per_step:
+                due = min(due, s.next_t)
         self._next_due = due
 
     def set_interval(self, mid_f: float, interval_us: float) -> int:

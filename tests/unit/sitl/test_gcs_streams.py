@@ -382,3 +382,31 @@ def test_the_estimators_position_comes_no_faster_than_px4s_ekf_publishes_it(stre
     (ack,) = [m for m in c.send(mavlink.MAVLink_command_long_message(1, 1, 511, 0, mid, 20000, 0, 0, 0, 0, 0))
               if m.get_type() == "COMMAND_ACK"]  # fmt: skip
     assert len([m for m in _stream(c, 1.0) if m.get_type() == stream]) == pytest.approx(50, abs=1)  # slower: as asked
+
+
+def test_in_lockstep_each_periods_position_goes_out_before_its_attitude() -> None:
+    """Lockstep at 250 Hz with the position at 100 Hz: the streams no faster than the control rate go out once at
+    the end of each period, the position first, so a client's cycle (run on the attitude) never starts before the
+    same period's position datagram; a real-time autopilot sends each at the sub-step it fell due in."""
+    c = Client()
+    for mid, interval_us in (
+        (mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, 4000),
+        (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 10000),
+    ):
+        c.send(mavlink.MAVLink_command_long_message(1, 1, 511, 0, mid, interval_us, 0, 0, 0, 0, 0))
+    c.core.telemetry.step_period = c.core.control_period = 0.004
+    c.core.substeps = round(0.004 / c.core.dt)
+    c.out.clear()
+    c.core.telemetry.start()
+    periods: list[list[Any]] = []
+    for _ in range(50):
+        c.out.clear()
+        c.core.tick()
+        periods.append([m for b in c.out for m in (c.rx.parse_buffer(b) or [])
+                        if m.get_type() in ("ATTITUDE_QUATERNION", "LOCAL_POSITION_NED")])  # fmt: skip
+    with_position = [p for p in periods if any(m.get_type() == "LOCAL_POSITION_NED" for m in p)]
+    assert len(with_position) in (20, 21)  # 100 Hz over 0.2 s
+    for p in periods:
+        assert [m.get_type() for m in p][-1:] == ["ATTITUDE_QUATERNION"]  # one attitude per period, last
+    for p in with_position:
+        assert p[0].get_type() == "LOCAL_POSITION_NED" and p[0].time_boot_ms == p[-1].time_boot_ms
