@@ -20,6 +20,7 @@ from tiltlink.control.config import load_config
 from tiltlink.link.zenoh import vehicle as zenoh_vehicle
 from tiltlink.link.zenoh.session import Opened
 from tiltlink.link.zenoh.vehicle import ZenohLink
+from tiltlink.wire.uorb.topics import TELEMETRY_TOPICS
 from tiltlink.wire.zenoh_names import ZENOH_TOPICS, encode_attachment, entity_token, gid_for
 
 ZID = "0123456789abcdef0123456789abcdef"
@@ -40,8 +41,7 @@ class FakeSub:
         self.pending: list[FakeSample] = []
 
     def matches(self, key: str) -> bool:
-        head = self.key.removesuffix("/**")
-        return key == head or key.startswith(head + "/")
+        return zenoh.KeyExpr(self.key).intersects(zenoh.KeyExpr(key))  # Zenoh's own matching of the wildcards
 
     def undeclare(self) -> None:
         pass
@@ -125,3 +125,13 @@ def test_keys_of_other_message_types_are_dropped(link: Any) -> None:
     wrong = odometry.key(0).replace("VehicleOdometry_", "VehicleAttitude_")
     sub.callback(FakeSample(wrong, odometry.layout.encode({"timestamp_sample": 4000, "pose_frame": 1})))
     assert zl.poll(0.0) == 0 and zl.telemetry.n_pos == 0
+
+
+def test_the_one_subscription_covers_every_topic_read_and_not_px4s_others() -> None:
+    """``vehicle_$*`` takes each topic UorbTelemetry reads (a new one outside it would silently never arrive) and
+    leaves out PX4's busiest topics the bridge does not read."""
+    sub = zenoh.KeyExpr(f"0/{zenoh_vehicle.SUBSCRIPTION}")
+    for t in TELEMETRY_TOPICS:
+        assert sub.intersects(zenoh.KeyExpr(ZENOH_TOPICS[t.name].key(0))), t.name
+    for name in ("/fmu/out/sensor_combined", "/fmu/out/battery_status"):
+        assert not sub.intersects(zenoh.KeyExpr(ZENOH_TOPICS[name].key(0)))

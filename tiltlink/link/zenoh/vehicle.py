@@ -6,8 +6,8 @@ Set points go as PX4's uORB set-point topics with ``offboard_control_mode`` sayi
 ``vehicle_command`` (176, 400) answered on ``vehicle_command_ack``.
 
 Samples arrive on Zenoh's threads: the callback only queues ``(topic, payload, attachment)``; ``poll`` decodes
-them on the bridge's thread. All of PX4's topics come through one subscriber (``<domain>/fmu/out/**``, the topic
-looked up by key), because zenoh-python runs each subscriber's callback on a thread of its own: with one
+them on the bridge's thread. The topics it reads come through one subscriber (``<domain>/fmu/out/vehicle_$*/**``,
+the topic looked up by key), because zenoh-python runs each subscriber's callback on a thread of its own: with one
 subscriber per topic, samples of different topics were queued in an order of their threads' making (about one
 in ten odometry/attitude pairs swapped), so a lockstep cycle could run on a step's attitude with the previous
 step's position, or twice for one step. The vehicle is the PX4 whose ``vehicle_status.system_id`` is ``target_system``:
@@ -64,6 +64,9 @@ from tiltlink.wire.zenoh_names import ZENOH_TOPICS, Endpoint, parse_token, ros_t
 
 _LAYOUTS: dict[str, Layout] = {name: t.layout for name, t in ZENOH_TOPICS.items()}
 _OUT_TOPICS = tuple(ZENOH_TOPICS[t.name] for t in TELEMETRY_TOPICS)  # what UorbTelemetry reads: subscribed
+#: the one subscription's key below ``<domain>/``: every topic UorbTelemetry reads is a ``vehicle_*`` one, so PX4's
+#: other topics (sensor_combined at 244 Hz, battery_status at 97 Hz ...) never reach the callback
+SUBSCRIPTION = "fmu/out/vehicle_$*/**"
 _COMMAND = _LAYOUTS["/fmu/in/vehicle_command"]
 
 REQUIRED_OUT = ("/fmu/out/vehicle_status", "/fmu/out/vehicle_command_ack")
@@ -152,7 +155,7 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
         self.session, self.router = opened.session, opened.router
         s = self.session
         self._token_sub = s.liveliness().declare_subscriber(token_key(self.domain), self._on_token, history=True)
-        self._subs.append(s.declare_subscriber(f"{self.domain}/fmu/out/**", self._sample_handler()))
+        self._subs.append(s.declare_subscriber(f"{self.domain}/{SUBSCRIPTION}", self._sample_handler()))
         deadline = time.monotonic() + timeout
         needed = (*REQUIRED_OUT, "/fmu/in/offboard_control_mode", "/fmu/in/vehicle_command",
                   *self.setpoints.topics)  # fmt: skip
