@@ -313,7 +313,8 @@ class ControlLoop:
             p, rp = state.p, ref.p
             stats.account(out, (rp[0] - p[0], rp[1] - p[1], rp[2] - p[2]), phase == "scenario")
             if self.rec.enabled:
-                self.log.cycle(state, ref, out, phase, cmds, late, t_send, stats.last_compute, tel.arr_att)
+                measured = None if state.p is tel.p else (tel.p, tel.v)  # brought forward: the sample as well
+                self.log.cycle(state, ref, out, phase, cmds, late, t_send, stats.last_compute, tel.arr_att, measured)
         if self.rec.enabled:
             self.log.frames(link)
 

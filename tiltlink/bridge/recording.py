@@ -13,6 +13,7 @@ import time
 from collections.abc import Callable
 
 from tiltlink.control.controller import ControlOutput, VehicleState
+from tiltlink.control.quat import Vec3
 from tiltlink.control.reference import Reference
 from tiltlink.link.vehicle import Commands, WireSource
 from tiltlink.log import CycleRecord, CycleTiming, FlightRecorder
@@ -71,6 +72,7 @@ class FlightLog:
         t_send: float,
         compute_s: float,
         arrival: float,
+        measured: tuple[Vec3, Vec3] | None = None,
     ) -> None:
         """Record one control cycle: the measured period since the previous one (flight clock in lockstep, wall
         clock in real time), the compute time, and the telemetry's age at the send (``arrival`` [s, monotonic])."""
@@ -88,7 +90,7 @@ class FlightLog:
             "late": bool(late),
         }
         t_log = t_ns if self.lockstep else time.time_ns()
-        self.rec.cycle(CycleRecord(t_log, state, ref, out, phase, cmds, timing, True, t_ns))
+        self.rec.cycle(CycleRecord(t_log, state, ref, out, phase, cmds, timing, True, t_ns, measured))
 
 
 __all__ = ["LOG_TIME", "FlightLog"]

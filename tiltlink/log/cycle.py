@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple, Protocol, TypedDict
 
 if TYPE_CHECKING:
     from tiltlink.control.controller import ControlOutput, Reference, VehicleState
+    from tiltlink.control.quat import Vec3
 
 
 class CycleTiming(TypedDict):
@@ -39,6 +40,9 @@ class CycleRecord(NamedTuple):
     #: exactly); False leaves them out, as a producer that fills only the contract's fields would
     exact_reference: bool = True
     t_flight_ns: int | None = None  # the flight clock [ns] that the messages' ``t`` holds; None: ``t_ns``
+    #: (p, v) as the telemetry sampled them when ``state`` holds them brought forward to the attitude's time
+    #: (``tiltlink.control.prediction``), recorded as ``p_meas``/``v_meas``; None: ``state``'s are the samples
+    measured: tuple[Vec3, Vec3] | None = None
 
 
 class TopicSink(Protocol):
@@ -63,7 +67,7 @@ CYCLE_TOPICS = ("/tiltlink/state", "/tiltlink/reference", "/tiltlink/errors", "/
 def cycle_messages(cycle: CycleRecord) -> tuple[dict[str, Any], ...]:
     """The messages of one control cycle on `CYCLE_TOPICS` (state, reference, errors, control, timing), in that
     order; ``t`` in each is the flight clock ``t_flight_ns`` [s] (default ``t_ns``, see `CycleRecord`)."""
-    t_ns, state, ref, out, phase, cmds, timing, exact_reference, t_flight_ns = cycle
+    t_ns, state, ref, out, phase, cmds, timing, exact_reference, t_flight_ns, measured = cycle
     t = (t_ns if t_flight_ns is None else t_flight_ns) * 1e-9
     p = state.p
     rp = ref.p
@@ -85,9 +89,12 @@ def cycle_messages(cycle: CycleRecord) -> tuple[dict[str, Any], ...]:
         reference["override"] = ref.q_d is not None
         reference["f"] = 0.0 if f is None else f
         reference["has_f"] = f is not None
+    state_msg = {"t": t, "p": p, "v": state.v, "q": state.q, "w": state.w, "t_control": state.t}
+    if measured is not None:
+        state_msg["p_meas"], state_msg["v_meas"] = measured
     tau_des, tau = out.tau_des, out.tau
     return (
-        {"t": t, "p": p, "v": state.v, "q": state.q, "w": state.w, "t_control": state.t},
+        state_msg,
         reference,
         {
             "t": t,

@@ -66,7 +66,11 @@ STATE = _obj(
         "q": _vec(4, "attitude quaternion (w, x, y, z), body FLU -> inertial NWU"),
         "w": _vec(3, "angular velocity, body FLU [rad/s]"),
     },
-    {"t_control": _num("the state's time as the controller saw it [s] (from arming; its position integral's clock)")},
+    {
+        "t_control": _num("the state's time as the controller saw it [s] (from arming; its position integral's clock)"),
+        "p_meas": _vec(3, "the position sample when p is it brought forward to the attitude's time [m]"),
+        "v_meas": _vec(3, "the velocity sample when v is it brought forward to the attitude's time [m/s]"),
+    },
 )
 
 REFERENCE = _obj(

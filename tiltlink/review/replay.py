@@ -289,8 +289,9 @@ def _check_telemetry(log: LogFile, deferred: bool) -> tuple[int, Mismatch | None
             j += 1
         if not (tel.have_attitude or tel.have_position):
             continue
-        for name in ("p", "v", "q", "w"):
-            rec, rep = [float(x) for x in st[name]], [float(x) for x in getattr(tel, name)]
+        for name in ("p", "v", "q", "w"):  # the samples (p_meas/v_meas when the loop brought p, v forward)
+            rec = [float(x) for x in st.get(f"{name}_meas", st[name])]
+            rep = [float(x) for x in getattr(tel, name)]
             if rec != rep:
                 return compared, Mismatch(i, float(st["t"]), f"state.{name} (from the recorded frames)", rec, rep)
         compared += 1
