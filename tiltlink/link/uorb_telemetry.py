@@ -22,6 +22,7 @@ from tiltlink.link.state import TelemetryLimits, TelemetryState
 from tiltlink.link.uorb_commands import SOURCE_SYSTEM
 from tiltlink.wire.cdr import Buffer, Layout
 from tiltlink.wire.frames import Vec3, rotate_frd_to_ned
+from tiltlink.wire.uorb import values
 from tiltlink.wire.uorb.values import NAV_STATE_NAMES
 
 _POSE_NED = 1
@@ -181,4 +182,30 @@ class UorbTelemetry(TelemetryState):
         self.acks[int(d["command"])] = int(d["result"])
 
 
-__all__ = ["MEASURED_RATES_FRESH_S", "NAV_STATE_NAMES", "UorbTelemetry", "VehicleStatus"]
+class UorbVehicleStatus:
+    """The vehicle's state as both uORB links (Zenoh, XRCE-DDS) report it to the bridge, from their
+    ``telemetry`` (PX4's vehicle_status and vehicle_land_detected)."""
+
+    telemetry: UorbTelemetry
+
+    @property
+    def armed(self) -> bool:
+        return self.telemetry.status.arming_state == values.ARMING_STATE_ARMED
+
+    @property
+    def offboard(self) -> bool:
+        return self.telemetry.status.nav_state == values.NAV_STATE_OFFBOARD
+
+    @property
+    def status_count(self) -> int:
+        """vehicle_status messages received."""
+        return self.telemetry.n_status
+
+    @property
+    def airborne(self) -> bool | None:
+        """Not landed by vehicle_land_detected; None before its first sample."""
+        landed = self.telemetry.landed
+        return None if landed is None else not landed
+
+
+__all__ = ["MEASURED_RATES_FRESH_S", "NAV_STATE_NAMES", "UorbTelemetry", "UorbVehicleStatus", "VehicleStatus"]

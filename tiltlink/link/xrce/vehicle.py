@@ -33,14 +33,13 @@ from tiltlink.link.rates import RateMeter
 from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.uorb_commands import CommandFields, UorbCommandChannel
 from tiltlink.link.uorb_setpoints import INPUT_TOPICS, OFFBOARD_CONTROL_MODE, UorbSetpoints, setpoint_topics
-from tiltlink.link.uorb_telemetry import NAV_STATE_NAMES, UorbTelemetry
+from tiltlink.link.uorb_telemetry import NAV_STATE_NAMES, UorbTelemetry, UorbVehicleStatus
 from tiltlink.link.vehicle import Commands, Tick
 from tiltlink.link.wire_tap import TapRecording, WireTap
 from tiltlink.link.xrce.agent import Agent
 from tiltlink.px4.units import allocator_units
 from tiltlink.wire.cdr import CdrError, Layout
 from tiltlink.wire.record import WireRecord
-from tiltlink.wire.uorb import values
 from tiltlink.wire.uorb.topics import TELEMETRY_TOPICS
 
 COMMAND = "/fmu/in/vehicle_command"
@@ -50,7 +49,7 @@ OCM_RATE = 50.0
 _NEEDED = (*(t.name for t in TELEMETRY_TOPICS), *INPUT_TOPICS, COMMAND)
 
 
-class XrceLink(OffboardStepsOverChannel, TapRecording):
+class XrceLink(OffboardStepsOverChannel, TapRecording, UorbVehicleStatus):
     """One PX4 over uXRCE-DDS. ``url``: ``xrce:udp:HOST:PORT``; ``px4_version``: the layouts of that PX4
     version instead of the ones its topic names imply; ``thrust_hint``: ``motors`` also sends
     vehicle_thrust_setpoint (without it PX4's land detector sees zero throttle)."""
@@ -205,23 +204,6 @@ class XrceLink(OffboardStepsOverChannel, TapRecording):
 
     def mark_alive(self, now: float) -> None:
         self.agent.last_alive = now
-
-    @property
-    def armed(self) -> bool:
-        return self.telemetry.status.arming_state == values.ARMING_STATE_ARMED
-
-    @property
-    def offboard(self) -> bool:
-        return self.telemetry.status.nav_state == values.NAV_STATE_OFFBOARD
-
-    @property
-    def status_count(self) -> int:
-        return self.telemetry.n_status
-
-    @property
-    def airborne(self) -> bool | None:
-        landed = self.telemetry.landed
-        return None if landed is None else not landed
 
     @property
     def mode(self) -> str:

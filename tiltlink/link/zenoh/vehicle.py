@@ -51,14 +51,13 @@ from tiltlink.link.uorb_sources import (
     SourceWatch,
     choose_sources,
 )
-from tiltlink.link.uorb_telemetry import NAV_STATE_NAMES, UorbTelemetry
+from tiltlink.link.uorb_telemetry import NAV_STATE_NAMES, UorbTelemetry, UorbVehicleStatus
 from tiltlink.link.vehicle import Commands, Tick
 from tiltlink.link.wire_tap import TapRecording, WireTap
 from tiltlink.link.zenoh.session import SETPOINT_QOS, open_session, parse_locator
 from tiltlink.px4.units import allocator_units
 from tiltlink.wire.cdr import CDR_LE_HEADER, CdrError, Layout
 from tiltlink.wire.record import WireRecord
-from tiltlink.wire.uorb import values
 from tiltlink.wire.uorb.topics import TELEMETRY_TOPICS
 from tiltlink.wire.zenoh_names import ZENOH_TOPICS, Endpoint, parse_token, ros_type, token_key
 
@@ -79,7 +78,7 @@ QUIET_S = 0.25  # [s] no pose sample for this long while waiting for the sources
 _ATTACHMENT = struct.Struct("<qqB16s")
 
 
-class ZenohLink(OffboardStepsOverChannel, TapRecording):
+class ZenohLink(OffboardStepsOverChannel, TapRecording, UorbVehicleStatus):
     """One PX4 over Zenoh. ``url``: ``zenoh:tcp/HOST:PORT``; ``domain``: ZENOH_DOMAIN_ID; ``embed_router``:
     run the router in this process when nothing answers at the locator."""
 
@@ -331,23 +330,6 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording):
 
     def mark_alive(self, now: float) -> None:
         self._last_alive = now
-
-    @property
-    def armed(self) -> bool:
-        return self.telemetry.status.arming_state == values.ARMING_STATE_ARMED
-
-    @property
-    def offboard(self) -> bool:
-        return self.telemetry.status.nav_state == values.NAV_STATE_OFFBOARD
-
-    @property
-    def status_count(self) -> int:
-        return self.telemetry.n_status
-
-    @property
-    def airborne(self) -> bool | None:
-        landed = self.telemetry.landed  # vehicle_land_detected
-        return None if landed is None else not landed
 
     @property
     def mode(self) -> str:
