@@ -102,9 +102,15 @@ def test_failsafe_choice_from_the_command_line() -> None:
     try:
         arm_offboard(ap, ap.rates)
         ap.fly(1.0, lambda: ap.rates(thrust=HOVER * 1.3))
-        msgs = ap.fly(1.7, ap.nan_setpoint)  # COM_OF_LOSS_T 0.5 s + the 1 s switch delay
-        hb = [m for m in msgs if m.get_type() == "HEARTBEAT"] or [ap.heartbeat_now()]
-        assert (hb[-1].base_mode, hb[-1].custom_mode, hb[-1].system_status) == (157, 0x06040000, 5)
+        # COM_OF_LOSS_T 0.5 s + the 1 s switch delay, in simulated time. The state is asked for (REQUEST_MESSAGE
+        # does not move the lockstep clock) rather than read from the stream: the SITL also sends a HEARTBEAT
+        # every wall second, so the last one in the stream was taken at a simulated time that depends on load.
+        ap.fly(1.3, ap.nan_setpoint)
+        hb = ap.heartbeat_now()
+        assert (hb.base_mode, hb.custom_mode, hb.system_status) == (129, 0x00060000, 4)  # still OFFBOARD
+        ap.fly(0.4, ap.nan_setpoint)
+        hb = ap.heartbeat_now()
+        assert (hb.base_mode, hb.custom_mode, hb.system_status) == (157, 0x06040000, 5)  # AUTO.LAND, in failsafe
     finally:
         ap.stop()
 
