@@ -24,6 +24,7 @@ from sitl.autopilot.core import AutopilotCore
 from sitl.autopilot.estimation import add_estimator_arguments, attach_estimator
 from sitl.px4 import modes as pm
 from sitl.px4.land_detector import LAND_DETECTORS
+from sitl.realtime_pacer import RealTimePacer
 from sitl.serial_line import SerialLine, parse_serial, parse_unplug
 from sitl.xrce.entities import PX4_VERSIONS as XRCE_VERSIONS
 from sitl.zenoh.autopilot import FAULTS as ZENOH_FAULTS
@@ -405,21 +406,12 @@ def _run_realtime(
     max_sim_time: float,
 ) -> None:
     dt = core.dt
-    t0 = time.monotonic()
-    sim0 = core.t
+    pacer = RealTimePacer(core)
     while not stop.stopping():
         if max_sim_time > 0 and core.t >= max_sim_time:
             return
-        now = time.monotonic()
-        due = sim0 + (now - t0)
-        if due - core.t > 0.25:  # fell far behind (machine busy): drop the backlog instead of spiralling
-            t0 = now - (core.t - sim0)
-            due = core.t
-        budget = 0
-        while core.t + 0.5 * dt <= due and budget < 50:
-            core.step()
-            budget += 1
-        timeout = max(0.0, (core.t + dt - sim0) - (time.monotonic() - t0))
+        pacer.catch_up()
+        timeout = pacer.wait()
         try:
             ready, _, _ = select.select([sock], [], [], min(timeout, dt))
         except InterruptedError:

@@ -30,6 +30,7 @@ from typing import Any
 from sitl.autopilot.config import AutopilotConfig
 from sitl.autopilot.estimation import attach_estimator
 from sitl.config import VehicleParams
+from sitl.realtime_pacer import RealTimePacer
 from sitl.serial_line import FramedLine, SerialLine
 from sitl.uorb.autopilot import UorbAutopilot
 from sitl.uorb.telemetry import XRCE_RATES
@@ -146,22 +147,12 @@ class XrceRole:
     # -- loops ----------------------------------------------------------------------------------------------
     def run_realtime(self) -> None:
         core = self.core
-        dt = core.dt
-        t0, sim0 = time.monotonic(), core.t
+        pacer = RealTimePacer(core)
         while not self.stopping():
             if self.args.max_sim_time > 0 and core.t >= self.args.max_sim_time:
                 return
-            now = time.monotonic()
-            due = sim0 + (now - t0)
-            if due - core.t > 0.25:  # fell far behind (machine busy): drop the backlog instead of spiralling
-                t0 = now - (core.t - sim0)
-                due = core.t
-            budget = 0
-            while core.t + 0.5 * dt <= due and budget < 50:
-                core.step()
-                budget += 1
-            wait = (core.t + dt - sim0) - (time.monotonic() - t0)
-            self.pump(min(max(wait, 0.0), _POLL))
+            pacer.catch_up()
+            self.pump(min(pacer.wait(), _POLL))
 
     def run_lockstep(self) -> None:
         core = self.core

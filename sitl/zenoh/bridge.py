@@ -32,6 +32,7 @@ from typing import Any
 from sitl.autopilot.config import AutopilotConfig
 from sitl.autopilot.estimation import attach_estimator
 from sitl.config import VehicleParams
+from sitl.realtime_pacer import RealTimePacer
 from sitl.zenoh.autopilot import ZenohAutopilot, silent_topics
 from sitl.zenoh.session import ZenohSession, locator_port
 from tiltlink.wire.zenoh_names import ZENOH_INPUTS, ZENOH_OUTPUTS, gid_for
@@ -155,23 +156,14 @@ class Role:
     def run_realtime(self) -> None:
         core = self.core
         dt = core.dt
-        t0, sim0 = time.monotonic(), core.t
+        pacer = RealTimePacer(core)
         while not self.stopping():
             if self.args.max_sim_time > 0 and core.t >= self.args.max_sim_time:
                 return
             self.drain()
-            now = time.monotonic()
-            due = sim0 + (now - t0)
-            if due - core.t > 0.25:  # fell far behind (machine busy): drop the backlog instead of spiralling
-                t0 = now - (core.t - sim0)
-                due = core.t
-            budget = 0
-            while core.t + 0.5 * dt <= due and budget < 50:
-                core.step()
-                budget += 1
+            pacer.catch_up()
             self.housekeeping(time.monotonic())
-            timeout = max(0.0, (core.t + dt - sim0) - (time.monotonic() - t0))
-            item = self.wait(min(timeout, dt))
+            item = self.wait(min(pacer.wait(), dt))
             if item is not None:
                 self.drain(item)
 
