@@ -50,6 +50,7 @@ from tiltlink.link.errors import PeerLost
 from tiltlink.link.state import TelemetryState
 from tiltlink.link.vehicle import Commands, VehicleLink
 from tiltlink.log import FlightRecorder, NullRecorder
+from tiltlink.wire.frames import Quat
 
 #: [s] lockstep: non-blocking reads for the peer's next step this long before sleeping in select() (run_until)
 LOCKSTEP_SPIN = 0.001
@@ -88,7 +89,7 @@ class ControlLoop:
         self.event_driven = self.simulator or opts.lockstep
         self.steps_by_clock = self.simulator or (opts.lockstep and self.link.lockstep_clock)
         self.ticks = TimerTicks(self.period)
-        self.gate = SafetyGate(opts.grace, self.link.encoder.idle())
+        self.gate = SafetyGate(opts.grace, self.link.encoder.idle(), self._hold)
         self.stats = FlightStats()
         self.stage = Stage.PRESTREAM
         self.streamed = 0
@@ -121,6 +122,10 @@ class ControlLoop:
         happen now); returns the new stage."""
         self.stage = advance(self.stage, event)
         return self.stage
+
+    def _hold(self, last: Commands, q: Quat) -> Commands:
+        """The safety gate's hold (``SetpointEncoder.hold``: a level attitude in rates output)."""
+        return self.link.encoder.hold(last, q, self.controller.config.hover_thrust)
 
     def opened(self) -> None:
         """The link is open: the peer counts as alive from now, and its telemetry so far triggers no cycle."""
@@ -287,7 +292,7 @@ class ControlLoop:
                 stats.last_compute = dt = time.perf_counter() - t0
                 stats.compute.add(dt)
             gate = self.gate
-            sent = gate.judge(t_flight if self.lockstep else now, cmds_new, prob)
+            sent = gate.judge(t_flight if self.lockstep else now, cmds_new, prob, tel.q)
             if gate.note is not None:
                 self.say(gate.note, "INFO" if prob is None and sent is not None else "WARN")
             if sent is None:

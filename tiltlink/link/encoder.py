@@ -31,6 +31,13 @@ rate loop is proportional with gain K_d, tau = K_d (omega_sp - omega) = k_p q~ +
 is reproduced (``--px4-rate-gains match`` makes PX4's so). Lost: the prioritized allocation (it runs on the
 vehicle, with PX4's own desaturation), rotor-lag compensation and the controller's feed-forward terms
 J omega_d_dot and omega x J omega.
+
+The safety gate's hold (``hold``): in ``rates`` a held body-rate set point keeps PX4's rate loop turning the
+vehicle through the gate's grace and PX4's COM_OF_LOSS_T, so the hold is a level attitude at the last heading with
+about hover thrust (``tiltlink.px4.setpoints.level_hold``: 8 numbers, zero rates, thrust, the attitude FRD -> NED);
+the MAVLink link sends it as SET_ATTITUDE_TARGET using the attitude and ignoring the rates, the uORB links
+(Zenoh, uXRCE-DDS) have no attitude set point and send its zero body rates with that thrust. ``motors`` and
+``torque-thrust`` hold the last command.
 """
 
 from __future__ import annotations
@@ -42,9 +49,9 @@ import numpy as np
 
 from tiltlink.control.controller import ControlOutput
 from tiltlink.control.geometry import Geometry
-from tiltlink.px4.setpoints import clamp, motor_command, rates_thrust, torque_thrust_setpoint
+from tiltlink.px4.setpoints import clamp, level_hold, motor_command, rates_thrust, torque_thrust_setpoint
 from tiltlink.px4.units import AllocatorUnits
-from tiltlink.wire.frames import body_flu_to_frd
+from tiltlink.wire.frames import Quat, body_flu_to_frd
 
 MODES = ("motors", "torque-thrust", "rates")
 #: the numbers one set point carries, in the output mode's own units (normalized, FRD where applicable)
@@ -135,6 +142,14 @@ class SetpointEncoder:
                 return torque_thrust_setpoint(out.f, out.tau, self.tt_units)
             return torque_thrust_controls(out.f, out.tau, self.tt_scales, self.u_max)
         return rates_thrust(out.rates_sp, out.f_des, 1, self.thrust_unit, self.max_rate)
+
+    def hold(self, last: Commands, q: Quat, hover_force: float) -> Commands:
+        """What the safety gate holds after ``last`` (the last safe command) at attitude ``q`` (body FLU -> NWU):
+        ``rates``: a level attitude at the heading of ``q`` with ``last``'s thrust kept near the hover thrust
+        ``hover_force`` [N] (``level_hold``); other modes: ``last`` itself."""
+        if self.mode != "rates":
+            return last
+        return level_hold(q, last[3], hover_force / self.thrust_unit)
 
     def idle(self) -> Commands:
         """Commands on the ground / disarmed: motors stopped, zero torque and thrust, zero rates."""

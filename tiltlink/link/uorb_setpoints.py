@@ -112,7 +112,7 @@ class UorbSetpoints:
                 (THRUST, lay[THRUST].pack_body(t0, ts, 0.0, 0.0, -thrust)),
                 (TORQUE, lay[TORQUE].pack_body(t0, ts, roll, pitch, yaw)),
             )
-        p, q, r, thrust = commands
+        p, q, r, thrust = commands[:4]  # the safety gate's level hold: its zero rates (no attitude set point here)
         return ((RATES, lay[RATES].pack_body(t0, p, q, r, 0.0, 0.0, -thrust, False)),)
 
 

@@ -22,6 +22,7 @@ from tiltlink.control.controller import ControlOutput
 from tiltlink.link.encoder import Commands
 from tiltlink.link.state import TelemetryState
 from tiltlink.px4.units import AllocatorUnits
+from tiltlink.wire.frames import Quat
 from tiltlink.wire.record import WireEvent
 
 #: the bridge's "poll the link for up to ``timeout`` [s] and keep streaming" callback
@@ -120,6 +121,11 @@ class Encoder(Protocol):
 
     def idle(self) -> Commands:
         """The set point on the ground / disarmed."""
+        ...
+
+    def hold(self, last: Commands, q: Quat, hover_force: float) -> Commands:
+        """What the safety gate holds after the last safe command ``last`` at attitude ``q`` (body FLU -> NWU),
+        with hover thrust ``hover_force`` [N]."""
         ...
 
     def use_units(self, units: AllocatorUnits) -> None:

@@ -8,7 +8,11 @@ import math
 from collections.abc import Sequence
 
 from tiltlink.px4.units import AllocatorUnits
-from tiltlink.wire.frames import Vec3, body_flu_to_frd
+from tiltlink.wire.frames import Quat, Vec3, body_flu_to_frd, quat_nwu_flu_to_ned_frd
+
+HOLD_THRUST_BAND = 0.15
+"""The level hold's thrust stays within +-15 % of hover: the last thrust keeps what the position loop's integral
+learned about the vehicle's real weight, the band keeps a climb or a brake in progress from being held."""
 
 
 def clamp(x: float, lo: float, hi: float) -> float:
@@ -66,4 +70,32 @@ def torque_thrust_setpoint(f: float, tau_flu: Vec3, units: AllocatorUnits) -> tu
     )
 
 
-__all__ = ["clamp", "motor_command", "motor_thrust", "rates_thrust", "torque_thrust_setpoint"]
+def level_hold(q: Quat, thrust: float, hover: float) -> tuple[float, ...]:
+    """The rates-mode hold: (0, 0, 0, thrust, qw, qx, qy, qz) with a level attitude at the heading of ``q``.
+
+    ``q``: the last known attitude (w, x, y, z), body FLU -> earth NWU; ``thrust``: the last normalized thrust,
+    clamped to ``hover`` (normalized hover thrust) +- ``HOLD_THRUST_BAND``; NaN -> hover. The attitude comes
+    back body FRD -> earth NED, PX4's frames, for SET_ATTITUDE_TARGET with its body rates ignored: PX4's own
+    attitude loop then levels the vehicle and keeps it level, where a held body-rate set point keeps it turning
+    (or tilted) until the offboard-loss failsafe. The zero rates are what a link that cannot send an attitude
+    sends instead. A ``q`` that is not finite or not of unit size holds heading north.
+    """
+    w, x, y, z = q
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    if not math.isfinite(yaw) or not abs(w * w + x * x + y * y + z * z - 1.0) < 0.1:
+        yaw = 0.0
+    level = quat_nwu_flu_to_ned_frd((math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)))
+    lo, hi = hover * (1.0 - HOLD_THRUST_BAND), hover * (1.0 + HOLD_THRUST_BAND)
+    held = clamp(thrust, lo, hi) if math.isfinite(thrust) else hover
+    return (0.0, 0.0, 0.0, clamp(held, 0.0, 1.0), *level)
+
+
+__all__ = [
+    "HOLD_THRUST_BAND",
+    "clamp",
+    "level_hold",
+    "motor_command",
+    "motor_thrust",
+    "rates_thrust",
+    "torque_thrust_setpoint",
+]

@@ -23,6 +23,7 @@ from tiltlink.control.scenarios import make_scenario
 from tiltlink.link.errors import OffboardError, PeerLost
 from tiltlink.link.state import TelemetryState
 from tiltlink.link.vehicle import Commands, Tick, VehicleLink
+from tiltlink.wire.frames import Quat
 from tiltlink.wire.record import WireEvent
 
 CONFIG = load_config(CONFIGS / "hummingbird.toml")
@@ -89,6 +90,9 @@ class FakeLink:
 
     def idle(self) -> Commands:
         return (0.0, 0.0, 0.0, 0.0)
+
+    def hold(self, last: Commands, q: Quat, hover_force: float) -> Commands:
+        return last
 
     def send_setpoint(self, commands: Commands, time_usec: int, armed: bool) -> None:
         self.setpoints.append((self.t, commands))

@@ -3,7 +3,9 @@
 
 ``motors``: HIL_ACTUATOR_CONTROLS to a simulator (channel order = config rotor order; lockstep flag).
 ``torque-thrust``: SET_ACTUATOR_CONTROL_TARGET group 0 (PX4 <= v1.13). ``rates``: SET_ATTITUDE_TARGET with type_mask
-128, ignore the attitude (PX4 v1.14+).
+128, ignore the attitude (PX4 v1.14+); the safety gate's level hold (8 numbers, ``SetpointEncoder.hold``) goes as
+SET_ATTITUDE_TARGET with the attitude and thrust, body rates ignored (type_mask 7), which PX4 v1.14+ tracks in
+OFFBOARD with its own attitude loop.
 """
 
 from __future__ import annotations
@@ -18,6 +20,12 @@ from tiltlink.wire.mavlink_framing import FramePacker
 
 #: SET_ATTITUDE_TARGET type_mask: use body rates and thrust, ignore the attitude quaternion.
 ATTITUDE_TARGET_RATES_THRUST = mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE  # 128
+#: SET_ATTITUDE_TARGET type_mask: use the attitude quaternion and thrust, ignore the body rates (1 | 2 | 4).
+ATTITUDE_TARGET_ATTITUDE_THRUST = (
+    mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+    | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+    | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
+)
 #: HIL_ACTUATOR_CONTROLS mode: MAV_MODE_FLAG_SAFETY_ARMED | MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.
 HIL_MODE_ARMED = 129
 HIL_MODE_DISARMED = 1
@@ -61,6 +69,14 @@ class OutputEncoder(SetpointEncoder):
             return (time_usec, self.hil_flags, *controls, HIL_MODE_ARMED if armed else HIL_MODE_DISARMED)
         if self.mode == "torque-thrust":
             return (time_usec, *commands, *self._act_pad, 0, self.target_system, self.target_component)
+        if len(commands) > 4:  # the level hold: attitude + thrust
+            p, q, r, thrust, qw, qx, qy, qz = commands
+            return (
+                (time_usec // 1000) & 0xFFFFFFFF,
+                qw, qx, qy, qz,
+                p, q, r, thrust,
+                self.target_system, self.target_component, ATTITUDE_TARGET_ATTITUDE_THRUST,
+            )  # fmt: skip
         p, q, r, thrust = commands
         return (
             (time_usec // 1000) & 0xFFFFFFFF,
@@ -80,13 +96,14 @@ class OutputEncoder(SetpointEncoder):
             return mavlink.MAVLink_set_actuator_control_target_message(
                 time_usec, 0, self.target_system, self.target_component, tuple(commands) + self._act_pad
             )
-        p, q, r, thrust = commands
+        p, q, r, thrust = commands[:4]
+        attitude = len(commands) > 4  # the level hold
         return mavlink.MAVLink_set_attitude_target_message(
             (time_usec // 1000) & 0xFFFFFFFF,
             self.target_system,
             self.target_component,
-            ATTITUDE_TARGET_RATES_THRUST,
-            (1.0, 0.0, 0.0, 0.0),
+            ATTITUDE_TARGET_ATTITUDE_THRUST if attitude else ATTITUDE_TARGET_RATES_THRUST,
+            tuple(commands[4:8]) if attitude else (1.0, 0.0, 0.0, 0.0),
             p,
             q,
             r,
@@ -94,4 +111,11 @@ class OutputEncoder(SetpointEncoder):
         )
 
 
-__all__ = ["ATTITUDE_TARGET_RATES_THRUST", "HIL_MODE_ARMED", "HIL_MODE_DISARMED", "MODES", "OutputEncoder"]
+__all__ = [
+    "ATTITUDE_TARGET_ATTITUDE_THRUST",
+    "ATTITUDE_TARGET_RATES_THRUST",
+    "HIL_MODE_ARMED",
+    "HIL_MODE_DISARMED",
+    "MODES",
+    "OutputEncoder",
+]
