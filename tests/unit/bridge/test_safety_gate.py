@@ -86,3 +86,29 @@ def test_flight_statistics_keep_bounded_memory_and_percentiles_within_one_percen
     q.add(1e-9)
     q.add(1e6)  # out of range: counted in the edge bins
     assert len(q) == 20002 and q.percentile(100) == 1e6
+
+
+def test_the_hold_is_made_once_from_the_last_good_command_and_its_attitude():
+    made: list[tuple] = []
+
+    def level(last: tuple, q: tuple) -> tuple:
+        made.append((last, q))
+        return (0.0, 0.0, 0.0, last[3], *q)
+
+    q = (0.9, 0.0, 0.0, math.sqrt(1 - 0.81))
+    g = SafetyGate(0.2, IDLE, level)
+    g.judge(0.0, A, None, q)
+    g.judge(0.01, None, "attitude telemetry stale", (1.0, 0.0, 0.0, 0.0))  # a stale cycle's q is not used
+    held = g.judge(0.02, None, "attitude telemetry stale")
+    assert held == (0.0, 0.0, 0.0, A[3], *q) and made == [(A, q)] and g.held
+    assert g.note is None and g.judge(0.3, None, "attitude telemetry stale") is None
+    g.reset(IDLE)
+    g.judge(0.0, None, "attitude telemetry stale")
+    assert g.judge(0.01, None, "x") == IDLE and len(made) == 1, "before any good cycle: the idle command"
+
+
+def test_the_first_bad_cycle_says_a_level_attitude_is_held_when_the_hold_is_not_the_last_command():
+    g = SafetyGate(0.2, IDLE, lambda last, q: (0.0, 0.0, 0.0, 0.5, 1.0, 0.0, 0.0, 0.0))
+    g.judge(0.0, A, None, (1.0, 0.0, 0.0, 0.0))
+    g.judge(0.01, None, "attitude telemetry stale")
+    assert g.note is not None and "holding a level attitude" in g.note

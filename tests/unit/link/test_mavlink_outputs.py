@@ -193,3 +193,26 @@ def test_torque_thrust_scales_for_plus_x_and_a_custom_layout() -> None:
     cmds = outputs.OutputEncoder("torque-thrust", g).commands(out)
     rel = Px4Mixer(g.positions, g.spin, g.kappa, g.u_max).mix(np.array(cmds), airmode=2)
     assert np.allclose(rel * g.u_max, out.u, rtol=1e-9, atol=1e-9)
+
+
+def test_the_rates_hold_goes_as_an_attitude_target_with_the_rates_ignored() -> None:
+    """The safety gate's hold in rates output: SET_ATTITUDE_TARGET with a level attitude at the last heading and
+    the rates ignored (type_mask 7), the same bytes on the fast path; other modes hold the last command."""
+    from tiltlink.wire.mavlink import new_parser
+
+    cfg = load_config(CONFIGS[0])
+    enc = outputs.OutputEncoder("rates", cfg.geometry)
+    last = (0.3, -0.2, 0.5, 0.6)
+    q_flu_nwu = (math.cos(0.3), 0.0, 0.0, math.sin(0.3))  # yaw 0.6 rad left of north, level
+    hold = enc.hold(last, q_flu_nwu, cfg.hover_thrust)
+    hover = cfg.hover_thrust / enc.thrust_unit
+    assert hold[:4] == (0.0, 0.0, 0.0, pytest.approx(min(0.6, hover * (1 + setpoints.HOLD_THRUST_BAND))))
+    want = enc.message(hold, 1_000_000).pack(new_parser(255, 190))
+    assert enc.packer.pack(enc.wire(hold, 1_000_000), 0, 255, 190) == want
+    msg = new_parser(255, 190).decode(bytearray(want))
+    assert msg.type_mask == outputs.ATTITUDE_TARGET_ATTITUDE_THRUST == 7
+    assert tuple(msg.q) == pytest.approx((math.cos(0.3), 0.0, 0.0, -math.sin(0.3)), abs=1e-6)  # NED: yaw negated
+    assert msg.thrust == pytest.approx(hold[3])
+    for mode in ("motors", "torque-thrust"):
+        other = outputs.OutputEncoder(mode, cfg.geometry)
+        assert other.hold(other.idle(), q_flu_nwu, cfg.hover_thrust) == other.idle()

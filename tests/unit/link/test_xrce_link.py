@@ -269,3 +269,10 @@ def test_connection_strings() -> None:
     for bad in ("xrce:tcp:1.2.3.4:5", "xrce:udp:host:0", "xrce:udp:host:x"):
         with pytest.raises(BadAddress):
             parse_url(bad)
+
+
+def test_the_rates_hold_is_sent_as_zero_body_rates_with_its_thrust_over_the_uorb_links() -> None:
+    """No attitude set point over Zenoh / uXRCE-DDS: the level hold's first four numbers go out (zero rates)."""
+    sp = UorbSetpoints("rates", MAIN, 0.0, stamp=False)
+    hold = (0.0, 0.0, 0.0, 0.45, math.cos(0.3), 0.0, 0.0, -math.sin(0.3))
+    assert sp.samples(hold, 123) == sp.samples((0.0, 0.0, 0.0, 0.45), 123)
