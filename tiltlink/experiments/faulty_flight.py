@@ -63,11 +63,15 @@ def faulty_flight(
     timeout: float = 60.0,
     tap: Callable[[str, bytes], None] | None = None,
     during: Callable[[int, int], None] | None = None,
+    dark: str = "both",
+    linger: float = 0.0,
 ) -> FlightResult:
     """Fly one hover (``takeoff`` s up, 1 s settle, ``hover`` s, 1 s settle, 2 s land) through the proxy.
 
     ``tap(direction, datagram)``: sees every datagram the proxy gets; ``during(bridge_port, sitl_port)`` runs on a
-    thread once the bridge says it is flying (a fuzzer, say)."""
+    thread once the bridge says it is flying (a fuzzer, say). ``dark``: what the blackout drops, ``"both"`` ways or
+    only ``"down"`` (telemetry lost, set points still reach the autopilot: what the safety gate's hold is for).
+    ``linger`` [s]: the autopilot runs on this long after the bridge has ended (what it does with the last one)."""
     bridge_port = free_udp_port()
     proxy = FaultProxy(("127.0.0.1", 0), bridge_port, 0, down, up, seed)
     sitl = SitlProcess(["autopilot", "--config", str(CONFIG), "--port", "0", "--peer",
@@ -101,12 +105,15 @@ def faulty_flight(
         if blackout is not None:
             after, duration = blackout
 
-            def dark() -> None:
+            def black_out() -> None:
                 if flying.wait(timeout) and bridge is not None and bridge.poll() is None:
                     time.sleep(after)
-                    proxy.blackout(duration)
+                    if dark == "down":
+                        proxy.set_faults("down", Faults(loss=1.0))
+                    else:
+                        proxy.blackout(duration)
 
-            threading.Thread(target=dark, daemon=True).start()
+            threading.Thread(target=black_out, daemon=True).start()
         if during is not None:
 
             def run_during() -> None:
@@ -130,6 +137,8 @@ def faulty_flight(
             if line.startswith("{"):
                 summary = json.loads(line)
                 break
+        if linger > 0:
+            time.sleep(linger)
         return FlightResult(bridge.returncode, summary, lines, proxy.report(), sitl.lines)
     finally:
         if bridge is not None and bridge.poll() is None:
