@@ -4,7 +4,8 @@ limits shared with the SITL) turned into the frozen :class:`VehicleConfig` the c
 What tiltlink needs beyond the file's schema: four rotors and a non-singular mixer, ``[attitude]`` either as
 gains (kp_xy, kd_xy, kp_z, kd_z) or as time constants and damping ratios for (37)-(38) (not both), the four
 ``[position]`` shaping keys of (48) (and, optionally, the integral's ``integral_time``, ``integral_zone``,
-``integral_limit``, ``integral_speed``, ``integral_bias_time``: :class:`IntegralGains`), and 4 u_max > m g.
+``integral_limit``, ``integral_speed``, ``integral_bias_time``: :class:`IntegralGains`; and ``linear_drag``,
+the drag the position loop feeds forward, beyond the paper: :mod:`tiltlink.control.position`), and 4 u_max > m g.
 Errors are the schema's: one line, ``FILE: table.key: why``.
 """
 
@@ -57,6 +58,9 @@ class PositionGains:
     sigma_z: float
     zeta_z: float
     integral: IntegralGains = dataclasses.field(default_factory=IntegralGains)
+    linear_drag: float = 0.0
+    """[N/(m/s)] the vehicle's linear drag c that (48) feeds forward as (c/m) v (beyond the paper; 0: (48)
+    exactly). ``[position] linear_drag``: tiltlink's model of the vehicle, apart from the SITL's ``[sim]``."""
 
 
 @dataclass(frozen=True)
@@ -111,7 +115,8 @@ def config_from_file(vf: VehicleFile) -> VehicleConfig:
     integral = IntegralGains(
         **{k: vf.position[f"integral_{k}"] for k in _INTEGRAL_KEYS if f"integral_{k}" in vf.position}
     )
-    position = PositionGains(*_required(vf, "position", _SHAPE_KEYS), integral)
+    drag = vf.position.get("linear_drag", 0.0)
+    position = PositionGains(*_required(vf, "position", _SHAPE_KEYS), integral, drag)
     if 4 * geometry.u_max <= vf.mass * vf.gravity:
         raise ConfigError(f"{vf.where}: rotors.u_max: four rotors at {geometry.u_max} N cannot lift {vf.mass} kg")
     return VehicleConfig(vf.name, vf.mass, vf.inertia, vf.gravity, geometry, attitude, position, "", vf.text)

@@ -74,7 +74,7 @@ class ControlOutput(NamedTuple):
 class Controller:
     """Position loop (48)-(52), the chosen attitude law, and the chosen allocation, for one vehicle config."""
 
-    __slots__ = ("allocate", "config", "gains", "horizon", "inertia", "law", "options", "pos")
+    __slots__ = ("allocate", "config", "drag", "gains", "horizon", "inertia", "law", "options", "pos")
 
     def __init__(self, config: VehicleConfig, options: ControllerOptions | None = None) -> None:
         self.config = config
@@ -84,6 +84,7 @@ class Controller:
         self.pos = pg = config.position
         h_xy, h_z = pg.sigma_xy / pg.zeta_xy, pg.sigma_z / pg.zeta_z
         self.horizon = (h_xy, h_xy, h_z)  # [s] (48)'s envelope time constants, the integral's look-ahead
+        self.drag = pg.linear_drag / config.mass  # [1/s] c/m, the drag feed-forward (beyond the paper; 0: off)
         self.law = tilt_prioritized_terms if self.options.law == "tilt" else conventional_terms
         self.allocate = make_allocator(config.geometry, self.options.allocation, self.options.airmode)
 
@@ -104,8 +105,8 @@ class Controller:
                 p_d = (p_d[0] + i[0], p_d[1] + i[1], p_d[2] + i[2])  # the integral as a set-point shift
                 v = (v[0] - b[0], v[1] - b[1], v[2] - b[2])  # the velocity estimate less its estimated bias
             acc = commanded_acceleration(
-                state.p, v, p_d, ref.v, ref.a, pg.sigma_xy, pg.zeta_xy, pg.sigma_z, pg.zeta_z
-            )  # (48)
+                state.p, v, p_d, ref.v, ref.a, pg.sigma_xy, pg.zeta_xy, pg.sigma_z, pg.zeta_z, self.drag
+            )  # (48), plus the drag feed-forward on a vehicle with [position] linear_drag
             q_d = desired_attitude(acc, ref.yaw, cfg.gravity)  # (50)-(52)
             w_d: Vec3 = (0.0, 0.0, ref.yaw_rate)
             dw_d: Vec3 = (0.0, 0.0, 0.0)
@@ -117,7 +118,7 @@ class Controller:
             if ref.f is None:
                 pg = self.pos
                 az = ref.a[2] + 2.0 * pg.zeta_z / pg.sigma_z * (ref.v[2] - state.v[2])
-                az += (ref.p[2] - state.p[2]) / (pg.sigma_z * pg.sigma_z)
+                az += (ref.p[2] - state.p[2]) / (pg.sigma_z * pg.sigma_z) + self.drag * state.v[2]
                 f = collective_thrust(q, (0.0, 0.0, az), cfg.mass, cfg.gravity)
             else:
                 f = ref.f

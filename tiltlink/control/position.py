@@ -11,6 +11,14 @@ The paper leaves two corner cases open; here they are resolved and documented:
   ``min_r33`` (default 0.2, i.e. up to 5 m g) and the thrust is never negative;
 * (51) is undefined without a horizontal acceleration: the axis is then e_x (and φ_red = π if the commanded
   vertical specific force points down).
+
+Beyond the paper: a **linear-drag feed-forward**. (48) shapes the error of a double integrator, but a real
+multicopter (and PX4's SIH airframe, SIH_KDV) feels a drag force ``-c v`` roughly linear in the velocity at low
+speed; unmodelled, it adds ``c/m`` to (48)'s damping ``2ζ/σ``, so the loop's true damping ratio is
+``ζ + σ c / (2 m)`` (the SIH quad-x's σ = 0.6 s, c/m = 1 1/s: 1.2 instead of 0.9, and the 2 m step takes 3.7 s
+to 95 % instead of 2.4 s). The commanded acceleration therefore gets ``+ (c/m) v`` (``drag`` = c/m [1/s], from
+``[position] linear_drag`` of the vehicle file): the thrust also pushes against the drag, and the closed loop is
+(48) as written. ``drag = 0`` (the default, the paper's vehicles) is (48) exactly.
 """
 
 from __future__ import annotations
@@ -21,15 +29,25 @@ from tiltlink.control.quat import Quat, Vec3
 
 
 def commanded_acceleration(
-    p: Vec3, v: Vec3, p_d: Vec3, v_d: Vec3, a_d: Vec3, sigma_xy: float, zeta_xy: float, sigma_z: float, zeta_z: float
+    p: Vec3,
+    v: Vec3,
+    p_d: Vec3,
+    v_d: Vec3,
+    a_d: Vec3,
+    sigma_xy: float,
+    zeta_xy: float,
+    sigma_z: float,
+    zeta_z: float,
+    drag: float = 0.0,
 ) -> Vec3:
-    """Eq. (48) solved for p̈ [m/s²]: ``a_d + (2ζ/σ)(v_d - v) + (p_d - p)/σ²`` per axis (xy share σ, ζ)."""
+    """Eq. (48) solved for p̈ [m/s²]: ``a_d + (2ζ/σ)(v_d - v) + (p_d - p)/σ²`` per axis (xy share σ, ζ), plus the
+    drag feed-forward ``drag · v`` (beyond the paper; ``drag`` = c/m [1/s], 0: (48) exactly)."""
     kp_xy, kd_xy = 1.0 / (sigma_xy * sigma_xy), 2.0 * zeta_xy / sigma_xy
     kp_z, kd_z = 1.0 / (sigma_z * sigma_z), 2.0 * zeta_z / sigma_z
     return (
-        a_d[0] + kd_xy * (v_d[0] - v[0]) + kp_xy * (p_d[0] - p[0]),
-        a_d[1] + kd_xy * (v_d[1] - v[1]) + kp_xy * (p_d[1] - p[1]),
-        a_d[2] + kd_z * (v_d[2] - v[2]) + kp_z * (p_d[2] - p[2]),
+        a_d[0] + kd_xy * (v_d[0] - v[0]) + kp_xy * (p_d[0] - p[0]) + drag * v[0],
+        a_d[1] + kd_xy * (v_d[1] - v[1]) + kp_xy * (p_d[1] - p[1]) + drag * v[1],
+        a_d[2] + kd_z * (v_d[2] - v[2]) + kp_z * (p_d[2] - p[2]) + drag * v[2],
     )
 
 

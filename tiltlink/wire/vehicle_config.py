@@ -29,6 +29,7 @@ position.integral_time            (0, 100]            s
 position.integral_zone, _limit    (0, 100]            m
 position.integral_speed           (0, 100]            m/s
 position.integral_bias_time       [0, 100]            s (0: no velocity-bias observer)
+position.linear_drag              [0, 1e4]            N/(m/s) (0: no drag feed-forward)
 ================================  ==================  =========================================
 
 ``layout = "custom"`` takes any number of rotors (the SITL flies them; tiltlink allocates four and says so).
@@ -104,6 +105,7 @@ LIMITS: dict[str, Limit] = {
     "position.integral_limit": Limit(0.0, 100.0, True, "m"),
     "position.integral_speed": Limit(0.0, 100.0, True, "m/s"),
     "position.integral_bias_time": Limit(0.0, 100.0, False, "s"),
+    "position.linear_drag": Limit(0.0, 1e4, False, "N s/m"),
 }
 """The physical sanity limit of every number of ``[vehicle]``, ``[rotors]``, ``[attitude]``, ``[position]``."""
 
@@ -113,7 +115,7 @@ _KEYS: dict[str, set[str]] = {
     | {"positions", "spin"},
     "attitude": {"kp_xy", "kd_xy", "kp_z", "kd_z", "sigma_xy", "zeta_xy", "sigma_z", "zeta_z"},
     "position": {"sigma_xy", "zeta_xy", "sigma_z", "zeta_z"}
-    | {"integral_time", "integral_zone", "integral_limit", "integral_speed", "integral_bias_time"},
+    | {"integral_time", "integral_zone", "integral_limit", "integral_speed", "integral_bias_time", "linear_drag"},
 }
 _TABLES = (*_KEYS, "sim")
 

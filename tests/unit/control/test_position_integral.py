@@ -102,12 +102,14 @@ def test_bias_observer_stays_zero_on_a_consistent_estimate() -> None:
 
 # --- through the controller, in a pure closed loop ---------------------------------------------------------------
 SIH = load_config(CONFIGS_DIR / "sih_quadx.toml")
+PLANT_DRAG = 1.0  # [N/(m/s)] the SIH quad-x's drag, sih_quadx.toml [sim] linear_drag (the loop feeds it forward)
 
 
 def fly(config: VehicleConfig, options: ControllerOptions, bias: float, seconds: float, p_d: float = 0.0,
         dt: float = 0.005) -> tuple[list[float], PositionIntegral | None]:  # fmt: skip
-    """A point mass whose attitude follows q_d at once, the controller seeing its velocity + ``bias`` along x;
-    reference at rest at x = ``p_d``. Returns the true x every step and the final integrator."""
+    """A point mass with the SIH quad-x's drag whose attitude follows q_d at once, the controller seeing its
+    velocity + ``bias`` along x; reference at rest at x = ``p_d``. Returns the true x every step and the final
+    integrator."""
     ctrl = Controller(config, options)
     p, v, q = [0.0, 0.0, 1.0], [0.0, 0.0, 0.0], quat.IDENTITY
     integ = None
@@ -122,6 +124,7 @@ def fly(config: VehicleConfig, options: ControllerOptions, bias: float, seconds:
         acc = [out.f / config.mass * a for a in thrust_axis]
         acc[2] -= config.gravity
         for j in range(3):
+            acc[j] -= PLANT_DRAG / config.mass * v[j]
             v[j] += acc[j] * dt
             p[j] += v[j] * dt
         xs.append(p[0])
@@ -131,7 +134,8 @@ def fly(config: VehicleConfig, options: ControllerOptions, bias: float, seconds:
 def test_without_the_integral_a_velocity_bias_holds_the_vehicle_off_its_set_point() -> None:
     xs, integ = fly(SIH, ControllerOptions(), 0.22, 12.0)
     pg = SIH.position
-    expected = -(2.0 * pg.zeta_xy / pg.sigma_xy) * 0.22 * pg.sigma_xy**2  # kp e = kd b: 0.238 m short
+    kd = 2.0 * pg.zeta_xy / pg.sigma_xy - pg.linear_drag / SIH.mass  # (48)'s damping less the drag feed-forward
+    expected = -kd * 0.22 * pg.sigma_xy**2  # kp e = kd b: 0.158 m short
     assert integ is None
     assert xs[-1] == pytest.approx(expected, abs=0.005)
 
