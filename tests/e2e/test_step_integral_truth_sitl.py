@@ -9,11 +9,12 @@ Each flight is therefore judged on ``true position + drift since arming - set po
 that minus the drift; a failure message shows both). Torque-thrust output, so the yaw is the bridge's law: in rates the
 autopilot's yaw-rate loop overshoots by 31-35 deg (docs/px4.md), which is not this test's subject.
 
-Measured (seeds 0, 1, 2; lockstep, so the same flight every time): with the integral, the hold ends 0.013, 0.023,
-0.029 m off that target, |y| at most 0.057-0.061 m, the yaw within 5 deg from 1.37 s on (at most 2.5 deg off
-after 1.5 s), and 95 % of the step reached after 3.74, 3.63, 3.64 s: NOT the 3 s asked for. The SIH quad-x's
-plant has 1 N/(m/s) of drag that (48) does not model, and the same 3.4-3.7 s was found on a perfect state, so
-the bound asserted is the measured 4.0 s. Without the integral the hold ends 0.20, 0.11, 0.43 m off.
+Measured (seeds 0, 1, 2; lockstep, so the same flight every time within a few ms and mm), with the integral
+(and the position loop's drag feed-forward, ``[position] linear_drag``: the SIH quad-x's 1 N/(m/s) of drag,
+unmodelled, adds c/m to (48)'s damping and took this rise to 3.6-3.7 s): 95 % of the step reached after 2.43,
+2.26, 2.29 s, an overshoot of 0.061, 0.021, 0.047 m, |y| at most 0.062-0.065 m, max tilt 24.6-27.3 deg, the
+hold ending 0.007, 0.031, 0.046 m off that target (raw true error 0.23, 0.13, 0.23 m), and the yaw within 5 deg
+from 1.38 s on (at most 2.6 deg off after 1.5 s). Without the integral the hold ends 0.113, 0.095, 0.29 m off.
 """
 
 from __future__ import annotations
@@ -52,10 +53,10 @@ def test_the_step_settles_on_the_target_only_with_the_integral(tmp_path: Path, i
     ty, yaw = flight.true_yaw_deg()
     assert np.all(np.abs(yaw[ty >= 1.5] - YAW_DEG) < 5.0)  # yaw within 5 deg by 1.5 s and staying there
     if not integral:
-        assert offset > 0.1, why  # (48) alone holds off the target: the offset of issue 25
+        assert offset > 0.1, why  # (48) alone holds off the target: the offset of issue 25 (0.113 m)
         return
     assert offset < 0.05, why  # settled on the target in the hold
     assert np.max(np.abs(err[:, 1])) <= 0.10
     x0 = err[0, 0]
     reached = (err[:, 0] - x0) >= 0.95 * -x0
-    assert reached.any() and t[np.argmax(reached)] < 4.0, t[np.argmax(reached)]  # measured 3.6-3.7 s, not 3 s
+    assert reached.any() and t[np.argmax(reached)] < 3.0, t[np.argmax(reached)]  # 95 % within 3 s (2.43 s)
