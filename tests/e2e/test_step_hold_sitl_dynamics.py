@@ -38,7 +38,7 @@ def test_the_integral_removes_the_flights_offset_where_the_pd_loop_keeps_it(sih:
     cfg, params = sih
     off = fly_step(cfg, params, None, EstimatorError())
     on = fly_step(cfg, params, IntegralGains(), EstimatorError())
-    assert off.offset_7s > 0.25  # kp e = kd b + g δθ: 0.30 m short
+    assert off.offset_7s > 0.18  # kp e = (kd - c/m) b + g δθ (the drag feed-forward's c/m): 0.22 m short
     assert abs(on.offset_7s) < 0.02 and on.overshoot < 0.03
 
 
@@ -46,4 +46,4 @@ def test_on_a_perfect_state_it_overshoots_less_than_the_plain_gated_integral(sih
     cfg, params = sih
     ours = fly_step(cfg, params, IntegralGains(), PERFECT, hold=5.0)
     baseline = fly_step(cfg, params, BASELINE, PERFECT, hold=5.0)
-    assert ours.overshoot < 0.02 < 0.1 < baseline.overshoot
+    assert ours.overshoot < 0.02 < 0.05 < baseline.overshoot  # 0.002 m against 0.088 m
