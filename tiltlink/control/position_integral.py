@@ -2,8 +2,9 @@
 
 Why: the PD loop (48) balances a constant error of the state estimate with a constant position error. A
 velocity estimate biased by ``b`` while the vehicle is still, and a thrust axis ``δθ`` off, settle where
-``e/σ² = (2ζ/σ) b + g δθ``: for the SIH quad-x's σ = 0.6 s, ζ = 0.9 a bias of 0.22 m/s alone holds the vehicle
-0.24 m short of its set point. Two pure corrections remove it, each with its own state in
+``e/σ² = (2ζ/σ - c/m) b + g δθ`` (c/m: the drag feed-forward of :mod:`tiltlink.control.position`, 0 on the
+paper's vehicle): for the SIH quad-x's σ = 0.6 s, ζ = 0.9, c/m = 1 1/s a bias of 0.22 m/s alone holds the vehicle
+0.16 m short of its set point. Two pure corrections remove it, each with its own state in
 :class:`PositionIntegral` (passed in and returned: the controller keeps no state between steps):
 
 * **velocity-bias observer** ``b̂``: the velocity estimate minus the rate of the position estimate, low-passed
@@ -19,8 +20,8 @@ velocity estimate biased by ``b`` while the vehicle is still, and a thrust axis 
   approach out of the integral: integrating the approach's error is what makes a plain PI overshoot. The
   integrand is the error predicted ``lead · σ/ζ`` ahead, ``e - lead (σ/ζ) ṗ`` (σ/ζ: the envelope time constant
   of (48)'s decay), so a loop still converging adds nothing and one that is stuck adds all of its error; on the
-  SIH quad-x this took the step's overshoot on a perfect state from 0.13 m (T_i = 2 s, |e| < 0.5 m gate alone)
-  to 0.007 m. A reference jump does not reset it: what it learned (a tilt bias, a hover-thrust error) is still
+  SIH quad-x this took the step's overshoot on a perfect state from 0.088 m (T_i = 2 s, |e| < 0.5 m gate alone)
+  to 0.002 m. A reference jump does not reset it: what it learned (a tilt bias, a hover-thrust error) is still
   there after the step.
 
 Time is the state's own clock (``VehicleState.t``): a step whose time went backwards or jumped by more than
