@@ -50,16 +50,12 @@ class FlightLog:
             self.rec.event(self.log_ns(), "WARN", f"{self.dropped} frames not recorded: the link's queue was full")
         if not events:
             return
-        log = self.rec.log_wire
         t_flight = self.clock_ns()
         if self.lockstep:
-            for direction, _, record in events:
-                log(direction, t_flight, record, t_flight)
-            return
-        t_mono, t_unix = time.monotonic_ns(), time.time_ns()
-        for direction, t_ns, record in events:
-            age = t_mono - t_ns
-            log(direction, t_unix - age, record, max(0, t_flight - age))
+            self.rec.log_frames(events, 0, 0, t_flight)
+        else:
+            t_mono, t_unix = time.monotonic_ns(), time.time_ns()  # a frame's age now: t_mono - its t_ns
+            self.rec.log_frames(events, t_unix - t_mono, t_flight - t_mono)
 
     def cycle(
         self,

@@ -39,7 +39,7 @@ from tiltlink.control.controller import Controller, ControllerOptions
 from tiltlink.control.mission import Mission
 from tiltlink.control.reference import Scenario
 from tiltlink.experiments.runner import Trace, TraceLog
-from tiltlink.log import CycleRecord, WireRecord
+from tiltlink.log import CycleRecord, WireEvent, WireRecord
 from tiltlink.log.cycle import record_cycle
 from tiltlink.log.wire_schema import wire_prefix
 
@@ -62,6 +62,12 @@ class MemoryRecorder:
 
     def log_wire(self, direction: str, t_ns: int, record: WireRecord, t_flight_ns: int | None = None) -> None:
         wire_prefix(record.protocol, direction)  # refuse what a Recorder refuses; frames are not kept
+
+    def log_frames(
+        self, events: Sequence[WireEvent], log_shift_ns: int, flight_shift_ns: int, at_ns: int | None = None
+    ) -> None:
+        for direction, _, record in events:
+            wire_prefix(record.protocol, direction)
 
     def event(self, t_ns: int, level: str, text: str) -> None:
         self.events.append(f"{level}: {text}")

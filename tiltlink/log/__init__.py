@@ -7,6 +7,6 @@ What the bridge and the experiments record through is `FlightRecorder` (`tiltlin
 
 from tiltlink.log.cycle import CycleRecord, CycleTiming
 from tiltlink.log.protocol import FlightRecorder, NullRecorder
-from tiltlink.wire.record import WireRecord
+from tiltlink.wire.record import WireEvent, WireRecord
 
-__all__ = ["CycleRecord", "CycleTiming", "FlightRecorder", "NullRecorder", "WireRecord"]
+__all__ = ["CycleRecord", "CycleTiming", "FlightRecorder", "NullRecorder", "WireEvent", "WireRecord"]

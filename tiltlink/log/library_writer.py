@@ -40,6 +40,10 @@ class LibraryWriter:
         for cid, data in zip(channel_ids, datas, strict=True):
             self.add(cid, log_time, data)
 
+    def add_timed(self, channel_ids: Sequence[int], log_times: Sequence[int], datas: Sequence[bytes]) -> None:
+        for cid, log_time, data in zip(channel_ids, log_times, datas, strict=True):
+            self.add(cid, log_time, data)
+
     def flush(self) -> None:
         self._writer.flush()
 

@@ -22,7 +22,7 @@ from types import TracebackType
 from typing import Any, Protocol, Self, runtime_checkable
 
 from tiltlink.log.cycle import CycleRecord
-from tiltlink.wire.record import WireRecord
+from tiltlink.wire.record import WireEvent, WireRecord
 
 
 @runtime_checkable
@@ -44,6 +44,14 @@ class FlightRecorder(Protocol):
     def log_wire(self, direction: str, t_ns: int, record: WireRecord, t_flight_ns: int | None = None) -> None:
         """One raw link frame; ``direction`` "in" (received) or "out" (sent). ValueError for an unknown
         direction or protocol."""
+        ...
+
+    def log_frames(
+        self, events: Sequence[WireEvent], log_shift_ns: int, flight_shift_ns: int, at_ns: int | None = None
+    ) -> None:
+        """A link's drained frames at once (the bridge's path): each ``log_wire`` at log time ``t_ns +
+        log_shift_ns`` with the flight clock ``max(0, t_ns + flight_shift_ns)``, or all at ``at_ns`` (both)
+        when given; ``t_ns`` is the event's time on the link's clock [ns]."""
         ...
 
     def flush(self) -> None:
@@ -92,6 +100,11 @@ class NullRecorder:
         """Do nothing."""
 
     def log_wire(self, direction: str, t_ns: int, record: WireRecord, t_flight_ns: int | None = None) -> None:
+        """Do nothing."""
+
+    def log_frames(
+        self, events: Sequence[WireEvent], log_shift_ns: int, flight_shift_ns: int, at_ns: int | None = None
+    ) -> None:
         """Do nothing."""
 
     def event(self, t_ns: int, level: str, text: str) -> None:

@@ -32,7 +32,6 @@ import os
 import sys
 import threading
 import time
-from binascii import b2a_base64
 from collections.abc import Sequence
 from pathlib import Path
 from types import TracebackType
@@ -41,21 +40,20 @@ from typing import Any
 from tiltlink import __version__
 from tiltlink.log.cycle import CYCLE_TOPICS, CycleRecord, cycle_messages
 from tiltlink.log.durability import FlushKeeper
-from tiltlink.log.encode import encode_slow, make_encoder, metadata_strings, stamp
+from tiltlink.log.encode import make_encoder, metadata_strings, stamp
+from tiltlink.log.frames import FrameEncoder
 from tiltlink.log.library_writer import LibraryWriter
 from tiltlink.log.metadata import METADATA_NAME
-from tiltlink.log.protocol import MessageMirror, WireRecord
+from tiltlink.log.protocol import MessageMirror, WireEvent, WireRecord
 from tiltlink.log.schemas import LOG_LEVELS, TOPICS, Schema, schema_bytes
 from tiltlink.log.trail import ReferenceTrail
-from tiltlink.log.wire_schema import WIRE_DIRECTIONS, WIRE_PROTOCOLS, frame_schema, wire_channel
+from tiltlink.log.wire_schema import frame_schema, wire_channel
 from tiltlink.log.writer import ChunkedWriter
 
 PROFILE = ""  # no ROS profile: plain JSON channels
 LIBRARY = f"tiltlink {__version__}"
 
 Vec = Sequence[float]
-#: at most this many frame envelopes (channel and encoded header per type and sender) are kept
-FRAME_HEADS = 4096
 
 
 class Recorder:
@@ -113,10 +111,8 @@ class Recorder:
         self._mirror = mirror
         self._channels: dict[str, int] = {}
         self._schema_ids: dict[tuple[str, bytes], int] = {}
-        #: direction -> protocol -> message name -> channel id; channels are registered at a type's first frame
-        self._wire: dict[str, dict[str, dict[str, int]]] = {d: {p: {} for p in WIRE_PROTOCOLS} for d in WIRE_DIRECTIONS}
-        #: (direction, protocol, name, msgid, sysid, compid) -> (channel id, the frame's JSON from msgid to raw)
-        self._frame_heads: dict[tuple[str, str, str, int, int, int], tuple[int, bytes]] = {}
+        #: link frames' messages; their channels are registered at a type's first frame (`_wire_channel`)
+        self._frames = FrameEncoder(self._wire_channel, self._fast, self._safe)
         for topic, schema in TOPICS.items():
             self._register(topic, schema)
         pose_cids = (self._channels["/tf"], self._channels["/setpoint"])
@@ -158,7 +154,6 @@ class Recorder:
         if cid is None:
             schema = frame_schema(record.protocol, record.name, record.fields, record.field_types)
             cid = self._register(topic, schema)
-        self._wire[direction][record.protocol][record.name] = cid
         return cid
 
     # --- writing -------------------------------------------------------------------------------------------
@@ -217,43 +212,36 @@ class Recorder:
     def log_wire(self, direction: str, t_ns: int, record: WireRecord, t_flight_ns: int | None = None) -> None:
         """Record one raw link frame on ``/<protocol>/<direction>/<name>`` at log time ``t_ns`` [ns]; its ``t``
         is ``t_flight_ns`` [ns] when given, else ``t_ns - clock_origin_ns``. ``direction`` is ``"in"``
-        (received) or ``"out"`` (sent). ValueError for an unknown direction or protocol.
-
-        The message is ``{"t", "msgid", "name", "sysid", "compid", "raw" (base64), "fields"}``; what lies between
-        ``t`` and ``raw`` is the same for every frame of a type and sender, so it is encoded once."""
+        (received) or ``"out"`` (sent). ValueError for an unknown direction or protocol. The message:
+        `tiltlink.log.frames`."""
         if self._closed:
             return
-        protocol, msgid, name, sysid, compid, raw, fields, _ = record
-        key = (direction, protocol, name, msgid, sysid, compid)
-        head = self._frame_heads.get(key)
-        if head is None:
-            head = self._frame_head(key, record)
-        cid, envelope = head
         t = (t_ns - self.clock_origin_ns if t_flight_ns is None else t_flight_ns) * 1e-9
-        encode = self._fast
-        try:
-            data = b"".join((b'{"t":', encode(t), envelope, b2a_base64(raw, newline=False), b'","fields":',
-                             encode(fields), b"}"))  # fmt: skip
-        except (ValueError, TypeError):  # a field the fast encoder does not take (bytes, numpy values, ...)
-            msg = {"t": t, "msgid": msgid, "name": name, "sysid": sysid, "compid": compid}
-            msg["raw"], msg["fields"] = b2a_base64(raw, newline=False).decode("ascii"), fields
-            data = self._safe(msg)
+        cid, data = self._frames.encode(direction, record, t)
         self._emit(cid, t_ns, data)
 
-    def _frame_head(self, key: tuple[str, str, str, int, int, int], record: WireRecord) -> tuple[int, bytes]:
-        """The channel of a frame's type (registered at its first frame) and its envelope's JSON from ``msgid``
-        to the opening quote of ``raw``, kept for the next frames of this type and sender."""
-        direction, protocol, name, msgid, sysid, compid = key
-        try:
-            cid = self._wire[direction][protocol][name]
-        except KeyError:
-            cid = self._wire_channel(direction, record)
-        envelope = encode_slow({"msgid": msgid, "name": name, "sysid": sysid, "compid": compid})
-        head = (cid, b"," + envelope[1:-1] + b',"raw":"')
-        if len(self._frame_heads) >= FRAME_HEADS:  # senders without end (a spoofer): start over
-            self._frame_heads.clear()
-        self._frame_heads[key] = head
-        return head
+    def log_frames(
+        self, events: Sequence[WireEvent], log_shift_ns: int, flight_shift_ns: int, at_ns: int | None = None
+    ) -> None:
+        """Record a link's drained frames (``WireEvent``s, their ``t_ns`` on the link's clock [ns]) in one batch:
+        each at log time ``t_ns + log_shift_ns`` with ``t`` = ``max(0, t_ns + flight_shift_ns)``, or all at
+        ``at_ns`` (log time and ``t``) when given (`tiltlink.log.frames.FrameEncoder.encode_events`)."""
+        if self._closed or not events:
+            return
+        cids, times, datas = self._frames.encode_events(events, log_shift_ns, flight_shift_ns, at_ns)
+        mirror = self._mirror
+        if mirror is not None:
+            for cid, t_ns, data in zip(cids, times, datas, strict=True):
+                mirror.add_message(cid, t_ns, data)
+        with self._lock:
+            try:
+                self._writer.add_timed(cids, times, datas)
+                self._dirty = True
+                self.messages += len(datas)
+                if time.monotonic_ns() - self._last_flush_ns >= self._flush_interval_ns:
+                    self._flush_locked()
+            except OSError as exc:
+                self._fail(exc)
 
     def event(self, t_ns: int, level: str, text: str) -> None:
         """Record an event (connect, arm, mode change, failsafe, STATUSTEXT, warning) as foxglove.Log.

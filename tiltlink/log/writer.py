@@ -55,6 +55,8 @@ from mcap.records import (
 
 MAGIC = b"\x89MCAP0\r\n"
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel id, sequence, log time, publish time
+_MESSAGE_START = struct.Struct("<BQHI")  # the head's opcode, record length, channel id, sequence
+_MESSAGE_TIMES = struct.Struct("<QQ")  # the head's log time, publish time (packed once per batch)
 _INDEX_HEAD = struct.Struct("<BQHI")  # opcode, record length, channel id, entries byte length
 _OP_MESSAGE = int(Opcode.MESSAGE)
 
@@ -131,11 +133,12 @@ class ChunkedWriter:
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []
         self._chunk = bytearray()
-        self._index: dict[int, list[int]] = {}  # channel id -> flat [log_time, offset, ...] of this chunk
+        #: per channel id (position 0 unused): flat [log_time, offset, ...] of this chunk
+        self._index: list[list[int]] = [[]]
         self._chunk_start = 0
         self._chunk_end = 0
         self._chunk_messages = 0
-        self._counts: dict[int, int] = {}
+        self._counts: list[int] = [0]  # messages so far per channel id (position 0 unused)
         self._message_count = 0
         self._start_time = 0
         self._end_time = 0
@@ -216,8 +219,8 @@ class ChunkedWriter:
             metadata={},
         )
         self._channels.append(channel)
-        self._counts[channel.id] = 0
-        self._index[channel.id] = []
+        self._counts.append(0)
+        self._index.append([])
         self._record(channel)
         return channel.id
 
@@ -257,15 +260,39 @@ class ChunkedWriter:
 
     def add_batch(self, log_time: int, channel_ids: Sequence[int], datas: Sequence[bytes]) -> None:
         """`add` for messages of one log time [ns]: ``datas[k]`` on channel ``channel_ids[k]`` (a control
-        cycle's messages in one call: one range update and one fullness check for all)."""
-        chunk, counts, index, pack = self._chunk, self._counts, self._index, _MESSAGE_HEAD.pack
+        cycle's messages in one call: the times packed once, one range update and one fullness check for all)."""
+        chunk, counts, index, start = self._chunk, self._counts, self._index, _MESSAGE_START.pack
+        times = _MESSAGE_TIMES.pack(log_time, log_time)
         for cid, data in zip(channel_ids, datas, strict=True):
+            n = counts[cid] + 1
+            counts[cid] = n
+            index[cid] += (log_time, len(chunk))
+            chunk += start(_OP_MESSAGE, 22 + len(data), cid, n)
+            chunk += times
+            chunk += data
+        self._extend_range(log_time, len(datas))
+
+    def add_timed(self, channel_ids: Sequence[int], log_times: Sequence[int], datas: Sequence[bytes]) -> None:
+        """`add` for messages of their own log times [ns] (a drain of the link's frames in one call):
+        ``datas[k]`` on channel ``channel_ids[k]`` at ``log_times[k]``."""
+        chunk, counts, index, pack = self._chunk, self._counts, self._index, _MESSAGE_HEAD.pack
+        for cid, log_time, data in zip(channel_ids, log_times, datas, strict=True):
             n = counts[cid] + 1
             counts[cid] = n
             index[cid] += (log_time, len(chunk))
             chunk += pack(_OP_MESSAGE, 22 + len(data), cid, n, log_time, log_time)
             chunk += data
-        self._extend_range(log_time, len(datas))
+        if not datas:
+            return
+        first, last = min(log_times), max(log_times)
+        if self._chunk_messages:
+            self._chunk_start = min(self._chunk_start, first)
+            self._chunk_end = max(self._chunk_end, last)
+        else:
+            self._chunk_start, self._chunk_end = first, last
+        self._chunk_messages += len(datas)
+        if len(chunk) >= self._chunk_size:
+            self.finalize_chunk()
 
     def _extend_range(self, log_time: int, added: int) -> None:
         """Count ``added`` messages at ``log_time`` [ns] into the chunk's time range; close a full chunk."""
@@ -287,7 +314,7 @@ class ChunkedWriter:
         raw, start, end = self._chunk, self._chunk_start, self._chunk_end
         index = self._index
         self._chunk = bytearray()
-        self._index = {cid: [] for cid in index}
+        self._index = [[] for _ in index]
         if self._message_count:
             self._start_time = min(self._start_time, start)
             self._end_time = max(self._end_time, end)
@@ -315,7 +342,7 @@ class ChunkedWriter:
         offsets: dict[int, int] = {}
         parts: list[bytes] = []
         at = chunk_offset + len(chunk_bytes)
-        for cid, flat in index.items():
+        for cid, flat in enumerate(index):
             n = len(flat) // 2
             if not n:
                 continue
@@ -386,7 +413,7 @@ class ChunkedWriter:
             chunk_count=self._chunk_count,
             message_start_time=self._start_time,
             message_end_time=self._end_time,
-            channel_message_counts={cid: n for cid, n in self._counts.items() if n},
+            channel_message_counts={cid: n for cid, n in enumerate(self._counts) if n},
         )
         group(Opcode.STATISTICS, [stats])
         groups.append(

@@ -21,8 +21,14 @@ class Capture:
     def __init__(self) -> None:
         self.calls: list[tuple[str, int, int | None]] = []
 
-    def log_wire(self, direction: str, t_ns: int, record: Any, t_flight_ns: int | None = None) -> None:
-        self.calls.append(("wire", t_ns, t_flight_ns))
+    def log_frames(
+        self, events: list[WireEvent], log_shift_ns: int, flight_shift_ns: int, at_ns: int | None = None
+    ) -> None:
+        for e in events:  # the times FlightRecorder.log_frames says each frame is logged at
+            if at_ns is None:
+                self.calls.append(("wire", e.t_ns + log_shift_ns, max(0, e.t_ns + flight_shift_ns)))
+            else:
+                self.calls.append(("wire", at_ns, at_ns))
 
     def cycle(self, cycle: CycleRecord) -> None:
         self.calls.append(("cycle", cycle.t_ns, cycle.t_flight_ns))

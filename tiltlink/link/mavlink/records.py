@@ -6,11 +6,15 @@ from the payload tuple through a per-type layout (field name, position in the tu
 message's declared field order, with the values pymavlink's ``to_dict`` gives (arrays as lists, char arrays as
 text). It never builds the pymavlink message: that took about 20 us of the 30 us a recorded frame cost the
 control thread (``bench.link_decode``), and most frames PX4 sends on the onboard link are ones the bridge only
-records. The records equal those of the decoded message (tested for every message of the dialect).
+records. Each layout carries a function compiled from it once (`fields_function`: one dict display, no loop
+over the fields), 0.4 us per ATTITUDE_QUATERNION against 1.1 us for a loop over the layout, at 2-4
+recorded frames per 1 kHz cycle. The records equal those of the decoded message (tested for every message of
+the dialect).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, NamedTuple
 
 from tiltlink.wire.mavlink import field_types, mavlink
@@ -26,6 +30,8 @@ class PayloadLayout(NamedTuple):
     #: per field in declared (XML) order: (field name, index in the tuple, array length (1: a scalar or text))
     fields: tuple[tuple[str, int, int], ...]
     types: dict[str, str]  # declared type per field (``tiltlink.wire.mavlink.field_types``)
+    #: the unpacked payload tuple -> the fields as ``to_dict`` gives them (`fields_function`)
+    decode: Callable[[tuple], dict[str, Any]]
 
 
 def payload_layout(msg_id: int) -> PayloadLayout:
@@ -36,21 +42,34 @@ def payload_layout(msg_id: int) -> PayloadLayout:
     for k in range(1, len(lengths)):
         starts[k] = starts[k - 1] + lengths[k - 1]
     fields = tuple((name, starts[o], lengths[o]) for name, o in zip(cls.fieldnames, cls.orders, strict=True))
-    return PayloadLayout(cls.msgname, fields, field_types(cls.__new__(cls)))
+    types = field_types(cls.__new__(cls))
+    return PayloadLayout(cls.msgname, fields, types, fields_function(fields, types))
 
 
-def payload_fields(layout: PayloadLayout, values: tuple) -> dict[str, Any]:
-    """The fields of one unpacked payload as pymavlink's ``to_dict`` gives them (without ``mavpackettype``)."""
-    out: dict[str, Any] = {}
-    for name, i, n in layout.fields:
-        if n == 1:
-            v = values[i]
-            if type(v) is bytes:
-                v = v.rstrip(b"\x00").decode(errors="backslashreplace").rstrip("\x00")
-            out[name] = v
+def _text(value: bytes) -> str:
+    """A char array's text as pymavlink's ``to_dict`` gives it (up to the first NUL run at the end)."""
+    return value.rstrip(b"\x00").decode(errors="backslashreplace").rstrip("\x00")
+
+
+#: arrays up to this many items are written out item by item in `fields_function` (longer: one slice)
+_UNROLL = 16
+
+
+def fields_function(fields: tuple[tuple[str, int, int], ...], types: dict[str, str]) -> Callable[[tuple], dict]:
+    """``values -> {field: value}`` for one layout (``PayloadLayout.fields``), compiled once from it: one dict
+    display reading the tuple by position (``{"q1": v[1], "q": [v[7], v[8], v[9], v[10]]}``), char arrays
+    through `_text`. The names are pymavlink's field names, written as string literals (``repr``)."""
+    items = []
+    for name, i, n in fields:
+        if n > 1:
+            value = f"[{', '.join(f'v[{k}]' for k in range(i, i + n))}]" if n <= _UNROLL else f"list(v[{i}:{i + n}])"
+        elif types.get(name, "").startswith("char"):
+            value = f"_text(v[{i}])"
         else:
-            out[name] = list(values[i : i + n])
-    return out
+            value = f"v[{i}]"
+        items.append(f"{name!r}: {value}")
+    source = f"lambda v: {{{', '.join(items)}}}"
+    return eval(compile(source, "<payload fields>", "eval"), {"_text": _text, "list": list})  # type: ignore[no-any-return]
 
 
 class RecordBuilder:
@@ -75,7 +94,7 @@ class RecordBuilder:
                 item.src_system,
                 item.src_component,
                 strip_signature(item.frame),
-                payload_fields(layout, item.values),
+                layout.decode(item.values),
                 layout.types,
             )
         return wire_record(item)
@@ -99,4 +118,4 @@ def wire_record(item: object) -> WireRecord:
     )
 
 
-__all__ = ["PayloadLayout", "RecordBuilder", "payload_fields", "payload_layout", "wire_record"]
+__all__ = ["PayloadLayout", "RecordBuilder", "fields_function", "payload_layout", "wire_record"]
