@@ -42,8 +42,8 @@ class WireTap:
         if not pending:
             return []
         self._pending = []
-        decode = self._decode
-        return [WireEvent(direction, t_ns, decode(item)) for direction, t_ns, item in pending]
+        decode, new = self._decode, tuple.__new__  # (the NamedTuple's own constructor: a Python call per frame)
+        return [new(WireEvent, (direction, t_ns, decode(item))) for direction, t_ns, item in pending]
 
 
 class TapRecording:

@@ -19,8 +19,9 @@ channels, statistics, chunk indexes, metadata indexes), summary offsets, Footer,
 Bounded memory: the summary's chunk indexes (one per chunk, which Foxglove needs for seeking; about 200
 bytes each as a record with the tiltlink channels; 12-14 chunks per second of a 250 Hz flight, 40 at 1 kHz)
 are not kept as Python objects (about 1 KB each: ~40 MB per hour at 250 Hz) but serialized, as each chunk is
-written, into `_Spool`: up to ``spool_memory`` bytes in memory, the rest in an unlinked temporary file (in
-``spool_dir``, the log's directory when the recorder opens it), copied into the summary at `finish`. A
+written, into a `tiltlink.log.spool.Spool`: up to ``spool_memory`` bytes in memory, the rest in an unlinked
+temporary file (in ``spool_dir``, the log's directory when the recorder opens it), copied into the summary at
+`finish`. A
 message index is written after its chunk and dropped. What still grows in memory: nothing per chunk or
 message.
 """
@@ -30,10 +31,9 @@ from __future__ import annotations
 import os
 import queue
 import struct
-import tempfile
 import threading
 import zlib
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from typing import BinaryIO
 
 import zstandard
@@ -53,55 +53,14 @@ from mcap.records import (
     SummaryOffset,
 )
 
+from tiltlink.log.spool import Spool
+
 MAGIC = b"\x89MCAP0\r\n"
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel id, sequence, log time, publish time
 _MESSAGE_START = struct.Struct("<BQHI")  # the head's opcode, record length, channel id, sequence
 _MESSAGE_TIMES = struct.Struct("<QQ")  # the head's log time, publish time (packed once per batch)
 _INDEX_HEAD = struct.Struct("<BQHI")  # opcode, record length, channel id, entries byte length
 _OP_MESSAGE = int(Opcode.MESSAGE)
-
-
-class _Spool:
-    """Append-only bytes: the first ``memory`` bytes in memory, then everything in an unlinked temporary file
-    in ``directory`` (None: the system's temporary directory). Memory held is at most ``memory`` bytes."""
-
-    def __init__(self, memory: int, directory: str | os.PathLike[str] | None) -> None:
-        self._memory = memory
-        self._dir = directory
-        self._buf = bytearray()
-        self._file: BinaryIO | None = None
-        self.size = 0  # bytes appended [bytes]
-
-    def write(self, data: bytes) -> None:
-        self.size += len(data)
-        if self._file is None and len(self._buf) + len(data) <= self._memory:
-            self._buf += data
-            return
-        if self._file is None:
-            self._file = tempfile.TemporaryFile(prefix="tiltlink-summary-", dir=self._dir)  # closed in close()
-            self._file.write(self._buf)
-            self._buf = bytearray()
-        self._file.write(data)
-
-    def in_memory(self) -> int:
-        """Bytes held in memory (the temporary file's own write buffer not counted: 8 KB at most)."""
-        return len(self._buf)
-
-    def chunks(self, block: int = 1 << 20) -> Iterator[bytes]:
-        """Everything appended, in order, in blocks of at most ``block`` bytes."""
-        if self._file is None:
-            yield bytes(self._buf)
-            return
-        self._file.flush()
-        self._file.seek(0)
-        while data := self._file.read(block):
-            yield data
-
-    def close(self) -> None:
-        if self._file is not None:
-            self._file.close()
-            self._file = None
-        self._buf = bytearray()
 
 
 class ChunkedWriter:
@@ -142,7 +101,7 @@ class ChunkedWriter:
         self._message_count = 0
         self._start_time = 0
         self._end_time = 0
-        self._chunk_indexes = _Spool(spool_memory, spool_dir)  # serialized ChunkIndex records
+        self._chunk_indexes = Spool(spool_memory, spool_dir)  # serialized ChunkIndex records
         self._chunk_count = 0
         self._metadata_indexes: list[MetadataIndex] = []
         self._error: BaseException | None = None

@@ -4,7 +4,6 @@ flight clock in lockstep; the messages' ``t`` is the flight clock in both, so re
 from __future__ import annotations
 
 import time
-from typing import Any
 
 import pytest
 

@@ -20,7 +20,9 @@ from typing import Any, NamedTuple
 from tiltlink.wire.mavlink import field_types, mavlink
 from tiltlink.wire.mavlink_framing import RawMessage
 from tiltlink.wire.record import WireRecord
-from tiltlink.wire.signing import strip_signature
+from tiltlink.wire.signing import IFLAG_SIGNED, strip_signature
+
+_new = tuple.__new__
 
 
 class PayloadLayout(NamedTuple):
@@ -87,16 +89,12 @@ class RecordBuilder:
             layout = self._layouts.get(item.msg_id)
             if layout is None:
                 layout = self._layouts[item.msg_id] = payload_layout(item.msg_id)
-            return WireRecord(
-                "mavlink",
-                item.msg_id,
-                layout.name,
-                item.src_system,
-                item.src_component,
-                strip_signature(item.frame),
-                layout.decode(item.values),
-                layout.types,
-            )
+            frame = item.frame
+            if frame[2] & IFLAG_SIGNED and frame[0] == 0xFD:  # (an unsigned frame, the usual one, as it is)
+                frame = strip_signature(frame)
+            # tuple.__new__: the NamedTuple's own constructor is a Python call, 0.2 us more per frame
+            return _new(WireRecord, ("mavlink", item.msg_id, layout.name, item.src_system, item.src_component,
+                                     frame, layout.decode(item.values), layout.types))  # fmt: skip
         return wire_record(item)
 
 
