@@ -17,7 +17,9 @@ records built beforehand (what the link's tap does when it drains: building them
 Times are process CPU time (``time.process_time``: all threads, so the recorder's background flushes count),
 best of three interleaved runs, so other processes on a shared machine disturb them little.
 
-The flight is `tiltlink.experiments.synthetic_flight.demo_flight` (the tests record it too).
+The flight is `tiltlink.experiments.synthetic_flight.demo_flight` (the tests record it too). Its frames go
+through ``Recorder.log_wire`` one by one; the bridge's own path (the link's tap drained into
+``Recorder.log_frames``) is ``python -m bench.recorder_bridge``.
 """
 
 from __future__ import annotations

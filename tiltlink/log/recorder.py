@@ -19,11 +19,13 @@ makes SIGTERM raise SystemExit (``tiltlink.app.signals.exit_on_sigterm``), which
 Cost: a control cycle's 7-8 messages are built once (`tiltlink.log.cycle.cycle_messages`), encoded by one
 plain ``orjson.dumps`` each (the standard library when orjson is missing; both write floats that read back bit
 for bit) and written in one batch (``ChunkedWriter.add_batch``: one lock, one flush check); the set-point pose
-is encoded once for /setpoint and the trail, and a frame's envelope between ``t`` and ``raw`` once per type and
-sender. About 38 us per cycle of a demo flight with 3 frames (``python -m bench.recorder``, recorder_only_us,
-load 2-6), against 53 us for one dict and one write per message. Encoding stays on the control thread, after
-the set point is out: on another Python thread it would cost the same CPU under the same GIL, and the
-interpreter's 5 ms switch interval would let that thread hold the GIL past the next deadline.
+is encoded once for /setpoint and the trail. A link's drained frames are written in one batch as well
+(`log_frames`, `tiltlink.log.frames`: a frame's envelope between ``t`` and ``raw`` encoded once per type and
+sender). About 64 us per 1 kHz cycle of the bridge's whole recording path with 3.3 frames
+(``python -m bench.recorder_bridge``, load 5), of which the cycle's messages about 30 and the writer (records,
+zstd) about 1 us per message. Encoding stays on the control thread, after the set point is out: on another
+Python thread it would cost the same CPU under the same GIL, and the interpreter's 5 ms switch interval would
+let that thread hold the GIL past the next deadline.
 """
 
 from __future__ import annotations
