@@ -43,7 +43,8 @@ class FlightLog:
 
         Their times: in real time each frame's own (the link's monotonic stamp, shifted onto the Unix clock for
         the log time and onto the flight clock); in lockstep the flight clock now, as the peer's clock has no
-        monotonic counterpart (it advances only with the peer's telemetry, drained after every poll)."""
+        monotonic counterpart (it advances only with the peer's telemetry, drained after every poll). One
+        ``FlightRecorder.log_frames`` call per drain."""
         events = link.drain_records()
         if link.wire_dropped != self.dropped:
             self.dropped = link.wire_dropped
