@@ -19,8 +19,9 @@ channels, statistics, chunk indexes, metadata indexes), summary offsets, Footer,
 Bounded memory: the summary's chunk indexes (one per chunk, which Foxglove needs for seeking; about 200
 bytes each as a record with the tiltlink channels; 12-14 chunks per second of a 250 Hz flight, 40 at 1 kHz)
 are not kept as Python objects (about 1 KB each: ~40 MB per hour at 250 Hz) but serialized, as each chunk is
-written, into `_Spool`: up to ``spool_memory`` bytes in memory, the rest in an unlinked temporary file (in
-``spool_dir``, the log's directory when the recorder opens it), copied into the summary at `finish`. A
+written, into a `tiltlink.log.spool.Spool`: up to ``spool_memory`` bytes in memory, the rest in an unlinked
+temporary file (in ``spool_dir``, the log's directory when the recorder opens it), copied into the summary at
+`finish`. A
 message index is written after its chunk and dropped. What still grows in memory: nothing per chunk or
 message.
 """
@@ -30,10 +31,9 @@ from __future__ import annotations
 import os
 import queue
 import struct
-import tempfile
 import threading
 import zlib
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from typing import BinaryIO
 
 import zstandard
@@ -53,53 +53,14 @@ from mcap.records import (
     SummaryOffset,
 )
 
+from tiltlink.log.spool import Spool
+
 MAGIC = b"\x89MCAP0\r\n"
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel id, sequence, log time, publish time
+_MESSAGE_START = struct.Struct("<BQHI")  # the head's opcode, record length, channel id, sequence
+_MESSAGE_TIMES = struct.Struct("<QQ")  # the head's log time, publish time (packed once per batch)
 _INDEX_HEAD = struct.Struct("<BQHI")  # opcode, record length, channel id, entries byte length
 _OP_MESSAGE = int(Opcode.MESSAGE)
-
-
-class _Spool:
-    """Append-only bytes: the first ``memory`` bytes in memory, then everything in an unlinked temporary file
-    in ``directory`` (None: the system's temporary directory). Memory held is at most ``memory`` bytes."""
-
-    def __init__(self, memory: int, directory: str | os.PathLike[str] | None) -> None:
-        self._memory = memory
-        self._dir = directory
-        self._buf = bytearray()
-        self._file: BinaryIO | None = None
-        self.size = 0  # bytes appended [bytes]
-
-    def write(self, data: bytes) -> None:
-        self.size += len(data)
-        if self._file is None and len(self._buf) + len(data) <= self._memory:
-            self._buf += data
-            return
-        if self._file is None:
-            self._file = tempfile.TemporaryFile(prefix="tiltlink-summary-", dir=self._dir)  # closed in close()
-            self._file.write(self._buf)
-            self._buf = bytearray()
-        self._file.write(data)
-
-    def in_memory(self) -> int:
-        """Bytes held in memory (the temporary file's own write buffer not counted: 8 KB at most)."""
-        return len(self._buf)
-
-    def chunks(self, block: int = 1 << 20) -> Iterator[bytes]:
-        """Everything appended, in order, in blocks of at most ``block`` bytes."""
-        if self._file is None:
-            yield bytes(self._buf)
-            return
-        self._file.flush()
-        self._file.seek(0)
-        while data := self._file.read(block):
-            yield data
-
-    def close(self) -> None:
-        if self._file is not None:
-            self._file.close()
-            self._file = None
-        self._buf = bytearray()
 
 
 class ChunkedWriter:
@@ -131,15 +92,16 @@ class ChunkedWriter:
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []
         self._chunk = bytearray()
-        self._index: dict[int, list[int]] = {}  # channel id -> flat [log_time, offset, ...] of this chunk
+        #: per channel id (position 0 unused): flat [log_time, offset, ...] of this chunk
+        self._index: list[list[int]] = [[]]
         self._chunk_start = 0
         self._chunk_end = 0
         self._chunk_messages = 0
-        self._counts: dict[int, int] = {}
+        self._counts: list[int] = [0]  # messages so far per channel id (position 0 unused)
         self._message_count = 0
         self._start_time = 0
         self._end_time = 0
-        self._chunk_indexes = _Spool(spool_memory, spool_dir)  # serialized ChunkIndex records
+        self._chunk_indexes = Spool(spool_memory, spool_dir)  # serialized ChunkIndex records
         self._chunk_count = 0
         self._metadata_indexes: list[MetadataIndex] = []
         self._error: BaseException | None = None
@@ -216,8 +178,8 @@ class ChunkedWriter:
             metadata={},
         )
         self._channels.append(channel)
-        self._counts[channel.id] = 0
-        self._index[channel.id] = []
+        self._counts.append(0)
+        self._index.append([])
         self._record(channel)
         return channel.id
 
@@ -257,15 +219,39 @@ class ChunkedWriter:
 
     def add_batch(self, log_time: int, channel_ids: Sequence[int], datas: Sequence[bytes]) -> None:
         """`add` for messages of one log time [ns]: ``datas[k]`` on channel ``channel_ids[k]`` (a control
-        cycle's messages in one call: one range update and one fullness check for all)."""
-        chunk, counts, index, pack = self._chunk, self._counts, self._index, _MESSAGE_HEAD.pack
+        cycle's messages in one call: the times packed once, one range update and one fullness check for all)."""
+        chunk, counts, index, start = self._chunk, self._counts, self._index, _MESSAGE_START.pack
+        times = _MESSAGE_TIMES.pack(log_time, log_time)
         for cid, data in zip(channel_ids, datas, strict=True):
+            n = counts[cid] + 1
+            counts[cid] = n
+            index[cid] += (log_time, len(chunk))
+            chunk += start(_OP_MESSAGE, 22 + len(data), cid, n)
+            chunk += times
+            chunk += data
+        self._extend_range(log_time, len(datas))
+
+    def add_timed(self, channel_ids: Sequence[int], log_times: Sequence[int], datas: Sequence[bytes]) -> None:
+        """`add` for messages of their own log times [ns] (a drain of the link's frames in one call):
+        ``datas[k]`` on channel ``channel_ids[k]`` at ``log_times[k]``."""
+        chunk, counts, index, pack = self._chunk, self._counts, self._index, _MESSAGE_HEAD.pack
+        for cid, log_time, data in zip(channel_ids, log_times, datas, strict=True):
             n = counts[cid] + 1
             counts[cid] = n
             index[cid] += (log_time, len(chunk))
             chunk += pack(_OP_MESSAGE, 22 + len(data), cid, n, log_time, log_time)
             chunk += data
-        self._extend_range(log_time, len(datas))
+        if not datas:
+            return
+        first, last = min(log_times), max(log_times)
+        if self._chunk_messages:
+            self._chunk_start = min(self._chunk_start, first)
+            self._chunk_end = max(self._chunk_end, last)
+        else:
+            self._chunk_start, self._chunk_end = first, last
+        self._chunk_messages += len(datas)
+        if len(chunk) >= self._chunk_size:
+            self.finalize_chunk()
 
     def _extend_range(self, log_time: int, added: int) -> None:
         """Count ``added`` messages at ``log_time`` [ns] into the chunk's time range; close a full chunk."""
@@ -287,7 +273,7 @@ class ChunkedWriter:
         raw, start, end = self._chunk, self._chunk_start, self._chunk_end
         index = self._index
         self._chunk = bytearray()
-        self._index = {cid: [] for cid in index}
+        self._index = [[] for _ in index]
         if self._message_count:
             self._start_time = min(self._start_time, start)
             self._end_time = max(self._end_time, end)
@@ -315,7 +301,7 @@ class ChunkedWriter:
         offsets: dict[int, int] = {}
         parts: list[bytes] = []
         at = chunk_offset + len(chunk_bytes)
-        for cid, flat in index.items():
+        for cid, flat in enumerate(index):
             n = len(flat) // 2
             if not n:
                 continue
@@ -386,7 +372,7 @@ class ChunkedWriter:
             chunk_count=self._chunk_count,
             message_start_time=self._start_time,
             message_end_time=self._end_time,
-            channel_message_counts={cid: n for cid, n in self._counts.items() if n},
+            channel_message_counts={cid: n for cid, n in enumerate(self._counts) if n},
         )
         group(Opcode.STATISTICS, [stats])
         groups.append(
