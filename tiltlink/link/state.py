@@ -172,6 +172,83 @@ class TelemetryState:
         self.bad["position"] = why
         self.n_pos += 1
 
+    def take_attitude(self, q_ned: Quat, w_frd: Vec3, t: float, now: float) -> None:
+        """One attitude sample in one call: ``attitude(q_ned, w_frd)`` then ``stamp_attitude(t, now)``, with the
+        same outcome (values, ``bad``, counts; tested against the pair) in a fraction of the calls: the links'
+        hot path. The frame conversion is ``tiltlink.wire.frames``' (w, x, -y, -z) and (x, -y, -z), written out."""
+        prev, arr_prev = self.t_att, self.arr_att
+        if not (prev - 1e-6 <= t <= prev + (now - arr_prev) + JUMP_S):  # else fine (``_time_verdict``)
+            verdict = _time_verdict(t, prev, arr_prev, now)
+            if verdict is not _OK:
+                self._refuse_attitude(verdict, t)
+                return
+        isfinite = math.isfinite
+        bad = self.bad
+        q0, q1, q2, q3 = q_ned[0], q_ned[1], -q_ned[2], -q_ned[3]
+        if not isfinite(q0 + q1 + q2 + q3):
+            bad["attitude"] = "attitude not finite"
+        else:
+            n = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+            if abs(n - 1.0) <= self.unit_tol:
+                bad["attitude"] = ""
+                self.q = (q0, q1, q2, q3)
+            else:
+                bad["attitude"] = f"attitude quaternion not unit (|q| = {n:.4g})"
+        wx, wy, wz = w_frd[0], -w_frd[1], -w_frd[2]
+        lim = self.limits.body_rate
+        if not isfinite(wx + wy + wz):
+            bad["rates"] = "body rates not finite"
+        elif -lim <= wx <= lim and -lim <= wy <= lim and -lim <= wz <= lim:
+            bad["rates"] = ""
+            self.w = (wx, wy, wz)
+        else:
+            bad["rates"] = f"body rates beyond {lim:g} rad/s"
+        self.n_att += 1
+        self.t_att, self.arr_att = t, now
+        if self.t_att_first != self.t_att_first:  # NaN: the first sample
+            self.t_att_first = t
+
+    def _refuse_attitude(self, verdict: str, t: float) -> None:
+        """``take_attitude``'s sample with a time ``_time_verdict`` refused: nothing of it is kept."""
+        if verdict is _REORDERED:
+            self.out_of_order += 1
+        else:
+            self.n_att += 1  # a jumped sample counts as taken (``attitude`` then ``stamp_attitude``)
+            self.bad["attitude"] = f"attitude timestamp jumped by {t - self.t_att:+.3g} s"
+
+    def take_position(self, p_ned: Vec3, v_ned: Vec3, t: float, now: float) -> None:
+        """One position sample in one call: ``position(p_ned, v_ned)`` then ``stamp_position(t, now)``, with the
+        same outcome (tested against the pair); NED -> NWU is (x, -y, -z)."""
+        prev, arr_prev = self.t_pos, self.arr_pos
+        if not (prev - 1e-6 <= t <= prev + (now - arr_prev) + JUMP_S):
+            verdict = _time_verdict(t, prev, arr_prev, now)
+            if verdict is not _OK:
+                if verdict is _REORDERED:
+                    self.out_of_order += 1
+                else:
+                    self.n_pos += 1
+                    self.bad["position"] = f"position timestamp jumped by {t - prev:+.3g} s"
+                return
+        px, py, pz = p_ned[0], -p_ned[1], -p_ned[2]
+        vx, vy, vz = v_ned[0], -v_ned[1], -v_ned[2]
+        lim = self.limits
+        lp, lv = lim.position, lim.speed
+        isfinite = math.isfinite
+        if not (isfinite(px + py + pz) and isfinite(vx + vy + vz)):
+            why = "position or velocity not finite"
+        elif not (-lp <= px <= lp and -lp <= py <= lp and -lp <= pz <= lp):
+            why = f"position beyond {lp:g} m"
+        elif not (-lv <= vx <= lv and -lv <= vy <= lv and -lv <= vz <= lv):
+            why = f"velocity beyond {lv:g} m/s"
+        else:
+            why = ""
+            self.p, self.v = (px, py, pz), (vx, vy, vz)
+        self.bad["position"] = why
+        self.n_pos += 1
+        self.t_pos, self.arr_pos = t, now
+        if self.t_pos_first != self.t_pos_first:
+            self.t_pos_first = t
+
     def reject(self, group: str, why: str) -> None:
         """Mark ``group`` (one of GROUPS) bad for a reason found outside this state (e.g. a frame the link
         cannot convert); the next good sample of that group clears it."""
@@ -242,7 +319,14 @@ class TelemetryState:
         why = bad["attitude"] or bad["rates"] or bad["position"]
         if why:
             return why
-        if not (finite(self.q) and finite(self.w) and finite(self.p) and finite(self.v)):
+        q, w, p, v = self.q, self.w, self.p, self.v
+        isfinite = math.isfinite  # ``finite`` of each, written out (the check runs every cycle)
+        if not (
+            isfinite(q[0] + q[1] + q[2] + q[3])
+            and isfinite(w[0] + w[1] + w[2])
+            and isfinite(p[0] + p[1] + p[2])
+            and isfinite(v[0] + v[1] + v[2])
+        ):
             return "telemetry not finite"
         t_att, t_pos = (self.t_att, self.t_pos) if lockstep else (self.arr_att, self.arr_pos)
         stale = self._stale(now - t_att, now - t_pos)
@@ -263,9 +347,12 @@ class TelemetryState:
 
     def _stale(self, att_age: float, pos_age: float) -> tuple[str, float, float] | None:
         """The group past its limit (the attitude first), its age [s] and limit [s]; None when both are fresh."""
-        if not att_age <= self.max_age:
-            return "attitude", att_age, self.max_age
-        limit = max(self.max_age, self.max_position_age)  # (max_age may be widened after construction)
+        max_age = self.max_age
+        if not att_age <= max_age:
+            return "attitude", att_age, max_age
+        if pos_age <= max_age:  # (the limit below is never tighter)
+            return None
+        limit = max(max_age, self.max_position_age)  # (max_age may be widened after construction)
         if not pos_age <= limit:
             return "position", pos_age, limit
         return None

@@ -109,18 +109,15 @@ class UorbTelemetry(TelemetryState):
         elif v[10] != _VEL_NED:
             self.reject("position", f"vehicle_odometry velocity_frame {v[10]} is neither NED (1) nor body FRD (3)")
             return False
-        self.position((v[3], v[4], v[5]), vel)
-        self.stamp_position(t, now)
+        self.take_position((v[3], v[4], v[5]), vel, t, now)
         trig = False
         if t > self._t_rates:  # no newer rates from vehicle_angular_velocity
             self._w_frd, self._t_rates = (v[14], v[15], v[16]), t
         if t > self.t_att:
-            self.attitude(q, self._w_frd)
-            self.stamp_attitude(t, now)
+            self.take_attitude(q, self._w_frd, t, now)
             trig = True
         if t > self.t_clock:
             self.t_clock = t
-        self.note_first_samples()
         return trig
 
     def attitude_sample(self, v: tuple, now: float) -> bool:
@@ -129,11 +126,9 @@ class UorbTelemetry(TelemetryState):
         w = self._rates_for_attitude(t, v)
         if not t > self.t_att:
             return False
-        self.attitude((v[2], v[3], v[4], v[5]), w)
-        self.stamp_attitude(t, now)
+        self.take_attitude((v[2], v[3], v[4], v[5]), w, t, now)
         if t > self.t_clock:
             self.t_clock = t
-        self.note_first_samples()
         return True
 
     def _rates_for_attitude(self, t: float, v: tuple) -> Vec3:
@@ -158,11 +153,9 @@ class UorbTelemetry(TelemetryState):
         t = d["timestamp_sample"] * 1e-6
         if not (t > self.t_pos and d["xy_valid"] and d["z_valid"] and d["v_xy_valid"] and d["v_z_valid"]):
             return False
-        self.position((d["x"], d["y"], d["z"]), (d["vx"], d["vy"], d["vz"]))
-        self.stamp_position(t, now)
+        self.take_position((d["x"], d["y"], d["z"]), (d["vx"], d["vy"], d["vz"]), t, now)
         if t > self.t_clock:
             self.t_clock = t
-        self.note_first_samples()
         return True
 
     def vehicle_status(self, d: dict) -> None:

@@ -216,8 +216,15 @@ class RawMessage:
         self.msg_id = msg_id
         self.src_system = sysid
         self.src_component = compid
-        self.name = parser.name(msg_id)
-        self.values = parser.unpack(frame, msg_id)
+        t = parser._types.get(msg_id) or parser._type(msg_id)  # ``FrameParser.unpack`` written out (hot path)
+        self.name = t[8]  # type: ignore[index]
+        unpacker, size = t[1], t[2]  # type: ignore[index]
+        hdr = 10 if frame[0] == _V2 else 6
+        plen = frame[1]
+        if plen >= size:
+            self.values = unpacker.unpack_from(frame, hdr)
+        else:
+            self.values = unpacker.unpack(frame[hdr : hdr + plen] + bytes(size - plen))
         self._msg: Any = None
 
     def get_type(self) -> str:

@@ -108,6 +108,7 @@ def test_raw_telemetry_equals_decoded_telemetry() -> None:
         ((frame, mid, sysid, compid),) = fp.feed(buf)
         raw = RawMessage(fp, frame, mid, sysid, compid)
         assert raw.get_type() == m.get_type()
+        assert raw.values == fp.unpack(frame, mid)  # RawMessage unpacks in place, as FrameParser.unpack does
         t_fast = fast.update(raw, float(k))
         t_slow = slow.update(raw.decoded(), float(k))
         assert t_fast == t_slow

@@ -117,28 +117,25 @@ class Telemetry(TelemetryState):
                 self.t_clock = ts
             return False
         if msg_id == _HIL_STATE_QUATERNION:  # <Q 4f fff iii hhh HH hhh
-            self.attitude((t[1], t[2], t[3], t[4]), (t[5], t[6], t[7]))
-            lat, lon, alt = t[8] * _DEG7, t[9] * _DEG7, t[10] * 1e-3
-            if self.origin is None:
-                self.origin = (lat, lon, alt)
-            lat0, lon0, alt0 = self.origin
-            ned = ((lat - lat0) * EARTH_RADIUS, (lon - lon0) * EARTH_RADIUS * math.cos(lat0), alt0 - alt)
-            self.position(ned, (t[11] * 1e-2, t[12] * 1e-2, t[13] * 1e-2))
             ts = t[0] * 1e-6
-            self.stamp_attitude(ts, now)
-            self.stamp_position(ts, now)
+            self.take_attitude((t[1], t[2], t[3], t[4]), (t[5], t[6], t[7]), ts, now)
+            lat, lon, alt = t[8] * _DEG7, t[9] * _DEG7, t[10] * 1e-3
+            origin = self.origin
+            if origin is None:
+                self.origin = origin = (lat, lon, alt)
+            lat0, lon0, alt0 = origin
+            ned = ((lat - lat0) * EARTH_RADIUS, (lon - lon0) * EARTH_RADIUS * math.cos(lat0), alt0 - alt)
+            self.take_position(ned, (t[11] * 1e-2, t[12] * 1e-2, t[13] * 1e-2), ts, now)
             if self.t_att > self.t_clock:
                 self.t_clock = self.t_att
             return True
         if msg_id == _ATTITUDE_QUATERNION:  # <I ffff fff 4f
-            self.attitude((t[1], t[2], t[3], t[4]), (t[5], t[6], t[7]))
-            self.stamp_attitude(t[0] * 1e-3, now)
+            self.take_attitude((t[1], t[2], t[3], t[4]), (t[5], t[6], t[7]), t[0] * 1e-3, now)
             return True
         if msg_id == _LOCAL_POSITION_NED:  # <I fff fff
             if not self._lpn_seen:  # switching from the ODOMETRY fallback: rates count from here
                 self._lpn_seen, self.n_pos, self.t_pos_first, self.t_pos = True, 0, math.nan, -math.inf
-            self.position((t[1], t[2], t[3]), (t[4], t[5], t[6]))
-            self.stamp_position(t[0] * 1e-3, now)
+            self.take_position((t[1], t[2], t[3]), (t[4], t[5], t[6]), t[0] * 1e-3, now)
             return False
         if msg_id == _TIMESYNC:  # <qq: tc1, ts1 (then the MAVLink 2 targets)
             tc1 = t[_TS_TC1]
@@ -151,8 +148,7 @@ class Telemetry(TelemetryState):
             if t[_ODO_CHILD] == _MAV_FRAME_BODY_FRD:
                 q = _ODO_Q
                 vel = rotate_frd_to_ned((t[q], t[q + 1], t[q + 2], t[q + 3]), vel)
-            self.position((t[i], t[i + 1], t[i + 2]), vel)
-            self.stamp_position(t[_ODO_T] * 1e-6, now)
+            self.take_position((t[i], t[i + 1], t[i + 2]), vel, t[_ODO_T] * 1e-6, now)
             return False
         return False
 

@@ -109,6 +109,8 @@ class Link:
         self.any_message_is_alive = any_message_is_alive
         self.tap: WireTap | None = None  # recording: every accepted and sent frame, undecoded
         self.sent = 0
+        self._stream = self.endpoint.kind in ("tcp", "tcpin", "serial")  # a byte stream, not datagrams
+        self._udp = not self._stream
 
     # -- connection --------------------------------------------------------------------------------------
     @property
@@ -202,7 +204,7 @@ class Link:
         sock = self.sock
         assert sock is not None
         try:
-            if self.stream:
+            if self._stream:
                 data = sock.recv(65536)
                 if not data:
                     raise PeerLost(f"{self.url}: the peer closed the TCP connection")
@@ -217,25 +219,39 @@ class Link:
 
     @property
     def stream(self) -> bool:
-        return self.endpoint.kind in ("tcp", "tcpin", "serial")
+        return self._stream
 
     def poll(self, timeout: float = 0.0) -> list[Any]:
         """The accepted messages now pending (at most ``MAX_READS`` reads), after waiting up to ``timeout`` [s]
-        for the first data."""
+        for the first data.
+
+        UDP: one select, then non-blocking ``recvfrom`` until the socket is drained (Python has no recvmmsg),
+        each datagram parsed as it comes."""
+        sock = self.sock
         if timeout > 0.0:
-            r, _, _ = select.select([self.sock], [], [], timeout)
+            r, _, _ = select.select((sock,), (), (), timeout)
             if not r:
                 return []
+        out: list[Any] = []
+        if not self._stream:
+            recvfrom, parse = sock.recvfrom, self._parse  # type: ignore[union-attr]
+            for _ in range(MAX_READS):
+                try:
+                    data, addr = recvfrom(65535)
+                except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+                    break  # drained, or an ICMP "port unreachable" for an earlier send (``_read``)
+                except ConnectionResetError:
+                    raise PeerLost(f"{self.url}: the peer reset the connection") from None
+                parse(data, out, addr)
+            return out
         got = self._read()
         if got is None:
-            return []
-        out: list[Any] = []
-        stream = self.stream
+            return out
         reads = 1
         while True:
             data, addr = got
             self._parse(data, out, addr)
-            if (stream and len(data) < 65536) or reads >= MAX_READS:
+            if len(data) < 65536 or reads >= MAX_READS:
                 break  # drained (a short stream read), or enough for this poll: the rest is the next poll's
             got = self._read()
             if got is None:
@@ -244,7 +260,7 @@ class Link:
         return out
 
     def _parse(self, data: bytes, out: list[Any], addr: tuple[str, int] | None = None) -> None:
-        frames = self.frames.feed(data, keep_tail=self.stream)
+        frames = self.frames.feed(data, keep_tail=self._stream)
         if not frames:
             return
         signing = self.signing
@@ -255,6 +271,7 @@ class Link:
         ts, tc = self.target_system, self.target_component
         raw_ids, skip_ids, decode_ids, tap = self.raw_ids, self.skip_ids, self.decode_ids, self.tap
         fp = self.frames
+        meter_add = self.meter.add
         for frame, msg_id, sysid, compid in frames:
             if sysid != ts or (tc and compid != tc):
                 self.ignored += 1
@@ -272,7 +289,7 @@ class Link:
                 m: Any = RawMessage(fp, frame, msg_id, sysid, compid)
                 name = m.name
             elif msg_id in skip_ids or (decode_ids is not None and msg_id not in decode_ids):
-                self.meter.add(fp.name(msg_id), now)
+                meter_add(fp.name(msg_id), now)
                 if tap is not None:
                     tap.add("in", RawMessage(fp, frame, msg_id, sysid, compid))
                 continue
@@ -290,7 +307,7 @@ class Link:
                     self.peer_signs = frame[0] == 0xFD and bool(frame[2] & IFLAG_SIGNED)
                     if locked is None and addr is not None:
                         self.locked = locked = self.peer = addr  # the vehicle: lock onto it
-            self.meter.add(name, now)
+            meter_add(name, now)
             if tap is not None:
                 tap.add("in", m)
             out.append(m)
@@ -327,10 +344,11 @@ class Link:
         sock = self.sock
         assert sock is not None
         try:
-            if self.endpoint.kind in ("udpin", "udpout"):
-                if self.peer is None:
+            if self._udp:
+                peer = self.peer
+                if peer is None:
                     return  # udpin before the peer spoke: nobody to send to yet
-                sock.sendto(buf, self.peer)
+                sock.sendto(buf, peer)
             else:
                 sock.sendall(buf)
             self.sent += 1
