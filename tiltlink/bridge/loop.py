@@ -180,14 +180,14 @@ class ControlLoop:
     def pump(self, received: int) -> None:
         """After a poll that accepted ``received`` messages: run a control cycle when due; watch the peer."""
         now = time.monotonic()
-        tel = self.tel
         link = self.link
-        new_att = tel.n_att - self._n_att_seen
-        trig = new_att > 0
+        tel = link.telemetry
+        n_att = tel.n_att
+        trig = n_att > self._n_att_seen
         if trig:
-            self._n_att_seen = tel.n_att
-            if new_att > 1:
-                self.stats.skipped += new_att - 1  # older attitude samples superseded within this batch
+            if n_att - self._n_att_seen > 1:
+                self.stats.skipped += n_att - self._n_att_seen - 1  # older attitude samples superseded in this batch
+            self._n_att_seen = n_att
         if self.steps_by_clock:
             # one cycle per simulator step: the newest step time of any sample is the tick (MAVLink HIL: HIL_SENSOR,
             # as for PX4; Zenoh: vehicle_odometry or vehicle_attitude), and a second message of the same step
@@ -199,26 +199,15 @@ class ControlLoop:
                 self.cycle(now, now)
             else:
                 self._kick()
-        elif self._deadline_due(now):
+        elif self.ticks.due(now):  # one cycle however late: the deadlines missed are skipped and counted
+            self.stats.skipped_deadlines = self.ticks.skipped
             self.cycle(now, now)
         for level, text in link.status_texts():  # first: what the autopilot said explains what follows
             self.say(f"autopilot: {text}", level)
         if self.stage is Stage.FLYING and not self.simulator:
-            landing = self.landing is not None or self.mission.phase(self.clock() - (self.t_arm or 0.0)) in (
-                "land",
-                "done",
-            )
             armed = link.armed
-            if landing and not armed:
-                self.advance(Event.AUTOPILOT_DISARMED)  # PX4's land detector (COM_DISARM_LAND): a normal end
-                self.say("the autopilot disarmed after touchdown")
-            elif not (armed and link.offboard):
-                what = "disarmed" if not armed else f"left OFFBOARD ({link.mode})"
-                raise BridgeError(
-                    f"the autopilot {what} during the flight (failsafe, RC or ground station?); the bridge stopped "
-                    "streaming and leaves the vehicle to the autopilot",
-                    EXIT_HANDSHAKE,
-                )
+            if not (armed and link.offboard):
+                self._not_flying_offboard(armed)
         if now >= self.next_hello:
             self.next_hello = now + 1.0
             link.keepalive()
@@ -227,8 +216,20 @@ class ControlLoop:
         if self.stage is not Stage.LOST:  # lost: waiting for the vehicle, for as long as it takes
             link.check_alive(now, self.opts.peer_timeout)
 
-    def _armed(self) -> bool:
-        return simulator_armed(self.stage) if self.simulator else self.link.armed
+    def _not_flying_offboard(self, armed: bool) -> None:
+        """The autopilot disarmed or left OFFBOARD while flying: after touchdown a disarm is PX4's land detector
+        (COM_DISARM_LAND), a normal end; anything else ends the flight."""
+        t = self.clock() - (self.t_arm or 0.0)
+        if not armed and (self.landing is not None or self.mission.phase(t) in ("land", "done")):
+            self.advance(Event.AUTOPILOT_DISARMED)
+            self.say("the autopilot disarmed after touchdown")
+            return
+        what = "disarmed" if not armed else f"left OFFBOARD ({self.link.mode})"
+        raise BridgeError(
+            f"the autopilot {what} during the flight (failsafe, RC or ground station?); the bridge stopped "
+            "streaming and leaves the vehicle to the autopilot",
+            EXIT_HANDSHAKE,
+        )
 
     def reference(self, t: float) -> tuple[Reference, str]:
         """Reference at flight time t (since arming), shifted to where the vehicle was at arming; while resuming,
@@ -253,21 +254,21 @@ class ControlLoop:
         ox, oy, oz = self.origin
         if ox or oy or oz:
             p = ref.p
-            ref = ref._replace(p=(p[0] + ox, p[1] + oy, p[2] + oz))
+            ref = Reference((p[0] + ox, p[1] + oy, p[2] + oz), *ref[1:])  # ref with p shifted (no _replace)
         return ref
 
     def cycle(self, now: float, t_in: float) -> None:
         """One control cycle: compute (or hold) and send one set point."""
         if self.stage is Stage.LOST:
             return  # no telemetry to compute from, and the autopilot's failsafe has the vehicle: send nothing
-        tel = self.tel
         link = self.link
+        tel = link.telemetry
         stats = self.stats
         stats.cycles += 1
         t_flight = self.clock()
         self._last_cycle_clock = tel.t_clock
         self._time_usec = int(t_flight * 1e6) if math.isfinite(t_flight) else 0
-        armed = self._armed()
+        armed = simulator_armed(self.stage) if self.simulator else link.armed
         out: ControlOutput | None = None
         if not (self.stage in CONTROLLED and armed):
             cmds = link.encoder.idle()
@@ -366,15 +367,6 @@ class ControlLoop:
         return True
 
     # -- real time: one cycle per timer deadline -----------------------------------------------------------
-    def _deadline_due(self, now: float) -> bool:
-        """A timer deadline has passed (``TimerTicks.due``: one cycle however late; the deadlines missed are
-        skipped and counted in ``stats.skipped_deadlines``)."""
-        ticks = self.ticks
-        if not ticks.due(now):
-            return False
-        self.stats.skipped_deadlines = ticks.skipped
-        return True
-
     def _run_timed(self, done: Callable[[], bool], deadline: float | None) -> bool:
         """``run_until`` in real time: sleep until the next control deadline, taking telemetry in as it arrives
         (the link's poll and nothing else: every sample is decoded, checked and kept by the link on arrival);

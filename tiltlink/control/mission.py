@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from tiltlink.control.quat import Vec3
 from tiltlink.control.reference import ZERO, Reference, Scenario, quintic
@@ -14,7 +14,8 @@ class Mission:
     """Take off from ``ground`` to the scenario's start, settle, fly the scenario, return and land.
 
     Times: ``takeoff`` s climbing (quintic), ``settle`` s hovering, the scenario, ``settle`` s, ``land`` s
-    descending back to ``ground`` (quintic, ending 5 cm below so that the vehicle sits on the ground).
+    descending back to ``ground`` (quintic, ending 5 cm below so that the vehicle sits on the ground). The phase
+    boundaries are computed once (``phase`` and ``reference`` run every control cycle).
     """
 
     scenario: Scenario
@@ -22,25 +23,34 @@ class Mission:
     takeoff: float = 2.0
     settle: float = 1.0
     land: float = 2.0
+    #: [s] the ends of settle, scenario, return and land (the mission's duration)
+    _ends: tuple[float, float, float, float] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        t_scenario = self.takeoff + self.settle
+        duration = t_scenario + self.scenario.duration + self.settle + self.land
+        ends = (t_scenario, t_scenario + self.scenario.duration, duration - self.land, duration)
+        object.__setattr__(self, "_ends", ends)
 
     @property
     def t_scenario(self) -> float:
-        return self.takeoff + self.settle
+        return self._ends[0]
 
     @property
     def duration(self) -> float:
-        return self.t_scenario + self.scenario.duration + self.settle + self.land
+        return self._ends[3]
 
     def phase(self, t: float) -> str:
         if t < self.takeoff:
             return "takeoff"
-        if t < self.t_scenario:
+        settled, scenario_end, returned, duration = self._ends
+        if t < settled:
             return "settle"
-        if t < self.t_scenario + self.scenario.duration:
+        if t < scenario_end:
             return "scenario"
-        if t < self.duration - self.land:
+        if t < returned:
             return "return"
-        if t < self.duration:
+        if t < duration:
             return "land"
         return "done"
 
@@ -55,20 +65,23 @@ class Mission:
         )
 
     def reference(self, t: float) -> Reference:
-        start, yaw0 = self.scenario.start
+        scenario = self.scenario
+        start, yaw0 = scenario.start
         g = self.ground
         above = (g[0] + start[0], g[1] + start[1], g[2] + start[2])
         if t < self.takeoff:
             return self._between((above[0], above[1], g[2]), above, t, self.takeoff, yaw0)
-        if t < self.t_scenario:
+        settled, _, returned, _ = self._ends
+        if t < settled:
             return Reference(above, yaw=yaw0)
-        ts = t - self.t_scenario
-        if ts < self.scenario.duration:
-            r = self.scenario.reference(ts)
-            return r._replace(p=(r.p[0] + g[0], r.p[1] + g[1], r.p[2] + g[2]))
-        end = self.scenario.reference(self.scenario.duration)
+        ts = t - settled
+        if ts < scenario.duration:
+            r = scenario.reference(ts)
+            p = r.p
+            return Reference((p[0] + g[0], p[1] + g[1], p[2] + g[2]), *r[1:])  # r with p shifted (no _replace)
+        end = scenario.reference(scenario.duration)
         end_p = (end.p[0] + g[0], end.p[1] + g[1], end.p[2] + g[2])
-        tl = t - (self.duration - self.land)
+        tl = t - returned
         if tl < 0.0:
             return Reference(end_p, yaw=end.yaw)
         touch = (end_p[0], end_p[1], g[2] - 0.05)

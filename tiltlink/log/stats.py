@@ -28,19 +28,22 @@ class Quantiles:
     long the flight."""
 
     LOW, HIGH, RATIO = 1e-7, 100.0, 1.01
-    __slots__ = ("_k", "count", "counts", "max")
+    __slots__ = ("_k", "_last", "_low", "count", "counts", "max")
 
     def __init__(self) -> None:
         self._k = 1.0 / math.log(self.RATIO)
+        self._low = self.LOW
         self.counts = [0] * (int(math.log(self.HIGH / self.LOW) * self._k) + 2)
+        self._last = len(self.counts) - 1  # the overflow bin
         self.count = 0
         self.max = 0.0
 
     def add(self, x: float) -> None:
-        if x > self.LOW:
-            i = int(math.log(x / self.LOW) * self._k) + 1
-            if i >= len(self.counts):
-                i = len(self.counts) - 1
+        low = self._low
+        if x > low:
+            i = int(math.log(x / low) * self._k) + 1
+            if i > self._last:
+                i = self._last
         else:
             i = 0
         self.counts[i] += 1

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from typing import Any
 
 from tiltlink.control.geometry import Geometry
 from tiltlink.link.errors import PeerLost
@@ -95,6 +96,8 @@ class MavlinkLink(OffboardStepsOverChannel):
         self._texts_seen = 0
         self.setpoints_sent = 0  # the handshake's OFFBOARD waits for the stream
         self._conflicts_said: set[tuple[str, int]] = set()
+        self._status_of: Any = None  # the HEARTBEAT ``_armed`` and ``_offboard`` were read from
+        self._armed = self._offboard = False
         self._streams_changed: list[int] = []  # ids whose SET_MESSAGE_INTERVAL PX4 accepted (restored at close)
 
     # -- connection ----------------------------------------------------------------------------------------
@@ -202,11 +205,21 @@ class MavlinkLink(OffboardStepsOverChannel):
 
     @property
     def armed(self) -> bool:
-        return is_armed(self.conn.heartbeat)
+        hb = self.conn.heartbeat
+        if hb is not self._status_of:
+            self._read_status(hb)
+        return self._armed
 
     @property
     def offboard(self) -> bool:
-        return is_offboard(self.conn.heartbeat)
+        hb = self.conn.heartbeat
+        if hb is not self._status_of:
+            self._read_status(hb)
+        return self._offboard
+
+    def _read_status(self, hb: Any) -> None:
+        """Arming and OFFBOARD from the newest HEARTBEAT, read once per heartbeat (the loop asks every cycle)."""
+        self._status_of, self._armed, self._offboard = hb, is_armed(hb), is_offboard(hb)
 
     @property
     def status_count(self) -> int:
