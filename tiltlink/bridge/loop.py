@@ -240,7 +240,12 @@ class ControlLoop:
         if self.landing is not None:
             ref, phase = self.landing.reference(t), "land"
         else:
-            ref, phase = self.mission_reference(t), self.mission.phase(t)
+            mission = self.mission
+            ref, phase = mission.reference(t), mission.phase(t)
+            ox, oy, oz = self.origin
+            if ox or oy or oz:  # ``mission_reference``, written out (every cycle)
+                p = ref.p
+                ref = Reference((p[0] + ox, p[1] + oy, p[2] + oz), *ref[1:])
         if self.reentry is not None:
             if self.reentry.done(t):
                 self.reentry = None

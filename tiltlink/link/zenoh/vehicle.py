@@ -5,12 +5,11 @@ Set points go as PX4's uORB set-point topics with ``offboard_control_mode`` sayi
 ``actuator_motors``, for PX4's land detector). Mode and arming go as
 ``vehicle_command`` (176, 400) answered on ``vehicle_command_ack``.
 
-Samples arrive on Zenoh's threads: the callback only queues ``(topic, payload, attachment)``; ``poll`` decodes
+Samples arrive on Zenoh's threads and are queued (``tiltlink.link.zenoh.inbox.SampleInbox``); ``poll`` decodes
 them on the bridge's thread. The topics it reads come through one subscriber (``<domain>/fmu/out/vehicle_$*/**``,
-the topic looked up by key), because zenoh-python runs each subscriber's callback on a thread of its own: with one
-subscriber per topic, samples of different topics were queued in an order of their threads' making (about one
-in ten odometry/attitude pairs swapped), so a lockstep cycle could run on a step's attitude with the previous
-step's position, or twice for one step. The vehicle is the PX4 whose ``vehicle_status.system_id`` is ``target_system``:
+the topic looked up by key), so that they are queued in PX4's order (with one subscriber per topic about one in
+ten odometry/attitude pairs swapped, and a lockstep cycle could run on a step's attitude with the previous step's
+position, or twice for one step). The vehicle is the PX4 whose ``vehicle_status.system_id`` is ``target_system``:
 its samples' publisher GID (the attachment's last 16 bytes) is locked at ``open``; samples from any other GID
 are counted in ``ignored`` and dropped.
 
@@ -21,12 +20,10 @@ vehicle_odometry and never send it): ``open`` waits up to ``SOURCE_WAIT_S`` for 
 
 from __future__ import annotations
 
-import collections
 import math
 import struct
-import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import zenoh
@@ -54,12 +51,13 @@ from tiltlink.link.uorb_sources import (
 from tiltlink.link.uorb_telemetry import NAV_STATE_NAMES, UorbTelemetry, UorbVehicleStatus
 from tiltlink.link.vehicle import Commands, Tick
 from tiltlink.link.wire_tap import TapRecording, WireTap
+from tiltlink.link.zenoh.inbox import SampleInbox
 from tiltlink.link.zenoh.session import SETPOINT_QOS, open_session, parse_locator
 from tiltlink.px4.units import allocator_units
 from tiltlink.wire.cdr import CDR_LE_HEADER, CdrError, Layout
 from tiltlink.wire.record import WireRecord
 from tiltlink.wire.uorb.topics import TELEMETRY_TOPICS
-from tiltlink.wire.zenoh_names import ZENOH_TOPICS, Endpoint, parse_token, ros_type, token_key
+from tiltlink.wire.zenoh_names import ZENOH_TOPICS, Endpoint, token_key
 
 _LAYOUTS: dict[str, Layout] = {name: t.layout for name, t in ZENOH_TOPICS.items()}
 _OUT_TOPICS = tuple(ZENOH_TOPICS[t.name] for t in TELEMETRY_TOPICS)  # what UorbTelemetry reads: subscribed
@@ -129,11 +127,10 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording, UorbVehicleStatus):
         self.tap: WireTap | None = None  # recording: every accepted and sent sample, undecoded
         self.session: zenoh.Session | None = None
         self.router = False
-        self.endpoints: dict[str, Endpoint] = {}
+        self.inbox = SampleInbox(self.domain, ((t.name, t.type_name) for t in _OUT_TOPICS))
+        self.endpoints: dict[str, Endpoint] = self.inbox.endpoints  # PX4's topics, by liveliness token
         self.gid: bytes | None = None  # the locked vehicle's publisher GID
         self.ocm_every = max(1, math.ceil(control_rate / OCM_RATE))
-        self._queue: collections.deque[tuple[str, bytes, bytes]] = collections.deque()
-        self._event = threading.Event()
         self._subs: list[Any] = []
         self._pubs: dict[str, Any] = {}
         self._token_sub: Any = None
@@ -153,8 +150,9 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording, UorbVehicleStatus):
         opened = open_session(self.locator, self.embed_router, self.config_file)
         self.session, self.router = opened.session, opened.router
         s = self.session
-        self._token_sub = s.liveliness().declare_subscriber(token_key(self.domain), self._on_token, history=True)
-        self._subs.append(s.declare_subscriber(f"{self.domain}/{SUBSCRIPTION}", self._sample_handler()))
+        inbox = self.inbox
+        self._token_sub = s.liveliness().declare_subscriber(token_key(self.domain), inbox.on_token, history=True)
+        self._subs.append(s.declare_subscriber(f"{self.domain}/{SUBSCRIPTION}", inbox.sample_handler()))
         deadline = time.monotonic() + timeout
         needed = (*REQUIRED_OUT, "/fmu/in/offboard_control_mode", "/fmu/in/vehicle_command",
                   *self.setpoints.topics)  # fmt: skip
@@ -206,19 +204,14 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording, UorbVehicleStatus):
         return f"telemetry sources: {watch.sources.line()}"
 
     def close(self) -> None:
-        for sub in self._subs:
+        for sub in [*self._subs, self._token_sub] if self._token_sub is not None else self._subs:
             try:
                 sub.undeclare()
             except zenoh.ZError:
                 pass
         self._subs.clear()
         self._pubs.clear()
-        if self._token_sub is not None:
-            try:
-                self._token_sub.undeclare()
-            except zenoh.ZError:
-                pass
-            self._token_sub = None
+        self._token_sub = None
         if self.session is not None:
             try:
                 self.session.close()
@@ -230,53 +223,28 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording, UorbVehicleStatus):
         """Nothing to request (PX4 sends at its own rates); the warnings about the sources ``open`` found."""
         return self.watch.warnings(self.meter.rate(ODOMETRY))
 
-    # -- receiving (Zenoh threads: queue only) ----------------------------------------------------------------
-    def _on_token(self, sample: zenoh.Sample) -> None:
-        if sample.kind != zenoh.SampleKind.PUT:
-            return
-        ep = parse_token(str(sample.key_expr))
-        if ep is not None and ep.domain == self.domain:
-            self.endpoints.setdefault(ep.topic, ep)
-
-    def _sample_handler(self) -> Callable[[zenoh.Sample], None]:
-        """The one callback of every PX4 topic: the topic by the key's ``<domain>/fmu/out/<name>/<type>`` head
-        (any other key, e.g. a topic under another message type, is dropped)."""
-        queue, event = self._queue, self._event
-        by_head = {f"{self.domain}/{t.name.lstrip('/')}/{ros_type(t.type_name)}": t.name for t in _OUT_TOPICS}
-
-        def on_sample(sample: zenoh.Sample) -> None:
-            topic = by_head.get("/".join(str(sample.key_expr).split("/", 5)[:5]))
-            if topic is None:
-                return
-            att = sample.attachment
-            queue.append((topic, sample.payload.to_bytes(), att.to_bytes() if att is not None else b""))
-            event.set()
-
-        return on_sample
-
+    # -- receiving (Zenoh's threads queue: ``inbox``) ---------------------------------------------------------
     def feed(self, topic: str, payload: bytes, attachment: bytes = b"") -> None:
         """Queue one sample as if it had arrived on ``topic`` (what the subscribers do; for tests and tools)."""
-        self._queue.append((topic, payload, attachment))
-        self._event.set()
+        self.inbox.feed(topic, payload, attachment)
 
     def poll(self, timeout: float) -> int:
-        q = self._queue
         held = self.pacer.due_at()
         if held is not None:  # a held set point goes out when due, also while no sample arrives
             timeout = min(timeout, held - time.monotonic())
-        if not q:
-            if timeout <= 0.0:
-                if held is not None:
-                    self._send_due()
-                return 0
-            self._event.wait(timeout)
-        self._event.clear()
+        items = self.inbox.take(timeout)
+        n = self._take(items) if items else 0
+        if held is not None:
+            self._send_due()
+        return n
+
+    def _take(self, items: list[tuple[str, bytes, bytes]]) -> int:
+        """Decode the queued samples of the locked vehicle into the telemetry; returns how many were taken."""
         n = 0
         now = time.monotonic()
-        tel = self.telemetry
-        tap = self.tap
-        while q:
-            topic, payload, att = q.popleft()
+        tel, tap, codecs, meter_add = self.telemetry, self.tap, self._codecs, self.meter.add
+        header, target = CDR_LE_HEADER[:2], self.target_system
+        for topic, payload, att in items:
             gid = att[17:33] if len(att) >= 33 else None
             if gid is not None:
                 if self.gid is None:
@@ -285,13 +253,13 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording, UorbVehicleStatus):
                 elif gid != self.gid:
                     self.ignored += 1  # another PX4 on the domain
                     continue
-            codec = self._codecs.get(topic)
+            codec = codecs.get(topic)
             if codec is None:
                 continue  # a topic the link does not read (fed by a tool or test)
             try:
-                if payload[:2] != CDR_LE_HEADER[:2]:
+                if payload[:2] != header:
                     raise CdrError(f"{topic}: encapsulation {payload[:2].hex()} is not CDR little endian (0001)")
-                ours = tel.take(topic, codec, payload, now, self.target_system, offset=4)
+                ours = tel.take(topic, codec, payload, now, target, offset=4)
             except CdrError:
                 self.bad += 1
                 continue
@@ -306,12 +274,10 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording, UorbVehicleStatus):
                 if stalled is not None:
                     raise PeerLost(f"{self.url}: {stalled}")
             self._last_alive = now
-            self.meter.add(topic, now)
+            meter_add(topic, now)
             if tap is not None:
                 tap.add("in", (topic, payload))
             n += 1
-        if held is not None:
-            self._send_due()
         return n
 
     def _watch_failsafe(self) -> None:
