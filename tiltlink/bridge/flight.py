@@ -1,5 +1,6 @@
 """One flight around the control loop: connect, request telemetry, stream, OFFBOARD, arm, fly the mission, land,
-disarm; land where the vehicle is on ``interrupt``.
+disarm; land where the vehicle is on ``interrupt`` (the app calls it on SIGINT/SIGTERM: a landing reference from
+where the vehicle is, land, disarm, then ``Interrupted``, exit 130; a second one stops streaming at once).
 
 ``--reconnect`` (``opts.reconnect``): what a user expects after a link blackout mid-flight is that the flight
 goes on. When control is lost while flying (telemetry stale or the peer silent), the bridge stops streaming (the
@@ -41,6 +42,9 @@ from tiltlink.link.errors import BadAddress, HeartbeatTimeout, LinkError, Offboa
 from tiltlink.link.state import TelemetryState
 from tiltlink.link.vehicle import VehicleLink
 from tiltlink.log import FlightRecorder
+
+#: looked up once: ``_flight_done`` runs every cycle (a 3.11 Enum member lookup costs ~0.4 us)
+_FLYING = Stage.FLYING
 
 
 class Bridge:
@@ -161,7 +165,7 @@ class Bridge:
 
     def _flight_done(self) -> bool:
         loop = self.loop
-        if loop.stage is not Stage.FLYING:  # (DONE: the autopilot disarmed it after touchdown)
+        if loop.stage is not _FLYING:  # (DONE: the autopilot disarmed it after touchdown)
             return True
         t = loop.clock() - (loop.t_arm or 0.0)
         landing = loop.landing

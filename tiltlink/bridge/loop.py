@@ -1,8 +1,6 @@
-"""The bridge loop: telemetry -> state -> reference -> Controller.step -> set point.
-
-A thin imperative shell around the pure ``Controller.step``, talking to the vehicle only through a
-``VehicleLink`` (``tiltlink.link.vehicle``). ``pump(n)`` runs after every poll of the link: a control cycle when
-one is due, then the vehicle watch:
+"""The bridge loop: telemetry -> state -> reference -> Controller.step -> set point, over a ``VehicleLink``
+(``tiltlink.link.vehicle``). ``pump(n)`` runs after every poll of the link: a control cycle when due, then the
+vehicle watch:
 
 - event-driven (``motors`` by default; ``--lockstep`` against the SITL autopilot): a cycle on each new telemetry
   step, the peer's clock advancing one step per set point. For a simulator one cycle per simulator step (the
@@ -15,13 +13,10 @@ one is due, then the vehicle watch:
 Safety (``SafetyGate``): a cycle whose telemetry is stale, not finite or not unit, or whose controller output is
 not finite, sends no new control: the last safe command is held for ``grace`` seconds, then the stream stops
 (so the autopilot's own offboard-loss failsafe takes over) and ``TelemetryLost`` is raised. No proof of life for
-``peer_timeout`` (lockstep: no telemetry although set points go out) raises ``PeerLost``; ``reconnect`` waits for
-the peer with a new link and flies again. The autopilot leaving OFFBOARD or disarming mid-flight ends the flight
-with a clear message (a disarm by PX4's land detector at touchdown is a normal end). ``interrupt()`` (the app
-calls it on SIGINT/SIGTERM) switches to a landing reference from where the vehicle is, lands, disarms, and ends
-with ``Interrupted`` (exit 130); a second one stops streaming at once.
-
-Every failure raises ``BridgeError`` with one message and an exit code (``EXIT_*``).
+``peer_timeout`` (lockstep: no telemetry although set points go out) raises ``PeerLost``. The autopilot leaving
+OFFBOARD or disarming mid-flight ends the flight with a clear message (a disarm by PX4's land detector at
+touchdown is a normal end). Every failure raises ``BridgeError`` with one message and an exit code (``EXIT_*``);
+reconnecting and the landing on an interrupt are the flight's (``tiltlink.bridge.flight``).
 """
 
 from __future__ import annotations
@@ -51,6 +46,9 @@ from tiltlink.link.errors import PeerLost
 from tiltlink.link.state import TelemetryState
 from tiltlink.link.vehicle import Commands, VehicleLink
 from tiltlink.log import FlightRecorder, NullRecorder
+
+#: the stages the per-cycle code compares with, looked up once (a 3.11 Enum member lookup costs ~0.4 us)
+_FLYING, _LOST, _RESUME, _WATCHED = Stage.FLYING, Stage.LOST, Stage.RESUME, frozenset((Stage.PRESTREAM, Stage.FLYING))
 
 #: [s] lockstep: non-blocking reads for the peer's next step this long before sleeping in select() (run_until)
 LOCKSTEP_SPIN = 0.001
@@ -99,13 +97,9 @@ class ControlLoop:
         self.reentry: Reentry | None = None  # the way back onto the mission after a loss (--reconnect)
         self.integral: PositionIntegral | None = None  # the position loop's integrator, carried cycle to cycle
         self.thrust: float | None = None  # [N] the last applied collective thrust (None: idle or none yet)
-        self._last_cycle_clock = -math.inf
-        self._n_att_seen = 0
-        self.next_hello = 0.0
-        self.t_wall0 = time.monotonic()
-        self.last_trigger_wall = 0.0
-        self.last_telemetry_wall = 0.0
-        self._time_usec = 0
+        self._last_cycle_clock, self._n_att_seen, self._time_usec = -math.inf, 0, 0
+        self.next_hello, self.t_wall0 = 0.0, time.monotonic()
+        self.last_trigger_wall = self.last_telemetry_wall = 0.0
 
     @property
     def tel(self) -> TelemetryState:
@@ -204,7 +198,7 @@ class ControlLoop:
             self.cycle(now, now)
         for level, text in link.status_texts():  # first: what the autopilot said explains what follows
             self.say(f"autopilot: {text}", level)
-        if self.stage is Stage.FLYING and not self.simulator:
+        if self.stage is _FLYING and not self.simulator:
             armed = link.armed
             if not (armed and link.offboard):
                 self._not_flying_offboard(armed)
@@ -213,7 +207,7 @@ class ControlLoop:
             link.keepalive()
         if self.rec.enabled:
             self.log.frames(link)
-        if self.stage is not Stage.LOST:  # lost: waiting for the vehicle, for as long as it takes
+        if self.stage is not _LOST:  # lost: waiting for the vehicle, for as long as it takes
             link.check_alive(now, self.opts.peer_timeout)
 
     def _not_flying_offboard(self, armed: bool) -> None:
@@ -225,16 +219,13 @@ class ControlLoop:
             self.say("the autopilot disarmed after touchdown")
             return
         what = "disarmed" if not armed else f"left OFFBOARD ({self.link.mode})"
-        raise BridgeError(
-            f"the autopilot {what} during the flight (failsafe, RC or ground station?); the bridge stopped "
-            "streaming and leaves the vehicle to the autopilot",
-            EXIT_HANDSHAKE,
-        )
+        raise BridgeError(f"the autopilot {what} during the flight (failsafe, RC or ground station?); the bridge "
+                          "stopped streaming and leaves the vehicle to the autopilot", EXIT_HANDSHAKE)  # fmt: skip
 
     def reference(self, t: float) -> tuple[Reference, str]:
         """Reference at flight time t (since arming), shifted to where the vehicle was at arming; while resuming,
         where the vehicle is; after a resume, blended from there into the mission (``Reentry``)."""
-        if self.stage is Stage.RESUME:
+        if self.stage is _RESUME:
             tel = self.tel
             return Reference(tel.p, yaw=2.0 * math.atan2(tel.q[3], tel.q[0])), "resume"
         if self.landing is not None:
@@ -264,7 +255,7 @@ class ControlLoop:
 
     def cycle(self, now: float, t_in: float) -> None:
         """One control cycle: compute (or hold) and send one set point."""
-        if self.stage is Stage.LOST:
+        if self.stage is _LOST:
             return  # no telemetry to compute from, and the autopilot's failsafe has the vehicle: send nothing
         link = self.link
         tel = link.telemetry
@@ -304,8 +295,7 @@ class ControlLoop:
                 self.say(gate.note, "INFO" if prob is None and sent is not None else "WARN")
             if sent is None:
                 raise TelemetryLost(gate.stop_message)
-            if gate.held:
-                stats.held += 1
+            stats.held += gate.held
             cmds = sent
         t_send = time.monotonic()
         link.send_setpoint(cmds, self._time_usec, armed if self.simulator else True)
@@ -350,16 +340,11 @@ class ControlLoop:
         if not (self.event_driven or busy):
             return self._run_timed(done, deadline)
         spin = LOCKSTEP_SPIN if self.lockstep and self.event_driven and not busy else 0.0
-        link, pump = self.link, self.pump
-        clock = time.perf_counter
+        link, pump, clock = self.link, self.pump, time.perf_counter
+        wait = 0.0 if busy else 0.002
         while not done():
-            now = time.monotonic()
-            if deadline is not None and now >= deadline:
+            if deadline is not None and time.monotonic() >= deadline:
                 return False
-            if busy:
-                wait = 0.0
-            else:
-                wait = 0.002
             if spin:
                 poll = link.poll
                 end = clock() + spin
@@ -395,13 +380,12 @@ class ControlLoop:
         """Lockstep: the peer's clock waits for our set points. Before the first attitude message, send idle
         set points every 2 ms (wall) to start it; later, resend the last set point after 50 ms without telemetry."""
         now = time.monotonic()
-        if self.stage not in (Stage.PRESTREAM, Stage.FLYING):
+        if self.stage not in _WATCHED:
             return
         if not self.tel.have_attitude:
             if now - self.last_trigger_wall > 0.002:
                 self.last_trigger_wall = now
-                link = self.link
-                link.send_setpoint(link.encoder.idle(), 0, False)
+                self.link.send_setpoint(self.link.encoder.idle(), 0, False)
         elif now - self.last_trigger_wall > 0.05:
             if self.last_telemetry_wall and now - self.last_telemetry_wall > self.opts.peer_timeout:
                 raise PeerLost(
