@@ -194,7 +194,7 @@ class MavlinkLink(OffboardStepsOverChannel):
 
     def check_alive(self, now: float, timeout: float) -> None:
         conn = self.transport
-        if conn.last_heartbeat and conn.heartbeat_age(now) > timeout:
+        if conn.last_heartbeat and now - conn.last_heartbeat > timeout:  # (``heartbeat_age``)
             raise PeerLost(
                 f"no {'message' if self.simulator else 'heartbeat'} from system {self.target_system} on "
                 f"{self.url} for {conn.heartbeat_age(now):.1f} s (limit {timeout:g} s)"
