@@ -22,6 +22,7 @@ One client at a time: datagrams from another address or key while a session is b
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Hashable
 from dataclasses import dataclass, field
 
@@ -34,17 +35,20 @@ from tiltlink.link.xrce.events import (
     SessionEvent,
 )
 from tiltlink.wire.xrce.codec import Payload, decode_payload, encode_datagram
-from tiltlink.wire.xrce.data_payloads import AckNack, Data, Fragment, Heartbeat, ReadData, WriteData
+from tiltlink.wire.xrce.data_payloads import FORMAT_DATA, AckNack, Data, Fragment, Heartbeat, ReadData, WriteData
 from tiltlink.wire.xrce.entity_binary import EndpointBinary, ServiceBinary, TopicBinary
 from tiltlink.wire.xrce.entity_payloads import Create, participant_name_from_xml
 from tiltlink.wire.xrce.errors import XrceError
 from tiltlink.wire.xrce.fragments import FragmentAssembler
 from tiltlink.wire.xrce.message import (
+    FLAG_LITTLE_ENDIAN,
+    MAX_SUBMESSAGE_PAYLOAD,
     SESSION_KEY_THRESHOLD,
     STREAM_NONE,
     STREAM_RELIABLE,
     MessageHeader,
     Submessage,
+    SubmessageId,
     decode_message,
     is_best_effort_stream,
     is_reliable_stream,
@@ -56,6 +60,8 @@ from tiltlink.wire.xrce.timesync import timestamp_reply
 
 HEARTBEAT_INTERVAL_NS = 100_000_000  # PX4 sent its HEARTBEATs 100-200 ms after a gap; the agent does the same
 MAX_REPLIES_PER_MESSAGE = 30  # 30 STATUS of 12 bytes stay well inside PX4's 508-byte MTU
+_BBH = struct.Struct("<BBH")  # the message header (session, stream, sequence) and a submessage's (id, flags, length)
+_DATA_ID, _DATA_FLAGS = int(SubmessageId.DATA), FLAG_LITTLE_ENDIAN | FORMAT_DATA
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,6 +69,15 @@ class ReaderRoute:
     reader_id: ObjectId
     request_id: int
     stream_id: int
+    #: a DATA payload's first 4 bytes for this reader (request id, big endian, and the object id; b"" when the
+    #: request id is not 16 bits): ``Session.publish``'s best-effort fast path
+    data_prefix: bytes = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        ok = 0 <= self.request_id <= 0xFFFF
+        object.__setattr__(
+            self, "data_prefix", self.request_id.to_bytes(2, "big") + self.reader_id.to_bytes() if ok else b""
+        )
 
 
 @dataclass(slots=True)
@@ -305,10 +320,18 @@ class AgentSession:
         route = self.routes.get(topic)
         if route is None or not self.connected:
             return None
-        data = Data(route.request_id, route.reader_id, body)
         if is_reliable_stream(route.stream_id):
-            return self._reliable([data], now_ns)
-        return encode_datagram(self._header(route.stream_id, self.best_effort_out.take()), [data])
+            return self._reliable([Data(route.request_id, route.reader_id, body)], now_ns)
+        seq = self.best_effort_out.take()
+        sid, key, prefix = self.session_id, self.client_key, route.data_prefix
+        n = len(prefix) + len(body)
+        if prefix and n <= MAX_SUBMESSAGE_PAYLOAD:
+            # ``encode_datagram(header, [Data(...)])`` written out: every set point goes this way (tested equal)
+            if sid >= SESSION_KEY_THRESHOLD:
+                return _BBH.pack(sid, route.stream_id, seq) + _BBH.pack(_DATA_ID, _DATA_FLAGS, n) + prefix + body
+            if key is not None and len(key) == 4:
+                return _BBH.pack(sid, route.stream_id, seq) + key + _BBH.pack(_DATA_ID, _DATA_FLAGS, n) + prefix + body
+        return encode_datagram(self._header(route.stream_id, seq), [Data(route.request_id, route.reader_id, body)])
 
     def tick(self, now_ns: int) -> list[bytes]:
         """Datagrams due by time alone (to the session's address): a HEARTBEAT while reliable messages stay
