@@ -85,8 +85,11 @@ class Agent:
             except OSError:  # ICMP port unreachable from an earlier send
                 continue
             samples += self.handle(data, addr)
-        if self.session.connected:
-            self.send(self.session.tick(time.monotonic_ns()), self.session.address)
+        session = self.session
+        if session.connected:
+            due = session.tick(time.monotonic_ns())
+            if due:
+                self.send(due, session.address)
         return samples
 
     def handle(self, data: bytes, addr: Hashable) -> list[tuple[str, Layout, bytes]]:
