@@ -1,8 +1,6 @@
-"""The bridge loop: telemetry -> state -> reference -> Controller.step -> set point.
-
-A thin imperative shell around the pure ``Controller.step``, talking to the vehicle only through a
-``VehicleLink`` (``tiltlink.link.vehicle``). ``pump(n)`` runs after every poll of the link: a control cycle when
-one is due, then the vehicle watch:
+"""The bridge loop: telemetry -> state -> reference -> Controller.step -> set point, over a ``VehicleLink``
+(``tiltlink.link.vehicle``). ``pump(n)`` runs after every poll of the link: a control cycle when due, then the
+vehicle watch:
 
 - event-driven (``motors`` by default; ``--lockstep`` against the SITL autopilot): a cycle on each new telemetry
   step, the peer's clock advancing one step per set point. For a simulator one cycle per simulator step (the
@@ -15,13 +13,10 @@ one is due, then the vehicle watch:
 Safety (``SafetyGate``): a cycle whose telemetry is stale, not finite or not unit, or whose controller output is
 not finite, sends no new control: the last safe command is held for ``grace`` seconds, then the stream stops
 (so the autopilot's own offboard-loss failsafe takes over) and ``TelemetryLost`` is raised. No proof of life for
-``peer_timeout`` (lockstep: no telemetry although set points go out) raises ``PeerLost``; ``reconnect`` waits for
-the peer with a new link and flies again. The autopilot leaving OFFBOARD or disarming mid-flight ends the flight
-with a clear message (a disarm by PX4's land detector at touchdown is a normal end). ``interrupt()`` (the app
-calls it on SIGINT/SIGTERM) switches to a landing reference from where the vehicle is, lands, disarms, and ends
-with ``Interrupted`` (exit 130); a second one stops streaming at once.
-
-Every failure raises ``BridgeError`` with one message and an exit code (``EXIT_*``).
+``peer_timeout`` (lockstep: no telemetry although set points go out) raises ``PeerLost``. The autopilot leaving
+OFFBOARD or disarming mid-flight ends the flight with a clear message (a disarm by PX4's land detector at
+touchdown is a normal end). Every failure raises ``BridgeError`` with one message and an exit code (``EXIT_*``);
+reconnecting and the landing on an interrupt are the flight's (``tiltlink.bridge.flight``).
 """
 
 from __future__ import annotations
@@ -52,6 +47,9 @@ from tiltlink.link.state import TelemetryState
 from tiltlink.link.vehicle import Commands, VehicleLink
 from tiltlink.log import FlightRecorder, NullRecorder
 from tiltlink.wire.frames import Quat
+
+#: the stages the per-cycle code compares with, looked up once (a 3.11 Enum member lookup costs ~0.4 us)
+_FLYING, _LOST, _RESUME, _WATCHED = Stage.FLYING, Stage.LOST, Stage.RESUME, frozenset((Stage.PRESTREAM, Stage.FLYING))
 
 #: [s] lockstep: non-blocking reads for the peer's next step this long before sleeping in select() (run_until)
 LOCKSTEP_SPIN = 0.001
@@ -100,13 +98,9 @@ class ControlLoop:
         self.reentry: Reentry | None = None  # the way back onto the mission after a loss (--reconnect)
         self.integral: PositionIntegral | None = None  # the position loop's integrator, carried cycle to cycle
         self.thrust: float | None = None  # [N] the last applied collective thrust (None: idle or none yet)
-        self._last_cycle_clock = -math.inf
-        self._n_att_seen = 0
-        self.next_hello = 0.0
-        self.t_wall0 = time.monotonic()
-        self.last_trigger_wall = 0.0
-        self.last_telemetry_wall = 0.0
-        self._time_usec = 0
+        self._last_cycle_clock, self._n_att_seen, self._time_usec = -math.inf, 0, 0
+        self.next_hello, self.t_wall0 = 0.0, time.monotonic()
+        self.last_trigger_wall = self.last_telemetry_wall = 0.0
 
     @property
     def tel(self) -> TelemetryState:
@@ -185,14 +179,14 @@ class ControlLoop:
     def pump(self, received: int) -> None:
         """After a poll that accepted ``received`` messages: run a control cycle when due; watch the peer."""
         now = time.monotonic()
-        tel = self.tel
         link = self.link
-        new_att = tel.n_att - self._n_att_seen
-        trig = new_att > 0
+        tel = link.telemetry
+        n_att = tel.n_att
+        trig = n_att > self._n_att_seen
         if trig:
-            self._n_att_seen = tel.n_att
-            if new_att > 1:
-                self.stats.skipped += new_att - 1  # older attitude samples superseded within this batch
+            if n_att - self._n_att_seen > 1:
+                self.stats.skipped += n_att - self._n_att_seen - 1  # older attitude samples superseded in this batch
+            self._n_att_seen = n_att
         if self.steps_by_clock:
             # one cycle per simulator step: the newest step time of any sample is the tick (MAVLink HIL: HIL_SENSOR,
             # as for PX4; Zenoh: vehicle_odometry or vehicle_attitude), and a second message of the same step
@@ -204,47 +198,50 @@ class ControlLoop:
                 self.cycle(now, now)
             else:
                 self._kick()
-        elif self._deadline_due(now):
+        elif self.ticks.due(now):  # one cycle however late: the deadlines missed are skipped and counted
+            self.stats.skipped_deadlines = self.ticks.skipped
             self.cycle(now, now)
         for level, text in link.status_texts():  # first: what the autopilot said explains what follows
             self.say(f"autopilot: {text}", level)
-        if self.stage is Stage.FLYING and not self.simulator:
-            landing = self.landing is not None or self.mission.phase(self.clock() - (self.t_arm or 0.0)) in (
-                "land",
-                "done",
-            )
+        if self.stage is _FLYING and not self.simulator:
             armed = link.armed
-            if landing and not armed:
-                self.advance(Event.AUTOPILOT_DISARMED)  # PX4's land detector (COM_DISARM_LAND): a normal end
-                self.say("the autopilot disarmed after touchdown")
-            elif not (armed and link.offboard):
-                what = "disarmed" if not armed else f"left OFFBOARD ({link.mode})"
-                raise BridgeError(
-                    f"the autopilot {what} during the flight (failsafe, RC or ground station?); the bridge stopped "
-                    "streaming and leaves the vehicle to the autopilot",
-                    EXIT_HANDSHAKE,
-                )
+            if not (armed and link.offboard):
+                self._not_flying_offboard(armed)
         if now >= self.next_hello:
             self.next_hello = now + 1.0
             link.keepalive()
         if self.rec.enabled:
             self.log.frames(link)
-        if self.stage is not Stage.LOST:  # lost: waiting for the vehicle, for as long as it takes
+        if self.stage is not _LOST:  # lost: waiting for the vehicle, for as long as it takes
             link.check_alive(now, self.opts.peer_timeout)
 
-    def _armed(self) -> bool:
-        return simulator_armed(self.stage) if self.simulator else self.link.armed
+    def _not_flying_offboard(self, armed: bool) -> None:
+        """The autopilot disarmed or left OFFBOARD while flying: after touchdown a disarm is PX4's land detector
+        (COM_DISARM_LAND), a normal end; anything else ends the flight."""
+        t = self.clock() - (self.t_arm or 0.0)
+        if not armed and (self.landing is not None or self.mission.phase(t) in ("land", "done")):
+            self.advance(Event.AUTOPILOT_DISARMED)
+            self.say("the autopilot disarmed after touchdown")
+            return
+        what = "disarmed" if not armed else f"left OFFBOARD ({self.link.mode})"
+        raise BridgeError(f"the autopilot {what} during the flight (failsafe, RC or ground station?); the bridge "
+                          "stopped streaming and leaves the vehicle to the autopilot", EXIT_HANDSHAKE)  # fmt: skip
 
     def reference(self, t: float) -> tuple[Reference, str]:
         """Reference at flight time t (since arming), shifted to where the vehicle was at arming; while resuming,
         where the vehicle is; after a resume, blended from there into the mission (``Reentry``)."""
-        if self.stage is Stage.RESUME:
+        if self.stage is _RESUME:
             tel = self.tel
             return Reference(tel.p, yaw=2.0 * math.atan2(tel.q[3], tel.q[0])), "resume"
         if self.landing is not None:
             ref, phase = self.landing.reference(t), "land"
         else:
-            ref, phase = self.mission_reference(t), self.mission.phase(t)
+            mission = self.mission
+            ref, phase = mission.reference(t), mission.phase(t)
+            ox, oy, oz = self.origin
+            if ox or oy or oz:  # ``mission_reference``, written out (every cycle)
+                p = ref.p
+                ref = Reference((p[0] + ox, p[1] + oy, p[2] + oz), *ref[1:])
         if self.reentry is not None:
             if self.reentry.done(t):
                 self.reentry = None
@@ -258,21 +255,21 @@ class ControlLoop:
         ox, oy, oz = self.origin
         if ox or oy or oz:
             p = ref.p
-            ref = ref._replace(p=(p[0] + ox, p[1] + oy, p[2] + oz))
+            ref = Reference((p[0] + ox, p[1] + oy, p[2] + oz), *ref[1:])  # ref with p shifted (no _replace)
         return ref
 
     def cycle(self, now: float, t_in: float) -> None:
         """One control cycle: compute (or hold) and send one set point."""
-        if self.stage is Stage.LOST:
+        if self.stage is _LOST:
             return  # no telemetry to compute from, and the autopilot's failsafe has the vehicle: send nothing
-        tel = self.tel
         link = self.link
+        tel = link.telemetry
         stats = self.stats
         stats.cycles += 1
         t_flight = self.clock()
         self._last_cycle_clock = tel.t_clock
         self._time_usec = int(t_flight * 1e6) if math.isfinite(t_flight) else 0
-        armed = self._armed()
+        armed = simulator_armed(self.stage) if self.simulator else link.armed
         out: ControlOutput | None = None
         if not (self.stage in CONTROLLED and armed):
             cmds = link.encoder.idle()
@@ -303,8 +300,7 @@ class ControlLoop:
                 self.say(gate.note, "INFO" if prob is None and sent is not None else "WARN")
             if sent is None:
                 raise TelemetryLost(gate.stop_message)
-            if gate.held:
-                stats.held += 1
+            stats.held += gate.held
             cmds = sent
         t_send = time.monotonic()
         link.send_setpoint(cmds, self._time_usec, armed if self.simulator else True)
@@ -349,16 +345,11 @@ class ControlLoop:
         if not (self.event_driven or busy):
             return self._run_timed(done, deadline)
         spin = LOCKSTEP_SPIN if self.lockstep and self.event_driven and not busy else 0.0
-        link, pump = self.link, self.pump
-        clock = time.perf_counter
+        link, pump, clock = self.link, self.pump, time.perf_counter
+        wait = 0.0 if busy else 0.002
         while not done():
-            now = time.monotonic()
-            if deadline is not None and now >= deadline:
+            if deadline is not None and time.monotonic() >= deadline:
                 return False
-            if busy:
-                wait = 0.0
-            else:
-                wait = 0.002
             if spin:
                 poll = link.poll
                 end = clock() + spin
@@ -371,15 +362,6 @@ class ControlLoop:
         return True
 
     # -- real time: one cycle per timer deadline -----------------------------------------------------------
-    def _deadline_due(self, now: float) -> bool:
-        """A timer deadline has passed (``TimerTicks.due``: one cycle however late; the deadlines missed are
-        skipped and counted in ``stats.skipped_deadlines``)."""
-        ticks = self.ticks
-        if not ticks.due(now):
-            return False
-        self.stats.skipped_deadlines = ticks.skipped
-        return True
-
     def _run_timed(self, done: Callable[[], bool], deadline: float | None) -> bool:
         """``run_until`` in real time: sleep until the next control deadline, taking telemetry in as it arrives
         (the link's poll and nothing else: every sample is decoded, checked and kept by the link on arrival);
@@ -403,13 +385,12 @@ class ControlLoop:
         """Lockstep: the peer's clock waits for our set points. Before the first attitude message, send idle
         set points every 2 ms (wall) to start it; later, resend the last set point after 50 ms without telemetry."""
         now = time.monotonic()
-        if self.stage not in (Stage.PRESTREAM, Stage.FLYING):
+        if self.stage not in _WATCHED:
             return
         if not self.tel.have_attitude:
             if now - self.last_trigger_wall > 0.002:
                 self.last_trigger_wall = now
-                link = self.link
-                link.send_setpoint(link.encoder.idle(), 0, False)
+                self.link.send_setpoint(self.link.encoder.idle(), 0, False)
         elif now - self.last_trigger_wall > 0.05:
             if self.last_telemetry_wall and now - self.last_telemetry_wall > self.opts.peer_timeout:
                 raise PeerLost(
