@@ -67,7 +67,7 @@ def test_demo_over_zenoh_flies_the_full_controller(tmp_path: Path) -> None:
 @pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full")
 def test_a_flight_whose_recording_failed_says_so() -> None:
     """Disk full: the flight goes on (exit 0) and the summary, human and JSON, says the recording failed."""
-    r = _tiltlink("demo", "--record", "/dev/full", "--json")
+    r = _tiltlink("demo", "--record", "/dev/full", "--json", "--rate", "250")  # the rate is not the subject
     assert r.returncode == 0, r.stderr
     summary = json.loads(r.stdout.strip().splitlines()[-1])
     assert summary["exit_code"] == 0 and "No space left" in (summary["recording_error"] or "")

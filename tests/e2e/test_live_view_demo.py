@@ -1,5 +1,6 @@
 """``tiltlink demo --live``: the live view serves while the demo flies (a Foxglove-protocol client connected)
-and the flight is recorded."""
+and the flight is recorded. At 250 Hz: the server and the recording do not depend on the rate, and the default
+1 kHz demo (about 20 s; 3 s at 250 Hz) is flown by tests/e2e/test_cli.py."""
 
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ def _tiltlink(*args: str) -> subprocess.CompletedProcess[str]:
 @pytest.mark.e2e
 def test_demo_live_serves_while_flying_and_records(tmp_path: Path) -> None:
     log = tmp_path / "demo.mcap"
-    r = _tiltlink("demo", "--live", "0", "--record", str(log), "-q")
+    r = _tiltlink("demo", "--live", "0", "--record", str(log), "-q", "--rate", "250")  # the live view, not 1 kHz
     assert r.returncode == 0, r.stderr
     assert re.search(r"live view on ws://127\.0\.0\.1:\d+", r.stderr), r.stderr
     assert read_log(log).complete

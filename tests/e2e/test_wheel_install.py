@@ -3,7 +3,9 @@ install it into a fresh venv and run ``tiltlink demo`` from an empty directory, 
 
 The venv sees the system's site-packages (``--system-site-packages``: numpy, pymavlink, ... without a download),
 but tiltlink and sitl must be imported from the wheel, which the test checks first. The copy keeps a stale
-``build/`` of the working tree out of the wheel. About 30 s on two busy cores (build 6 s, the demo 23 s).
+``build/`` of the working tree out of the wheel. The demo flies at 250 Hz (3 s, against 20 s at its default 1 kHz):
+what is checked is where the package, its configs and its logs are, not the rate, whose default
+tests/e2e/test_cli.py flies.
 """
 
 from __future__ import annotations
@@ -62,6 +64,7 @@ def test_demo_flies_from_an_empty_directory(installed: tuple[Path, dict[str, str
     bindir, env = installed
     empty = tmp_path / "empty"
     empty.mkdir()
-    proc = _run([str(bindir / "tiltlink"), "demo", "-q", "--config", "sih_quadx"], empty, env, 150)
+    demo = [str(bindir / "tiltlink"), "demo", "-q", "--config", "sih_quadx", "--rate", "250"]  # 250 Hz: see above
+    proc = _run(demo, empty, env, 150)
     assert "exit 0" in proc.stdout, proc.stdout
     assert list((empty / "logs").glob("demo-*.mcap")), "the log goes to ./logs of the working directory"
