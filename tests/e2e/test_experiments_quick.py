@@ -1,14 +1,21 @@
-"""The experiments in their reduced (--quick) form, run whole: metric keys, the claims, the paper's story, the CLI
-contract (JSON, MCAP, exit codes) and a flight through a link against the same flight in process."""
+"""The experiments in their reduced (--quick) form, run whole: metric keys, the claims, the paper's story, the
+figures (after the paper's captions: what each case is, every panel what it shows and in which unit; their
+structure, not their pixels), the CLI contract (JSON, MCAP, --plot, exit codes) and a flight through a link against
+the same flight in process. Each experiment is run once for the module (``results``, about 15 s for the four):
+the figures are drawn from those results by the function ``--plot`` calls.
+"""
 
 from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
+from tests.harness.figure_checks import assert_readable, legend_texts
 from tiltlink.app.experiment import main
 from tiltlink.experiments import run_experiment
 from tiltlink.experiments.common import Result
@@ -51,6 +58,35 @@ def test_quick_form_has_the_metric_keys_and_every_claim_passes(results: dict[str
 
 
 @pytest.mark.e2e
+@pytest.mark.parametrize(
+    ("name", "words"),
+    [
+        ("recovery", ["(a) proposed law (21)", "(b) as (a) without the yaw step", "(c) conventional law (35)",
+                      "(a_clip) as (a) with per-rotor clipping"]),
+        ("flip", ["(a) proposed law (21) + prioritized allocation", "(b) as (a) without the yaw rotation",
+                  "(c) conventional law (35) + per-rotor clipping", "(a_fast)", "(c_fast)", "nominal flip"]),
+        ("reorient", ["proposed law (21)", "conventional law (35)", "yaw torque forced to 0"]),
+    ],
+)  # fmt: skip
+def test_experiment_figures_say_what_each_case_is(
+    results: dict[str, Result], name: str, words: list[str], figures: list[Any], tmp_path: Path
+) -> None:
+    pytest.importorskip("matplotlib")
+    from tiltlink.experiments.plots import plot
+
+    plot(results[name], str(tmp_path / "f.png"))
+    (fig,) = figures
+    assert_readable(fig)
+    legend = " | ".join(legend_texts(fig))
+    for w in words:
+        assert w in legend, (w, legend)
+    cases = [t.get_text() for t in fig.legends[0].get_texts()] if fig.legends else legend_texts(fig)
+    assert all(len(t) > 12 for t in cases), cases  # no bare "a", "b_fast"
+    yaw = [ax for ax in fig.axes if "yaw error" in ax.get_ylabel()]
+    assert yaw, "the yaw-error panel has a y label"
+
+
+@pytest.mark.e2e
 def test_reorient_numbers_tell_the_papers_story(results: dict[str, Result]) -> None:
     c = results["reorient"].cases
     assert c["proposed"]["t_red_below_5deg_s"] < c["conventional"]["t_red_below_5deg_s"]
@@ -73,10 +109,13 @@ def test_recovery_leaves_the_xz_plane_only_with_the_conventional_law(results: di
 
 
 @pytest.mark.e2e
-def test_cli_json_records_mcap_and_exit_codes(tmp_path, capsys) -> None:
-    rc = main(["recovery", "--quick", "--json", "--record", str(tmp_path)])
+def test_cli_json_records_mcap_plots_and_exit_codes(tmp_path: Path, capsys: Any, figures: list[Any]) -> None:
+    pytest.importorskip("matplotlib")
+    png = tmp_path / "recovery.png"
+    rc = main(["recovery", "--quick", "--json", "--record", str(tmp_path), "--plot", str(png)])
     out = json.loads(capsys.readouterr().out)
     assert rc == 0
+    assert png.stat().st_size > 10_000 and len(figures) == 1  # --plot drew the one figure and saved it
     assert set(out) == {"cases", "claims"} and out["cases"]["b"]["max_abs_dx_vs_a_m"] < 0.01
     assert all(c["pass"] for c in out["claims"])
     from mcap.reader import make_reader
