@@ -1,5 +1,6 @@
 """The suite's fixtures (one conftest for all of tests/): the repository root, free TCP/UDP ports, ``spawn`` for
-child processes that are always stopped by PID, ``figures`` for the matplotlib figures the code closes, and the
+child processes that are always stopped by PID, ``sitl_procs`` for the SITL's roles (``python -m sitl ...``, stopped
+by PID too), ``figures`` for the matplotlib figures the code closes, and the
 SITL's shipped vehicles ``hb`` and ``sih``. The helpers behind them are in tests/harness/.
 
 Every test under tests/e2e/ is marked ``e2e`` here (`pytest_collection_modifyitems`), so ``-m 'not e2e'``
@@ -18,6 +19,7 @@ from sitl.config import VehicleParams, load_vehicle
 from tests.harness.paths import ROOT
 from tests.harness.procs import Proc, free_port
 from tests.harness.sitl_vehicles import HUMMINGBIRD, SIH
+from tiltlink.experiments.sitl_process import SitlProcess
 
 E2E_DIR = Path(__file__).resolve().parent / "e2e"
 
@@ -60,6 +62,24 @@ def spawn() -> Iterator[Callable[..., Proc]]:
         yield start
     finally:
         for p in reversed(procs):
+            p.stop()
+
+
+@pytest.fixture
+def sitl_procs() -> Iterator[Callable[[Sequence[str]], SitlProcess]]:
+    """Factory ``sitl_procs(argv) -> SitlProcess`` (``python -m sitl ARGV``, e.g. tests.harness.sitl_roles'
+    command lines); every SITL it started is stopped by PID at teardown, even when the test fails."""
+    made: list[SitlProcess] = []
+
+    def start(argv: Sequence[str]) -> SitlProcess:
+        p = SitlProcess(argv)
+        made.append(p)
+        return p
+
+    try:
+        yield start
+    finally:
+        for p in reversed(made):
             p.stop()
 
 

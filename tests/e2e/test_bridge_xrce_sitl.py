@@ -2,9 +2,8 @@
 xrce``): the three outputs, motors without the thrust hint (PX4's land detector disarms in the air), garbage and a
 second client during a flight, PX4 going silent, and the agent's port already taken.
 
-Every process is started here on a free UDP port and stopped by its PID. The SITL's time sync ends after
-``SYNC_SAMPLES`` good samples (PX4 takes 500, about 6 s): the offset it finds is the same on loopback, and
-tests/unit/sitl/test_xrce_client.py checks PX4's 500.
+Every process is started here on a free UDP port and stopped by its PID (``sitl_procs``); the SITL's command line
+is tests.harness.sitl_roles.xrce_autopilot (its time sync ends after 25 good samples, not PX4's 500).
 """
 
 from __future__ import annotations
@@ -14,13 +13,14 @@ import signal
 import socket
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from typing import Any
 
 import pytest
 
 from tests.harness.paths import ROOT
 from tests.harness.procs import PYTHON, Proc
+from tests.harness.sitl_roles import RATE, xrce_autopilot
 from tiltlink.bridge import EXIT_HANDSHAKE, EXIT_PEER_LOST, Bridge, BridgeError, BridgeOptions
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller, ControllerOptions
@@ -32,26 +32,12 @@ from tiltlink.link.factory import make_link
 pytestmark = pytest.mark.e2e
 
 SIH = ROOT / "configs" / "sih_quadx.toml"
-RATE = 250.0
-SYNC_SAMPLES = 25  # good time-sync samples before the topics (PX4: 500)
 
 
 @pytest.fixture
-def px4() -> Iterator[Callable[..., SitlProcess]]:
-    made: list[SitlProcess] = []
-
-    def start(port: int, *extra: str, lockstep: bool = True) -> SitlProcess:
-        argv = ["autopilot", "--link", "xrce", "--config", str(SIH), "--agent", f"127.0.0.1:{port}",
-                "--rate", f"{RATE:g}", "--xrce-sync-samples", str(SYNC_SAMPLES), *extra]  # fmt: skip
-        if lockstep:
-            argv.append("--lockstep")
-        p = SitlProcess(argv)
-        made.append(p)
-        return p
-
-    yield start
-    for p in made:
-        p.stop()
+def px4(sitl_procs: Callable[..., SitlProcess]) -> Callable[..., SitlProcess]:
+    """``px4(agent_port, *extra, lockstep=True)``: the SITL's PX4 uXRCE-DDS client, stopped by PID at teardown."""
+    return lambda port, *extra, lockstep=True: sitl_procs(xrce_autopilot(port, *extra, lockstep=lockstep))
 
 
 def _bridge(port: int, output: str, hover: float = 1.0, lockstep: bool = True, **kw: Any) -> Bridge:

@@ -6,13 +6,14 @@ stopped by its PID.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from typing import Any
 
 import pytest
 
 from tests.harness.paths import ROOT
 from tests.harness.procs import free_port
+from tests.harness.sitl_roles import RATE, zenoh_autopilot
 from tiltlink.bridge import Bridge, BridgeOptions
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller
@@ -24,24 +25,12 @@ from tiltlink.link.factory import make_link
 pytestmark = pytest.mark.e2e
 
 SIH = ROOT / "configs" / "sih_quadx.toml"
-RATE = 250.0
 
 
 @pytest.fixture
-def sitl() -> Iterator[Callable[..., SitlProcess]]:
-    made: list[SitlProcess] = []
-
-    def start(port: int, *extra: str) -> SitlProcess:
-        argv = ["autopilot", "--link", "zenoh", "--config", str(SIH), "--connect", f"tcp/127.0.0.1:{port}",
-                "--retry", "0.2", "--rate", f"{RATE:g}", "--lockstep", "--fault", "silent-odometry",
-                *extra]  # fmt: skip
-        p = SitlProcess(argv)
-        made.append(p)
-        return p
-
-    yield start
-    for p in made:
-        p.stop()
+def sitl(sitl_procs: Callable[..., SitlProcess]) -> Callable[..., SitlProcess]:
+    """``sitl(router_port, *extra)``: the SITL's PX4 Zenoh role with a silent vehicle_odometry, in lockstep."""
+    return lambda port, *extra: sitl_procs(zenoh_autopilot(port, "--fault", "silent-odometry", *extra))
 
 
 @pytest.mark.parametrize(

@@ -10,12 +10,13 @@ from __future__ import annotations
 import socket
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from typing import Any
 
 import pytest
 
 from tests.harness.paths import ROOT
+from tests.harness.sitl_roles import RATE, zenoh_autopilot
 from tests.harness.zenoh_router import ZenohRouter
 from tiltlink.bridge import EXIT_PEER_LOST, Bridge, BridgeError, BridgeOptions
 from tiltlink.control.config import load_config
@@ -28,7 +29,6 @@ from tiltlink.link.factory import make_link
 pytestmark = pytest.mark.e2e
 
 SIH = ROOT / "configs" / "sih_quadx.toml"
-RATE = 250.0
 
 
 def _free_port() -> int:
@@ -38,21 +38,9 @@ def _free_port() -> int:
 
 
 @pytest.fixture
-def procs() -> Iterator[Callable[..., SitlProcess]]:
-    made: list[SitlProcess] = []
-
-    def sitl(port: int, *extra: str, lockstep: bool = True) -> SitlProcess:
-        argv = ["autopilot", "--link", "zenoh", "--config", str(SIH), "--connect", f"tcp/127.0.0.1:{port}",
-                "--retry", "0.2", "--rate", f"{RATE:g}", *extra]  # fmt: skip
-        if lockstep:
-            argv.append("--lockstep")
-        p = SitlProcess(argv)
-        made.append(p)
-        return p
-
-    yield sitl
-    for p in made:
-        p.stop()
+def procs(sitl_procs: Callable[..., SitlProcess]) -> Callable[..., SitlProcess]:
+    """``procs(router_port, *extra, lockstep=True)``: the SITL's PX4 Zenoh role, stopped by PID at teardown."""
+    return lambda port, *extra, lockstep=True: sitl_procs(zenoh_autopilot(port, *extra, lockstep=lockstep))
 
 
 def _bridge(port: int, output: str, scenario: str = "hover", lockstep: bool = True, **kw: Any) -> Bridge:

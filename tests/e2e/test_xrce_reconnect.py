@@ -9,20 +9,21 @@
 
 Protocol tests: the SITL reports its true state (``--estimator ideal``; with PX4's estimator errors the resumed
 hover ends about 0.2 m off). Every process is started here on free UDP ports and stopped by its PID. Each
-session's time sync ends after ``SYNC_SAMPLES`` good samples (PX4 takes 500, about 6 s, which would add to the
-blackout).
+session's time sync ends after 25 good samples (tests.harness.sitl_roles; PX4 takes 500, about 6 s, which would add
+to the blackout).
 """
 
 from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from typing import Any
 
 import pytest
 
 from tests.harness.paths import ROOT
+from tests.harness.sitl_roles import RATE, xrce_autopilot
 from tiltlink.bridge import Bridge, BridgeOptions
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller
@@ -36,26 +37,14 @@ pytestmark = pytest.mark.e2e
 
 
 SIH = ROOT / "configs" / "sih_quadx.toml"
-RATE = 250.0
-SYNC_SAMPLES = 25  # good time-sync samples before the topics (PX4: 500)
 BLACKOUT = 7.5  # [s] longer than PX4's four unanswered in-session pings (about 6 s)
 
 
 @pytest.fixture
-def px4() -> Iterator[Callable[..., SitlProcess]]:
-    made: list[SitlProcess] = []
-
-    def start(port: int, *extra: str) -> SitlProcess:
-        argv = ["autopilot", "--link", "xrce", "--config", str(SIH), "--agent", f"127.0.0.1:{port}",
-                "--rate", f"{RATE:g}", "--xrce-sync-samples", str(SYNC_SAMPLES), "--estimator", "ideal",
-                *extra]  # fmt: skip
-        p = SitlProcess(argv)
-        made.append(p)
-        return p
-
-    yield start
-    for p in made:
-        p.stop()
+def px4(sitl_procs: Callable[..., SitlProcess]) -> Callable[..., SitlProcess]:
+    """``px4(agent_port, *extra)``: the SITL's PX4 uXRCE-DDS client reporting its true state, in real time unless
+    ``extra`` says ``--lockstep``; stopped by PID at teardown."""
+    return lambda port, *extra: sitl_procs(xrce_autopilot(port, "--estimator", "ideal", *extra, lockstep=False))
 
 
 def _bridge(port: int, output: str, hover: float, said: list[str], lockstep: bool = False, **kw: Any) -> Bridge:
