@@ -32,9 +32,13 @@ def _initial(n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate([q, special]), np.concatenate([w, np.zeros((4, 3))])
 
 
-@pytest.mark.parametrize("plant", list(PLANTS))
+@pytest.mark.parametrize("plant", ["ideal", "lag_arm_kappa"])
 @pytest.mark.parametrize("case", list(sweep.CASES))
 def test_kernel_equals_the_numpy_path_bit_for_bit(case: str, plant: str) -> None:
+    """Every law and saturation choice on two plants: ideal (unit scales, no rotor lag: lag factors 0) and
+    lag_arm_kappa (every plant column off its ideal value). The "inertia" plant (scaled inertia only) is a plant row
+    between the two through the same code, so it is not run here (it is in test_plant_matches_the_sitl_rigid_body);
+    each case costs about 3 s, in the NumPy path."""
     q0, w0 = _initial(17)  # 21 runs: an odd count exercises the kernel's unpaired last vehicle
     law, sat = sweep.CASES[case]
     ref = sweep.simulate_numpy(law, sat, q0, w0, CFG, 2.5, plant=PLANTS[plant])
