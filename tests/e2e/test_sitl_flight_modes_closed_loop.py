@@ -34,7 +34,7 @@ def test_takeoff_disarmed_accepted_then_climbs_at_takeoff_speed_to_loiter() -> N
             break
     assert veh.core.commander.mode == pm.AUTO_LOITER and 3 in states  # taking off, then Hold
     assert -min(vz) <= 1.5 + 0.1  # MPC_TKO_SPEED
-    veh.fly(6.0)
+    veh.fly(4.0)  # in process, so the same flight every run: within 7 cm and 7 cm/s 2.6 s after Hold
     assert -veh.p[2] == pytest.approx(2.5, abs=0.1) and np.linalg.norm(veh.v) < 0.1  # MIS_TAKEOFF_ALT held
     assert veh.core.landed_state() == 2
     assert any("default takeoff altitude: 2.5" in t for t in veh.texts())
@@ -46,7 +46,7 @@ def test_takeoff_altitude_from_param7_amsl_and_never_down() -> None:
     home = veh.core.params.sim.home_alt_m
     veh.command(400, 1)
     assert veh.command(22, NAN, NAN, NAN, NAN, NAN, NAN, home + 4.0) == pm.ACCEPTED
-    veh.fly(10.0)
+    veh.fly(8.0)  # within 10 cm and in Hold from 6.3 s on (in process: the same flight every run)
     assert -veh.p[2] == pytest.approx(4.0, abs=0.15) and veh.core.commander.mode == pm.AUTO_LOITER
     assert veh.command(22, NAN, NAN, NAN, NAN, NAN, NAN, home + 1.0) == pm.ACCEPTED
     veh.fly(3.0)
