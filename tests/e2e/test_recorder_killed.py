@@ -58,6 +58,9 @@ def _stop(proc: subprocess.Popen[str]) -> None:
 #: may be loaded: lockstep then runs slower than real time, but it runs)
 STALL_S = 15.0
 
+#: control cycles on disk before the real bridge is killed: 2.5 s of flight at 250 Hz
+KILL_AFTER = 625
+
 
 def _wait_while_writing(proc: subprocess.Popen[str], path: Path) -> int | None:
     """``proc``'s exit code once it exits, waiting as long as it keeps writing ``path``; None when it wrote
@@ -137,14 +140,29 @@ def test_sigterm_and_ctrl_c_finish_the_file(tmp_path: Path, sig: signal.Signals)
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
 def test_killed_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_path: Path, sig: signal.Signals) -> None:
     """End to end: `tiltlink run` against the built-in SITL, killed mid-flight (SIGKILL: the log is read up to
-    its last chunk; SIGTERM: the Recorder turns it into SystemExit and the file is finished)."""
+    its last chunk; SIGTERM: the Recorder turns it into SystemExit and the file is finished). At 250 Hz, killed
+    once 2.5 s of flight are on disk: the recorder's kill paths do not depend on the rate, and a 1 kHz flight
+    costs 2.6 times the wall time per simulated second (lockstep)."""
     import re
     import threading
 
     env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     config = str(ROOT / "configs" / "hummingbird.toml")
     sim = subprocess.Popen(
-        [sys.executable, "-m", "sitl", "sim", "--config", config, "--port", "0", "--rate", "1000", "--max-wall", "600"],
+        [
+            sys.executable,
+            "-m",
+            "sitl",
+            "sim",
+            "--config",
+            config,
+            "--port",
+            "0",
+            "--rate",
+            "250",
+            "--max-wall",
+            "600",
+        ],
         cwd=ROOT,
         env=env,
         stdin=subprocess.DEVNULL,
@@ -178,6 +196,8 @@ def test_killed_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_path: Path
                 "run",
                 "--output",
                 "motors",
+                "--rate",
+                "250",
                 "--connect",
                 f"tcp:127.0.0.1:{port[0]}",
                 "--config",
@@ -204,11 +224,11 @@ def test_killed_real_bridge_leaves_a_log_that_reviews_and_replays(tmp_path: Path
             time.sleep(0.2)
             if path.exists() and path.stat().st_size > 8:
                 n = read_log(path).counts().get("/tiltlink/control", 0)
-                if n >= 2500:
+                if n >= KILL_AFTER:
                     break
                 if n > last_n:
                     last_n, last_progress = n, time.monotonic()
-        if n < 2500:
+        if n < KILL_AFTER:
             errors.flush()
             tail = (tmp_path / "bridge.err").read_text()[-800:]
             pytest.fail(f"bridge recorded only {n} control cycles (rc={bridge.poll()}):\n{tail}")
