@@ -55,8 +55,9 @@ def test_same_seed_same_errors_other_seed_other_errors() -> None:
 
 def test_velocity_and_tilt_bias_have_px4s_size_over_many_flights() -> None:
     """Across seeds (flights), the velocity bias has its standard deviation per axis and the tilt is about 1 deg."""
-    dv = np.array([Estimator(PX4_SIH, s).errors.dv for s in range(400)])
-    tilt = np.array([Estimator(PX4_SIH, s).errors.dth for s in range(400)])
+    errors = [Estimator(PX4_SIH, s).errors for s in range(400)]  # one estimator per seed (about 30 ms each)
+    dv = np.array([e.dv for e in errors])
+    tilt = np.array([e.dth for e in errors])
     assert np.std(dv[:, 0]) == pytest.approx(0.20, rel=0.15)
     assert np.std(dv[:, 2]) == pytest.approx(0.05, rel=0.15)
     tilt_deg = np.degrees(np.hypot(tilt[:, 0], tilt[:, 1]))
