@@ -122,10 +122,18 @@ def _fly_then(px4: FakePx4, bridge: Bridge, action: Any, after: float = 0.3) -> 
 
 
 def _held_then_stopped(px4: FakePx4, t_fault: float, err: BridgeError, grace: float) -> None:
-    after = [(t, m) for t, m in px4.setpoints() if t > t_fault + 0.03]
-    values = {(m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate, m.thrust) for _, m in after}
-    assert len(values) == 1, "during the grace period the last safe command is held unchanged"
-    assert all(math.isfinite(v) for v in next(iter(values)))
+    """In rates output the hold is a level attitude (SET_ATTITUDE_TARGET type_mask 7: attitude and thrust, body
+    rates ignored), the same every cycle of the grace, and nothing else follows it."""
+    after = [(t, m) for t, m in px4.setpoints() if t > t_fault]
+    first = next((i for i, (_, m) in enumerate(after) if m.type_mask == 7), None)
+    assert first is not None, "a hold was sent"
+    held = after[first:]
+    assert all(m.type_mask == 7 for _, m in held), "no new control after the hold began"
+    values = {(*m.q, m.thrust) for _, m in held}
+    assert len(values) == 1, "during the grace period the hold is the same set point"
+    qw, qx, qy, qz, thrust = next(iter(values))
+    assert all(math.isfinite(v) for v in (qw, qx, qy, qz, thrust)) and 0.0 < thrust <= 1.0
+    assert abs(qx) < 1e-6 and abs(qy) < 1e-6 and abs(qw * qw + qz * qz - 1.0) < 1e-6  # level, at some heading
     assert after[-1][0] - t_fault < grace + 0.25  # then the stream stops
     assert err.code == EXIT_TELEMETRY and "stopped streaming" in str(err) and "failsafe" in str(err)
 

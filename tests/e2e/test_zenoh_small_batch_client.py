@@ -116,7 +116,9 @@ def test_the_links_own_bursts_are_paced_and_each_paced_one_arrives(sitl: list[Si
                 link.send_setpoint((0.0, 0.0, 0.0, 0.0), 0, True)
                 calls += 1
             link.poll(0.001)
-        link.poll(0.01)  # the last held one goes out
+        done = time.monotonic() + 1.0
+        while link.pacer.due_at() is not None and time.monotonic() < done:
+            link.poll(0.01)  # the last held one goes out when due (a sample arriving first ends a poll sooner)
         time.sleep(0.5)
         p.stop()
     finally:
