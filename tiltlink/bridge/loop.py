@@ -6,9 +6,9 @@ vehicle watch:
   step, the peer's clock advancing one step per set point. For a simulator one cycle per simulator step (the
   link's ``t_clock``, PX4's HIL_SENSOR tick), never two. Staleness is judged on the peer's clock.
 - real time (``rates``/``torque-thrust`` by default, as against a real PX4): ``TimerTicks`` at ``rate`` using the
-  newest telemetry; staleness is judged on the wall clock. The loop sleeps until the next deadline, the link
-  taking telemetry in meanwhile; a late cycle is one cycle, the deadlines it missed are skipped and counted
-  (``stats.skipped_deadlines``), never made up by set points sent back to back.
+  newest telemetry; staleness is judged on the wall clock by each sample's arrival time. The loop sleeps until
+  the next deadline and the link then takes what arrived, each sample with its arrival time (``take_until``); a
+  late cycle is one cycle, the deadlines it missed are skipped and counted (``stats.skipped_deadlines``).
 
 Safety (``SafetyGate``): a cycle whose telemetry is stale, not finite or not unit, or whose controller output is
 not finite, sends no new control: the last safe command is held for ``grace`` seconds, then the stream stops
@@ -363,21 +363,16 @@ class ControlLoop:
 
     # -- real time: one cycle per timer deadline -----------------------------------------------------------
     def _run_timed(self, done: Callable[[], bool], deadline: float | None) -> bool:
-        """``run_until`` in real time: sleep until the next control deadline, taking telemetry in as it arrives
-        (the link's poll and nothing else: every sample is decoded, checked and kept by the link on arrival);
-        at the deadline one ``pump``: the cycle on the newest telemetry, then the vehicle watch and the log's
-        frames. Nothing runs between deadlines but the link, so the bridge's CPU between cycles is the link's
-        per-message work alone."""
-        link, ticks, pump = self.link, self.ticks, self.pump
-        poll, clock = link.poll, time.monotonic
+        """``run_until`` in real time: the link sleeps until the next control deadline and then takes everything
+        that arrived meanwhile, in arrival order, each sample decoded, checked and stamped with the time it
+        arrived (``VehicleLink.take_until``: one wake-up per cycle instead of one per datagram); at the deadline
+        one ``pump``: the cycle on the newest telemetry, then the vehicle watch and the log's frames."""
+        ticks, pump, take, clock = self.ticks, self.pump, self.link.take_until, time.monotonic
         while not done():
             now = clock()
             if deadline is not None and now >= deadline:
                 return False
-            end = ticks.next_tick if deadline is None else min(ticks.next_tick, deadline)
-            while now < end:
-                poll(end - now)
-                now = clock()
+            take(ticks.next_tick if deadline is None else min(ticks.next_tick, deadline))
             pump(0)
         return True
 

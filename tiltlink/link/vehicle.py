@@ -55,6 +55,12 @@ class VehicleConnection(Protocol):
         the number of accepted messages."""
         ...
 
+    def take_until(self, end: float) -> int:
+        """Real time, between control deadlines: sleep until ``end`` [s], then take what arrived meanwhile, every
+        sample in arrival order and judged by the time it arrived (a link that cannot tell that time takes each
+        sample as it arrives instead); returns the number of accepted messages."""
+        ...
+
     def request_telemetry(self, rate_hz: float, tick: Tick) -> list[str]:
         """Ask for attitude and position telemetry at ``rate_hz``; returns warnings (refused, unanswered)."""
         ...

@@ -17,6 +17,7 @@ import pytest
 from tests.harness.paths import CONFIGS
 from tiltlink.bridge import EXIT_HANDSHAKE, EXIT_PEER_LOST, EXIT_TELEMETRY, Bridge, BridgeError, BridgeOptions, Stage
 from tiltlink.control.config import load_config
+from tiltlink.link.arrival import poll_until
 from tiltlink.control.controller import Controller, ControlOutput, PositionIntegral, VehicleState
 from tiltlink.control.mission import Mission
 from tiltlink.control.reference import Reference
@@ -66,6 +67,9 @@ class FakeLink:
     def request_telemetry(self, rate_hz: float, tick: Tick) -> list[str]:
         self.events.append(f"telemetry {rate_hz:g}")
         return []
+
+    def take_until(self, end: float) -> int:
+        return poll_until(self.poll, end)
 
     def poll(self, timeout: float) -> int:
         n = 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 
 from tiltlink.link.zenoh.inbox import SampleInbox
 
@@ -11,8 +12,8 @@ def test_take_returns_everything_queued_in_order() -> None:
     inbox = SampleInbox(0, ())
     assert inbox.take(0.0) == []
     for k in range(5):
-        inbox.feed("/fmu/out/vehicle_odometry", bytes([k]), b"")
-    assert [p for _, p, _ in inbox.take(0.0)] == [bytes([k]) for k in range(5)]
+        inbox.feed("/fmu/out/vehicle_odometry", bytes([k]), b"", arrival=10.0 + k)
+    assert [(p, t) for _, p, _, t in inbox.take(0.0)] == [(bytes([k]), 10.0 + k) for k in range(5)]
     assert inbox.take(0.0) == []
 
 
@@ -27,7 +28,7 @@ def test_take_waits_for_a_sample_from_another_thread() -> None:
                 got += inbox.take(10.0)
     finally:
         t.cancel()
-    assert [p for _, p, _ in got] == [b"x0", b"x1", b"x2"]
+    assert [p for _, p, _, _ in got] == [b"x0", b"x1", b"x2"]
 
 
 def test_the_handler_queues_only_the_topics_it_knows_by_key() -> None:
@@ -48,4 +49,9 @@ def test_the_handler_queues_only_the_topics_it_knows_by_key() -> None:
     on_sample = inbox.sample_handler()
     on_sample(_Sample(head + "/extra"))  # type: ignore[arg-type]
     on_sample(_Sample("3/fmu/out/vehicle_status/Other"))  # type: ignore[arg-type]
-    assert inbox.take(0.0) == [("/fmu/out/vehicle_odometry", b"p", b"")]
+    before = time.monotonic()
+    on_sample(_Sample(head + "/extra"))  # type: ignore[arg-type]
+    after = time.monotonic()
+    (first, second) = inbox.take(0.0)
+    assert first[:3] == second[:3] == ("/fmu/out/vehicle_odometry", b"p", b"")
+    assert first[3] <= before <= second[3] <= after  # stamped with its arrival on Zenoh's thread, as queued

@@ -122,6 +122,30 @@ class Connection:
                 decoded(m, now)
         return msgs
 
+    def drain(self) -> list[Any]:
+        """UDP: the messages of every datagram pending now (``transport.Link.drain``), each routed once and its
+        telemetry taken with the time it arrived, in arrival order."""
+        arrivals: list[float] = []
+        msgs = self.transport.drain(arrivals)
+        if not msgs:
+            return msgs
+        routes = self._routes
+        tel = self.telemetry
+        if tel is None:
+            raw = decoded = None
+        else:
+            raw, decoded = tel.update_raw, tel.update_message
+        for m, t in zip(msgs, arrivals):
+            if type(m) is RawMessage:
+                if raw is not None:
+                    raw(m.msg_id, m.values, t)
+            else:
+                if (route := routes.get(m.get_msgId())) is not None:
+                    route(m)
+                if decoded is not None:
+                    decoded(m, t)
+        return msgs
+
     def _on_heartbeat(self, m: Any) -> None:
         if m.get_srcComponent() == self.transport.heartbeat_component:
             self.heartbeat = m

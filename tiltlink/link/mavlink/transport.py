@@ -13,7 +13,9 @@ are counted in ``ignored`` and dropped. Over UDP the link locks onto the address
 from then on, frames claiming the target system from any other address are a system id conflict (counted in
 ``conflicts``, dropped, never the peer), set points go only to the locked address, and every valid frame from it
 is proof of life. A datagram is parsed on its own (a partial frame is not carried into the next one; only TCP
-carries bytes over), and one poll reads at most ``MAX_READS`` datagrams so a flood cannot starve the loop.
+carries bytes over), and one poll reads at most ``MAX_READS`` datagrams so a flood cannot starve the loop. A UDP
+socket carries the kernel's receive time of each datagram (``tiltlink.link.arrival``): ``drain`` reads what
+arrived while the bridge slept and stamps each message with when it arrived, not when it was read.
 With a ``Signing`` (``--signing-key``) every frame is checked before all of this (unsigned, MAVLink 1, forged
 or replayed frames are counted in ``signing.rejected`` and dropped) and every frame sent is signed; without one,
 signed frames are accepted unchecked, as PX4 without a key does.
@@ -27,6 +29,7 @@ import socket
 import time
 from typing import Any
 
+from tiltlink.link.arrival import ANC_SPACE, RxStamps, enable_rx_stamps
 from tiltlink.link.errors import BadAddress, LinkError, PeerLost
 from tiltlink.link.mavlink.endpoint import Endpoint, parse_url
 from tiltlink.link.rates import RateMeter
@@ -39,6 +42,8 @@ from tiltlink.wire.signing import IFLAG_SIGNED, Signing, wall_timestamp
 HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 #: datagrams / stream reads handled per poll at most; the rest waits in the socket buffer for the next poll
 MAX_READS = 64
+#: datagrams one ``drain`` reads at most (a period's worth at the lowest rates; the rest waits for the next drain)
+MAX_DRAIN = 1024
 
 #: HEARTBEAT.type values of components that are not the vehicle (their heartbeats are not tracked)
 _NOT_A_VEHICLE = frozenset(
@@ -111,6 +116,7 @@ class Link:
         self.sent = 0
         self._stream = self.endpoint.kind in ("tcp", "tcpin", "serial")  # a byte stream, not datagrams
         self._udp = not self._stream
+        self.rx_stamped = False  # UDP with the kernel's receive stamps (``drain``): set by ``open``
 
     # -- connection --------------------------------------------------------------------------------------
     @property
@@ -181,6 +187,8 @@ class Link:
             raise LinkError(f"cannot open {ep.url}: {exc.strerror or exc}") from None
         assert self.sock is not None
         self.sock.setblocking(False)
+        if self._udp:
+            self.rx_stamped = enable_rx_stamps(self.sock)
 
     def close(self) -> None:
         for s in (self.sock, self._listen):
@@ -259,14 +267,39 @@ class Link:
             reads += 1
         return out
 
-    def _parse(self, data: bytes, out: list[Any], addr: tuple[str, int] | None = None) -> None:
+    def drain(self, arrivals: list[float]) -> list[Any]:
+        """UDP: the accepted messages of every datagram pending now (at most ``MAX_DRAIN``), without waiting; each
+        message's arrival [s, monotonic] is appended to ``arrivals`` (the kernel's receive stamp when
+        ``rx_stamped``, else the drain's start)."""
+        sock = self.sock
+        assert sock is not None and self._udp
+        stamps = RxStamps()
+        recvmsg, parse, arrival = sock.recvmsg, self._parse, stamps.arrival
+        out: list[Any] = []
+        for _ in range(MAX_DRAIN):
+            try:
+                data, anc, _flags, addr = recvmsg(65535, ANC_SPACE)
+            except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+                break  # drained, or an ICMP "port unreachable" for an earlier send (``_read``)
+            except ConnectionResetError:
+                raise PeerLost(f"{self.url}: the peer reset the connection") from None
+            n = len(out)
+            t = arrival(anc)
+            parse(data, out, addr, t)
+            if len(out) > n:
+                arrivals.extend([t] * (len(out) - n))
+        return out
+
+    def _parse(self, data: bytes, out: list[Any], addr: tuple[str, int] | None = None, now: float = 0.0) -> None:
+        """The accepted messages of ``data`` appended to ``out``; ``now``: its arrival [s, monotonic] (0: now)."""
         frames = self.frames.feed(data, keep_tail=self._stream)
         if not frames:
             return
         signing = self.signing
         if signing is not None:  # before anything else: a rejected frame is neither the peer nor a conflict
             frames = [f for f in frames if signing.check(f[0], f[2], f[3]) is None]
-        now = time.monotonic()
+        if not now:
+            now = time.monotonic()
         locked = self.locked
         ts, tc = self.target_system, self.target_component
         raw_ids, skip_ids, decode_ids, tap = self.raw_ids, self.skip_ids, self.decode_ids, self.tap

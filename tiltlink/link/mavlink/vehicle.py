@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from tiltlink.control.geometry import Geometry
+from tiltlink.link.arrival import poll_until, sleep_and_drain
 from tiltlink.link.errors import PeerLost
 from tiltlink.link.handshake_driver import OffboardStepsOverChannel
 from tiltlink.link.mavlink import streams
@@ -191,6 +192,14 @@ class MavlinkLink(OffboardStepsOverChannel):
         if type(sock) is SerialPort and sock.fd is None:
             sock.revive()  # a serial port that went away: open it again when it is back (--reconnect)
         return len(self.conn.poll(timeout))  # the connection routes them, telemetry included
+
+    def take_until(self, end: float) -> int:
+        """UDP: sleep to ``end``, then drain, each message with the kernel's receive time. A byte stream (TCP,
+        serial) has no time per message: it is read as it arrives, so the read time is its arrival time."""
+        if not self.transport.rx_stamped:
+            return poll_until(self.poll, end)
+        drain = self.conn.drain
+        return sleep_and_drain(lambda: len(drain()), end)
 
     def check_alive(self, now: float, timeout: float) -> None:
         conn = self.transport

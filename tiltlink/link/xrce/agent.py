@@ -15,6 +15,7 @@ import time
 from collections.abc import Hashable, Iterable, Sequence
 from typing import Any
 
+from tiltlink.link.arrival import ANC_SPACE, RxStamps, enable_rx_stamps
 from tiltlink.link.xrce import endpoint
 from tiltlink.link.xrce.events import ClientConnected, ClientDisconnected, EntityCreated, ReaderReady, SampleReceived
 from tiltlink.link.xrce.session import AgentSession
@@ -49,10 +50,12 @@ class Agent:
         self.last_entity = 0.0  # [s] monotonic: the last CREATE or READ_DATA of PX4's session
         self.participant: str | None = None  # the name PX4 gave its participant (``/px4_micro_xrce_dds``)
         self.texts: list[tuple[str, str]] = []
+        self.rx_stamped = False  # UDP with the kernel's receive time of each datagram (``drain``): set by ``bind``
 
     def bind(self) -> None:
         if self.sock is None:
             self.sock = endpoint.bind(self.url)
+            self.rx_stamped = type(self.sock) is socket.socket and enable_rx_stamps(self.sock)
 
     def close(self) -> None:
         if self.sock is not None:
@@ -92,17 +95,48 @@ class Agent:
                 self.send(due, session.address)
         return samples
 
-    def handle(self, data: bytes, addr: Hashable) -> list[tuple[str, Layout, bytes]]:
-        """One datagram from ``addr``: answered (``send``), its samples of ``needed`` topics returned."""
+    def drain(self, arrivals: list[float]) -> list[tuple[str, Layout, bytes]]:
+        """UDP, without waiting: every datagram pending (at most ``_DRAIN``) answered as ``receive`` does, each
+        sample's arrival [s, monotonic] appended to ``arrivals`` (the kernel's stamp, ``tiltlink.link.arrival``)."""
+        sock = self.sock
+        if sock is None:
+            return []
+        stamps = RxStamps()
+        recvmsg, handle, arrival = sock.recvmsg, self.handle, stamps.arrival
+        samples: list[tuple[str, Layout, bytes]] = []
+        for _ in range(_DRAIN):
+            try:
+                data, anc, _flags, addr = recvmsg(65535, ANC_SPACE)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:  # ICMP port unreachable from an earlier send
+                continue
+            t = arrival(anc)
+            got = handle(data, addr, t)
+            if got:
+                samples += got
+                arrivals.extend([t] * len(got))
+        session = self.session
+        if session.connected:
+            due = session.tick(time.monotonic_ns())
+            if due:
+                self.send(due, session.address)
+        return samples
+
+    def handle(self, data: bytes, addr: Hashable, arrival: float = 0.0) -> list[tuple[str, Layout, bytes]]:
+        """One datagram from ``addr`` (arrived at ``arrival`` [s, monotonic]; 0: now): answered (``send``), its
+        samples of ``needed`` topics returned."""
         session = self.session
         self.datagrams_in += 1
         ignored = session.ignored
-        out = session.receive(data, addr, time.monotonic_ns())
+        if not arrival:
+            arrival = time.monotonic()
+        out = session.receive(data, addr, int(arrival * 1e9))
         self.send(out.replies, addr)
         if session.ignored != ignored:
             self.ignored += session.ignored - ignored
         elif session.connected and addr == session.address:
-            self.last_alive = time.monotonic()
+            self.last_alive = arrival
         samples: list[tuple[str, Layout, bytes]] = []
         for event in out.events:
             if isinstance(event, SampleReceived):

@@ -13,6 +13,7 @@ from __future__ import annotations
 import errno
 import socket
 
+from tiltlink.link.arrival import RCVBUF_BYTES
 from tiltlink.link.errors import BadAddress, LinkError
 from tiltlink.link.serial_port import FramedSerialPort, SerialEndpoint, parse_serial
 
@@ -68,7 +69,7 @@ def bind(url: str) -> socket.socket:
             ) from None
         raise LinkError(f"cannot bind {url}: {exc.strerror or exc}") from None
     s.setblocking(False)
-    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
     return s
 
 

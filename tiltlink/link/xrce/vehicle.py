@@ -26,6 +26,7 @@ from collections.abc import Hashable, Sequence
 from typing import Any
 
 from tiltlink.control.geometry import Geometry
+from tiltlink.link.arrival import poll_until, sleep_and_drain
 from tiltlink.link.encoder import SetpointEncoder
 from tiltlink.link.errors import HeartbeatTimeout, LinkError, PeerLost
 from tiltlink.link.handshake_driver import OffboardStepsOverChannel
@@ -165,11 +166,27 @@ class XrceLink(OffboardStepsOverChannel, TapRecording, UorbVehicleStatus):
     def poll(self, timeout: float) -> int:
         return self.take_samples(self.agent.receive(timeout))
 
-    def take_samples(self, samples: Sequence[tuple[str, Layout, bytes]]) -> int:
-        """Decode PX4's samples (``Agent.receive`` / ``Agent.handle``) into the telemetry; returns those accepted."""
+    def take_until(self, end: float) -> int:
+        """UDP: sleep to ``end``, then drain, each sample with the kernel's receive time of its datagram; serial
+        (no time per datagram): each read as it arrives."""
+        agent = self.agent
+        if not agent.rx_stamped:
+            return poll_until(self.poll, end)
+
+        def drain() -> int:
+            arrivals: list[float] = []
+            return self.take_samples(agent.drain(arrivals), arrivals)
+
+        return sleep_and_drain(drain, end)
+
+    def take_samples(self, samples: Sequence[tuple[str, Layout, bytes]], arrivals: Sequence[float] = ()) -> int:
+        """Decode PX4's samples (``Agent.receive`` / ``Agent.handle``) into the telemetry, each arrived at
+        ``arrivals[i]`` (none: now); returns those accepted."""
         now = time.monotonic()
         tel, tap, n = self.telemetry, self.tap, 0
-        for topic, layout, body in samples:
+        for i, (topic, layout, body) in enumerate(samples):
+            if arrivals:
+                now = arrivals[i]
             try:
                 ours = tel.take(topic, layout, body, now, self.target_system)
             except CdrError:

@@ -1,7 +1,8 @@
 """``SampleInbox``: the handoff of PX4's Zenoh samples and liveliness tokens from Zenoh's threads to the bridge's.
 
 Zenoh runs each subscriber's callback on a thread of its own; the callback here only queues ``(topic, payload,
-attachment)``, and the bridge's thread takes what is queued (``take``) and decodes it. The queue is a
+attachment, arrival)`` (arrival: ``time.monotonic()`` on Zenoh's thread as the sample is queued, so a sample the
+bridge takes after sleeping to its deadline keeps the time it arrived: staleness is judged by it), and the bridge's thread takes what is queued (``take``) and decodes it. The queue is a
 ``queue.SimpleQueue``: its ``put`` and its blocking ``get`` run in C, where a deque with a ``threading.Event``
 (a Python-level condition and lock per wait and per set) cost the bridge's thread several Python calls per
 sample. All topics come through one subscriber, so they are queued in the order PX4 published them (with one
@@ -11,14 +12,15 @@ subscriber per topic, samples of different topics were queued in an order of the
 from __future__ import annotations
 
 import queue
+import time
 from collections.abc import Callable, Iterable
 
 import zenoh
 
 from tiltlink.wire.zenoh_names import Endpoint, parse_token, ros_type
 
-#: one queued sample: (ROS topic, CDR payload, attachment)
-Sample = tuple[str, bytes, bytes]
+#: one queued sample: (ROS topic, CDR payload, attachment, arrival [s, time.monotonic])
+Sample = tuple[str, bytes, bytes, float]
 
 
 class SampleInbox:
@@ -43,20 +45,21 @@ class SampleInbox:
     def sample_handler(self) -> Callable[[zenoh.Sample], None]:
         """The one callback of every PX4 topic: the topic by the key's head (any other key, e.g. a topic under
         another message type, is dropped), queued with its payload and attachment."""
-        put, by_head = self._queue.put, self._by_head
+        put, by_head, clock = self._queue.put, self._by_head, time.monotonic
 
         def on_sample(sample: zenoh.Sample) -> None:
             topic = by_head.get("/".join(str(sample.key_expr).split("/", 5)[:5]))
             if topic is None:
                 return
             att = sample.attachment
-            put((topic, sample.payload.to_bytes(), att.to_bytes() if att is not None else b""))
+            put((topic, sample.payload.to_bytes(), att.to_bytes() if att is not None else b"", clock()))
 
         return on_sample
 
-    def feed(self, topic: str, payload: bytes, attachment: bytes = b"") -> None:
-        """Queue one sample as if it had arrived on ``topic`` (what the subscriber does; for tests and tools)."""
-        self._queue.put((topic, payload, attachment))
+    def feed(self, topic: str, payload: bytes, attachment: bytes = b"", arrival: float | None = None) -> None:
+        """Queue one sample as if it had arrived on ``topic`` at ``arrival`` (default now; what the subscriber does,
+        for tests and tools)."""
+        self._queue.put((topic, payload, attachment, time.monotonic() if arrival is None else arrival))
 
     def take(self, timeout: float) -> list[Sample]:
         """Everything queued, in order, after waiting up to ``timeout`` [s] for the first sample (none: [])."""

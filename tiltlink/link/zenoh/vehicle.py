@@ -5,13 +5,12 @@ Set points go as PX4's uORB set-point topics with ``offboard_control_mode`` sayi
 ``actuator_motors``, for PX4's land detector). Mode and arming go as
 ``vehicle_command`` (176, 400) answered on ``vehicle_command_ack``.
 
-Samples arrive on Zenoh's threads and are queued (``tiltlink.link.zenoh.inbox.SampleInbox``); ``poll`` decodes
-them on the bridge's thread. The topics it reads come through one subscriber (``<domain>/fmu/out/vehicle_$*/**``,
-the topic looked up by key), so that they are queued in PX4's order (with one subscriber per topic about one in
-ten odometry/attitude pairs swapped, and a lockstep cycle could run on a step's attitude with the previous step's
-position, or twice for one step). The vehicle is the PX4 whose ``vehicle_status.system_id`` is ``target_system``:
-its samples' publisher GID (the attachment's last 16 bytes) is locked at ``open``; samples from any other GID
-are counted in ``ignored`` and dropped.
+Samples arrive on Zenoh's threads and are queued with their arrival time (``tiltlink.link.zenoh.inbox``);
+``poll`` decodes them on the bridge's thread. They come through one subscriber (``<domain>/fmu/out/vehicle_$*/**``)
+so that they are queued in PX4's order (one per topic swapped about one in ten odometry/attitude pairs: a
+lockstep cycle on a step's attitude with the previous position, or two for one step). The vehicle is the PX4
+whose ``vehicle_status.system_id`` is ``target_system``: its samples' publisher GID (the attachment's last 16
+bytes) is locked at ``open``; samples from any other GID are counted in ``ignored`` and dropped.
 
 The state comes from whichever of PX4's pose topics send (``tiltlink.link.uorb_sources``; PX4 main may declare
 vehicle_odometry and never send it): ``open`` waits up to ``SOURCE_WAIT_S`` for each, says the sources, and
@@ -30,6 +29,7 @@ import zenoh
 
 from tiltlink.control.geometry import Geometry
 from tiltlink.link.encoder import SetpointEncoder
+from tiltlink.link.arrival import sleep_and_drain
 from tiltlink.link.errors import HeartbeatTimeout, LinkError, PeerLost
 from tiltlink.link.handshake_driver import OffboardStepsOverChannel
 from tiltlink.link.offboard_stall import OffboardStallWatch
@@ -51,7 +51,7 @@ from tiltlink.link.uorb_sources import (
 from tiltlink.link.uorb_telemetry import NAV_STATE_NAMES, UorbTelemetry, UorbVehicleStatus
 from tiltlink.link.vehicle import Commands, Tick
 from tiltlink.link.wire_tap import TapRecording, WireTap
-from tiltlink.link.zenoh.inbox import SampleInbox
+from tiltlink.link.zenoh.inbox import Sample, SampleInbox
 from tiltlink.link.zenoh.session import SETPOINT_QOS, open_session, parse_locator
 from tiltlink.px4.units import allocator_units
 from tiltlink.wire.cdr import CDR_LE_HEADER, CdrError, Layout
@@ -136,9 +136,8 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording, UorbVehicleStatus):
         self._token_sub: Any = None
         self.sent = 0  # samples put (also the attachment's sequence number)
         self._sent = 0
-        self._last_alive = 0.0
+        self._last_alive, self._failsafe_said = 0.0, False
         self._texts: list[tuple[str, str]] = []
-        self._failsafe_said = False
         self._codecs = {t.name: t.layout for t in _OUT_TOPICS}
         self._gid_out = bytes((0x74, 0x6C, SOURCE_SYSTEM)) + bytes(13)  # ours, in our attachments
         self.watch = SourceWatch((), False)  # the sources of the state (judged at open, or once samples tell)
@@ -149,8 +148,7 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording, UorbVehicleStatus):
         ``vehicle_status`` of ``target_system``; then lock onto that vehicle."""
         opened = open_session(self.locator, self.embed_router, self.config_file)
         self.session, self.router = opened.session, opened.router
-        s = self.session
-        inbox = self.inbox
+        s, inbox = self.session, self.inbox
         self._token_sub = s.liveliness().declare_subscriber(token_key(self.domain), inbox.on_token, history=True)
         self._subs.append(s.declare_subscriber(f"{self.domain}/{SUBSCRIPTION}", inbox.sample_handler()))
         deadline = time.monotonic() + timeout
@@ -225,8 +223,12 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording, UorbVehicleStatus):
 
     # -- receiving (Zenoh's threads queue: ``inbox``) ---------------------------------------------------------
     def feed(self, topic: str, payload: bytes, attachment: bytes = b"") -> None:
-        """Queue one sample as if it had arrived on ``topic`` (what the subscribers do; for tests and tools)."""
-        self.inbox.feed(topic, payload, attachment)
+        self.inbox.feed(topic, payload, attachment)  # as if it had arrived on ``topic`` (for tests and tools)
+
+    def take_until(self, end: float) -> int:
+        """Sleep to ``end``, then take what was queued (each sample with its arrival time); a held set point wakes
+        the sleep when due (``pacer``: it would be superseded by the next cycle's otherwise)."""
+        return sleep_and_drain(lambda: self.poll(0.0), end, self.pacer.due_at)
 
     def poll(self, timeout: float) -> int:
         held = self.pacer.due_at()
@@ -238,13 +240,12 @@ class ZenohLink(OffboardStepsOverChannel, TapRecording, UorbVehicleStatus):
             self._send_due()
         return n
 
-    def _take(self, items: list[tuple[str, bytes, bytes]]) -> int:
+    def _take(self, items: list[Sample]) -> int:
         """Decode the queued samples of the locked vehicle into the telemetry; returns how many were taken."""
         n = 0
-        now = time.monotonic()
         tel, tap, codecs, meter_add = self.telemetry, self.tap, self._codecs, self.meter.add
         header, target = CDR_LE_HEADER[:2], self.target_system
-        for topic, payload, att in items:
+        for topic, payload, att, now in items:  # now: when the sample was queued (its arrival)
             gid = att[17:33] if len(att) >= 33 else None
             if gid is not None:
                 if self.gid is None:
