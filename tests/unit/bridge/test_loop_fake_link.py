@@ -17,11 +17,11 @@ import pytest
 from tests.harness.paths import CONFIGS
 from tiltlink.bridge import EXIT_HANDSHAKE, EXIT_PEER_LOST, EXIT_TELEMETRY, Bridge, BridgeError, BridgeOptions, Stage
 from tiltlink.control.config import load_config
-from tiltlink.link.arrival import poll_until
 from tiltlink.control.controller import Controller, ControlOutput, PositionIntegral, VehicleState
 from tiltlink.control.mission import Mission
 from tiltlink.control.reference import Reference
 from tiltlink.control.scenarios import make_scenario
+from tiltlink.link.arrival import poll_until
 from tiltlink.link.errors import OffboardError, PeerLost
 from tiltlink.link.state import TelemetryState
 from tiltlink.link.vehicle import Commands, Tick, VehicleLink

@@ -127,23 +127,21 @@ class Connection:
         telemetry taken with the time it arrived, in arrival order."""
         arrivals: list[float] = []
         msgs = self.transport.drain(arrivals)
-        if not msgs:
+        tel = self.telemetry
+        if not msgs or tel is None:
+            for m in msgs:
+                if type(m) is not RawMessage and (route := self._routes.get(m.get_msgId())) is not None:
+                    route(m)
             return msgs
         routes = self._routes
-        tel = self.telemetry
-        if tel is None:
-            raw = decoded = None
-        else:
-            raw, decoded = tel.update_raw, tel.update_message
-        for m, t in zip(msgs, arrivals):
+        raw, decoded = tel.update_raw, tel.update_message
+        for m, t in zip(msgs, arrivals, strict=True):
             if type(m) is RawMessage:
-                if raw is not None:
-                    raw(m.msg_id, m.values, t)
+                raw(m.msg_id, m.values, t)
             else:
                 if (route := routes.get(m.get_msgId())) is not None:
                     route(m)
-                if decoded is not None:
-                    decoded(m, t)
+                decoded(m, t)
         return msgs
 
     def _on_heartbeat(self, m: Any) -> None:

@@ -1,12 +1,13 @@
 """``SampleInbox``: the handoff of PX4's Zenoh samples and liveliness tokens from Zenoh's threads to the bridge's.
 
 Zenoh runs each subscriber's callback on a thread of its own; the callback here only queues ``(topic, payload,
-attachment, arrival)`` (arrival: ``time.monotonic()`` on Zenoh's thread as the sample is queued, so a sample the
-bridge takes after sleeping to its deadline keeps the time it arrived: staleness is judged by it), and the bridge's thread takes what is queued (``take``) and decodes it. The queue is a
-``queue.SimpleQueue``: its ``put`` and its blocking ``get`` run in C, where a deque with a ``threading.Event``
-(a Python-level condition and lock per wait and per set) cost the bridge's thread several Python calls per
-sample. All topics come through one subscriber, so they are queued in the order PX4 published them (with one
-subscriber per topic, samples of different topics were queued in an order of their threads' making).
+attachment, arrival)``, arrival being ``time.monotonic()`` on Zenoh's thread as the sample is queued: a sample the
+bridge takes after sleeping to its deadline keeps the time it arrived, and staleness is judged by it. The
+bridge's thread takes what is queued (``take``) and decodes it. The queue is a ``queue.SimpleQueue``: its
+``put`` and its blocking ``get`` run in C, where a deque with a ``threading.Event`` (a Python-level condition
+and lock per wait and per set) cost the bridge's thread several Python calls per sample. All topics come
+through one subscriber, so they are queued in the order PX4 published them (with one subscriber per topic,
+samples of different topics were queued in an order of their threads' making).
 """
 
 from __future__ import annotations

@@ -28,8 +28,8 @@ from typing import Any
 import zenoh
 
 from tiltlink.control.geometry import Geometry
-from tiltlink.link.encoder import SetpointEncoder
 from tiltlink.link.arrival import sleep_and_drain
+from tiltlink.link.encoder import SetpointEncoder
 from tiltlink.link.errors import HeartbeatTimeout, LinkError, PeerLost
 from tiltlink.link.handshake_driver import OffboardStepsOverChannel
 from tiltlink.link.offboard_stall import OffboardStallWatch
