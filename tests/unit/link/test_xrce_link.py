@@ -276,3 +276,50 @@ def test_the_rates_hold_is_sent_as_zero_body_rates_with_its_thrust_over_the_uorb
     sp = UorbSetpoints("rates", MAIN, 0.0, stamp=False)
     hold = (0.0, 0.0, 0.0, 0.45, math.cos(0.3), 0.0, 0.0, -math.sin(0.3))
     assert sp.samples(hold, 123) == sp.samples((0.0, 0.0, 0.0, 0.45), 123)
+
+
+def test_a_drain_takes_every_datagram_in_order_with_its_kernel_arrival_time() -> None:
+    """The real-time drain over UDP: PX4's datagrams read after the sleep keep the time they arrived (the
+    kernel's receive stamp), not the time they were read (``GAP`` later)."""
+    import socket
+    import time
+
+    gap, margin = 0.03, 0.005
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    tx.bind(("127.0.0.1", 0))
+    px4 = tx.getsockname()
+
+    class UdpPair(Pair):
+        def exchange(self, datagrams: list[bytes], addr: tuple[str, int] = px4) -> None:
+            super().exchange(datagrams, px4)
+
+    pair = UdpPair()
+    agent = pair.link.agent
+    try:
+        pair.connect()
+        pair.publish("/fmu/out/vehicle_status", **_status())
+        agent.bind()
+        assert agent.rx_stamped and agent.sock is not None
+        layout = pair.client.plan.writer("/fmu/out/vehicle_odometry").layout  # type: ignore[union-attr]
+        sent: list[tuple[float, float]] = []
+        for k in range(4):
+            for d in pair.client.publish(
+                "/fmu/out/vehicle_odometry", {**layout.defaults(), **_odometry(6_000_000 + 10_000 * k)}, pair.t
+            ):
+                before = time.monotonic()
+                tx.sendto(d, agent.sock.getsockname())
+                sent.append((before, time.monotonic()))
+            time.sleep(gap)
+        arrivals: list[float] = []
+        samples = agent.drain(arrivals)
+        assert [s[0] for s in samples] == ["/fmu/out/vehicle_odometry"] * 4
+        assert len(sent) == 4
+        for (before, after), t in zip(sent, arrivals, strict=True):
+            assert before - margin <= t <= after + margin
+        tel = pair.link.telemetry
+        assert pair.link.take_samples(samples, arrivals) == 4
+        assert tel.t_att == pytest.approx(6.03, abs=1e-3)  # all taken, in order: the last one is the newest
+        assert tel.arr_att == arrivals[-1] and agent.last_alive == arrivals[-1]
+    finally:
+        tx.close()
+        agent.close()
