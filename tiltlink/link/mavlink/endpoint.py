@@ -4,6 +4,8 @@
 
 from __future__ import annotations
 
+import socket
+import time
 from dataclasses import dataclass
 
 from tiltlink.link.errors import LinkError
@@ -48,4 +50,24 @@ def parse_url(url: str) -> Endpoint | SerialEndpoint:
     return Endpoint(kind, host or "127.0.0.1", port)
 
 
-__all__ = ["Endpoint", "SerialEndpoint", "parse_url"]
+def connect_tcp(ep: Endpoint, timeout: float) -> socket.socket:
+    """A TCP connection to ``ep`` (TCP_NODELAY), retrying refused connections until ``timeout`` [s]."""
+    deadline = time.monotonic() + timeout
+    while True:
+        s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        try:
+            s.settimeout(max(0.05, deadline - time.monotonic()))
+            s.connect((ep.host, ep.port))
+            return s
+        except (ConnectionRefusedError, TimeoutError, OSError) as exc:
+            s.close()
+            if time.monotonic() >= deadline:
+                raise LinkError(
+                    f"cannot connect to {ep.url}: {exc.strerror or exc}. Is the simulator "
+                    "running and listening there? (start it first, or pass --connect URL)"
+                ) from None
+            time.sleep(0.05)
+
+
+__all__ = ["Endpoint", "SerialEndpoint", "connect_tcp", "parse_url"]

@@ -31,7 +31,7 @@ from typing import Any
 
 from tiltlink.link.arrival import ANC_SPACE, RxStamps, enable_rx_stamps
 from tiltlink.link.errors import BadAddress, LinkError, PeerLost
-from tiltlink.link.mavlink.endpoint import Endpoint, parse_url
+from tiltlink.link.mavlink.endpoint import Endpoint, connect_tcp, parse_url
 from tiltlink.link.rates import RateMeter
 from tiltlink.link.serial_port import SerialEndpoint, SerialPort
 from tiltlink.link.wire_tap import WireTap
@@ -143,23 +143,7 @@ class Link:
                 self.sock = s
                 self.peer = (ep.host, ep.port)
             elif ep.kind == "tcp":
-                deadline = time.monotonic() + timeout
-                while True:
-                    s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-                    s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-                    try:
-                        s.settimeout(max(0.05, deadline - time.monotonic()))
-                        s.connect((ep.host, ep.port))
-                        break
-                    except (ConnectionRefusedError, TimeoutError, OSError) as exc:
-                        s.close()
-                        if time.monotonic() >= deadline:
-                            raise LinkError(
-                                f"cannot connect to {ep.url}: {exc.strerror or exc}. Is the simulator "
-                                "running and listening there? (start it first, or pass --connect URL)"
-                            ) from None
-                        time.sleep(0.05)
-                self.sock = s
+                self.sock = connect_tcp(ep, timeout)
                 self.peer = (ep.host, ep.port)
             else:  # tcpin
                 ls = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
