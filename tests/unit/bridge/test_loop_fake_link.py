@@ -21,6 +21,7 @@ from tiltlink.control.controller import Controller, ControlOutput, PositionInteg
 from tiltlink.control.mission import Mission
 from tiltlink.control.reference import Reference
 from tiltlink.control.scenarios import make_scenario
+from tiltlink.link.arrival import poll_until
 from tiltlink.link.errors import OffboardError, PeerLost
 from tiltlink.link.state import TelemetryState
 from tiltlink.link.vehicle import Commands, Tick, VehicleLink
@@ -66,6 +67,9 @@ class FakeLink:
     def request_telemetry(self, rate_hz: float, tick: Tick) -> list[str]:
         self.events.append(f"telemetry {rate_hz:g}")
         return []
+
+    def take_until(self, end: float) -> int:
+        return poll_until(self.poll, end)
 
     def poll(self, timeout: float) -> int:
         n = 0

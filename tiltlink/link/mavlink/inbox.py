@@ -122,6 +122,28 @@ class Connection:
                 decoded(m, now)
         return msgs
 
+    def drain(self) -> list[Any]:
+        """UDP: the messages of every datagram pending now (``transport.Link.drain``), each routed once and its
+        telemetry taken with the time it arrived, in arrival order."""
+        arrivals: list[float] = []
+        msgs = self.transport.drain(arrivals)
+        tel = self.telemetry
+        if not msgs or tel is None:
+            for m in msgs:
+                if type(m) is not RawMessage and (route := self._routes.get(m.get_msgId())) is not None:
+                    route(m)
+            return msgs
+        routes = self._routes
+        raw, decoded = tel.update_raw, tel.update_message
+        for m, t in zip(msgs, arrivals, strict=True):
+            if type(m) is RawMessage:
+                raw(m.msg_id, m.values, t)
+            else:
+                if (route := routes.get(m.get_msgId())) is not None:
+                    route(m)
+                decoded(m, t)
+        return msgs
+
     def _on_heartbeat(self, m: Any) -> None:
         if m.get_srcComponent() == self.transport.heartbeat_component:
             self.heartbeat = m
