@@ -50,14 +50,14 @@ from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller
 from tiltlink.control.mission import Mission
 from tiltlink.control.scenarios import make_scenario
+from tiltlink.data import CONFIGS_DIR
 from tiltlink.experiments.sitl_process import SitlProcess, free_tcp_port, free_udp_port
 from tiltlink.link.factory import make_link
 from tiltlink.log import FlightRecorder, NullRecorder
 from tiltlink.log.recorder import Recorder
 from tiltlink.log.stats import percentile
 
-ROOT = Path(__file__).resolve().parent.parent
-CONFIG = ROOT / "configs" / "sih_quadx.toml"
+CONFIG = CONFIGS_DIR / "sih_quadx.toml"  # the code under test's own (bench.cpu --baseline: each side its own)
 LINKS = ("mavlink", "zenoh", "xrce")
 COMPARED = ("latency_us_p50", "latency_us_p99", "bridge_cpu_percent", "sitl_cpu_percent")
 
