@@ -145,8 +145,8 @@ def _instrument(vehicle: Any, meter: Meter) -> Any:
     if agent is not None:  # XRCE: when the session came up and when its first sample was resolved
         handle = agent.handle
 
-        def watched(data: bytes, addr: Any, arrival: float = 0.0) -> Any:
-            out = handle(data, addr, arrival)
+        def watched(data: bytes, addr: Any, *arrival: float) -> Any:
+            out = handle(data, addr, *arrival)  # (a baseline's Agent.handle may take no arrival time)
             now = time.monotonic() - meter.open_start
             if meter.session_s != meter.session_s and agent.session.connected:
                 meter.session_s = now
