@@ -34,7 +34,7 @@ import os
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -169,14 +169,19 @@ class Recorder:
         """Write one encoded message; a write error stops recording (`_fail`), never the flight."""
         if self._mirror is not None:
             self._mirror.add_message(cid, t_ns, data)
+        self._write(1, self._writer.add, cid, t_ns, data)
+
+    def _write(self, n: int, add: Callable[..., None], *args: Any) -> None:
+        """``add(*args)`` (a writer method adding ``n`` messages) under the lock, then the flush check; a write
+        error (disk full, file gone) stops recording (`_fail`) and the flight goes on."""
         with self._lock:
             try:
-                self._writer.add(cid, t_ns, data)
+                add(*args)
                 self._dirty = True
-                self.messages += 1
+                self.messages += n
                 if time.monotonic_ns() - self._last_flush_ns >= self._flush_interval_ns:
                     self._flush_locked()
-            except OSError as exc:  # disk full, file gone: stop recording, keep flying
+            except OSError as exc:
                 self._fail(exc)
 
     def _emit_batch(self, t_ns: int, cids: Sequence[int], datas: list[bytes]) -> None:
@@ -185,15 +190,7 @@ class Recorder:
         if mirror is not None:
             for cid, data in zip(cids, datas, strict=True):
                 mirror.add_message(cid, t_ns, data)
-        with self._lock:
-            try:
-                self._writer.add_batch(t_ns, cids, datas)
-                self._dirty = True
-                self.messages += len(datas)
-                if time.monotonic_ns() - self._last_flush_ns >= self._flush_interval_ns:
-                    self._flush_locked()
-            except OSError as exc:
-                self._fail(exc)
+        self._write(len(datas), self._writer.add_batch, t_ns, cids, datas)
 
     def _fail(self, exc: BaseException) -> None:
         """Stop recording after a write error; the flight goes on. ``self.error`` keeps the reason."""
@@ -235,15 +232,7 @@ class Recorder:
         if mirror is not None:
             for cid, t_ns, data in zip(cids, times, datas, strict=True):
                 mirror.add_message(cid, t_ns, data)
-        with self._lock:
-            try:
-                self._writer.add_timed(cids, times, datas)
-                self._dirty = True
-                self.messages += len(datas)
-                if time.monotonic_ns() - self._last_flush_ns >= self._flush_interval_ns:
-                    self._flush_locked()
-            except OSError as exc:
-                self._fail(exc)
+        self._write(len(datas), self._writer.add_timed, cids, times, datas)
 
     def event(self, t_ns: int, level: str, text: str) -> None:
         """Record an event (connect, arm, mode change, failsafe, STATUSTEXT, warning) as foxglove.Log.

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterable
+from itertools import repeat
 from typing import Any
 
 from tiltlink.link.errors import CommandTimeout, HeartbeatTimeout
@@ -102,8 +103,17 @@ class Connection:
     def poll(self, timeout: float = 0.0) -> list[Any]:
         """The messages now pending (``transport.Link.poll``), each routed once (module doc)."""
         msgs = self.transport.poll(timeout)
-        if not msgs:
-            return msgs
+        return self._route(msgs, repeat(time.monotonic())) if msgs else msgs
+
+    def drain(self) -> list[Any]:
+        """UDP: the messages of every datagram pending now (``transport.Link.drain``), each routed once and its
+        telemetry taken with the time it arrived, in arrival order."""
+        arrivals: list[float] = []
+        msgs = self.transport.drain(arrivals)
+        return self._route(msgs, arrivals) if msgs else msgs
+
+    def _route(self, msgs: list[Any], arrivals: Iterable[float]) -> list[Any]:
+        """Route each of ``msgs`` (decoded ones by message id) and give it to the telemetry with its arrival."""
         routes = self._routes
         tel = self.telemetry
         if tel is None:
@@ -111,31 +121,8 @@ class Connection:
                 if type(m) is not RawMessage and (route := routes.get(m.get_msgId())) is not None:
                     route(m)
             return msgs
-        now = time.monotonic()
         raw, decoded = tel.update_raw, tel.update_message
-        for m in msgs:
-            if type(m) is RawMessage:
-                raw(m.msg_id, m.values, now)
-            else:
-                if (route := routes.get(m.get_msgId())) is not None:
-                    route(m)
-                decoded(m, now)
-        return msgs
-
-    def drain(self) -> list[Any]:
-        """UDP: the messages of every datagram pending now (``transport.Link.drain``), each routed once and its
-        telemetry taken with the time it arrived, in arrival order."""
-        arrivals: list[float] = []
-        msgs = self.transport.drain(arrivals)
-        tel = self.telemetry
-        if not msgs or tel is None:
-            for m in msgs:
-                if type(m) is not RawMessage and (route := self._routes.get(m.get_msgId())) is not None:
-                    route(m)
-            return msgs
-        routes = self._routes
-        raw, decoded = tel.update_raw, tel.update_message
-        for m, t in zip(msgs, arrivals, strict=True):
+        for m, t in zip(msgs, arrivals):  # noqa: B905 (poll's arrivals: one time repeated)
             if type(m) is RawMessage:
                 raw(m.msg_id, m.values, t)
             else:

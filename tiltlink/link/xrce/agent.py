@@ -88,11 +88,7 @@ class Agent:
             except OSError:  # ICMP port unreachable from an earlier send
                 continue
             samples += self.handle(data, addr)
-        session = self.session
-        if session.connected:
-            due = session.tick(time.monotonic_ns())
-            if due:
-                self.send(due, session.address)
+        self._send_due()
         return samples
 
     def drain(self, arrivals: list[float]) -> list[tuple[str, Layout, bytes]]:
@@ -116,12 +112,16 @@ class Agent:
             if got:
                 samples += got
                 arrivals.extend([t] * len(got))
+        self._send_due()
+        return samples
+
+    def _send_due(self) -> None:
+        """What the session has due now (heartbeats, acknowledgements, retransmissions), sent to its client."""
         session = self.session
         if session.connected:
             due = session.tick(time.monotonic_ns())
             if due:
                 self.send(due, session.address)
-        return samples
 
     def handle(self, data: bytes, addr: Hashable, arrival: float = 0.0) -> list[tuple[str, Layout, bytes]]:
         """One datagram from ``addr`` (arrived at ``arrival`` [s, monotonic]; 0: now): answered (``send``), its
