@@ -70,16 +70,19 @@ class RxStamps:
 def sleep_and_drain(drain: Callable[[], int], end: float, wake_at: Callable[[], float | None] | None = None) -> int:
     """Sleep until ``end`` [s, monotonic], then ``drain()`` what arrived; returns what the drains took. A sleep
     lasts ``MAX_SLEEP_S`` at most (then a drain, and on), and ends early at ``wake_at()`` (a link's own due
-    work, such as a held set point, which its drain does). Nothing is read when ``end`` has passed already."""
+    work, such as a held set point, which its drain does). When ``end`` has passed already (a late cycle), one
+    drain without sleeping, so that the late cycle still runs on everything that has arrived."""
     n = 0
     clock, sleep = time.monotonic, time.sleep
     now = clock()
-    while now < end:
-        until = end if wake_at is None or (t := wake_at()) is None or t > end else t
-        sleep(max(0.0, min(until - now, MAX_SLEEP_S)))
+    while True:
+        if now < end:
+            until = end if wake_at is None or (t := wake_at()) is None or t > end else t
+            sleep(max(0.0, min(until - now, MAX_SLEEP_S)))
         n += drain()
         now = clock()
-    return n
+        if now >= end:
+            return n
 
 
 def poll_until(poll: Callable[[float], int], end: float) -> int:

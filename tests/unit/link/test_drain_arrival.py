@@ -120,7 +120,9 @@ def test_sleep_and_drain_sleeps_to_the_end_in_bounded_slices_and_wakes_for_the_l
     assert sleep_and_drain(drain, clock.now + 0.004, lambda: held.pop() if held else None) == 4
     assert drains == [pytest.approx(100.055), pytest.approx(100.058)]  # woken for the held work, then the end
     drains.clear()
-    assert sleep_and_drain(drain, clock.now - 0.001) == 0 and drains == []  # the end passed: nothing read
+    before = len(clock.sleeps)
+    assert sleep_and_drain(drain, clock.now - 0.001) == 2  # the end passed (a late cycle): one drain, no sleep
+    assert drains == [pytest.approx(100.058)] and len(clock.sleeps) == before
 
 
 def test_poll_until_takes_each_arrival_as_it_comes(monkeypatch: pytest.MonkeyPatch) -> None:
