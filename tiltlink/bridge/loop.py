@@ -11,8 +11,9 @@ vehicle watch:
   late cycle is one cycle, the deadlines it missed are skipped and counted (``stats.skipped_deadlines``).
 
 Safety (``SafetyGate``): a cycle whose telemetry is stale, not finite or not unit, or whose controller output is
-not finite, sends no new control: the last safe command is held for ``grace`` seconds, then the stream stops
-(so the autopilot's own offboard-loss failsafe takes over) and ``TelemetryLost`` is raised. No proof of life for
+not finite, sends no new control: the hold (the last safe command; in ``rates``, a level attitude) is sent for
+``grace`` seconds, then the stream stops (so the autopilot's own offboard-loss failsafe takes over) and
+``TelemetryLost`` is raised. No proof of life for
 ``peer_timeout`` (lockstep: no telemetry although set points go out) raises ``PeerLost``. The autopilot leaving
 OFFBOARD or disarming mid-flight ends the flight with a clear message (a disarm by PX4's land detector at
 touchdown is a normal end). Every failure raises ``BridgeError`` with one message and an exit code (``EXIT_*``);
