@@ -105,6 +105,11 @@ class TelemetryState:
         # what a reordered or jumped sample undoes: the group's values and flags before it was taken
         self._undo_att: tuple = (self.q, self.w, "", "")
         self._undo_pos: tuple = (self.p, self.v, "")
+        self._init_source()
+
+    def _init_source(self) -> None:
+        """The fields of a telemetry source (a subclass that decodes one protocol's messages), set up last in
+        ``__init__``; here: none."""
 
     @property
     def t_now(self) -> float:

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 
 from tiltlink.link.attitude_rates import DifferencedRates
-from tiltlink.link.state import TelemetryLimits, TelemetryState
+from tiltlink.link.state import TelemetryState
 from tiltlink.link.uorb_commands import SOURCE_SYSTEM
 from tiltlink.wire.cdr import Buffer, Layout
 from tiltlink.wire.frames import Vec3, rotate_frd_to_ned
@@ -51,14 +51,8 @@ class UorbTelemetry(TelemetryState):
     """A ``TelemetryState`` fed by PX4's uORB messages: flat values in field order (``cdr.Layout.unpack_body``)
     for the pose messages, ``{field: value}`` dicts for the others."""
 
-    def __init__(
-        self,
-        max_age: float = 0.05,
-        unit_tol: float = 1e-3,
-        limits: TelemetryLimits | None = None,
-        max_position_age: float = 0.1,
-    ) -> None:
-        super().__init__(max_age, unit_tol, limits, max_position_age)
+    def _init_source(self) -> None:
+        """The fields uORB's messages add (``TelemetryState.__init__`` calls this last)."""
         self.status = VehicleStatus()
         self.n_status = 0  # vehicle_status messages received
         self.landed: bool | None = None

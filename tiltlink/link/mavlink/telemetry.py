@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from tiltlink.link.state import TelemetryLimits, TelemetryState
+from tiltlink.link.state import TelemetryState
 from tiltlink.wire.frames import rotate_frd_to_ned
 from tiltlink.wire.mavlink import mavlink
 from tiltlink.wire.mavlink_framing import RawMessage
@@ -52,14 +52,8 @@ class Telemetry(TelemetryState):
     ``max_age``, ``max_position_age`` [s]: staleness limits (``TelemetryState``). ``unit_tol`` [-]: allowed | |q| - 1 |.
     """
 
-    def __init__(
-        self,
-        max_age: float = 0.05,
-        unit_tol: float = 1e-3,
-        limits: TelemetryLimits | None = None,
-        max_position_age: float = 0.1,
-    ) -> None:
-        super().__init__(max_age, unit_tol, limits, max_position_age)
+    def _init_source(self) -> None:
+        """The fields MAVLink's messages add (``TelemetryState.__init__`` calls this last)."""
         self.origin: tuple[float, float, float] | None = None  # lat [rad], lon [rad], alt [m] of first fix
         self._lpn_seen = False  # LOCAL_POSITION_NED arrives: ODOMETRY is then ignored
 
