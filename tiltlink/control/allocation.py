@@ -162,6 +162,16 @@ class Prioritized:
         return zlo, zhi
 
     def __call__(self, f: float, tx: float, ty: float, tz: float) -> Allocation:
+        lo, hi = self.u_min, self.u_max
+        # v attainable as it is (every cycle of an unsaturated flight): u = B⁻¹ v, and no stage changes v. The
+        # same sums in the same order as the staged path's, so the result is that path's to the last bit.
+        u = tuple([r[1] * tx + r[2] * ty + r[0] * f + r[3] * tz for r in self.rows])
+        if lo <= min(u) and max(u) <= hi:
+            return Allocation(f, (tx, ty, tz), u, False, False, False)
+        return self.staged(f, tx, ty, tz)
+
+    def staged(self, f: float, tx: float, ty: float, tz: float) -> Allocation:
+        """The three stages (class doc), whether or not v is attainable as it is."""
         rows = self.rows
         lo, hi = self.u_min, self.u_max
         # Stage 1: (τx, τy), shrunk along its own direction onto the attainable polygon.

@@ -103,6 +103,23 @@ def test_attainable_inputs_pass_unchanged(name, frac):
     np.testing.assert_allclose((a.f, *a.tau), v, atol=1e-9)
 
 
+@pytest.mark.parametrize("name", ["plus", "x", "asym"])
+@given(v=virtual, frac=st.tuples(*(st.floats(0.0, 1.0),) * 4))
+@settings(max_examples=100, deadline=None)
+def test_prioritized_shortcut_is_the_staged_result(name, v, frac):
+    """An attainable v skips the stages (u = B⁻¹ v at once): the stages' result, bit for bit inside the attainable
+    set, within rounding on its boundary (where the stages clip the demand by an ulp and the shortcut keeps it)."""
+    g = LAYOUTS[name]
+    alloc = Prioritized(g)
+    u = tuple(g.u_min + (0.01 + 0.98 * s) * (g.u_max - g.u_min) for s in frac)
+    assert alloc(*g.mix(u)) == alloc.staged(*g.mix(u))
+    edge = tuple(g.u_min + round(s) * (g.u_max - g.u_min) for s in frac)  # a vertex of the attainable set
+    for demand in (g.mix(edge), v):
+        fast, staged = alloc(*demand), alloc.staged(*demand)
+        np.testing.assert_allclose((fast.f, *fast.tau, *fast.u), (staged.f, *staged.tau, *staged.u), atol=1e-12)
+        assert fast[3:] == staged[3:]
+
+
 @given(v=virtual)
 @settings(max_examples=200, deadline=None)
 def test_general_method_equals_printed_formulas_on_the_plus_layout(v):
