@@ -57,12 +57,6 @@ _NOT_A_VEHICLE = frozenset(
 )
 
 
-def result_name(result: int) -> str:
-    """MAV_RESULT name without the prefix (ACCEPTED, TEMPORARILY_REJECTED, ...), from pymavlink's enum table."""
-    entry = mavlink.enums["MAV_RESULT"].get(int(result))
-    return entry.name.removeprefix("MAV_RESULT_") if entry is not None else str(result)
-
-
 class Link:
     """One MAVLink peer over UDP or TCP, listened to only for ``target_system``/``target_component``.
 
@@ -390,5 +384,4 @@ class Link:
         return (time.monotonic() if now is None else now) - self.last_heartbeat
 
 
-__all__ = ["HEARTBEAT_ID", "MAX_READS", "Endpoint", "Link", "LinkError", "PeerLost", "RateMeter", "parse_url",
-           "result_name"]  # fmt: skip
+__all__ = ["HEARTBEAT_ID", "MAX_READS", "Endpoint", "Link", "LinkError", "PeerLost", "RateMeter", "parse_url"]

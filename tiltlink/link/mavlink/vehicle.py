@@ -25,7 +25,7 @@ from tiltlink.link.mavlink.params import ParamClient
 from tiltlink.link.mavlink.records import RecordBuilder, wire_record
 from tiltlink.link.mavlink.streams import telemetry_plan
 from tiltlink.link.mavlink.telemetry import RAW_IDS, Telemetry
-from tiltlink.link.mavlink.transport import Link, LinkError, result_name
+from tiltlink.link.mavlink.transport import Link, LinkError
 from tiltlink.link.serial_port import SerialPort
 from tiltlink.link.state import TelemetryLimits
 from tiltlink.link.vehicle import Commands, Tick
@@ -317,4 +317,4 @@ class MavlinkLink(OffboardStepsOverChannel):
         return tap.dropped if tap is not None else 0
 
 
-__all__ = ["DEFAULT_CONNECT", "MavlinkLink", "result_name", "wire_record"]
+__all__ = ["DEFAULT_CONNECT", "MavlinkLink", "wire_record"]
