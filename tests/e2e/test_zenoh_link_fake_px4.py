@@ -107,9 +107,11 @@ class FakePx4:
         if c["target_system"] not in (self.sysid, 0):
             return  # not ours: PX4 does not answer
         result = 0
-        if c["command"] == v.CMD_DO_SET_MODE and int(c["param2"]) == 6:
+        # PX4's VEHICLE_CMD_DO_SET_MODE (176) to main mode 6, VEHICLE_CMD_COMPONENT_ARM_DISARM (400): written out
+        # here, not taken from tiltlink.px4.handshake, so this fake PX4 checks the handshake's numbers
+        if c["command"] == 176 and int(c["param2"]) == 6:
             self.nav = v.NAV_STATE_OFFBOARD
-        elif c["command"] == v.CMD_COMPONENT_ARM_DISARM:
+        elif c["command"] == 400:
             if c["param1"] == 1.0 and self.refuse_arm:
                 result = 1
             else:

@@ -24,11 +24,6 @@ from pymavlink import mavutil
 mavutil.set_dialect("common")
 mavlink = mavutil.mavlink
 
-#: PX4 custom_mode value of OFFBOARD (main mode 6 in bits 16-23, sub mode 0 in bits 24-31).
-PX4_CUSTOM_MODE_OFFBOARD = 6 << 16
-#: PX4 main mode number of OFFBOARD, as DO_SET_MODE param2.
-PX4_MAIN_MODE_OFFBOARD = 6
-
 
 def px4_main_mode(custom_mode: int) -> int:
     """PX4 main mode (1 MANUAL ... 6 OFFBOARD) from a HEARTBEAT custom_mode."""
@@ -70,8 +65,6 @@ def _class_field_types(cls: type) -> dict[str, str]:
 
 
 __all__ = [
-    "PX4_CUSTOM_MODE_OFFBOARD",
-    "PX4_MAIN_MODE_OFFBOARD",
     "Outbox",
     "field_types",
     "mavlink",

@@ -12,8 +12,8 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from tiltlink.link.mavlink.inbox import Connection
-from tiltlink.px4.handshake import CommandAck, VehicleReport, take_acks
-from tiltlink.wire.mavlink import PX4_MAIN_MODE_OFFBOARD, mavlink, px4_main_mode
+from tiltlink.px4.handshake import PX4_MAIN_MODE_OFFBOARD, CommandAck, VehicleReport, take_acks
+from tiltlink.wire.mavlink import mavlink, px4_main_mode
 
 ARMED_FLAG = mavlink.MAV_MODE_FLAG_SAFETY_ARMED  # 128
 PX4_MAIN_MODE_AUTO, PX4_SUB_MODE_AUTO_LAND = 4, 6

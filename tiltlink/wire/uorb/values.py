@@ -1,6 +1,8 @@
 """Constants of PX4's uORB messages that tiltlink and the SITL use (the .msg constants; they are not serialized).
 
-Identical in every PX4 version from v1.14 on (VehicleStatus.msg, VehicleCommand.msg, VehicleCommandAck.msg).
+Identical in every PX4 version from v1.14 on (VehicleStatus.msg). The command and result numbers the handshake
+sends and reads (MAVLink's numbering, which VehicleCommand.msg and VehicleCommandAck.msg share) are in
+``tiltlink.px4.handshake``.
 """
 
 from __future__ import annotations
@@ -8,9 +10,6 @@ from __future__ import annotations
 __all__ = [
     "ARMING_STATE_ARMED",
     "ARMING_STATE_DISARMED",
-    "CMD_COMPONENT_ARM_DISARM",
-    "CMD_DO_SET_MODE",
-    "CMD_NAV_LAND",
     "NAV_STATE",
     "NAV_STATE_AUTO_LAND",
     "NAV_STATE_AUTO_LOITER",
@@ -18,7 +17,6 @@ __all__ = [
     "NAV_STATE_NAMES",
     "NAV_STATE_OFFBOARD",
     "NAV_STATE_POSCTL",
-    "RESULT_NAMES",
 ]
 
 # VehicleStatus.arming_state (ARMING_STATE_*)
@@ -51,19 +49,3 @@ NAV_STATE_AUTO_LOITER = NAV_STATE["AUTO.LOITER"]
 NAV_STATE_AUTO_RTL = NAV_STATE["AUTO.RTL"]
 NAV_STATE_OFFBOARD = NAV_STATE["OFFBOARD"]
 NAV_STATE_AUTO_LAND = NAV_STATE["AUTO.LAND"]
-
-# VehicleCommand.command (VEHICLE_CMD_*, MAVLink's MAV_CMD numbering)
-CMD_NAV_LAND = 21
-CMD_DO_SET_MODE = 176
-CMD_COMPONENT_ARM_DISARM = 400
-
-RESULT_NAMES: dict[int, str] = {
-    0: "ACCEPTED",
-    1: "TEMPORARILY_REJECTED",
-    2: "DENIED",
-    3: "UNSUPPORTED",
-    4: "FAILED",
-    5: "IN_PROGRESS",
-    6: "CANCELLED",
-}
-"""VehicleCommandAck.result (VEHICLE_CMD_RESULT_*, MAVLink's MAV_RESULT numbering) -> name."""
