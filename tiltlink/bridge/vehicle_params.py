@@ -15,12 +15,13 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from typing import Protocol
 
 from tiltlink.bridge.options import EXIT_USAGE, BridgeError, BridgeOptions
 from tiltlink.control.geometry import Geometry
 from tiltlink.control.laws import AttitudeGains
 from tiltlink.link.errors import ParamError
-from tiltlink.link.vehicle import ParameterService, Tick, VehicleLink
+from tiltlink.link.vehicle import ParameterAccess, ParameterService, SetpointLink, Tick, VehicleConnection
 from tiltlink.log import FlightRecorder
 from tiltlink.px4.params_file import write_params_file
 from tiltlink.px4.units import AllocatorUnits
@@ -35,6 +36,11 @@ from tiltlink.px4.vehicle_check import (
     read_vehicle_params,
     restore_hint,
 )
+
+
+class ParameterLink(VehicleConnection, SetpointLink, ParameterAccess, Protocol):
+    """The parts of a link this needs: who it is (``simulator``, ``url``, ``poll``), its encoder (for PX4's
+    units) and its parameters."""
 
 
 class VehicleParams:
@@ -61,13 +67,13 @@ class VehicleParams:
         self.originals: ParamValues = {}
         self.restored = False
         self._service: ParameterService | None = None
-        self._link: VehicleLink | None = None
+        self._link: ParameterLink | None = None
 
     @property
     def match(self) -> bool:
         return self.opts.px4_rate_gains == "match"
 
-    def connect(self, link: VehicleLink, tick: Tick) -> None:
+    def connect(self, link: ParameterLink, tick: Tick) -> None:
         """Read, compare, set the units, and (match) set the rate loop. Raises BridgeError (exit 2)."""
         opts = self.opts
         if link.simulator:
@@ -146,4 +152,4 @@ class VehicleParams:
         return True
 
 
-__all__ = ["VehicleParams"]
+__all__ = ["ParameterLink", "VehicleParams"]
