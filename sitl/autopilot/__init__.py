@@ -22,7 +22,7 @@ one), so a client that simply stops meets the offboard-loss failsafe as it would
 PX4's uXRCE-DDS client (DDS-XRCE over UDP to an agent; sitl.xrce), both through sitl.uorb, with the
 same core, commander and timing.
 
-Ground stations (issue 12): PX4's parameter protocol over 102 PX4 parameters that act at once, the streams a
+Ground stations: PX4's parameter protocol over 102 PX4 parameters that act at once, the streams a
 ground station reads (GLOBAL_POSITION_INT, GPS_RAW_INT, HOME_POSITION, BATTERY_STATUS, SYS_STATUS, VFR_HUD),
 AUTOPILOT_VERSION with PX4's capabilities; FTP and mission requests answered at once (NAK, count 0, upload
 refused with the reason); STATUSTEXT chunked past 50 bytes; every first refusal of a kind also a STATUSTEXT.

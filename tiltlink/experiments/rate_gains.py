@@ -1,5 +1,5 @@
 """``rates`` mode through PX4's rate loop as it is (``keep``) and set to the law's K_d (``match``), against the
-in-process simulation of law (21) on the same vehicle (issue 13).
+in-process simulation of law (21) on the same vehicle.
 
     python -m tiltlink.experiments.rate_gains [--config configs/sih_quadx.toml] [--json]
 
