@@ -104,6 +104,7 @@ def test_the_link_sends_timesync_with_its_keepalive_and_takes_the_answer() -> No
         end = time.monotonic() + 1.0
         while link.transport.locked is None and time.monotonic() < end:
             link.poll(0.01)
+        t_request = time.monotonic()  # the offset's error is at most the round trip from here to its answer
         link.keepalive()
         request = None
         end = time.monotonic() + 1.0
@@ -118,7 +119,8 @@ def test_the_link_sends_timesync_with_its_keepalive_and_takes_the_answer() -> No
         while link.telemetry.clock.offset is None and time.monotonic() < end:
             link.poll(0.01)
         offset = link.telemetry.clock.offset
-        assert offset is not None and abs(offset - boot) < 0.01
+        round_trip = time.monotonic() - t_request  # a loaded machine's scheduling delays widen it, never the rule
+        assert offset is not None and abs(offset - boot) <= round_trip + 1e-3
     finally:
         link.close()
         px4.close()
