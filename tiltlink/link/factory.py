@@ -66,7 +66,8 @@ def make_link(settings: LinkSettings, geometry: Geometry) -> VehicleLink:
             px4_version=s.px4_version,
             thrust_hint=s.thrust_hint,
         )
-        return _budgeted(xrce, xrce_serial_budget(s, xrce.setpoint_topics, xrce.ocm_every))
+        budget = xrce_serial_budget(s, xrce.setpoint_topics, xrce.ocm_every)
+        return _budgeted(xrce, budget, "PX4's fixed uXRCE-DDS publications")
     if s.connect is not None and s.connect.startswith("zenoh:"):
         from tiltlink.link.zenoh.vehicle import ZenohLink
 
@@ -105,7 +106,8 @@ def make_link(settings: LinkSettings, geometry: Geometry) -> VehicleLink:
     if not isinstance(ep, SerialEndpoint):
         return link
     tel = s.telemetry_rate or s.control_rate
-    return _budgeted(link, mavlink_budget(ep.baud, s.output, s.control_rate, tel, s.signing_key is not None))
+    budget = mavlink_budget(ep.baud, s.output, s.control_rate, tel, s.signing_key is not None)
+    return _budgeted(link, budget, "PX4's own onboard streams")
 
 
 def xrce_serial_budget(s: LinkSettings, setpoint_topics: tuple[str, ...], ocm_every: int) -> Budget | None:
@@ -118,17 +120,16 @@ def xrce_serial_budget(s: LinkSettings, setpoint_topics: tuple[str, ...], ocm_ev
     return xrce_budget(ep.baud, setpoint_topics, s.control_rate, s.control_rate / ocm_every, s.px4_version or "main")
 
 
-def _budgeted(link: VehicleLink, budget: Budget | None) -> VehicleLink:
-    """``link`` with its serial budget's line to say at connect; BadAddress (one line, the rate that would fit)
-    when the budget does not fit."""
+def _budgeted(link: VehicleLink, budget: Budget | None, own: str) -> VehicleLink:
+    """``link`` with its serial budget's line to say at connect, with the share of what the autopilot sends
+    unasked (``own`` names it); BadAddress (one line, the rate that would fit) when the budget does not fit."""
     if budget is None:
         return link
     if not budget.fits:
         raise BadAddress(budget.refusal())
     note = f"; {budget.line()}"
-    fixed = sum(f.bytes_per_second for f in budget.flows if f.inbound and not f.per_cycle and f.rate_hz > 1.0)
-    if fixed:
-        note += f", of which PX4's fixed uXRCE-DDS publications {100 * fixed / budget.capacity:.0f} %"
+    if budget.own_bytes:
+        note += f", of which {own} {100 * budget.own_bytes / budget.capacity:.0f} %"
     link.connect_note = note  # type: ignore[attr-defined]
     return link
 

@@ -3,12 +3,13 @@
 A UART carries baud / 10 bytes per second in each direction (8N1: a start bit, 8 data bits, a stop bit) and the
 two directions are independent, so each is budgeted on its own and the busier one is what the line can take.
 A configuration that plans more than ``MAX_LOAD`` of a direction is refused: the rest is the margin for what is
-not counted (parameter and command traffic, the autopilot's own streams, retransmissions), and a line driven
+not counted (parameter and command traffic, PX4's hardware-only streams, retransmissions), and a line driven
 at 100 % queues frames in the driver, which is latency before it is loss.
 
-Flows that scale with the control (or telemetry) rate are ``per_cycle``; the others (heartbeats, PX4's fixed
-uXRCE-DDS publications) are fixed. ``Budget.fitting_rate`` is the highest rate at which every direction stays
-within ``MAX_LOAD``, what the refusal names.
+Flows that scale with the control (or telemetry) rate are ``per_cycle``, up to their ``cap_hz`` (PX4's
+LOCAL_POSITION_NED is asked for at most 100 Hz); the others (heartbeats, PX4's own onboard MAVLink streams, its
+fixed uXRCE-DDS publications) are fixed, and those the autopilot sends unasked are ``own``. ``Budget.fitting_rate``
+is the highest rate at which every direction stays within ``MAX_LOAD``, what the refusal names.
 
 Frame sizes (the links compute them from their encoders): MAVLink 2 is 12 bytes around the payload (10 header,
 2 CRC; trailing zero bytes of the payload are not sent, so the full payload is an upper bound), uXRCE-DDS over
@@ -20,6 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from tiltlink.link.mavlink.streams import POSITION_MAX_HZ
 from tiltlink.wire.mavlink import mavlink
 from tiltlink.wire.uorb import layout
 from tiltlink.wire.xrce.serial_framing import FRAME_OVERHEAD
@@ -27,6 +29,7 @@ from tiltlink.wire.xrce.serial_framing import FRAME_OVERHEAD
 __all__ = [
     "MAVLINK2_OVERHEAD",
     "MAX_LOAD",
+    "PX4_ONBOARD_STREAMS",
     "PX4_XRCE_PUBLICATIONS",
     "Budget",
     "Flow",
@@ -59,17 +62,25 @@ battery, ...), measured over UDP on PX4 SITL; fixed by PX4's build, not requeste
 @dataclass(frozen=True)
 class Flow:
     """One stream on the line: ``frame_bytes`` per message at ``rate_hz``; ``inbound``: vehicle -> tiltlink;
-    ``per_cycle``: its rate is the requested rate (scales with it)."""
+    ``per_cycle``: its rate is the requested rate (scales with it), never above ``cap_hz``; ``own``: the
+    autopilot sends it unasked."""
 
     name: str
     frame_bytes: float
     rate_hz: float
     inbound: bool
     per_cycle: bool = True
+    cap_hz: float = math.inf
+    own: bool = False
+
+    def bytes_at(self, scale: float) -> float:
+        """[bytes/s] when the requested rate is ``scale`` times the budget's."""
+        hz = self.rate_hz * scale if self.per_cycle else self.rate_hz
+        return self.frame_bytes * min(hz, self.cap_hz)
 
     @property
     def bytes_per_second(self) -> float:
-        return self.frame_bytes * self.rate_hz
+        return self.bytes_at(1.0)
 
 
 @dataclass(frozen=True)
@@ -101,20 +112,32 @@ class Budget:
     def fits(self) -> bool:
         return self.peak <= MAX_LOAD
 
+    def _fits_at(self, rate_hz: float) -> bool:
+        room = MAX_LOAD * self.capacity
+        return all(sum(f.bytes_at(rate_hz / self.rate_hz) for f in self.flows if f.inbound == inbound) <= room
+                   for inbound in (True, False))  # fmt: skip
+
+    @property
+    def own_bytes(self) -> float:
+        """[bytes/s] in from what the autopilot sends unasked."""
+        return sum(f.bytes_per_second for f in self.flows if f.inbound and f.own)
+
     def fitting_rate(self) -> float:
         """[Hz] the highest rate at which both directions stay within MAX_LOAD (0 when the fixed flows alone do
-        not fit; inf when nothing scales with the rate)."""
-        best = math.inf
-        for inbound in (True, False):
-            fixed = sum(f.bytes_per_second for f in self.flows if f.inbound == inbound and not f.per_cycle)
-            per_hz = sum(f.frame_bytes * f.rate_hz / self.rate_hz for f in self.flows
-                         if f.inbound == inbound and f.per_cycle)  # fmt: skip
-            room = MAX_LOAD * self.capacity - fixed
-            if room <= 0.0:
-                return 0.0
-            if per_hz > 0.0:
-                best = min(best, room / per_hz)
-        return best
+        not fit; inf when it fits at any rate): each direction's use grows with the rate, piecewise linearly
+        (capped flows), so bisection finds it."""
+        if not self._fits_at(0.0):
+            return 0.0
+        hi = self.rate_hz
+        while self._fits_at(hi):
+            hi *= 2.0
+            if hi > 1e9:
+                return math.inf
+        lo = 0.0
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if self._fits_at(mid) else (lo, mid)
+        return lo
 
     def line(self) -> str:
         """What is printed at connect, e.g. ``921600 baud: 31 % used at 250 Hz (in 31 %, out 12 %)``."""
@@ -140,6 +163,28 @@ def _mavlink_frame(msg_id: int, signed: bool) -> int:
     return MAVLINK2_OVERHEAD + mavlink.mavlink_map[msg_id].unpacker.size + (13 if signed else 0)
 
 
+PX4_ONBOARD_STREAMS: tuple[tuple[int, float], ...] = (
+    (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 5.0),
+    (mavlink.MAVLINK_MSG_ID_SYS_STATUS, 5.0),
+    (mavlink.MAVLINK_MSG_ID_TIMESYNC, 10.0),
+    (mavlink.MAVLINK_MSG_ID_ALTITUDE, 10.0),
+    (mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET, 10.0),
+    (mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, 10.0),
+    (mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, 10.0),
+    (mavlink.MAVLINK_MSG_ID_VFR_HUD, 10.0),
+    (mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, 7.8),
+    (mavlink.MAVLINK_MSG_ID_SYSTEM_TIME, 1.0),
+    (mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS, 1.0),
+    (mavlink.MAVLINK_MSG_ID_PING, 1.0),
+    (mavlink.MAVLINK_MSG_ID_HOME_POSITION, 0.5),
+    (mavlink.MAVLINK_MSG_ID_BATTERY_STATUS, 0.5),
+    (mavlink.MAVLINK_MSG_ID_VIBRATION, 0.5),
+)
+"""(message id, Hz) PX4's onboard mode sends on its own and tiltlink leaves at PX4's default (docs/px4.md's
+telemetry-rates table, as PX4 SITL with SIH sends them; TIMESYNC is PX4's own 10 Hz of requests): about
+3.7 kB/s, 4 % of 921600 baud. Hardware streams (ESC, distance sensor, ...) flow only with that hardware and
+are not counted."""
+
 #: the set point each output mode sends over MAVLink (as ``tiltlink.link.mavlink.outputs`` packs it)
 MAVLINK_SETPOINT = {
     "motors": mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS,
@@ -151,19 +196,24 @@ MAVLINK_SETPOINT = {
 def mavlink_budget(
     baud: int, output: str, control_rate: float, telemetry_rate: float | None = None, signed: bool = False
 ) -> Budget:
-    """What tiltlink's MAVLink link asks for: attitude and position in at the telemetry rate (a simulator:
-    HIL_STATE_QUATERNION), the output's set point out at the control rate, heartbeats and TIMESYNC at 1 Hz
-    each way. Not counted: the streams PX4's MAV_1_MODE sends on its own (MAV_1_RATE caps them)."""
+    """What tiltlink's MAVLink link carries: what it asks for (``tiltlink.link.mavlink.streams``:
+    ATTITUDE_QUATERNION at the telemetry rate, LOCAL_POSITION_NED at that rate up to ``POSITION_MAX_HZ``; a
+    simulator: HIL_STATE_QUATERNION) and, from an autopilot, the rest of PX4's onboard stream set at PX4's rates
+    (``PX4_ONBOARD_STREAMS``, about 3.7 kB/s); the output's set point out at the control rate, heartbeats and
+    TIMESYNC at 1 Hz each way. PX4's MAV_1_RATE may scale its streams down further; that is not modelled."""
     tel = telemetry_rate or control_rate
     m = mavlink
     if output == "motors":
-        telemetry = (("HIL_STATE_QUATERNION", m.MAVLINK_MSG_ID_HIL_STATE_QUATERNION),)
+        telemetry = (("HIL_STATE_QUATERNION", m.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, math.inf),)
     else:
-        telemetry = (("ATTITUDE_QUATERNION", m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION),
-                     ("LOCAL_POSITION_NED", m.MAVLINK_MSG_ID_LOCAL_POSITION_NED))  # fmt: skip
+        telemetry = (("ATTITUDE_QUATERNION", m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, math.inf),
+                     ("LOCAL_POSITION_NED", m.MAVLINK_MSG_ID_LOCAL_POSITION_NED, POSITION_MAX_HZ))  # fmt: skip
     sp = MAVLINK_SETPOINT[output]
-    flows = [Flow(name, _mavlink_frame(i, signed), tel, inbound=True) for name, i in telemetry]
+    flows = [Flow(name, _mavlink_frame(i, signed), tel, inbound=True, cap_hz=cap) for name, i, cap in telemetry]
     flows.append(Flow(m.mavlink_map[sp].msgname, _mavlink_frame(sp, signed), control_rate, inbound=False))
+    own = () if output == "motors" else PX4_ONBOARD_STREAMS
+    flows += [Flow(m.mavlink_map[i].msgname, _mavlink_frame(i, signed), hz, True, per_cycle=False, own=True)
+              for i, hz in own]  # fmt: skip
     for inbound in (True, False):
         for name, i in (("HEARTBEAT", m.MAVLINK_MSG_ID_HEARTBEAT), ("TIMESYNC", m.MAVLINK_MSG_ID_TIMESYNC)):
             flows.append(Flow(name, _mavlink_frame(i, signed), 1.0, inbound, per_cycle=False))
@@ -182,7 +232,7 @@ def xrce_budget(
     its build publishes whatever tiltlink needs), the set-point topics out at the control rate and
     offboard_control_mode at ``ocm_rate``; time sync and pings are small and not counted."""
     datagrams, payload = PX4_XRCE_PUBLICATIONS
-    flows = [Flow("PX4's publications", xrce_serial_bytes(payload / datagrams), datagrams, True, per_cycle=False)]
+    flows = [Flow("PX4's publications", xrce_serial_bytes(payload / datagrams), datagrams, True, False, own=True)]
     for topic in setpoint_topics:
         body = layout(_message_of(topic), px4_version).size
         flows.append(Flow(topic.rsplit("/", 1)[-1], xrce_serial_bytes(XRCE_DATA_HEADER + body), control_rate, False))

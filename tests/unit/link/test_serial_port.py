@@ -17,7 +17,7 @@ from tiltlink.control.config import load_config
 from tiltlink.link.errors import BadAddress, LinkError, PeerLost
 from tiltlink.link.factory import make_link
 from tiltlink.link.mavlink.transport import Link
-from tiltlink.link.serial_budget import MAX_LOAD, mavlink_budget, xrce_budget
+from tiltlink.link.serial_budget import MAX_LOAD, PX4_ONBOARD_STREAMS, mavlink_budget, xrce_budget
 from tiltlink.link.serial_port import FramedSerialPort, SerialEndpoint, SerialPort, parse_serial
 from tiltlink.wire.mavlink import mavlink
 from tiltlink.wire.xrce.serial_framing import AGENT_ADDRESS, CLIENT_ADDRESS, FrameDecoder, encode_frame
@@ -190,6 +190,27 @@ def test_a_rate_that_does_not_fit_is_refused_naming_one_that_does() -> None:
     assert mavlink_budget(57600, "rates", int(fitting)).fits and not mavlink_budget(57600, "rates", fitting + 2).fits
     link = make_link(_Settings("serial:/dev/ttyUSB0:921600"), geometry)
     assert link.connect_note.startswith("; 921600 baud: ") and "used at 250 Hz" in link.connect_note
+    assert ", of which PX4's own onboard streams 4 %" in link.connect_note
+
+
+def test_mavlink_budget_counts_px4s_own_streams_and_the_position_cap() -> None:
+    """PX4's onboard mode sends about 3.7 kB/s tiltlink does not ask for, and LOCAL_POSITION_NED is asked for at
+    most 100 Hz: both change what fits on a slow line."""
+    inbound = [f for f in mavlink_budget(921600, "rates", 250.0).flows if f.inbound]
+    by_name = {f.name: f for f in inbound if not f.own}
+    assert by_name["LOCAL_POSITION_NED"].bytes_per_second == 40 * 100.0  # 28-byte payload + 12, capped at 100 Hz
+    assert by_name["ATTITUDE_QUATERNION"].bytes_per_second == 60 * 250.0
+    own = mavlink_budget(921600, "rates", 250.0).own_bytes
+    assert 3000.0 < own < 4500.0 and own == sum(f.bytes_per_second for f in inbound if f.own)
+    assert {f.name for f in inbound if f.own} >= {"SYS_STATUS", "EXTENDED_SYS_STATE", "SERVO_OUTPUT_RAW", "TIMESYNC"}
+    assert len(PX4_ONBOARD_STREAMS) == sum(f.own for f in inbound)
+    # 115200 baud: position capped -> 60 B per Hz in; the old count (no own streams, 100 B per Hz) said 103 Hz
+    fitting = mavlink_budget(115200, "rates", 250.0).fitting_rate()
+    assert 60.0 < fitting < 70.0 and mavlink_budget(115200, "rates", fitting - 0.5).fits
+    assert not mavlink_budget(115200, "rates", fitting + 0.5).fits
+    # above the cap only the attitude grows: 1 kHz needs 60 kB/s of attitude, not 100 kB/s
+    assert mavlink_budget(921600, "rates", 1000.0).fits
+    assert mavlink_budget(921600, "motors", 250.0).own_bytes == 0.0  # a simulator sends no onboard streams
 
 
 def test_xrce_budget_counts_px4s_fixed_publications() -> None:
