@@ -1,13 +1,15 @@
 """End to end on a serial line: the SITL's autopilot makes a pseudo-terminal pair (``--serial pty:LINK``) and
 paces its output at the baud rate as a UART would; the bridge opens LINK as it would /dev/serial/by-id/...
 A MAVLink flight (rates, lockstep), an XRCE-DDS flight of the motors output (lockstep), the line pulled mid-flight
-and plugged back under the same name with ``--reconnect``, and a second bridge on the same port refused.
+and plugged back under the same name with ``--reconnect``, a second bridge on the same port refused, and
+``tiltlink probe`` over both protocols on the line.
 
 Every SITL is stopped by its PID, even on failure (``SitlProcess``).
 """
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -16,6 +18,7 @@ from typing import Any
 import pytest
 
 from tests.harness.paths import ROOT
+from tiltlink.app.cli import main
 from tiltlink.bridge import Bridge, BridgeError, BridgeOptions
 from tiltlink.control.config import load_config
 from tiltlink.control.controller import Controller
@@ -86,7 +89,9 @@ def test_xrce_motors_flight_over_a_serial_line(sitl: Any) -> None:
 def test_the_line_pulled_mid_flight_and_plugged_back(sitl: Any) -> None:
     _, link = sitl("--serial-unplug", "7:1.0", "--of-loss-t", "5", lockstep=False)
     said: list[str] = []
-    bridge = _bridge(f"serial:{link}", "rates", hover=10.0, lockstep=False, reconnect=True,
+    # max_age 0.2 s: at load 8 the 50 ms default stopped the stream before the line was pulled ("attitude
+    # telemetry stale by its sample time (53 ms old ...)"), and PX4's failsafe landed it: not what this tests
+    bridge = _bridge(f"serial:{link}", "rates", hover=10.0, lockstep=False, reconnect=True, max_age=0.2,
                      say=lambda text, *a: said.append(text))  # fmt: skip
     stats = bridge.run()
     log = "\n".join(said)
@@ -103,3 +108,22 @@ def test_a_second_bridge_on_the_port_is_refused(sitl: Any) -> None:
             _bridge(f"serial:{link}", "rates").run()
     finally:
         first.close()
+
+
+@pytest.mark.parametrize(
+    ("link", "protocol", "output"), [("mavlink", "MAVLink", "rates"), ("xrce", "XRCE-DDS", "motors")]
+)  # fmt: skip
+def test_probe_over_a_serial_line(
+    sitl: Any, link: str, protocol: str, output: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # not about time sync: 25 samples instead of PX4's 500 (6 s)
+    _, tty = sitl("--link", link, "--xrce-sync-samples", "25", lockstep=False)
+    url = f"serial:{tty}" if link == "mavlink" else f"xrce:serial:{tty}"
+    assert main(["probe", "--connect", url, "--config", "sih_quadx", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["protocol"] == protocol and doc["ready"], doc
+    assert doc["verdict"].startswith(f"ready: tiltlink run --connect {url} --config sih_quadx --output {output}")
+    if link == "mavlink":
+        assert doc["version"] == "1.14.0" and doc["vehicle_check"].startswith("4 rotors match the config")
+    else:
+        assert "/fmu/out/vehicle_odometry" in doc["xrce"]["publishes"]
