@@ -27,7 +27,7 @@ from sitl.px4.land_detector import LAND_DETECTORS
 from sitl.realtime_pacer import RealTimePacer
 from sitl.serial_line import SerialLine, parse_serial, parse_unplug
 from sitl.xrce.entities import PX4_VERSIONS as XRCE_VERSIONS
-from sitl.zenoh.autopilot import FAULTS as ZENOH_FAULTS
+from sitl.zenoh.faults import FAULTS as ZENOH_FAULTS
 from tiltlink.wire.mavlink import mavlink
 from tiltlink.wire.signing import Signing, SigningKeyError, key_from_file, unreadable_key_file, wall_timestamp
 from tiltlink.wire.vehicle_config import ConfigError

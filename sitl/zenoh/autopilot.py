@@ -19,19 +19,7 @@ from sitl.uorb.telemetry import ZENOH_RATES, UorbTelemetry
 from tiltlink.wire.cdr import CdrError
 from tiltlink.wire.zenoh_names import ZENOH_INPUTS, ZENOH_TOPICS, ZenohTopic
 
-__all__ = ["FAULTS", "ZenohAutopilot", "ZenohPublish", "silent_topics"]
-
-FAULTS: dict[str, frozenset[str]] = {"silent-odometry": frozenset({"/fmu/out/vehicle_odometry"})}
-"""``--fault`` name -> the topics it silences (token and publisher declared, no sample): ``silent-odometry`` is
-PX4 main's startup race (its zenoh module takes uORB instance 0 of vehicle_odometry before the estimator when the
-router is up first, so /fmu/out/vehicle_odometry never sends while vehicle_attitude and vehicle_local_position
-do)."""
-
-
-def silent_topics(faults: list[str] | tuple[str, ...]) -> frozenset[str]:
-    """The topics the ``--fault`` names silence together."""
-    return frozenset().union(*(FAULTS[f] for f in faults))
-
+__all__ = ["ZenohAutopilot", "ZenohPublish"]
 
 ZenohPublish = Callable[[ZenohTopic, dict[str, Any]], None]
 """(topic, field values) -> None: the bridge encodes and puts it."""

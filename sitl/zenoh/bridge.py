@@ -6,7 +6,7 @@ run loops and the ready line. Once the router answers it prints one line with th
 starts then.
 
 ``--fault silent-odometry``: vehicle_odometry's token and publisher are declared but no sample goes out, as on
-PX4 main when its zenoh module starts before the estimator (sitl.zenoh.autopilot.FAULTS).
+PX4 main when its zenoh module starts before the estimator (sitl.zenoh.faults.FAULTS).
 
 Time: real time by default (physics at physics_rate_hz paced by the wall clock). With ``--lockstep`` the clock
 advances one control period (1/--rate) per received set point message (actuator_motors,
@@ -33,7 +33,8 @@ from sitl.autopilot.config import AutopilotConfig
 from sitl.autopilot.estimation import attach_estimator
 from sitl.config import VehicleParams
 from sitl.realtime_pacer import RealTimePacer
-from sitl.zenoh.autopilot import ZenohAutopilot, silent_topics
+from sitl.zenoh.autopilot import ZenohAutopilot
+from sitl.zenoh.faults import silent_topics
 from sitl.zenoh.session import ZenohSession, locator_port
 from tiltlink.wire.zenoh_names import ZENOH_INPUTS, ZENOH_OUTPUTS, gid_for
 from tiltlink.wire.zenoh_names import ZenohTopic as Topic
