@@ -1,5 +1,6 @@
 """End to end: the peer goes silent while its link stays up, over both links. The SITL's process is stopped
-(SIGSTOP, by its PID) 0.5 s into the hover: over MAVLink its UDP socket stays bound, over Zenoh its session to the
+(SIGSTOP, by its PID) 0.5 s into the hover: over MAVLink its UDP socket stays bound, over a serial line (a pty
+pair) its end stays open, so there is no hang-up, only no bytes; over Zenoh its session to the
 router the bridge embeds stays open (the kernel keeps the TCP connection); nothing more comes from it, and set
 points still go out without an error. The flight ends as for a lost peer: exit 4 with the one-line reason, within
 about peer_timeout. (grace > peer_timeout, so the peer's silence is what is reported, not the stale telemetry that
@@ -12,6 +13,7 @@ import os
 import signal
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
@@ -30,8 +32,16 @@ pytestmark = pytest.mark.e2e
 PEER_TIMEOUT = 0.5  # [s]
 
 
-def _sitl(link: str) -> tuple[SitlProcess, str, str]:
+def _sitl(link: str, tmp: Path) -> tuple[SitlProcess, str, str]:
     """The SITL's PX4 role for ``link``, the bridge's connection string, and the vehicle file."""
+    if link == "serial":
+        config = str(ROOT / "configs" / "sih_quadx.toml")
+        tty = tmp / "ttyPX4"
+        sitl = SitlProcess(["autopilot", "--config", config, "--serial", f"pty:{tty}", "--rate", "250"])
+        deadline = time.monotonic() + 15.0
+        while not tty.is_symlink() and time.monotonic() < deadline and sitl.proc.poll() is None:
+            time.sleep(0.05)
+        return sitl, f"serial:{tty}", config
     if link == "mavlink":
         config = str(ROOT / "configs" / "hummingbird.toml")
         port = free_udp_port()
@@ -44,9 +54,10 @@ def _sitl(link: str) -> tuple[SitlProcess, str, str]:
 
 
 @pytest.mark.parametrize(("link", "reason"), [("mavlink", "no heartbeat from system 1"),
+                                              ("serial", "no heartbeat from system 1"),
                                               ("zenoh", "PX4 went silent (tiltlink is the router)")])  # fmt: skip
-def test_a_peer_silent_with_its_link_up_ends_the_flight_as_lost(link: str, reason: str) -> None:
-    sitl, url, config = _sitl(link)
+def test_a_peer_silent_with_its_link_up_ends_the_flight_as_lost(link: str, reason: str, tmp_path: Path) -> None:
+    sitl, url, config = _sitl(link, tmp_path)
     stopped: list[float] = []
     try:
         cfg = load_config(config)

@@ -104,6 +104,28 @@ def _poll(link: Link, tries: int = 20) -> list:
     return []
 
 
+def test_over_a_serial_line_every_frame_of_the_vehicle_is_proof_of_life(pty: Pty) -> None:
+    """PX4 sends HEARTBEAT at 1 Hz: with only heartbeats counted, a --peer-timeout of 0.5 s ended every serial
+    flight as a lost peer half a second after a heartbeat. Once the vehicle's heartbeat came, any of its frames
+    counts, as over UDP once the address is locked; before it, other frames do not."""
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    attitude = mavlink.MAVLink_attitude_quaternion_message(0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0).pack(mav)
+    link = Link(f"serial:{pty.link}:921600")
+    link.open(timeout=1.0)
+    try:
+        os.write(pty.master, attitude)
+        assert [m.get_type() for m in _poll(link)] == ["ATTITUDE_QUATERNION"]
+        assert link.last_heartbeat == 0.0, "no heartbeat yet: not the vehicle's proof of life"
+        os.write(pty.master, _heartbeat())
+        assert [m.get_type() for m in _poll(link)] == ["HEARTBEAT"]
+        link.last_heartbeat = 1.0  # long ago
+        os.write(pty.master, attitude)
+        assert [m.get_type() for m in _poll(link)] == ["ATTITUDE_QUATERNION"]
+        assert link.last_heartbeat > 1.0
+    finally:
+        link.close()
+
+
 def test_mavlink_over_a_pty_goes_away_and_comes_back(pty: Pty) -> None:
     link = Link(f"serial:{pty.link}:921600")
     link.open(timeout=1.0)

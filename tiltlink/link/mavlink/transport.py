@@ -112,6 +112,9 @@ class Link:
         self.heartbeat_component: int | None = int(target_component) or None
         # simulators need not send HEARTBEAT (PX4's HIL protocol starts with HIL_SENSOR): their stream is the pulse
         self.any_message_is_alive = any_message_is_alive
+        # a byte stream (serial, TCP) once the vehicle's heartbeat came: its every frame is proof of life, as over
+        # UDP once locked (PX4 sends HEARTBEAT at 1 Hz: a --peer-timeout below that would count only heartbeats)
+        self.stream_heard = False
         self.tap: WireTap | None = None  # recording: every accepted and sent frame, undecoded
         self.sent = 0
         self._stream = self.endpoint.kind in ("tcp", "tcpin", "serial")  # a byte stream, not datagrams
@@ -289,6 +292,7 @@ class Link:
         raw_ids, skip_ids, decode_ids, tap = self.raw_ids, self.skip_ids, self.decode_ids, self.tap
         fp = self.frames
         meter_add = self.meter.add
+        alive = locked is not None or self.any_message_is_alive or self.stream_heard
         for frame, msg_id, sysid, compid in frames:
             if sysid != ts or (tc and compid != tc):
                 self.ignored += 1
@@ -298,7 +302,7 @@ class Link:
             if locked is not None and addr != locked:
                 self.conflicts[addr] = self.conflicts.get(addr, 0) + 1  # type: ignore[index]
                 continue
-            if locked is not None or self.any_message_is_alive:
+            if alive:
                 self.last_heartbeat = now  # every valid frame of the vehicle is proof of life
             elif addr is not None and self.endpoint.kind == "udpin":
                 self.peer = addr  # before the lock: answer whoever speaks as the target system (not garbage)
@@ -324,6 +328,9 @@ class Link:
                     self.peer_signs = frame[0] == 0xFD and bool(frame[2] & IFLAG_SIGNED)
                     if locked is None and addr is not None:
                         self.locked = locked = self.peer = addr  # the vehicle: lock onto it
+                        alive = True
+                    elif self._stream:  # a point-to-point byte stream: the vehicle is all that speaks as it
+                        self.stream_heard = alive = True
             meter_add(name, now)
             if tap is not None:
                 tap.add("in", m)
