@@ -15,7 +15,7 @@ def main(argv: list[str] | None = None) -> int:
     if role == "sim":
         from sitl.sim import main as role_main
     elif role == "autopilot":
-        from sitl.autopilot import main as role_main
+        from sitl.autopilot.server import main as role_main
     else:
         print(f"unknown role {role!r}\n{usage}", file=sys.stderr)
         return 2

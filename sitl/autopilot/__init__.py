@@ -36,8 +36,9 @@ commander, controllers, setpoints; no sockets), ``commands`` (COMMAND_LONG/INT, 
 its encoding), ``param_defaults`` (the table from the vehicle file), ``param_protocol`` (PARAM_*), ``tuning``
 (what a parameter does to the running autopilot), ``ground`` (FTP, missions, chunked STATUSTEXT),
 ``estimation`` (``--estimator``, ``--seed``, ``--truth-log``: sitl.estimator and sitl.truth_log), ``server``
-(the UDP socket, the run loops, the command line) and ``common`` (ids and checks they share). The commander's
-state machine and the controllers are in sitl.px4.
+(the UDP socket, the run loops, the command line: ``sitl.autopilot.server.main``, not re-exported here because
+the server imports the Zenoh and XRCE roles, which import this package's ``commands``) and ``common`` (ids and
+checks they share). The commander's state machine and the controllers are in sitl.px4.
 """
 
 from sitl.autopilot.config import (
@@ -47,13 +48,11 @@ from sitl.autopilot.config import (
     parse_autopilot_table,
 )
 from sitl.autopilot.core import AutopilotCore
-from sitl.autopilot.server import main
 
 __all__ = [
     "AutopilotConfig",
     "AutopilotCore",
     "load_autopilot_config",
     "load_vehicle_with_autopilot",
-    "main",
     "parse_autopilot_table",
 ]
