@@ -69,6 +69,20 @@ def connected() -> AgentSession:
     return agent
 
 
+def test_participant_by_reference_is_answered_as_by_xml() -> None:
+    """``UXRCE_DDS_PTCFG`` = 2: PX4 names a participant profile (``px4_participant``) instead of sending XML; the
+    agent answers the same STATUS OK and ACKNACK, and the session goes on (a reader triple is created)."""
+    agent = AgentSession()
+    agent.receive(g.CREATE_CLIENT, PX4, T0)
+    by_reference = Create(10, ObjectId(1, ObjectKind.PARTICIPANT), ObjectKind.PARTICIPANT,
+                          Representation(RepresentationFormat.REFERENCE, "px4_participant"), domain_id=0)  # fmt: skip
+    out = agent.receive(encode_datagram(header(STREAM_RELIABLE, 0), [by_reference]), PX4, T0)
+    assert out.replies == [g.STATUS_PARTICIPANT, g.ACKNACK_FIRST] and agent.bad_submessages == 0
+    assert out.events == [EntityCreated(ObjectId(1, 1), ObjectKind.PARTICIPANT, "px4_participant", None)]
+    out = agent.receive(restamp(g.CREATE_READER_TRIPLE, 1), PX4, T0)
+    assert [e.name for e in out.events] == [READER_TOPIC, None, READER_TOPIC]
+
+
 def test_connect_ping_and_time_sync() -> None:
     agent = connected()
     (reply,) = agent.receive(g.TIMESTAMP, PX4, T0).replies
