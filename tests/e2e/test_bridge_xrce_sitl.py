@@ -1,6 +1,7 @@
 """End to end over uXRCE-DDS: the bridge as the agent of the SITL's PX4 client (``python -m sitl autopilot --link
 xrce``): the three outputs, motors without the thrust hint (PX4's land detector disarms in the air), garbage and a
-second client during a flight, PX4 going silent, and the agent's port already taken.
+second client during a flight, PX4 going silent, the agent's port already taken, and ``tiltlink demo --link xrce``
+as a user runs it.
 
 Every process is started here on a free UDP port and stopped by its PID (``sitl_procs``); the SITL's command line
 is tests.harness.sitl_roles.xrce_autopilot (its time sync ends after 25 good samples, not PX4's 500).
@@ -8,6 +9,7 @@ is tests.harness.sitl_roles.xrce_autopilot (its time sync ends after 25 good sam
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import socket
@@ -134,3 +136,25 @@ def test_the_agent_port_taken_is_exit_3() -> None:
     errors = [line for line in p.stderr_lines if "error" in line]
     assert rc == 3 and len(errors) == 1, p.stderr
     assert f"UDP port {port} is in use (a MicroXRCEAgent" in errors[0] and "--connect xrce:udp:" in errors[0]
+
+
+def test_demo_over_xrce_flies_the_full_controller(tmp_path: Any) -> None:
+    """``tiltlink demo --link xrce``, one command: the SITL's PX4 uXRCE-DDS client against the demo as its agent,
+    actuator_motors with the thrust hint, the step flown and summarized; the log holds XRCE's channels."""
+    from mcap.reader import make_reader
+
+    log = tmp_path / "demo-xrce.mcap"
+    p = Proc([PYTHON, "-m", "tiltlink.app.cli", "demo", "--link", "xrce", "--rate", "250", "--record", str(log),
+              "-q", "--json"])  # fmt: skip
+    try:
+        rc = p.wait(180.0)
+    finally:
+        p.stop()
+    assert rc == 0, p.stderr
+    summary = json.loads(p.stdout_lines[-1])
+    assert summary["exit_code"] == 0 and summary["max_yaw_err_deg"] > 120 and summary["final_pos_err_m"] < 0.05
+    assert "--link xrce" in summary["sitl"] and summary["ignored_messages"] == 0
+    with open(log, "rb") as f:
+        topics = {ch.topic for ch in make_reader(f).get_summary().channels.values()}
+    assert any(t.endswith("/fmu/in/actuator_motors") for t in topics), topics
+    assert any(t.endswith("/fmu/in/vehicle_thrust_setpoint") for t in topics), topics
