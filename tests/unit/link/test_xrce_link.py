@@ -323,3 +323,28 @@ def test_a_drain_takes_every_datagram_in_order_with_its_kernel_arrival_time() ->
     finally:
         tx.close()
         agent.close()
+
+
+def test_attitude_and_local_position_are_taken_when_newer_than_the_odometry() -> None:
+    """vehicle_odometry first; a newer vehicle_attitude replaces its attitude, an older one is dropped; a newer
+    vehicle_local_position replaces its position only when every part is valid; vehicle_land_detected is read."""
+    pair = Pair()
+    pair.connect()
+    pair.publish("/fmu/out/vehicle_status", **_status())
+    pair.publish("/fmu/out/vehicle_odometry", **_odometry(6_000_000))
+    tel = pair.link.telemetry
+    level = tel.q
+    yawed = (math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4))  # 90 deg of yaw, NED
+    pair.publish("/fmu/out/vehicle_attitude", timestamp=6_010_000, timestamp_sample=6_010_000, q=yawed)
+    assert tel.t_att == pytest.approx(6.01, abs=1e-4) and tel.q != pytest.approx(level)
+    turned = tel.q
+    pair.publish("/fmu/out/vehicle_attitude", timestamp=6_020_000, timestamp_sample=6_005_000, q=(1.0, 0.0, 0.0, 0.0))
+    assert tel.t_att == pytest.approx(6.01, abs=1e-4) and tel.q == pytest.approx(turned)
+    where = {"x": 4.0, "y": 5.0, "z": -6.0, "vx": 0.0, "vy": 0.0, "vz": 0.0}
+    valid = {"xy_valid": True, "z_valid": True, "v_xy_valid": True, "v_z_valid": True}
+    pair.publish("/fmu/out/vehicle_local_position", timestamp_sample=6_015_000, **where, **{**valid, "z_valid": False})
+    assert tel.p == pytest.approx((1.0, -2.0, 3.0))  # invalid z: the odometry's position stays
+    pair.publish("/fmu/out/vehicle_local_position", timestamp_sample=6_015_000, **where, **valid)
+    assert tel.p == pytest.approx((4.0, -5.0, 6.0))
+    pair.publish("/fmu/out/vehicle_land_detected", timestamp=6_016_000, landed=True)
+    assert tel.landed and pair.link.bad == 0
