@@ -38,6 +38,9 @@ pytestmark = pytest.mark.e2e
 
 SIH = ROOT / "configs" / "sih_quadx.toml"
 BLACKOUT = 7.5  # [s] longer than PX4's four unanswered in-session pings (about 6 s)
+#: [s] of hover: the vehicle climbs on PX4's held set point until its failsafe (2 s or more), and the way back to
+#: the mission's path after the resume took 3.2-4 s here, so a 3 s hover could end before it (no hover error left)
+HOVER = 6.0
 
 
 @pytest.fixture
@@ -61,7 +64,7 @@ def test_reconnect_resumes_when_px4_re_creates_its_session(px4: Any) -> None:
     try:
         sitl = px4(proxy.vehicle_port, "--failsafe", "hold")
         said: list[str] = []
-        bridge = _bridge(agent_port, "rates", hover=3.0, said=said, reconnect=True)
+        bridge = _bridge(agent_port, "rates", hover=HOVER, said=said, reconnect=True)
 
         def blackout() -> None:
             while bridge.stage != "flying" and sitl.proc.poll() is None:
@@ -76,7 +79,7 @@ def test_reconnect_resumes_when_px4_re_creates_its_session(px4: Any) -> None:
     log = "\n".join(said)
     link: Any = bridge.link
     assert stats.reconnects == 1 and any("resumed: mission time" in s for s in said), log
-    assert stats.final_pos_err < 0.1, stats.summary()
+    assert stats.final_pos_err < 0.1, (stats.summary(), log)
     assert link.agent.sessions == 2 and any("created a new uXRCE-DDS session" in s for s in said), log
     assert proxy.report()["down"]["blacked_out"] > 100, proxy.report()  # the blackout did happen
     sitl.stop()
