@@ -383,3 +383,16 @@ def test_garbage_before_a_session_never_raises_and_it_still_connects(junk: bytes
     h = Harness(converged=5)
     h.inject(junk)
     h.until(Phase.RUNNING)
+
+
+@pytest.mark.parametrize("module", ["sitl.uorb.autopilot", "sitl.xrce.role", "sitl.zenoh.autopilot"])
+def test_the_roles_modules_import_first_in_a_fresh_interpreter(module: str) -> None:
+    """Each imported first, as this file does. sitl.autopilot's package must not import its server: the server
+    imports these roles, which import sitl.autopilot.commands, a cycle that a whole-suite run hides (another file
+    imports sitl.autopilot first), so it is checked in a fresh interpreter."""
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", f"import {module}"], cwd=ROOT, capture_output=True, text=True,
+                       env={"PYTHONPATH": str(ROOT), "PATH": ""}, timeout=60)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-600:]
