@@ -7,7 +7,10 @@ ALL import statements as edges, wherever they stand, then reports each strongly 
 one cycle through it and the line of each import on it.
 
 An import names a module as grimp does: ``import a.b`` -> ``a.b``; ``from a import b`` -> ``a.b`` when that is a
-module, else ``a``; relative imports are resolved against the importing module. ``python -m tools.import_cycles
+module, else ``a``; relative imports are resolved against the importing module. Importing ``a.b.c`` also runs the
+packages ``a`` and ``a.b`` (their ``__init__``) first, so those are edges too, except the importer's own
+packages (already running when it runs): a package that re-exports a module which imports a sibling package
+closes a cycle that only shows when that module is imported first. ``python -m tools.import_cycles
 [package ...]`` prints the same report (exit 1 on a cycle).
 """
 
@@ -65,12 +68,18 @@ def imports_of(module: str, source: str, is_package: bool, known: Iterable[str])
     """The modules of ``known`` that ``source`` (module ``module``) imports anywhere, with the first line."""
     names = set(known)
     found: dict[str, int] = {}
+    own = {".".join(module.split(".")[:k]) for k in range(1, module.count(".") + 1)}  # running before us
 
     def add(target: str, line: int) -> None:
         while target and target not in names:  # ``import a.b.c`` of a name inside a module: the module
             target = target.rpartition(".")[0]
         if target and target != module:
             found.setdefault(target, line)
+        parent = target.rpartition(".")[0]
+        while parent:  # importing a.b.c runs a/__init__ and a/b/__init__ first, unless they are our own
+            if parent in names and parent not in own and parent != module:
+                found.setdefault(parent, line)
+            parent = parent.rpartition(".")[0]
 
     for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.Import):

@@ -17,7 +17,22 @@ def f():
     from pkg.sub import c
     import pkg.sub.c.name_in_c
 """
-    assert imports_of("pkg.a", source, False, KNOWN) == {"other": 3, "pkg.b": 5, "pkg.sub.c": 7}
+    assert imports_of("pkg.a", source, False, KNOWN) == {"other": 3, "pkg.b": 5, "pkg.sub.c": 7, "pkg.sub": 7}
+
+
+def test_importing_a_submodule_runs_its_packages_first() -> None:
+    """``import pkg.sub.c`` runs pkg.sub's ``__init__`` (an edge), not pkg's when pkg is the importer's own
+    package; a package re-exporting a module that imports it back closes a cycle."""
+    assert imports_of("other", "import pkg.sub.c\n", False, KNOWN) == {"pkg.sub.c": 1, "pkg.sub": 1, "pkg": 1}
+    assert imports_of("pkg.sub.c", "from pkg.a import x\n", False, KNOWN) == {"pkg.a": 1}
+    known = [*KNOWN, "pkg.sub.d"]  # pkg.sub re-exports c; c imports a; a imports sub's other module d
+    graph = {
+        "pkg.sub": imports_of("pkg.sub", "from pkg.sub.c import main\n", True, known),
+        "pkg.sub.c": imports_of("pkg.sub.c", "import pkg.a\n", False, known),
+        "pkg.a": imports_of("pkg.a", "from pkg.sub.d import x\n", False, known),
+        "pkg.sub.d": {},
+    }
+    assert strongly_connected(graph) == [["pkg.a", "pkg.sub", "pkg.sub.c"]]
 
 
 def test_relative_imports_resolve_against_the_module_or_package() -> None:
