@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import math
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 from tiltlink import __version__
+from tiltlink.app.arg_types import int_in, positive
 from tiltlink.app.console import err
 from tiltlink.app.probe import add_probe_arguments
 from tiltlink.app.signals import exit_on_sigterm
@@ -32,32 +32,6 @@ LAZY_HELP = {
     "replay": "re-run the controller on a log and check it reproduces every cycle bit for bit",
     "experiment": "the paper's experiments (Fig. 4-12) and the convergence sweep, with claims as numbers",
 }
-
-
-def positive(text: str) -> float:
-    """argparse type: a finite number > 0."""
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not (math.isfinite(x) and x > 0.0):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
-    return x
-
-
-def int_in(lo: int, hi: int) -> Callable[[str], int]:
-    """argparse type: an integer within [lo, hi]."""
-
-    def parse(text: str) -> int:
-        try:
-            x = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
-        if not lo <= x <= hi:
-            raise argparse.ArgumentTypeError(f"must be within {lo}..{hi}, got {x}")
-        return x
-
-    return parse
 
 
 def add_flight_arguments(ap: argparse.ArgumentParser, output_default: str | None) -> None:

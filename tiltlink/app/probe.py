@@ -21,8 +21,10 @@ import sys
 import time
 from typing import Any
 
+from tiltlink.app.arg_types import int_in, positive
 from tiltlink.app.console import err
 from tiltlink.control.config import ConfigError, VehicleConfig, load_config
+from tiltlink.data import DEFAULT_CONFIG
 from tiltlink.link.errors import LinkError, ParamError
 from tiltlink.px4.readiness import (
     CAP_SET_ACTUATOR_TARGET,
@@ -47,11 +49,11 @@ CAP_NAMES = {CAP_SET_ACTUATOR_TARGET: "SET_ACTUATOR_TARGET"}  # RESERVED3 in tod
 
 def add_probe_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--connect", metavar="URL", default="udpin:127.0.0.1:14540", help="as for tiltlink run")
-    ap.add_argument("--config", metavar="FILE|NAME", default="hummingbird", help="the vehicle to check PX4 against")
+    ap.add_argument("--config", metavar="FILE|NAME", default=DEFAULT_CONFIG, help="the vehicle to check PX4 against")
     ap.add_argument("--json", action="store_true", help="one JSON object on stdout instead of lines")
-    ap.add_argument("--timeout", type=float, default=5.0, help="wait this long for the first answer [s]")
-    ap.add_argument("--target-system", type=int, default=1, help="MAVLink system id of the autopilot")
-    ap.add_argument("--zenoh-domain", type=int, default=0, help="Zenoh: PX4's ZENOH_DOMAIN_ID")
+    ap.add_argument("--timeout", type=positive, default=5.0, help="wait this long for the first answer [s]")
+    ap.add_argument("--target-system", type=int_in(1, 255), default=1, help="MAVLink system id of the autopilot")
+    ap.add_argument("--zenoh-domain", type=int_in(0, 232), default=0, help="Zenoh: PX4's ZENOH_DOMAIN_ID")
     ap.add_argument("--no-router", action="store_true", help="Zenoh: do not run a router when none answers")
 
 
