@@ -5,11 +5,24 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
 
 import pytest
 
 from tiltlink.app.cli import main
+from tiltlink.data import CONFIGS_DIR
 from tiltlink.experiments.sitl_process import SitlProcess, free_tcp_port, free_udp_port
+from tiltlink.link.mavlink.inbox import Connection
+from tiltlink.wire.mavlink import mavlink
+
+REORDERED_X = "\n".join(
+    ['layout = "custom"', "positions = [[0.2, 0.2], [-0.2, 0.2], [0.2, -0.2], [-0.2, -0.2]]",
+     'spin = ["cw", "ccw", "ccw", "cw"]']
+)  # fmt: skip
+"""PX4's quad-x with its first and third rotors swapped: front-left cw, rear-left ccw, front-right ccw, rear-right."""
+READ_ONLY_COMMANDS = {mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES}
+"""The only commands the probe may send: both ask for AUTOPILOT_VERSION (no arming, no mode, no parameter set)."""
 
 
 @pytest.fixture
@@ -31,12 +44,20 @@ def autopilot(request: pytest.FixtureRequest) -> Iterator[str]:
     indirect=["autopilot"],
 )  # fmt: skip
 def test_probe_over_mavlink_reads_version_check_loss_and_outputs(
-    autopilot: str, version: str, output: str, capsys: pytest.CaptureFixture[str]
+    autopilot: str, version: str, output: str, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    sent: list[Any] = []
+    send = Connection.send
+    monkeypatch.setattr(Connection, "send", lambda self, msg: (sent.append(msg), send(self, msg))[1])
     assert main(["probe", "--connect", autopilot, "--config", "sih_quadx", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["protocol"] == "MAVLink" and doc["autopilot"] == "PX4" and doc["version"] == version
+    assert "SET_ATTITUDE_TARGET" in doc["capabilities"]
     assert doc["vehicle_check"].startswith("4 rotors match the config")
+    assert doc["rate_loop"].startswith("PX4's rate loop"), doc["rate_loop"]
+    kinds = {m.get_type() for m in sent}
+    assert kinds <= {"COMMAND_LONG", "PARAM_REQUEST_READ"} and "PARAM_REQUEST_READ" in kinds, kinds  # read-only
+    assert {m.command for m in sent if m.get_type() == "COMMAND_LONG"} <= READ_ONLY_COMMANDS
     assert doc["offboard_loss"]["COM_OF_LOSS_T"] == "1 s" and doc["offboard_loss"]["COM_OBL_RC_ACT"] == "position (0)"
     assert doc["ready"] and doc["verdict"].startswith(f"ready: tiltlink run --connect {autopilot} --config sih_quadx")
     assert f"--output {output}" in doc["verdict"]
@@ -44,12 +65,19 @@ def test_probe_over_mavlink_reads_version_check_loss_and_outputs(
 
 @pytest.mark.e2e
 @pytest.mark.parametrize("autopilot", ["px4-1.14"], indirect=True)
+@pytest.mark.parametrize("config", ["hummingbird", "reordered"])
 def test_probe_refuses_a_config_whose_rotors_px4_contradicts(
-    autopilot: str, capsys: pytest.CaptureFixture[str]
+    autopilot: str, config: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    assert main(["probe", "--connect", autopilot, "--config", "hummingbird"]) == 3  # plus layout against quad-x
+    """hummingbird: a plus layout against PX4's quad-x. reordered: sih_quadx's own rotors (the same positions and
+    spins) listed in another output order, front-left first: only the order is wrong."""
+    if config == "reordered":
+        text = (CONFIGS_DIR / "sih_quadx.toml").read_text().replace('layout = "x"', REORDERED_X, 1)
+        (tmp_path / "reordered.toml").write_text(text)
+        config = str(tmp_path / "reordered.toml")
+    assert main(["probe", "--connect", autopilot, "--config", config]) == 3
     last = capsys.readouterr().out.strip().splitlines()[-1]
-    assert last.startswith("not ready: config against the vehicle: rotor 0 disagrees")
+    assert last.startswith("not ready: config against the vehicle: rotor 0 disagrees"), last
 
 
 @pytest.mark.e2e
