@@ -5,7 +5,9 @@ The venv sees the system's site-packages (``--system-site-packages``: numpy, pym
 but tiltlink and sitl must be imported from the wheel, which the test checks first. The copy keeps a stale
 ``build/`` of the working tree out of the wheel. The demo flies at 250 Hz (3 s, against 20 s at its default 1 kHz):
 what is checked is where the package, its configs and its logs are, not the rate, whose default
-tests/e2e/test_cli.py flies.
+tests/e2e/test_cli.py flies. The demo runs with every extra's modules hidden (a folder of stand-ins that raise
+ImportError, first on PYTHONPATH, so the SITL child sees it too): the system's numba or matplotlib cannot make a
+flight work that the main install alone would not fly.
 """
 
 from __future__ import annotations
@@ -18,6 +20,9 @@ import venv
 from pathlib import Path
 
 import pytest
+
+from tiltlink import __version__
+from tiltlink.extras import EXTRAS
 
 pytestmark = pytest.mark.e2e
 
@@ -60,11 +65,23 @@ def test_the_wheel_holds_the_package_the_configs_and_the_layout(installed: tuple
     assert [line.split()[0] for line in listing] == ["hummingbird", "sih_quadx"]
 
 
+def test_the_wheel_s_version_is_the_package_s(installed: tuple[Path, dict[str, str]]) -> None:
+    bindir, env = installed
+    meta = "import importlib.metadata as m; print(m.version('tiltlink'))"
+    assert _run([str(bindir / "python"), "-c", meta], bindir, env, 60).stdout.strip() == __version__
+    line = _run([str(bindir / "tiltlink"), "--version"], bindir, env, 60).stdout.strip()
+    assert line.startswith(f"tiltlink {__version__} (extras: "), line
+
+
 def test_demo_flies_from_an_empty_directory(installed: tuple[Path, dict[str, str]], tmp_path: Path) -> None:
     bindir, env = installed
     empty = tmp_path / "empty"
     empty.mkdir()
+    hidden = tmp_path / "no_extras"
+    for module in {m for modules in EXTRAS.values() for m in modules} | {"dask", "llvmlite"}:
+        (hidden / module).mkdir(parents=True)
+        (hidden / module / "__init__.py").write_text(f"raise ImportError('{module} is hidden: the main install')\n")
     demo = [str(bindir / "tiltlink"), "demo", "-q", "--config", "sih_quadx", "--rate", "250"]  # 250 Hz: see above
-    proc = _run(demo, empty, env, 150)
+    proc = _run(demo, empty, {**env, "PYTHONPATH": str(hidden)}, 150)
     assert "exit 0" in proc.stdout, proc.stdout
     assert list((empty / "logs").glob("demo-*.mcap")), "the log goes to ./logs of the working directory"
