@@ -128,15 +128,19 @@ def test_probe_over_xrce_answers_the_client_and_reads_its_topics(
 
 @pytest.mark.e2e
 @pytest.mark.parametrize(
-    "url",
-    ["udpin:127.0.0.1:{udp}", "zenoh:tcp/127.0.0.1:{tcp}", "xrce:udp:127.0.0.1:{udp}"],
-    ids=["mavlink-silent", "no-zenoh-router", "no-xrce-client"],
-)
-def test_nothing_at_the_url_exits_2_naming_it(url: str, capsys: pytest.CaptureFixture[str]) -> None:
+    ("url", "router"),
+    [("udpin:127.0.0.1:{udp}", []), ("zenoh:tcp/127.0.0.1:{tcp}", ["--no-router"]),
+     ("zenoh:tcp/127.0.0.1:{tcp}", []), ("xrce:udp:127.0.0.1:{udp}", [])],
+    ids=["mavlink-silent", "no-zenoh-router", "router-without-px4", "no-xrce-client"],
+)  # fmt: skip
+def test_nothing_at_the_url_exits_2_naming_it(url: str, router: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    """router-without-px4: tiltlink's own router answers at the locator, but no PX4 declares a token there."""
     url = url.format(udp=free_udp_port(), tcp=free_tcp_port())
-    assert main(["probe", "--connect", url, "--timeout", "0.5", "--no-router"]) == 2
+    assert main(["probe", "--connect", url, "--timeout", "0.5", *router]) == 2
     out, err = capsys.readouterr()
     assert out == "" and err.startswith(f"tiltlink: error: probe: {url}: ") and err.count("\n") == 1
+    if router == [] and url.startswith("zenoh:"):
+        assert "no liveliness token" in err, err
 
 
 def test_probe_with_an_unknown_config_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
