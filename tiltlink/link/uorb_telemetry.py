@@ -16,6 +16,8 @@ checks, system id), ``vehicle_land_detected`` and ``vehicle_command_ack`` result
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from operator import itemgetter
 
 from tiltlink.link.attitude_rates import DifferencedRates
 from tiltlink.link.state import TelemetryState
@@ -47,6 +49,10 @@ class VehicleStatus:
         self.system_id = 0
 
 
+#: the VehicleLocalPosition fields the link reads, in `UorbTelemetry.local_position`'s order
+LPOS_FIELDS = ("timestamp_sample", "xy_valid", "z_valid", "v_xy_valid", "v_z_valid", "x", "y", "z", "vx", "vy", "vz")
+
+
 class UorbTelemetry(TelemetryState):
     """A ``TelemetryState`` fed by PX4's uORB messages: flat values in field order (``cdr.Layout.unpack_body``)
     for the pose messages, ``{field: value}`` dicts for the others."""
@@ -61,6 +67,8 @@ class UorbTelemetry(TelemetryState):
         self._t_rates = -math.inf  # sample time of the rates in use [s]
         self.differenced = DifferencedRates()  # body rates FRD from successive vehicle_attitude samples
         self.n_differenced = 0  # attitude samples taken with differenced rates
+        #: (layout, the getter of `LPOS_FIELDS` from its flat values)
+        self._lpos_fields: tuple[Layout | None, Callable[[tuple], tuple]] = (None, tuple)
 
     def take(self, topic: str, layout: Layout, data: Buffer, now: float, target_system: int, offset: int = 0) -> bool:
         """One sample of ROS topic ``topic`` whose body starts at ``offset`` of ``data``, decoded with ``layout``;
@@ -73,7 +81,7 @@ class UorbTelemetry(TelemetryState):
         elif topic == "/fmu/out/vehicle_angular_velocity":
             self.angular_velocity(layout.unpack_body(data, offset), now)
         elif topic == "/fmu/out/vehicle_local_position":
-            self.local_position(layout.decode_body(data, offset), now)
+            self.local_position(layout, layout.unpack_body(data, offset), now)
         elif topic == "/fmu/out/vehicle_status":
             d = layout.decode_body(data, offset)
             if int(d["system_id"]) != target_system:
@@ -142,12 +150,19 @@ class UorbTelemetry(TelemetryState):
             self._w_frd, self._t_rates = (v[2], v[3], v[4]), t
             self.rates(self._w_frd)
 
-    def local_position(self, d: dict, now: float) -> bool:
-        """VehicleLocalPosition: position and velocity (NED) when newer than the odometry's and all valid."""
-        t = d["timestamp_sample"] * 1e-6
-        if not (t > self.t_pos and d["xy_valid"] and d["z_valid"] and d["v_xy_valid"] and d["v_z_valid"]):
+    def local_position(self, layout: Layout, v: tuple, now: float) -> bool:
+        """VehicleLocalPosition (flat values ``v`` of ``layout``): position and velocity (NED) when newer than the
+        odometry's and all valid. Read by index (`LPOS_FIELDS`, found once per layout), not as a dict of its 40-odd
+        fields: it comes at 122 Hz."""
+        known, fields = self._lpos_fields
+        if layout is not known:
+            fields = itemgetter(*layout.flat_indexes(LPOS_FIELDS))
+            self._lpos_fields = (layout, fields)
+        ts, xy_ok, z_ok, vxy_ok, vz_ok, x, y, z, vx, vy, vz = fields(v)
+        t = ts * 1e-6
+        if not (t > self.t_pos and xy_ok and z_ok and vxy_ok and vz_ok):
             return False
-        self.take_position((d["x"], d["y"], d["z"]), (d["vx"], d["vy"], d["vz"]), t, now)
+        self.take_position((x, y, z), (vx, vy, vz), t, now)
         if t > self.t_clock:
             self.t_clock = t
         return True

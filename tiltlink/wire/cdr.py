@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 import struct
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -179,6 +179,18 @@ class Layout:
                 out[name] = flat[i]
                 i += 1
         return out
+
+    def flat_indexes(self, names: Sequence[str]) -> tuple[int, ...]:
+        """Where each of ``names`` (scalar fields) sits in the flat values of :meth:`unpack_body`."""
+        where: dict[str, int] = {}
+        i = 0
+        for name, count, _ in self._slots:
+            where[name] = i
+            i += max(count, 1)
+        try:
+            return tuple(where[n] for n in names)
+        except KeyError as exc:
+            raise CdrError(f"{self.name}: no field {exc.args[0]!r}") from None
 
     def defaults(self) -> dict[str, Any]:
         """Every field at zero / False (arrays as tuples)."""

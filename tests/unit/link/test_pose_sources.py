@@ -134,3 +134,20 @@ def test_without_rate_topics_the_state_flies_with_differenced_rates_then_takes_m
     n = tel.n_differenced
     tel.attitude_sample(_attitude(t + 0.001, q), now=40.0)
     assert tel.n_differenced == n and tel.w == pytest.approx((0.1, -0.2, -0.3), rel=1e-6)
+
+
+@pytest.mark.parametrize("px4", ["v1.14", "v1.15", "v1.16", "v1.17", "main"])
+def test_local_position_is_read_by_field_name_in_every_px4_layout(px4: str) -> None:
+    """vehicle_local_position is read by index, not as a dict: the indexes come from each version's layout, and
+    an invalid or older sample is not taken."""
+    from tiltlink.wire.cdr import CDR_LE_HEADER
+
+    lp = layout("VehicleLocalPosition", px4)
+    ok = {"xy_valid": True, "z_valid": True, "v_xy_valid": True, "v_z_valid": True}
+    values = {"timestamp_sample": 2_000_000, "x": 1.5, "y": -2.5, "z": -3.5, "vx": 0.25, "vy": -0.5, "vz": 0.75}
+    tel = UorbTelemetry(max_age=10.0)
+    assert tel.take(LP, lp, CDR_LE_HEADER + lp.encode_body({**values, **ok}), 2.0, 1, offset=4)
+    assert (tel.p, tel.v, tel.t_pos) == ((1.5, 2.5, 3.5), (0.25, 0.5, -0.75), 2.0)  # NED in, NWU inside
+    for bad in ({"z_valid": False}, {"timestamp_sample": 1_000_000}):
+        tel.take(LP, lp, CDR_LE_HEADER + lp.encode_body({**values, **ok, **bad, "x": 9.0}), 2.1, 1, offset=4)
+        assert tel.p[0] == 1.5
