@@ -13,6 +13,8 @@ Printed: ``us_per_cycle`` (process CPU time [us] per cycle, all threads: the wri
 of ``--runs`` runs), ``frames_per_cycle``, ``messages_per_cycle``, ``cycles``, the load average. With
 ``--baseline DIR`` (a checkout of another revision, e.g. ``git archive REV | tar -x -C DIR``) the same is
 measured there in a child process, alternated with this tree's runs, and printed as ``baseline``.
+``--sleep-us 900`` sleeps after each cycle as a 1 kHz loop sleeps to its next deadline: the recording code then
+runs from cold caches as in flight (back to back it stays warm and costs about half).
 """
 
 from __future__ import annotations
@@ -87,8 +89,11 @@ def flight_frames(cycles: int) -> tuple[list[Any], list[list[tuple[str, Any]]]]:
     return records, per_cycle
 
 
-def run_once(records: list[Any], per_cycle: list[list[tuple[str, Any]]], tmp: str) -> tuple[float, int]:
-    """Process CPU time [s] of recording the flight through ``FlightLog``; messages written."""
+def run_once(
+    records: list[Any], per_cycle: list[list[tuple[str, Any]]], tmp: str, sleep_s: float = 0.0
+) -> tuple[float, int]:
+    """Process CPU time [s] of recording the flight through ``FlightLog``, sleeping ``sleep_s`` after each cycle
+    as the loop does until its next deadline; messages written."""
     from tiltlink.bridge.recording import FlightLog
     from tiltlink.experiments.synthetic_flight import demo_metadata
     from tiltlink.log.recorder import Recorder
@@ -110,16 +115,18 @@ def run_once(records: list[Any], per_cycle: list[list[tuple[str, Any]]], tmp: st
             now = time.monotonic()
             log.cycle(c.state, c.ref, c.out, c.phase, c.cmds, False, now, 1e-4, now, c.measured)
             log.frames(link)  # the drain after the set point is out
+            if sleep_s:
+                time.sleep(sleep_s)
         messages = rec.messages
     return time.process_time() - t0, messages
 
 
-def measure(cycles: int, runs: int) -> dict[str, Any]:
+def measure(cycles: int, runs: int, sleep_s: float = 0.0) -> dict[str, Any]:
     records, per_cycle = flight_frames(cycles)
     best, messages = math.inf, 0
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(runs):
-            dt, messages = run_once(records, per_cycle, tmp)
+            dt, messages = run_once(records, per_cycle, tmp, sleep_s)
             best = min(best, dt)
     n = len(records)
     return {
@@ -136,10 +143,16 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=3, help="runs per round; the best counts")
     ap.add_argument("--rounds", type=int, default=3, help="alternations with --baseline")
     ap.add_argument("--baseline", help="a checkout of another revision to measure in the same run")
+    ap.add_argument(
+        "--sleep-us",
+        type=float,
+        default=0.0,
+        help="sleep after each cycle, as the loop does until its next deadline (0: back to back)",
+    )
     ap.add_argument("--one", action="store_true", help=argparse.SUPPRESS)  # a child: this tree, one round
     args = ap.parse_args()
     if args.one or not args.baseline:
-        result = measure(args.cycles, args.runs)
+        result = measure(args.cycles, args.runs, args.sleep_us * 1e-6)
         result["load"] = os.getloadavg()[0]
         print(json.dumps(result))
         return 0
@@ -147,7 +160,14 @@ def main() -> int:
     out: dict[str, list[dict[str, Any]]] = {"this": [], "baseline": []}
     for _ in range(args.rounds):
         for key, root in (("baseline", Path(args.baseline).resolve()), ("this", here)):
-            cmd = [sys.executable, __file__, "--one", f"--cycles={args.cycles}", f"--runs={args.runs}"]
+            cmd = [
+                sys.executable,
+                __file__,
+                "--one",
+                f"--cycles={args.cycles}",
+                f"--runs={args.runs}",
+                f"--sleep-us={args.sleep_us}",
+            ]
             env = {**os.environ, "PYTHONPATH": str(root)}  # this script, the rest (tiltlink, bench) from root
             res = subprocess.run(cmd, cwd=root, env=env, capture_output=True, text=True, check=True)
             out[key].append(json.loads(res.stdout))
