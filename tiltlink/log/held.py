@@ -1,11 +1,9 @@
 """The control cycles a recorder holds to encode and write together: `HeldCycles`.
 
-Why: after the control loop's sleep the first pass through the recording code runs from cold caches. Recording
-``bench.recorder_bridge``'s cycles with a 0.9 ms sleep after each cost 131-145 us per cycle one by one, 99-107 in
-batches of 4 and 85-88 in batches of 8 (load 0.3). A recorder holds its cycles, with the link's frames drained
-among them, and writes them in one go, in call order. Bigger batches save less per cycle and put the whole write
-into one cycle's slack: in real-time flights at 1 kHz (``bench.cpu``, load < 1) batches of 8 cost the same CPU as
-batches of 4 and about twice the late cycles (0.24-0.43 % against 0.11-0.21 %), so recorders hold 4.
+Why: after the control loop's sleep the first pass through the recording code runs from cold caches, at about
+twice the CPU of the passes right after it (measured with ``bench.recorder_bridge``'s cycles and a 0.9 ms sleep
+between them: 122-190 us per cycle one by one, 78-100 us in batches of 8). So a recorder holds ``batch`` cycles,
+with the link's frames drained among them, and writes them in one go, in call order.
 """
 
 from __future__ import annotations

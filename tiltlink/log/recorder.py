@@ -83,7 +83,7 @@ class Recorder:
         mirror: also hand every channel and encoded message to this (the live view), closed with the
             recorder; None: file only.
         batch_cycles: control cycles held (with the frames drained among them) and then written together
-            (`tiltlink.log.held`); 1: each as it comes. 4 keeps a live view 4 cycles behind (4 ms at 1 kHz).
+            (module doc); 1: each as it comes. 8 costs a live view 8 cycles of delay (8 ms at 1 kHz).
     """
 
     enabled = True
@@ -100,7 +100,7 @@ class Recorder:
         encoder: str = "auto",
         writer: str = "lean",
         mirror: MessageMirror | None = None,
-        batch_cycles: int = 4,
+        batch_cycles: int = 8,
     ) -> None:
         if writer not in ("lean", "mcap"):
             raise ValueError(f"writer must be 'lean' or 'mcap', got {writer!r}")

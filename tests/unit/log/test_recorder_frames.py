@@ -147,7 +147,7 @@ def test_held_cycles_and_drains_are_written_in_call_order(tmp_path: Path) -> Non
 
 
 def test_cycles_held_by_an_idle_loop_reach_the_file(tmp_path: Path) -> None:
-    """The loop holds two cycles of a batch of 4 and goes idle (waiting for telemetry): the keeper writes them
+    """The loop holds two cycles of a batch of 8 and goes idle (waiting for telemetry): the keeper writes them
     once they wait longer than the flush interval, so a kill then loses no more than without holding."""
     import time
 
