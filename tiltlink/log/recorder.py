@@ -25,9 +25,7 @@ sender). About 64 us per 1 kHz cycle of the bridge's whole recording path with 3
 (``python -m bench.recorder_bridge``, load 5), of which the cycle's messages about 30 and the writer (records,
 zstd) about 1 us per message. Encoding stays on the control thread, after the set point is out: on another
 Python thread it would cost the same CPU under the same GIL, and the interpreter's 5 ms switch interval would
-let that thread hold the GIL past the next deadline. It is done ``batch_cycles`` cycles at a time
-(`tiltlink.log.held`: cold caches after the loop's sleep double the cost of one cycle's pass); every other write
-(an event, metadata, a flush, close) writes what is held first, so the file keeps the calls' order.
+let that thread hold the GIL past the next deadline.
 """
 
 from __future__ import annotations
@@ -46,7 +44,6 @@ from tiltlink.log.cycle import CYCLE_TOPICS, CycleRecord, cycle_messages
 from tiltlink.log.durability import FlushKeeper
 from tiltlink.log.encode import make_encoder, metadata_strings, stamp
 from tiltlink.log.frames import FrameEncoder
-from tiltlink.log.held import HeldCycles
 from tiltlink.log.library_writer import LibraryWriter
 from tiltlink.log.metadata import METADATA_NAME
 from tiltlink.log.protocol import MessageMirror, WireEvent, WireRecord
@@ -82,8 +79,6 @@ class Recorder:
             250 Hz).
         mirror: also hand every channel and encoded message to this (the live view), closed with the
             recorder; None: file only.
-        batch_cycles: control cycles held (with the frames drained among them) and then written together
-            (module doc); 1: each as it comes. 8 costs a live view 8 cycles of delay (8 ms at 1 kHz).
     """
 
     enabled = True
@@ -100,7 +95,6 @@ class Recorder:
         encoder: str = "auto",
         writer: str = "lean",
         mirror: MessageMirror | None = None,
-        batch_cycles: int = 8,
     ) -> None:
         if writer not in ("lean", "mcap"):
             raise ValueError(f"writer must be 'lean' or 'mcap', got {writer!r}")
@@ -138,7 +132,6 @@ class Recorder:
         self._last_flush_ns = time.monotonic_ns()
         self._closed = False  # True: messages are no longer accepted
         self._finished = False  # close() ran
-        self._held = HeldCycles(batch_cycles, self._cycle_now, self._frames_now)  # module doc
         self._keeper = FlushKeeper(self._flush_if_stale, self._file.fileno(), flush_interval_s, fsync_interval_s)
         self._keeper.start()
 
@@ -213,7 +206,6 @@ class Recorder:
         cid = self._channels.get(topic)
         if cid is None or topic not in TOPICS:
             raise ValueError(f"unknown topic {topic!r}; expected one of {sorted(TOPICS)}")
-        self._held.flush()
         self._emit(cid, t_ns, self._encode(msg))
 
     def log_wire(self, direction: str, t_ns: int, record: WireRecord, t_flight_ns: int | None = None) -> None:
@@ -224,7 +216,6 @@ class Recorder:
         if self._closed:
             return
         t = (t_ns - self.clock_origin_ns if t_flight_ns is None else t_flight_ns) * 1e-9
-        self._held.flush()
         cid, data = self._frames.encode(direction, record, t)
         self._emit(cid, t_ns, data)
 
@@ -233,16 +224,8 @@ class Recorder:
     ) -> None:
         """Record a link's drained frames (``WireEvent``s, their ``t_ns`` on the link's clock [ns]) in one batch:
         each at log time ``t_ns + log_shift_ns`` with ``t`` = ``max(0, t_ns + flight_shift_ns)``, or all at
-        ``at_ns`` (log time and ``t``) when given (`tiltlink.log.frames.FrameEncoder.encode_events`). Held with
-        the cycles (``batch_cycles``)."""
+        ``at_ns`` (log time and ``t``) when given (`tiltlink.log.frames.FrameEncoder.encode_events`)."""
         if self._closed or not events:
-            return
-        self._held.hold((events, log_shift_ns, flight_shift_ns, at_ns), 0)
-
-    def _frames_now(
-        self, events: Sequence[WireEvent], log_shift_ns: int, flight_shift_ns: int, at_ns: int | None
-    ) -> None:
-        if self._closed:
             return
         cids, times, datas = self._frames.encode_events(events, log_shift_ns, flight_shift_ns, at_ns)
         mirror = self._mirror
@@ -263,18 +246,13 @@ class Recorder:
         except KeyError:
             raise ValueError(f"unknown log level {level!r}; expected one of {sorted(LOG_LEVELS)}") from None
         msg = {"timestamp": stamp(t_ns), "level": lvl, "message": str(text), "name": "tiltlink", "file": "", "line": 0}
-        self._held.flush()
         self._emit(self._channels["/events"], t_ns, self._encode(msg))
         if lvl >= LOG_LEVELS["WARN"]:
             self.flush()  # warnings and failsafes reach the disk at once
 
     def cycle(self, cycle: CycleRecord) -> None:
         """Record one control cycle: `tiltlink.log.cycle.cycle_messages` and the pose (`pose`), written
-        together (one lock, one flush check), with the batch it is held in (``batch_cycles``)."""
-        if not self._closed:
-            self._held.hold((cycle,), 1)
-
-    def _cycle_now(self, cycle: CycleRecord) -> None:
+        together (one lock, one flush check)."""
         if self._closed:
             return
         encode = self._fast
@@ -301,7 +279,6 @@ class Recorder:
         """
         if self._closed:
             return
-        self._held.flush()
         tf, setpoint, path = self._pose_messages(t_ns, p, q, q_d, p if p_ref is None else p_ref)
         if path is None:
             self._emit_batch(t_ns, self._cycle_cids[-2:], [tf, setpoint])
@@ -339,8 +316,6 @@ class Recorder:
         self._last_flush_ns = time.monotonic_ns()
 
     def _flush_if_stale(self) -> None:
-        if self._held.stale(self._flush_interval_ns):
-            self._held.write()  # the loop holds cycles and has gone idle (waiting for telemetry)
         with self._lock:
             if (
                 not self._closed
@@ -352,7 +327,6 @@ class Recorder:
     def metadata(self, name: str, data: dict[str, Any]) -> None:
         """A further metadata record ``name`` (values converted as for the ``tiltlink`` record), e.g. what the
         autopilot's parameters were (``tiltlink.px4``)."""
-        self._held.flush()
         with self._lock:
             if not self._closed:
                 try:
@@ -361,8 +335,7 @@ class Recorder:
                     self._fail(exc)
 
     def flush(self) -> None:
-        """Write what is held, finish the chunk in progress and hand everything to the OS (not fsync)."""
-        self._held.flush()
+        """Finish the chunk in progress and hand everything to the OS (not fsync)."""
         with self._lock:
             if not self._closed:
                 try:
@@ -377,7 +350,6 @@ class Recorder:
             return
         self._finished = True
         self._keeper.stop()
-        self._held.write()
         with self._lock:
             self._closed = True
         try:

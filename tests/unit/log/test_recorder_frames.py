@@ -95,76 +95,7 @@ def test_nothing_is_written_for_an_empty_drain_or_after_close(tmp_path: Path) ->
     rec.log_frames([], 0, 0)
     assert rec.messages == 0
     rec.log_frames(EVENTS[0], 0, 0)
-    assert rec.messages == 0  # held with the cycles (batch_cycles) until the batch, a flush or close
-    rec.flush()
     assert rec.messages == 3
     rec.close()
     rec.log_frames(EVENTS[1], 0, 0)
     assert rec.messages == 3
-
-
-class _Cycles:
-    """A recorder stub that keeps the demo flight's CycleRecords."""
-
-    enabled = True
-
-    def __init__(self) -> None:
-        self.cycles: list[Any] = []
-
-    def cycle(self, c: Any) -> None:
-        self.cycles.append(c)
-
-    def event(self, *_: Any) -> None: ...
-
-    def log_wire(self, *_: Any) -> None: ...
-
-
-def test_held_cycles_and_drains_are_written_in_call_order(tmp_path: Path) -> None:
-    """Held for batches of 3 cycles or written one by one: the same messages in the same order in the file; an
-    event among them writes what is held first, and close writes the rest."""
-    from tiltlink.experiments.synthetic_flight import demo_flight
-
-    stub = _Cycles()
-    demo_flight(stub, cycles=7, events=False)  # type: ignore[arg-type]
-    written = {}
-    for batch in (1, 3):
-        path = tmp_path / f"b{batch}.mcap"
-        rec = Recorder(path, demo_metadata(), batch_cycles=batch)
-        for k, c in enumerate(stub.cycles):
-            rec.cycle(c)
-            rec.log_frames(EVENTS[k % len(EVENTS)], 0, 0)
-            if k == 4:
-                rec.event(c.t_ns, "INFO", "between")
-        held = rec.messages
-        rec.close()
-        with open(path, "rb") as f:
-            written[batch] = [
-                (ch.topic, m.log_time, m.data) for _, ch, m in make_reader(f).iter_messages(log_time_order=False)
-            ]
-        assert held == (len(written[batch]) if batch == 1 else 52)  # batch 3: the last two cycles and drains held
-    assert written[1] == written[3]
-    assert sum(topic == "/events" for topic, _, _ in written[3]) == 1
-
-
-def test_cycles_held_by_an_idle_loop_reach_the_file(tmp_path: Path) -> None:
-    """The loop holds two cycles of a batch of 8 and goes idle (waiting for telemetry): the keeper writes them
-    once they wait longer than the flush interval, so a kill then loses no more than without holding."""
-    import time
-
-    from tiltlink.experiments.synthetic_flight import demo_flight
-
-    stub = _Cycles()
-    demo_flight(stub, cycles=2, events=False)  # type: ignore[arg-type]
-    rec = Recorder(tmp_path / "idle.mcap", demo_metadata(), flush_interval_s=0.05)
-    try:
-        for c in stub.cycles:
-            rec.cycle(c)
-        assert rec.messages == 0
-        deadline = time.monotonic() + 10.0
-        while rec.messages == 0 and time.monotonic() < deadline:
-            time.sleep(0.01)
-        written = rec.messages
-    finally:
-        rec.close()
-    assert written > 0
-    assert rec.messages == written  # all of it: close found nothing more held
