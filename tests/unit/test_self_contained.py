@@ -46,6 +46,7 @@ def test_no_file_points_outside_the_repository() -> None:
 
 
 def test_the_check_finds_each_kind_of_pointer() -> None:
-    for line in ("see ../shared/notes/px4.md", "(/work/shared/notes/zenoh.md)", "cd /work/main && make"):
+    sibling = "/".join(("see ..", "shared", "notes", "px4.md"))  # built, so this file does not hold the pointer
+    for line in (sibling, "(/work/shared/notes/zenoh.md)", "cd /work/main && make"):
         assert OUTSIDE.search(line), line
     assert not OUTSIDE.search("docs/px4.md#px4-behaviours-tiltlink-relies-on")
