@@ -43,11 +43,13 @@ def procs(sitl_procs: Callable[..., SitlProcess]) -> Callable[..., SitlProcess]:
     return lambda port, *extra, lockstep=True: sitl_procs(zenoh_autopilot(port, *extra, lockstep=lockstep))
 
 
-def _bridge(port: int, output: str, scenario: str = "hover", lockstep: bool = True, **kw: Any) -> Bridge:
+def _bridge(
+    port: int, output: str, scenario: str = "hover", lockstep: bool = True, duration: float | None = None, **kw: Any
+) -> Bridge:
     cfg = load_config(SIH)
     opts = BridgeOptions(output=output, connect=f"zenoh:tcp/127.0.0.1:{port}", rate=RATE, lockstep=lockstep,
                          heartbeat_timeout=20.0, **kw)  # fmt: skip
-    duration = {"hover": 1.0, "step": 4.0}[scenario]
+    duration = duration or {"hover": 1.0, "step": 4.0}[scenario]
     mission = Mission(make_scenario(scenario, duration=duration), takeoff=1.0, settle=0.5, land=1.0)
     ctrl = Controller(cfg, ControllerOptions(position_integral=True))  # the flight default of `tiltlink run`
     return Bridge(opts, lambda: make_link(opts, cfg.geometry), ctrl, mission, say=lambda s: None)
@@ -66,7 +68,9 @@ def test_the_step_converges_over_zenoh(procs: Any, output: str, lockstep: bool) 
     (the SITL's default) with the position integral on: (48) alone stopped 0.15 m short (torque-thrust)."""
     port = _free_port()
     procs(port, lockstep=lockstep)
-    stats = _bridge(port, output, "step", lockstep=lockstep).run()
+    # rates in real time: PX4's own yaw-rate loop overshoots the 135 deg step by about 30 deg (docs/px4.md), and
+    # on a loaded machine its last degrees took past 4 s (5.03 deg at the end beside two busy processes): 5 s
+    stats = _bridge(port, output, "step", lockstep=lockstep, duration=None if lockstep else 5.0).run()
     s = stats.summary()
     assert stats.max_yaw_deg > 120.0 and stats.max_red_deg > 10.0, s  # flew the 2 m / 135 deg step
     assert stats.final_pos_err < 0.1 and abs(stats.final_yaw_deg) < 5.0, s
