@@ -164,7 +164,8 @@ class Prioritized:
     def __call__(self, f: float, tx: float, ty: float, tz: float) -> Allocation:
         lo, hi = self.u_min, self.u_max
         # v attainable as it is (every cycle of an unsaturated flight): u = B⁻¹ v, and no stage changes v. The
-        # same sums in the same order as the staged path's, so the result is that path's to the last bit.
+        # same sums in the same order as the staged path's: its result to the last bit inside the attainable set
+        # (on the boundary the stages may clip v by an ulp, which this keeps).
         u = tuple([r[1] * tx + r[2] * ty + r[0] * f + r[3] * tz for r in self.rows])
         if lo <= min(u) and max(u) <= hi:
             return Allocation(f, (tx, ty, tz), u, False, False, False)
