@@ -21,7 +21,10 @@ The harness (this package) is this tree's for both sides, so it may use only wha
 The last line is the summary: per case the median of the ``--repeat`` runs of each side, ``new_vs_old`` (new /
 old per figure) and ``targets`` (issue 23, recording on: CPU per cycle <= 50 us at 1 kHz and <= 80 us at 250 Hz;
 p50 <= 80 us, p99 <= 400 us, late < 0.5 % over MAVLink and Zenoh). Figures measured at a load average above 1
-on this 2-core machine are not results (``load_max`` says it).
+on this 2-core machine are not results (``load_max`` says it). With ``--floor`` (the default) the summary line
+also holds ``floor``: `bench.floor` at the run's rates, measured once after the flights (``--no-floor`` leaves it
+out): the least CPU per cycle that a CPython loop with one wake-up, one read and one send costs on this machine,
+and the same loop in C, for the targets to be read against.
 """
 
 from __future__ import annotations
@@ -131,6 +134,13 @@ def targets(link: str, rate: float, figures: dict[str, float]) -> dict[str, bool
     return met
 
 
+def measure_floor(rates: list[float]) -> dict[str, Any]:
+    """`bench.floor` at ``rates``, 3 s runs, median of 3 (this tree's harness in this process)."""
+    from bench.floor import measure
+
+    return measure(rates, 3.0, 3)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.cpu", description=__doc__.split("\n")[0])
     ap.add_argument("--links", default="mavlink,zenoh,xrce", help="links, comma-separated")
@@ -140,6 +150,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--output", default="rates", choices=("rates", "torque-thrust", "motors"))
     ap.add_argument("--baseline", metavar="REV", help="also run each case with the code of git revision REV")
     ap.add_argument("--repeat", type=int, default=1, help="runs per case and side (the summary takes the median)")
+    ap.add_argument("--floor", action=argparse.BooleanOptionalAction, default=True,
+                    help="also measure bench.floor at these rates (the summary's floor)")  # fmt: skip
     ap.add_argument("--one", help=argparse.SUPPRESS)  # the child: LINK,RATE,RECORD
     ap.add_argument("--code", help=argparse.SUPPRESS)  # the child: the tree whose tiltlink flies
     args = ap.parse_args(argv)
@@ -169,8 +181,9 @@ def main(argv: list[str] | None = None) -> int:
                 rows.append(row)
                 print(json.dumps(row), flush=True)
     summary = summarize(rows, bool(args.baseline))
-    print(json.dumps({"summary": summary, "seconds": args.seconds, "output": args.output, "baseline": args.baseline,
-                      "repeat": args.repeat}), flush=True)  # fmt: skip
+    floor = measure_floor(sorted({rate for _, rate, _ in cases})) if args.floor else None
+    print(json.dumps({"summary": summary, "floor": floor, "seconds": args.seconds, "output": args.output,
+                      "baseline": args.baseline, "repeat": args.repeat}), flush=True)  # fmt: skip
     return 0
 
 
