@@ -32,6 +32,7 @@ __all__ = [
     "allocate_plus",
     "attitude_error",
     "conventional",
+    "cross",
     "desired_rate_in_body",
     "quat_mul",
     "reduced_angle",
@@ -41,6 +42,15 @@ __all__ = [
     "tilt_prioritized",
     "yaw_angle",
 ]
+
+
+def cross(a: Array, b: Array) -> Array:
+    """``a × b`` row by row for ``(N, 3)`` arrays (either may be one ``(3,)`` row), written out: the same
+    products and differences as ``np.cross``, so the same bits, without its axis handling, which cost about 60 µs
+    a call on the small batches of the paper's experiments (120 000 calls, 7 of the reorientation's 10 s)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
 
 
 def quat_mul(q: Array, p: Array) -> Array:
@@ -68,8 +78,8 @@ def desired_rate_in_body(q_e: Array, w_d: Array) -> Array:
     """``ω̄_d = R(q_e)⁻¹ ω_d`` of eq. (14) [rad/s]."""
     q0 = q_e[:, 0:1]
     v = q_e[:, 1:4]
-    c = np.cross(v, w_d)
-    return w_d + 2.0 * q0 * c + 2.0 * np.cross(v, c)
+    c = cross(v, w_d)
+    return w_d + 2.0 * q0 * c + 2.0 * cross(v, c)
 
 
 def split(q_e: Array) -> tuple[Array, Array]:
@@ -105,8 +115,8 @@ def yaw_angle(q_e: Array) -> Array:
 
 def _feedforward(q_e: Array, w: Array, w_bar: Array, w_e: Array, dw_d: Array, inertia: Array, exact: bool) -> Array:
     """τ_ff of eq. (23): ``J ω̇_d - Jω × ω`` (erratum 3's ``J dω̄_d/dt`` when ``exact``)."""
-    acc = desired_rate_in_body(q_e, dw_d) + np.cross(w_e, w_bar) if exact else dw_d
-    return inertia * acc - np.cross(inertia * w, w)
+    acc = desired_rate_in_body(q_e, dw_d) + cross(w_e, w_bar) if exact else dw_d
+    return inertia * acc - cross(inertia * w, w)
 
 
 def _rates(q: Array, w: Array, q_d: Array, w_d: Array | None) -> tuple[Array, Array, Array]:
@@ -186,8 +196,8 @@ def _deriv(q: Array, w: Array, tau: Array, J: Array) -> tuple[Array, Array]:
     q0 = q[:, 0:1]
     v = q[:, 1:4]
     dq0 = -0.5 * np.sum(v * w, axis=1, keepdims=True)
-    dv = 0.5 * (q0 * w + np.cross(v, w))
-    dw = (np.cross(J * w, w) + tau) / J
+    dv = 0.5 * (q0 * w + cross(v, w))
+    dw = (cross(J * w, w) + tau) / J
     return np.concatenate((dq0, dv), axis=1), dw
 
 

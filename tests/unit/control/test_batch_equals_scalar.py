@@ -91,3 +91,15 @@ def test_rk4_matches_scalar_kinematics_and_conserves_energy(rng: np.random.Gener
     dq, _ = vz._deriv(q, w, np.zeros_like(w), J)
     for i in range(20):
         np.testing.assert_allclose(dq[i], quat.derivative(tuple(q[i]), tuple(w[i])), atol=1e-14)
+
+
+@pytest.mark.parametrize("shape_a, shape_b", [((N, 3), (N, 3)), ((1, 3), (1, 3)), ((N, 3), (3,)), ((3,), (N, 3))])
+def test_cross_is_numpys_to_the_bit(rng: np.random.Generator, shape_a: tuple, shape_b: tuple) -> None:
+    """The written-out cross product (the experiments' hot path) gives np.cross's bits, broadcasting included,
+    over magnitudes from 1e-6 to 1e6 where a different order of operations would round differently."""
+    a = rng.normal(size=shape_a) * 10.0 ** rng.integers(-6, 7, size=shape_a)
+    b = rng.normal(size=shape_b) * 10.0 ** rng.integers(-6, 7, size=shape_b)
+    got, want = vz.cross(a, b), np.cross(a, b)
+    assert got.shape == want.shape
+    assert np.array_equal(got, want)
+    assert np.array_equal(vz.cross(b, a), -want)  # anti-commutative, exactly (each term's operands swap)
