@@ -4,8 +4,10 @@ with SIH does. The rates differ per bridge (:data:`ZENOH_RATES`, :data:`XRCE_RAT
 - Zenoh: vehicle_odometry and vehicle_local_position 122 Hz, vehicle_attitude and sensor_combined 244 Hz,
   battery_status 97 Hz, vehicle_status 1.9 Hz disarmed / 2.6 Hz armed, vehicle_land_detected 1 Hz, and, only
   when asked (not in PX4's default topic list), vehicle_angular_velocity 244 Hz;
-- uXRCE-DDS: vehicle_odometry 99 Hz, vehicle_attitude and vehicle_local_position 50 Hz, vehicle_status 2 Hz,
-  vehicle_land_detected 1 Hz.
+- uXRCE-DDS: vehicle_odometry and sensor_combined 99 Hz, vehicle_attitude and vehicle_local_position 50 Hz,
+  vehicle_status 2 Hz, vehicle_land_detected and battery_status 1 Hz. PX4 sends about 370 datagrams a second in
+  all; this is 303 of them (vehicle_global_position 50 Hz, vehicle_gps_position 8 Hz, position_setpoint_triplet
+  5 Hz and the 1-2 Hz status topics are left out).
 
 vehicle_status and vehicle_land_detected also go out at once on every change; vehicle_command_ack on events (the
 autopilot). Topics are named by their ROS name (``/fmu/out/vehicle_status``); the bridge picks the layout.
@@ -71,6 +73,8 @@ ZENOH_RATES = Rates(
 XRCE_RATES = Rates(
     MappingProxyType({
         "/fmu/out/vehicle_odometry": 99.0,
+        "/fmu/out/sensor_combined": 99.0,
+        "/fmu/out/battery_status": 1.0,
         "/fmu/out/vehicle_attitude": 50.0,
         "/fmu/out/vehicle_local_position": 50.0,
         "/fmu/out/vehicle_land_detected": 1.0,

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from tiltlink.wire import uorb
 from tiltlink.wire.cdr import Layout
 from tiltlink.wire.uorb.names import dds_topic_name
-from tiltlink.wire.uorb.topics import TOPICS
+from tiltlink.wire.uorb.topics import BRIDGED_TOPICS
 from tiltlink.wire.xrce.codec import Payload
 from tiltlink.wire.xrce.data_payloads import DeliveryControl, ReadData
 from tiltlink.wire.xrce.entity_binary import (
@@ -67,6 +67,8 @@ READERS = (
 )
 """PX4's subscriptions this SITL bridges, in the order of PX4's list."""
 WRITERS = {
+    "/fmu/out/battery_status": 0x01C,
+    "/fmu/out/sensor_combined": 0x0C9,
     "/fmu/out/vehicle_attitude": 0x10E,
     "/fmu/out/vehicle_command_ack": 0x112,
     "/fmu/out/vehicle_land_detected": 0x118,
@@ -74,7 +76,12 @@ WRITERS = {
     "/fmu/out/vehicle_odometry": 0x121,
     "/fmu/out/vehicle_status": 0x126,
 }
-"""PX4's publications this SITL bridges, in the order of PX4's list, with their object numbers."""
+"""PX4's publications this SITL bridges, with their object numbers, in the order of those numbers (the uORB ids).
+
+The vehicle_* numbers are those PX4 main showed on the wire. battery_status and sensor_combined were not seen
+there: their numbers follow the uORB ids' alphabetical order, but the values are this SITL's. tiltlink reads
+neither topic, but PX4 sends both (sensor_combined at 99 Hz), so this client sends them too and the agent has to
+drop their datagrams."""
 PARTICIPANT = ObjectId(0x001, ObjectKind.PARTICIPANT)
 REPLIER = ObjectId(0x800, ObjectKind.REPLIER)
 SERVICE_SINCE = "v1.15"
@@ -196,7 +203,7 @@ def _create(request: int, object_id: ObjectId, blob: bytes, parent: ObjectId) ->
 
 
 def _endpoint(topic: str, number: int, px4_version: str, namespace: str) -> Endpoint:
-    message = TOPICS[topic].message
+    message = BRIDGED_TOPICS[topic].message
     version = uorb.message_version(message, px4_version)
     return Endpoint(
         topic, dds_topic_name(topic, version, namespace), message, uorb.layout(message, px4_version), number

@@ -117,20 +117,20 @@ def test_status_agent_stamped_0x80_is_ignored() -> None:
 
 
 @pytest.mark.parametrize(
-    ("version", "instance", "status", "local_position", "ack", "replier"),
+    ("version", "instance", "status", "local_position", "ack", "battery", "replier"),
     [
         ("v1.14", 0, "rt/fmu/out/vehicle_status", "rt/fmu/out/vehicle_local_position",
-         "rt/fmu/out/vehicle_command_ack", False),
+         "rt/fmu/out/vehicle_command_ack", "rt/fmu/out/battery_status", False),
         ("v1.15", 1, "rt/px4_1/fmu/out/vehicle_status", "rt/px4_1/fmu/out/vehicle_local_position",
-         "rt/px4_1/fmu/out/vehicle_command_ack", True),
+         "rt/px4_1/fmu/out/vehicle_command_ack", "rt/px4_1/fmu/out/battery_status", True),
         ("v1.16", 0, "rt/fmu/out/vehicle_status_v1", "rt/fmu/out/vehicle_local_position",
-         "rt/fmu/out/vehicle_command_ack", True),
+         "rt/fmu/out/vehicle_command_ack", "rt/fmu/out/battery_status", True),
         ("main", 3, "rt/px4_3/fmu/out/vehicle_status_v2", "rt/px4_3/fmu/out/vehicle_local_position_v1",
-         "rt/px4_3/fmu/out/vehicle_command_ack_v1", True),
+         "rt/px4_3/fmu/out/vehicle_command_ack_v1", "rt/px4_3/fmu/out/battery_status_v1", True),
     ],
 )  # fmt: skip
 def test_entities_have_px4s_names_and_order_per_version(
-    version: str, instance: int, status: str, local_position: str, ack: str, replier: bool
+    version: str, instance: int, status: str, local_position: str, ack: str, battery: str, replier: bool
 ) -> None:
     h = Harness(version, instance)
     h.until(Phase.RUNNING)
@@ -147,11 +147,12 @@ def test_entities_have_px4s_names_and_order_per_version(
             "actuator_motors",
         )
     ]
-    assert names[6:] == [f"{ns}/fmu/out/vehicle_attitude", ack, f"{ns}/fmu/out/vehicle_land_detected",
-                         local_position, f"{ns}/fmu/out/vehicle_odometry", status]  # fmt: skip
+    assert names[6:] == [battery, f"{ns}/fmu/out/sensor_combined", f"{ns}/fmu/out/vehicle_attitude", ack,
+                         f"{ns}/fmu/out/vehicle_land_detected", local_position, f"{ns}/fmu/out/vehicle_odometry",
+                         status]  # fmt: skip
     kinds = [c.kind for c in h.agent.creates]
-    assert kinds[0] == 1 and kinds[1:19] == [2, 4, 6] * 6 and kinds[19:37] == [2, 3, 5] * 6
-    assert (kinds[37:] == [8]) is replier and ("service" in h.agent.reads) is replier
+    assert kinds[0] == 1 and kinds[1:19] == [2, 4, 6] * 6 and kinds[19:43] == [2, 3, 5] * 8
+    assert (kinds[43:] == [8]) is replier and ("service" in h.agent.reads) is replier
     # one reliable datagram per topic, each READ_DATA in front of the next CREATE
     reliable = [d for d in h.sent if d[1] == 0x80]
     first_reader = [type(p).__name__ for p in payloads(reliable[2])]
@@ -255,7 +256,7 @@ def test_lost_reliable_messages_are_resent_on_acknack_after_a_heartbeat() -> Non
     between = h.sent[h.sent.index(lost) + 1 : len(h.sent) - h.sent[::-1].index(lost) - 1]
     beats = [p for d in between for p in payloads(d) if isinstance(p, Heartbeat)]
     assert beats and beats[0].stream_id == 0x80 and beats[0].first_unacked == int.from_bytes(lost[2:4], "little")
-    assert len(h.agent.topic_names()) == 12
+    assert len(h.agent.topic_names()) == 14
 
 
 def test_sequence_numbers_wrap_past_65535() -> None:
