@@ -6,8 +6,8 @@ with SIH does. The rates differ per bridge (:data:`ZENOH_RATES`, :data:`XRCE_RAT
   when asked (not in PX4's default topic list), vehicle_angular_velocity 244 Hz;
 - uXRCE-DDS: vehicle_odometry and sensor_combined 99 Hz, vehicle_attitude and vehicle_local_position 50 Hz,
   vehicle_status 2 Hz, vehicle_land_detected and battery_status 1 Hz. PX4 sends about 370 datagrams a second in
-  all; this is 303 of them (vehicle_global_position 50 Hz, vehicle_gps_position 8 Hz, position_setpoint_triplet
-  5 Hz and the 1-2 Hz status topics are left out).
+  all; the SITL sends 303 of them and leaves out vehicle_global_position (50 Hz), vehicle_gps_position (8 Hz),
+  position_setpoint_triplet (5 Hz) and the 1-2 Hz status topics.
 
 vehicle_status and vehicle_land_detected also go out at once on every change; vehicle_command_ack on events (the
 autopilot). Topics are named by their ROS name (``/fmu/out/vehicle_status``); the bridge picks the layout.
