@@ -301,6 +301,13 @@ def test_a_drain_takes_every_datagram_in_order_with_its_kernel_arrival_time() ->
         agent.bind()
         assert agent.rx_stamped and agent.sock is not None
         layout = pair.client.plan.writer("/fmu/out/vehicle_odometry").layout  # type: ignore[union-attr]
+        # a datagram, a pause and a drain first: when no socket on the machine had receive stamps on, Linux
+        # switches stamping on in deferred work, and a datagram queued before that has run is stamped when read
+        warm = {**layout.defaults(), **_odometry(5_990_000)}
+        for d in pair.client.publish("/fmu/out/vehicle_odometry", warm, pair.t):
+            tx.sendto(d, agent.sock.getsockname())
+        time.sleep(0.01)
+        agent.drain([])
         sent: list[tuple[float, float]] = []
         for k in range(4):
             for d in pair.client.publish(
