@@ -10,7 +10,8 @@ stamp is moved onto ``time.monotonic`` by the offset between the two clocks read
 so an arrival is never later than the drain that read it (``arrival``). When no socket on the machine had
 receive stamps on, Linux switches stamping on in deferred work (``net_enable_timestamp``), and a datagram queued
 before that work has run is stamped when it is read. So the first datagrams after a link opens may carry their
-read time, at most one sleep late: 1 first datagram in 8 in a test that opens a socket and sends at once. The
+read time, at most one sleep late: the first datagram did in 5 of 27 runs of a test that opens a socket and
+sends at once. The
 samples then look fresher than they are, and only during the connect. Measured here: ``recvmsg`` with the
 stamp and its unpacking 3.3 µs per datagram against 2.5 µs for ``recvfrom`` (loaded machine, load 6).
 

@@ -38,7 +38,7 @@ def _attitude(k: int) -> Any:
 def _once_stamping_is_on(send: Any, drain: Any) -> None:
     """Send one datagram, pause, drain it. When no socket on the machine had receive stamps on, Linux switches
     stamping on in deferred work (``net_enable_timestamp``), and a datagram queued before that has run is stamped
-    when it is read: 1 first datagram in 8 here, 151 ms late. After this the measured datagrams are stamped."""
+    when it is read: the first datagram was, 151 ms late, in 5 of 27 runs. After this the datagrams are stamped."""
     send()
     time.sleep(0.01)
     drain()
