@@ -11,9 +11,9 @@ so an arrival is never later than the drain that read it (``arrival``). When no 
 receive stamps on, Linux switches stamping on in deferred work (``net_enable_timestamp``), and a datagram queued
 before that work has run is stamped when it is read. So the first datagrams after a link opens may carry their
 read time, at most one sleep late: the first datagram did in 5 of 27 runs of a test that opens a socket and
-sends at once. The
-samples then look fresher than they are, and only during the connect. Measured here: ``recvmsg`` with the
-stamp and its unpacking 3.3 µs per datagram against 2.5 µs for ``recvfrom`` (loaded machine, load 6).
+sends at once. The samples then look fresher than they are, and only during the connect. Measured here:
+``recvmsg`` with the stamp and its unpacking 3.3 µs per datagram against 2.5 µs for ``recvfrom`` (loaded
+machine, load 6).
 
 ``SO_RCVBUF`` is raised to ``RCVBUF_BYTES`` (the kernel grants up to ``net.core.rmem_max``; the default 212 992
 holds 256 small datagrams): the longest the bridge sleeps before a drain is ``MAX_SLEEP_S`` (then it drains and
