@@ -4,10 +4,11 @@ with SIH does. The rates differ per bridge (:data:`ZENOH_RATES`, :data:`XRCE_RAT
 - Zenoh: vehicle_odometry and vehicle_local_position 122 Hz, vehicle_attitude and sensor_combined 244 Hz,
   battery_status 97 Hz, vehicle_status 1.9 Hz disarmed / 2.6 Hz armed, vehicle_land_detected 1 Hz, and, only
   when asked (not in PX4's default topic list), vehicle_angular_velocity 244 Hz;
-- uXRCE-DDS: vehicle_odometry and sensor_combined 99 Hz, vehicle_attitude and vehicle_local_position 50 Hz,
-  vehicle_status 2 Hz, vehicle_land_detected and battery_status 1 Hz. PX4 sends about 370 datagrams a second in
-  all; the SITL sends 303 of them and leaves out vehicle_global_position (50 Hz), vehicle_gps_position (8 Hz),
-  position_setpoint_triplet (5 Hz) and the 1-2 Hz status topics.
+- uXRCE-DDS: vehicle_odometry and sensor_combined 99 Hz, vehicle_attitude, vehicle_local_position and
+  vehicle_global_position 50 Hz, vehicle_gps_position 8 Hz, vehicle_status and vehicle_control_mode 2 Hz,
+  vehicle_land_detected and battery_status 1 Hz. PX4 sends about 370 datagrams a second in all; the SITL sends
+  about 363 of them and leaves out position_setpoint_triplet (5 Hz) and the 1-2 Hz failsafe, estimator and
+  timesync status topics.
 
 vehicle_status and vehicle_land_detected also go out at once on every change; vehicle_command_ack on events (the
 autopilot). Topics are named by their ROS name (``/fmu/out/vehicle_status``); the bridge picks the layout.
@@ -38,6 +39,7 @@ from sitl.autopilot.common import quat_ned, vec_ned
 from sitl.dynamics import State, Vehicle
 from sitl.px4 import modes as pm
 from sitl.px4.land_detector import LandState
+from tiltlink.wire.frames import geodetic_from_local_ned
 from tiltlink.wire.uorb import values
 from tiltlink.wire.uorb.values import ARMING_STATE_ARMED, ARMING_STATE_DISARMED
 
@@ -77,6 +79,9 @@ XRCE_RATES = Rates(
         "/fmu/out/battery_status": 1.0,
         "/fmu/out/vehicle_attitude": 50.0,
         "/fmu/out/vehicle_local_position": 50.0,
+        "/fmu/out/vehicle_global_position": 50.0,
+        "/fmu/out/vehicle_gps_position": 8.0,
+        "/fmu/out/vehicle_control_mode": 2.0,
         "/fmu/out/vehicle_land_detected": 1.0,
     }),
     (2.0, 2.0),
@@ -206,6 +211,9 @@ class UorbTelemetry:
             "/fmu/out/vehicle_status": self.status_fields,
             "/fmu/out/sensor_combined": self.sensor_combined_fields,
             "/fmu/out/battery_status": self.battery_status_fields,
+            "/fmu/out/vehicle_global_position": self.global_position_fields,
+            "/fmu/out/vehicle_gps_position": self.gps_fields,
+            "/fmu/out/vehicle_control_mode": self.control_mode_fields,
         }[topic]
         self.publish(topic, build())
 
@@ -293,6 +301,55 @@ class UorbTelemetry:
             "current_average_a": -1.0, "discharged_mah": -1.0, "remaining": b.charge, "scale": 1.0,
             "time_remaining_s": math.nan, "temperature": math.nan, "cell_count": 4, "source": 0, "id": 1,
             "voltage_cell_v": (volts / 4,) * 4 + (0.0,) * 10, "nominal_voltage": 14.8, "warning": 0,
+        }  # fmt: skip
+
+    def _geodetic(self, p: np.ndarray) -> tuple[float, float, float]:
+        """(lat [deg], lon [deg], alt AMSL [m]) of a position [m] in the inertial frame (z up) about home."""
+        sim = self.source.vehicle.params.sim
+        n, e, d = vec_ned(p)
+        return geodetic_from_local_ned(float(n), float(e), float(d), sim.home_lat_deg, sim.home_lon_deg, sim.home_alt_m)
+
+    def global_position_fields(self) -> dict[str, Any]:
+        """vehicle_global_position: the estimate about the home point, valid (EKF2 with SIH's GPS)."""
+        t_us = self._stamp()
+        lat, lon, alt = self._geodetic(self.source.estimate.p)
+        return {
+            "timestamp": t_us, "timestamp_sample": t_us, "lat": lat, "lon": lon, "alt": alt, "alt_ellipsoid": alt,
+            "lat_lon_valid": True, "alt_valid": True, "eph": 0.01, "epv": 0.01, "terrain_alt": math.nan,
+        }  # fmt: skip
+
+    def gps_fields(self) -> dict[str, Any]:
+        """vehicle_gps_position (SensorGps) from the true state, as SIH's GPS gives it: a 3D fix, 10 satellites.
+        Both position encodings are set (int32 1e-7 deg / mm up to v1.14, float64 deg / m since v1.15)."""
+        t_us = self._stamp()
+        st = self.source.vehicle.state
+        lat, lon, alt = self._geodetic(st.p)
+        vn, ve, vd = (float(x) for x in vec_ned(st.v))
+        return {
+            "timestamp": t_us, "timestamp_sample": t_us, "device_id": 0xA00001, "lat": round(lat * 1e7),
+            "lon": round(lon * 1e7), "alt": round(alt * 1e3), "alt_ellipsoid": round(alt * 1e3),
+            "latitude_deg": lat, "longitude_deg": lon, "altitude_msl_m": alt, "altitude_ellipsoid_m": alt,
+            "s_variance_m_s": 0.25, "c_variance_rad": 0.1, "fix_type": 3, "eph": 0.9, "epv": 1.78, "hdop": 0.7,
+            "vdop": 1.1, "vel_m_s": math.hypot(vn, ve), "vel_n_m_s": vn, "vel_e_m_s": ve, "vel_d_m_s": vd,
+            "cog_rad": math.atan2(ve, vn), "vel_ned_valid": True, "satellites_used": 10, "heading": math.nan,
+            "heading_offset": math.nan, "heading_accuracy": math.nan,
+        }  # fmt: skip
+
+    def control_mode_fields(self) -> dict[str, Any]:
+        """vehicle_control_mode: armed, and which of PX4's loops the current mode runs (OFFBOARD: all but the
+        manual ones; the auto and position modes: position control)."""
+        cm = self.source.commander
+        nav_state = nav_state_of(cm.mode)
+        offboard = nav_state == values.NAV_STATE_OFFBOARD
+        return {
+            "timestamp": self._stamp(), "flag_armed": bool(cm.armed),
+            "flag_multicopter_position_control_enabled": not offboard, "flag_control_manual_enabled": False,
+            "flag_control_auto_enabled": not offboard and nav_state != values.NAV_STATE_POSCTL,
+            "flag_control_offboard_enabled": offboard, "flag_control_position_enabled": True,
+            "flag_control_velocity_enabled": True, "flag_control_altitude_enabled": True,
+            "flag_control_climb_rate_enabled": True, "flag_control_acceleration_enabled": True,
+            "flag_control_attitude_enabled": True, "flag_control_rates_enabled": True,
+            "flag_control_allocation_enabled": True,
         }  # fmt: skip
 
     def land_detected_fields(self) -> dict[str, Any]:

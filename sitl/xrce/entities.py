@@ -71,6 +71,9 @@ WRITERS = {
     "/fmu/out/sensor_combined": 0x0C9,
     "/fmu/out/vehicle_attitude": 0x10E,
     "/fmu/out/vehicle_command_ack": 0x112,
+    "/fmu/out/vehicle_control_mode": 0x113,
+    "/fmu/out/vehicle_global_position": 0x116,
+    "/fmu/out/vehicle_gps_position": 0x117,
     "/fmu/out/vehicle_land_detected": 0x118,
     "/fmu/out/vehicle_local_position": 0x11D,
     "/fmu/out/vehicle_odometry": 0x121,
@@ -78,9 +81,10 @@ WRITERS = {
 }
 """PX4's publications this SITL bridges, with their object numbers, in the order of those numbers (the uORB ids).
 
-The vehicle_* numbers are those PX4 main showed on the wire. battery_status and sensor_combined were not seen
-there: their numbers follow the uORB ids' alphabetical order, but the values are this SITL's. tiltlink reads
-neither topic, but PX4 sends both (sensor_combined at 99 Hz), so this client sends them too and the agent has to
+The numbers of vehicle_attitude, _command_ack, _land_detected, _local_position, _odometry and _status are
+those PX4 main showed on the wire. The others were not seen there: their numbers follow the uORB ids'
+alphabetical order, but the values are this SITL's. tiltlink reads none of those, but PX4 sends them
+(sensor_combined at 99 Hz, vehicle_global_position at 50 Hz), so this client sends them too and the agent has to
 drop their datagrams."""
 PARTICIPANT = ObjectId(0x001, ObjectKind.PARTICIPANT)
 REPLIER = ObjectId(0x800, ObjectKind.REPLIER)

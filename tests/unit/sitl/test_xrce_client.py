@@ -147,12 +147,13 @@ def test_entities_have_px4s_names_and_order_per_version(
             "actuator_motors",
         )
     ]
-    assert names[6:] == [battery, f"{ns}/fmu/out/sensor_combined", f"{ns}/fmu/out/vehicle_attitude", ack,
-                         f"{ns}/fmu/out/vehicle_land_detected", local_position, f"{ns}/fmu/out/vehicle_odometry",
-                         status]  # fmt: skip
+    out = f"{ns}/fmu/out"
+    assert names[6:] == [battery, f"{out}/sensor_combined", f"{out}/vehicle_attitude", ack,
+                         f"{out}/vehicle_control_mode", f"{out}/vehicle_global_position", f"{out}/vehicle_gps_position",
+                         f"{out}/vehicle_land_detected", local_position, f"{out}/vehicle_odometry", status]  # fmt: skip
     kinds = [c.kind for c in h.agent.creates]
-    assert kinds[0] == 1 and kinds[1:19] == [2, 4, 6] * 6 and kinds[19:43] == [2, 3, 5] * 8
-    assert (kinds[43:] == [8]) is replier and ("service" in h.agent.reads) is replier
+    assert kinds[0] == 1 and kinds[1:19] == [2, 4, 6] * 6 and kinds[19:52] == [2, 3, 5] * 11
+    assert (kinds[52:] == [8]) is replier and ("service" in h.agent.reads) is replier
     # one reliable datagram per topic, each READ_DATA in front of the next CREATE
     reliable = [d for d in h.sent if d[1] == 0x80]
     first_reader = [type(p).__name__ for p in payloads(reliable[2])]
@@ -256,7 +257,7 @@ def test_lost_reliable_messages_are_resent_on_acknack_after_a_heartbeat() -> Non
     between = h.sent[h.sent.index(lost) + 1 : len(h.sent) - h.sent[::-1].index(lost) - 1]
     beats = [p for d in between for p in payloads(d) if isinstance(p, Heartbeat)]
     assert beats and beats[0].stream_id == 0x80 and beats[0].first_unacked == int.from_bytes(lost[2:4], "little")
-    assert len(h.agent.topic_names()) == 14
+    assert len(h.agent.topic_names()) == 17
 
 
 def test_sequence_numbers_wrap_past_65535() -> None:

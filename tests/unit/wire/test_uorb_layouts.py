@@ -26,10 +26,13 @@ SIZES = {  # [bytes] v1.14, v1.15, v1.16, v1.17, main
     "ModeCompleted": (10, 10, 10, 10, 10),
     "OffboardControlMode": (14, 15, 15, 15, 15),
     "SensorCombined": (48, 48, 48, 48, 48),
+    "SensorGps": (141, 159, 159, 163, 163),
     "VehicleAngularVelocity": (40, 40, 40, 40, 40),
     "VehicleAttitude": (49, 49, 49, 49, 49),
     "VehicleCommand": (54, 56, 56, 56, 56),
     "VehicleCommandAck": (23, 25, 25, 25, 25),
+    "VehicleControlMode": (21, 23, 23, 23, 23),
+    "VehicleGlobalPosition": (62, 62, 70, 70, 70),
     "VehicleLandDetected": (20, 20, 20, 20, 20),
     "VehicleLocalPosition": (184, 200, 216, 216, 216),
     "VehicleOdometry": (114, 114, 114, 114, 114),
@@ -131,8 +134,8 @@ def test_unknown_combinations_are_refused_with_a_reason() -> None:
         uorb.layout_for_version("VehicleStatus", 9)
     with pytest.raises(uorb.UnknownLayoutError, match=r"unknown PX4 version 'v1\.13'"):
         uorb.layout("VehicleStatus", "v1.13")
-    with pytest.raises(uorb.UnknownLayoutError, match="no layouts of message 'SensorGps'"):
-        uorb.layout("SensorGps", "main")
+    with pytest.raises(uorb.UnknownLayoutError, match="no layouts of message 'PositionSetpointTriplet'"):
+        uorb.layout("PositionSetpointTriplet", "main")
 
 
 def test_version_suffixes_and_dds_names() -> None:

@@ -57,15 +57,20 @@ SETPOINT_TOPICS: tuple[Topic, ...] = (
 OTHER_TOPICS: tuple[Topic, ...] = (
     Topic("/fmu/out/sensor_combined", "SensorCombined"),
     Topic("/fmu/out/battery_status", "BatteryStatus"),
+    Topic("/fmu/out/vehicle_global_position", "VehicleGlobalPosition"),
+    Topic("/fmu/out/vehicle_gps_position", "SensorGps"),
+    Topic("/fmu/out/vehicle_control_mode", "VehicleControlMode"),
     Topic("/fmu/out/mode_completed", "ModeCompleted"),
     Topic("/fmu/in/mode_completed", "ModeCompleted"),
 )
-"""In PX4's default Zenoh topic list, neither read nor sent by tiltlink: the SITL offers them for other clients
-(px4_ros_com-style nodes). Both mode_completed topics are the one uORB topic ``mode_completed``: PX4 publishes its
-modes' completions on /fmu/out and takes an external mode's on /fmu/in, so what comes in goes out again."""
+"""In PX4's default topic lists, neither read nor sent by tiltlink: the SITL offers them for other clients
+(px4_ros_com-style nodes) and sends them to an agent as PX4 does; the Zenoh role bridges those whose type hash
+is known (``tiltlink.wire.zenoh_names``). Both mode_completed topics are the one uORB topic ``mode_completed``:
+PX4 publishes its modes' completions on /fmu/out and takes an external mode's on /fmu/in, so what comes in goes
+out again."""
 TOPICS: dict[str, Topic] = {t.name: t for t in TELEMETRY_TOPICS + SETPOINT_TOPICS}
 """ROS name -> topic, for what tiltlink reads or sends."""
 BRIDGED_TOPICS: dict[str, Topic] = {t.name: t for t in TELEMETRY_TOPICS + SETPOINT_TOPICS + OTHER_TOPICS}
-"""ROS name -> topic, for everything the SITL's Zenoh role bridges (``TOPICS`` and ``OTHER_TOPICS``)."""
+"""ROS name -> topic, for everything the SITL's roles may bridge (``TOPICS`` and ``OTHER_TOPICS``)."""
 OPTIONAL_TOPICS = frozenset(("/fmu/out/vehicle_angular_velocity", "/fmu/out/vehicle_attitude"))
 """Published by PX4 only when added to its topic list (vehicle_odometry carries the body rates otherwise)."""
