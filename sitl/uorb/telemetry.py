@@ -336,8 +336,9 @@ class UorbTelemetry:
         }  # fmt: skip
 
     def control_mode_fields(self) -> dict[str, Any]:
-        """vehicle_control_mode: armed, and which of PX4's loops the current mode runs (OFFBOARD: all but the
-        manual ones; the auto and position modes: position control)."""
+        """vehicle_control_mode, sketched: armed, OFFBOARD, auto and PX4's position control from the mode; the
+        controller flags all on. Which loops an offboard_control_mode turns off is not modelled (tiltlink does not
+        read this topic; it is here because PX4 sends it)."""
         cm = self.source.commander
         nav_state = nav_state_of(cm.mode)
         offboard = nav_state == values.NAV_STATE_OFFBOARD
