@@ -47,8 +47,8 @@ __all__ = [
 def cross(a: Array, b: Array) -> Array:
     """``a × b`` row by row for ``(N, 3)`` arrays (either may be one ``(3,)`` row), written out: the same
     products and differences as ``np.cross``, so the same bits, without its axis handling (a 2-row call: 9.7
-    against 23 µs). The paper's experiments step one vehicle at a time and call it 120 000 times: the
-    reorientation's quick form took 3.45 s instead of 8.5 s."""
+    against 23 µs). The reorientation experiment steps one vehicle at a time and calls it 120 000 times: its
+    quick form took 3.45 s instead of 8.5 s."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
     return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)

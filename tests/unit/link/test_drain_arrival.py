@@ -15,6 +15,7 @@ from typing import Any
 import pytest
 
 from tests.harness.paths import ROOT
+from tests.harness.rx_stamps import once_stamping_is_on
 from tiltlink.control.config import load_config
 from tiltlink.link import arrival
 from tiltlink.link.arrival import RxStamps, poll_until, sleep_and_drain
@@ -35,15 +36,6 @@ def _attitude(k: int) -> Any:
     return mavlink.MAVLink_attitude_quaternion_message(1000 + 30 * k, 1.0, 0.0, 0.0, 0.0, 0.01 * k, 0.0, 0.0, (0,) * 4)
 
 
-def _once_stamping_is_on(send: Any, drain: Any) -> None:
-    """Send one datagram, pause, drain it. When no socket on the machine had receive stamps on, Linux switches
-    stamping on in deferred work (``net_enable_timestamp``), and a datagram queued before that has run is stamped
-    when it is read: the first datagram was, 151 ms late, in 5 of 27 runs. After this the datagrams are stamped."""
-    send()
-    time.sleep(0.01)
-    drain()
-
-
 def test_a_mavlink_udp_drain_takes_every_datagram_in_order_with_its_kernel_arrival_time() -> None:
     conn = Connection(Link("udpin:127.0.0.1:0", raw_ids=RAW_IDS), Telemetry(max_age=0.05))
     conn.open()
@@ -53,7 +45,7 @@ def test_a_mavlink_udp_drain_takes_every_datagram_in_order_with_its_kernel_arriv
         assert conn.transport.rx_stamped
         assert conn.transport.sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF) >= 2 * 212992  # type: ignore[union-attr]
         addr = conn.transport.sock.getsockname()  # type: ignore[union-attr]
-        _once_stamping_is_on(lambda: tx.sendto(_attitude(-1).pack(enc), addr), lambda: conn.transport.drain([]))
+        once_stamping_is_on(lambda: tx.sendto(_attitude(-1).pack(enc), addr), lambda: conn.transport.drain([]))
         sent: list[tuple[float, float]] = []
         for k in range(5):
             buf = _attitude(k).pack(enc)

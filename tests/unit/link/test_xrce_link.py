@@ -16,6 +16,7 @@ from sitl.xrce.client import Phase, XrceClient
 from sitl.xrce.entities import plan
 from tests.harness import xrce_golden as golden
 from tests.harness.paths import ROOT
+from tests.harness.rx_stamps import once_stamping_is_on
 from tiltlink.control.config import load_config
 from tiltlink.link.errors import BadAddress
 from tiltlink.link.uorb_commands import vehicle_command_fields
@@ -301,13 +302,12 @@ def test_a_drain_takes_every_datagram_in_order_with_its_kernel_arrival_time() ->
         agent.bind()
         assert agent.rx_stamped and agent.sock is not None
         layout = pair.client.plan.writer("/fmu/out/vehicle_odometry").layout  # type: ignore[union-attr]
-        # a datagram, a pause and a drain first: when no socket on the machine had receive stamps on, Linux
-        # switches stamping on in deferred work, and a datagram queued before that has run is stamped when read
         warm = {**layout.defaults(), **_odometry(5_990_000)}
-        for d in pair.client.publish("/fmu/out/vehicle_odometry", warm, pair.t):
-            tx.sendto(d, agent.sock.getsockname())
-        time.sleep(0.01)
-        agent.drain([])
+        to = agent.sock.getsockname()
+        once_stamping_is_on(
+            lambda: [tx.sendto(d, to) for d in pair.client.publish("/fmu/out/vehicle_odometry", warm, pair.t)],
+            lambda: agent.drain([]),
+        )
         sent: list[tuple[float, float]] = []
         for k in range(4):
             for d in pair.client.publish(
